@@ -1,0 +1,62 @@
+"""Feedback linearisation with external-torque compensation (the paper's eq. 8-9), at the control rate.
+
+τ_c = M(q)(q̈_d + Kp e + Kd ė) + C(q,q̇)q̇ + G(q) − c·τ̂_ext, saturated at the motors' effort limit and held
+between control ticks. Drake's InverseDynamicsController computes the first three terms on the
+robot-only plant; c is 1 with compensation and 0 without.
+
+    @system
+    name: controller
+    input_ports:
+    - state
+    - desired_state
+    - desired_acceleration
+    - external_torque
+    output_ports:
+    - actuation
+"""
+
+import numpy as np
+from pydrake.systems.controllers import InverseDynamicsController
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import Adder, Gain, Saturation, ZeroOrderHold
+
+
+def make_controller(plant, *, kp, kd, compensation, effort, period):
+    """The controller diagram.
+
+    Args:
+        plant: finalized robot-only plant (num_positions == num_actuators).
+        kp, kd: joint gains of the linearised loop, 1/s² and 1/s.
+        compensation: subtract the observer's external torque (eq. 9).
+        effort: torque limits, N·m (3,).
+        period: control period, s.
+
+    Ports:
+        state (input): measured [q, v], rad, rad/s.
+        desired_state (input): [q_d, v_d], rad, rad/s.
+        desired_acceleration (input): q̈_d, rad/s².
+        external_torque (input): observer's τ̂_ext, N·m.
+        actuation (output): commanded joint torques, N·m, held over each control period.
+    """
+    n = plant.num_positions()
+    builder = DiagramBuilder()
+    idc = builder.AddNamedSystem(
+        "inverse_dynamics",
+        InverseDynamicsController(plant, kp * np.ones(n), np.zeros(n), kd * np.ones(n), has_reference_acceleration=True),
+    )
+    compensate = builder.AddNamedSystem("compensation", Gain(-1.0 if compensation else 0.0, n))
+    adder = builder.AddSystem(Adder(2, n))
+    saturation = builder.AddNamedSystem("torque_limit", Saturation(-np.asarray(effort), np.asarray(effort)))
+    hold = builder.AddNamedSystem("zero_order_hold", ZeroOrderHold(period, n))
+    builder.Connect(idc.get_output_port_control(), adder.get_input_port(0))
+    builder.Connect(compensate.get_output_port(), adder.get_input_port(1))
+    builder.Connect(adder.get_output_port(), saturation.get_input_port())
+    builder.Connect(saturation.get_output_port(), hold.get_input_port())
+    builder.ExportInput(idc.get_input_port_estimated_state(), "state")
+    builder.ExportInput(idc.get_input_port_desired_state(), "desired_state")
+    builder.ExportInput(idc.get_input_port_desired_acceleration(), "desired_acceleration")
+    builder.ExportInput(compensate.get_input_port(), "external_torque")
+    builder.ExportOutput(hold.get_output_port(), "actuation")
+    diagram = builder.Build()
+    diagram.set_name("controller")
+    return diagram

@@ -1,0 +1,104 @@
+"""Recursive least squares with exponential forgetting: object stiffness from force and deformation.
+
+The regression is y = K φ: y the observed pressing force (the observer's fingertip force, along the
+squeeze axis), φ the deformation from forward kinematics of the measured joint angles, relative to the
+contact configuration. The observer's force is a first-order lag of the true force, so φ is passed
+through the same lag (and the same trapezoid over each tick); this removes the bias of ≈ ẋ/(K_O x)
+that otherwise delays the estimate while x is small.
+
+Updates are gated on φ ≥ ``min_deformation``: without contact the covariance would grow by 1/λ every
+tick and overflow (wind-up); gated, it stays where it was and the estimator stays ready.
+
+    @system
+    name: StiffnessEstimator
+    input_ports:
+    - state
+    - tip_force
+    output_ports:
+    - stiffness
+    - covariance
+    - deformation
+"""
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from drake_leap.finger import FingerGeometry, forward_kinematics, squeeze_axis
+
+
+def rls_update(theta, P, phi, y, forgetting):
+    """One RLS step with exponential forgetting (paper eq. 15-19); returns (theta, P).
+
+    θ and φ are vectors of the regressor's size, P the square covariance matrix.
+    """
+    theta, P, phi = np.atleast_1d(theta), np.atleast_2d(P), np.atleast_1d(phi)
+    gain = P @ phi / (forgetting + phi @ P @ phi)
+    theta = theta + gain * (y - phi @ theta)
+    P = (P - np.outer(gain, phi @ P)) / forgetting
+    return theta, P
+
+
+def lag_step(filtered, sample, sample_prev, gain, period):
+    """The observer's own first-order lag, applied to a signal sampled at the ticks (trapezoid per tick)."""
+    a = gain * period
+    return (1.0 - a) * filtered + a * 0.5 * (sample + sample_prev)
+
+
+def check_forgetting(forgetting):
+    if not 0.0 < forgetting <= 1.0:
+        raise ValueError(f"forgetting factor must be in (0, 1], got {forgetting:g}")
+
+
+class StiffnessEstimator(LeafSystem):
+    """Discrete RLS stiffness estimator at the control rate.
+
+    Ports:
+        state (input): [q, v], rad, rad/s (6); only q is used.
+        tip_force (input): observer's force of the object on the fingertip, finger plane of H, N (2).
+        stiffness (output): estimate K̂, N/m (1).
+        covariance (output): RLS covariance P, (N/m)² per N² (1).
+        deformation (output): measured deformation x along the squeeze axis, m (1).
+    """
+
+    def __init__(self, *, contact_configuration, geometry: FingerGeometry, forgetting, observer_gain, period,
+                 min_deformation=5e-5, initial_covariance=1e12):
+        super().__init__()
+        check_forgetting(forgetting)
+        q0 = np.asarray(contact_configuration, float)
+        self._geometry, self._tip0, self._n = geometry, forward_kinematics(q0, geometry), squeeze_axis(q0)
+        self._forgetting, self._gain, self._period = float(forgetting), float(observer_gain), float(period)
+        self._min_deformation, self._P0 = float(min_deformation), float(initial_covariance)
+        self._state = self.DeclareVectorInputPort("state", 6)
+        self._force = self.DeclareVectorInputPort("tip_force", 2)
+        self._theta = self.DeclareDiscreteState(1)
+        self._P = self.DeclareDiscreteState([self._P0])
+        self._x = self.DeclareDiscreteState(1)
+        self._phi = self.DeclareDiscreteState(1)  # lagged deformation matched to the force now observed
+        self.DeclareStateOutputPort("stiffness", self._theta)
+        self.DeclareStateOutputPort("covariance", self._P)
+        self.DeclareStateOutputPort("deformation", self._x)
+        self.DeclareInitializationDiscreteUpdateEvent(self._latch)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, period, self._update)
+
+    def deformation(self, q):
+        """Deformation along the squeeze axis from forward kinematics, m."""
+        return float(self._n @ (forward_kinematics(q, self._geometry) - self._tip0))
+
+    def _latch(self, context, state):
+        state.get_mutable_vector(self._x).SetAtIndex(0, self.deformation(self._state.Eval(context)[:3]))
+
+    def _update(self, context, state):
+        # The observer's force at this tick is its previous update's: pair it with the previous φ.
+        phi = context.get_discrete_state(self._phi).GetAtIndex(0)
+        y = -float(self._n @ self._force.Eval(context))
+        if phi >= self._min_deformation and np.isfinite(y):
+            theta, P = rls_update(
+                context.get_discrete_state(self._theta).value(), context.get_discrete_state(self._P).value(),
+                phi, y, self._forgetting,
+            )
+            state.get_mutable_vector(self._theta).SetFromVector(theta)
+            state.get_mutable_vector(self._P).SetFromVector(np.minimum(P.ravel(), self._P0))
+        x_prev = context.get_discrete_state(self._x).GetAtIndex(0)
+        x = self.deformation(self._state.Eval(context)[:3])
+        state.get_mutable_vector(self._x).SetAtIndex(0, x)
+        state.get_mutable_vector(self._phi).SetAtIndex(0, lag_step(phi, x, x_prev, self._gain, self._period))

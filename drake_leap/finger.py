@@ -1,0 +1,259 @@
+"""The LEAP index finger: model files, planar kinematics, dynamics queries, and the simulated finger.
+
+All planar quantities live in the hand frame H (the URDF's ``palm`` frame): the three flexion axes are
+parallel to H's z axis, so a fingertip position is the pair (x, y) of H. Joint order everywhere is
+``JOINTS`` (LEAP motors 1, 2, 3).
+
+The simulated finger block is the sim half of the swap contract (DESIGN.md)::
+
+    @system
+    name: simulated_finger
+    input_ports:
+    - actuation
+    output_ports:
+    - state
+    - torque_measured
+    - true_contact_force
+    - true_deformation
+"""
+
+from dataclasses import dataclass
+from importlib.resources import files
+
+import numpy as np
+from pydrake.autodiffutils import InitializeAutoDiff
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import Saturation
+
+from drake_leap.spring_object import SpringContact
+
+JOINTS = ("mcp_flexion", "pip", "dip")
+FINGER_URL = "package://drake_leap/leap_finger.urdf"
+THUMB_URL = "package://drake_leap/leap_thumb.urdf"
+
+
+def make_parser(plant: MultibodyPlant) -> Parser:
+    """A parser that resolves ``package://drake_leap`` to the installed models folder."""
+    parser = Parser(plant)
+    parser.package_map().AddPackageXml(str(files("drake_leap.models") / "package.xml"))
+    return parser
+
+
+def hand_pose(squeeze_axis_H, rpy_deg=None) -> RigidTransform:
+    """Pose of the hand frame H in the world.
+
+    With ``rpy_deg`` None the finger plane is vertical and the squeeze axis points straight down
+    (along gravity), as in the paper; otherwise the palm's roll-pitch-yaw in degrees.
+    """
+    if rpy_deg is not None:
+        return RigidTransform(RollPitchYaw(np.deg2rad(rpy_deg)), np.zeros(3))
+    n = np.array([squeeze_axis_H[0], squeeze_axis_H[1], 0.0])
+    z = np.array([0.0, 0.0, 1.0])
+    basis_H = np.column_stack([np.cross(z, n), n, z])
+    # n -> -z_W (down), z_H -> y_W (horizontal plane normal), hence z x n -> -x_W.
+    basis_W = np.array([[-1.0, 0, 0], [0, 0, 1], [0, -1, 0]])
+    return RigidTransform(RotationMatrix(basis_W @ basis_H.T), np.zeros(3))
+
+
+def add_finger(plant: MultibodyPlant, X_WH: RigidTransform):
+    """Adds the finger URDF to ``plant``, palm welded to the world at ``X_WH``."""
+    (finger,) = make_parser(plant).AddModelsFromUrl(FINGER_URL)
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("palm", finger), X_WH)
+    return finger
+
+
+def make_finger_plant(X_WH: RigidTransform) -> MultibodyPlant:
+    """The robot-only plant (finger welded to the world), finalized: the controller's and observer's model."""
+    plant = MultibodyPlant(time_step=0.0)
+    add_finger(plant, X_WH)
+    plant.Finalize()
+    return plant
+
+
+@dataclass(frozen=True)
+class FingerGeometry:
+    """Planar geometry of the finger, measured from a plant so that it cannot drift from the URDF.
+
+    Attributes:
+        base: position of the MCP flexion axis in H, m (2,).
+        lengths: segment lengths L1, L2, L3, m (3,).
+        lower, upper: joint limits, rad (3,).
+        effort: actuator effort limits, N·m (3,).
+    """
+
+    base: np.ndarray
+    lengths: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    effort: np.ndarray
+
+    @staticmethod
+    def from_plant(plant: MultibodyPlant) -> "FingerGeometry":
+        context = plant.CreateDefaultContext()
+        plant.SetPositions(context, np.zeros(plant.num_positions()))
+        palm = plant.GetFrameByName("palm")
+        frames = [plant.GetJointByName(j).frame_on_child() for j in JOINTS]
+        frames.append(plant.GetFrameByName("fingertip"))
+        points = []
+        for frame in frames:
+            X_HF = plant.CalcRelativeTransform(context, palm, frame)
+            points.append(X_HF.translation())
+        points = np.array(points)
+        if not np.allclose(points[:, 2], points[0, 2]):
+            raise ValueError("finger model is not planar in the palm's x-y plane")
+        for j in JOINTS:
+            joint = plant.GetJointByName(j)
+            axis_H = plant.CalcRelativeTransform(context, palm, joint.frame_on_parent()).rotation() @ joint.revolute_axis()
+            if not np.allclose(axis_H, [0, 0, 1]):
+                raise ValueError(f"joint '{j}' axis is not the palm's z axis")
+        joints = [plant.GetJointByName(j) for j in JOINTS]
+        return FingerGeometry(
+            base=points[0, :2],
+            lengths=np.linalg.norm(np.diff(points[:, :2], axis=0), axis=1),
+            lower=np.array([j.position_lower_limits()[0] for j in joints]),
+            upper=np.array([j.position_upper_limits()[0] for j in joints]),
+            effort=np.array([plant.GetJointActuatorByName(j + "_motor").effort_limit() for j in JOINTS]),
+        )
+
+
+def link_angles(q):
+    """Absolute angles of the three segments in H: q1, q1+q2, q1+q2+q3."""
+    return np.cumsum(q)
+
+
+def forward_kinematics(q, geometry: FingerGeometry):
+    """Fingertip position in H, m (eq. 2-3)."""
+    theta = link_angles(q)
+    return geometry.base + geometry.lengths @ np.column_stack([np.cos(theta), np.sin(theta)])
+
+
+def planar_jacobian(q, geometry: FingerGeometry):
+    """d(fingertip position)/dq, 2x3: column j sums the segments from joint j outwards."""
+    theta = link_angles(q)
+    segments = geometry.lengths[:, None] * np.column_stack([-np.sin(theta), np.cos(theta)])
+    return np.cumsum(segments[::-1], axis=0)[::-1].T
+
+
+def squeeze_axis(q):
+    """Unit pad normal of the distal segment in H: the direction the fingertip presses the object."""
+    pitch = np.sum(q)
+    return np.array([-np.sin(pitch), np.cos(pitch)])
+
+
+def inverse_kinematics(tip, pitch, geometry: FingerGeometry):
+    """Closed-form IK with the paper's constraint q1+q2+q3 = pitch (eq. 4), curled (q2 >= 0) branch.
+
+    Raises:
+        ValueError: if the point is out of reach or the solution violates a joint limit.
+    """
+    L1, L2, L3 = geometry.lengths
+    w = np.asarray(tip) - geometry.base - L3 * np.array([np.cos(pitch), np.sin(pitch)])
+    c2 = (w @ w - L1**2 - L2**2) / (2 * L1 * L2)
+    if abs(c2) > 1.0:
+        raise ValueError(f"fingertip target {np.round(np.asarray(tip) * 1e3, 1)} mm is out of the finger's reach")
+    q2 = np.arccos(c2)
+    q1 = np.arctan2(w[1], w[0]) - np.arctan2(L2 * np.sin(q2), L1 + L2 * c2)
+    q = np.array([q1, q2, pitch - q1 - q2])
+    for name, qi, lo, hi in zip(JOINTS, q, geometry.lower, geometry.upper):
+        if not lo <= qi <= hi:
+            raise ValueError(f"fingertip target needs joint '{name}' at {qi:.3f} rad, outside its limits [{lo:.3f}, {hi:.3f}]")
+    return q
+
+
+class FingerDynamics:
+    """The terms of the momentum observer, from a MultibodyPlant (no hand-derived dynamics).
+
+    With p = M(q) v, the plant obeys ṗ = τ + Cᵀ(q,v) v − g(q) + τ_ext (Drake: τ_g = −g).
+    """
+
+    def __init__(self, plant: MultibodyPlant):
+        self._plant = plant
+        self._context = plant.CreateDefaultContext()
+        # Converted once: Cᵀv = ∂T/∂q with T the kinetic energy, by forward-mode AutoDiff.
+        self._plant_ad = plant.ToAutoDiffXd()
+        self._context_ad = self._plant_ad.CreateDefaultContext()
+        self._tip = plant.GetFrameByName("fingertip")
+        self._palm = plant.GetFrameByName("palm")
+
+    def momentum(self, q, v):
+        """Generalized momentum M(q) v, N·m·s."""
+        self._plant.SetPositionsAndVelocities(self._context, np.concatenate([q, v]))
+        return self._plant.CalcMassMatrix(self._context) @ v
+
+    def momentum_rate_terms(self, q, v):
+        """Cᵀ(q,v) v + τ_g(q), N·m: what ṗ is, besides the motor and external torques."""
+        self._plant.SetPositionsAndVelocities(self._context, np.concatenate([q, v]))
+        tau_g = self._plant.CalcGravityGeneralizedForces(self._context)
+        self._plant_ad.SetPositions(self._context_ad, InitializeAutoDiff(np.asarray(q, float)))
+        self._plant_ad.SetVelocities(self._context_ad, np.asarray(v, float).astype(object))
+        ct_v = self._plant_ad.CalcKineticEnergy(self._context_ad).derivatives()
+        return ct_v + tau_g
+
+    def tip_jacobian(self, q):
+        """Translational Jacobian of the fingertip in the finger plane (x, y of H), m/rad, 2x3."""
+        self._plant.SetPositions(self._context, q)
+        J = self._plant.CalcJacobianTranslationalVelocity(
+            self._context, JacobianWrtVariable.kV, self._tip, np.zeros(3), self._palm, self._palm
+        )
+        return J[:2]
+
+
+def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, time_step=1e-3):
+    """The simulated finger block: plant of finger and frozen thumb, spring-contact object, actuators.
+
+    Args:
+        X_WH: hand pose in the world.
+        contact_configuration: joint angles at which the fingertip just touches the object, rad.
+        stiffness: object stiffness K, N/m.
+        diameter: object diameter, m: the thumb pad is welded this far along the squeeze axis.
+        time_step: the plant's discrete step, s.
+
+    Returns:
+        (diagram, plant): the block (ports as in the module docstring) and its plant.
+    """
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=time_step)
+    finger = add_finger(plant, X_WH)
+    q0 = np.asarray(contact_configuration, float)
+    geometry_plant = make_finger_plant(X_WH)
+    geometry = FingerGeometry.from_plant(geometry_plant)
+    tip_H = forward_kinematics(q0, geometry)
+    n_H = squeeze_axis(q0)
+    (thumb,) = make_parser(plant).AddModelsFromUrl(THUMB_URL)
+    R_HT = RotationMatrix(np.array([[n_H[0], -n_H[1], 0], [n_H[1], n_H[0], 0], [0, 0, 1.0]]))
+    X_HT = RigidTransform(R_HT, np.append(tip_H + diameter * n_H, 0.0))
+    plant.WeldFrames(plant.GetFrameByName("palm", finger), plant.GetFrameByName("thumb", thumb), X_HT)
+    plant.Finalize()
+    plant.SetDefaultPositions(finger, q0)
+
+    effort = geometry.effort
+    saturation = builder.AddNamedSystem("actuator_saturation", Saturation(-effort, effort))
+    builder.Connect(saturation.get_output_port(), plant.get_actuation_input_port(finger))
+
+    tip = plant.GetFrameByName("fingertip", finger)
+    R_WH = X_WH.rotation()
+    spring = builder.AddNamedSystem(
+        "spring_object",
+        SpringContact(
+            stiffness=stiffness,
+            body_index=tip.body().index(),
+            p_BTip=tip.GetFixedPoseInBodyFrame().translation(),
+            p_WContact=X_WH @ np.append(tip_H, 0.0),
+            squeeze_axis_W=R_WH @ np.append(n_H, 0.0),
+        ),
+    )
+    builder.Connect(plant.get_body_poses_output_port(), spring.get_input_port())
+    builder.Connect(spring.GetOutputPort("spatial_force"), plant.get_applied_spatial_force_input_port())
+
+    builder.ExportInput(saturation.get_input_port(), "actuation")
+    builder.ExportOutput(plant.get_state_output_port(finger), "state")
+    builder.ExportOutput(saturation.get_output_port(), "torque_measured")
+    builder.ExportOutput(spring.GetOutputPort("contact_force"), "true_contact_force")
+    builder.ExportOutput(spring.GetOutputPort("deformation"), "true_deformation")
+    diagram = builder.Build()
+    diagram.set_name("simulated_finger")
+    return diagram, plant

@@ -1,0 +1,90 @@
+"""Generalized-momentum disturbance observer: external joint torque and fingertip force.
+
+With p = M(q) v the finger obeys ṗ = τ + Cᵀ(q,v) v − g(q) + τ_ext. The residual
+r = K_O [p − p(0) − ∫(τ + Cᵀv − g + r) dt] is a first-order low-pass of τ_ext (ṙ = K_O(τ_ext − r)).
+Discretised at the control period h, with the model terms integrated by the trapezoid rule (τ, as
+measured at a tick, is the torque held over the tick just ended):
+
+    r_k = (1 − K_O h) r_{k−1} + K_O [p_k − p_{k−1} − h τ_k − h (β_k + β_{k−1})/2],   β = Cᵀv − g.
+
+The fingertip force is F = pinv(Jᵀ) r. The seed paper's eq. (12) writes C q̇ and eq. (14) J⁻¹; these
+are the correct forms.
+
+    @system
+    name: MomentumObserver
+    input_ports:
+    - state
+    - torque_measured
+    output_ports:
+    - external_torque
+    - tip_force
+"""
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from drake_leap.finger import FingerDynamics
+
+
+def observer_step(r, momentum, momentum_prev, torque, beta, beta_prev, gain, period):
+    """One update of the momentum residual r (external joint torque estimate), N·m."""
+    a = gain * period
+    return (1.0 - a) * r + gain * (momentum - momentum_prev - period * (torque + 0.5 * (beta + beta_prev)))
+
+
+def tip_force(external_torque, jacobian):
+    """Fingertip force in the finger plane from joint torques, N: F = pinv(Jᵀ) τ."""
+    return np.linalg.pinv(jacobian.T) @ external_torque
+
+
+def check_observer_gain(gain, period):
+    if not (gain > 0 and gain * period < 2.0):
+        raise ValueError(f"observer gain must be in (0, {2.0 / period:g}) 1/s at this rate, got {gain:g}")
+
+
+class MomentumObserver(LeafSystem):
+    """Discrete momentum observer at the control rate, reading only the finger block's contract ports.
+
+    Ports:
+        state (input): [q, v], rad, rad/s (6).
+        torque_measured (input): motor torques applied, N·m (3).
+        external_torque (output): τ̂_ext, N·m (3).
+        tip_force (output): force of the environment on the fingertip, in the finger plane (x, y of the
+            hand frame), N (2).
+    """
+
+    def __init__(self, plant, *, gain, period):
+        super().__init__()
+        check_observer_gain(gain, period)
+        self._dynamics = FingerDynamics(plant)
+        self._gain, self._period = float(gain), float(period)
+        self._state = self.DeclareVectorInputPort("state", 6)
+        self._torque = self.DeclareVectorInputPort("torque_measured", 3)
+        self._r = self.DeclareDiscreteState(3)
+        self._force = self.DeclareDiscreteState(2)
+        self._memory = self.DeclareDiscreteState(6)  # momentum and β at the previous tick
+        self.DeclareStateOutputPort("external_torque", self._r)
+        self.DeclareStateOutputPort("tip_force", self._force)
+        self.DeclareInitializationDiscreteUpdateEvent(self._latch)
+        # First update one period in: the residual integrates over whole ticks only.
+        self.DeclarePeriodicDiscreteUpdateEvent(period, period, self._update)
+
+    def _terms(self, context):
+        x = self._state.Eval(context)
+        q, v = x[:3], x[3:]
+        return q, self._dynamics.momentum(q, v), self._dynamics.momentum_rate_terms(q, v)
+
+    def _latch(self, context, state):
+        _, p, beta = self._terms(context)
+        state.get_mutable_vector(self._memory).SetFromVector(np.concatenate([p, beta]))
+
+    def _update(self, context, state):
+        q, p, beta = self._terms(context)
+        memory = context.get_discrete_state(self._memory).value()
+        r = observer_step(
+            context.get_discrete_state(self._r).value(), p, memory[:3], self._torque.Eval(context),
+            beta, memory[3:], self._gain, self._period,
+        )
+        state.get_mutable_vector(self._r).SetFromVector(r)
+        state.get_mutable_vector(self._force).SetFromVector(tip_force(r, self._dynamics.tip_jacobian(q)))
+        state.get_mutable_vector(self._memory).SetFromVector(np.concatenate([p, beta]))

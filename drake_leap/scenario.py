@@ -1,0 +1,259 @@
+"""The scenario (what to press, how, with which gains) and the one factory that wires the diagram.
+
+The finger block is the one swappable part: ``make_diagram(scenario)`` builds the simulated finger,
+``make_diagram(scenario, finger=block)`` wires any block with the same ports (DESIGN.md's contract).
+"""
+
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from typing import List, Optional
+
+import numpy as np
+from pydrake.common.yaml import yaml_load_typed
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput
+
+from drake_leap.controller import make_controller
+from drake_leap.estimator import StiffnessEstimator, check_forgetting
+from drake_leap.finger import FingerGeometry, hand_pose, make_finger_plant, make_simulated_finger, squeeze_axis
+from drake_leap.observer import MomentumObserver, check_observer_gain
+from drake_leap.spring_object import SpringObject, lookup_object
+from drake_leap.trajectory import SqueezeTrajectory, check_reachable
+
+DEFAULT_DIAMETER_MM = 50.0
+SETTLE_TOLERANCE = 0.02
+
+
+@dataclass
+class Scenario:
+    """One squeeze-and-estimate trial. Lengths in mm and stiffness in N/mm, as the paper reports them.
+
+    Attributes:
+        object: a Table I object (lemon, mango, orange, potato, tomato, sponge_ball).
+        stiffness_n_per_mm: a custom object's stiffness; overrides ``object`` (reported as "custom").
+        diameter_mm: a custom object's diameter (default 50 mm).
+        depth_mm: commanded deformation, mm.
+        duration_s: time of the cubic press, s; then held for ``hold_s``.
+        rate_hz: control, observer and estimator rate, Hz.
+        forgetting: RLS forgetting factor λ, in (0, 1].
+        observer_gain: K_O, 1/s (K_O / rate < 2).
+        kp, kd: gains of the feedback-linearised loop, 1/s² and 1/s.
+        compensation: subtract the observed external torque in the controller (eq. 9).
+        contact_configuration_rad: joint angles at first contact; their sum is held during the press.
+        hand_rpy_deg: palm orientation in the world; None presses straight down along gravity.
+        plant_time_step_s: the simulated plant's discrete step, s.
+    """
+
+    object: Optional[str] = "mango"
+    stiffness_n_per_mm: Optional[float] = None
+    diameter_mm: Optional[float] = None
+    depth_mm: float = 5.0
+    duration_s: float = 4.0
+    hold_s: float = 1.0
+    rate_hz: float = 50.0
+    forgetting: float = 0.5
+    observer_gain: float = 25.0
+    kp: float = 400.0
+    kd: float = 40.0
+    compensation: bool = True
+    contact_configuration_rad: List[float] = field(default_factory=lambda: [0.4, 0.5, 0.4])
+    hand_rpy_deg: Optional[List[float]] = None
+    plant_time_step_s: float = 1e-3
+
+    @property
+    def period(self):
+        return 1.0 / self.rate_hz
+
+    @property
+    def end_time(self):
+        return self.duration_s + self.hold_s
+
+    def target(self) -> SpringObject:
+        """The object pressed (its name, true stiffness and diameter)."""
+        if self.stiffness_n_per_mm is not None:
+            k = self.stiffness_n_per_mm
+            if not (isinstance(k, (int, float)) and math.isfinite(k) and k > 0):
+                raise ValueError(f"stiffness must be a positive number of N/mm, got {k}")
+            return SpringObject("custom", float(k), self.diameter_mm or DEFAULT_DIAMETER_MM)
+        if self.object is None:
+            raise ValueError("give an object or a stiffness")
+        obj = lookup_object(self.object)
+        return SpringObject(obj.name, obj.stiffness_n_per_mm, self.diameter_mm or obj.diameter_mm, obj.paper_estimate_n_per_mm)
+
+    def validate(self):
+        """Raises ValueError naming the first bad value."""
+        def positive(name, value):
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be positive, got {value:g}")
+
+        target = self.target()
+        positive("rate", self.rate_hz)
+        positive("duration", self.duration_s)
+        positive("depth", self.depth_mm)
+        positive("diameter", target.diameter_mm)
+        positive("plant time step", self.plant_time_step_s)
+        if not (math.isfinite(self.hold_s) and self.hold_s >= 0):
+            raise ValueError(f"hold must be zero or positive, got {self.hold_s:g}")
+        check_forgetting(self.forgetting)
+        check_observer_gain(self.observer_gain, self.period)
+        if self.depth_mm >= target.diameter_mm:
+            raise ValueError(f"depth {self.depth_mm:g} mm is not less than the object's diameter {target.diameter_mm:g} mm")
+        if len(self.contact_configuration_rad) != 3:
+            raise ValueError("contact configuration needs 3 joint angles")
+        check_reachable(self.contact_configuration_rad, self.depth_mm * 1e-3, self.geometry())
+        return target
+
+    def hand_pose(self):
+        return hand_pose(squeeze_axis(self.contact_configuration_rad), self.hand_rpy_deg)
+
+    def geometry(self):
+        return FingerGeometry.from_plant(make_finger_plant(self.hand_pose()))
+
+
+def load_scenario(filename) -> Scenario:
+    """A scenario from a YAML file (Drake's typed loader; missing keys keep their defaults)."""
+    return yaml_load_typed(schema=Scenario, filename=str(filename))
+
+
+@dataclass
+class Station:
+    """The built diagram and the handles a user needs.
+
+    ``diagram`` exports the finger block's ports (``state``, ``torque_measured`` and, in simulation,
+    ``true_contact_force``, ``true_deformation``) and the estimation chain's (``external_torque``,
+    ``tip_force``, ``stiffness`` in N/m, ``covariance``, ``deformation`` in m). ``loggers`` maps the same
+    names to VectorLogSinks sampled at the control rate.
+    """
+
+    scenario: Scenario
+    target: SpringObject
+    diagram: object
+    loggers: dict
+
+    def logs(self, context):
+        """Time series recorded so far: {"time": (N,), name: (N, size)}."""
+        out = {}
+        for name, logger in self.loggers.items():
+            log = logger.FindLog(context)
+            out["time"] = log.sample_times()
+            out[name] = log.data().T
+        return out
+
+
+def make_diagram(scenario: Scenario, finger=None) -> Station:
+    """Builds the whole diagram for ``scenario``; ``finger`` swaps in another finger block (hardware)."""
+    target = scenario.validate()
+    X_WH = scenario.hand_pose()
+    plant = make_finger_plant(X_WH)
+    geometry = FingerGeometry.from_plant(plant)
+    q0 = np.asarray(scenario.contact_configuration_rad, float)
+    h = scenario.period
+
+    builder = DiagramBuilder()
+    if finger is None:
+        finger, _ = make_simulated_finger(
+            X_WH=X_WH, contact_configuration=q0, stiffness=target.stiffness,
+            diameter=target.diameter_mm * 1e-3, time_step=scenario.plant_time_step_s,
+        )
+    finger = builder.AddSystem(finger)
+    trajectory = builder.AddNamedSystem(
+        "squeeze_trajectory",
+        SqueezeTrajectory(contact_configuration=q0, depth=scenario.depth_mm * 1e-3, duration=scenario.duration_s, geometry=geometry),
+    )
+    controller = builder.AddSystem(
+        make_controller(plant, kp=scenario.kp, kd=scenario.kd, compensation=scenario.compensation, effort=geometry.effort, period=h)
+    )
+    observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(plant, gain=scenario.observer_gain, period=h))
+    estimator = builder.AddNamedSystem(
+        "stiffness_estimator",
+        StiffnessEstimator(contact_configuration=q0, geometry=geometry, forgetting=scenario.forgetting,
+                           observer_gain=scenario.observer_gain, period=h),
+    )
+
+    state, torque = finger.GetOutputPort("state"), finger.GetOutputPort("torque_measured")
+    builder.Connect(trajectory.GetOutputPort("desired_state"), controller.GetInputPort("desired_state"))
+    builder.Connect(trajectory.GetOutputPort("desired_acceleration"), controller.GetInputPort("desired_acceleration"))
+    builder.Connect(state, controller.GetInputPort("state"))
+    builder.Connect(controller.GetOutputPort("actuation"), finger.GetInputPort("actuation"))
+    builder.Connect(state, observer.GetInputPort("state"))
+    builder.Connect(torque, observer.GetInputPort("torque_measured"))
+    builder.Connect(observer.GetOutputPort("external_torque"), controller.GetInputPort("external_torque"))
+    builder.Connect(state, estimator.GetInputPort("state"))
+    builder.Connect(observer.GetOutputPort("tip_force"), estimator.GetInputPort("tip_force"))
+
+    outputs = {"state": state, "torque_measured": torque}
+    for name in ("true_contact_force", "true_deformation"):
+        if finger.HasOutputPort(name):
+            outputs[name] = finger.GetOutputPort(name)
+    for name in ("external_torque", "tip_force"):
+        outputs[name] = observer.GetOutputPort(name)
+    for name in ("stiffness", "covariance", "deformation"):
+        outputs[name] = estimator.GetOutputPort(name)
+    loggers = {}
+    for name, port in outputs.items():
+        builder.ExportOutput(port, name)
+        loggers[name] = LogVectorOutput(port, builder, h)
+    diagram = builder.Build()
+    diagram.set_name("stiffness_perception")
+    return Station(scenario, target, diagram, loggers)
+
+
+def settle(times, estimates, deformation, true_stiffness, tolerance=SETTLE_TOLERANCE):
+    """First moment after contact from which the estimate stays within ``tolerance`` of the truth.
+
+    Returns:
+        (seconds after contact, deformation then) or (None, None) if it never settles.
+    """
+    in_contact = np.flatnonzero(deformation > 0)
+    if in_contact.size == 0:
+        return None, None
+    contact = in_contact[0]
+    bad = np.flatnonzero(np.abs(estimates[contact:] - true_stiffness) > tolerance * true_stiffness)
+    first_good = contact + (bad[-1] + 1 if bad.size else 0)
+    if first_good >= len(times):
+        return None, None
+    return float(times[first_good] - times[contact]), float(deformation[first_good])
+
+
+def summarize(station: Station, logs, final_stiffness, wall_time):
+    """The result of a trial as a JSON-ready dict (stiffness in N/mm, lengths in mm)."""
+    target = station.target
+    k_true = target.stiffness_n_per_mm
+    k_est = final_stiffness * 1e-3
+    x = logs["deformation"][:, 0]
+    t_settle, x_settle = settle(logs["time"], logs["stiffness"][:, 0] * 1e-3, x, k_true)
+    s = station.scenario
+    return {
+        "object": target.name,
+        "true_stiffness_n_per_mm": k_true,
+        "estimated_stiffness_n_per_mm": k_est,
+        "error_percent": 100.0 * (k_est - k_true) / k_true,
+        "max_deformation_mm": float(np.max(x) * 1e3),
+        "settle_time_s": t_settle,
+        "settle_deformation_mm": None if x_settle is None else x_settle * 1e3,
+        "wall_time_s": wall_time,
+        "depth_mm": s.depth_mm,
+        "duration_s": s.duration_s,
+        "rate_hz": s.rate_hz,
+        "forgetting": s.forgetting,
+        "observer_gain": s.observer_gain,
+        "compensation": s.compensation,
+    }
+
+
+def simulate(scenario: Scenario):
+    """Runs one simulated trial; returns (summary dict, logs dict)."""
+    start = time.perf_counter()
+    station = make_diagram(scenario)
+    simulator = Simulator(station.diagram)
+    simulator.AdvanceTo(scenario.end_time)
+    context = simulator.get_context()
+    logs = station.logs(context)
+    final = station.diagram.GetOutputPort("stiffness").Eval(context)[0]
+    return summarize(station, logs, final, time.perf_counter() - start), logs
+
+
+def scenario_dict(scenario: Scenario):
+    return asdict(scenario)
