@@ -47,10 +47,11 @@ def make_controller(plant, *, kp, kd, compensation, effort, period):
     compensate = builder.AddNamedSystem("compensation", Gain(-1.0 if compensation else 0.0, n))
     adder = builder.AddSystem(Adder(2, n))
     saturation = builder.AddNamedSystem("torque_limit", Saturation(-np.asarray(effort), np.asarray(effort)))
-    hold = builder.AddNamedSystem("zero_order_hold", ZeroOrderHold(period, n))
     builder.Connect(idc.get_output_port_control(), adder.get_input_port(0))
     builder.Connect(compensate.get_output_port(), adder.get_input_port(1))
     builder.Connect(adder.get_output_port(), saturation.get_input_port())
+    # Sampled once per control tick and held, as on the motors; between ticks nothing upstream runs.
+    hold = builder.AddNamedSystem("zero_order_hold", ZeroOrderHold(period, n))
     builder.Connect(saturation.get_output_port(), hold.get_input_port())
     builder.ExportInput(idc.get_input_port_estimated_state(), "state")
     builder.ExportInput(idc.get_input_port_desired_state(), "desired_state")

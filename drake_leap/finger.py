@@ -24,7 +24,7 @@ import numpy as np
 from pydrake.autodiffutils import InitializeAutoDiff
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, DiscreteContactApproximation, MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Saturation
@@ -179,27 +179,18 @@ class FingerDynamics:
         self._tip = plant.GetFrameByName("fingertip")
         self._palm = plant.GetFrameByName("palm")
 
-    def momentum(self, q, v):
-        """Generalized momentum M(q) v, N·m·s."""
-        self._plant.SetPositionsAndVelocities(self._context, np.concatenate([q, v]))
-        return self._plant.CalcMassMatrix(self._context) @ v
-
-    def momentum_rate_terms(self, q, v):
-        """Cᵀ(q,v) v + τ_g(q), N·m: what ṗ is, besides the motor and external torques."""
-        self._plant.SetPositionsAndVelocities(self._context, np.concatenate([q, v]))
-        tau_g = self._plant.CalcGravityGeneralizedForces(self._context)
+    def terms(self, q, v):
+        """(p, β, J) at (q, v): momentum M(q)v, N·m·s; β = Cᵀ(q,v)v + τ_g(q), N·m, what ṗ is besides
+        the motor and external torques; fingertip Jacobian in the finger plane (x, y of H), m/rad, 2x3."""
+        plant, context = self._plant, self._context
+        plant.SetPositionsAndVelocities(context, np.concatenate([q, v]))
+        p = plant.CalcMassMatrix(context) @ v
         self._plant_ad.SetPositions(self._context_ad, InitializeAutoDiff(np.asarray(q, float)))
         self._plant_ad.SetVelocities(self._context_ad, np.asarray(v, float).astype(object))
         ct_v = self._plant_ad.CalcKineticEnergy(self._context_ad).derivatives()
-        return ct_v + tau_g
-
-    def tip_jacobian(self, q):
-        """Translational Jacobian of the fingertip in the finger plane (x, y of H), m/rad, 2x3."""
-        self._plant.SetPositions(self._context, q)
-        J = self._plant.CalcJacobianTranslationalVelocity(
-            self._context, JacobianWrtVariable.kV, self._tip, np.zeros(3), self._palm, self._palm
-        )
-        return J[:2]
+        beta = ct_v + plant.CalcGravityGeneralizedForces(context)
+        J = plant.CalcJacobianTranslationalVelocity(context, JacobianWrtVariable.kV, self._tip, np.zeros(3), self._palm, self._palm)
+        return p, beta, J[:2]
 
 
 def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, time_step=1e-3):
@@ -217,6 +208,9 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, t
     """
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=time_step)
+    # No contact geometry touches here (the object is a force element), so the cheaper TAMSI solver
+    # serves; it keeps joint limits as stiff penalties. Measured 4x faster per step than SAP.
+    plant.set_discrete_contact_approximation(DiscreteContactApproximation.kTamsi)
     finger = add_finger(plant, X_WH)
     q0 = np.asarray(contact_configuration, float)
     geometry_plant = make_finger_plant(X_WH)

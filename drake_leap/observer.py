@@ -33,8 +33,8 @@ def observer_step(r, momentum, momentum_prev, torque, beta, beta_prev, gain, per
 
 
 def tip_force(external_torque, jacobian):
-    """Fingertip force in the finger plane from joint torques, N: F = pinv(Jᵀ) τ."""
-    return np.linalg.pinv(jacobian.T) @ external_torque
+    """Fingertip force in the finger plane from joint torques, N: F = pinv(Jᵀ) τ = (J Jᵀ)⁻¹ J τ."""
+    return np.linalg.solve(jacobian @ jacobian.T, jacobian @ external_torque)
 
 
 def check_observer_gain(gain, period):
@@ -71,20 +71,19 @@ class MomentumObserver(LeafSystem):
 
     def _terms(self, context):
         x = self._state.Eval(context)
-        q, v = x[:3], x[3:]
-        return q, self._dynamics.momentum(q, v), self._dynamics.momentum_rate_terms(q, v)
+        return self._dynamics.terms(x[:3], x[3:])
 
     def _latch(self, context, state):
-        _, p, beta = self._terms(context)
+        p, beta, _ = self._terms(context)
         state.get_mutable_vector(self._memory).SetFromVector(np.concatenate([p, beta]))
 
     def _update(self, context, state):
-        q, p, beta = self._terms(context)
+        p, beta, J = self._terms(context)
         memory = context.get_discrete_state(self._memory).value()
         r = observer_step(
             context.get_discrete_state(self._r).value(), p, memory[:3], self._torque.Eval(context),
             beta, memory[3:], self._gain, self._period,
         )
         state.get_mutable_vector(self._r).SetFromVector(r)
-        state.get_mutable_vector(self._force).SetFromVector(tip_force(r, self._dynamics.tip_jacobian(q)))
+        state.get_mutable_vector(self._force).SetFromVector(tip_force(r, J))
         state.get_mutable_vector(self._memory).SetFromVector(np.concatenate([p, beta]))

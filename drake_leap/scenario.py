@@ -11,16 +11,17 @@ from typing import List, Optional
 
 import numpy as np
 from pydrake.common.yaml import yaml_load_typed
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
 from drake_leap.controller import make_controller
 from drake_leap.estimator import StiffnessEstimator, check_forgetting
 from drake_leap.finger import FingerGeometry, hand_pose, make_finger_plant, make_simulated_finger, squeeze_axis
+from drake_leap.runlog import log_table, write_log
 from drake_leap.observer import MomentumObserver, check_observer_gain
 from drake_leap.spring_object import SpringObject, lookup_object
-from drake_leap.trajectory import SqueezeTrajectory, check_reachable
+from drake_leap.trajectory import check_reachable, make_squeeze_trajectory
 
 DEFAULT_DIAMETER_MM = 50.0
 SETTLE_TOLERANCE = 0.02
@@ -60,7 +61,7 @@ class Scenario:
     compensation: bool = True
     contact_configuration_rad: List[float] = field(default_factory=lambda: [0.4, 0.5, 0.4])
     hand_rpy_deg: Optional[List[float]] = None
-    plant_time_step_s: float = 1e-3
+    plant_time_step_s: float = 2e-3
 
     @property
     def period(self):
@@ -132,6 +133,11 @@ class Station:
     diagram: object
     loggers: dict
 
+    @property
+    def squeeze_axis(self):
+        """The squeeze axis in the finger plane of the hand frame (unit 2-vector)."""
+        return squeeze_axis(self.scenario.contact_configuration_rad)
+
     def logs(self, context):
         """Time series recorded so far: {"time": (N,), name: (N, size)}."""
         out = {}
@@ -158,9 +164,9 @@ def make_diagram(scenario: Scenario, finger=None) -> Station:
             diameter=target.diameter_mm * 1e-3, time_step=scenario.plant_time_step_s,
         )
     finger = builder.AddSystem(finger)
-    trajectory = builder.AddNamedSystem(
-        "squeeze_trajectory",
-        SqueezeTrajectory(contact_configuration=q0, depth=scenario.depth_mm * 1e-3, duration=scenario.duration_s, geometry=geometry),
+    trajectory = builder.AddSystem(
+        make_squeeze_trajectory(contact_configuration=q0, depth=scenario.depth_mm * 1e-3, duration=scenario.duration_s,
+                                hold=scenario.hold_s, geometry=geometry, knot_period=h)
     )
     controller = builder.AddSystem(
         make_controller(plant, kp=scenario.kp, kd=scenario.kd, compensation=scenario.compensation, effort=geometry.effort, period=h)
@@ -243,17 +249,34 @@ def summarize(station: Station, logs, final_stiffness, wall_time):
     }
 
 
-def simulate(scenario: Scenario):
-    """Runs one simulated trial; returns (summary dict, logs dict)."""
+def make_simulator(station: Station) -> Simulator:
+    """A simulator for the station. Explicit Euler: the only continuous state is the
+    InverseDynamicsController's PID integral, unused (Ki = 0), so error control would only cost time."""
+    simulator = Simulator(station.diagram)
+    ResetIntegratorFromFlags(simulator, "explicit_euler", station.scenario.period)
+    return simulator
+
+
+def simulate(scenario: Scenario, log_path=None):
+    """Runs one simulated trial.
+
+    Args:
+        scenario: the trial.
+        log_path: if given, the CSV run log is written there, also when the run stops on an error or
+            Ctrl-C (with what was recorded up to then).
+
+    Returns:
+        (summary dict, logs dict, station).
+    """
     start = time.perf_counter()
     station = make_diagram(scenario)
-    simulator = Simulator(station.diagram)
-    simulator.AdvanceTo(scenario.end_time)
+    simulator = make_simulator(station)
     context = simulator.get_context()
-    logs = station.logs(context)
+    try:
+        simulator.AdvanceTo(scenario.end_time)
+    finally:
+        logs = station.logs(context)
+        if log_path is not None:
+            write_log(log_path, log_table(logs, station.squeeze_axis), asdict(scenario))
     final = station.diagram.GetOutputPort("stiffness").Eval(context)[0]
-    return summarize(station, logs, final, time.perf_counter() - start), logs
-
-
-def scenario_dict(scenario: Scenario):
-    return asdict(scenario)
+    return summarize(station, logs, final, time.perf_counter() - start), logs, station

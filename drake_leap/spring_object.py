@@ -78,10 +78,13 @@ class SpringContact(LeafSystem):
     def __init__(self, *, stiffness, body_index, p_BTip, p_WContact, squeeze_axis_W):
         super().__init__()
         self._K = float(stiffness)
-        self._body_index = body_index
+        self._body = int(body_index)
         self._p_BTip = np.asarray(p_BTip, float)
-        self._p_WContact = np.asarray(p_WContact, float)
         self._n_W = np.asarray(squeeze_axis_W, float)
+        self._n_dot_contact = float(self._n_W @ np.asarray(p_WContact, float))
+        self._force = ExternallyAppliedSpatialForce()  # reused: only its force changes per step
+        self._force.body_index = body_index
+        self._force.p_BoBq_B = self._p_BTip
         self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
         self.DeclareAbstractOutputPort(
             "spatial_force", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]), self._calc_spatial_force
@@ -90,13 +93,10 @@ class SpringContact(LeafSystem):
         self.DeclareVectorOutputPort("deformation", 1, lambda c, out: out.SetAtIndex(0, self._deformation(c)))
 
     def _deformation(self, context):
-        X_WB = self._poses.Eval(context)[int(self._body_index)]
-        return float(self._n_W @ (X_WB @ self._p_BTip - self._p_WContact))
+        X_WB = self._poses.Eval(context)[self._body]
+        return float(self._n_W @ X_WB.multiply(self._p_BTip)) - self._n_dot_contact
 
     def _calc_spatial_force(self, context, output):
-        force = ExternallyAppliedSpatialForce()
-        force.body_index = self._body_index
-        force.p_BoBq_B = self._p_BTip
         f = spring_force(self._K, self._deformation(context))
-        force.F_Bq_W = SpatialForce(np.zeros(3), -f * self._n_W)
-        output.set_value([force])
+        self._force.F_Bq_W = SpatialForce(np.zeros(3), -f * self._n_W)
+        output.set_value([self._force])

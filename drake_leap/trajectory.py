@@ -1,14 +1,16 @@
 """The squeeze: a cubic task-space press along the squeeze axis, then a hold, in joint space by closed-form IK.
 
     @system
-    name: SqueezeTrajectory
+    name: squeeze_trajectory
     output_ports:
     - desired_state
     - desired_acceleration
 """
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
 
 from drake_leap.finger import FingerGeometry, forward_kinematics, inverse_kinematics, link_angles, planar_jacobian, squeeze_axis
 
@@ -47,24 +49,34 @@ def check_reachable(contact_configuration, depth, geometry: FingerGeometry, samp
             raise ValueError(f"depth {depth * 1e3:g} mm is beyond the finger's reach: {e}") from None
 
 
-class SqueezeTrajectory(LeafSystem):
-    """Desired joint state and acceleration for the squeeze, from the contact configuration.
+def squeeze_trajectory(*, contact_configuration, depth, duration, hold, geometry: FingerGeometry, knot_period):
+    """Joint-space squeeze as Drake trajectories: (q(t) as a cubic Hermite through exact IK knots,
+    q̈_d(t) as a first-order hold through the exact accelerations). Knots fall on the control ticks."""
+    q0 = np.asarray(contact_configuration, float)
+    check_reachable(q0, depth, geometry)
+    tip0, n, pitch = forward_kinematics(q0, geometry), squeeze_axis(q0), float(np.sum(q0))
+    times = np.arange(0.0, duration + hold + knot_period, knot_period)
+    q, v, a = np.array(
+        [joint_reference(tip0 + s * n, sd * n, sdd * n, pitch, geometry) for s, sd, sdd in (cubic(t, depth, duration) for t in times)]
+    ).transpose(1, 2, 0)
+    return PiecewisePolynomial.CubicHermite(times, q, v), PiecewisePolynomial.FirstOrderHold(times, a)
+
+
+def make_squeeze_trajectory(**kwargs):
+    """The trajectory block: Drake TrajectorySources (C++: cheap to evaluate at every integrator step).
+
+    Args: as ``squeeze_trajectory``.
 
     Ports:
         desired_state (output): [q_d, v_d], rad and rad/s (6).
-        desired_acceleration (output): a_d, rad/s² (3).
+        desired_acceleration (output): q̈_d, rad/s² (3).
     """
-
-    def __init__(self, *, contact_configuration, depth, duration, geometry: FingerGeometry):
-        super().__init__()
-        q0 = np.asarray(contact_configuration, float)
-        check_reachable(q0, depth, geometry)
-        self._tip0, self._n, self._pitch = forward_kinematics(q0, geometry), squeeze_axis(q0), float(np.sum(q0))
-        self._depth, self._duration, self._geometry = depth, duration, geometry
-        self.DeclareVectorOutputPort("desired_state", 6, lambda c, out: out.SetFromVector(np.concatenate(self.reference(c.get_time())[:2])))
-        self.DeclareVectorOutputPort("desired_acceleration", 3, lambda c, out: out.SetFromVector(self.reference(c.get_time())[2]))
-
-    def reference(self, t):
-        """(q_d, v_d, a_d) at time t."""
-        s, sd, sdd = cubic(t, self._depth, self._duration)
-        return joint_reference(self._tip0 + s * self._n, sd * self._n, sdd * self._n, self._pitch, self._geometry)
+    positions, accelerations = squeeze_trajectory(**kwargs)
+    builder = DiagramBuilder()
+    state = builder.AddNamedSystem("desired_state", TrajectorySource(positions, output_derivative_order=1))
+    acceleration = builder.AddNamedSystem("desired_acceleration", TrajectorySource(accelerations))
+    builder.ExportOutput(state.get_output_port(), "desired_state")
+    builder.ExportOutput(acceleration.get_output_port(), "desired_acceleration")
+    diagram = builder.Build()
+    diagram.set_name("squeeze_trajectory")
+    return diagram

@@ -13,7 +13,7 @@
   which is not physical); inertias are those of slender rods, of order 1e-6..1e-5 kg m^2.
   Effort is the XL330-M288-T stall torque at 5 V (0.52 N m); velocity 8.48 rad/s.
 -->
-<robot name="leap_finger">
+<robot name="leap_finger" xmlns:drake="http://drake.mit.edu">
   <link name="palm">
     <visual>
       <origin xyz="-0.03 0 0"/>
@@ -128,16 +128,25 @@
   <transmission name="mcp_flexion_transmission">
     <type>transmission_interface/SimpleTransmission</type>
     <joint name="mcp_flexion"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>
-    <actuator name="mcp_flexion_motor"><mechanicalReduction>1</mechanicalReduction></actuator>
+    <actuator name="mcp_flexion_motor">
+      <drake:rotor_inertia value="4e-9"/>
+      <drake:gear_ratio value="288.4"/>
+    </actuator>
   </transmission>
   <transmission name="pip_transmission">
     <type>transmission_interface/SimpleTransmission</type>
     <joint name="pip"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>
-    <actuator name="pip_motor"><mechanicalReduction>1</mechanicalReduction></actuator>
+    <actuator name="pip_motor">
+      <drake:rotor_inertia value="4e-9"/>
+      <drake:gear_ratio value="288.4"/>
+    </actuator>
   </transmission>
   <transmission name="dip_transmission">
     <type>transmission_interface/SimpleTransmission</type>
     <joint name="dip"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>
-    <actuator name="dip_motor"><mechanicalReduction>1</mechanicalReduction></actuator>
+    <actuator name="dip_motor">
+      <drake:rotor_inertia value="4e-9"/>
+      <drake:gear_ratio value="288.4"/>
+    </actuator>
   </transmission>
 </robot>

@@ -1,0 +1,167 @@
+"""drake-leap: simulate the squeeze, reproduce the paper's Table II, benchmark.
+
+    drake-leap simulate --object mango [--depth 5 --duration 4 --forgetting 0.5 --rate 50] [--json] [--log run.csv]
+    drake-leap simulate --stiffness 0.05
+    drake-leap table [--json]
+    drake-leap bench [--json]
+
+Shorten a run for tests with the scenario's own options (``--duration 0.5 --hold 0``), not a test mode.
+"""
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import time
+
+from drake_leap.scenario import Scenario, load_scenario, simulate
+from drake_leap.spring_object import OBJECTS
+
+
+class _Parser(argparse.ArgumentParser):
+    """Bad arguments end in one line on stderr and exit status 2, not a usage dump."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _add_scenario_options(parser, with_object=True):
+    if with_object:
+        group = parser.add_mutually_exclusive_group()
+        group.add_argument("--object", help=f"Table I object: {', '.join(OBJECTS)} (default mango)")
+        group.add_argument("--stiffness", type=float, help="a custom object's stiffness, N/mm")
+        parser.add_argument("--diameter", type=float, help="a custom object's diameter, mm (default 50)")
+    parser.add_argument("--config", help="scenario YAML (keys of drake_leap.scenario.Scenario); options override it")
+    parser.add_argument("--depth", type=float, help="commanded deformation, mm (default 5)")
+    parser.add_argument("--duration", type=float, help="time of the cubic press, s (default 4)")
+    parser.add_argument("--hold", type=float, help="hold after the press, s (default 1)")
+    parser.add_argument("--forgetting", type=float, help="RLS forgetting factor in (0, 1] (default 0.5)")
+    parser.add_argument("--rate", type=float, help="control and estimation rate, Hz (default 50)")
+    parser.add_argument("--observer-gain", type=float, help="momentum observer gain K_O, 1/s (default 25)")
+    parser.add_argument("--kp", type=float, help="controller position gain, 1/s^2")
+    parser.add_argument("--kd", type=float, help="controller velocity gain, 1/s")
+    parser.add_argument("--no-compensation", action="store_true", help="do not feed the observed torque back (eq. 9)")
+
+
+def _scenario(args, object_name=None) -> Scenario:
+    scenario = load_scenario(args.config) if args.config else Scenario()
+    options = {
+        "depth_mm": args.depth, "duration_s": args.duration, "hold_s": args.hold, "forgetting": args.forgetting,
+        "rate_hz": args.rate, "observer_gain": args.observer_gain, "kp": args.kp, "kd": args.kd,
+    }
+    if object_name is not None:
+        options["object"] = object_name
+    elif getattr(args, "stiffness", None) is not None:
+        options["stiffness_n_per_mm"] = args.stiffness
+    elif getattr(args, "object", None) is not None:
+        options["object"], scenario.stiffness_n_per_mm = args.object, None
+    if getattr(args, "diameter", None) is not None:
+        options["diameter_mm"] = args.diameter
+    for key, value in options.items():
+        if value is not None:
+            setattr(scenario, key, value)
+    if args.no_compensation:
+        scenario.compensation = False
+    scenario.validate()
+    return scenario
+
+
+def _fmt(value, spec):
+    return "—" if value is None else format(value, spec)
+
+
+def _summary_line(r):
+    settle = (f"settled within 2 % {_fmt(r['settle_time_s'], '.2f')} s after contact, at {_fmt(r['settle_deformation_mm'], '.2f')} mm"
+              if r["settle_time_s"] is not None else "never settled within 2 %")
+    return (f"{r['object']}: K = {r['estimated_stiffness_n_per_mm']:.5f} N/mm (true {r['true_stiffness_n_per_mm']:g}, "
+            f"error {r['error_percent']:+.3f} %); {settle}; max deformation {r['max_deformation_mm']:.2f} mm; "
+            f"{r['wall_time_s']:.2f} s wall")
+
+
+def cmd_simulate(args):
+    scenario = _scenario(args)
+    result, _, _ = simulate(scenario, log_path=args.log)
+    print(json.dumps(result) if args.json else _summary_line(result))
+
+
+def table_rows(args):
+    rows = []
+    for name, obj in OBJECTS.items():
+        result, _, _ = simulate(_scenario(args, object_name=name))
+        result["paper_estimate_n_per_mm"] = obj.paper_estimate_n_per_mm
+        rows.append(result)
+    return rows
+
+
+def cmd_table(args):
+    rows = table_rows(args)
+    if args.json:
+        print(json.dumps(rows))
+        return
+    print("Table II, simulation column: the paper's MATLAB simulation and this one")
+    print(f"{'object':<12} {'true K':>8} {'paper K':>8} {'paper err':>9} {'our K':>9} {'our err':>9} {'settle':>8} {'settle':>7}")
+    print(f"{'':<12} {'N/mm':>8} {'N/mm':>8} {'%':>9} {'N/mm':>9} {'%':>9} {'mm':>8} {'s':>7}")
+    for r in rows:
+        k, paper = r["true_stiffness_n_per_mm"], r["paper_estimate_n_per_mm"]
+        print(f"{r['object']:<12} {k:>8.3f} {paper:>8.3f} {100 * (paper - k) / k:>+9.2f} "
+              f"{r['estimated_stiffness_n_per_mm']:>9.5f} {r['error_percent']:>+9.4f} "
+              f"{_fmt(r['settle_deformation_mm'], '>8.3f')} {_fmt(r['settle_time_s'], '>7.2f')}")
+
+
+def cmd_bench(args):
+    from drake_leap.bench import control_tick_cost, trial_real_time_factor
+
+    repeats = args.repeats
+    rtf = trial_real_time_factor(repeats)
+    walls = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "drake_leap", "table", "--json"], check=True, stdout=subprocess.DEVNULL)
+        walls.append(time.perf_counter() - start)
+    tick = control_tick_cost()
+    result = {
+        "trial_real_time_factor": rtf["median"],
+        "trial_wall_time_s": rtf["wall_median_s"],
+        "table_wall_time_s": statistics.median(walls),
+        "control_tick_cost_us": tick,
+        "repeats": repeats,
+    }
+    if args.json:
+        print(json.dumps(result))
+        return
+    print(f"one 5 s trial (mango): {rtf['median']:.1f}x real time (median wall {rtf['wall_median_s']:.3f} s of {repeats})")
+    print(f"whole table, imports included: {statistics.median(walls):.2f} s (median of {repeats})")
+    print("per control tick: controller {controller:.0f} us + observer {observer:.0f} us + RLS {estimator:.0f} us "
+          "= {total:.0f} us (medians)".format(**tick))
+
+
+def main(argv=None):
+    parser = _Parser(prog="drake-leap", description="Sensorless stiffness perception on a LEAP finger (Drake).")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p = sub.add_parser("simulate", help="one simulated squeeze and estimate")
+    _add_scenario_options(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--log", help="write the time series to this CSV file")
+    p.set_defaults(func=cmd_simulate)
+    p = sub.add_parser("table", help="all six objects of the paper, beside its Table II simulation column")
+    _add_scenario_options(p, with_object=False)
+    p.add_argument("--json", action="store_true", help="print a JSON list")
+    p.set_defaults(func=cmd_table)
+    p = sub.add_parser("bench", help="real-time factor, table wall time, cost per control tick")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--repeats", type=int, default=5)
+    p.set_defaults(func=cmd_bench)
+    args = parser.parse_args(argv)
+    try:
+        args.func(args)
+    except (ValueError, RuntimeError, OSError) as e:
+        # RuntimeError: Drake's own failures (a solver that did not converge, a bad YAML key).
+        parser.exit(1, f"drake-leap: error: {str(e).splitlines()[0] if str(e) else type(e).__name__}\n")
+    except KeyboardInterrupt:
+        parser.exit(130, "drake-leap: interrupted\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
