@@ -38,9 +38,9 @@ def _add_scenario_options(parser, with_object=True):
     parser.add_argument("--hold", type=float, help="hold after the press, s (default 1)")
     parser.add_argument("--forgetting", type=float, help="RLS forgetting factor in (0, 1] (default 0.5)")
     parser.add_argument("--rate", type=float, help="control and estimation rate, Hz (default 50)")
-    parser.add_argument("--observer-gain", type=float, help="momentum observer gain K_O, 1/s (default 25)")
-    parser.add_argument("--kp", type=float, help="controller position gain, 1/s^2")
-    parser.add_argument("--kd", type=float, help="controller velocity gain, 1/s")
+    parser.add_argument("--observer-gain", type=float, help="momentum observer gain K_O, 1/s (default half the rate: 25 at 50 Hz)")
+    parser.add_argument("--kp", type=float, help="controller position gain, 1/s^2 (default 900)")
+    parser.add_argument("--kd", type=float, help="controller velocity gain, 1/s (default 60)")
     parser.add_argument("--no-compensation", action="store_true", help="do not feed the observed torque back (eq. 9)")
 
 

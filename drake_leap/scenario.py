@@ -39,7 +39,7 @@ class Scenario:
         duration_s: time of the cubic press, s; then held for ``hold_s``.
         rate_hz: control, observer and estimator rate, Hz.
         forgetting: RLS forgetting factor λ, in (0, 1].
-        observer_gain: K_O, 1/s (K_O / rate < 2).
+        observer_gain: K_O, 1/s, below 2·rate; None is half the rate (K_O·h = 0.5: 25 1/s at 50 Hz).
         kp, kd: gains of the feedback-linearised loop, 1/s² and 1/s.
         compensation: subtract the observed external torque in the controller (eq. 9).
         contact_configuration_rad: joint angles at first contact; their sum is held during the press.
@@ -55,9 +55,9 @@ class Scenario:
     hold_s: float = 1.0
     rate_hz: float = 50.0
     forgetting: float = 0.5
-    observer_gain: float = 25.0
-    kp: float = 400.0
-    kd: float = 40.0
+    observer_gain: Optional[float] = None
+    kp: float = 900.0
+    kd: float = 60.0
     compensation: bool = True
     contact_configuration_rad: List[float] = field(default_factory=lambda: [0.4, 0.5, 0.4])
     hand_rpy_deg: Optional[List[float]] = None
@@ -66,6 +66,10 @@ class Scenario:
     @property
     def period(self):
         return 1.0 / self.rate_hz
+
+    @property
+    def observer_gain_per_s(self):
+        return 0.5 * self.rate_hz if self.observer_gain is None else self.observer_gain
 
     @property
     def end_time(self):
@@ -98,7 +102,7 @@ class Scenario:
         if not (math.isfinite(self.hold_s) and self.hold_s >= 0):
             raise ValueError(f"hold must be zero or positive, got {self.hold_s:g}")
         check_forgetting(self.forgetting)
-        check_observer_gain(self.observer_gain, self.period)
+        check_observer_gain(self.observer_gain_per_s, self.period)
         if self.depth_mm >= target.diameter_mm:
             raise ValueError(f"depth {self.depth_mm:g} mm is not less than the object's diameter {target.diameter_mm:g} mm")
         if len(self.contact_configuration_rad) != 3:
@@ -138,6 +142,13 @@ class Station:
         """The squeeze axis in the finger plane of the hand frame (unit 2-vector)."""
         return squeeze_axis(self.scenario.contact_configuration_rad)
 
+    def prime_controller(self, context):
+        """Sets the controller's held torque to what it commands in ``context``: Drake's ZeroOrderHold
+        starts at zero, which would drop the finger for the first plant step."""
+        hold = self.diagram.GetSubsystemByName("controller").GetSubsystemByName("zero_order_hold")
+        hold_context = hold.GetMyMutableContextFromRoot(context)
+        hold_context.SetDiscreteState(hold.get_input_port().Eval(hold_context))
+
     def logs(self, context):
         """Time series recorded so far: {"time": (N,), name: (N, size)}."""
         out = {}
@@ -171,11 +182,11 @@ def make_diagram(scenario: Scenario, finger=None) -> Station:
     controller = builder.AddSystem(
         make_controller(plant, kp=scenario.kp, kd=scenario.kd, compensation=scenario.compensation, effort=geometry.effort, period=h)
     )
-    observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(plant, gain=scenario.observer_gain, period=h))
+    observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(plant, gain=scenario.observer_gain_per_s, period=h))
     estimator = builder.AddNamedSystem(
         "stiffness_estimator",
         StiffnessEstimator(contact_configuration=q0, geometry=geometry, forgetting=scenario.forgetting,
-                           observer_gain=scenario.observer_gain, period=h),
+                           observer_gain=scenario.observer_gain_per_s, period=h),
     )
 
     state, torque = finger.GetOutputPort("state"), finger.GetOutputPort("torque_measured")
@@ -244,16 +255,17 @@ def summarize(station: Station, logs, final_stiffness, wall_time):
         "duration_s": s.duration_s,
         "rate_hz": s.rate_hz,
         "forgetting": s.forgetting,
-        "observer_gain": s.observer_gain,
+        "observer_gain": s.observer_gain_per_s,
         "compensation": s.compensation,
     }
 
 
 def make_simulator(station: Station) -> Simulator:
-    """A simulator for the station. Explicit Euler: the only continuous state is the
+    """A simulator for the station, its controller primed. Explicit Euler: the only continuous state is the
     InverseDynamicsController's PID integral, unused (Ki = 0), so error control would only cost time."""
     simulator = Simulator(station.diagram)
     ResetIntegratorFromFlags(simulator, "explicit_euler", station.scenario.period)
+    station.prime_controller(simulator.get_mutable_context())
     return simulator
 
 
