@@ -1,0 +1,135 @@
+"""The finger model: URDF through the package map, LEAP geometry, and kinematics against the plant."""
+
+import numpy as np
+import pytest
+from pydrake.multibody.plant import MultibodyPlant
+
+from drake_leap.finger import (
+    JOINTS, FingerDynamics, FingerGeometry, forward_kinematics, hand_pose, inverse_kinematics, make_finger_plant,
+    planar_jacobian, squeeze_axis,
+)
+from drake_leap.scenario import Scenario
+from drake_leap.trajectory import check_reachable, cubic, joint_reference, squeeze_trajectory
+
+Q0 = np.array(Scenario().contact_configuration_rad)
+
+
+@pytest.fixture(scope="module")
+def plant():
+    return make_finger_plant(hand_pose(squeeze_axis(Q0)))
+
+
+@pytest.fixture(scope="module")
+def geometry(plant):
+    return FingerGeometry.from_plant(plant)
+
+
+def test_plant_is_the_planar_3r_finger(plant):
+    assert plant.num_positions() == 3 and plant.num_velocities() == 3 and plant.num_actuators() == 3
+    assert [plant.get_joint_actuator(i).joint().name() for i in plant.GetJointActuatorIndices()] == list(JOINTS)
+
+
+def test_geometry_is_leap_index_finger(geometry):
+    np.testing.assert_allclose(geometry.lengths, [0.0531, 0.0361, 0.048], atol=1e-9)
+    np.testing.assert_allclose(geometry.lower, [-0.314, -0.506, -0.366])
+    np.testing.assert_allclose(geometry.upper, [2.23, 1.885, 2.042])
+    np.testing.assert_allclose(geometry.effort, 0.52)
+
+
+def test_link_masses(plant):
+    masses = {b: plant.GetBodyByName(b).default_mass() for b in ("mcp_bracket", "proximal", "middle", "distal")}
+    assert masses["mcp_bracket"] + masses["proximal"] == pytest.approx(0.076)
+    assert masses["middle"] == pytest.approx(0.037) and masses["distal"] == pytest.approx(0.016)
+
+
+def test_forward_kinematics_and_jacobian_match_plant(plant, geometry):
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    context = plant.CreateDefaultContext()
+    palm, tip = plant.GetFrameByName("palm"), plant.GetFrameByName("fingertip")
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        q = rng.uniform(geometry.lower, geometry.upper)
+        plant.SetPositions(context, q)
+        p = plant.CalcPointsPositions(context, tip, np.zeros(3), palm)[:, 0]
+        np.testing.assert_allclose(forward_kinematics(q, geometry), p[:2], atol=1e-12)
+        J = plant.CalcJacobianTranslationalVelocity(context, JacobianWrtVariable.kV, tip, np.zeros(3), palm, palm)
+        np.testing.assert_allclose(planar_jacobian(q, geometry), J[:2], atol=1e-12)
+
+
+def test_inverse_kinematics_inverts_forward_kinematics_with_constraint(geometry):
+    rng = np.random.default_rng(2)
+    tested = 0
+    for _ in range(200):
+        q = rng.uniform(geometry.lower, geometry.upper)
+        if q[1] < 0.05:  # the IK returns the curled branch
+            continue
+        tip, pitch = forward_kinematics(q, geometry), np.sum(q)
+        q_ik = inverse_kinematics(tip, pitch, geometry)
+        np.testing.assert_allclose(q_ik, q, atol=1e-9)
+        assert np.sum(q_ik) == pytest.approx(pitch)
+        tested += 1
+    assert tested > 50
+
+
+def test_inverse_kinematics_refuses_unreachable(geometry):
+    with pytest.raises(ValueError, match="out of the finger's reach"):
+        inverse_kinematics(np.array([0.3, 0.0]), 0.0, geometry)
+    with pytest.raises(ValueError, match="outside its limits"):
+        inverse_kinematics(forward_kinematics(np.array([0.4, 0.5, -0.5]), geometry), 0.4, geometry)
+    with pytest.raises(ValueError, match="beyond the finger's reach"):
+        check_reachable(Q0, 0.040, geometry)
+
+
+def test_joint_reference_derivatives_match_finite_differences(geometry):
+    tip0, n, pitch = forward_kinematics(Q0, geometry), squeeze_axis(Q0), np.sum(Q0)
+    depth, duration, eps = 0.005, 4.0, 1e-5
+
+    def q_at(t):
+        s, sd, sdd = cubic(t, depth, duration)
+        return joint_reference(tip0 + s * n, sd * n, sdd * n, pitch, geometry)
+
+    for t in (0.5, 1.7, 3.2):
+        q, v, a = q_at(t)
+        np.testing.assert_allclose(v, (q_at(t + eps)[0] - q_at(t - eps)[0]) / (2 * eps), rtol=1e-5, atol=1e-9)
+        np.testing.assert_allclose(a, (q_at(t + eps)[1] - q_at(t - eps)[1]) / (2 * eps), rtol=1e-4, atol=1e-7)
+        assert np.sum(q) == pytest.approx(pitch) and np.sum(v) == pytest.approx(0, abs=1e-12)
+        # the tip moves along the squeeze axis only
+        offset = forward_kinematics(q, geometry) - tip0
+        assert offset @ n == pytest.approx(cubic(t, depth, duration)[0], abs=1e-12)
+        assert abs(offset @ np.array([-n[1], n[0]])) < 1e-12
+
+
+def test_squeeze_trajectory_is_cubic_then_hold(geometry):
+    positions, accelerations = squeeze_trajectory(
+        contact_configuration=Q0, depth=0.005, duration=4.0, hold=1.0, geometry=geometry, knot_period=0.02)
+    tip0, n = forward_kinematics(Q0, geometry), squeeze_axis(Q0)
+    depth_at = lambda t: (forward_kinematics(positions.value(t)[:, 0], geometry) - tip0) @ n
+    assert depth_at(0.0) == pytest.approx(0, abs=1e-12)
+    assert depth_at(2.0) == pytest.approx(0.0025, abs=1e-9)
+    assert depth_at(4.5) == pytest.approx(0.005, abs=1e-9)
+    np.testing.assert_allclose(positions.EvalDerivative(0.0, 1)[:, 0], 0, atol=1e-12)
+    np.testing.assert_allclose(positions.EvalDerivative(4.0, 1)[:, 0], 0, atol=1e-12)
+
+
+def test_dynamics_terms(plant):
+    """p = M v; β = Cᵀv + τ_g, with Cᵀv = Ṁv − Cv checked by finite differences of M."""
+    dynamics = FingerDynamics(plant)
+    context = plant.CreateDefaultContext()
+    q, v = Q0 + 0.1, np.array([0.3, -0.5, 0.8])
+    p, beta, J = dynamics.terms(q, v)
+    plant.SetPositionsAndVelocities(context, np.concatenate([q, v]))
+    M = plant.CalcMassMatrix(context)
+    np.testing.assert_allclose(p, M @ v)
+    eps = 1e-6
+    plant.SetPositions(context, q + eps * v); M_plus = plant.CalcMassMatrix(context)
+    plant.SetPositions(context, q - eps * v); M_minus = plant.CalcMassMatrix(context)
+    plant.SetPositions(context, q)
+    ct_v = (M_plus - M_minus) / (2 * eps) @ v - plant.CalcBiasTerm(context)
+    np.testing.assert_allclose(beta, ct_v + plant.CalcGravityGeneralizedForces(context), rtol=1e-7, atol=1e-12)
+    assert J.shape == (2, 3)
+
+
+def test_models_found_from_any_directory(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert make_finger_plant(hand_pose(squeeze_axis(Q0))).num_positions() == 3

@@ -1,0 +1,126 @@
+"""The momentum observer recovers known external torques and forces applied to the plant."""
+
+import numpy as np
+import pytest
+from pydrake.common.value import AbstractValue
+from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, ExternallyAppliedSpatialForce
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantValueSource, ConstantVectorSource
+
+from drake_leap.estimator import lag_step
+from drake_leap.finger import add_finger, hand_pose, make_finger_plant, squeeze_axis
+from drake_leap.observer import MomentumObserver, observer_step, tip_force
+from drake_leap.scenario import Scenario, simulate
+
+Q0 = np.array(Scenario().contact_configuration_rad)
+X_WH = hand_pose(squeeze_axis(Q0))
+PERIOD = 0.02
+
+
+def run_observer(tau_ext=None, tip_force_H=None, t_end=0.31, gain=50.0):
+    """A finger with no controller under constant motor torque and a known constant disturbance
+    (ending between ticks: at a tick the plant and observer updates could be split by rounding).
+
+    The motors cancel gravity and the disturbance at the start, plus a small offset so the finger
+    keeps moving (and momentum, Coriolis and gravity terms all change). Deadbeat gain (K_O h = 1):
+    r is the external torque averaged over the last tick, without lag.
+    """
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlantSceneGraph(builder, time_step=1e-3)
+    add_finger(plant, X_WH)
+    plant.Finalize()
+    plant.SetDefaultPositions(Q0)
+    model = make_finger_plant(X_WH)
+    context = model.CreateDefaultContext()
+    model.SetPositions(context, Q0)
+    expected = np.zeros(3) if tau_ext is None else np.asarray(tau_ext, float)
+    if tip_force_H is not None:
+        from drake_leap.finger import FingerDynamics
+        expected = expected + FingerDynamics(model).terms(Q0, np.zeros(3))[2].T @ tip_force_H
+    motor = -model.CalcGravityGeneralizedForces(context) - expected + np.array([0.0006, -0.0004, 0.0002])
+    torque = builder.AddSystem(ConstantVectorSource(motor))
+    builder.Connect(torque.get_output_port(), plant.get_actuation_input_port())
+    if tau_ext is not None:
+        disturbance = builder.AddSystem(ConstantVectorSource(tau_ext))
+        builder.Connect(disturbance.get_output_port(), plant.get_applied_generalized_force_input_port())
+    if tip_force_H is not None:
+        force = ExternallyAppliedSpatialForce()
+        tip = plant.GetFrameByName("fingertip")
+        force.body_index = tip.body().index()
+        force.p_BoBq_B = tip.GetFixedPoseInBodyFrame().translation()
+        force.F_Bq_W = SpatialForce(np.zeros(3), X_WH.rotation() @ np.append(tip_force_H, 0.0))
+        source = builder.AddSystem(ConstantValueSource(AbstractValue.Make([force])))
+        builder.Connect(source.get_output_port(), plant.get_applied_spatial_force_input_port())
+    observer = builder.AddSystem(MomentumObserver(model, gain=gain, period=PERIOD))
+    builder.Connect(plant.get_state_output_port(), observer.GetInputPort("state"))
+    builder.Connect(torque.get_output_port(), observer.GetInputPort("torque_measured"))
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo(t_end)
+    c = observer.GetMyContextFromRoot(simulator.get_context())
+    moved = np.linalg.norm(plant.GetPositions(plant.GetMyContextFromRoot(simulator.get_context())) - Q0)
+    return observer.GetOutputPort("external_torque").Eval(c), observer.GetOutputPort("tip_force").Eval(c), moved
+
+
+def test_recovers_known_external_joint_torque_while_moving():
+    tau_ext = np.array([0.004, -0.003, 0.001])
+    r, _, moved = run_observer(tau_ext=tau_ext)
+    assert moved > 0.05  # the finger really moved: momentum and Coriolis terms are exercised
+    # 2e-5 N·m (0.5 % of the largest component): discretisation, 1 ms plant against 20 ms observer.
+    np.testing.assert_allclose(r, tau_ext, atol=2e-5)
+
+
+def test_no_disturbance_gives_zero():
+    r, _, moved = run_observer()
+    assert moved > 0.05
+    np.testing.assert_allclose(r, 0.0, atol=2e-5)
+
+
+def test_recovers_known_fingertip_force():
+    F = np.array([0.05, -0.12])
+    _, f, moved = run_observer(tip_force_H=F)
+    assert moved > 0.05
+    np.testing.assert_allclose(f, F, atol=5e-4)
+
+
+def test_residual_is_first_order_lag_of_external_torque():
+    """With constant τ_ext and no motion, r_k = (1 − a) r_{k−1} + a τ_ext: e^-like convergence."""
+    tau_ext, h, gain = np.array([1.0, -2.0, 0.5]), 0.02, 25.0
+    r = np.zeros(3)
+    beta = np.array([0.1, 0.2, 0.3])
+    for k in range(1, 6):
+        # momentum unchanged: motor torque balances β and τ_ext
+        r = observer_step(r, np.zeros(3), np.zeros(3), -beta - tau_ext, beta, beta, gain, h)
+        np.testing.assert_allclose(r, (1 - (1 - gain * h) ** k) * tau_ext)
+
+
+def test_tip_force_is_pseudo_inverse_of_jacobian_transpose():
+    J = np.array([[0.01, 0.02, 0.03], [0.04, -0.01, 0.02]])
+    F = np.array([0.3, -0.7])
+    np.testing.assert_allclose(tip_force(J.T @ F, J), F)
+    np.testing.assert_allclose(tip_force(J.T @ F, J), np.linalg.pinv(J.T) @ (J.T @ F))
+
+
+def test_observer_refuses_unstable_gain():
+    with pytest.raises(ValueError, match="observer gain"):
+        MomentumObserver(make_finger_plant(X_WH), gain=150.0, period=PERIOD)
+
+
+def test_observed_force_follows_true_force_in_the_squeeze():
+    """In the full diagram the observed pressing force equals the true force passed through the
+    observer's own lag, and the true force itself once the finger holds still."""
+    result, logs, station = simulate(Scenario(object="orange"))
+    observed = -(logs["tip_force"] @ station.squeeze_axis)
+    true = logs["true_contact_force"][:, 0]
+    lagged = np.zeros_like(true)
+    for k in range(1, len(true)):
+        lagged[k] = lag_step(lagged[k - 1], true[k], true[k - 1], 25.0, PERIOD)
+    # The log at tick k shows the observer's update of tick k−1.
+    # Within 3 %: each tick's new torque reaches the plant one plant step (2 ms of 20) late, which the
+    # observer cannot know; measured up to 2.4 % while the force is small.
+    pressed = true[:-1] > 0.1 * true.max()
+    np.testing.assert_allclose(observed[1:][pressed], lagged[:-1][pressed], rtol=0.03)
+    hold = logs["time"] > 4.5
+    np.testing.assert_allclose(observed[hold], true[hold], rtol=1e-3)

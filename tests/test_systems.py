@@ -1,0 +1,127 @@
+"""Each system's contract: port names and sizes, state, and its arithmetic through FixValue."""
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform
+from pydrake.multibody.tree import BodyIndex
+
+from drake_leap.controller import make_controller
+from drake_leap.estimator import StiffnessEstimator
+from drake_leap.finger import FingerGeometry, forward_kinematics, hand_pose, make_finger_plant, make_simulated_finger, squeeze_axis
+from drake_leap.observer import MomentumObserver
+from drake_leap.scenario import Scenario, make_diagram
+from drake_leap.spring_object import SpringContact, spring_force
+from drake_leap.trajectory import make_squeeze_trajectory
+
+Q0 = np.array(Scenario().contact_configuration_rad)
+X_WH = hand_pose(squeeze_axis(Q0))
+
+
+def ports(system):
+    inputs = {system.get_input_port(i).get_name(): system.get_input_port(i).size()
+              for i in range(system.num_input_ports())}
+    outputs = {system.get_output_port(i).get_name(): system.get_output_port(i).size()
+               for i in range(system.num_output_ports())}
+    return inputs, outputs
+
+
+@pytest.fixture(scope="module")
+def plant():
+    return make_finger_plant(X_WH)
+
+
+@pytest.fixture(scope="module")
+def geometry(plant):
+    return FingerGeometry.from_plant(plant)
+
+
+def test_simulated_finger_ports_follow_the_swap_contract():
+    finger, plant = make_simulated_finger(X_WH=X_WH, contact_configuration=Q0, stiffness=34.0, diameter=0.046)
+    inputs, outputs = ports(finger)
+    assert inputs == {"actuation": 3}
+    assert outputs == {"state": 6, "torque_measured": 3, "true_contact_force": 1, "true_deformation": 1}
+    context = finger.CreateDefaultContext()
+    np.testing.assert_allclose(finger.GetOutputPort("state").Eval(context), np.concatenate([Q0, np.zeros(3)]))
+    # torque_measured is the applied torque after the actuators' saturation
+    finger.GetInputPort("actuation").FixValue(context, [0.1, 2.0, -3.0])
+    np.testing.assert_allclose(finger.GetOutputPort("torque_measured").Eval(context), [0.1, 0.52, -0.52])
+    assert finger.GetOutputPort("true_deformation").Eval(context)[0] == pytest.approx(0, abs=1e-12)
+
+
+def test_spring_contact_is_unilateral():
+    n_W = np.array([0.0, 0.0, -1.0])
+    spring = SpringContact(stiffness=100.0, body_index=BodyIndex(1), p_BTip=np.zeros(3), p_WContact=np.zeros(3), squeeze_axis_W=n_W)
+    assert ports(spring) == ({"body_poses": 0}, {"spatial_force": 0, "contact_force": 1, "deformation": 1})
+    context = spring.CreateDefaultContext()
+    for z, expected in ((-0.004, 0.4), (0.003, 0.0)):
+        spring.get_input_port().FixValue(context, [RigidTransform(), RigidTransform([0, 0, z])])
+        assert spring.GetOutputPort("deformation").Eval(context)[0] == pytest.approx(-z)
+        assert spring.GetOutputPort("contact_force").Eval(context)[0] == pytest.approx(expected)
+        (force,) = spring.GetOutputPort("spatial_force").Eval(context)
+        np.testing.assert_allclose(force.F_Bq_W.translational(), -expected * n_W)
+        assert int(force.body_index) == 1
+    assert spring_force(10.0, -1.0) == 0.0 and spring_force(10.0, 0.5) == 5.0
+
+
+def test_trajectory_ports(geometry):
+    trajectory = make_squeeze_trajectory(contact_configuration=Q0, depth=0.005, duration=4.0, hold=1.0,
+                                         geometry=geometry, knot_period=0.02)
+    assert ports(trajectory) == ({}, {"desired_state": 6, "desired_acceleration": 3})
+    context = trajectory.CreateDefaultContext()
+    np.testing.assert_allclose(trajectory.GetOutputPort("desired_state").Eval(context), np.concatenate([Q0, np.zeros(3)]), atol=1e-12)
+
+
+def test_controller_ports_and_feedback_linearisation(plant):
+    controller = make_controller(plant, kp=900.0, kd=60.0, compensation=True, effort=np.full(3, 0.52), period=0.02)
+    assert ports(controller) == (
+        {"state": 6, "desired_state": 6, "desired_acceleration": 3, "external_torque": 3}, {"actuation": 3})
+    context = controller.CreateDefaultContext()
+    x = np.concatenate([Q0, [0.1, -0.2, 0.3]])
+    xd = np.concatenate([Q0 + 0.01, np.zeros(3)])
+    ad = np.array([1.0, -2.0, 0.5])
+    tau_ext = np.array([0.01, -0.02, 0.005])
+    for name, value in (("state", x), ("desired_state", xd), ("desired_acceleration", ad), ("external_torque", tau_ext)):
+        controller.GetInputPort(name).FixValue(context, value)
+    # The output is held: latch it as a control tick would.
+    hold = controller.GetSubsystemByName("zero_order_hold")
+    hold_context = hold.GetMyMutableContextFromRoot(context)
+    hold_context.SetDiscreteState(hold.get_input_port().Eval(hold_context))
+    # Expected: M (a_d + kp e + kd ė) + C v − τ_g − τ_ext (eq. 8-9)
+    pc = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(pc, x)
+    a = ad + 900.0 * (xd[:3] - x[:3]) + 60.0 * (xd[3:] - x[3:])
+    expected = plant.CalcMassMatrix(pc) @ a + plant.CalcBiasTerm(pc) - plant.CalcGravityGeneralizedForces(pc) - tau_ext
+    np.testing.assert_allclose(controller.GetOutputPort("actuation").Eval(context), np.clip(expected, -0.52, 0.52), rtol=1e-9)
+
+
+def test_observer_ports_and_state(plant):
+    observer = MomentumObserver(plant, gain=25.0, period=0.02)
+    assert ports(observer) == ({"state": 6, "torque_measured": 3}, {"external_torque": 3, "tip_force": 2})
+    context = observer.CreateDefaultContext()
+    assert context.num_discrete_state_groups() == 3 and context.num_continuous_states() == 0
+
+
+def test_estimator_ports_and_state(geometry):
+    estimator = StiffnessEstimator(contact_configuration=Q0, geometry=geometry, forgetting=0.5, observer_gain=25.0, period=0.02)
+    assert ports(estimator) == ({"state": 6, "tip_force": 2}, {"stiffness": 1, "covariance": 1, "deformation": 1})
+    context = estimator.CreateDefaultContext()
+    assert context.num_discrete_state_groups() == 4 and context.num_continuous_states() == 0
+
+
+def test_station_exports_estimation_and_cheat_ports():
+    station = make_diagram(Scenario(object="lemon"))
+    _, outputs = ports(station.diagram)
+    assert outputs == {"state": 6, "torque_measured": 3, "true_contact_force": 1, "true_deformation": 1,
+                       "external_torque": 3, "tip_force": 2, "stiffness": 1, "covariance": 1, "deformation": 1}
+    assert station.diagram.num_input_ports() == 0
+    assert station.target.stiffness == pytest.approx(79.0)
+
+
+def test_station_takes_another_finger_block():
+    """The finger block is swappable: any block with the contract's ports wires in (here a second
+    simulated finger built by hand, without its cheat ports being required)."""
+    scenario = Scenario(object="potato")
+    block, _ = make_simulated_finger(X_WH=scenario.hand_pose(), contact_configuration=Q0, stiffness=119.0, diameter=0.037)
+    block.set_name("my_finger")
+    station = make_diagram(scenario, finger=block)
+    assert station.diagram.GetSubsystemByName("my_finger") is block
