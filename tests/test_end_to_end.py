@@ -1,0 +1,75 @@
+"""The whole diagram at the paper's settings (λ = 0.5, 50 Hz, 5 mm cubic): all six objects."""
+
+import pytest
+
+from drake_leap.scenario import Scenario, settle, simulate
+from drake_leap.spring_object import OBJECTS, lookup_object
+
+import numpy as np
+
+
+@pytest.fixture(scope="module")
+def table():
+    return {name: simulate(Scenario(object=name))[0] for name in OBJECTS}
+
+
+@pytest.mark.parametrize("name", list(OBJECTS))
+def test_estimate_within_a_tenth_of_a_percent(table, name):
+    r = table[name]
+    assert r["true_stiffness_n_per_mm"] == OBJECTS[name].stiffness_n_per_mm
+    assert abs(r["error_percent"]) < 0.1
+
+
+@pytest.mark.parametrize("name", list(OBJECTS))
+def test_settles_within_1_mm_and_1_s_of_contact(table, name):
+    r = table[name]
+    assert r["settle_time_s"] is not None
+    assert r["settle_time_s"] <= 1.0 and r["settle_deformation_mm"] <= 1.0
+
+
+@pytest.mark.parametrize("name", list(OBJECTS))
+def test_finger_reaches_the_commanded_depth(table, name):
+    assert table[name]["max_deformation_mm"] == pytest.approx(5.0, abs=0.1)
+
+
+def test_without_compensation_the_finger_presses_less_but_estimates_alike():
+    r, _, _ = simulate(Scenario(object="potato", compensation=False))
+    assert r["max_deformation_mm"] < 2.0  # the light finger's joint stiffness M·kp is soft against 119 N/m
+    assert abs(r["error_percent"]) < 0.1
+
+
+def test_custom_stiffness_and_other_rate():
+    r, _, _ = simulate(Scenario(stiffness_n_per_mm=0.05, rate_hz=100.0, forgetting=0.9))
+    assert r["object"] == "custom" and abs(r["error_percent"]) < 0.1
+
+
+def test_hand_orientation_is_configurable():
+    """Pressing sideways (gravity across the squeeze axis) changes the torques, not the estimate."""
+    r, logs, _ = simulate(Scenario(object="tomato", hand_rpy_deg=[0.0, 0.0, 0.0]))
+    assert abs(r["error_percent"]) < 0.1
+
+
+def test_settle_definition():
+    t = np.arange(6) * 0.1
+    x = np.array([0, 0, 1, 2, 3, 4]) * 1e-3
+    k = np.array([0, 0, 0.5, 1.01, 0.99, 1.0])
+    assert settle(t, k, x, 1.0) == (pytest.approx(0.1), pytest.approx(2e-3))
+    assert settle(t, np.array([0, 0, 1, 1, 1, 0.5]), x, 1.0) == (None, None)
+    assert settle(t, k, np.zeros(6), 1.0) == (None, None)
+
+
+def test_scenario_errors_are_value_errors():
+    for kwargs, message in (
+        ({"object": "banana"}, "unknown object 'banana'"),
+        ({"stiffness_n_per_mm": 0.0}, "stiffness must be a positive number"),
+        ({"stiffness_n_per_mm": float("nan")}, "stiffness must be a positive number"),
+        ({"forgetting": 0.0}, "forgetting factor must be in"),
+        ({"depth_mm": -1.0}, "depth must be positive"),
+        ({"depth_mm": 35.0}, "beyond the finger's reach"),
+        ({"object": "lemon", "depth_mm": 36.0}, "not less than the object's diameter"),
+        ({"rate_hz": 0.0}, "rate must be positive"),
+        ({"duration_s": 0.0}, "duration must be positive"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            simulate(Scenario(**kwargs))
+    assert lookup_object("Sponge Ball").name == "sponge_ball"
