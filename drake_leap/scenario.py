@@ -119,7 +119,10 @@ class Scenario:
 
 def load_scenario(filename) -> Scenario:
     """A scenario from a YAML file (Drake's typed loader; missing keys keep their defaults)."""
-    return yaml_load_typed(schema=Scenario, filename=str(filename))
+    try:
+        return yaml_load_typed(schema=Scenario, filename=str(filename))
+    except (RuntimeError, ValueError, TypeError) as e:
+        raise ValueError(f"scenario file {filename}: {str(e).splitlines()[0]}") from None
 
 
 @dataclass

@@ -1,0 +1,96 @@
+"""The installed ``drake-leap`` command: output, log, and one-line errors, run from another directory."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drake_leap.runlog import COLUMNS
+
+SCRIPT = Path(sys.executable).parent / "drake-leap"
+KEYS = {"object", "true_stiffness_n_per_mm", "estimated_stiffness_n_per_mm", "error_percent",
+        "max_deformation_mm", "settle_time_s", "settle_deformation_mm", "wall_time_s"}
+
+
+def run(*args, cwd):
+    assert SCRIPT.exists(), "the console script is not installed beside this Python"
+    return subprocess.run([str(SCRIPT), *args], cwd=cwd, capture_output=True, text=True, timeout=300)
+
+
+def test_simulate_json_and_log(tmp_path):
+    out = run("simulate", "--object", "tomato", "--json", "--log", "run.csv", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout)
+    assert KEYS <= result.keys()
+    assert result["object"] == "tomato" and result["true_stiffness_n_per_mm"] == 0.036
+    assert abs(result["error_percent"]) < 0.1
+    lines = (tmp_path / "run.csv").read_text().splitlines()
+    assert lines[0].startswith("# drake_leap run log; scenario: ")
+    assert json.loads(lines[0].split("scenario: ", 1)[1])["object"] == "tomato"
+    assert lines[1].split(",") == COLUMNS
+    data = np.loadtxt(tmp_path / "run.csv", delimiter=",", skiprows=2)
+    assert data.shape == (251, len(COLUMNS))
+    column = {name: data[:, i] for i, name in enumerate(COLUMNS)}
+    assert np.all(np.diff(column["time_s"]) > 0)
+    assert column["stiffness_n_per_m"][-1] * 1e-3 == pytest.approx(result["estimated_stiffness_n_per_mm"], rel=1e-9)
+    assert column["deformation_m"].max() * 1e3 == pytest.approx(result["max_deformation_mm"], rel=1e-9)
+    assert np.all(np.isfinite(column["true_force_n"]))
+
+
+def test_simulate_human_summary_with_custom_stiffness(tmp_path):
+    out = run("simulate", "--stiffness", "0.05", "--depth", "3", "--duration", "2", "--hold", "0.5",
+              "--forgetting", "0.8", "--rate", "100", "--no-compensation", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.startswith("custom: K = 0.050") and len(out.stdout.splitlines()) == 1
+
+
+def test_table_json(tmp_path):
+    out = run("table", "--json", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    rows = json.loads(out.stdout)
+    assert [r["object"] for r in rows] == ["lemon", "mango", "orange", "potato", "tomato", "sponge_ball"]
+    for r in rows:
+        assert KEYS | {"paper_estimate_n_per_mm"} <= r.keys()
+        assert abs(r["error_percent"]) < 0.1
+    assert rows[1]["paper_estimate_n_per_mm"] == 0.035
+
+
+def test_table_human(tmp_path):
+    out = run("table", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert sum(line.split()[0] in ("lemon", "mango", "orange", "potato", "tomato", "sponge_ball")
+               for line in out.stdout.splitlines() if line.strip()) == 6
+
+
+def test_bench_json(tmp_path):
+    out = run("bench", "--json", "--repeats", "1", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout)
+    assert result["trial_real_time_factor"] > 0 and result["table_wall_time_s"] > 0
+    assert set(result["control_tick_cost_us"]) == {"controller", "observer", "estimator", "total"}
+
+
+@pytest.mark.parametrize("args, message", [
+    (["simulate", "--object", "banana"], "unknown object 'banana'"),
+    (["simulate", "--stiffness", "-0.1"], "stiffness must be a positive number"),
+    (["simulate", "--stiffness", "0"], "stiffness must be a positive number"),
+    (["simulate", "--stiffness", "soft"], "invalid float value: 'soft'"),
+    (["simulate", "--stiffness", "nan"], "stiffness must be a positive number"),
+    (["simulate", "--forgetting", "0"], "forgetting factor must be in (0, 1]"),
+    (["simulate", "--forgetting", "1.01"], "forgetting factor must be in (0, 1]"),
+    (["simulate", "--depth", "0"], "depth must be positive"),
+    (["simulate", "--depth", "35"], "beyond the finger's reach"),
+    (["simulate", "--rate", "-50"], "rate must be positive"),
+    (["simulate", "--duration", "0"], "duration must be positive"),
+    (["simulate", "--config", "missing.yaml"], "missing.yaml"),
+    (["simulate", "--object", "mango", "--stiffness", "0.1"], "not allowed with argument"),
+    (["fly"], "invalid choice: 'fly'"),
+])
+def test_bad_input_gets_one_line_and_nonzero_exit(tmp_path, args, message):
+    out = run(*args, cwd=tmp_path)
+    assert out.returncode != 0
+    assert out.stdout == ""
+    assert len(out.stderr.splitlines()) == 1 and message in out.stderr and "Traceback" not in out.stderr
