@@ -51,7 +51,7 @@ def _scenario(args, object_name=None) -> Scenario:
         "rate_hz": args.rate, "observer_gain": args.observer_gain, "kp": args.kp, "kd": args.kd,
     }
     if object_name is not None:
-        options["object"] = object_name
+        options["object"], scenario.stiffness_n_per_mm = object_name, None
     elif getattr(args, "stiffness", None) is not None:
         options["stiffness_n_per_mm"] = args.stiffness
     elif getattr(args, "object", None) is not None:
