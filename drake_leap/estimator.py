@@ -20,6 +20,8 @@ tick and overflow (wind-up); gated, it stays where it was and the estimator stay
     - deformation
 """
 
+from dataclasses import dataclass
+
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
@@ -49,6 +51,37 @@ def check_forgetting(forgetting):
         raise ValueError(f"forgetting factor must be in (0, 1], got {forgetting:g}")
 
 
+@dataclass(frozen=True)
+class EstimatorSettings:
+    """forgetting λ; observer_gain K_O, 1/s, and period h, s, of the lag matched to the observer;
+    min_deformation, m, below which nothing is learnt; initial_covariance P₀, also P's upper bound."""
+
+    forgetting: float
+    observer_gain: float
+    period: float
+    min_deformation: float = 5e-5
+    initial_covariance: float = 1e12
+
+
+def deformation(q, contact_configuration, geometry: FingerGeometry):
+    """Deformation along the squeeze axis from forward kinematics of the joint angles q, m."""
+    q0 = np.asarray(contact_configuration, float)
+    return float(squeeze_axis(q0) @ (forward_kinematics(q, geometry) - forward_kinematics(q0, geometry)))
+
+
+def estimator_step(theta, P, phi, x_prev, x, force, settings: EstimatorSettings):
+    """One tick: learn from the force observed now (which the observer computed a tick ago) paired with
+    the lagged deformation φ of that tick, then lag the deformation x measured now.
+
+    Returns:
+        (θ, P, φ) after the tick.
+    """
+    if phi >= settings.min_deformation and np.isfinite(force):
+        theta, P = rls_update(theta, P, phi, force, settings.forgetting)
+        P = np.minimum(P, settings.initial_covariance)
+    return theta, P, lag_step(phi, x, x_prev, settings.observer_gain, settings.period)
+
+
 class StiffnessEstimator(LeafSystem):
     """Discrete RLS stiffness estimator at the control rate.
 
@@ -60,45 +93,37 @@ class StiffnessEstimator(LeafSystem):
         deformation (output): measured deformation x along the squeeze axis, m (1).
     """
 
-    def __init__(self, *, contact_configuration, geometry: FingerGeometry, forgetting, observer_gain, period,
-                 min_deformation=5e-5, initial_covariance=1e12):
+    def __init__(self, *, contact_configuration, geometry: FingerGeometry, settings: EstimatorSettings):
         super().__init__()
-        check_forgetting(forgetting)
-        q0 = np.asarray(contact_configuration, float)
-        self._geometry, self._tip0, self._n = geometry, forward_kinematics(q0, geometry), squeeze_axis(q0)
-        self._forgetting, self._gain, self._period = float(forgetting), float(observer_gain), float(period)
-        self._min_deformation, self._P0 = float(min_deformation), float(initial_covariance)
+        check_forgetting(settings.forgetting)
+        self._q0 = np.asarray(contact_configuration, float)
+        self._geometry, self._n, self._settings = geometry, squeeze_axis(self._q0), settings
         self._state = self.DeclareVectorInputPort("state", 6)
         self._force = self.DeclareVectorInputPort("tip_force", 2)
         self._theta = self.DeclareDiscreteState(1)
-        self._P = self.DeclareDiscreteState([self._P0])
+        self._P = self.DeclareDiscreteState([settings.initial_covariance])
         self._x = self.DeclareDiscreteState(1)
         self._phi = self.DeclareDiscreteState(1)  # lagged deformation matched to the force now observed
         self.DeclareStateOutputPort("stiffness", self._theta)
         self.DeclareStateOutputPort("covariance", self._P)
         self.DeclareStateOutputPort("deformation", self._x)
         self.DeclareInitializationDiscreteUpdateEvent(self._latch)
-        self.DeclarePeriodicDiscreteUpdateEvent(period, period, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(settings.period, settings.period, self._update)
 
-    def deformation(self, q):
-        """Deformation along the squeeze axis from forward kinematics, m."""
-        return float(self._n @ (forward_kinematics(q, self._geometry) - self._tip0))
+    def _deformation(self, context):
+        return deformation(self._state.Eval(context)[:3], self._q0, self._geometry)
 
     def _latch(self, context, state):
-        state.get_mutable_vector(self._x).SetAtIndex(0, self.deformation(self._state.Eval(context)[:3]))
+        state.get_mutable_vector(self._x).SetAtIndex(0, self._deformation(context))
 
     def _update(self, context, state):
-        # The observer's force at this tick is its previous update's: pair it with the previous φ.
-        phi = context.get_discrete_state(self._phi).GetAtIndex(0)
-        y = -float(self._n @ self._force.Eval(context))
-        if phi >= self._min_deformation and np.isfinite(y):
-            theta, P = rls_update(
-                context.get_discrete_state(self._theta).value(), context.get_discrete_state(self._P).value(),
-                phi, y, self._forgetting,
-            )
-            state.get_mutable_vector(self._theta).SetFromVector(theta)
-            state.get_mutable_vector(self._P).SetFromVector(np.minimum(P.ravel(), self._P0))
-        x_prev = context.get_discrete_state(self._x).GetAtIndex(0)
-        x = self.deformation(self._state.Eval(context)[:3])
+        x = self._deformation(context)
+        theta, P, phi = estimator_step(
+            context.get_discrete_state(self._theta).value(), context.get_discrete_state(self._P).value(),
+            context.get_discrete_state(self._phi).GetAtIndex(0), context.get_discrete_state(self._x).GetAtIndex(0),
+            x, -float(self._n @ self._force.Eval(context)), self._settings,
+        )
+        state.get_mutable_vector(self._theta).SetFromVector(np.ravel(theta))
+        state.get_mutable_vector(self._P).SetFromVector(np.ravel(P))
         state.get_mutable_vector(self._x).SetAtIndex(0, x)
-        state.get_mutable_vector(self._phi).SetAtIndex(0, lag_step(phi, x, x_prev, self._gain, self._period))
+        state.get_mutable_vector(self._phi).SetAtIndex(0, phi)

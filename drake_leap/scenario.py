@@ -16,7 +16,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
 from drake_leap.controller import make_controller
-from drake_leap.estimator import StiffnessEstimator, check_forgetting
+from drake_leap.estimator import EstimatorSettings, StiffnessEstimator, check_forgetting
 from drake_leap.finger import FingerGeometry, hand_pose, make_finger_plant, make_simulated_finger, squeeze_axis
 from drake_leap.runlog import log_table, write_log
 from drake_leap.observer import MomentumObserver, check_observer_gain
@@ -110,6 +110,9 @@ class Scenario:
         check_reachable(self.contact_configuration_rad, self.depth_mm * 1e-3, self.geometry())
         return target
 
+    def estimator_settings(self):
+        return EstimatorSettings(self.forgetting, self.observer_gain_per_s, self.period)
+
     def hand_pose(self):
         return hand_pose(squeeze_axis(self.contact_configuration_rad), self.hand_rpy_deg)
 
@@ -188,8 +191,7 @@ def make_diagram(scenario: Scenario, finger=None) -> Station:
     observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(plant, gain=scenario.observer_gain_per_s, period=h))
     estimator = builder.AddNamedSystem(
         "stiffness_estimator",
-        StiffnessEstimator(contact_configuration=q0, geometry=geometry, forgetting=scenario.forgetting,
-                           observer_gain=scenario.observer_gain_per_s, period=h),
+        StiffnessEstimator(contact_configuration=q0, geometry=geometry, settings=scenario.estimator_settings()),
     )
 
     state, torque = finger.GetOutputPort("state"), finger.GetOutputPort("torque_measured")

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from drake_leap.estimator import StiffnessEstimator, lag_step, rls_update
+from drake_leap.estimator import EstimatorSettings, StiffnessEstimator, lag_step, rls_update
 from drake_leap.finger import FingerGeometry, forward_kinematics, hand_pose, inverse_kinematics, make_finger_plant, squeeze_axis
 from drake_leap.scenario import Scenario
 
@@ -45,8 +45,8 @@ def test_lag_step_is_the_observer_lag():
 
 def run_estimator(geometry, phases, period=0.02, forgetting=0.5):
     """Feeds the estimator a force that a spring of K would give, in phases of (seconds, depth m, K)."""
-    estimator = StiffnessEstimator(contact_configuration=Q0, geometry=geometry, forgetting=forgetting,
-                                   observer_gain=50.0, period=period)  # deadbeat: no lag to model
+    estimator = StiffnessEstimator(contact_configuration=Q0, geometry=geometry,
+                                   settings=EstimatorSettings(forgetting, 50.0, period))  # deadbeat: no lag to model
     simulator = Simulator(estimator)
     context = simulator.get_mutable_context()
     n, tip0 = squeeze_axis(Q0), forward_kinematics(Q0, geometry)
@@ -83,4 +83,4 @@ def test_no_wind_up_through_minutes_without_contact(geometry):
 def test_estimator_refuses_bad_forgetting(geometry):
     for bad in (0.0, -0.1, 1.5):
         with pytest.raises(ValueError, match="forgetting factor"):
-            StiffnessEstimator(contact_configuration=Q0, geometry=geometry, forgetting=bad, observer_gain=25.0, period=0.02)
+            StiffnessEstimator(contact_configuration=Q0, geometry=geometry, settings=EstimatorSettings(bad, 25.0, 0.02))

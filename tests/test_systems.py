@@ -6,7 +6,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.tree import BodyIndex
 
 from drake_leap.controller import make_controller
-from drake_leap.estimator import StiffnessEstimator
+from drake_leap.estimator import EstimatorSettings, StiffnessEstimator
 from drake_leap.finger import FingerGeometry, forward_kinematics, hand_pose, make_finger_plant, make_simulated_finger, squeeze_axis
 from drake_leap.observer import MomentumObserver
 from drake_leap.scenario import Scenario, make_diagram
@@ -102,7 +102,7 @@ def test_observer_ports_and_state(plant):
 
 
 def test_estimator_ports_and_state(geometry):
-    estimator = StiffnessEstimator(contact_configuration=Q0, geometry=geometry, forgetting=0.5, observer_gain=25.0, period=0.02)
+    estimator = StiffnessEstimator(contact_configuration=Q0, geometry=geometry, settings=EstimatorSettings(0.5, 25.0, 0.02))
     assert ports(estimator) == ({"state": 6, "tip_force": 2}, {"stiffness": 1, "covariance": 1, "deformation": 1})
     context = estimator.CreateDefaultContext()
     assert context.num_discrete_state_groups() == 4 and context.num_continuous_states() == 0
