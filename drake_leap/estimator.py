@@ -104,20 +104,19 @@ class StiffnessEstimator(LeafSystem):
         self._P = self.DeclareDiscreteState([settings.initial_covariance])
         self._x = self.DeclareDiscreteState(1)
         self._phi = self.DeclareDiscreteState(1)  # lagged deformation matched to the force now observed
+        self._started = self.DeclareDiscreteState(1)  # 0 until the first tick has been remembered
         self.DeclareStateOutputPort("stiffness", self._theta)
         self.DeclareStateOutputPort("covariance", self._P)
         self.DeclareStateOutputPort("deformation", self._x)
-        self.DeclareInitializationDiscreteUpdateEvent(self._latch)
-        self.DeclarePeriodicDiscreteUpdateEvent(settings.period, settings.period, self._update)
-
-    def _deformation(self, context):
-        return deformation(self._state.Eval(context)[:3], self._q0, self._geometry)
-
-    def _latch(self, context, state):
-        state.get_mutable_vector(self._x).SetAtIndex(0, self._deformation(context))
+        # Offset 0, in step with the observer; the first tick only remembers the deformation.
+        self.DeclarePeriodicDiscreteUpdateEvent(settings.period, 0.0, self._update)
 
     def _update(self, context, state):
-        x = self._deformation(context)
+        x = deformation(self._state.Eval(context)[:3], self._q0, self._geometry)
+        state.get_mutable_vector(self._x).SetAtIndex(0, x)
+        state.get_mutable_vector(self._started).SetAtIndex(0, 1.0)
+        if not context.get_discrete_state(self._started).GetAtIndex(0):
+            return
         theta, P, phi = estimator_step(
             context.get_discrete_state(self._theta).value(), context.get_discrete_state(self._P).value(),
             context.get_discrete_state(self._phi).GetAtIndex(0), context.get_discrete_state(self._x).GetAtIndex(0),
@@ -125,5 +124,4 @@ class StiffnessEstimator(LeafSystem):
         )
         state.get_mutable_vector(self._theta).SetFromVector(np.ravel(theta))
         state.get_mutable_vector(self._P).SetFromVector(np.ravel(P))
-        state.get_mutable_vector(self._x).SetAtIndex(0, x)
         state.get_mutable_vector(self._phi).SetAtIndex(0, phi)

@@ -211,6 +211,11 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, t
     # No contact geometry touches here (the object is a force element), so the cheaper TAMSI solver
     # serves; it keeps joint limits as stiff penalties. Measured 4x faster per step than SAP.
     plant.set_discrete_contact_approximation(DiscreteContactApproximation.kTamsi)
+    # Unsampled output ports make the plant's step an ordinary discrete update, simultaneous with the
+    # controller's, observer's and estimator's ticks and the loggers': all see the state at the tick.
+    # (Sampled ports step the plant in the earlier unrestricted phase: the estimation chain would see
+    # the state one plant step later than the log records it.)
+    plant.SetUseSampledOutputPorts(False)
     finger = add_finger(plant, X_WH)
     q0 = np.asarray(contact_configuration, float)
     geometry_plant = make_finger_plant(X_WH)

@@ -63,22 +63,20 @@ class MomentumObserver(LeafSystem):
         self._r = self.DeclareDiscreteState(3)
         self._force = self.DeclareDiscreteState(2)
         self._memory = self.DeclareDiscreteState(6)  # momentum and β at the previous tick
+        self._started = self.DeclareDiscreteState(1)  # 0 until the first tick has been remembered
         self.DeclareStateOutputPort("external_torque", self._r)
         self.DeclareStateOutputPort("tip_force", self._force)
-        self.DeclareInitializationDiscreteUpdateEvent(self._latch)
-        # First update one period in: the residual integrates over whole ticks only.
-        self.DeclarePeriodicDiscreteUpdateEvent(period, period, self._update)
-
-    def _terms(self, context):
-        x = self._state.Eval(context)
-        return self._dynamics.terms(x[:3], x[3:])
-
-    def _latch(self, context, state):
-        p, beta, _ = self._terms(context)
-        state.get_mutable_vector(self._memory).SetFromVector(np.concatenate([p, beta]))
+        # Offset 0 like every other periodic event of the diagram (hold, loggers), so that all fire at
+        # bit-identical times and see the same context; the first tick only remembers p and β.
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
 
     def _update(self, context, state):
-        p, beta, J = self._terms(context)
+        x = self._state.Eval(context)
+        p, beta, J = self._dynamics.terms(x[:3], x[3:])
+        state.get_mutable_vector(self._memory).SetFromVector(np.concatenate([p, beta]))
+        state.get_mutable_vector(self._started).SetAtIndex(0, 1.0)
+        if not context.get_discrete_state(self._started).GetAtIndex(0):
+            return
         memory = context.get_discrete_state(self._memory).value()
         r = observer_step(
             context.get_discrete_state(self._r).value(), p, memory[:3], self._torque.Eval(context),
@@ -86,4 +84,3 @@ class MomentumObserver(LeafSystem):
         )
         state.get_mutable_vector(self._r).SetFromVector(r)
         state.get_mutable_vector(self._force).SetFromVector(tip_force(r, J))
-        state.get_mutable_vector(self._memory).SetFromVector(np.concatenate([p, beta]))

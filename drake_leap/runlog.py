@@ -4,11 +4,15 @@ Columns, at the control rate, SI units: time_s; q1..q3_rad; v1..v3_rad_per_s; ta
 measured); force_x_n, force_y_n (observed force of the object on the fingertip, finger plane of the hand
 frame); observed_force_n (its pressing component along the squeeze axis); deformation_m (forward
 kinematics of the measured angles); stiffness_n_per_m (online estimate); covariance; true_force_n and
-true_deformation_m (simulation only; empty otherwise). Lines starting with '#' are the header:
-``numpy.loadtxt(path, delimiter=",", skiprows=...)`` or ``pandas.read_csv(path, comment="#")`` read it.
+true_deformation_m (simulation only; nan otherwise). Two header lines start with '#' (the format, then
+``# scenario: {...}`` the scenario as JSON), then the column names, then one row per control tick.
+Each row holds what the ports showed at that tick, before the tick's discrete updates: the observer's
+and estimator's outputs are those of the previous tick.
+``numpy.loadtxt(path, delimiter=",", skiprows=3)`` or ``pandas.read_csv(path, comment="#")`` read it.
 """
 
 import json
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -32,9 +36,61 @@ def log_table(logs, squeeze_axis_H):
     ])
 
 
+HEADER = "# drake_leap run log v1"
+
+
+@dataclass
+class RunLog:
+    """A log read back: the scenario it was recorded with, and its columns by name (1-D arrays)."""
+
+    path: str
+    scenario: dict
+    columns: dict
+
+    def __getitem__(self, name):
+        return self.columns[name]
+
+
 def write_log(path, rows, scenario: dict):
-    """Writes the CSV: a header line with the scenario as JSON, the column names, the rows."""
+    """Writes the CSV: two header lines (format, scenario as JSON), the column names, the rows at full
+    double precision (so that offline replays reproduce the online numbers)."""
     with open(path, "w") as f:
-        f.write(f"# drake_leap run log; scenario: {json.dumps(scenario)}\n")
+        f.write(f"{HEADER}\n# scenario: {json.dumps(scenario)}\n")
         f.write(",".join(COLUMNS) + "\n")
-        np.savetxt(f, rows, delimiter=",", fmt="%.10g")
+        np.savetxt(f, rows, delimiter=",", fmt="%.17g")
+
+
+def read_log(path) -> RunLog:
+    """Reads a run log, checking it whole.
+
+    Raises:
+        ValueError: naming the file, the line and the problem, for a missing, malformed or truncated log.
+    """
+    try:
+        with open(path) as f:
+            lines = f.read().splitlines()
+    except OSError as e:
+        raise ValueError(f"log {path}: {e.strerror}") from None
+    if len(lines) < 3 or lines[0] != HEADER or not lines[1].startswith("# scenario: "):
+        raise ValueError(f"log {path}: not a drake_leap run log (no '{HEADER}' header)")
+    try:
+        scenario = json.loads(lines[1][len("# scenario: "):])
+    except json.JSONDecodeError as e:
+        raise ValueError(f"log {path}, line 2: unreadable scenario ({e.msg})") from None
+    if lines[2].split(",") != COLUMNS:
+        raise ValueError(f"log {path}, line 3: columns are not those of a drake_leap run log")
+    rows = []
+    for number, line in enumerate(lines[3:], start=4):
+        fields = line.split(",")
+        if len(fields) != len(COLUMNS):
+            raise ValueError(f"log {path}, line {number}: {len(fields)} of {len(COLUMNS)} values (truncated?)")
+        try:
+            rows.append([float(x) for x in fields])
+        except ValueError:
+            raise ValueError(f"log {path}, line {number}: a value is not a number") from None
+    if not rows:
+        raise ValueError(f"log {path}: no samples")
+    data = np.array(rows)
+    if np.any(np.diff(data[:, 0]) <= 0):
+        raise ValueError(f"log {path}: times do not increase")
+    return RunLog(str(path), scenario, {name: data[:, i] for i, name in enumerate(COLUMNS)})

@@ -28,10 +28,10 @@ def test_simulate_json_and_log(tmp_path):
     assert result["object"] == "tomato" and result["true_stiffness_n_per_mm"] == 0.036
     assert abs(result["error_percent"]) < 0.1
     lines = (tmp_path / "run.csv").read_text().splitlines()
-    assert lines[0].startswith("# drake_leap run log; scenario: ")
-    assert json.loads(lines[0].split("scenario: ", 1)[1])["object"] == "tomato"
-    assert lines[1].split(",") == COLUMNS
-    data = np.loadtxt(tmp_path / "run.csv", delimiter=",", skiprows=2)
+    assert lines[0] == "# drake_leap run log v1" and lines[1].startswith("# scenario: ")
+    assert json.loads(lines[1].split("scenario: ", 1)[1])["object"] == "tomato"
+    assert lines[2].split(",") == COLUMNS
+    data = np.loadtxt(tmp_path / "run.csv", delimiter=",", skiprows=3)
     assert data.shape == (251, len(COLUMNS))
     column = {name: data[:, i] for i, name in enumerate(COLUMNS)}
     assert np.all(np.diff(column["time_s"]) > 0)

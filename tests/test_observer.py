@@ -118,9 +118,9 @@ def test_observed_force_follows_true_force_in_the_squeeze():
     for k in range(1, len(true)):
         lagged[k] = lag_step(lagged[k - 1], true[k], true[k - 1], 25.0, PERIOD)
     # The log at tick k shows the observer's update of tick k−1.
-    # Within 3 %: each tick's new torque reaches the plant one plant step (2 ms of 20) late, which the
-    # observer cannot know; measured up to 2.4 % while the force is small.
+    # Within 0.5 %: each tick's new torque reaches the plant one plant step (2 ms of 20) late, which the
+    # observer cannot know; measured 0.17 % at most once the force is a tenth of its peak.
     pressed = true[:-1] > 0.1 * true.max()
-    np.testing.assert_allclose(observed[1:][pressed], lagged[:-1][pressed], rtol=0.03)
+    np.testing.assert_allclose(observed[1:][pressed], lagged[:-1][pressed], rtol=0.005)
     hold = logs["time"] > 4.5
     np.testing.assert_allclose(observed[hold], true[hold], rtol=1e-3)

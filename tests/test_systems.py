@@ -98,14 +98,14 @@ def test_observer_ports_and_state(plant):
     observer = MomentumObserver(plant, gain=25.0, period=0.02)
     assert ports(observer) == ({"state": 6, "torque_measured": 3}, {"external_torque": 3, "tip_force": 2})
     context = observer.CreateDefaultContext()
-    assert context.num_discrete_state_groups() == 3 and context.num_continuous_states() == 0
+    assert context.num_discrete_state_groups() == 4 and context.num_continuous_states() == 0
 
 
 def test_estimator_ports_and_state(geometry):
     estimator = StiffnessEstimator(contact_configuration=Q0, geometry=geometry, settings=EstimatorSettings(0.5, 25.0, 0.02))
     assert ports(estimator) == ({"state": 6, "tip_force": 2}, {"stiffness": 1, "covariance": 1, "deformation": 1})
     context = estimator.CreateDefaultContext()
-    assert context.num_discrete_state_groups() == 4 and context.num_continuous_states() == 0
+    assert context.num_discrete_state_groups() == 5 and context.num_continuous_states() == 0
 
 
 def test_station_exports_estimation_and_cheat_ports():

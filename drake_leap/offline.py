@@ -1,0 +1,120 @@
+"""Offline estimation on a recorded log, with the online code: replay the observer and the RLS tick by
+tick from the logged joint angles, velocities and measured torques, and fit force on deformation.
+
+A log from simulation, the emulator or a real hand serves alike: only the contract's signals (state and
+torque_measured) are read, plus the scenario in the header for the model and the contact configuration.
+"""
+
+from dataclasses import fields
+
+import numpy as np
+
+from drake_leap.estimator import deformation, estimator_step
+from drake_leap.finger import FingerDynamics, FingerGeometry, make_finger_plant, squeeze_axis
+from drake_leap.observer import check_observer_gain, observer_step, tip_force
+from drake_leap.runlog import RunLog
+from drake_leap.scenario import Scenario, settle
+
+
+def scenario_of(log: RunLog, **overrides) -> Scenario:
+    """The log's scenario, with overrides (e.g. forgetting, observer_gain) where not None."""
+    known = {f.name for f in fields(Scenario)}
+    values = {k: v for k, v in log.scenario.items() if k in known}
+    values.update({k: v for k, v in overrides.items() if v is not None})
+    scenario = Scenario(**values)
+    scenario.validate()
+    return scenario
+
+
+def replay(log: RunLog, scenario: Scenario):
+    """Runs the observer and the estimator over the log.
+
+    Returns:
+        dict of series with the log's own timing (each row the values before that tick's update, as the
+        online ports show them): ``tip_force`` (N, 2), ``observed_force`` (N), ``deformation`` (m),
+        ``lagged_deformation`` (m), ``stiffness`` (N/m), ``covariance``.
+    """
+    q = np.column_stack([log[f"q{i}_rad"] for i in (1, 2, 3)])
+    v = np.column_stack([log[f"v{i}_rad_per_s"] for i in (1, 2, 3)])
+    tau = np.column_stack([log[f"tau{i}_nm"] for i in (1, 2, 3)])
+    plant = make_finger_plant(scenario.hand_pose())
+    dynamics, geometry = FingerDynamics(plant), FingerGeometry.from_plant(plant)
+    settings = scenario.estimator_settings()
+    check_observer_gain(settings.observer_gain, settings.period)
+    q0 = np.asarray(scenario.contact_configuration_rad, float)
+    n = squeeze_axis(q0)
+
+    N = len(q)
+    out = {"tip_force": np.zeros((N, 2)), "deformation": np.zeros(N), "lagged_deformation": np.zeros(N),
+           "stiffness": np.zeros(N), "covariance": np.zeros(N)}
+    p_prev, beta_prev, _ = dynamics.terms(q[0], v[0])
+    r, F = np.zeros(3), np.zeros(2)
+    theta, P, phi = np.zeros(1), np.array([[settings.initial_covariance]]), 0.0
+    x_prev = deformation(q[0], q0, geometry)
+    for k in range(N):
+        out["tip_force"][k], out["stiffness"][k], out["covariance"][k] = F, theta[0], P.ravel()[0]
+        out["lagged_deformation"][k] = phi
+        x = deformation(q[k], q0, geometry)
+        out["deformation"][k] = x if k == 0 else x_prev
+        if k == 0:
+            continue
+        # The same order as online: the estimator pairs the observer's previous force with its φ.
+        theta, P, phi = estimator_step(theta, P, phi, x_prev, x, -float(n @ F), settings)
+        x_prev = x
+        p, beta, J = dynamics.terms(q[k], v[k])
+        r = observer_step(r, p, p_prev, tau[k], beta, beta_prev, settings.observer_gain, settings.period)
+        F = tip_force(r, J)
+        p_prev, beta_prev = p, beta
+    out["observed_force"] = -(out["tip_force"] @ n)
+    return out
+
+
+def linear_fit(deformation_m, force_n, min_deformation):
+    """Least-squares line force = K·x + b over the samples with x ≥ min_deformation: (K N/mm, b N), or Nones."""
+    pressed = deformation_m >= min_deformation
+    if np.count_nonzero(pressed) < 2:
+        return None, None
+    slope, intercept = np.polyfit(deformation_m[pressed], force_n[pressed], 1)
+    return float(slope * 1e-3), float(intercept)
+
+
+def estimate(log: RunLog, forgetting=None, observer_gain=None):
+    """The offline result of a log, in the keys of ``simulate --json`` plus the fits.
+
+    Returns:
+        (result dict, replayed series).
+    """
+    scenario = scenario_of(log, forgetting=forgetting, observer_gain=observer_gain)
+    series = replay(log, scenario)
+    truth = None
+    if log.scenario.get("stiffness_n_per_mm") is not None or log.scenario.get("object"):
+        truth = scenario.target()
+    k_est = series["stiffness"][-1] * 1e-3
+    x = log["deformation_m"]
+    gate = scenario.estimator_settings().min_deformation
+    fit_k, fit_b = linear_fit(series["lagged_deformation"], series["observed_force"], gate)
+    true_force = log["true_force_n"]
+    true_fit = linear_fit(x, true_force, gate)[0] if np.all(np.isfinite(true_force)) else None
+    logged = log["stiffness_n_per_m"]
+    scale = np.maximum(np.abs(logged), 1e-12)
+    t_settle = x_settle = None
+    if truth is not None:
+        t_settle, x_settle = settle(log["time_s"], series["stiffness"] * 1e-3, x, truth.stiffness_n_per_mm)
+    result = {
+        "log": log.path,
+        "object": None if truth is None else truth.name,
+        "true_stiffness_n_per_mm": None if truth is None else truth.stiffness_n_per_mm,
+        "estimated_stiffness_n_per_mm": k_est,
+        "error_percent": None if truth is None else 100.0 * (k_est - truth.stiffness_n_per_mm) / truth.stiffness_n_per_mm,
+        "max_deformation_mm": float(np.max(x) * 1e3),
+        "settle_time_s": t_settle,
+        "settle_deformation_mm": None if x_settle is None else x_settle * 1e3,
+        "forgetting": scenario.forgetting,
+        "observer_gain": scenario.observer_gain_per_s,
+        "offline_fit_n_per_mm": fit_k,
+        "offline_fit_intercept_n": fit_b,
+        "true_force_fit_n_per_mm": true_fit,
+        "logged_estimate_n_per_mm": float(logged[-1] * 1e-3),
+        "max_relative_difference_from_logged": float(np.max(np.abs(series["stiffness"] - logged) / scale)),
+    }
+    return result, series
