@@ -16,6 +16,7 @@ import sys
 import time
 
 from drake_leap.scenario import Scenario, load_scenario, simulate
+from drake_leap.experiments import run_table
 from drake_leap.spring_object import OBJECTS
 
 
@@ -51,7 +52,7 @@ def _scenario(args, object_name=None) -> Scenario:
         "rate_hz": args.rate, "observer_gain": args.observer_gain, "kp": args.kp, "kd": args.kd,
     }
     if object_name is not None:
-        options["object"], scenario.stiffness_n_per_mm = object_name, None
+        options["object"], scenario.stiffness_n_per_mm, scenario.diameter_mm = object_name, None, None
     elif getattr(args, "stiffness", None) is not None:
         options["stiffness_n_per_mm"] = args.stiffness
     elif getattr(args, "object", None) is not None:
@@ -85,17 +86,8 @@ def cmd_simulate(args):
     print(json.dumps(result) if args.json else _summary_line(result))
 
 
-def table_rows(args):
-    rows = []
-    for name, obj in OBJECTS.items():
-        result, _, _ = simulate(_scenario(args, object_name=name))
-        result["paper_estimate_n_per_mm"] = obj.paper_estimate_n_per_mm
-        rows.append(result)
-    return rows
-
-
 def cmd_table(args):
-    rows = table_rows(args)
+    rows = run_table(_scenario(args, object_name="mango"))
     if args.json:
         print(json.dumps(rows))
         return
@@ -107,6 +99,34 @@ def cmd_table(args):
         print(f"{r['object']:<12} {k:>8.3f} {paper:>8.3f} {100 * (paper - k) / k:>+9.2f} "
               f"{r['estimated_stiffness_n_per_mm']:>9.5f} {r['error_percent']:>+9.4f} "
               f"{_fmt(r['settle_deformation_mm'], '>8.3f')} {_fmt(r['settle_time_s'], '>7.2f')}")
+
+
+def cmd_estimate(args):
+    from drake_leap.offline import estimate
+    from drake_leap.runlog import read_log
+
+    result, _ = estimate(read_log(args.log), forgetting=args.forgetting, observer_gain=args.observer_gain)
+    if args.json:
+        print(json.dumps(result))
+        return
+    if result["true_stiffness_n_per_mm"] is not None:
+        print(_summary_line({**result, "wall_time_s": 0.0}).rsplit(";", 1)[0])
+    else:
+        print(f"K = {result['estimated_stiffness_n_per_mm']:.5f} N/mm; max deformation {result['max_deformation_mm']:.2f} mm")
+    fit = result["offline_fit_n_per_mm"]
+    print(f"offline linear fit of observed force on deformation: {_fmt(fit, '.5f')} N/mm "
+          f"(intercept {_fmt(result['offline_fit_intercept_n'], '+.4f')} N)"
+          + ("" if result["true_force_fit_n_per_mm"] is None else f"; of the true force: {result['true_force_fit_n_per_mm']:.5f} N/mm"))
+    print(f"online estimate in the log: {result['logged_estimate_n_per_mm']:.5f} N/mm "
+          f"(largest relative difference from this replay {result['max_relative_difference_from_logged']:.1e})")
+
+
+def cmd_plot(args):
+    from drake_leap.plots import plot_run
+    from drake_leap.runlog import read_log
+
+    plot_run(read_log(args.log)).savefig(args.output, dpi=120)
+    print(f"wrote {args.output}")
 
 
 def cmd_bench(args):
@@ -148,6 +168,16 @@ def main(argv=None):
     _add_scenario_options(p, with_object=False)
     p.add_argument("--json", action="store_true", help="print a JSON list")
     p.set_defaults(func=cmd_table)
+    p = sub.add_parser("estimate", help="re-run the observer and RLS offline on a run log")
+    p.add_argument("log", help="a CSV run log (simulate --log, run --log)")
+    p.add_argument("--forgetting", type=float, help="RLS forgetting factor in (0, 1] (default: the log's)")
+    p.add_argument("--observer-gain", type=float, help="observer gain K_O, 1/s (default: the log's)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_estimate)
+    p = sub.add_parser("plot", help="deformation, force and stiffness estimate against time, from a run log")
+    p.add_argument("log", help="a CSV run log")
+    p.add_argument("-o", "--output", required=True, help="image file to write (.png, .pdf, .svg)")
+    p.set_defaults(func=cmd_plot)
     p = sub.add_parser("bench", help="real-time factor, table wall time, cost per control tick")
     p.add_argument("--json", action="store_true")
     p.add_argument("--repeats", type=int, default=5)

@@ -90,7 +90,7 @@ class StiffnessEstimator(LeafSystem):
         tip_force (input): observer's force of the object on the fingertip, finger plane of H, N (2).
         stiffness (output): estimate K̂, N/m (1).
         covariance (output): RLS covariance P, (N/m)² per N² (1).
-        deformation (output): measured deformation x along the squeeze axis, m (1).
+        deformation (output): deformation x along the squeeze axis now, from the state input, m (1).
     """
 
     def __init__(self, *, contact_configuration, geometry: FingerGeometry, settings: EstimatorSettings):
@@ -102,14 +102,17 @@ class StiffnessEstimator(LeafSystem):
         self._force = self.DeclareVectorInputPort("tip_force", 2)
         self._theta = self.DeclareDiscreteState(1)
         self._P = self.DeclareDiscreteState([settings.initial_covariance])
-        self._x = self.DeclareDiscreteState(1)
+        self._x = self.DeclareDiscreteState(1)  # deformation at the previous tick
         self._phi = self.DeclareDiscreteState(1)  # lagged deformation matched to the force now observed
         self._started = self.DeclareDiscreteState(1)  # 0 until the first tick has been remembered
         self.DeclareStateOutputPort("stiffness", self._theta)
         self.DeclareStateOutputPort("covariance", self._P)
-        self.DeclareStateOutputPort("deformation", self._x)
+        self.DeclareVectorOutputPort("deformation", 1, self._calc_deformation, prerequisites_of_calc={self._state.ticket()})
         # Offset 0, in step with the observer; the first tick only remembers the deformation.
         self.DeclarePeriodicDiscreteUpdateEvent(settings.period, 0.0, self._update)
+
+    def _calc_deformation(self, context, output):
+        output.SetAtIndex(0, deformation(self._state.Eval(context)[:3], self._q0, self._geometry))
 
     def _update(self, context, state):
         x = deformation(self._state.Eval(context)[:3], self._q0, self._geometry)

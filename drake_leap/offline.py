@@ -55,7 +55,7 @@ def replay(log: RunLog, scenario: Scenario):
         out["tip_force"][k], out["stiffness"][k], out["covariance"][k] = F, theta[0], P.ravel()[0]
         out["lagged_deformation"][k] = phi
         x = deformation(q[k], q0, geometry)
-        out["deformation"][k] = x if k == 0 else x_prev
+        out["deformation"][k] = x
         if k == 0:
             continue
         # The same order as online: the estimator pairs the observer's previous force with its φ.

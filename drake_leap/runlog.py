@@ -7,7 +7,7 @@ kinematics of the measured angles); stiffness_n_per_m (online estimate); covaria
 true_deformation_m (simulation only; nan otherwise). Two header lines start with '#' (the format, then
 ``# scenario: {...}`` the scenario as JSON), then the column names, then one row per control tick.
 Each row holds what the ports showed at that tick, before the tick's discrete updates: the observer's
-and estimator's outputs are those of the previous tick.
+outputs (force) and the estimate are those of the previous tick; state, torque and deformation are now.
 ``numpy.loadtxt(path, delimiter=",", skiprows=3)`` or ``pandas.read_csv(path, comment="#")`` read it.
 """
 
@@ -71,8 +71,10 @@ def read_log(path) -> RunLog:
             lines = f.read().splitlines()
     except OSError as e:
         raise ValueError(f"log {path}: {e.strerror}") from None
-    if len(lines) < 3 or lines[0] != HEADER or not lines[1].startswith("# scenario: "):
+    if not lines or lines[0] != HEADER:
         raise ValueError(f"log {path}: not a drake_leap run log (no '{HEADER}' header)")
+    if len(lines) < 3 or not lines[1].startswith("# scenario: "):
+        raise ValueError(f"log {path}: truncated in its header")
     try:
         scenario = json.loads(lines[1][len("# scenario: "):])
     except json.JSONDecodeError as e:
@@ -94,3 +96,8 @@ def read_log(path) -> RunLog:
     if np.any(np.diff(data[:, 0]) <= 0):
         raise ValueError(f"log {path}: times do not increase")
     return RunLog(str(path), scenario, {name: data[:, i] for i, name in enumerate(COLUMNS)})
+
+
+def as_run_log(logs, squeeze_axis_H, scenario: dict, path="") -> RunLog:
+    """The in-memory RunLog of a run's Station.logs(), as if written and read back."""
+    return RunLog(path, scenario, dict(zip(COLUMNS, log_table(logs, squeeze_axis_H).T)))

@@ -1,0 +1,104 @@
+"""Figures of runs: what a researcher wants to see first (the paper's Fig. 7 and Fig. 9).
+
+Every function takes RunLogs (``runlog.read_log`` or ``runlog.as_run_log``) and returns the figure.
+"""
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from drake_leap.runlog import RunLog
+from drake_leap.spring_object import lookup_object
+
+
+def _true_stiffness_n_per_mm(log: RunLog):
+    if log.scenario.get("stiffness_n_per_mm") is not None:
+        return log.scenario["stiffness_n_per_mm"]
+    if log.scenario.get("object"):
+        return lookup_object(log.scenario["object"]).stiffness_n_per_mm
+    return None
+
+
+def plot_run(log: RunLog, title=None):
+    """Deformation, force and stiffness estimate against time (three stacked panels)."""
+    t = log["time_s"]
+    fig, (ax_x, ax_f, ax_k) = plt.subplots(3, 1, sharex=True, figsize=(7, 7))
+    ax_x.plot(t, log["deformation_m"] * 1e3, label="measured (forward kinematics)")
+    if np.all(np.isfinite(log["true_deformation_m"])):
+        ax_x.plot(t, log["true_deformation_m"] * 1e3, "--", label="true")
+    ax_x.set_ylabel("deformation (mm)")
+    ax_f.plot(t, log["observed_force_n"], label="observed (momentum observer)")
+    if np.all(np.isfinite(log["true_force_n"])):
+        ax_f.plot(t, log["true_force_n"], "--", label="true")
+    ax_f.set_ylabel("pressing force (N)")
+    ax_k.plot(t, log["stiffness_n_per_m"] * 1e-3, label="RLS estimate")
+    k_true = _true_stiffness_n_per_mm(log)
+    if k_true is not None:
+        ax_k.axhline(k_true, color="k", ls=":", label=f"true {k_true:g} N/mm")
+        ax_k.set_ylim(0, 2 * k_true)
+    ax_k.set_ylabel("stiffness (N/mm)")
+    ax_k.set_xlabel("time (s)")
+    for ax in (ax_x, ax_f, ax_k):
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    fig.suptitle(title or log.scenario.get("object") or "run")
+    fig.tight_layout()
+    return fig
+
+
+def plot_force_deformation(log: RunLog, fit=None, title=None):
+    """Observed (and true) force against deformation, with a fitted line K·x + b (N/mm, N) if given."""
+    fig, ax = plt.subplots(figsize=(5, 4))
+    x = log["deformation_m"] * 1e3
+    ax.plot(x, log["observed_force_n"], ".", ms=3, label="observed force")
+    if np.all(np.isfinite(log["true_force_n"])):
+        ax.plot(x, log["true_force_n"], "-", lw=1, label="true force")
+    if fit is not None and fit[0] is not None:
+        xs = np.linspace(0, x.max(), 2)
+        ax.plot(xs, fit[0] * xs + fit[1], "k--", label=f"fit {fit[0]:.4f} N/mm")
+    ax.set_xlabel("deformation (mm)")
+    ax.set_ylabel("force (N)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title or log.scenario.get("object") or "run")
+    fig.tight_layout()
+    return fig
+
+
+def plot_objects(logs: dict):
+    """Fig. 7: fingertip deformation and stiffness estimate over time, one curve per object."""
+    fig, (ax_x, ax_k) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
+    for name, log in logs.items():
+        line, = ax_x.plot(log["time_s"], log["deformation_m"] * 1e3, label=name)
+        ax_k.plot(log["time_s"], log["stiffness_n_per_m"] * 1e-3, color=line.get_color())
+        k_true = _true_stiffness_n_per_mm(log)
+        if k_true is not None:
+            ax_k.axhline(k_true, color=line.get_color(), ls=":", lw=0.8)
+    ax_x.set_ylabel("deformation (mm)")
+    ax_k.set_ylabel("stiffness estimate (N/mm)")
+    ax_k.set_ylim(0, 0.15)
+    ax_k.set_xlabel("time (s)")
+    ax_x.legend(fontsize=8, ncol=3)
+    for ax in (ax_x, ax_k):
+        ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def plot_sweep(rows, parameter, title=None):
+    """Final error and settle deformation against one scenario parameter (rows from ``experiments.sweep``)."""
+    fig, (ax_e, ax_s) = plt.subplots(1, 2, figsize=(9, 3.5))
+    for name in dict.fromkeys(r["object"] for r in rows):
+        mine = [r for r in rows if r["object"] == name]
+        values = [r[parameter] for r in mine]
+        ax_e.plot(values, [abs(r["error_percent"]) for r in mine], "o-", label=name)
+        ax_s.plot(values, [np.nan if r["settle_deformation_mm"] is None else r["settle_deformation_mm"] for r in mine], "o-")
+    ax_e.set_yscale("log")
+    ax_e.set_ylabel("|final error| (%)")
+    ax_s.set_ylabel("settle deformation (mm)")
+    for ax in (ax_e, ax_s):
+        ax.set_xlabel(parameter)
+        ax.grid(True, alpha=0.3)
+    ax_e.legend(fontsize=8)
+    fig.suptitle(title or parameter)
+    fig.tight_layout()
+    return fig
