@@ -1,0 +1,117 @@
+"""Offline tools on run logs: the replay reproduces the online estimate; bad logs get clear errors."""
+
+import json
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drake_leap.offline import estimate, linear_fit
+from drake_leap.runlog import COLUMNS, read_log
+from drake_leap.scenario import Scenario, simulate
+
+SCRIPT = Path(sys.executable).parent / "drake-leap"
+
+
+@pytest.fixture(scope="module")
+def sim_log(tmp_path_factory):
+    path = tmp_path_factory.mktemp("log") / "run.csv"
+    result, _, _ = simulate(Scenario(object="tomato"), log_path=path)
+    return path, result
+
+
+def test_replay_reproduces_the_online_estimate(sim_log):
+    path, online = sim_log
+    log = read_log(path)
+    result, series = estimate(log)
+    logged = log["stiffness_n_per_m"]
+    pressed = logged != 0
+    assert pressed.sum() > 200
+    np.testing.assert_allclose(series["stiffness"][pressed], logged[pressed], rtol=1e-9)
+    np.testing.assert_array_equal(series["stiffness"][~pressed], 0.0)
+    np.testing.assert_allclose(series["tip_force"], np.column_stack([log["force_x_n"], log["force_y_n"]]), rtol=1e-9, atol=1e-15)
+    assert result["estimated_stiffness_n_per_mm"] == pytest.approx(online["estimated_stiffness_n_per_mm"], rel=1e-9)
+    assert result["max_relative_difference_from_logged"] < 1e-9
+    # the fits: the true force is exactly K·x; the observed force a lag of it
+    assert result["true_force_fit_n_per_mm"] == pytest.approx(0.036, rel=1e-6)
+    assert result["offline_fit_n_per_mm"] == pytest.approx(0.036, rel=1e-3)
+
+
+def test_replay_with_other_settings(sim_log):
+    path, _ = sim_log
+    result, _ = estimate(read_log(path), forgetting=0.95, observer_gain=40.0)
+    assert result["forgetting"] == 0.95 and result["observer_gain"] == 40.0
+    assert abs(result["error_percent"]) < 0.1
+    assert result["max_relative_difference_from_logged"] > 1e-6  # it really re-estimated
+    with pytest.raises(ValueError, match="forgetting factor"):
+        estimate(read_log(path), forgetting=2.0)
+
+
+def test_linear_fit():
+    x = np.linspace(0, 5e-3, 50)
+    assert linear_fit(x, 30.0 * x + 0.01, 1e-4) == (pytest.approx(0.03), pytest.approx(0.01))
+    assert linear_fit(x, x, 1.0) == (None, None)
+
+
+def test_log_readable_by_numpy_and_pandas(sim_log):
+    path, _ = sim_log
+    data = np.loadtxt(path, delimiter=",", skiprows=3)
+    assert data.shape[1] == len(COLUMNS)
+    pandas = pytest.importorskip("pandas")
+    frame = pandas.read_csv(path, comment="#")
+    assert list(frame.columns) == COLUMNS and len(frame) == len(data)
+
+
+def lines_of(path):
+    return Path(path).read_text().splitlines()
+
+
+@pytest.mark.parametrize("mangle, message", [
+    (lambda lines: ["time,x", "1,2"], "not a drake_leap run log"),
+    (lambda lines: lines[:1], "truncated in its header"),
+    (lambda lines: lines[:1] + ["# scenario: {oops"] + lines[2:], "line 2: unreadable scenario"),
+    (lambda lines: lines[:2] + ["a,b,c"] + lines[3:], "line 3: columns"),
+    (lambda lines: lines[:3], "no samples"),
+    (lambda lines: lines[:50] + [lines[50][:20]], "line 51: 2 of 18 values (truncated?)"),
+    (lambda lines: lines[:10] + [lines[10].replace(",", ",x", 1)] + lines[11:], "line 11: a value is not a number"),
+    (lambda lines: lines[:10] + [lines[9]] + lines[10:], "times do not increase"),
+])
+def test_malformed_logs_are_named(sim_log, tmp_path, mangle, message):
+    path, _ = sim_log
+    bad = tmp_path / "bad.csv"
+    bad.write_text("\n".join(mangle(lines_of(path))) + "\n")
+    with pytest.raises(ValueError, match=re.escape(message)):
+        read_log(bad)
+    out = subprocess.run([str(SCRIPT), "estimate", str(bad)], capture_output=True, text=True)
+    assert out.returncode == 1 and len(out.stderr.splitlines()) == 1 and "Traceback" not in out.stderr
+
+
+def test_estimate_and_plot_commands(sim_log, tmp_path):
+    path, online = sim_log
+    out = subprocess.run([str(SCRIPT), "estimate", str(path), "--json"], capture_output=True, text=True, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout)
+    assert result["estimated_stiffness_n_per_mm"] == pytest.approx(online["estimated_stiffness_n_per_mm"], rel=1e-9)
+    assert {"offline_fit_n_per_mm", "true_stiffness_n_per_mm", "settle_deformation_mm"} <= result.keys()
+    out = subprocess.run([str(SCRIPT), "plot", str(path), "-o", "run.png"], capture_output=True, text=True, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    png = (tmp_path / "run.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
+
+
+def test_ctrl_c_keeps_the_log(tmp_path):
+    """A long run interrupted by SIGINT exits 130 and leaves a valid log of what it recorded."""
+    proc = subprocess.Popen([str(SCRIPT), "simulate", "--object", "mango", "--duration", "200", "--log", "run.csv"],
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(3.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert err.strip() == "drake-leap: interrupted" and "Traceback" not in err
+    log = read_log(tmp_path / "run.csv")
+    assert 0 < log["time_s"][-1] < 200 and len(log["time_s"]) > 10
