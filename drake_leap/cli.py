@@ -16,7 +16,7 @@ import sys
 import time
 
 from drake_leap.scenario import Scenario, load_scenario, simulate
-from drake_leap.experiments import run_table
+from drake_leap.experiments import run_table, table_text
 from drake_leap.spring_object import OBJECTS
 
 
@@ -91,14 +91,7 @@ def cmd_table(args):
     if args.json:
         print(json.dumps(rows))
         return
-    print("Table II, simulation column: the paper's MATLAB simulation and this one")
-    print(f"{'object':<12} {'true K':>8} {'paper K':>8} {'paper err':>9} {'our K':>9} {'our err':>9} {'settle':>8} {'settle':>7}")
-    print(f"{'':<12} {'N/mm':>8} {'N/mm':>8} {'%':>9} {'N/mm':>9} {'%':>9} {'mm':>8} {'s':>7}")
-    for r in rows:
-        k, paper = r["true_stiffness_n_per_mm"], r["paper_estimate_n_per_mm"]
-        print(f"{r['object']:<12} {k:>8.3f} {paper:>8.3f} {100 * (paper - k) / k:>+9.2f} "
-              f"{r['estimated_stiffness_n_per_mm']:>9.5f} {r['error_percent']:>+9.4f} "
-              f"{_fmt(r['settle_deformation_mm'], '>8.3f')} {_fmt(r['settle_time_s'], '>7.2f')}")
+    print(table_text(rows))
 
 
 def cmd_estimate(args):

@@ -21,6 +21,17 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Adder, Gain, Saturation, ZeroOrderHold
 
 
+def check_gains(kp, kd, period):
+    """Refuses gains whose linearised loop (a double integrator under PD through a zero-order hold of
+    period h) is unstable: by Jury's test it needs kp > 0, kd·h < 2 and kp·h < 2·kd."""
+    h = period
+    if not (kp > 0 and kd > 0):
+        raise ValueError(f"controller gains must be positive, got kp {kp:g}, kd {kd:g}")
+    if kd * h >= 2.0 or kp * h >= 2.0 * kd:
+        raise ValueError(f"controller gains kp {kp:g}, kd {kd:g} are unstable at {1 / h:g} Hz "
+                         f"(need kd < {2 / h:g} and kp < 2·kd/h = {2 * kd / h:g})")
+
+
 def make_controller(plant, *, kp, kd, compensation, effort, period):
     """The controller diagram.
 
@@ -38,6 +49,7 @@ def make_controller(plant, *, kp, kd, compensation, effort, period):
         external_torque (input): observer's τ̂_ext, N·m.
         actuation (output): commanded joint torques, N·m, held over each control period.
     """
+    check_gains(kp, kd, period)
     n = plant.num_positions()
     builder = DiagramBuilder()
     idc = builder.AddNamedSystem(

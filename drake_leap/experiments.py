@@ -31,3 +31,28 @@ def sweep(parameter, values, objects=("mango", "potato"), base: Scenario = None)
             result[parameter] = value
             rows.append(result)
     return rows
+
+
+def record_log(scenario: Scenario, path):
+    """Simulates ``scenario`` writing its run log to ``path``; returns the path."""
+    simulate(scenario, log_path=path)
+    return path
+
+
+def table_text(rows):
+    """Table II's simulation column beside ours, as text (rows from ``run_table``)."""
+    def fmt(value, spec):
+        return "—" if value is None else format(value, spec)
+
+    lines = [
+        "Table II, simulation column: the paper's MATLAB simulation and this one",
+        f"{'object':<12} {'true K':>8} {'paper K':>8} {'paper err':>9} {'our K':>9} {'our err':>9} {'settle':>8} {'settle':>7}",
+        f"{'':<12} {'N/mm':>8} {'N/mm':>8} {'%':>9} {'N/mm':>9} {'%':>9} {'mm':>8} {'s':>7}",
+    ]
+    for r in rows:
+        k, paper = r["true_stiffness_n_per_mm"], r["paper_estimate_n_per_mm"]
+        lines.append(
+            f"{r['object']:<12} {k:>8.3f} {paper:>8.3f} {100 * (paper - k) / k:>+9.2f} "
+            f"{r['estimated_stiffness_n_per_mm']:>9.5f} {r['error_percent']:>+9.4f} "
+            f"{fmt(r['settle_deformation_mm'], '>8.3f')} {fmt(r['settle_time_s'], '>7.2f')}")
+    return "\n".join(lines)

@@ -15,7 +15,7 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
-from drake_leap.controller import make_controller
+from drake_leap.controller import check_gains, make_controller
 from drake_leap.estimator import EstimatorSettings, StiffnessEstimator, check_forgetting
 from drake_leap.finger import FingerGeometry, hand_pose, make_finger_plant, make_simulated_finger, squeeze_axis
 from drake_leap.runlog import log_table, write_log
@@ -103,6 +103,7 @@ class Scenario:
             raise ValueError(f"hold must be zero or positive, got {self.hold_s:g}")
         check_forgetting(self.forgetting)
         check_observer_gain(self.observer_gain_per_s, self.period)
+        check_gains(self.kp, self.kd, self.period)
         if self.depth_mm >= target.diameter_mm:
             raise ValueError(f"depth {self.depth_mm:g} mm is not less than the object's diameter {target.diameter_mm:g} mm")
         if len(self.contact_configuration_rad) != 3:

@@ -69,6 +69,8 @@ def test_scenario_errors_are_value_errors():
         ({"object": "lemon", "depth_mm": 36.0}, "not less than the object's diameter"),
         ({"rate_hz": 0.0}, "rate must be positive"),
         ({"duration_s": 0.0}, "duration must be positive"),
+        ({"rate_hz": 25.0}, "unstable at 25 Hz"),
+        ({"kd": -1.0}, "gains must be positive"),
     ):
         with pytest.raises(ValueError, match=message):
             simulate(Scenario(**kwargs))
