@@ -73,3 +73,11 @@ def make_controller(plant, *, kp, kd, compensation, effort, period):
     diagram = builder.Build()
     diagram.set_name("controller")
     return diagram
+
+
+def prime_hold(controller, root_context):
+    """Latches the command the controller gives in ``root_context`` into its hold: Drake's
+    ZeroOrderHold starts at zero, which would leave the finger torque-free for the first plant step."""
+    hold = controller.GetSubsystemByName("zero_order_hold")
+    hold_context = hold.GetMyMutableContextFromRoot(root_context)
+    hold_context.SetDiscreteState(hold.get_input_port().Eval(hold_context))

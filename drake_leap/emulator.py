@@ -456,7 +456,7 @@ class MotorState:
         )
 
     id = _register(ADDR_ID, 1, doc="Bus ID.")
-    operating_mode = _register(ADDR_OPERATING_MODE, 1, doc="0 current ... 3 position, 5 current-based position.")
+    operating_mode = _register(ADDR_OPERATING_MODE, 1, doc="3 position, 5 current-based.")
     current_limit = _register(ADDR_CURRENT_LIMIT, 2, doc="mA.")
     velocity_limit = _register(ADDR_VELOCITY_LIMIT, 4, doc="0.229 rpm.")
     pwm_limit = _register(ADDR_PWM_LIMIT, 2)
@@ -493,7 +493,7 @@ class MotorState:
         return bool(self.hardware_error & self.shutdown)
 
     def status_error(self, error: int = 0) -> int:
-        """ERR byte of a status packet: ``error`` plus the alert bit while a hardware error is set."""
+        """Status ERR byte: ``error`` plus the alert bit while a hardware error is set."""
         return error | (ERRBIT_ALERT if self.hardware_error else 0)
 
     def read(self, address: int, length: int) -> tuple[int, bytes]:

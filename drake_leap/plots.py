@@ -3,6 +3,10 @@
 Every function takes RunLogs (``runlog.read_log`` or ``runlog.as_run_log``) and returns the figure.
 """
 
+import io
+import shutil
+import subprocess
+
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -100,5 +104,20 @@ def plot_sweep(rows, parameter, title=None):
         ax.grid(True, alpha=0.3)
     ax_e.legend(fontsize=8)
     fig.suptitle(title or parameter)
+    fig.tight_layout()
+    return fig
+
+
+def draw_diagram(diagram, max_depth=1):
+    """The diagram's block picture as Graphviz draws it (needs Graphviz's ``dot``: Debian's graphviz)."""
+    dot = shutil.which("dot")
+    if dot is None:
+        raise RuntimeError("drawing a diagram needs Graphviz's `dot` program (apt-get install graphviz)")
+    png = subprocess.run([dot, "-Tpng", "-Gdpi=80"], input=diagram.GetGraphvizString(max_depth=max_depth).encode(),
+                         capture_output=True, check=True).stdout
+    image = plt.imread(io.BytesIO(png), format="png")
+    fig, ax = plt.subplots(figsize=(image.shape[1] / 80, image.shape[0] / 80))
+    ax.imshow(image)
+    ax.axis("off")
     fig.tight_layout()
     return fig

@@ -15,7 +15,7 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
-from drake_leap.controller import check_gains, make_controller
+from drake_leap.controller import check_gains, make_controller, prime_hold
 from drake_leap.estimator import EstimatorSettings, StiffnessEstimator, check_forgetting
 from drake_leap.finger import FingerGeometry, hand_pose, make_finger_plant, make_simulated_finger, squeeze_axis
 from drake_leap.runlog import log_table, write_log
@@ -152,9 +152,7 @@ class Station:
     def prime_controller(self, context):
         """Sets the controller's held torque to what it commands in ``context``: Drake's ZeroOrderHold
         starts at zero, which would drop the finger for the first plant step."""
-        hold = self.diagram.GetSubsystemByName("controller").GetSubsystemByName("zero_order_hold")
-        hold_context = hold.GetMyMutableContextFromRoot(context)
-        hold_context.SetDiscreteState(hold.get_input_port().Eval(hold_context))
+        prime_hold(self.diagram.GetSubsystemByName("controller"), context)
 
     def logs(self, context):
         """Time series recorded so far: {"time": (N,), name: (N, size)}."""
