@@ -15,9 +15,8 @@ import subprocess
 import sys
 import time
 
-from drake_leap.scenario import Scenario, load_scenario, simulate
-from drake_leap.experiments import run_table, table_text
-from drake_leap.spring_object import OBJECTS
+# The package (and pydrake) is imported inside main(), so that even a Ctrl-C during start-up ends in
+# one line rather than a traceback.
 
 
 class _Parser(argparse.ArgumentParser):
@@ -28,6 +27,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _add_scenario_options(parser, with_object=True):
+    from drake_leap.spring_object import OBJECTS
+
     if with_object:
         group = parser.add_mutually_exclusive_group()
         group.add_argument("--object", help=f"Table I object: {', '.join(OBJECTS)} (default mango)")
@@ -45,7 +46,9 @@ def _add_scenario_options(parser, with_object=True):
     parser.add_argument("--no-compensation", action="store_true", help="do not feed the observed torque back (eq. 9)")
 
 
-def _scenario(args, object_name=None) -> Scenario:
+def _scenario(args, object_name=None):
+    from drake_leap.scenario import Scenario, load_scenario
+
     scenario = load_scenario(args.config) if args.config else Scenario()
     options = {
         "depth_mm": args.depth, "duration_s": args.duration, "hold_s": args.hold, "forgetting": args.forgetting,
@@ -81,12 +84,27 @@ def _summary_line(r):
 
 
 def cmd_simulate(args):
+    from drake_leap.scenario import simulate
+
     scenario = _scenario(args)
-    result, _, _ = simulate(scenario, log_path=args.log)
-    print(json.dumps(result) if args.json else _summary_line(result))
+    meshcat = None
+    if args.meshcat or args.html:
+        from drake_leap.visualization import start_meshcat
+
+        meshcat = start_meshcat()
+        if args.meshcat:
+            print(f"Meshcat: {meshcat.web_url()}", file=sys.stderr, flush=True)
+    result, _, _ = simulate(scenario, log_path=args.log, meshcat=meshcat, html_path=args.html, realtime=args.meshcat)
+    print(json.dumps(result) if args.json else _summary_line(result), flush=True)
+    if args.html:
+        print(f"replay saved to {args.html}", file=sys.stderr)
+    if args.meshcat and sys.stdin.isatty():
+        input(f"the replay stays at {meshcat.web_url()}; press Enter to quit ")
 
 
 def cmd_table(args):
+    from drake_leap.experiments import run_table, table_text
+
     rows = run_table(_scenario(args, object_name="mango"))
     if args.json:
         print(json.dumps(rows))
@@ -149,13 +167,15 @@ def cmd_bench(args):
           "= {total:.0f} us (medians)".format(**tick))
 
 
-def main(argv=None):
+def _make_parser():
     parser = _Parser(prog="drake-leap", description="Sensorless stiffness perception on a LEAP finger (Drake).")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     p = sub.add_parser("simulate", help="one simulated squeeze and estimate")
     _add_scenario_options(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--log", help="write the time series to this CSV file")
+    p.add_argument("--meshcat", action="store_true", help="show the run live in Meshcat (localhost), in real time")
+    p.add_argument("--html", help="save a self-contained Meshcat replay of the run to this HTML file")
     p.set_defaults(func=cmd_simulate)
     p = sub.add_parser("table", help="all six objects of the paper, beside its Table II simulation column")
     _add_scenario_options(p, with_object=False)
@@ -175,14 +195,23 @@ def main(argv=None):
     p.add_argument("--json", action="store_true")
     p.add_argument("--repeats", type=int, default=5)
     p.set_defaults(func=cmd_bench)
-    args = parser.parse_args(argv)
+    return parser
+
+
+def _fail(status, message):
+    sys.stderr.write(f"drake-leap: {message}\n")
+    return status
+
+
+def main(argv=None):
     try:
+        args = _make_parser().parse_args(argv)
         args.func(args)
     except (ValueError, RuntimeError, OSError) as e:
         # RuntimeError: Drake's own failures (a solver that did not converge, a bad YAML key).
-        parser.exit(1, f"drake-leap: error: {str(e).splitlines()[0] if str(e) else type(e).__name__}\n")
+        return _fail(1, f"error: {str(e).splitlines()[0] if str(e) else type(e).__name__}")
     except KeyboardInterrupt:
-        parser.exit(130, "drake-leap: interrupted\n")
+        return _fail(130, "interrupted")
     return 0
 
 

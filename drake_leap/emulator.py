@@ -6,12 +6,13 @@ registers, either in lock-step with the controller's Goal Current writes (determ
 or on a wall-clock thread (real time). Faults (lost or corrupted replies, a silent motor, a
 hardware error, the port vanishing) can be injected at any time.
 
-Example:
-    >>> import dynamixel_sdk as dxl
-    >>> with MotorChainEmulator([0, 1, 2, 3]) as emu:
-    ...     port = dxl.PortHandler(emu.port_path)
-    ...     port.openPort()
-    ...     dxl.PacketHandler(2.0).ping(port, 1)   # (1200, COMM_SUCCESS, 0)
+Example::
+
+    import dynamixel_sdk as dxl
+    with MotorChainEmulator([0, 1, 2, 3]) as emu:
+        port = dxl.PortHandler(emu.port_path)
+        port.openPort()
+        dxl.PacketHandler(2.0).ping(port, 1)  # (1200, COMM_SUCCESS, 0)
 
 Control table: addresses, sizes and defaults from the project's leap_hand.md; the other items
 follow the XL330 e-manual layout so that reads spanning them and writes to them behave sensibly.
@@ -621,7 +622,11 @@ class MotorChainEmulator:
     writes present registers, always under the emulator's lock. With ``lockstep=True`` it runs
     once (dt = ``period``) for every processed WRITE, SYNC_WRITE, BULK_WRITE or ACTION packet that
     writes Goal Current (address 102) to a motor on the bus, before any reply is sent; with
-    ``lockstep=False`` a thread runs it every ``period`` seconds of wall time.
+    ``lockstep=False`` a thread runs it every ``period`` seconds of wall time. An exception in
+    physics stops the emulator (the bus goes silent) and is raised again by ``stop``.
+
+    Motors reply at once: Return Delay Time and Baud Rate are stored but have no effect (a pty has
+    no baud rate). Status Return Level (68) is honoured.
 
     Attributes:
         motors: motors on the bus by ID (shared with physics; re-keyed if an ID is rewritten).
@@ -928,12 +933,16 @@ class MotorChainEmulator:
     def _on_write(self, packet: Packet) -> list[bytes]:
         replies = []
         for motor in self._targets(packet.id):
+            # Reply as addressed: with the Status Return Level and ID the packet found (so writes
+            # to either are answered; whether real firmware does so is not documented here).
+            answers = packet.id != BROADCAST_ID and self._answers(motor, INST_WRITE)
+            motor_id = motor.id
             if len(packet.params) < 3:
                 error = ERR_DATA_LENGTH
             else:
                 error = self._write(motor, _u16(packet.params, 0), packet.params[2:])
-            if packet.id != BROADCAST_ID and self._answers(motor, INST_WRITE):
-                replies.append(self._status(motor, error))
+            if answers:
+                replies.append(build_status(motor_id, motor.status_error(error)))
         return replies
 
     def _on_reg_write(self, packet: Packet) -> list[bytes]:
@@ -954,13 +963,14 @@ class MotorChainEmulator:
     def _on_action(self, packet: Packet) -> list[bytes]:
         replies = []
         for motor in self._targets(packet.id):
+            answers = packet.id != BROADCAST_ID and self._answers(motor, INST_ACTION)
             error = 0
             if motor.pending_write is not None:
                 address, data = motor.pending_write
                 motor.pending_write = None
                 motor.table[ADDR_REGISTERED_INSTRUCTION] = 0
                 error = self._write(motor, address, data)
-            if packet.id != BROADCAST_ID and self._answers(motor, INST_ACTION):
+            if answers:
                 replies.append(self._status(motor, error))
         return replies
 

@@ -15,6 +15,7 @@ The simulated finger block is the sim half of the swap contract (DESIGN.md)::
     - torque_measured
     - true_contact_force
     - true_deformation
+    - query_object
 """
 
 from dataclasses import dataclass
@@ -204,7 +205,8 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, t
         time_step: the plant's discrete step, s.
 
     Returns:
-        (diagram, plant): the block (ports as in the module docstring) and its plant.
+        (diagram, plant): the block (ports as in the module docstring; ``query_object`` is the scene
+        graph's, for visualisation) and its plant.
     """
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=time_step)
@@ -253,6 +255,7 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, t
     builder.ExportOutput(saturation.get_output_port(), "torque_measured")
     builder.ExportOutput(spring.GetOutputPort("contact_force"), "true_contact_force")
     builder.ExportOutput(spring.GetOutputPort("deformation"), "true_deformation")
+    builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
     diagram = builder.Build()
     diagram.set_name("simulated_finger")
     return diagram, plant

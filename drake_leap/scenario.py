@@ -17,7 +17,7 @@ from pydrake.systems.primitives import LogVectorOutput
 
 from drake_leap.controller import check_gains, make_controller, prime_hold
 from drake_leap.estimator import EstimatorSettings, StiffnessEstimator, check_forgetting
-from drake_leap.finger import FingerGeometry, hand_pose, make_finger_plant, make_simulated_finger, squeeze_axis
+from drake_leap.finger import FingerGeometry, forward_kinematics, hand_pose, make_finger_plant, make_simulated_finger, squeeze_axis
 from drake_leap.runlog import log_table, write_log
 from drake_leap.observer import MomentumObserver, check_observer_gain
 from drake_leap.spring_object import SpringObject, lookup_object
@@ -164,8 +164,14 @@ class Station:
         return out
 
 
-def make_diagram(scenario: Scenario, finger=None) -> Station:
-    """Builds the whole diagram for ``scenario``; ``finger`` swaps in another finger block (hardware)."""
+def make_diagram(scenario: Scenario, finger=None, meshcat=None) -> Station:
+    """Builds the whole diagram for ``scenario``.
+
+    Args:
+        scenario: the trial.
+        finger: another finger block with the contract's ports (hardware); None simulates it.
+        meshcat: draw the simulated finger and the object there (pydrake Meshcat).
+    """
     target = scenario.validate()
     X_WH = scenario.hand_pose()
     plant = make_finger_plant(X_WH)
@@ -193,6 +199,13 @@ def make_diagram(scenario: Scenario, finger=None) -> Station:
         StiffnessEstimator(contact_configuration=q0, geometry=geometry, settings=scenario.estimator_settings()),
     )
 
+    if meshcat is not None and finger.HasOutputPort("query_object"):
+        from drake_leap.visualization import add_visualization
+
+        tip_H = forward_kinematics(q0, geometry)
+        add_visualization(builder, finger, meshcat, diameter=target.diameter_mm * 1e-3,
+                          p_WContact=X_WH @ np.append(tip_H, 0.0),
+                          squeeze_axis_W=X_WH.rotation() @ np.append(squeeze_axis(q0), 0.0))
     state, torque = finger.GetOutputPort("state"), finger.GetOutputPort("torque_measured")
     builder.Connect(trajectory.GetOutputPort("desired_state"), controller.GetInputPort("desired_state"))
     builder.Connect(trajectory.GetOutputPort("desired_acceleration"), controller.GetInputPort("desired_acceleration"))
@@ -273,26 +286,38 @@ def make_simulator(station: Station) -> Simulator:
     return simulator
 
 
-def simulate(scenario: Scenario, log_path=None):
+def simulate(scenario: Scenario, log_path=None, meshcat=None, html_path=None, realtime=False):
     """Runs one simulated trial.
 
     Args:
         scenario: the trial.
         log_path: if given, the CSV run log is written there, also when the run stops on an error or
             Ctrl-C (with what was recorded up to then).
+        meshcat: a Meshcat to draw the run in (see ``visualization.start_meshcat``).
+        html_path: if given (with ``meshcat``), a self-contained replay of the run is saved there.
+        realtime: pace the simulation at wall-clock speed (to watch it live).
 
     Returns:
         (summary dict, logs dict, station).
     """
     start = time.perf_counter()
-    station = make_diagram(scenario)
+    station = make_diagram(scenario, meshcat=meshcat)
     simulator = make_simulator(station)
+    if realtime:
+        simulator.set_target_realtime_rate(1.0)
     context = simulator.get_context()
+    if html_path is not None:
+        meshcat.StartRecording(set_visualizations_while_recording=True)
     try:
         simulator.AdvanceTo(scenario.end_time)
     finally:
         logs = station.logs(context)
         if log_path is not None:
             write_log(log_path, log_table(logs, station.squeeze_axis), asdict(scenario))
+        if html_path is not None:
+            meshcat.StopRecording()
+            meshcat.PublishRecording()
+            with open(html_path, "w") as f:
+                f.write(meshcat.StaticHtml())
     final = station.diagram.GetOutputPort("stiffness").Eval(context)[0]
     return summarize(station, logs, final, time.perf_counter() - start), logs, station

@@ -568,3 +568,14 @@ def test_sync_read_round_trip_time(bus):
     median_ms = statistics.median(times) * 1e3
     print(f"sync read 10 B x 3 IDs: median {median_ms:.3f} ms, max {max(times) * 1e3:.3f} ms")
     assert median_ms < 5.0  # ~0.2 ms expected; 500 Hz control needs well under 2 ms
+
+
+def test_status_return_level_and_id_change(bus):
+    assert bus.write(0, 68, 1, 1) == (OK, 0)  # Status Return Level 1: answer pings and reads only
+    with expect_no_reply():
+        assert bus.write(0, ADDR_LED, 1, 1)[0] == dxl.COMM_RX_TIMEOUT
+    assert_quiet(bus.port)
+    assert bus.read(0, ADDR_LED, 1) == (1, OK, 0)  # the write was applied all the same
+    assert bus.write(3, 7, 1, 5) == (OK, 0)  # ID is EEPROM: allowed with torque off
+    assert bus.ph.ping(bus.port, 5)[1] == OK
+    assert 3 not in bus.emu.motors and bus.emu.motors[5].id == 5

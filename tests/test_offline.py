@@ -106,12 +106,12 @@ def test_estimate_and_plot_commands(sim_log, tmp_path):
 
 def test_ctrl_c_keeps_the_log(tmp_path):
     """A long run interrupted by SIGINT exits 130 and leaves a valid log of what it recorded."""
-    proc = subprocess.Popen([str(SCRIPT), "simulate", "--object", "mango", "--duration", "200", "--log", "run.csv"],
+    proc = subprocess.Popen([str(SCRIPT), "simulate", "--object", "mango", "--duration", "1000", "--log", "run.csv"],
                             cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(3.0)
+    time.sleep(5.0)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert err.strip() == "drake-leap: interrupted" and "Traceback" not in err
     log = read_log(tmp_path / "run.csv")
-    assert 0 < log["time_s"][-1] < 200 and len(log["time_s"]) > 10
+    assert 0 < log["time_s"][-1] < 1000 and len(log["time_s"]) > 10
