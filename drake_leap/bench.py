@@ -29,12 +29,12 @@ def control_tick_cost(ticks=300, scenario=None):
     plant = finger.GetSubsystemByName("plant")
     plant_context = plant.GetMyMutableContextFromRoot(root)
     x0 = plant.GetPositionsAndVelocities(plant_context)
-    hold = diagram.GetSubsystemByName("controller").GetSubsystemByName("zero_order_hold")
+    controller = diagram.GetSubsystemByName("controller")
     observer = diagram.GetSubsystemByName("momentum_observer")
     estimator = diagram.GetSubsystemByName("stiffness_estimator")
-    contexts = [s.GetMyContextFromRoot(root) for s in (hold, observer, estimator)]
+    contexts = [s.GetMyContextFromRoot(root) for s in (controller, observer, estimator)]
     work = {
-        "controller": lambda: hold.get_input_port().Eval(contexts[0]),
+        "controller": lambda: controller.get_output_port().Eval(contexts[0]),
         "observer": lambda: observer.EvalUniquePeriodicDiscreteUpdate(contexts[1]),
         "estimator": lambda: estimator.EvalUniquePeriodicDiscreteUpdate(contexts[2]),
     }

@@ -1,8 +1,10 @@
 """Feedback linearisation with external-torque compensation (the paper's eq. 8-9), at the control rate.
 
-τ_c = M(q)(q̈_d + Kp e + Kd ė) + C(q,q̇)q̇ + G(q) − c·τ̂_ext, saturated at the motors' effort limit and held
-between control ticks. Drake's InverseDynamicsController computes the first three terms on the
-robot-only plant; c is 1 with compensation and 0 without.
+τ_c = M(q)(q̈_d + Kp e + Kd ė) + C(q,q̇)q̇ + G(q) − c·τ̂_ext, saturated at the motors' effort limit. Drake's
+InverseDynamicsController computes the first three terms on the robot-only plant; c is 1 with
+compensation and 0 without. The command is a function of its inputs; the finger block samples it once
+per control tick and holds it (as motors hold their last goal current), so the gains are checked
+against that period.
 
     @system
     name: controller
@@ -18,7 +20,7 @@ robot-only plant; c is 1 with compensation and 0 without.
 import numpy as np
 from pydrake.systems.controllers import InverseDynamicsController
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import Adder, Gain, Saturation, ZeroOrderHold
+from pydrake.systems.primitives import Adder, Gain, Saturation
 
 
 def check_gains(kp, kd, period):
@@ -40,14 +42,14 @@ def make_controller(plant, *, kp, kd, compensation, effort, period):
         kp, kd: joint gains of the linearised loop, 1/s² and 1/s.
         compensation: subtract the observer's external torque (eq. 9).
         effort: torque limits, N·m (3,).
-        period: control period, s.
+        period: control period at which the finger block samples the command, s (for the gain check).
 
     Ports:
         state (input): measured [q, v], rad, rad/s.
         desired_state (input): [q_d, v_d], rad, rad/s.
         desired_acceleration (input): q̈_d, rad/s².
         external_torque (input): observer's τ̂_ext, N·m.
-        actuation (output): commanded joint torques, N·m, held over each control period.
+        actuation (output): commanded joint torques, N·m.
     """
     check_gains(kp, kd, period)
     n = plant.num_positions()
@@ -62,22 +64,12 @@ def make_controller(plant, *, kp, kd, compensation, effort, period):
     builder.Connect(idc.get_output_port_control(), adder.get_input_port(0))
     builder.Connect(compensate.get_output_port(), adder.get_input_port(1))
     builder.Connect(adder.get_output_port(), saturation.get_input_port())
-    # Sampled once per control tick and held, as on the motors; between ticks nothing upstream runs.
-    hold = builder.AddNamedSystem("zero_order_hold", ZeroOrderHold(period, n))
-    builder.Connect(saturation.get_output_port(), hold.get_input_port())
     builder.ExportInput(idc.get_input_port_estimated_state(), "state")
     builder.ExportInput(idc.get_input_port_desired_state(), "desired_state")
     builder.ExportInput(idc.get_input_port_desired_acceleration(), "desired_acceleration")
     builder.ExportInput(compensate.get_input_port(), "external_torque")
-    builder.ExportOutput(hold.get_output_port(), "actuation")
+    builder.ExportOutput(saturation.get_output_port(), "actuation")
     diagram = builder.Build()
     diagram.set_name("controller")
     return diagram
 
-
-def prime_hold(controller, root_context):
-    """Latches the command the controller gives in ``root_context`` into its hold: Drake's
-    ZeroOrderHold starts at zero, which would leave the finger torque-free for the first plant step."""
-    hold = controller.GetSubsystemByName("zero_order_hold")
-    hold_context = hold.GetMyMutableContextFromRoot(root_context)
-    hold_context.SetDiscreteState(hold.get_input_port().Eval(hold_context))

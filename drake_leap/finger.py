@@ -28,7 +28,7 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, DiscreteContactApproximation, MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import Saturation
+from pydrake.systems.primitives import Saturation, ZeroOrderHold
 
 from drake_leap.spring_object import SpringContact
 
@@ -194,14 +194,18 @@ class FingerDynamics:
         return p, beta, J[:2]
 
 
-def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, time_step=1e-3):
-    """The simulated finger block: plant of finger and frozen thumb, spring-contact object, actuators.
+def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, period, time_step=2e-3):
+    """The simulated finger block: plant of finger and frozen thumb, spring-contact object, motors.
+
+    The motors sample the actuation once per control period and hold it (as a Dynamixel holds its last
+    goal current), then saturate at the effort limit; ``torque_measured`` is the torque they apply.
 
     Args:
         X_WH: hand pose in the world.
         contact_configuration: joint angles at which the fingertip just touches the object, rad.
         stiffness: object stiffness K, N/m.
         diameter: object diameter, m: the thumb pad is welded this far along the squeeze axis.
+        period: control period, s: how long the motors hold each command.
         time_step: the plant's discrete step, s.
 
     Returns:
@@ -232,7 +236,9 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, t
     plant.SetDefaultPositions(finger, q0)
 
     effort = geometry.effort
+    hold = builder.AddNamedSystem("motor_hold", ZeroOrderHold(period, 3))
     saturation = builder.AddNamedSystem("actuator_saturation", Saturation(-effort, effort))
+    builder.Connect(hold.get_output_port(), saturation.get_input_port())
     builder.Connect(saturation.get_output_port(), plant.get_actuation_input_port(finger))
 
     tip = plant.GetFrameByName("fingertip", finger)
@@ -250,7 +256,7 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, t
     builder.Connect(plant.get_body_poses_output_port(), spring.get_input_port())
     builder.Connect(spring.GetOutputPort("spatial_force"), plant.get_applied_spatial_force_input_port())
 
-    builder.ExportInput(saturation.get_input_port(), "actuation")
+    builder.ExportInput(hold.get_input_port(), "actuation")
     builder.ExportOutput(plant.get_state_output_port(finger), "state")
     builder.ExportOutput(saturation.get_output_port(), "torque_measured")
     builder.ExportOutput(spring.GetOutputPort("contact_force"), "true_contact_force")
@@ -259,3 +265,14 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, t
     diagram = builder.Build()
     diagram.set_name("simulated_finger")
     return diagram, plant
+
+
+def prime_hold(finger, root_context):
+    """Latches the actuation the simulated finger receives in ``root_context`` into its motors' hold:
+    Drake's ZeroOrderHold starts at zero, which would leave the finger torque-free for the first plant
+    step. A block without a ``motor_hold`` (hardware) is left alone."""
+    if not finger.HasSubsystemNamed("motor_hold"):
+        return
+    hold = finger.GetSubsystemByName("motor_hold")
+    hold_context = hold.GetMyMutableContextFromRoot(root_context)
+    hold_context.SetDiscreteState(hold.get_input_port().Eval(hold_context))

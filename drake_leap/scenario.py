@@ -15,9 +15,11 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
-from drake_leap.controller import check_gains, make_controller, prime_hold
+from drake_leap.controller import check_gains, make_controller
 from drake_leap.estimator import EstimatorSettings, StiffnessEstimator, check_forgetting
-from drake_leap.finger import FingerGeometry, forward_kinematics, hand_pose, make_finger_plant, make_simulated_finger, squeeze_axis
+from drake_leap.finger import (
+    FingerGeometry, forward_kinematics, hand_pose, make_finger_plant, make_simulated_finger, prime_hold, squeeze_axis,
+)
 from drake_leap.runlog import log_table, write_log
 from drake_leap.observer import MomentumObserver, check_observer_gain
 from drake_leap.spring_object import SpringObject, lookup_object
@@ -142,6 +144,7 @@ class Station:
     scenario: Scenario
     target: SpringObject
     diagram: object
+    finger: object
     loggers: dict
 
     @property
@@ -150,9 +153,8 @@ class Station:
         return squeeze_axis(self.scenario.contact_configuration_rad)
 
     def prime_controller(self, context):
-        """Sets the controller's held torque to what it commands in ``context``: Drake's ZeroOrderHold
-        starts at zero, which would drop the finger for the first plant step."""
-        prime_hold(self.diagram.GetSubsystemByName("controller"), context)
+        """Latches the controller's first command into the simulated motors' hold (``finger.prime_hold``)."""
+        prime_hold(self.finger, context)
 
     def logs(self, context):
         """Time series recorded so far: {"time": (N,), name: (N, size)}."""
@@ -183,7 +185,7 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None) -> Station:
     if finger is None:
         finger, _ = make_simulated_finger(
             X_WH=X_WH, contact_configuration=q0, stiffness=target.stiffness,
-            diameter=target.diameter_mm * 1e-3, time_step=scenario.plant_time_step_s,
+            diameter=target.diameter_mm * 1e-3, period=h, time_step=scenario.plant_time_step_s,
         )
     finger = builder.AddSystem(finger)
     trajectory = builder.AddSystem(
@@ -231,7 +233,7 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None) -> Station:
         loggers[name] = LogVectorOutput(port, builder, h)
     diagram = builder.Build()
     diagram.set_name("stiffness_perception")
-    return Station(scenario, target, diagram, loggers)
+    return Station(scenario, target, diagram, finger, loggers)
 
 
 def settle(times, estimates, deformation, true_stiffness, tolerance=SETTLE_TOLERANCE):

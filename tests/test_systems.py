@@ -7,7 +7,7 @@ from pydrake.multibody.tree import BodyIndex
 
 from drake_leap.controller import make_controller
 from drake_leap.estimator import EstimatorSettings, StiffnessEstimator
-from drake_leap.finger import FingerGeometry, forward_kinematics, hand_pose, make_finger_plant, make_simulated_finger, squeeze_axis
+from drake_leap.finger import FingerGeometry, forward_kinematics, hand_pose, make_finger_plant, make_simulated_finger, prime_hold, squeeze_axis
 from drake_leap.observer import MomentumObserver
 from drake_leap.scenario import Scenario, make_diagram
 from drake_leap.spring_object import SpringContact, spring_force
@@ -36,14 +36,16 @@ def geometry(plant):
 
 
 def test_simulated_finger_ports_follow_the_swap_contract():
-    finger, plant = make_simulated_finger(X_WH=X_WH, contact_configuration=Q0, stiffness=34.0, diameter=0.046)
+    finger, plant = make_simulated_finger(X_WH=X_WH, contact_configuration=Q0, stiffness=34.0, diameter=0.046, period=0.02)
     inputs, outputs = ports(finger)
     assert inputs == {"actuation": 3}
     assert outputs == {"state": 6, "torque_measured": 3, "true_contact_force": 1, "true_deformation": 1, "query_object": 0}
     context = finger.CreateDefaultContext()
     np.testing.assert_allclose(finger.GetOutputPort("state").Eval(context), np.concatenate([Q0, np.zeros(3)]))
-    # torque_measured is the applied torque after the actuators' saturation
+    # torque_measured is the applied torque: the command held at the tick, after saturation
     finger.GetInputPort("actuation").FixValue(context, [0.1, 2.0, -3.0])
+    np.testing.assert_allclose(finger.GetOutputPort("torque_measured").Eval(context), 0.0)
+    prime_hold(finger, context)
     np.testing.assert_allclose(finger.GetOutputPort("torque_measured").Eval(context), [0.1, 0.52, -0.52])
     assert finger.GetOutputPort("true_deformation").Eval(context)[0] == pytest.approx(0, abs=1e-12)
 
@@ -82,10 +84,6 @@ def test_controller_ports_and_feedback_linearisation(plant):
     tau_ext = np.array([0.01, -0.02, 0.005])
     for name, value in (("state", x), ("desired_state", xd), ("desired_acceleration", ad), ("external_torque", tau_ext)):
         controller.GetInputPort(name).FixValue(context, value)
-    # The output is held: latch it as a control tick would.
-    hold = controller.GetSubsystemByName("zero_order_hold")
-    hold_context = hold.GetMyMutableContextFromRoot(context)
-    hold_context.SetDiscreteState(hold.get_input_port().Eval(hold_context))
     # Expected: M (a_d + kp e + kd ė) + C v − τ_g − τ_ext (eq. 8-9)
     pc = plant.CreateDefaultContext()
     plant.SetPositionsAndVelocities(pc, x)
@@ -121,7 +119,7 @@ def test_station_takes_another_finger_block():
     """The finger block is swappable: any block with the contract's ports wires in (here a second
     simulated finger built by hand, without its cheat ports being required)."""
     scenario = Scenario(object="potato")
-    block, _ = make_simulated_finger(X_WH=scenario.hand_pose(), contact_configuration=Q0, stiffness=119.0, diameter=0.037)
+    block, _ = make_simulated_finger(X_WH=scenario.hand_pose(), contact_configuration=Q0, stiffness=119.0, diameter=0.037, period=0.02)
     block.set_name("my_finger")
     station = make_diagram(scenario, finger=block)
     assert station.diagram.GetSubsystemByName("my_finger") is block
