@@ -1,0 +1,79 @@
+"""The emulated hand's physics: the project's own Drake finger-and-object simulation behind the
+emulator's motors, so that the hardware path can be run end to end on a laptop with no hand.
+
+The pressing motors' Goal Current (torque on, current control) times the torque constant is the joint
+torque; held motors follow their Goal Position (an ideal position loop). Present registers are written
+at the real motors' resolution: 4096 counts/rev, 0.229 rpm, 1 mA.
+"""
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+
+from drake_leap.finger import make_simulated_finger, prime_hold
+from drake_leap.hardware import (
+    HardwareConfig, current_to_torque, model_to_counts, model_to_velocity,
+)
+from drake_leap.scenario import Scenario
+
+CURRENT_CONTROL = 0
+
+
+class FingerPhysics:
+    """``physics(motors, dt)`` for ``MotorChainEmulator``: steps the simulated finger block by ``dt``.
+
+    Attributes:
+        target: the object held (its true stiffness, for reports).
+        finger, simulator: the simulated finger block and its simulator (truth ports for tests).
+    """
+
+    def __init__(self, scenario: Scenario, config: HardwareConfig, period):
+        self.target = scenario.validate()
+        self._config = config
+        q0 = np.asarray(scenario.contact_configuration_rad, float)
+        self.finger, self.plant = make_simulated_finger(
+            X_WH=scenario.hand_pose(), contact_configuration=q0, stiffness=self.target.stiffness,
+            diameter=self.target.diameter_mm * 1e-3, period=period, time_step=scenario.plant_time_step_s)
+        self.simulator = Simulator(self.finger)
+        self._context = self.simulator.get_mutable_context()
+        self._actuation = self.finger.GetInputPort("actuation")
+        self._actuation.FixValue(self._context, np.zeros(3))
+        self._started = False
+        self._q0 = q0
+
+    def initialize(self, motors):
+        """Writes the present registers of the contact configuration (call before the bus opens)."""
+        self._write_present(motors, np.concatenate([self._q0, np.zeros(3)]), np.zeros(3, int))
+
+    def _write_present(self, motors, x, currents_ma):
+        c = self._config
+        for i, motor_id in enumerate(c.pressing_ids):
+            motor = motors[motor_id]
+            motor.present_position = model_to_counts(x[i], c.signs[i], c.zero_offsets_rad[i])
+            motor.present_velocity = model_to_velocity(x[3 + i], c.signs[i])
+            motor.present_current = int(currents_ma[i])
+
+    def __call__(self, motors, dt):
+        c = self._config
+        currents = np.zeros(3, int)
+        for i, motor_id in enumerate(c.pressing_ids):
+            motor = motors[motor_id]
+            if motor.torque_enabled and motor.operating_mode == CURRENT_CONTROL:
+                limit = motor.current_limit
+                currents[i] = int(np.clip(motor.goal_current, -limit, limit))
+        torques = [current_to_torque(currents[i], c.signs[i], c.torque_constant_nm_per_a) for i in range(3)]
+        self._actuation.FixValue(self._context, torques)
+        if not self._started:
+            prime_hold(self.finger, self._context)  # the motors apply the first command at once
+            self._started = True
+        self.simulator.AdvanceTo(self._context.get_time() + dt)
+        x = self.finger.GetOutputPort("state").Eval(self._context)
+        self._write_present(motors, x, currents)
+        for motor_id in c.held_ids:
+            motor = motors[motor_id]
+            if motor.torque_enabled:
+                motor.present_position = motor.goal_position
+                motor.present_velocity = 0
+
+    def true_deformation(self):
+        """The object's true deformation now, m."""
+        return float(self.finger.GetOutputPort("true_deformation").Eval(self._context)[0])
