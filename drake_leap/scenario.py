@@ -6,13 +6,13 @@ The finger block is the one swappable part: ``make_diagram(scenario)`` builds th
 
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import List, Optional
 
 import numpy as np
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.primitives import LogVectorOutput
 
 from drake_leap.controller import check_gains, make_controller
@@ -47,6 +47,8 @@ class Scenario:
         contact_configuration_rad: joint angles at first contact; their sum is held during the press.
         hand_rpy_deg: palm orientation in the world; None presses straight down along gravity.
         plant_time_step_s: the simulated plant's discrete step, s.
+        max_force_n: on a real hand, the run stops if the observed pressing force exceeds this, N.
+        max_deformation_mm: ... or the measured deformation exceeds this (None: depth + 2 mm), mm.
     """
 
     object: Optional[str] = "mango"
@@ -64,6 +66,8 @@ class Scenario:
     contact_configuration_rad: List[float] = field(default_factory=lambda: [0.4, 0.5, 0.4])
     hand_rpy_deg: Optional[List[float]] = None
     plant_time_step_s: float = 2e-3
+    max_force_n: float = 2.0
+    max_deformation_mm: Optional[float] = None
 
     @property
     def period(self):
@@ -74,39 +78,50 @@ class Scenario:
         return 0.5 * self.rate_hz if self.observer_gain is None else self.observer_gain
 
     @property
+    def deformation_limit_mm(self):
+        return self.depth_mm + 2.0 if self.max_deformation_mm is None else self.max_deformation_mm
+
+    @property
     def end_time(self):
         return self.duration_s + self.hold_s
 
-    def target(self) -> SpringObject:
-        """The object pressed (its name, true stiffness and diameter)."""
+    def target(self) -> Optional[SpringObject]:
+        """The object pressed (its name, true stiffness and diameter); None if neither is given (on a
+        real hand the object may be unknown)."""
         if self.stiffness_n_per_mm is not None:
             k = self.stiffness_n_per_mm
             if not (isinstance(k, (int, float)) and math.isfinite(k) and k > 0):
                 raise ValueError(f"stiffness must be a positive number of N/mm, got {k}")
             return SpringObject("custom", float(k), self.diameter_mm or DEFAULT_DIAMETER_MM)
         if self.object is None:
-            raise ValueError("give an object or a stiffness")
+            return None
         obj = lookup_object(self.object)
         return SpringObject(obj.name, obj.stiffness_n_per_mm, self.diameter_mm or obj.diameter_mm, obj.paper_estimate_n_per_mm)
 
-    def validate(self):
-        """Raises ValueError naming the first bad value."""
+    def validate(self, require_object=True):
+        """Raises ValueError naming the first bad value; returns the target (None if not required and
+        not given)."""
         def positive(name, value):
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be positive, got {value:g}")
 
         target = self.target()
+        if target is None and require_object:
+            raise ValueError("give an object or a stiffness")
         positive("rate", self.rate_hz)
         positive("duration", self.duration_s)
         positive("depth", self.depth_mm)
-        positive("diameter", target.diameter_mm)
         positive("plant time step", self.plant_time_step_s)
+        positive("force limit", self.max_force_n)
+        positive("deformation limit", self.deformation_limit_mm)
         if not (math.isfinite(self.hold_s) and self.hold_s >= 0):
             raise ValueError(f"hold must be zero or positive, got {self.hold_s:g}")
         check_forgetting(self.forgetting)
         check_observer_gain(self.observer_gain_per_s, self.period)
         check_gains(self.kp, self.kd, self.period)
-        if self.depth_mm >= target.diameter_mm:
+        if target is not None:
+            positive("diameter", target.diameter_mm)
+        if target is not None and self.depth_mm >= target.diameter_mm:
             raise ValueError(f"depth {self.depth_mm:g} mm is not less than the object's diameter {target.diameter_mm:g} mm")
         if len(self.contact_configuration_rad) != 3:
             raise ValueError("contact configuration needs 3 joint angles")
@@ -174,7 +189,7 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None) -> Station:
         finger: another finger block with the contract's ports (hardware); None simulates it.
         meshcat: draw the simulated finger and the object there (pydrake Meshcat).
     """
-    target = scenario.validate()
+    target = scenario.validate(require_object=finger is None)
     X_WH = scenario.hand_pose()
     plant = make_finger_plant(X_WH)
     geometry = FingerGeometry.from_plant(plant)
@@ -256,16 +271,18 @@ def settle(times, estimates, deformation, true_stiffness, tolerance=SETTLE_TOLER
 def summarize(station: Station, logs, final_stiffness, wall_time):
     """The result of a trial as a JSON-ready dict (stiffness in N/mm, lengths in mm)."""
     target = station.target
-    k_true = target.stiffness_n_per_mm
+    k_true = None if target is None else target.stiffness_n_per_mm
     k_est = final_stiffness * 1e-3
     x = logs["deformation"][:, 0]
-    t_settle, x_settle = settle(logs["time"], logs["stiffness"][:, 0] * 1e-3, x, k_true)
+    t_settle = x_settle = None
+    if k_true is not None:
+        t_settle, x_settle = settle(logs["time"], logs["stiffness"][:, 0] * 1e-3, x, k_true)
     s = station.scenario
     return {
-        "object": target.name,
+        "object": None if target is None else target.name,
         "true_stiffness_n_per_mm": k_true,
         "estimated_stiffness_n_per_mm": k_est,
-        "error_percent": 100.0 * (k_est - k_true) / k_true,
+        "error_percent": None if k_true is None else 100.0 * (k_est - k_true) / k_true,
         "max_deformation_mm": float(np.max(x) * 1e3),
         "settle_time_s": t_settle,
         "settle_deformation_mm": None if x_settle is None else x_settle * 1e3,
@@ -307,19 +324,84 @@ def simulate(scenario: Scenario, log_path=None, meshcat=None, html_path=None, re
     simulator = make_simulator(station)
     if realtime:
         simulator.set_target_realtime_rate(1.0)
-    context = simulator.get_context()
     if html_path is not None:
         meshcat.StartRecording(set_visualizations_while_recording=True)
     try:
-        simulator.AdvanceTo(scenario.end_time)
+        logs, final = run_station(station, simulator, log_path)
     finally:
-        logs = station.logs(context)
-        if log_path is not None:
-            write_log(log_path, log_table(logs, station.squeeze_axis), asdict(scenario))
         if html_path is not None:
             meshcat.StopRecording()
             meshcat.PublishRecording()
             with open(html_path, "w") as f:
                 f.write(meshcat.StaticHtml())
-    final = station.diagram.GetOutputPort("stiffness").Eval(context)[0]
+    return summarize(station, logs, final, time.perf_counter() - start), logs, station
+
+
+def run_station(station: Station, simulator: Simulator, log_path=None):
+    """Advances to the scenario's end; the log is written (if asked) whatever happens on the way.
+
+    Returns:
+        (logs dict, final stiffness estimate in N/m).
+    """
+    context = simulator.get_context()
+    try:
+        simulator.AdvanceTo(station.scenario.end_time)
+    finally:
+        logs = station.logs(context)
+        if log_path is not None:
+            write_log(log_path, log_table(logs, station.squeeze_axis), asdict(station.scenario))
+    return logs, station.diagram.GetOutputPort("stiffness").Eval(context)[0]
+
+
+def safety_monitor(station: Station):
+    """A Simulator monitor that stops the run (an error naming the limit) once the observed pressing
+    force or the measured deformation goes past the scenario's limits."""
+    scenario, n = station.scenario, station.squeeze_axis
+    force_port = station.diagram.GetOutputPort("tip_force")
+    deformation_port = station.diagram.GetOutputPort("deformation")
+
+    def monitor(context):
+        force = -float(n @ force_port.Eval(context))
+        x_mm = deformation_port.Eval(context)[0] * 1e3
+        if force > scenario.max_force_n:
+            raise SafetyStop(f"observed force {force:.2f} N is beyond the limit of {scenario.max_force_n:g} N")
+        if x_mm > scenario.deformation_limit_mm:
+            raise SafetyStop(f"deformation {x_mm:.2f} mm is beyond the limit of {scenario.deformation_limit_mm:g} mm")
+        return EventStatus.Succeeded()
+
+    return monitor
+
+
+class SafetyStop(RuntimeError):
+    """A run stopped at a safety limit (force or deformation)."""
+
+
+def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True):
+    """The same squeeze and estimation on a hand (or the emulator) through Dynamixel motors.
+
+    The contact configuration is the finger's measured pose at start-up (place it in contact first).
+    Torque is off on every exit path: the bus is closed by a ``with``, on errors and Ctrl-C too.
+
+    Args:
+        scenario: the trial (its object or stiffness, if given, only to report an error against).
+        config: a ``hardware.HardwareConfig``.
+        log_path: the CSV run log, written whatever happens.
+        realtime: pace the diagram at wall-clock speed (on a real hand, always).
+
+    Returns:
+        (summary dict, logs dict, station).
+    """
+    from drake_leap.hardware import DynamixelBus, HardwareFinger
+
+    start = time.perf_counter()
+    with DynamixelBus(config) as bus:
+        bus.open()
+        state, _ = bus.read_state()
+        scenario = replace(scenario, contact_configuration_rad=[float(q) for q in state[:3]])
+        station = make_diagram(scenario, finger=HardwareFinger(bus, scenario.period))
+        simulator = make_simulator(station)
+        simulator.set_monitor(safety_monitor(station))
+        if realtime:
+            simulator.set_target_realtime_rate(1.0)
+        logs, final = run_station(station, simulator, log_path)
     return summarize(station, logs, final, time.perf_counter() - start), logs, station
