@@ -34,7 +34,7 @@ def _add_scenario_options(parser, with_object=True):
         group.add_argument("--object", help=f"Table I object: {', '.join(OBJECTS)} (default mango)")
         group.add_argument("--stiffness", type=float, help="a custom object's stiffness, N/mm")
         parser.add_argument("--diameter", type=float, help="a custom object's diameter, mm (default 50)")
-    parser.add_argument("--config", help="scenario YAML (keys of drake_leap.scenario.Scenario); options override it")
+    parser.add_argument("--scenario", help="scenario YAML (keys of drake_leap.scenario.Scenario); options override it")
     parser.add_argument("--depth", type=float, help="commanded deformation, mm (default 5)")
     parser.add_argument("--duration", type=float, help="time of the cubic press, s (default 4)")
     parser.add_argument("--hold", type=float, help="hold after the press, s (default 1)")
@@ -46,10 +46,12 @@ def _add_scenario_options(parser, with_object=True):
     parser.add_argument("--no-compensation", action="store_true", help="do not feed the observed torque back (eq. 9)")
 
 
-def _scenario(args, object_name=None):
+def _scenario(args, object_name=None, hardware=False):
     from drake_leap.scenario import Scenario, load_scenario
 
-    scenario = load_scenario(args.config) if args.config else Scenario()
+    scenario = load_scenario(args.scenario) if getattr(args, "scenario", None) else Scenario()
+    if hardware:
+        scenario.object = None  # on a hand the object is unknown unless named
     options = {
         "depth_mm": args.depth, "duration_s": args.duration, "hold_s": args.hold, "forgetting": args.forgetting,
         "rate_hz": args.rate, "observer_gain": args.observer_gain, "kp": args.kp, "kd": args.kd,
@@ -67,7 +69,7 @@ def _scenario(args, object_name=None):
             setattr(scenario, key, value)
     if args.no_compensation:
         scenario.compensation = False
-    scenario.validate()
+    scenario.validate(require_object=not hardware)
     return scenario
 
 
@@ -100,6 +102,45 @@ def cmd_simulate(args):
         print(f"replay saved to {args.html}", file=sys.stderr)
     if args.meshcat and sys.stdin.isatty():
         input(f"the replay stays at {meshcat.web_url()}; press Enter to quit ")
+
+
+def _hardware_config(args):
+    from drake_leap.hardware import HardwareConfig, load_hardware_config
+
+    config = load_hardware_config(args.config) if args.config else HardwareConfig()
+    if getattr(args, "port", None):
+        config.port = args.port
+    config.validate()
+    return config
+
+
+def cmd_emulate(args):
+    import time as _time
+
+    from drake_leap.emulated_hand import FingerPhysics
+    from drake_leap.emulator import MotorChainEmulator
+
+    config = _hardware_config(args)
+    scenario = _scenario(args)
+    physics = FingerPhysics(scenario, config, scenario.period)
+    emulator = MotorChainEmulator(list(config.pressing_ids) + list(config.held_ids), physics=physics,
+                                  lockstep=args.lockstep, period=scenario.period)
+    physics.initialize(emulator.motors)
+    with emulator:
+        print(emulator.port_path, flush=True)
+        print(f"emulating a LEAP hand holding {physics.target.name} ({physics.target.stiffness_n_per_mm:g} N/mm), "
+              f"{'lock-step' if args.lockstep else 'real time'}; Ctrl-C to stop", file=sys.stderr, flush=True)
+        while True:
+            _time.sleep(3600)
+
+
+def cmd_run(args):
+    from drake_leap.scenario import run_on_hand
+
+    config = _hardware_config(args)
+    scenario = _scenario(args, hardware=True)
+    result, _, _ = run_on_hand(scenario, config, log_path=args.log, realtime=not args.no_realtime)
+    print(json.dumps(result) if args.json else _summary_line(result), flush=True)
 
 
 def cmd_table(args):
@@ -177,6 +218,19 @@ def _make_parser():
     p.add_argument("--meshcat", action="store_true", help="show the run live in Meshcat (localhost), in real time")
     p.add_argument("--html", help="save a self-contained Meshcat replay of the run to this HTML file")
     p.set_defaults(func=cmd_simulate)
+    p = sub.add_parser("emulate", help="an emulated hand (XL330 chain on a pseudo-terminal) holding an object")
+    _add_scenario_options(p)
+    p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig): IDs, signs, limits")
+    p.add_argument("--lockstep", action="store_true", help="advance one control tick per goal-current write (deterministic)")
+    p.set_defaults(func=cmd_emulate)
+    p = sub.add_parser("run", help="the squeeze and estimate on a LEAP hand through Dynamixel motors")
+    _add_scenario_options(p)
+    p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig)")
+    p.add_argument("--port", help="serial port of the Dynamixel bus (overrides the config's)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--log", help="write the time series to this CSV file")
+    p.add_argument("--no-realtime", action="store_true", help="do not pace at wall-clock speed (lock-step emulator only)")
+    p.set_defaults(func=cmd_run)
     p = sub.add_parser("table", help="all six objects of the paper, beside its Table II simulation column")
     _add_scenario_options(p, with_object=False)
     p.add_argument("--json", action="store_true", help="print a JSON list")

@@ -85,7 +85,7 @@ def test_bench_json(tmp_path):
     (["simulate", "--depth", "35"], "beyond the finger's reach"),
     (["simulate", "--rate", "-50"], "rate must be positive"),
     (["simulate", "--duration", "0"], "duration must be positive"),
-    (["simulate", "--config", "missing.yaml"], "missing.yaml"),
+    (["simulate", "--scenario", "missing.yaml"], "missing.yaml"),
     (["simulate", "--object", "mango", "--stiffness", "0.1"], "not allowed with argument"),
     (["fly"], "invalid choice: 'fly'"),
 ])
