@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-from pydrake.multibody.plant import MultibodyPlant
 
 from drake_leap.finger import (
     JOINTS, FingerDynamics, FingerGeometry, forward_kinematics, hand_pose, inverse_kinematics, make_finger_plant,

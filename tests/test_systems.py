@@ -7,7 +7,7 @@ from pydrake.multibody.tree import BodyIndex
 
 from drake_leap.controller import make_controller
 from drake_leap.estimator import EstimatorSettings, StiffnessEstimator
-from drake_leap.finger import FingerGeometry, forward_kinematics, hand_pose, make_finger_plant, make_simulated_finger, prime_hold, squeeze_axis
+from drake_leap.finger import FingerGeometry, hand_pose, make_finger_plant, make_simulated_finger, prime_hold, squeeze_axis
 from drake_leap.observer import MomentumObserver
 from drake_leap.scenario import Scenario, make_diagram
 from drake_leap.spring_object import SpringContact, spring_force
