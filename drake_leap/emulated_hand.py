@@ -37,7 +37,7 @@ class FingerPhysics:
         self._context = self.simulator.get_mutable_context()
         self._actuation = self.finger.GetInputPort("actuation")
         self._actuation.FixValue(self._context, np.zeros(3))
-        self._started = False
+        self._ticks = 0
         self._q0 = q0
 
     def initialize(self, motors):
@@ -54,6 +54,10 @@ class FingerPhysics:
 
     def __call__(self, motors, dt):
         c = self._config
+        if not all(motors[i].torque_enabled for i in c.pressing_ids):
+            # Emulated time starts when the pressing motors take over: the hand is set up in contact
+            # (the start-up's own Goal Current writes would otherwise let the finger fall).
+            return
         currents = np.zeros(3, int)
         for i, motor_id in enumerate(c.pressing_ids):
             motor = motors[motor_id]
@@ -62,10 +66,12 @@ class FingerPhysics:
                 currents[i] = int(np.clip(motor.goal_current, -limit, limit))
         torques = [current_to_torque(currents[i], c.signs[i], c.torque_constant_nm_per_a) for i in range(3)]
         self._actuation.FixValue(self._context, torques)
-        if not self._started:
+        if self._ticks == 0:
             prime_hold(self.finger, self._context)  # the motors apply the first command at once
-            self._started = True
-        self.simulator.AdvanceTo(self._context.get_time() + dt)
+        # Whole ticks, computed as Drake computes its periodic event times: a boundary that drifted
+        # past the motors' hold event would apply each command a tick late.
+        self._ticks += 1
+        self.simulator.AdvanceTo(self._ticks * dt)
         x = self.finger.GetOutputPort("state").Eval(self._context)
         self._write_present(motors, x, currents)
         for motor_id in c.held_ids:

@@ -271,7 +271,7 @@ def prime_hold(finger, root_context):
     """Latches the actuation the simulated finger receives in ``root_context`` into its motors' hold:
     Drake's ZeroOrderHold starts at zero, which would leave the finger torque-free for the first plant
     step. A block without a ``motor_hold`` (hardware) is left alone."""
-    if not finger.HasSubsystemNamed("motor_hold"):
+    if not (hasattr(finger, "HasSubsystemNamed") and finger.HasSubsystemNamed("motor_hold")):
         return
     hold = finger.GetSubsystemByName("motor_hold")
     hold_context = hold.GetMyMutableContextFromRoot(root_context)

@@ -7,7 +7,7 @@ The finger block is the one swappable part: ``make_diagram(scenario)`` builds th
 import math
 import time
 from dataclasses import asdict, dataclass, field, replace
-from typing import List, Optional
+from typing import Optional
 
 import numpy as np
 from pydrake.common.yaml import yaml_load_typed
@@ -63,8 +63,8 @@ class Scenario:
     kp: float = 900.0
     kd: float = 60.0
     compensation: bool = True
-    contact_configuration_rad: List[float] = field(default_factory=lambda: [0.4, 0.5, 0.4])
-    hand_rpy_deg: Optional[List[float]] = None
+    contact_configuration_rad: list[float] = field(default_factory=lambda: [0.4, 0.5, 0.4])
+    hand_rpy_deg: Optional[list[float]] = None  # (Drake 1.51 cannot fill Optional[List[float]])
     plant_time_step_s: float = 2e-3
     max_force_n: float = 2.0
     max_deformation_mm: Optional[float] = None
