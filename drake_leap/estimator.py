@@ -54,13 +54,27 @@ def check_forgetting(forgetting):
 @dataclass(frozen=True)
 class EstimatorSettings:
     """forgetting λ; observer_gain K_O, 1/s, and period h, s, of the lag matched to the observer;
-    min_deformation, m, below which nothing is learnt; initial_covariance P₀, also P's upper bound."""
+    min_deformation, m, below which nothing is learnt; initial_covariance P₀, also P's upper bound;
+    affine: regress on [x, 1] (force = K·x + b), which absorbs an offset in the deformation's origin,
+    such as a start pose read through 4096-count encoders."""
 
     forgetting: float
     observer_gain: float
     period: float
     min_deformation: float = 5e-5
     initial_covariance: float = 1e12
+    affine: bool = False
+
+    @property
+    def size(self):
+        """Number of parameters: K, and b if affine."""
+        return 2 if self.affine else 1
+
+
+def initial_estimate(settings: EstimatorSettings):
+    """(θ, P, φ) before the first tick: no knowledge, the largest covariance, nothing lagged yet."""
+    n = settings.size
+    return np.zeros(n), settings.initial_covariance * np.eye(n), np.zeros(n)
 
 
 def deformation(q, contact_configuration, geometry: FingerGeometry):
@@ -71,15 +85,19 @@ def deformation(q, contact_configuration, geometry: FingerGeometry):
 
 def estimator_step(theta, P, phi, x_prev, x, force, settings: EstimatorSettings):
     """One tick: learn from the force observed now (which the observer computed a tick ago) paired with
-    the lagged deformation φ of that tick, then lag the deformation x measured now.
+    the regressor φ of that tick, then lag the deformation x measured now into φ.
+
+    φ is the lagged deformation, and with ``affine`` also the lagged constant 1 (it rises from 0 at
+    the first tick, as a force offset present from the start would in the observer's residual).
 
     Returns:
         (θ, P, φ) after the tick.
     """
-    if phi >= settings.min_deformation and np.isfinite(force):
+    if phi[0] >= settings.min_deformation and np.isfinite(force):
         theta, P = rls_update(theta, P, phi, force, settings.forgetting)
-        P = np.minimum(P, settings.initial_covariance)
-    return theta, P, lag_step(phi, x, x_prev, settings.observer_gain, settings.period)
+        P = np.clip(P, -settings.initial_covariance, settings.initial_covariance)
+    sample, sample_prev = np.array([x, 1.0])[: settings.size], np.array([x_prev, 1.0])[: settings.size]
+    return theta, P, lag_step(phi, sample, sample_prev, settings.observer_gain, settings.period)
 
 
 class StiffnessEstimator(LeafSystem):
@@ -89,7 +107,7 @@ class StiffnessEstimator(LeafSystem):
         state (input): [q, v], rad, rad/s (6); only q is used.
         tip_force (input): observer's force of the object on the fingertip, finger plane of H, N (2).
         stiffness (output): estimate K̂, N/m (1).
-        covariance (output): RLS covariance P, (N/m)² per N² (1).
+        covariance (output): RLS covariance of K̂, P[0, 0] (1).
         deformation (output): deformation x along the squeeze axis now, from the state input, m (1).
     """
 
@@ -100,13 +118,16 @@ class StiffnessEstimator(LeafSystem):
         self._geometry, self._n, self._settings = geometry, squeeze_axis(self._q0), settings
         self._state = self.DeclareVectorInputPort("state", 6)
         self._force = self.DeclareVectorInputPort("tip_force", 2)
-        self._theta = self.DeclareDiscreteState(1)
-        self._P = self.DeclareDiscreteState([settings.initial_covariance])
+        theta, P, phi = initial_estimate(settings)
+        self._theta = self.DeclareDiscreteState(theta)
+        self._P = self.DeclareDiscreteState(P.ravel())
         self._x = self.DeclareDiscreteState(1)  # deformation at the previous tick
-        self._phi = self.DeclareDiscreteState(1)  # lagged deformation matched to the force now observed
+        self._phi = self.DeclareDiscreteState(phi)  # regressor matched to the force now observed
         self._started = self.DeclareDiscreteState(1)  # 0 until the first tick has been remembered
-        self.DeclareStateOutputPort("stiffness", self._theta)
-        self.DeclareStateOutputPort("covariance", self._P)
+        self.DeclareVectorOutputPort("stiffness", 1, lambda c, out: out.SetAtIndex(0, c.get_discrete_state(self._theta).GetAtIndex(0)),
+                                     prerequisites_of_calc={self.discrete_state_ticket(self._theta)})
+        self.DeclareVectorOutputPort("covariance", 1, lambda c, out: out.SetAtIndex(0, c.get_discrete_state(self._P).GetAtIndex(0)),
+                                     prerequisites_of_calc={self.discrete_state_ticket(self._P)})
         self.DeclareVectorOutputPort("deformation", 1, self._calc_deformation, prerequisites_of_calc={self._state.ticket()})
         # Offset 0, in step with the observer; the first tick only remembers the deformation.
         self.DeclarePeriodicDiscreteUpdateEvent(settings.period, 0.0, self._update)
@@ -120,11 +141,12 @@ class StiffnessEstimator(LeafSystem):
         state.get_mutable_vector(self._started).SetAtIndex(0, 1.0)
         if not context.get_discrete_state(self._started).GetAtIndex(0):
             return
+        n = self._settings.size
         theta, P, phi = estimator_step(
-            context.get_discrete_state(self._theta).value(), context.get_discrete_state(self._P).value(),
-            context.get_discrete_state(self._phi).GetAtIndex(0), context.get_discrete_state(self._x).GetAtIndex(0),
+            context.get_discrete_state(self._theta).value(), context.get_discrete_state(self._P).value().reshape(n, n),
+            context.get_discrete_state(self._phi).value(), context.get_discrete_state(self._x).GetAtIndex(0),
             x, -float(self._n @ self._force.Eval(context)), self._settings,
         )
         state.get_mutable_vector(self._theta).SetFromVector(np.ravel(theta))
         state.get_mutable_vector(self._P).SetFromVector(np.ravel(P))
-        state.get_mutable_vector(self._phi).SetAtIndex(0, phi)
+        state.get_mutable_vector(self._phi).SetFromVector(phi)

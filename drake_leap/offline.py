@@ -9,7 +9,7 @@ from dataclasses import fields
 
 import numpy as np
 
-from drake_leap.estimator import deformation, estimator_step
+from drake_leap.estimator import deformation, estimator_step, initial_estimate
 from drake_leap.finger import FingerDynamics, FingerGeometry, make_finger_plant, squeeze_axis
 from drake_leap.observer import check_observer_gain, observer_step, tip_force
 from drake_leap.runlog import RunLog
@@ -49,11 +49,11 @@ def replay(log: RunLog, scenario: Scenario):
            "stiffness": np.zeros(N), "covariance": np.zeros(N)}
     p_prev, beta_prev, _ = dynamics.terms(q[0], v[0])
     r, F = np.zeros(3), np.zeros(2)
-    theta, P, phi = np.zeros(1), np.array([[settings.initial_covariance]]), 0.0
+    theta, P, phi = initial_estimate(settings)
     x_prev = deformation(q[0], q0, geometry)
     for k in range(N):
-        out["tip_force"][k], out["stiffness"][k], out["covariance"][k] = F, theta[0], P.ravel()[0]
-        out["lagged_deformation"][k] = phi
+        out["tip_force"][k], out["stiffness"][k], out["covariance"][k] = F, theta[0], P[0, 0]
+        out["lagged_deformation"][k] = phi[0]
         x = deformation(q[k], q0, geometry)
         out["deformation"][k] = x
         if k == 0:

@@ -51,13 +51,19 @@ class RunLog:
         return self.columns[name]
 
 
-def write_log(path, rows, scenario: dict):
-    """Writes the CSV: two header lines (format, scenario as JSON), the column names, the rows at full
-    double precision (so that offline replays reproduce the online numbers)."""
+def start_log(path, scenario: dict):
+    """Starts the CSV (before a run, so that a bad path fails first): two header lines (format,
+    scenario as JSON) and the column names."""
     with open(path, "w") as f:
         f.write(f"{HEADER}\n# scenario: {json.dumps(scenario)}\n")
         f.write(",".join(COLUMNS) + "\n")
+
+
+def append_rows(path, rows):
+    """Appends rows at full double precision (so that offline replays reproduce the online numbers)."""
+    with open(path, "a") as f:
         np.savetxt(f, rows, delimiter=",", fmt="%.17g")
+
 
 
 def read_log(path) -> RunLog:

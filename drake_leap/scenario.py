@@ -20,7 +20,7 @@ from drake_leap.estimator import EstimatorSettings, StiffnessEstimator, check_fo
 from drake_leap.finger import (
     FingerGeometry, forward_kinematics, hand_pose, make_finger_plant, make_simulated_finger, prime_hold, squeeze_axis,
 )
-from drake_leap.runlog import log_table, write_log
+from drake_leap.runlog import append_rows, log_table, start_log
 from drake_leap.observer import MomentumObserver, check_observer_gain
 from drake_leap.spring_object import SpringObject, lookup_object
 from drake_leap.trajectory import check_reachable, make_squeeze_trajectory
@@ -41,6 +41,7 @@ class Scenario:
         duration_s: time of the cubic press, s; then held for ``hold_s``.
         rate_hz: control, observer and estimator rate, Hz.
         forgetting: RLS forgetting factor λ, in (0, 1].
+        affine_regressor: fit force = K·x + b rather than K·x (absorbs an offset of the contact origin).
         observer_gain: K_O, 1/s, below 2·rate; None is half the rate (K_O·h = 0.5: 25 1/s at 50 Hz).
         kp, kd: gains of the feedback-linearised loop, 1/s² and 1/s.
         compensation: subtract the observed external torque in the controller (eq. 9).
@@ -59,6 +60,7 @@ class Scenario:
     hold_s: float = 1.0
     rate_hz: float = 50.0
     forgetting: float = 0.5
+    affine_regressor: bool = False
     observer_gain: Optional[float] = None
     kp: float = 900.0
     kd: float = 60.0
@@ -129,7 +131,7 @@ class Scenario:
         return target
 
     def estimator_settings(self):
-        return EstimatorSettings(self.forgetting, self.observer_gain_per_s, self.period)
+        return EstimatorSettings(self.forgetting, self.observer_gain_per_s, self.period, affine=self.affine_regressor)
 
     def hand_pose(self):
         return hand_pose(squeeze_axis(self.contact_configuration_rad), self.hand_rpy_deg)
@@ -172,12 +174,13 @@ class Station:
         prime_hold(self.finger, context)
 
     def logs(self, context):
-        """Time series recorded so far: {"time": (N,), name: (N, size)}."""
-        out = {}
-        for name, logger in self.loggers.items():
-            log = logger.FindLog(context)
-            out["time"] = log.sample_times()
-            out[name] = log.data().T
+        """Time series recorded so far: {"time": (N,), name: (N, size)}. A run stopped mid-tick (an
+        error, Ctrl-C) may have published some loggers one sample more: all are cut to the shortest."""
+        found = {name: logger.FindLog(context) for name, logger in self.loggers.items()}
+        n = min(log.num_samples() for log in found.values())
+        out = {"time": next(iter(found.values())).sample_times()[:n]}
+        for name, log in found.items():
+            out[name] = log.data().T[:n]
         return out
 
 
@@ -344,12 +347,14 @@ def run_station(station: Station, simulator: Simulator, log_path=None):
         (logs dict, final stiffness estimate in N/m).
     """
     context = simulator.get_context()
+    if log_path is not None:
+        start_log(log_path, asdict(station.scenario))
     try:
         simulator.AdvanceTo(station.scenario.end_time)
     finally:
         logs = station.logs(context)
         if log_path is not None:
-            write_log(log_path, log_table(logs, station.squeeze_axis), asdict(station.scenario))
+            append_rows(log_path, log_table(logs, station.squeeze_axis))
     return logs, station.diagram.GetOutputPort("stiffness").Eval(context)[0]
 
 

@@ -108,7 +108,11 @@ def test_ctrl_c_keeps_the_log(tmp_path):
     """A long run interrupted by SIGINT exits 130 and leaves a valid log of what it recorded."""
     proc = subprocess.Popen([str(SCRIPT), "simulate", "--object", "mango", "--duration", "1000", "--log", "run.csv"],
                             cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(5.0)
+    deadline = time.monotonic() + 120
+    while not (tmp_path / "run.csv").exists():  # the log starts with the run
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.1)
+    time.sleep(1.0)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
