@@ -47,11 +47,14 @@ def _add_scenario_options(parser, with_object=True):
 
 
 def _scenario(args, object_name=None, hardware=False):
-    from drake_leap.scenario import Scenario, load_scenario
+    from drake_leap.scenario import Scenario, hardware_scenario, load_scenario
 
-    scenario = load_scenario(args.scenario) if getattr(args, "scenario", None) else Scenario()
-    if hardware:
-        scenario.object = None  # on a hand the object is unknown unless named
+    if getattr(args, "scenario", None):
+        scenario = load_scenario(args.scenario)
+        if hardware:
+            scenario.object = None  # on a hand the object is unknown unless named
+    else:
+        scenario = hardware_scenario() if hardware else Scenario()
     options = {
         "depth_mm": args.depth, "duration_s": args.duration, "hold_s": args.hold, "forgetting": args.forgetting,
         "rate_hz": args.rate, "observer_gain": args.observer_gain, "kp": args.kp, "kd": args.kd,

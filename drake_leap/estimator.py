@@ -54,27 +54,18 @@ def check_forgetting(forgetting):
 @dataclass(frozen=True)
 class EstimatorSettings:
     """forgetting λ; observer_gain K_O, 1/s, and period h, s, of the lag matched to the observer;
-    min_deformation, m, below which nothing is learnt; initial_covariance P₀, also P's upper bound;
-    affine: regress on [x, 1] (force = K·x + b), which absorbs an offset in the deformation's origin,
-    such as a start pose read through 4096-count encoders."""
+    min_deformation, m, below which nothing is learnt; initial_covariance P₀, also P's upper bound."""
 
     forgetting: float
     observer_gain: float
     period: float
     min_deformation: float = 5e-5
     initial_covariance: float = 1e12
-    affine: bool = False
-
-    @property
-    def size(self):
-        """Number of parameters: K, and b if affine."""
-        return 2 if self.affine else 1
 
 
 def initial_estimate(settings: EstimatorSettings):
     """(θ, P, φ) before the first tick: no knowledge, the largest covariance, nothing lagged yet."""
-    n = settings.size
-    return np.zeros(n), settings.initial_covariance * np.eye(n), np.zeros(n)
+    return np.zeros(1), np.array([[settings.initial_covariance]]), np.zeros(1)
 
 
 def deformation(q, contact_configuration, geometry: FingerGeometry):
@@ -85,19 +76,15 @@ def deformation(q, contact_configuration, geometry: FingerGeometry):
 
 def estimator_step(theta, P, phi, x_prev, x, force, settings: EstimatorSettings):
     """One tick: learn from the force observed now (which the observer computed a tick ago) paired with
-    the regressor φ of that tick, then lag the deformation x measured now into φ.
-
-    φ is the lagged deformation, and with ``affine`` also the lagged constant 1 (it rises from 0 at
-    the first tick, as a force offset present from the start would in the observer's residual).
+    the regressor φ (the lagged deformation) of that tick, then lag the deformation x measured now.
 
     Returns:
         (θ, P, φ) after the tick.
     """
     if phi[0] >= settings.min_deformation and np.isfinite(force):
         theta, P = rls_update(theta, P, phi, force, settings.forgetting)
-        P = np.clip(P, -settings.initial_covariance, settings.initial_covariance)
-    sample, sample_prev = np.array([x, 1.0])[: settings.size], np.array([x_prev, 1.0])[: settings.size]
-    return theta, P, lag_step(phi, sample, sample_prev, settings.observer_gain, settings.period)
+        P = np.minimum(P, settings.initial_covariance)
+    return theta, P, lag_step(phi, x, x_prev, settings.observer_gain, settings.period)
 
 
 class StiffnessEstimator(LeafSystem):
@@ -141,9 +128,8 @@ class StiffnessEstimator(LeafSystem):
         state.get_mutable_vector(self._started).SetAtIndex(0, 1.0)
         if not context.get_discrete_state(self._started).GetAtIndex(0):
             return
-        n = self._settings.size
         theta, P, phi = estimator_step(
-            context.get_discrete_state(self._theta).value(), context.get_discrete_state(self._P).value().reshape(n, n),
+            context.get_discrete_state(self._theta).value(), context.get_discrete_state(self._P).value().reshape(1, 1),
             context.get_discrete_state(self._phi).value(), context.get_discrete_state(self._x).GetAtIndex(0),
             x, -float(self._n @ self._force.Eval(context)), self._settings,
         )

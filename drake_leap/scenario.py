@@ -41,7 +41,6 @@ class Scenario:
         duration_s: time of the cubic press, s; then held for ``hold_s``.
         rate_hz: control, observer and estimator rate, Hz.
         forgetting: RLS forgetting factor λ, in (0, 1].
-        affine_regressor: fit force = K·x + b rather than K·x (absorbs an offset of the contact origin).
         observer_gain: K_O, 1/s, below 2·rate; None is half the rate (K_O·h = 0.5: 25 1/s at 50 Hz).
         kp, kd: gains of the feedback-linearised loop, 1/s² and 1/s.
         compensation: subtract the observed external torque in the controller (eq. 9).
@@ -60,7 +59,6 @@ class Scenario:
     hold_s: float = 1.0
     rate_hz: float = 50.0
     forgetting: float = 0.5
-    affine_regressor: bool = False
     observer_gain: Optional[float] = None
     kp: float = 900.0
     kd: float = 60.0
@@ -131,13 +129,25 @@ class Scenario:
         return target
 
     def estimator_settings(self):
-        return EstimatorSettings(self.forgetting, self.observer_gain_per_s, self.period, affine=self.affine_regressor)
+        return EstimatorSettings(self.forgetting, self.observer_gain_per_s, self.period)
 
     def hand_pose(self):
         return hand_pose(squeeze_axis(self.contact_configuration_rad), self.hand_rpy_deg)
 
     def geometry(self):
         return FingerGeometry.from_plant(make_finger_plant(self.hand_pose()))
+
+
+def hardware_scenario(**overrides) -> Scenario:
+    """The hardware path's defaults: an 8 mm press and λ = 0.95, with the object unknown.
+
+    Why: the start pose, read through 4096-count encoders, puts the contact origin up to ~0.1 mm off,
+    which biases K by about that over the deformation; velocity and current resolution add noise. On
+    the emulated hand (real resolution), at the paper's 5 mm and λ = 0.5 the six objects came within
+    0.8-1.65 %; at 8 mm and λ = 0.95 within 0.73 % (worst lemon). 8 mm is within the paper's own
+    experiment (10 mm). The paper's settings stay one option away (--depth 5 --forgetting 0.5).
+    """
+    return replace(Scenario(object=None, depth_mm=8.0, forgetting=0.95), **overrides)
 
 
 def load_scenario(filename) -> Scenario:

@@ -16,7 +16,7 @@ from drake_leap.emulated_hand import FingerPhysics
 from drake_leap.emulator import MotorChainEmulator
 from drake_leap.hardware import HardwareConfig
 from drake_leap.runlog import read_log
-from drake_leap.scenario import Scenario, run_on_hand
+from drake_leap.scenario import Scenario, hardware_scenario, run_on_hand
 from drake_leap.spring_object import OBJECTS
 
 SCRIPT = Path(sys.executable).parent / "drake-leap"
@@ -38,7 +38,7 @@ def emulated_hand(scenario, config):
 
 
 def run_object(name, scenario=None):
-    scenario = replace(scenario or Scenario(), object=name)
+    scenario = replace(scenario or hardware_scenario(), object=name)
     config = HardwareConfig()
     emulator, physics = emulated_hand(scenario, config)
     with emulator:
@@ -63,3 +63,116 @@ def test_each_object_within_2_percent_on_the_hardware_path(hardware_table, name)
     assert abs(result["error_percent"]) < 2.0, result
     assert result["max_deformation_mm"] > 3.0
     assert not any(torque_on), "torque must end off"
+
+
+class FaultAt:
+    """Physics that injects a fault into the emulator after a number of control ticks."""
+
+    def __init__(self, physics, emulator, tick, inject):
+        self.physics, self.emulator, self.tick, self.inject, self.ticks = physics, emulator, tick, inject, 0
+
+    def __call__(self, motors, dt):
+        self.physics(motors, dt)
+        if self.physics._ticks == self.tick:
+            self.inject(self.emulator)
+
+
+@pytest.mark.parametrize("inject, message", [
+    (lambda emu: emu.silence(2), "motor 2"),
+    (lambda emu: emu.set_hardware_error(3, 0x20), "motor 3: hardware error: overload"),
+    (lambda emu: __import__("threading").Thread(target=emu.vanish).start(), "gone"),
+])
+def test_persistent_fault_stops_the_run_keeps_the_log_and_switches_torque_off(tmp_path, inject, message):
+    from drake_leap.hardware import HardwareFault
+
+    scenario = hardware_scenario(object="orange")
+    config = HardwareConfig()
+    emulator, physics = emulated_hand(scenario, config)
+    emulator.physics = FaultAt(physics, emulator, 60, inject)
+    with emulator:
+        config.port = emulator.port_path
+        with pytest.raises(HardwareFault, match=message) as fault:
+            run_on_hand(scenario, config, realtime=False, log_path=tmp_path / "run.csv")
+        assert len(str(fault.value).splitlines()) == 1
+        answering = [i for i, m in emulator.motors.items() if i not in emulator._silent]
+        if "gone" not in message:
+            assert not any(emulator.motors[i].torque_enabled for i in answering), "torque must end off"
+    log = read_log(tmp_path / "run.csv")
+    # stopped within one tick of the fault, with what it had recorded
+    assert 59 <= len(log["time_s"]) <= 62
+
+
+def test_transient_faults_are_retried_within_the_tick():
+    scenario = hardware_scenario(object="tomato")
+    config = HardwareConfig()
+    emulator, physics = emulated_hand(scenario, config)
+
+    def transient(emu):
+        emu.drop_next_replies(1)
+
+    emulator.physics = FaultAt(physics, emulator, 40, transient)
+    with emulator:
+        config.port = emulator.port_path
+        result, _, _ = run_on_hand(scenario, config, realtime=False)
+    assert abs(result["error_percent"]) < 2.0
+    emulator2, physics2 = emulated_hand(scenario, config)
+    emulator2.physics = FaultAt(physics2, emulator2, 40, lambda emu: emu.corrupt_next_replies(1))
+    with emulator2:
+        config.port = emulator2.port_path
+        result, _, _ = run_on_hand(scenario, config, realtime=False)
+    assert abs(result["error_percent"]) < 2.0
+
+
+def test_force_limit_stops_the_run_with_torque_off():
+    from drake_leap.scenario import SafetyStop
+
+    scenario = hardware_scenario(object="potato", max_force_n=0.3)
+    config = HardwareConfig()
+    emulator, _ = emulated_hand(scenario, config)
+    with emulator:
+        config.port = emulator.port_path
+        with pytest.raises(SafetyStop, match="observed force .* beyond the limit of 0.3 N"):
+            run_on_hand(scenario, config, realtime=False)
+        assert not any(m.torque_enabled for m in emulator.motors.values())
+
+
+def test_paper_settings_on_the_hardware_path_are_reported():
+    """The paper's 5 mm and λ = 0.5 stay available; resolution costs more there (measured ≤ 1.7 %)."""
+    result, _, _, torque_on = run_object("sponge_ball", hardware_scenario(depth_mm=5.0, forgetting=0.5))
+    assert result["forgetting"] == 0.5 and abs(result["error_percent"]) < 2.5 and not any(torque_on)
+
+
+def test_emulate_and_run_commands(tmp_path):
+    emulator = subprocess.Popen([str(SCRIPT), "emulate", "--object", "lemon", "--lockstep"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        port = emulator.stdout.readline().strip()
+        assert port.startswith("/dev/pts/")
+        out = subprocess.run([str(SCRIPT), "run", "--port", port, "--object", "lemon", "--no-realtime", "--json",
+                              "--log", "hand.csv"], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+        assert out.returncode == 0, out.stderr
+        result = json.loads(out.stdout)
+        assert result["object"] == "lemon" and abs(result["error_percent"]) < 2.0
+        assert result["forgetting"] == 0.95 and result["depth_mm"] == 8.0
+        log = read_log(tmp_path / "hand.csv")
+        assert np.all(np.isnan(log["true_force_n"]))  # no truth on the hardware path
+        # the unknown object: no true stiffness, the estimate all the same
+        out = subprocess.run([str(SCRIPT), "run", "--port", port, "--no-realtime", "--json"],
+                             cwd=tmp_path, capture_output=True, text=True, timeout=120)
+        assert out.returncode == 0, out.stderr
+        unknown = json.loads(out.stdout)
+        assert unknown["true_stiffness_n_per_mm"] is None and unknown["error_percent"] is None
+    finally:
+        emulator.terminate()
+        emulator.wait(timeout=10)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["run", "--port", "/dev/no-such-port", "--no-realtime"], "/dev/no-such-port"),
+    (["run", "--config", "missing.yaml"], "missing.yaml"),
+    (["run", "--port", "/dev/null", "--no-realtime"], "/dev/null"),
+])
+def test_run_bad_port_or_config_is_one_line(tmp_path, args, message):
+    out = subprocess.run([str(SCRIPT), *args], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert out.returncode != 0 and len(out.stderr.splitlines()) == 1, out.stderr
+    assert message in out.stderr and "Traceback" not in out.stderr
