@@ -100,5 +100,5 @@ def hardware_loop(seconds=2.0, rate_hz=200.0, scenario=None):
     per_tick_bus = np.array(bus_times[1:len(ticks) * 2 + 1]).reshape(-1, 2).sum(axis=1)
     tick = statistics.median(ticks)
     bus_time = statistics.median(per_tick_bus)
-    return {"loop_rate_hz": 1.0 / tick, "tick_us": 1e6 * tick, "bus_us": 1e6 * bus_time,
-            "compute_us": 1e6 * (tick - bus_time), "ticks": int(len(ticks))}
+    return {"loop_rate_hz": float(1.0 / tick), "tick_us": float(1e6 * tick), "bus_us": float(1e6 * bus_time),
+            "compute_us": float(1e6 * (tick - bus_time)), "ticks": int(len(ticks))}

@@ -185,7 +185,7 @@ def cmd_plot(args):
 
 
 def cmd_bench(args):
-    from drake_leap.bench import control_tick_cost, trial_real_time_factor
+    from drake_leap.bench import control_tick_cost, hardware_loop, trial_real_time_factor
 
     repeats = args.repeats
     rtf = trial_real_time_factor(repeats)
@@ -195,11 +195,13 @@ def cmd_bench(args):
         subprocess.run([sys.executable, "-m", "drake_leap", "table", "--json"], check=True, stdout=subprocess.DEVNULL)
         walls.append(time.perf_counter() - start)
     tick = control_tick_cost()
+    loop = hardware_loop(seconds=2.0, rate_hz=200.0)
     result = {
         "trial_real_time_factor": rtf["median"],
         "trial_wall_time_s": rtf["wall_median_s"],
         "table_wall_time_s": statistics.median(walls),
         "control_tick_cost_us": tick,
+        "hardware_loop": loop,
         "repeats": repeats,
     }
     if args.json:
@@ -209,6 +211,9 @@ def cmd_bench(args):
     print(f"whole table, imports included: {statistics.median(walls):.2f} s (median of {repeats})")
     print("per control tick: controller {controller:.0f} us + observer {observer:.0f} us + RLS {estimator:.0f} us "
           "= {total:.0f} us (medians)".format(**tick))
+    print("hardware path against the lock-step emulator (SDK sync read + sync write over a pty), unpaced: "
+          "{loop_rate_hz:.0f} ticks/s; per tick {tick_us:.0f} us = bus {bus_us:.0f} us + project {compute_us:.0f} us "
+          "(medians of {ticks})".format(**loop))
 
 
 def _make_parser():

@@ -71,6 +71,7 @@ def test_bench_json(tmp_path):
     result = json.loads(out.stdout)
     assert result["trial_real_time_factor"] > 0 and result["table_wall_time_s"] > 0
     assert set(result["control_tick_cost_us"]) == {"controller", "observer", "estimator", "total"}
+    assert result["hardware_loop"]["loop_rate_hz"] > 0 and result["hardware_loop"]["ticks"] > 100
 
 
 @pytest.mark.parametrize("args, message", [
