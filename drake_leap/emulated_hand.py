@@ -33,12 +33,15 @@ class FingerPhysics:
         self.finger, self.plant = make_simulated_finger(
             X_WH=scenario.hand_pose(), contact_configuration=q0, stiffness=self.target.stiffness,
             diameter=self.target.diameter_mm * 1e-3, period=period, time_step=scenario.plant_time_step_s)
+        self._actuation = self.finger.GetInputPort("actuation")
+        self._q0 = q0
+        self._reset()
+
+    def _reset(self):
         self.simulator = Simulator(self.finger)
         self._context = self.simulator.get_mutable_context()
-        self._actuation = self.finger.GetInputPort("actuation")
         self._actuation.FixValue(self._context, np.zeros(3))
         self._ticks = 0
-        self._q0 = q0
 
     def initialize(self, motors):
         """Writes the present registers of the contact configuration (call before the bus opens)."""
@@ -56,7 +59,11 @@ class FingerPhysics:
         c = self._config
         if not all(motors[i].torque_enabled for i in c.pressing_ids):
             # Emulated time starts when the pressing motors take over: the hand is set up in contact
-            # (the start-up's own Goal Current writes would otherwise let the finger fall).
+            # (the start-up's own Goal Current writes would otherwise let the finger fall). After a
+            # run (torque off) the hand is set up again, so each run starts in contact.
+            if self._ticks:
+                self._reset()
+                self.initialize(motors)
             return
         currents = np.zeros(3, int)
         for i, motor_id in enumerate(c.pressing_ids):
