@@ -16,3 +16,13 @@ def test_readme_python_example_runs(capsys, tmp_path, monkeypatch):
         exec(compile(block, "README.md", "exec"), namespace)
     printed = capsys.readouterr().out.split()
     assert float(printed[0]) > 0  # the mango estimate, N/mm
+
+
+def test_readme_hardware_config_loads(tmp_path):
+    from drake_leap.hardware import load_hardware_config
+
+    (block,) = re.findall(r"```yaml\n(.*?)```", README.read_text(), re.S)
+    (tmp_path / "hand.yaml").write_text(block)
+    config = load_hardware_config(tmp_path / "hand.yaml")
+    config.validate()
+    assert config.pressing_ids == [1, 2, 3] and config.current_limit_ma == 350
