@@ -12,9 +12,9 @@ import termios
 import time
 
 import dynamixel_sdk as dxl
-import dynamixel_sdk.port_handler as port_handler
 import pytest
 
+from conftest import sdk_latency
 from drake_leap.emulator import (
     ADDR_GOAL_CURRENT,
     ADDR_GOAL_POSITION,
@@ -47,28 +47,12 @@ from drake_leap.emulator import (
 
 IDS = [0, 1, 2, 3, 12, 13, 14, 15]
 OK = dxl.COMM_SUCCESS
-# The SDK busy-polls and gives up after 2 x LATENCY_TIMER + 2 ms (34 ms by default); on a loaded
-# 2-core machine the emulator thread can miss that. Successful transfers never wait for the
-# timeout, so a long one costs nothing and only tolerates scheduling delays. Where no reply is the
-# expected outcome, a short timeout keeps the test fast and `assert_quiet` checks no late reply.
-PATIENT_LATENCY_MS = 250
-SHORT_LATENCY_MS = 10
+SHORT_LATENCY_MS = 10  # where no reply is expected; `assert_quiet` checks no late reply
+pytestmark = pytest.mark.usefixtures("patient_sdk")
 
 
-@pytest.fixture(autouse=True)
-def patient_sdk(monkeypatch):
-    monkeypatch.setattr(port_handler, "LATENCY_TIMER", PATIENT_LATENCY_MS)
-
-
-@contextlib.contextmanager
 def expect_no_reply():
-    """Short SDK timeout for a transfer that should get no reply."""
-    saved = port_handler.LATENCY_TIMER
-    port_handler.LATENCY_TIMER = SHORT_LATENCY_MS
-    try:
-        yield
-    finally:
-        port_handler.LATENCY_TIMER = saved
+    return sdk_latency(SHORT_LATENCY_MS)
 
 
 def assert_quiet(port, wait=0.05):

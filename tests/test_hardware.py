@@ -5,18 +5,17 @@ packet that writes Goal Current). A Goal Current sync write has no reply, so the
 it a moment after the SDK returns: checks of its effect poll (``eventually``).
 """
 
-import contextlib
 import math
 import os
 import time
 
-import dynamixel_sdk.port_handler as port_handler
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, MatrixGain
 
+from conftest import ports, sdk_latency
 from drake_leap.emulator import HW_ERROR_OVERLOAD, MotorChainEmulator
 from drake_leap.finger import hand_pose, make_simulated_finger, squeeze_axis
 from drake_leap.hardware import (
@@ -32,27 +31,12 @@ ALL_IDS = PRESSING + HELD
 PERIOD = 0.02
 KT = 0.354
 CONTRACT = ({"actuation": 3}, {"state": 6, "torque_measured": 3})
-# The SDK busy-polls and times out after 2 x LATENCY_TIMER + 2 ms; on this 2-core machine the
-# emulator thread can be starved past the default 34 ms. A successful transfer never waits for the
-# timeout, so a long one costs nothing. Tests where a timeout is the expected outcome shorten it
-# (the retries then also absorb an unlucky scheduling delay).
-PATIENT_LATENCY_MS = 250
-SHORT_LATENCY_MS = 20
+SHORT_LATENCY_MS = 20  # where a timeout is expected (the retries also absorb unlucky scheduling)
+pytestmark = pytest.mark.usefixtures("patient_sdk")
 
 
-@pytest.fixture(autouse=True)
-def patient_sdk(monkeypatch):
-    monkeypatch.setattr(port_handler, "LATENCY_TIMER", PATIENT_LATENCY_MS)
-
-
-@contextlib.contextmanager
 def short_timeouts():
-    saved = port_handler.LATENCY_TIMER
-    port_handler.LATENCY_TIMER = SHORT_LATENCY_MS
-    try:
-        yield
-    finally:
-        port_handler.LATENCY_TIMER = saved
+    return sdk_latency(SHORT_LATENCY_MS)
 
 
 @pytest.fixture
@@ -73,14 +57,6 @@ def eventually(predicate, timeout=2.0):
             return False
         time.sleep(0.002)
     return True
-
-
-def ports(system):
-    inputs = {system.get_input_port(i).get_name(): system.get_input_port(i).size()
-              for i in range(system.num_input_ports())}
-    outputs = {system.get_output_port(i).get_name(): system.get_output_port(i).size()
-               for i in range(system.num_output_ports())}
-    return inputs, outputs
 
 
 def finger_simulator(bus, command):

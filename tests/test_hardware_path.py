@@ -4,7 +4,6 @@ whose motors are the project's Drake finger pressing an object (lock-step, real 
 import json
 import subprocess
 import sys
-import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -12,21 +11,18 @@ import dynamixel_sdk.port_handler as port_handler
 import numpy as np
 import pytest
 
+from conftest import PATIENT_LATENCY_MS
 from drake_leap.emulated_hand import FingerPhysics
 from drake_leap.emulator import MotorChainEmulator
 from drake_leap.hardware import HardwareConfig
 from drake_leap.runlog import read_log
-from drake_leap.scenario import Scenario, hardware_scenario, run_on_hand
+from drake_leap.scenario import hardware_scenario, run_on_hand
 from drake_leap.spring_object import OBJECTS
 
 SCRIPT = Path(sys.executable).parent / "drake-leap"
 
 
-@pytest.fixture(autouse=True)
-def patient_sdk(monkeypatch):
-    # The SDK busy-polls; on a 2-core machine the emulator's thread can be starved past the default
-    # 16 ms latency timer. A longer one costs time only when a reply is really missing.
-    monkeypatch.setattr(port_handler, "LATENCY_TIMER", 250)
+pytestmark = pytest.mark.usefixtures("patient_sdk")
 
 
 def emulated_hand(scenario, config):
@@ -50,8 +46,8 @@ def run_object(name, scenario=None):
 
 @pytest.fixture(scope="module")
 def hardware_table():
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(port_handler, "LATENCY_TIMER", 250)
+    with pytest.MonkeyPatch.context() as patch:  # module scope: the patient_sdk fixture's, by hand
+        patch.setattr(port_handler, "LATENCY_TIMER", PATIENT_LATENCY_MS)
         return {name: run_object(name) for name in OBJECTS}
 
 

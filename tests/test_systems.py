@@ -5,6 +5,7 @@ import pytest
 from pydrake.math import RigidTransform
 from pydrake.multibody.tree import BodyIndex
 
+from conftest import ports
 from drake_leap.controller import make_controller
 from drake_leap.estimator import EstimatorSettings, StiffnessEstimator
 from drake_leap.finger import FingerGeometry, hand_pose, make_finger_plant, make_simulated_finger, prime_hold, squeeze_axis
@@ -15,14 +16,6 @@ from drake_leap.trajectory import make_squeeze_trajectory
 
 Q0 = np.array(Scenario().contact_configuration_rad)
 X_WH = hand_pose(squeeze_axis(Q0))
-
-
-def ports(system):
-    inputs = {system.get_input_port(i).get_name(): system.get_input_port(i).size()
-              for i in range(system.num_input_ports())}
-    outputs = {system.get_output_port(i).get_name(): system.get_output_port(i).size()
-               for i in range(system.num_output_ports())}
-    return inputs, outputs
 
 
 @pytest.fixture(scope="module")

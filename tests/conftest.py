@@ -1,0 +1,36 @@
+"""Helpers shared by the tests."""
+
+import contextlib
+
+import dynamixel_sdk.port_handler as port_handler
+import pytest
+
+# The SDK busy-polls and gives up after 2 x LATENCY_TIMER + 2 ms (34 ms by default); on a loaded
+# 2-core machine the emulator's thread can miss that. A successful transfer never waits for the
+# timeout, so a long one costs nothing and only tolerates scheduling delays.
+PATIENT_LATENCY_MS = 250
+
+
+@pytest.fixture
+def patient_sdk(monkeypatch):
+    monkeypatch.setattr(port_handler, "LATENCY_TIMER", PATIENT_LATENCY_MS)
+
+
+@contextlib.contextmanager
+def sdk_latency(ms):
+    """A short SDK timeout, for transfers where no reply is the expected outcome."""
+    saved = port_handler.LATENCY_TIMER
+    port_handler.LATENCY_TIMER = ms
+    try:
+        yield
+    finally:
+        port_handler.LATENCY_TIMER = saved
+
+
+def ports(system):
+    """({input name: size}, {output name: size}) of a Drake system."""
+    inputs = {system.get_input_port(i).get_name(): system.get_input_port(i).size()
+              for i in range(system.num_input_ports())}
+    outputs = {system.get_output_port(i).get_name(): system.get_output_port(i).size()
+               for i in range(system.num_output_ports())}
+    return inputs, outputs
