@@ -401,13 +401,17 @@ def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True):
         scenario: the trial (its object or stiffness, if given, only to report an error against).
         config: a ``hardware.HardwareConfig``.
         log_path: the CSV run log, written whatever happens.
-        realtime: pace the diagram at wall-clock speed (on a real hand, always).
+        realtime: pace the diagram at wall-clock speed; only the lock-step emulator (a /dev/pts/N
+            port) may run unpaced.
 
     Returns:
         (summary dict, logs dict, station).
     """
     from drake_leap.hardware import DynamixelBus, HardwareFinger
 
+    if not realtime and not str(config.port).startswith("/dev/pts/"):
+        # Unpaced, simulated time would run ahead of the wall clock: the press would be far too fast.
+        raise ValueError(f"an unpaced run is for the lock-step emulator (a /dev/pts/N port) only, not {config.port}")
     start = time.perf_counter()
     with DynamixelBus(config) as bus:
         bus.open()

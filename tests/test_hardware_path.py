@@ -166,7 +166,8 @@ def test_emulate_and_run_commands(tmp_path):
 @pytest.mark.parametrize("args, message", [
     (["run", "--port", "/dev/no-such-port", "--no-realtime"], "/dev/no-such-port"),
     (["run", "--config", "missing.yaml"], "missing.yaml"),
-    (["run", "--port", "/dev/null", "--no-realtime"], "/dev/null"),
+    (["run", "--port", "/dev/null"], "/dev/null"),
+    (["run", "--port", "/dev/ttyUSB0", "--no-realtime"], "unpaced run is for the lock-step emulator"),
 ])
 def test_run_bad_port_or_config_is_one_line(tmp_path, args, message):
     out = subprocess.run([str(SCRIPT), *args], cwd=tmp_path, capture_output=True, text=True, timeout=120)
