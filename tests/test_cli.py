@@ -95,3 +95,13 @@ def test_bad_input_gets_one_line_and_nonzero_exit(tmp_path, args, message):
     assert out.returncode != 0
     assert out.stdout == ""
     assert len(out.stderr.splitlines()) == 1 and message in out.stderr and "Traceback" not in out.stderr
+
+
+def test_scenario_yaml_with_lists(tmp_path):
+    (tmp_path / "s.yaml").write_text("object: potato\nhand_rpy_deg: [0, 0, 0]\ncontact_configuration_rad: [0.4, 0.5, 0.4]\n")
+    out = run("simulate", "--scenario", "s.yaml", "--json", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["object"] == "potato"
+    (tmp_path / "bad.yaml").write_text("object: potato\nbogus: 1\n")
+    out = run("simulate", "--scenario", "bad.yaml", cwd=tmp_path)
+    assert out.returncode == 1 and "bogus" in out.stderr and len(out.stderr.splitlines()) == 1
