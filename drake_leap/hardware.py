@@ -690,6 +690,9 @@ class HardwareFinger(LeafSystem):
     with ``CalcForcedDiscreteVariableUpdate``) writes to the motors.
     """
 
+    # Loggers publish at a tick before its unrestricted read: they see each reading a tick late.
+    sensor_lag_ticks = 1
+
     def __init__(self, bus: DynamixelBus, period: float):
         """
         Args:

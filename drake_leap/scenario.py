@@ -188,9 +188,14 @@ class Station:
         error, Ctrl-C) may have published some loggers one sample more: all are cut to the shortest."""
         found = {name: logger.FindLog(context) for name, logger in self.loggers.items()}
         n = min(log.num_samples() for log in found.values())
-        out = {"time": next(iter(found.values())).sample_times()[:n]}
+        # A block that reads its sensors in the tick's unrestricted update (the hardware) shows each
+        # reading to the loggers a tick late; shift what comes from it so that every row means what
+        # it means in simulation: the state at the tick, the estimate of the tick before.
+        lag = getattr(self.finger, "sensor_lag_ticks", 0)
+        out = {"time": next(iter(found.values())).sample_times()[: n - lag]}
         for name, log in found.items():
-            out[name] = log.data().T[:n]
+            shift = lag if name in ("state", "torque_measured", "deformation") else 0
+            out[name] = log.data().T[shift: n - lag + shift]
         return out
 
 
@@ -281,11 +286,11 @@ def settle(times, estimates, deformation, true_stiffness, tolerance=SETTLE_TOLER
     return float(times[first_good] - times[contact]), float(deformation[first_good])
 
 
-def summarize(station: Station, logs, final_stiffness, wall_time):
+def summarize(station: Station, logs, wall_time):
     """The result of a trial as a JSON-ready dict (stiffness in N/mm, lengths in mm)."""
     target = station.target
     k_true = None if target is None else target.stiffness_n_per_mm
-    k_est = final_stiffness * 1e-3
+    k_est = float(logs["stiffness"][-1, 0]) * 1e-3  # the estimate in the log's last row
     x = logs["deformation"][:, 0]
     t_settle = x_settle = None
     if k_true is not None:
@@ -340,21 +345,21 @@ def simulate(scenario: Scenario, log_path=None, meshcat=None, html_path=None, re
     if html_path is not None:
         meshcat.StartRecording(set_visualizations_while_recording=True)
     try:
-        logs, final = run_station(station, simulator, log_path)
+        logs = run_station(station, simulator, log_path)
     finally:
         if html_path is not None:
             meshcat.StopRecording()
             meshcat.PublishRecording()
             with open(html_path, "w") as f:
                 f.write(meshcat.StaticHtml())
-    return summarize(station, logs, final, time.perf_counter() - start), logs, station
+    return summarize(station, logs, time.perf_counter() - start), logs, station
 
 
 def run_station(station: Station, simulator: Simulator, log_path=None):
     """Advances to the scenario's end; the log is written (if asked) whatever happens on the way.
 
     Returns:
-        (logs dict, final stiffness estimate in N/m).
+        the logs dict.
     """
     context = simulator.get_context()
     if log_path is not None:
@@ -365,7 +370,7 @@ def run_station(station: Station, simulator: Simulator, log_path=None):
         logs = station.logs(context)
         if log_path is not None:
             append_rows(log_path, log_table(logs, station.squeeze_axis))
-    return logs, station.diagram.GetOutputPort("stiffness").Eval(context)[0]
+    return logs
 
 
 def safety_monitor(station: Station):
@@ -422,5 +427,5 @@ def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True):
         simulator.set_monitor(safety_monitor(station))
         if realtime:
             simulator.set_target_realtime_rate(1.0)
-        logs, final = run_station(station, simulator, log_path)
-    return summarize(station, logs, final, time.perf_counter() - start), logs, station
+        logs = run_station(station, simulator, log_path)
+    return summarize(station, logs, time.perf_counter() - start), logs, station

@@ -173,3 +173,19 @@ def test_run_bad_port_or_config_is_one_line(tmp_path, args, message):
     out = subprocess.run([str(SCRIPT), *args], cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert out.returncode != 0 and len(out.stderr.splitlines()) == 1, out.stderr
     assert message in out.stderr and "Traceback" not in out.stderr
+
+
+def test_replay_of_a_hardware_log_reproduces_the_online_estimate(tmp_path):
+    """Rows of a hardware log mean what they mean in simulation (the readings shifted back a tick),
+    so the offline replay meets the online estimate exactly here too."""
+    from drake_leap.offline import estimate
+
+    scenario = hardware_scenario(object="mango")
+    config = HardwareConfig()
+    emulator, _ = emulated_hand(scenario, config)
+    with emulator:
+        config.port = emulator.port_path
+        online, _, _ = run_on_hand(scenario, config, realtime=False, log_path=tmp_path / "hand.csv")
+    result, _ = estimate(read_log(tmp_path / "hand.csv"))
+    assert result["max_relative_difference_from_logged"] < 1e-9
+    assert result["estimated_stiffness_n_per_mm"] == pytest.approx(online["estimated_stiffness_n_per_mm"], rel=1e-9)
