@@ -144,7 +144,7 @@ def hardware_scenario(**overrides) -> Scenario:
     Why: the start pose, read through 4096-count encoders, puts the contact origin up to ~0.1 mm off,
     which biases K by about that over the deformation; velocity and current resolution add noise. On
     the emulated hand (real resolution), at the paper's 5 mm and λ = 0.5 the six objects came within
-    0.8-1.65 %; at 8 mm and λ = 0.95 within 0.73 % (worst lemon). 8 mm is within the paper's own
+    0.86-1.73 %; at 8 mm and λ = 0.95 within 0.70 % (worst lemon). 8 mm is within the paper's own
     experiment (10 mm). The paper's settings stay one option away (--depth 5 --forgetting 0.5).
     """
     return replace(Scenario(object=None, depth_mm=8.0, forgetting=0.95), **overrides)

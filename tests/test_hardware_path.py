@@ -133,7 +133,7 @@ def test_force_limit_stops_the_run_with_torque_off():
 
 
 def test_paper_settings_on_the_hardware_path_are_reported():
-    """The paper's 5 mm and λ = 0.5 stay available; resolution costs more there (measured ≤ 1.7 %)."""
+    """The paper's 5 mm and λ = 0.5 stay available; resolution costs more there (measured ≤ 1.73 %)."""
     result, _, _, torque_on = run_object("sponge_ball", hardware_scenario(depth_mm=5.0, forgetting=0.5))
     assert result["forgetting"] == 0.5 and abs(result["error_percent"]) < 2.5 and not any(torque_on)
 
