@@ -58,47 +58,47 @@ def hardware_loop(seconds=2.0, rate_hz=200.0, scenario=None):
     process (``drake-leap emulate --lockstep``), the real SDK over the pty, the whole diagram.
 
     Returns:
-        dict: loop rate (ticks/s), and medians per tick of the bus time (the SDK's sync read and sync
+        dict: loop rate (ticks/s), and medians per tick of the bus time (the SDK's sync reads and sync
         write, the emulator's replies included) and of the project's own compute (the rest), µs.
     """
     import subprocess
     import sys
 
-    from drake_leap.hardware import DynamixelBus, HardwareConfig, HardwareFinger
-    from drake_leap.scenario import run_station, safety_monitor
+    from drake_leap.hardware import DynamixelBus, HardwareConfig
+    from drake_leap.scenario import hardware_scenario, run_on_hand
 
-    scenario = replace(scenario or Scenario(), rate_hz=rate_hz, duration_s=seconds, hold_s=0.0, object=None)
+    reads, writes = [], []  # (start, end) of each transfer, s
+
+    class TimedBus(DynamixelBus):
+        def read_state(self):
+            start = time.perf_counter()
+            try:
+                return super().read_state()
+            finally:
+                reads.append((start, time.perf_counter()))
+
+        def write_torques(self, torques):
+            start = time.perf_counter()
+            try:
+                return super().write_torques(torques)
+            finally:
+                writes.append((start, time.perf_counter()))
+
+    scenario = replace(scenario or hardware_scenario(), rate_hz=rate_hz, duration_s=seconds, hold_s=0.0)
     emulator = subprocess.Popen([sys.executable, "-m", "drake_leap", "emulate", "--object", "mango", "--lockstep",
                                  "--rate", str(rate_hz)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:
         config = HardwareConfig(port=emulator.stdout.readline().strip())
-        with DynamixelBus(config) as bus:
-            bus.open()
-            bus_times, tick_starts = [], []
-            for name in ("read_state", "write_torques"):
-                method = getattr(bus, name)
-
-                def timed(*args, _method=method, _name=name):
-                    start = time.perf_counter()
-                    if _name == "read_state":
-                        tick_starts.append(start)
-                    try:
-                        return _method(*args)
-                    finally:
-                        bus_times.append(time.perf_counter() - start)
-                setattr(bus, name, timed)
-            state, _ = bus.read_state()
-            scenario = replace(scenario, contact_configuration_rad=[float(q) for q in state[:3]])
-            station = make_diagram(scenario, finger=HardwareFinger(bus, scenario.period))
-            simulator = make_simulator(station)
-            simulator.set_monitor(safety_monitor(station))
-            run_station(station, simulator)
+        run_on_hand(scenario, config, realtime=False, bus_class=TimedBus)
     finally:
         emulator.terminate()
         emulator.wait(timeout=10)
-    ticks = np.diff(tick_starts[1:])  # the first read is the start-up's
-    per_tick_bus = np.array(bus_times[1:len(ticks) * 2 + 1]).reshape(-1, 2).sum(axis=1)
-    tick = statistics.median(ticks)
-    bus_time = statistics.median(per_tick_bus)
+    # The first two reads are the start pose and the block's initialization; then a read and a
+    # write per tick.
+    reads = reads[2:2 + len(writes)]
+    starts = np.array([r[0] for r in reads])
+    bus = np.array([(r[1] - r[0]) + (w[1] - w[0]) for r, w in zip(reads, writes)])
+    tick = statistics.median(np.diff(starts))
+    bus_time = statistics.median(bus)
     return {"loop_rate_hz": float(1.0 / tick), "tick_us": float(1e6 * tick), "bus_us": float(1e6 * bus_time),
-            "compute_us": float(1e6 * (tick - bus_time)), "ticks": int(len(ticks))}
+            "compute_us": float(1e6 * (tick - bus_time)), "ticks": int(len(starts) - 1)}

@@ -49,12 +49,8 @@ def _add_scenario_options(parser, with_object=True):
 def _scenario(args, object_name=None, hardware=False):
     from drake_leap.scenario import Scenario, hardware_scenario, load_scenario
 
-    if getattr(args, "scenario", None):
-        scenario = load_scenario(args.scenario)
-        if hardware:
-            scenario.object = None  # on a hand the object is unknown unless named
-    else:
-        scenario = hardware_scenario() if hardware else Scenario()
+    defaults = hardware_scenario() if hardware else Scenario()
+    scenario = load_scenario(args.scenario, defaults) if getattr(args, "scenario", None) else defaults
     options = {
         "depth_mm": args.depth, "duration_s": args.duration, "hold_s": args.hold, "forgetting": args.forgetting,
         "rate_hz": args.rate, "observer_gain": args.observer_gain, "kp": args.kp, "kd": args.kd,
@@ -77,15 +73,23 @@ def _scenario(args, object_name=None, hardware=False):
 
 
 def _fmt(value, spec):
-    return "—" if value is None else format(value, spec)
+    from drake_leap.experiments import fmt
+
+    return fmt(value, spec)
 
 
-def _summary_line(r):
-    settle = (f"settled within 2 % {_fmt(r['settle_time_s'], '.2f')} s after contact, at {_fmt(r['settle_deformation_mm'], '.2f')} mm"
-              if r["settle_time_s"] is not None else "never settled within 2 %")
-    return (f"{r['object']}: K = {r['estimated_stiffness_n_per_mm']:.5f} N/mm (true {r['true_stiffness_n_per_mm']:g}, "
-            f"error {r['error_percent']:+.3f} %); {settle}; max deformation {r['max_deformation_mm']:.2f} mm; "
-            f"{r['wall_time_s']:.2f} s wall")
+def _summary_line(r, wall=True):
+    """One line: the estimate, against the truth where it is known."""
+    parts = [f"K = {r['estimated_stiffness_n_per_mm']:.5f} N/mm"]
+    if r["true_stiffness_n_per_mm"] is not None:
+        parts[0] += f" (true {r['true_stiffness_n_per_mm']:g}, error {r['error_percent']:+.3f} %)"
+        parts.append(f"settled within 2 % {_fmt(r['settle_time_s'], '.2f')} s after contact, at "
+                     f"{_fmt(r['settle_deformation_mm'], '.2f')} mm" if r["settle_time_s"] is not None
+                     else "never settled within 2 %")
+    parts.append(f"max deformation {r['max_deformation_mm']:.2f} mm")
+    if wall:
+        parts.append(f"{r['wall_time_s']:.2f} s wall")
+    return f"{r['object'] or 'unknown object'}: " + "; ".join(parts)
 
 
 def cmd_simulate(args):
@@ -132,7 +136,8 @@ def cmd_emulate(args):
     with emulator:
         print(emulator.port_path, flush=True)
         print(f"emulating a LEAP hand holding {physics.target.name} ({physics.target.stiffness_n_per_mm:g} N/mm), "
-              f"{'lock-step' if args.lockstep else 'real time'}; Ctrl-C to stop", file=sys.stderr, flush=True)
+              f"{'lock-step' if args.lockstep else 'real time'}, {scenario.rate_hz:g} Hz (run at the same --rate); "
+              "Ctrl-C to stop", file=sys.stderr, flush=True)
         while True:
             _time.sleep(3600)
 
@@ -164,10 +169,7 @@ def cmd_estimate(args):
     if args.json:
         print(json.dumps(result))
         return
-    if result["true_stiffness_n_per_mm"] is not None:
-        print(_summary_line({**result, "wall_time_s": 0.0}).rsplit(";", 1)[0])
-    else:
-        print(f"K = {result['estimated_stiffness_n_per_mm']:.5f} N/mm; max deformation {result['max_deformation_mm']:.2f} mm")
+    print(_summary_line(result, wall=False))
     fit = result["offline_fit_n_per_mm"]
     print(f"offline linear fit of observed force on deformation: {_fmt(fit, '.5f')} N/mm "
           f"(intercept {_fmt(result['offline_fit_intercept_n'], '+.4f')} N)"

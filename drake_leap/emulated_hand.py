@@ -10,12 +10,8 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 
 from drake_leap.finger import make_simulated_finger, prime_hold
-from drake_leap.hardware import (
-    HardwareConfig, current_to_torque, model_to_counts, model_to_velocity,
-)
+from drake_leap.hardware import MODE_CURRENT, HardwareConfig, current_to_torque, model_to_counts, model_to_velocity
 from drake_leap.scenario import Scenario
-
-CURRENT_CONTROL = 0
 
 
 class FingerPhysics:
@@ -68,9 +64,8 @@ class FingerPhysics:
         currents = np.zeros(3, int)
         for i, motor_id in enumerate(c.pressing_ids):
             motor = motors[motor_id]
-            if motor.torque_enabled and motor.operating_mode == CURRENT_CONTROL:
-                limit = motor.current_limit
-                currents[i] = int(np.clip(motor.goal_current, -limit, limit))
+            if motor.torque_enabled and motor.operating_mode == MODE_CURRENT:
+                currents[i] = motor.goal_current  # the emulator refuses one beyond the Current Limit
         torques = [current_to_torque(currents[i], c.signs[i], c.torque_constant_nm_per_a) for i in range(3)]
         self._actuation.FixValue(self._context, torques)
         if self._ticks == 0:

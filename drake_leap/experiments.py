@@ -39,11 +39,13 @@ def record_log(scenario: Scenario, path):
     return path
 
 
+def fmt(value, spec):
+    """``format(value, spec)``, or a dash for None (a value not measured)."""
+    return "—" if value is None else format(value, spec)
+
+
 def table_text(rows):
     """Table II's simulation column beside ours, as text (rows from ``run_table``)."""
-    def fmt(value, spec):
-        return "—" if value is None else format(value, spec)
-
     lines = [
         "Table II, simulation column: the paper's MATLAB simulation and this one",
         f"{'object':<12} {'true K':>8} {'paper K':>8} {'paper err':>9} {'our K':>9} {'our err':>9} {'settle':>8} {'settle':>7}",

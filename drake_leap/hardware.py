@@ -387,10 +387,12 @@ class DynamixelBus:
 
         Pings every ID (model 1200 required), switches torque off, refuses a motor with a Hardware
         Error Status bit or a Current Limit register below the configured limits, sets the pressing
-        motors to current control (mode 0) with Goal Current 0 (limp until the first command, written
-        at the first control tick), the held motors to current-based position control (mode 5) with
-        Goal Current = the held cap and Goal Position = ``hold_positions_rad`` or where they are, then
-        switches torque on. On any failure the motors are switched off again and the port closed.
+        motors to current control (mode 0) with Goal Current 0, the held motors to current-based
+        position control (mode 5) with Goal Current = the held cap and Goal Position =
+        ``hold_positions_rad`` or where they are, then switches the held motors' torque on. The
+        pressing motors' torque goes on with the first command (``write_torques``), so that nothing
+        drives them between the start pose being read and the first control tick. On any failure the
+        motors are switched off again and the port closed.
 
         Raises:
             HardwareFault: the port cannot be opened, no motor answers, or a motor is missing, of the
@@ -511,6 +513,10 @@ class DynamixelBus:
         self._require_open()
         ma = [torque_to_current(t, s, cfg.torque_constant_nm_per_a, cfg.current_limit_ma)
               for t, s in zip(torques, self._signs)]
+        if not self._pressing_torque_on:
+            for i in cfg.pressing_ids:
+                self._write(i, ADDR_TORQUE_ENABLE, 1, 1)
+            self._pressing_torque_on = True
         for i, m in zip(cfg.pressing_ids, ma):
             self._goal_write.changeParam(i, list((m & 0xFFFF).to_bytes(2, "little")))
         result = dxl.COMM_TX_FAIL
@@ -578,8 +584,9 @@ class DynamixelBus:
             self._write(i, ADDR_OPERATING_MODE, 1, MODE_CURRENT_BASED_POSITION)
             self._write(i, ADDR_GOAL_CURRENT, 2, int(math.floor(cfg.held_current_limit_ma)))
             self._write(i, ADDR_GOAL_POSITION, 4, counts)
-        for i in cfg.all_ids:
+        for i in cfg.held_ids:
             self._write(i, ADDR_TORQUE_ENABLE, 1, 1)
+        self._pressing_torque_on = False
 
     # Transfers
 

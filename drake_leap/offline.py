@@ -22,7 +22,7 @@ def scenario_of(log: RunLog, **overrides) -> Scenario:
     values = {k: v for k, v in log.scenario.items() if k in known}
     values.update({k: v for k, v in overrides.items() if v is not None})
     scenario = Scenario(**values)
-    scenario.validate()
+    scenario.validate(require_object=False)  # a hand's log may name no object
     return scenario
 
 

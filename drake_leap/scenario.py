@@ -150,10 +150,12 @@ def hardware_scenario(**overrides) -> Scenario:
     return replace(Scenario(object=None, depth_mm=8.0, forgetting=0.95), **overrides)
 
 
-def load_scenario(filename) -> Scenario:
-    """A scenario from a YAML file (Drake's typed loader; missing keys keep their defaults)."""
+def load_scenario(filename, defaults: Scenario = None) -> Scenario:
+    """A scenario from a YAML file (Drake's typed loader; missing keys keep ``defaults``)."""
     try:
-        return yaml_load_typed(schema=Scenario, filename=str(filename))
+        return yaml_load_typed(schema=Scenario, filename=str(filename), defaults=defaults or Scenario())
+    except OSError as e:
+        raise ValueError(f"scenario file {filename}: {e.strerror}") from None
     except (RuntimeError, ValueError, TypeError) as e:
         raise ValueError(f"scenario file {filename}: {str(e).splitlines()[0]}") from None
 
@@ -199,13 +201,14 @@ class Station:
         return out
 
 
-def make_diagram(scenario: Scenario, finger=None, meshcat=None) -> Station:
+def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=None) -> Station:
     """Builds the whole diagram for ``scenario``.
 
     Args:
         scenario: the trial.
         finger: another finger block with the contract's ports (hardware); None simulates it.
         meshcat: draw the simulated finger and the object there (pydrake Meshcat).
+        torque_limit: the controller's saturation, N·m (default the URDF's effort limits).
     """
     target = scenario.validate(require_object=finger is None)
     X_WH = scenario.hand_pose()
@@ -226,7 +229,8 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None) -> Station:
                                 hold=scenario.hold_s, geometry=geometry, knot_period=h)
     )
     controller = builder.AddSystem(
-        make_controller(plant, kp=scenario.kp, kd=scenario.kd, compensation=scenario.compensation, effort=geometry.effort, period=h)
+        make_controller(plant, kp=scenario.kp, kd=scenario.kd, compensation=scenario.compensation,
+                        effort=geometry.effort if torque_limit is None else np.minimum(geometry.effort, torque_limit), period=h)
     )
     observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(plant, gain=scenario.observer_gain_per_s, period=h))
     estimator = builder.AddNamedSystem(
@@ -396,7 +400,7 @@ class SafetyStop(RuntimeError):
     """A run stopped at a safety limit (force or deformation)."""
 
 
-def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True):
+def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_class=None):
     """The same squeeze and estimation on a hand (or the emulator) through Dynamixel motors.
 
     The contact configuration is the finger's measured pose at start-up (place it in contact first).
@@ -408,6 +412,7 @@ def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True):
         log_path: the CSV run log, written whatever happens.
         realtime: pace the diagram at wall-clock speed; only the lock-step emulator (a /dev/pts/N
             port) may run unpaced.
+        bus_class: the bus to use (default ``hardware.DynamixelBus``; the benchmark times one).
 
     Returns:
         (summary dict, logs dict, station).
@@ -418,11 +423,12 @@ def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True):
         # Unpaced, simulated time would run ahead of the wall clock: the press would be far too fast.
         raise ValueError(f"an unpaced run is for the lock-step emulator (a /dev/pts/N port) only, not {config.port}")
     start = time.perf_counter()
-    with DynamixelBus(config) as bus:
-        bus.open()
+    with (bus_class or DynamixelBus)(config) as bus:
         state, _ = bus.read_state()
         scenario = replace(scenario, contact_configuration_rad=[float(q) for q in state[:3]])
-        station = make_diagram(scenario, finger=HardwareFinger(bus, scenario.period))
+        # The controller knows the motors' real limit: the current limit, not the URDF's stall torque.
+        limit = config.current_limit_ma * 1e-3 * config.torque_constant_nm_per_a
+        station = make_diagram(scenario, finger=HardwareFinger(bus, scenario.period), torque_limit=limit)
         simulator = make_simulator(station)
         simulator.set_monitor(safety_monitor(station))
         if realtime:

@@ -164,9 +164,11 @@ def test_open_configures_the_motors_and_close_switches_them_off(emu):
     emu.motors[1].goal_current = 100  # a previous session's command must not survive start-up
     bus = DynamixelBus(config_for(emu, held_current_limit_ma=200.0))
     with bus:
-        for i in PRESSING:
+        for i in PRESSING:  # in current control, their torque off until the first command
             m = emu.motors[i]
-            assert (m.operating_mode, m.goal_current, m.torque_enabled) == (0, 0, True)
+            assert (m.operating_mode, m.goal_current, m.torque_enabled) == (0, 0, False)
+        bus.write_torques([0.0, 0.0, 0.0])
+        assert all(emu.motors[i].torque_enabled for i in PRESSING)
         for i in HELD:
             m = emu.motors[i]
             assert (m.operating_mode, m.goal_current, m.torque_enabled) == (5, 200, True)

@@ -152,12 +152,24 @@ def test_emulate_and_run_commands(tmp_path):
         assert result["forgetting"] == 0.95 and result["depth_mm"] == 8.0
         log = read_log(tmp_path / "hand.csv")
         assert np.all(np.isnan(log["true_force_n"]))  # no truth on the hardware path
-        # the unknown object: no true stiffness, the estimate all the same
-        out = subprocess.run([str(SCRIPT), "run", "--port", port, "--no-realtime", "--json"],
-                             cwd=tmp_path, capture_output=True, text=True, timeout=120)
+        # the unknown object: no true stiffness, the estimate all the same; a scenario file keeps
+        # the hardware defaults for what it does not set
+        (tmp_path / "limits.yaml").write_text("max_force_n: 1.5\n")
+        out = subprocess.run([str(SCRIPT), "run", "--port", port, "--no-realtime", "--json", "--scenario", "limits.yaml",
+                              "--log", "unknown.csv"], cwd=tmp_path, capture_output=True, text=True, timeout=120)
         assert out.returncode == 0, out.stderr
         unknown = json.loads(out.stdout)
         assert unknown["true_stiffness_n_per_mm"] is None and unknown["error_percent"] is None
+        assert unknown["depth_mm"] == 8.0 and unknown["forgetting"] == 0.95
+        assert unknown["estimated_stiffness_n_per_mm"] == pytest.approx(0.079, rel=0.02)
+        out = subprocess.run([str(SCRIPT), "run", "--port", port, "--no-realtime"],
+                             cwd=tmp_path, capture_output=True, text=True, timeout=120)
+        assert out.returncode == 0, out.stderr
+        assert out.stdout.startswith("unknown object: K = 0.07") and len(out.stdout.splitlines()) == 1
+        # the offline tools take a hand's log with no object named
+        out = subprocess.run([str(SCRIPT), "estimate", "unknown.csv"], cwd=tmp_path, capture_output=True, text=True)
+        assert out.returncode == 0, out.stderr
+        assert out.stdout.startswith("unknown object: K = 0.07")
     finally:
         emulator.terminate()
         emulator.wait(timeout=10)
