@@ -700,16 +700,19 @@ class HardwareFinger(LeafSystem):
     # Loggers publish at a tick before its unrestricted read: they see each reading a tick late.
     sensor_lag_ticks = 1
 
-    def __init__(self, bus: DynamixelBus, period: float):
+    def __init__(self, bus: DynamixelBus, period: float, guard=None):
         """
         Args:
             bus: the motors (opened by the caller before the simulation starts).
             period: control period, s.
+            guard: called with (state, torque_measured) right after each read and before anything
+                is written; it raises to stop the run (a safety limit) within the same tick.
         """
         super().__init__()
         if not (math.isfinite(period) and period > 0):
             raise ValueError(f"period must be positive, got {period}")
         self._bus = bus
+        self._guard = guard
         self._actuation = self.DeclareVectorInputPort("actuation", 3)
         self._state_index = self.DeclareDiscreteState(6)
         self._torque_index = self.DeclareDiscreteState(3)
@@ -727,6 +730,8 @@ class HardwareFinger(LeafSystem):
 
     def _read(self, context, state):
         x, tau = self._bus.read_state()
+        if self._guard is not None:
+            self._guard(x, tau)
         discrete = state.get_mutable_discrete_state()
         discrete.get_mutable_vector(self._state_index).SetFromVector(x)
         discrete.get_mutable_vector(self._torque_index).SetFromVector(tau)

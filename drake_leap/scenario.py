@@ -16,7 +16,7 @@ from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.primitives import LogVectorOutput
 
 from drake_leap.controller import check_gains, make_controller
-from drake_leap.estimator import EstimatorSettings, StiffnessEstimator, check_forgetting
+from drake_leap.estimator import EstimatorSettings, StiffnessEstimator, check_forgetting, deformation
 from drake_leap.finger import (
     FingerGeometry, forward_kinematics, hand_pose, make_finger_plant, make_simulated_finger, prime_hold, squeeze_axis,
 )
@@ -377,9 +377,24 @@ def run_station(station: Station, simulator: Simulator, log_path=None):
     return logs
 
 
+def deformation_guard(scenario: Scenario):
+    """A check of each fresh reading against the deformation limit (for ``HardwareFinger``'s guard):
+    it stops the run before that tick's command is written."""
+    q0, geometry = np.asarray(scenario.contact_configuration_rad, float), scenario.geometry()
+
+    def guard(state, _torque):
+        x_mm = deformation(state[:3], q0, geometry) * 1e3
+        if x_mm > scenario.deformation_limit_mm:
+            raise SafetyStop(f"deformation {x_mm:.2f} mm is beyond the limit of {scenario.deformation_limit_mm:g} mm")
+
+    return guard
+
+
 def safety_monitor(station: Station):
     """A Simulator monitor that stops the run (an error naming the limit) once the observed pressing
-    force or the measured deformation goes past the scenario's limits."""
+    force or the measured deformation goes past the scenario's limits. It sees the values of the
+    tick before (it runs as a step ends, before the next reading); the hardware block's guard checks
+    the deformation of each reading before the command is written."""
     scenario, n = station.scenario, station.squeeze_axis
     force_port = station.diagram.GetOutputPort("tip_force")
     deformation_port = station.diagram.GetOutputPort("deformation")
@@ -428,7 +443,8 @@ def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_cl
         scenario = replace(scenario, contact_configuration_rad=[float(q) for q in state[:3]])
         # The controller knows the motors' real limit: the current limit, not the URDF's stall torque.
         limit = config.current_limit_ma * 1e-3 * config.torque_constant_nm_per_a
-        station = make_diagram(scenario, finger=HardwareFinger(bus, scenario.period), torque_limit=limit)
+        finger = HardwareFinger(bus, scenario.period, guard=deformation_guard(scenario))
+        station = make_diagram(scenario, finger=finger, torque_limit=limit)
         simulator = make_simulator(station)
         simulator.set_monitor(safety_monitor(station))
         if realtime:

@@ -201,3 +201,19 @@ def test_replay_of_a_hardware_log_reproduces_the_online_estimate(tmp_path):
     result, _ = estimate(read_log(tmp_path / "hand.csv"))
     assert result["max_relative_difference_from_logged"] < 1e-9
     assert result["estimated_stiffness_n_per_mm"] == pytest.approx(online["estimated_stiffness_n_per_mm"], rel=1e-9)
+
+
+def test_deformation_limit_stops_before_the_command_is_written():
+    from drake_leap.scenario import SafetyStop
+
+    scenario = hardware_scenario(object="sponge_ball", max_deformation_mm=2.0)
+    config = HardwareConfig()
+    emulator, physics = emulated_hand(scenario, config)
+    with emulator:
+        config.port = emulator.port_path
+        with pytest.raises(SafetyStop, match="deformation 2.0. mm is beyond the limit of 2 mm"):
+            run_on_hand(scenario, config, realtime=False)
+        assert not any(m.torque_enabled for m in emulator.motors.values())
+    # Stopped at the first reading past the limit: at most a tick of travel (0.06 mm at the peak
+    # speed) and the encoders' resolution at the tip (~0.1 mm) beyond it.
+    assert physics.true_deformation() < 2.0e-3 + 0.06e-3 + 0.1e-3
