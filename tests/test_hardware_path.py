@@ -119,19 +119,6 @@ def test_transient_faults_are_retried_within_the_tick():
     assert abs(result["error_percent"]) < 2.0
 
 
-def test_force_limit_stops_the_run_with_torque_off():
-    from drake_leap.scenario import SafetyStop
-
-    scenario = hardware_scenario(object="potato", max_force_n=0.3)
-    config = HardwareConfig()
-    emulator, _ = emulated_hand(scenario, config)
-    with emulator:
-        config.port = emulator.port_path
-        with pytest.raises(SafetyStop, match="observed force .* beyond the limit of 0.3 N"):
-            run_on_hand(scenario, config, realtime=False)
-        assert not any(m.torque_enabled for m in emulator.motors.values())
-
-
 def test_paper_settings_on_the_hardware_path_are_reported():
     """The paper's 5 mm and λ = 0.5 stay available; resolution costs more there (measured ≤ 1.73 %)."""
     result, _, _, torque_on = run_object("sponge_ball", hardware_scenario(depth_mm=5.0, forgetting=0.5))
@@ -203,17 +190,22 @@ def test_replay_of_a_hardware_log_reproduces_the_online_estimate(tmp_path):
     assert result["estimated_stiffness_n_per_mm"] == pytest.approx(online["estimated_stiffness_n_per_mm"], rel=1e-9)
 
 
-def test_deformation_limit_stops_before_the_command_is_written():
+@pytest.mark.parametrize("limits, message", [
+    ({"max_force_n": 0.3}, "observed force .* beyond the limit of 0.3 N"),
+    ({"max_deformation_mm": 2.0}, "deformation 2.0. mm is beyond the limit of 2 mm"),
+])
+def test_safety_limits_stop_the_run_with_torque_off(limits, message):
     from drake_leap.scenario import SafetyStop
 
-    scenario = hardware_scenario(object="sponge_ball", max_deformation_mm=2.0)
+    scenario = hardware_scenario(object="potato", **limits)
     config = HardwareConfig()
     emulator, physics = emulated_hand(scenario, config)
     with emulator:
         config.port = emulator.port_path
-        with pytest.raises(SafetyStop, match="deformation 2.0. mm is beyond the limit of 2 mm"):
+        with pytest.raises(SafetyStop, match=message):
             run_on_hand(scenario, config, realtime=False)
         assert not any(m.torque_enabled for m in emulator.motors.values())
-    # Stopped at the first reading past the limit: at most a tick of travel (0.06 mm at the peak
-    # speed) and the encoders' resolution at the tip (~0.1 mm) beyond it.
-    assert physics.true_deformation() < 2.0e-3 + 0.06e-3 + 0.1e-3
+    if "max_deformation_mm" in limits:
+        # Checked on each reading before the tick's command: at most a tick of travel (0.06 mm at the
+        # peak speed) and the encoders' resolution at the tip (~0.1 mm) beyond the limit.
+        assert physics.true_deformation() < 2.0e-3 + 0.06e-3 + 0.1e-3
