@@ -192,7 +192,7 @@ def test_replay_of_a_hardware_log_reproduces_the_online_estimate(tmp_path):
 
 @pytest.mark.parametrize("limits, message", [
     ({"max_force_n": 0.3}, "observed force .* beyond the limit of 0.3 N"),
-    ({"max_deformation_mm": 2.0}, "deformation 2.0. mm is beyond the limit of 2 mm"),
+    ({"max_deformation_mm": 2.0}, r"deformation 2\.\d\d mm is beyond the limit of 2 mm"),
 ])
 def test_safety_limits_stop_the_run_with_torque_off(limits, message):
     from drake_leap.scenario import SafetyStop
