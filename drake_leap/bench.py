@@ -6,7 +6,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from drake_leap.scenario import Scenario, make_diagram, make_simulator, simulate
+from drake_leap.scenario import Scenario
+from drake_leap.station import make_diagram, make_simulator
+from drake_leap.trials import simulate
 
 
 def trial_real_time_factor(repeats, scenario=None):
@@ -65,7 +67,8 @@ def hardware_loop(seconds=2.0, rate_hz=200.0, scenario=None):
     import sys
 
     from drake_leap.hardware import DynamixelBus, HardwareConfig
-    from drake_leap.scenario import hardware_scenario, run_on_hand
+    from drake_leap.scenario import hardware_scenario
+    from drake_leap.trials import run_on_hand
 
     reads, writes = [], []  # (start, end) of each transfer, s
 

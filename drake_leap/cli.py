@@ -27,7 +27,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _add_scenario_options(parser, with_object=True):
-    from drake_leap.spring_object import OBJECTS
+    from drake_leap.systems.spring_object import OBJECTS
 
     if with_object:
         group = parser.add_mutually_exclusive_group()
@@ -73,7 +73,7 @@ def _scenario(args, object_name=None, hardware=False):
 
 
 def _fmt(value, spec):
-    from drake_leap.experiments import fmt
+    from drake_leap.analysis.experiments import fmt
 
     return fmt(value, spec)
 
@@ -93,7 +93,7 @@ def _summary_line(r, wall=True):
 
 
 def cmd_simulate(args):
-    from drake_leap.scenario import simulate
+    from drake_leap.trials import simulate
 
     scenario = _scenario(args)
     meshcat = None
@@ -124,7 +124,7 @@ def _hardware_config(args):
 def cmd_emulate(args):
     import time as _time
 
-    from drake_leap.emulated_hand import FingerPhysics
+    from drake_leap.emulator.hand import FingerPhysics
     from drake_leap.emulator import MotorChainEmulator
 
     config = _hardware_config(args)
@@ -143,7 +143,7 @@ def cmd_emulate(args):
 
 
 def cmd_run(args):
-    from drake_leap.scenario import run_on_hand
+    from drake_leap.trials import run_on_hand
 
     config = _hardware_config(args)
     scenario = _scenario(args, hardware=True)
@@ -152,7 +152,7 @@ def cmd_run(args):
 
 
 def cmd_table(args):
-    from drake_leap.experiments import run_table, table_text
+    from drake_leap.analysis.experiments import run_table, table_text
 
     rows = run_table(_scenario(args, object_name="mango"))
     if args.json:
@@ -162,7 +162,7 @@ def cmd_table(args):
 
 
 def cmd_estimate(args):
-    from drake_leap.offline import estimate
+    from drake_leap.analysis.offline import estimate
     from drake_leap.runlog import read_log
 
     result, _ = estimate(read_log(args.log), forgetting=args.forgetting, observer_gain=args.observer_gain)
@@ -179,7 +179,7 @@ def cmd_estimate(args):
 
 
 def cmd_plot(args):
-    from drake_leap.plots import plot_run
+    from drake_leap.analysis.plots import plot_run
     from drake_leap.runlog import read_log
 
     plot_run(read_log(args.log)).savefig(args.output, dpi=120)

@@ -16,33 +16,7 @@ import pytest
 
 from conftest import sdk_latency
 from drake_leap.emulator import (
-    ADDR_GOAL_CURRENT,
-    ADDR_GOAL_POSITION,
-    ADDR_HARDWARE_ERROR_STATUS,
-    ADDR_LED,
-    ADDR_OPERATING_MODE,
-    ADDR_PRESENT_CURRENT,
-    ADDR_PRESENT_POSITION,
-    ADDR_PRESENT_VELOCITY,
-    ADDR_TORQUE_ENABLE,
-    ERR_ACCESS,
-    ERR_DATA_LENGTH,
-    ERR_DATA_LIMIT,
-    ERR_DATA_RANGE,
-    ERR_INSTRUCTION,
-    ERR_RESULT_FAIL,
-    ERRBIT_ALERT,
-    HW_ERROR_OVERLOAD,
-    INST_PING,
-    MODEL_NUMBER_XL330_M288,
-    MotorChainEmulator,
-    build_fast_sync_status,
-    build_packet,
-    build_status,
-    crc16,
-    split_packet,
-    stuff,
-    unstuff,
+    ADDR_GOAL_CURRENT, ADDR_GOAL_POSITION, ADDR_HARDWARE_ERROR_STATUS, ADDR_LED, ADDR_OPERATING_MODE, ADDR_PRESENT_CURRENT, ADDR_PRESENT_POSITION, ADDR_PRESENT_VELOCITY, ADDR_TORQUE_ENABLE, ERR_ACCESS, ERR_DATA_LENGTH, ERR_DATA_LIMIT, ERR_DATA_RANGE, ERR_INSTRUCTION, ERR_RESULT_FAIL, ERRBIT_ALERT, HW_ERROR_OVERLOAD, INST_PING, MODEL_NUMBER_XL330_M288, MotorChainEmulator, build_fast_sync_status, build_packet, build_status, crc16, split_packet, stuff, unstuff,
 )
 
 IDS = [0, 1, 2, 3, 12, 13, 14, 15]

@@ -2,8 +2,9 @@
 
 import pytest
 
-from drake_leap.scenario import Scenario, settle, simulate
-from drake_leap.spring_object import OBJECTS, lookup_object
+from drake_leap.scenario import Scenario
+from drake_leap.trials import settle, simulate
+from drake_leap.systems.spring_object import OBJECTS, lookup_object
 
 import numpy as np
 

@@ -4,8 +4,10 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from drake_leap.estimator import EstimatorSettings, StiffnessEstimator, lag_step, rls_update
-from drake_leap.finger import FingerGeometry, forward_kinematics, hand_pose, inverse_kinematics, make_finger_plant, squeeze_axis
+from drake_leap.systems.estimator import EstimatorSettings, StiffnessEstimator, lag_step, rls_update
+from drake_leap.systems.finger_model import (
+    FingerGeometry, forward_kinematics, hand_pose, inverse_kinematics, make_finger_plant, squeeze_axis,
+)
 from drake_leap.scenario import Scenario
 
 Q0 = np.array(Scenario().contact_configuration_rad)

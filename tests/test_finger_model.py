@@ -3,12 +3,11 @@
 import numpy as np
 import pytest
 
-from drake_leap.finger import (
-    JOINTS, FingerDynamics, FingerGeometry, forward_kinematics, hand_pose, inverse_kinematics, make_finger_plant,
-    planar_jacobian, squeeze_axis,
+from drake_leap.systems.finger_model import (
+    JOINTS, FingerDynamics, FingerGeometry, forward_kinematics, hand_pose, inverse_kinematics, make_finger_plant, planar_jacobian, squeeze_axis,
 )
 from drake_leap.scenario import Scenario
-from drake_leap.trajectory import check_reachable, cubic, joint_reference, squeeze_trajectory
+from drake_leap.systems.trajectory import check_reachable, cubic, joint_reference, squeeze_trajectory
 
 Q0 = np.array(Scenario().contact_configuration_rad)
 

@@ -17,13 +17,13 @@ from pydrake.systems.primitives import ConstantVectorSource, MatrixGain
 
 from conftest import ports, sdk_latency
 from drake_leap.emulator import HW_ERROR_OVERLOAD, MotorChainEmulator
-from drake_leap.finger import hand_pose, make_simulated_finger, squeeze_axis
+from drake_leap.systems.finger_model import hand_pose, squeeze_axis
+from drake_leap.systems.simulated_finger import make_simulated_finger
 from drake_leap.hardware import (
-    RAD_PER_COUNT, VELOCITY_UNIT_RAD_S, DynamixelBus, HardwareConfig, HardwareFault, HardwareFinger,
-    counts_to_model, current_to_torque, load_hardware_config, model_to_counts, model_to_velocity,
-    torque_to_current, velocity_to_model,
+    RAD_PER_COUNT, VELOCITY_UNIT_RAD_S, DynamixelBus, HardwareConfig, HardwareFault, HardwareFinger, counts_to_model, current_to_torque, load_hardware_config, model_to_counts, model_to_velocity, torque_to_current, velocity_to_model,
 )
-from drake_leap.scenario import Scenario, make_diagram
+from drake_leap.scenario import Scenario
+from drake_leap.station import make_diagram
 
 PRESSING = [1, 2, 3]
 HELD = [0, 12, 13, 14, 15]

@@ -12,12 +12,13 @@ import numpy as np
 import pytest
 
 from conftest import PATIENT_LATENCY_MS
-from drake_leap.emulated_hand import FingerPhysics
+from drake_leap.emulator.hand import FingerPhysics
 from drake_leap.emulator import MotorChainEmulator
 from drake_leap.hardware import HardwareConfig
 from drake_leap.runlog import read_log
-from drake_leap.scenario import hardware_scenario, run_on_hand
-from drake_leap.spring_object import OBJECTS
+from drake_leap.scenario import hardware_scenario
+from drake_leap.trials import run_on_hand
+from drake_leap.systems.spring_object import OBJECTS
 
 SCRIPT = Path(sys.executable).parent / "drake-leap"
 
@@ -177,7 +178,7 @@ def test_run_bad_port_or_config_is_one_line(tmp_path, args, message):
 def test_replay_of_a_hardware_log_reproduces_the_online_estimate(tmp_path):
     """Rows of a hardware log mean what they mean in simulation (the readings shifted back a tick),
     so the offline replay meets the online estimate exactly here too."""
-    from drake_leap.offline import estimate
+    from drake_leap.analysis.offline import estimate
 
     scenario = hardware_scenario(object="mango")
     config = HardwareConfig()
@@ -195,7 +196,7 @@ def test_replay_of_a_hardware_log_reproduces_the_online_estimate(tmp_path):
     ({"max_deformation_mm": 2.0}, r"deformation 2\.\d\d mm is beyond the limit of 2 mm"),
 ])
 def test_safety_limits_stop_the_run_with_torque_off(limits, message):
-    from drake_leap.scenario import SafetyStop
+    from drake_leap.trials import SafetyStop
 
     scenario = hardware_scenario(object="potato", **limits)
     config = HardwareConfig()

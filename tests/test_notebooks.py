@@ -64,7 +64,7 @@ def test_sensitivity_notebook_runs():
 
 
 def test_log_analysis_notebook_runs(tmp_path):
-    from drake_leap.experiments import record_log
+    from drake_leap.analysis.experiments import record_log
     from drake_leap.scenario import Scenario
 
     path = record_log(Scenario(object="lemon", duration_s=1.0, hold_s=0.3), tmp_path / "lemon.csv")

@@ -9,10 +9,11 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantValueSource, ConstantVectorSource
 
-from drake_leap.estimator import lag_step
-from drake_leap.finger import add_finger, hand_pose, make_finger_plant, squeeze_axis
-from drake_leap.observer import MomentumObserver, observer_step, tip_force
-from drake_leap.scenario import Scenario, simulate
+from drake_leap.systems.estimator import lag_step
+from drake_leap.systems.finger_model import add_finger, hand_pose, make_finger_plant, squeeze_axis
+from drake_leap.systems.observer import MomentumObserver, observer_step, tip_force
+from drake_leap.scenario import Scenario
+from drake_leap.trials import simulate
 
 Q0 = np.array(Scenario().contact_configuration_rad)
 X_WH = hand_pose(squeeze_axis(Q0))
@@ -37,7 +38,7 @@ def run_observer(tau_ext=None, tip_force_H=None, t_end=0.31, gain=50.0):
     model.SetPositions(context, Q0)
     expected = np.zeros(3) if tau_ext is None else np.asarray(tau_ext, float)
     if tip_force_H is not None:
-        from drake_leap.finger import FingerDynamics
+        from drake_leap.systems.finger_model import FingerDynamics
         expected = expected + FingerDynamics(model).terms(Q0, np.zeros(3))[2].T @ tip_force_H
     motor = -model.CalcGravityGeneralizedForces(context) - expected + np.array([0.0006, -0.0004, 0.0002])
     torque = builder.AddSystem(ConstantVectorSource(motor))

@@ -11,9 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drake_leap.offline import estimate, linear_fit
+from drake_leap.analysis.offline import estimate, linear_fit
 from drake_leap.runlog import COLUMNS, read_log
-from drake_leap.scenario import Scenario, simulate
+from drake_leap.scenario import Scenario
+from drake_leap.trials import simulate
 
 SCRIPT = Path(sys.executable).parent / "drake-leap"
 

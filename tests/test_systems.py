@@ -6,13 +6,15 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.tree import BodyIndex
 
 from conftest import ports
-from drake_leap.controller import make_controller
-from drake_leap.estimator import EstimatorSettings, StiffnessEstimator
-from drake_leap.finger import FingerGeometry, hand_pose, make_finger_plant, make_simulated_finger, prime_hold, squeeze_axis
-from drake_leap.observer import MomentumObserver
-from drake_leap.scenario import Scenario, make_diagram
-from drake_leap.spring_object import SpringContact, spring_force
-from drake_leap.trajectory import make_squeeze_trajectory
+from drake_leap.systems.controller import make_controller
+from drake_leap.systems.estimator import EstimatorSettings, StiffnessEstimator
+from drake_leap.systems.finger_model import FingerGeometry, hand_pose, make_finger_plant, squeeze_axis
+from drake_leap.systems.simulated_finger import make_simulated_finger, prime_hold
+from drake_leap.systems.observer import MomentumObserver
+from drake_leap.scenario import Scenario
+from drake_leap.station import make_diagram
+from drake_leap.systems.spring_object import SpringContact, spring_force
+from drake_leap.systems.trajectory import make_squeeze_trajectory
 
 Q0 = np.array(Scenario().contact_configuration_rad)
 X_WH = hand_pose(squeeze_axis(Q0))

@@ -12,7 +12,9 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_leap.finger import FingerGeometry, forward_kinematics, inverse_kinematics, link_angles, planar_jacobian, squeeze_axis
+from drake_leap.systems.finger_model import (
+    FingerGeometry, forward_kinematics, inverse_kinematics, link_angles, planar_jacobian, squeeze_axis,
+)
 
 
 def cubic(t, depth, duration):

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from drake_leap.finger import FingerGeometry, forward_kinematics, squeeze_axis
+from drake_leap.systems.finger_model import FingerGeometry, forward_kinematics, squeeze_axis
 
 
 def rls_update(theta, P, phi, y, forgetting):

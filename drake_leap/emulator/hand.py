@@ -9,8 +9,10 @@ at the real motors' resolution: 4096 counts/rev, 0.229 rpm, 1 mA.
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
-from drake_leap.finger import make_simulated_finger, prime_hold
-from drake_leap.hardware import MODE_CURRENT, HardwareConfig, current_to_torque, model_to_counts, model_to_velocity
+from drake_leap.systems.simulated_finger import make_simulated_finger, prime_hold
+from drake_leap.hardware import (
+    MODE_CURRENT, HardwareConfig, current_to_torque, model_to_counts, model_to_velocity,
+)
 from drake_leap.scenario import Scenario
 
 

@@ -3,8 +3,9 @@
 from dataclasses import asdict, replace
 
 from drake_leap.runlog import as_run_log
-from drake_leap.scenario import Scenario, simulate
-from drake_leap.spring_object import OBJECTS
+from drake_leap.scenario import Scenario
+from drake_leap.trials import simulate
+from drake_leap.systems.spring_object import OBJECTS
 
 
 def run_table(base: Scenario = None, with_logs=False):

@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from drake_leap.runlog import RunLog
-from drake_leap.spring_object import lookup_object
+from drake_leap.systems.spring_object import lookup_object
 
 
 def _true_stiffness_n_per_mm(log: RunLog):

@@ -23,7 +23,7 @@ are the correct forms.
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from drake_leap.finger import FingerDynamics
+from drake_leap.systems.finger_model import FingerDynamics
 
 
 def observer_step(r, momentum, momentum_prev, torque, beta, beta_prev, gain, period):

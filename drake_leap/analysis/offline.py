@@ -9,11 +9,12 @@ from dataclasses import fields
 
 import numpy as np
 
-from drake_leap.estimator import deformation, estimator_step, initial_estimate
-from drake_leap.finger import FingerDynamics, FingerGeometry, make_finger_plant, squeeze_axis
-from drake_leap.observer import check_observer_gain, observer_step, tip_force
+from drake_leap.systems.estimator import deformation, estimator_step, initial_estimate
+from drake_leap.systems.finger_model import FingerDynamics, FingerGeometry, make_finger_plant, squeeze_axis
+from drake_leap.systems.observer import check_observer_gain, observer_step, tip_force
 from drake_leap.runlog import RunLog
-from drake_leap.scenario import Scenario, settle
+from drake_leap.scenario import Scenario
+from drake_leap.trials import settle
 
 
 def scenario_of(log: RunLog, **overrides) -> Scenario:

@@ -1,46 +1,40 @@
-"""The LEAP index finger: model files, planar kinematics, dynamics queries, and the simulated finger.
+"""The LEAP index finger model: model files, planar kinematics and dynamics queries.
 
 All planar quantities live in the hand frame H (the URDF's ``palm`` frame): the three flexion axes are
 parallel to H's z axis, so a fingertip position is the pair (x, y) of H. Joint order everywhere is
-``JOINTS`` (LEAP motors 1, 2, 3).
-
-The simulated finger block is the sim half of the swap contract (DESIGN.md)::
-
-    @system
-    name: simulated_finger
-    input_ports:
-    - actuation
-    output_ports:
-    - state
-    - torque_measured
-    - true_contact_force
-    - true_deformation
-    - query_object
+``JOINTS`` (LEAP motors 1, 2, 3). Everything here is a query of a MultibodyPlant of the URDF: the
+controller, the observer and the simulated finger block share it, so no dynamics is written twice.
 """
 
 from dataclasses import dataclass
 from importlib.resources import files
+from pathlib import Path
 
 import numpy as np
 from pydrake.autodiffutils import InitializeAutoDiff
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, DiscreteContactApproximation, MultibodyPlant
+from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
-from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import Saturation, ZeroOrderHold
-
-from drake_leap.spring_object import SpringContact
 
 JOINTS = ("mcp_flexion", "pip", "dip")
 FINGER_URL = "package://drake_leap/leap_finger.urdf"
 THUMB_URL = "package://drake_leap/leap_thumb.urdf"
 
 
+def models_folder() -> Path:
+    """The folder of the URDFs and ``package.xml``: installed, it is the ``drake_leap.models`` package;
+    in a source checkout (run from the repository, not installed) it is the repository's ``models/``."""
+    try:
+        return Path(str(files("drake_leap.models")))
+    except ModuleNotFoundError:
+        return Path(__file__).resolve().parents[2] / "models"
+
+
 def make_parser(plant: MultibodyPlant) -> Parser:
-    """A parser that resolves ``package://drake_leap`` to the installed models folder."""
+    """A parser that resolves ``package://drake_leap`` to the models folder."""
     parser = Parser(plant)
-    parser.package_map().AddPackageXml(str(files("drake_leap.models") / "package.xml"))
+    parser.package_map().AddPackageXml(str(models_folder() / "package.xml"))
     return parser
 
 
@@ -192,87 +186,3 @@ class FingerDynamics:
         beta = ct_v + plant.CalcGravityGeneralizedForces(context)
         J = plant.CalcJacobianTranslationalVelocity(context, JacobianWrtVariable.kV, self._tip, np.zeros(3), self._palm, self._palm)
         return p, beta, J[:2]
-
-
-def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, period, time_step=2e-3):
-    """The simulated finger block: plant of finger and frozen thumb, spring-contact object, motors.
-
-    The motors sample the actuation once per control period and hold it (as a Dynamixel holds its last
-    goal current), then saturate at the effort limit; ``torque_measured`` is the torque they apply.
-
-    Args:
-        X_WH: hand pose in the world.
-        contact_configuration: joint angles at which the fingertip just touches the object, rad.
-        stiffness: object stiffness K, N/m.
-        diameter: object diameter, m: the thumb pad is welded this far along the squeeze axis.
-        period: control period, s: how long the motors hold each command.
-        time_step: the plant's discrete step, s.
-
-    Returns:
-        (diagram, plant): the block (ports as in the module docstring; ``query_object`` is the scene
-        graph's, for visualisation) and its plant.
-    """
-    builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=time_step)
-    # No contact geometry touches here (the object is a force element), so the cheaper TAMSI solver
-    # serves; it keeps joint limits as stiff penalties. Measured 4x faster per step than SAP.
-    plant.set_discrete_contact_approximation(DiscreteContactApproximation.kTamsi)
-    # Unsampled output ports make the plant's step an ordinary discrete update, simultaneous with the
-    # controller's, observer's and estimator's ticks and the loggers': all see the state at the tick.
-    # (Sampled ports step the plant in the earlier unrestricted phase: the estimation chain would see
-    # the state one plant step later than the log records it.)
-    plant.SetUseSampledOutputPorts(False)
-    finger = add_finger(plant, X_WH)
-    q0 = np.asarray(contact_configuration, float)
-    geometry_plant = make_finger_plant(X_WH)
-    geometry = FingerGeometry.from_plant(geometry_plant)
-    tip_H = forward_kinematics(q0, geometry)
-    n_H = squeeze_axis(q0)
-    (thumb,) = make_parser(plant).AddModelsFromUrl(THUMB_URL)
-    R_HT = RotationMatrix(np.array([[n_H[0], -n_H[1], 0], [n_H[1], n_H[0], 0], [0, 0, 1.0]]))
-    X_HT = RigidTransform(R_HT, np.append(tip_H + diameter * n_H, 0.0))
-    plant.WeldFrames(plant.GetFrameByName("palm", finger), plant.GetFrameByName("thumb", thumb), X_HT)
-    plant.Finalize()
-    plant.SetDefaultPositions(finger, q0)
-
-    effort = geometry.effort
-    hold = builder.AddNamedSystem("motor_hold", ZeroOrderHold(period, 3))
-    saturation = builder.AddNamedSystem("actuator_saturation", Saturation(-effort, effort))
-    builder.Connect(hold.get_output_port(), saturation.get_input_port())
-    builder.Connect(saturation.get_output_port(), plant.get_actuation_input_port(finger))
-
-    tip = plant.GetFrameByName("fingertip", finger)
-    R_WH = X_WH.rotation()
-    spring = builder.AddNamedSystem(
-        "spring_object",
-        SpringContact(
-            stiffness=stiffness,
-            body_index=tip.body().index(),
-            p_BTip=tip.GetFixedPoseInBodyFrame().translation(),
-            p_WContact=X_WH @ np.append(tip_H, 0.0),
-            squeeze_axis_W=R_WH @ np.append(n_H, 0.0),
-        ),
-    )
-    builder.Connect(plant.get_body_poses_output_port(), spring.get_input_port())
-    builder.Connect(spring.GetOutputPort("spatial_force"), plant.get_applied_spatial_force_input_port())
-
-    builder.ExportInput(hold.get_input_port(), "actuation")
-    builder.ExportOutput(plant.get_state_output_port(finger), "state")
-    builder.ExportOutput(saturation.get_output_port(), "torque_measured")
-    builder.ExportOutput(spring.GetOutputPort("contact_force"), "true_contact_force")
-    builder.ExportOutput(spring.GetOutputPort("deformation"), "true_deformation")
-    builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
-    diagram = builder.Build()
-    diagram.set_name("simulated_finger")
-    return diagram, plant
-
-
-def prime_hold(finger, root_context):
-    """Latches the actuation the simulated finger receives in ``root_context`` into its motors' hold:
-    Drake's ZeroOrderHold starts at zero, which would leave the finger torque-free for the first plant
-    step. A block without a ``motor_hold`` (hardware) is left alone."""
-    if not (hasattr(finger, "HasSubsystemNamed") and finger.HasSubsystemNamed("motor_hold")):
-        return
-    hold = finger.GetSubsystemByName("motor_hold")
-    hold_context = hold.GetMyMutableContextFromRoot(root_context)
-    hold_context.SetDiscreteState(hold.get_input_port().Eval(hold_context))

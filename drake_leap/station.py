@@ -1,0 +1,143 @@
+"""The one factory: ``make_diagram(scenario)`` wires the whole diagram of docs/architecture.md.
+
+The finger block is the one swappable part: ``make_diagram(scenario)`` builds the simulated finger,
+``make_diagram(scenario, finger=block)`` wires any block with the same ports (the swap contract).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput
+
+from drake_leap.scenario import Scenario
+from drake_leap.systems.controller import make_controller
+from drake_leap.systems.estimator import StiffnessEstimator
+from drake_leap.systems.finger_model import FingerGeometry, forward_kinematics, make_finger_plant, squeeze_axis
+from drake_leap.systems.observer import MomentumObserver
+from drake_leap.systems.simulated_finger import make_simulated_finger, prime_hold
+from drake_leap.systems.spring_object import SpringObject
+from drake_leap.systems.trajectory import make_squeeze_trajectory
+
+
+@dataclass
+class Station:
+    """The built diagram and the handles a user needs.
+
+    ``diagram`` exports the finger block's ports (``state``, ``torque_measured`` and, in simulation,
+    ``true_contact_force``, ``true_deformation``) and the estimation chain's (``external_torque``,
+    ``tip_force``, ``stiffness`` in N/m, ``covariance``, ``deformation`` in m). ``loggers`` maps the same
+    names to VectorLogSinks sampled at the control rate.
+    """
+
+    scenario: Scenario
+    target: SpringObject
+    diagram: object
+    finger: object
+    loggers: dict
+
+    @property
+    def squeeze_axis(self):
+        """The squeeze axis in the finger plane of the hand frame (unit 2-vector)."""
+        return squeeze_axis(self.scenario.contact_configuration_rad)
+
+    def prime_controller(self, context):
+        """Latches the controller's first command into the simulated motors' hold (``finger.prime_hold``)."""
+        prime_hold(self.finger, context)
+
+    def logs(self, context):
+        """Time series recorded so far: {"time": (N,), name: (N, size)}. A run stopped mid-tick (an
+        error, Ctrl-C) may have published some loggers one sample more: all are cut to the shortest."""
+        found = {name: logger.FindLog(context) for name, logger in self.loggers.items()}
+        n = min(log.num_samples() for log in found.values())
+        # A block that reads its sensors in the tick's unrestricted update (the hardware) shows each
+        # reading to the loggers a tick late; shift what comes from it so that every row means what
+        # it means in simulation: the state at the tick, the estimate of the tick before.
+        lag = getattr(self.finger, "sensor_lag_ticks", 0)
+        out = {"time": next(iter(found.values())).sample_times()[: n - lag]}
+        for name, log in found.items():
+            shift = lag if name in ("state", "torque_measured", "deformation") else 0
+            out[name] = log.data().T[shift: n - lag + shift]
+        return out
+
+
+def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=None) -> Station:
+    """Builds the whole diagram for ``scenario``.
+
+    Args:
+        scenario: the trial.
+        finger: another finger block with the contract's ports (hardware); None simulates it.
+        meshcat: draw the simulated finger and the object there (pydrake Meshcat).
+        torque_limit: the controller's saturation, N·m (default the URDF's effort limits).
+    """
+    target = scenario.validate(require_object=finger is None)
+    X_WH = scenario.hand_pose()
+    plant = make_finger_plant(X_WH)
+    geometry = FingerGeometry.from_plant(plant)
+    q0 = np.asarray(scenario.contact_configuration_rad, float)
+    h = scenario.period
+
+    builder = DiagramBuilder()
+    if finger is None:
+        finger, _ = make_simulated_finger(
+            X_WH=X_WH, contact_configuration=q0, stiffness=target.stiffness,
+            diameter=target.diameter_mm * 1e-3, period=h, time_step=scenario.plant_time_step_s,
+        )
+    finger = builder.AddSystem(finger)
+    trajectory = builder.AddSystem(
+        make_squeeze_trajectory(contact_configuration=q0, depth=scenario.depth_mm * 1e-3, duration=scenario.duration_s,
+                                hold=scenario.hold_s, geometry=geometry, knot_period=h)
+    )
+    controller = builder.AddSystem(
+        make_controller(plant, kp=scenario.kp, kd=scenario.kd, compensation=scenario.compensation,
+                        effort=geometry.effort if torque_limit is None else np.minimum(geometry.effort, torque_limit), period=h)
+    )
+    observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(plant, gain=scenario.observer_gain_per_s, period=h))
+    estimator = builder.AddNamedSystem(
+        "stiffness_estimator",
+        StiffnessEstimator(contact_configuration=q0, geometry=geometry, settings=scenario.estimator_settings()),
+    )
+
+    if meshcat is not None and finger.HasOutputPort("query_object"):
+        from drake_leap.visualization import add_visualization
+
+        tip_H = forward_kinematics(q0, geometry)
+        add_visualization(builder, finger, meshcat, diameter=target.diameter_mm * 1e-3,
+                          p_WContact=X_WH @ np.append(tip_H, 0.0),
+                          squeeze_axis_W=X_WH.rotation() @ np.append(squeeze_axis(q0), 0.0))
+    state, torque = finger.GetOutputPort("state"), finger.GetOutputPort("torque_measured")
+    builder.Connect(trajectory.GetOutputPort("desired_state"), controller.GetInputPort("desired_state"))
+    builder.Connect(trajectory.GetOutputPort("desired_acceleration"), controller.GetInputPort("desired_acceleration"))
+    builder.Connect(state, controller.GetInputPort("state"))
+    builder.Connect(controller.GetOutputPort("actuation"), finger.GetInputPort("actuation"))
+    builder.Connect(state, observer.GetInputPort("state"))
+    builder.Connect(torque, observer.GetInputPort("torque_measured"))
+    builder.Connect(observer.GetOutputPort("external_torque"), controller.GetInputPort("external_torque"))
+    builder.Connect(state, estimator.GetInputPort("state"))
+    builder.Connect(observer.GetOutputPort("tip_force"), estimator.GetInputPort("tip_force"))
+
+    outputs = {"state": state, "torque_measured": torque}
+    for name in ("true_contact_force", "true_deformation"):
+        if finger.HasOutputPort(name):
+            outputs[name] = finger.GetOutputPort(name)
+    for name in ("external_torque", "tip_force"):
+        outputs[name] = observer.GetOutputPort(name)
+    for name in ("stiffness", "covariance", "deformation"):
+        outputs[name] = estimator.GetOutputPort(name)
+    loggers = {}
+    for name, port in outputs.items():
+        builder.ExportOutput(port, name)
+        loggers[name] = LogVectorOutput(port, builder, h)
+    diagram = builder.Build()
+    diagram.set_name("stiffness_perception")
+    return Station(scenario, target, diagram, finger, loggers)
+
+
+def make_simulator(station: Station) -> Simulator:
+    """A simulator for the station, its controller primed. Explicit Euler: the only continuous state is the
+    InverseDynamicsController's PID integral, unused (Ki = 0), so error control would only cost time."""
+    simulator = Simulator(station.diagram)
+    ResetIntegratorFromFlags(simulator, "explicit_euler", station.scenario.period)
+    station.prime_controller(simulator.get_mutable_context())
+    return simulator

@@ -1,0 +1,111 @@
+"""The simulated finger block: the sim half of the swap contract (docs/architecture.md).
+
+A MultibodyPlant of the finger and the frozen thumb, the spring-contact object, and motors that hold
+each command for a control period and saturate at the effort limit::
+
+    @system
+    name: simulated_finger
+    input_ports:
+    - actuation
+    output_ports:
+    - state
+    - torque_measured
+    - true_contact_force
+    - true_deformation
+    - query_object
+"""
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, DiscreteContactApproximation
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import Saturation, ZeroOrderHold
+
+from drake_leap.systems.finger_model import (
+    THUMB_URL, FingerGeometry, add_finger, forward_kinematics, make_finger_plant, make_parser, squeeze_axis,
+)
+from drake_leap.systems.spring_object import SpringContact
+
+
+def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, period, time_step=2e-3):
+    """The simulated finger block: plant of finger and frozen thumb, spring-contact object, motors.
+
+    The motors sample the actuation once per control period and hold it (as a Dynamixel holds its last
+    goal current), then saturate at the effort limit; ``torque_measured`` is the torque they apply.
+
+    Args:
+        X_WH: hand pose in the world.
+        contact_configuration: joint angles at which the fingertip just touches the object, rad.
+        stiffness: object stiffness K, N/m.
+        diameter: object diameter, m: the thumb pad is welded this far along the squeeze axis.
+        period: control period, s: how long the motors hold each command.
+        time_step: the plant's discrete step, s.
+
+    Returns:
+        (diagram, plant): the block (ports as in the module docstring; ``query_object`` is the scene
+        graph's, for visualisation) and its plant.
+    """
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=time_step)
+    # No contact geometry touches here (the object is a force element), so the cheaper TAMSI solver
+    # serves; it keeps joint limits as stiff penalties. Measured 4x faster per step than SAP.
+    plant.set_discrete_contact_approximation(DiscreteContactApproximation.kTamsi)
+    # Unsampled output ports make the plant's step an ordinary discrete update, simultaneous with the
+    # controller's, observer's and estimator's ticks and the loggers': all see the state at the tick.
+    # (Sampled ports step the plant in the earlier unrestricted phase: the estimation chain would see
+    # the state one plant step later than the log records it.)
+    plant.SetUseSampledOutputPorts(False)
+    finger = add_finger(plant, X_WH)
+    q0 = np.asarray(contact_configuration, float)
+    geometry_plant = make_finger_plant(X_WH)
+    geometry = FingerGeometry.from_plant(geometry_plant)
+    tip_H = forward_kinematics(q0, geometry)
+    n_H = squeeze_axis(q0)
+    (thumb,) = make_parser(plant).AddModelsFromUrl(THUMB_URL)
+    R_HT = RotationMatrix(np.array([[n_H[0], -n_H[1], 0], [n_H[1], n_H[0], 0], [0, 0, 1.0]]))
+    X_HT = RigidTransform(R_HT, np.append(tip_H + diameter * n_H, 0.0))
+    plant.WeldFrames(plant.GetFrameByName("palm", finger), plant.GetFrameByName("thumb", thumb), X_HT)
+    plant.Finalize()
+    plant.SetDefaultPositions(finger, q0)
+
+    effort = geometry.effort
+    hold = builder.AddNamedSystem("motor_hold", ZeroOrderHold(period, 3))
+    saturation = builder.AddNamedSystem("actuator_saturation", Saturation(-effort, effort))
+    builder.Connect(hold.get_output_port(), saturation.get_input_port())
+    builder.Connect(saturation.get_output_port(), plant.get_actuation_input_port(finger))
+
+    tip = plant.GetFrameByName("fingertip", finger)
+    R_WH = X_WH.rotation()
+    spring = builder.AddNamedSystem(
+        "spring_object",
+        SpringContact(
+            stiffness=stiffness,
+            body_index=tip.body().index(),
+            p_BTip=tip.GetFixedPoseInBodyFrame().translation(),
+            p_WContact=X_WH @ np.append(tip_H, 0.0),
+            squeeze_axis_W=R_WH @ np.append(n_H, 0.0),
+        ),
+    )
+    builder.Connect(plant.get_body_poses_output_port(), spring.get_input_port())
+    builder.Connect(spring.GetOutputPort("spatial_force"), plant.get_applied_spatial_force_input_port())
+
+    builder.ExportInput(hold.get_input_port(), "actuation")
+    builder.ExportOutput(plant.get_state_output_port(finger), "state")
+    builder.ExportOutput(saturation.get_output_port(), "torque_measured")
+    builder.ExportOutput(spring.GetOutputPort("contact_force"), "true_contact_force")
+    builder.ExportOutput(spring.GetOutputPort("deformation"), "true_deformation")
+    builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
+    diagram = builder.Build()
+    diagram.set_name("simulated_finger")
+    return diagram, plant
+
+
+def prime_hold(finger, root_context):
+    """Latches the actuation the simulated finger receives in ``root_context`` into its motors' hold:
+    Drake's ZeroOrderHold starts at zero, which would leave the finger torque-free for the first plant
+    step. A block without a ``motor_hold`` (hardware) is left alone."""
+    if not (hasattr(finger, "HasSubsystemNamed") and finger.HasSubsystemNamed("motor_hold")):
+        return
+    hold = finger.GetSubsystemByName("motor_hold")
+    hold_context = hold.GetMyMutableContextFromRoot(root_context)
+    hold_context.SetDiscreteState(hold.get_input_port().Eval(hold_context))

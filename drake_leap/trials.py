@@ -1,0 +1,187 @@
+"""Running trials: one simulated squeeze (``simulate``) or one on Dynamixel motors (``run_on_hand``),
+with the run log written whatever happens, the safety limits, and the summary of a trial."""
+
+import time
+from dataclasses import asdict, replace
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import EventStatus
+
+from drake_leap.runlog import append_rows, log_table, start_log
+from drake_leap.scenario import Scenario
+from drake_leap.station import Station, make_diagram, make_simulator
+from drake_leap.systems.estimator import deformation
+
+SETTLE_TOLERANCE = 0.02
+
+
+def settle(times, estimates, deformation, true_stiffness, tolerance=SETTLE_TOLERANCE):
+    """First moment after contact from which the estimate stays within ``tolerance`` of the truth.
+
+    Returns:
+        (seconds after contact, deformation then) or (None, None) if it never settles.
+    """
+    in_contact = np.flatnonzero(deformation > 0)
+    if in_contact.size == 0:
+        return None, None
+    contact = in_contact[0]
+    bad = np.flatnonzero(np.abs(estimates[contact:] - true_stiffness) > tolerance * true_stiffness)
+    first_good = contact + (bad[-1] + 1 if bad.size else 0)
+    if first_good >= len(times):
+        return None, None
+    return float(times[first_good] - times[contact]), float(deformation[first_good])
+
+
+def summarize(station: Station, logs, wall_time):
+    """The result of a trial as a JSON-ready dict (stiffness in N/mm, lengths in mm)."""
+    target = station.target
+    k_true = None if target is None else target.stiffness_n_per_mm
+    k_est = float(logs["stiffness"][-1, 0]) * 1e-3  # the estimate in the log's last row
+    x = logs["deformation"][:, 0]
+    t_settle = x_settle = None
+    if k_true is not None:
+        t_settle, x_settle = settle(logs["time"], logs["stiffness"][:, 0] * 1e-3, x, k_true)
+    s = station.scenario
+    return {
+        "object": None if target is None else target.name,
+        "true_stiffness_n_per_mm": k_true,
+        "estimated_stiffness_n_per_mm": k_est,
+        "error_percent": None if k_true is None else 100.0 * (k_est - k_true) / k_true,
+        "max_deformation_mm": float(np.max(x) * 1e3),
+        "settle_time_s": t_settle,
+        "settle_deformation_mm": None if x_settle is None else x_settle * 1e3,
+        "wall_time_s": wall_time,
+        "depth_mm": s.depth_mm,
+        "duration_s": s.duration_s,
+        "rate_hz": s.rate_hz,
+        "forgetting": s.forgetting,
+        "observer_gain": s.observer_gain_per_s,
+        "compensation": s.compensation,
+    }
+
+
+def simulate(scenario: Scenario, log_path=None, meshcat=None, html_path=None, realtime=False):
+    """Runs one simulated trial.
+
+    Args:
+        scenario: the trial.
+        log_path: if given, the CSV run log is written there, also when the run stops on an error or
+            Ctrl-C (with what was recorded up to then).
+        meshcat: a Meshcat to draw the run in (see ``visualization.start_meshcat``).
+        html_path: if given (with ``meshcat``), a self-contained replay of the run is saved there.
+        realtime: pace the simulation at wall-clock speed (to watch it live).
+
+    Returns:
+        (summary dict, logs dict, station).
+    """
+    start = time.perf_counter()
+    station = make_diagram(scenario, meshcat=meshcat)
+    simulator = make_simulator(station)
+    if realtime:
+        simulator.set_target_realtime_rate(1.0)
+    if html_path is not None:
+        meshcat.StartRecording(set_visualizations_while_recording=True)
+    try:
+        logs = run_station(station, simulator, log_path)
+    finally:
+        if html_path is not None:
+            meshcat.StopRecording()
+            meshcat.PublishRecording()
+            with open(html_path, "w") as f:
+                f.write(meshcat.StaticHtml())
+    return summarize(station, logs, time.perf_counter() - start), logs, station
+
+
+def run_station(station: Station, simulator: Simulator, log_path=None):
+    """Advances to the scenario's end; the log is written (if asked) whatever happens on the way.
+
+    Returns:
+        the logs dict.
+    """
+    context = simulator.get_context()
+    if log_path is not None:
+        start_log(log_path, asdict(station.scenario))
+    try:
+        simulator.AdvanceTo(station.scenario.end_time)
+    finally:
+        logs = station.logs(context)
+        if log_path is not None:
+            append_rows(log_path, log_table(logs, station.squeeze_axis))
+    return logs
+
+
+def deformation_guard(scenario: Scenario):
+    """A check of each fresh reading against the deformation limit (for ``HardwareFinger``'s guard):
+    it stops the run before that tick's command is written."""
+    q0, geometry = np.asarray(scenario.contact_configuration_rad, float), scenario.geometry()
+
+    def guard(state, _torque):
+        x_mm = deformation(state[:3], q0, geometry) * 1e3
+        if x_mm > scenario.deformation_limit_mm:
+            raise SafetyStop(f"deformation {x_mm:.2f} mm is beyond the limit of {scenario.deformation_limit_mm:g} mm")
+
+    return guard
+
+
+def safety_monitor(station: Station):
+    """A Simulator monitor that stops the run (an error naming the limit) once the observed pressing
+    force or the measured deformation goes past the scenario's limits. It sees the values of the
+    tick before (it runs as a step ends, before the next reading); the hardware block's guard checks
+    the deformation of each reading before the command is written."""
+    scenario, n = station.scenario, station.squeeze_axis
+    force_port = station.diagram.GetOutputPort("tip_force")
+    deformation_port = station.diagram.GetOutputPort("deformation")
+
+    def monitor(context):
+        force = -float(n @ force_port.Eval(context))
+        x_mm = deformation_port.Eval(context)[0] * 1e3
+        if force > scenario.max_force_n:
+            raise SafetyStop(f"observed force {force:.2f} N is beyond the limit of {scenario.max_force_n:g} N")
+        if x_mm > scenario.deformation_limit_mm:
+            raise SafetyStop(f"deformation {x_mm:.2f} mm is beyond the limit of {scenario.deformation_limit_mm:g} mm")
+        return EventStatus.Succeeded()
+
+    return monitor
+
+
+class SafetyStop(RuntimeError):
+    """A run stopped at a safety limit (force or deformation)."""
+
+
+def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_class=None):
+    """The same squeeze and estimation on a hand (or the emulator) through Dynamixel motors.
+
+    The contact configuration is the finger's measured pose at start-up (place it in contact first).
+    Torque is off on every exit path: the bus is closed by a ``with``, on errors and Ctrl-C too.
+
+    Args:
+        scenario: the trial (its object or stiffness, if given, only to report an error against).
+        config: a ``hardware.HardwareConfig``.
+        log_path: the CSV run log, written whatever happens.
+        realtime: pace the diagram at wall-clock speed; only the lock-step emulator (a /dev/pts/N
+            port) may run unpaced.
+        bus_class: the bus to use (default ``hardware.DynamixelBus``; the benchmark times one).
+
+    Returns:
+        (summary dict, logs dict, station).
+    """
+    from drake_leap.hardware import DynamixelBus, HardwareFinger
+
+    if not realtime and not str(config.port).startswith("/dev/pts/"):
+        # Unpaced, simulated time would run ahead of the wall clock: the press would be far too fast.
+        raise ValueError(f"an unpaced run is for the lock-step emulator (a /dev/pts/N port) only, not {config.port}")
+    start = time.perf_counter()
+    with (bus_class or DynamixelBus)(config) as bus:
+        state, _ = bus.read_state()
+        scenario = replace(scenario, contact_configuration_rad=[float(q) for q in state[:3]])
+        # The controller knows the motors' real limit: the current limit, not the URDF's stall torque.
+        limit = config.current_limit_ma * 1e-3 * config.torque_constant_nm_per_a
+        finger = HardwareFinger(bus, scenario.period, guard=deformation_guard(scenario))
+        station = make_diagram(scenario, finger=finger, torque_limit=limit)
+        simulator = make_simulator(station)
+        simulator.set_monitor(safety_monitor(station))
+        if realtime:
+            simulator.set_target_realtime_rate(1.0)
+        logs = run_station(station, simulator, log_path)
+    return summarize(station, logs, time.perf_counter() - start), logs, station
