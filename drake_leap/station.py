@@ -20,6 +20,9 @@ from drake_leap.systems.simulated_finger import make_simulated_finger, prime_hol
 from drake_leap.systems.spring_object import SpringObject
 from drake_leap.systems.trajectory import make_squeeze_trajectory
 
+# The contract's outputs, then simulation's cheat ports (truth, for tests and reports only).
+FINGER_OUTPUTS = ("state", "torque_measured", "true_contact_force", "true_deformation")
+
 
 @dataclass
 class Station:
@@ -117,21 +120,23 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
     builder.Connect(state, estimator.GetInputPort("state"))
     builder.Connect(observer.GetOutputPort("tip_force"), estimator.GetInputPort("tip_force"))
 
-    outputs = {"state": state, "torque_measured": torque}
-    for name in ("true_contact_force", "true_deformation"):
-        if finger.HasOutputPort(name):
-            outputs[name] = finger.GetOutputPort(name)
-    for name in ("external_torque", "tip_force"):
-        outputs[name] = observer.GetOutputPort(name)
-    for name in ("stiffness", "covariance", "deformation"):
-        outputs[name] = estimator.GetOutputPort(name)
-    loggers = {}
-    for name, port in outputs.items():
-        builder.ExportOutput(port, name)
-        loggers[name] = LogVectorOutput(port, builder, h)
+    loggers = export_and_log(builder, finger, observer, estimator, h)
     diagram = builder.Build()
     diagram.set_name("stiffness_perception")
     return Station(scenario, target, diagram, finger, loggers)
+
+
+def export_and_log(builder, finger, observer, estimator, period):
+    """Exports the finger's, observer's and estimator's outputs under their names and logs each at the
+    control rate; returns {name: VectorLogSink}."""
+    outputs = {name: finger.GetOutputPort(name) for name in FINGER_OUTPUTS if finger.HasOutputPort(name)}
+    outputs |= {name: observer.GetOutputPort(name) for name in ("external_torque", "tip_force")}
+    outputs |= {name: estimator.GetOutputPort(name) for name in ("stiffness", "covariance", "deformation")}
+    loggers = {}
+    for name, port in outputs.items():
+        builder.ExportOutput(port, name)
+        loggers[name] = LogVectorOutput(port, builder, period)
+    return loggers
 
 
 def make_simulator(station: Station) -> Simulator:

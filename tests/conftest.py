@@ -1,9 +1,20 @@
 """Helpers shared by the tests."""
 
 import contextlib
+import os
+import sys
+from pathlib import Path
 
 import dynamixel_sdk.port_handler as port_handler
 import pytest
+
+import drake_leap
+
+# The command line as a subprocess of the package under test: the installed one, or the source tree
+# when the tests run from a checkout (``python -m pytest``); subprocesses import the same package.
+CLI = [sys.executable, "-m", "drake_leap"]
+PACKAGE_ROOT = Path(drake_leap.__file__).resolve().parents[1]
+os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(PACKAGE_ROOT), os.environ.get("PYTHONPATH")]))
 
 # The SDK busy-polls and gives up after 2 x LATENCY_TIMER + 2 ms (34 ms by default); on a loaded
 # 2-core machine the emulator's thread can miss that. A successful transfer never waits for the

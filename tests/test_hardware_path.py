@@ -3,15 +3,13 @@ whose motors are the project's Drake finger pressing an object (lock-step, real 
 
 import json
 import subprocess
-import sys
 from dataclasses import replace
-from pathlib import Path
 
 import dynamixel_sdk.port_handler as port_handler
 import numpy as np
 import pytest
 
-from conftest import PATIENT_LATENCY_MS
+from conftest import CLI, PATIENT_LATENCY_MS
 from drake_leap.emulator.hand import FingerPhysics
 from drake_leap.emulator import MotorChainEmulator
 from drake_leap.hardware import HardwareConfig
@@ -20,7 +18,6 @@ from drake_leap.scenario import hardware_scenario
 from drake_leap.trials import run_on_hand
 from drake_leap.systems.spring_object import OBJECTS
 
-SCRIPT = Path(sys.executable).parent / "drake-leap"
 
 
 pytestmark = pytest.mark.usefixtures("patient_sdk")
@@ -127,12 +124,12 @@ def test_paper_settings_on_the_hardware_path_are_reported():
 
 
 def test_emulate_and_run_commands(tmp_path):
-    emulator = subprocess.Popen([str(SCRIPT), "emulate", "--object", "lemon", "--lockstep"],
+    emulator = subprocess.Popen([*CLI, "emulate", "--object", "lemon", "--lockstep"],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         port = emulator.stdout.readline().strip()
         assert port.startswith("/dev/pts/")
-        out = subprocess.run([str(SCRIPT), "run", "--port", port, "--object", "lemon", "--no-realtime", "--json",
+        out = subprocess.run([*CLI, "run", "--port", port, "--object", "lemon", "--no-realtime", "--json",
                               "--log", "hand.csv"], cwd=tmp_path, capture_output=True, text=True, timeout=120)
         assert out.returncode == 0, out.stderr
         result = json.loads(out.stdout)
@@ -143,19 +140,19 @@ def test_emulate_and_run_commands(tmp_path):
         # the unknown object: no true stiffness, the estimate all the same; a scenario file keeps
         # the hardware defaults for what it does not set
         (tmp_path / "limits.yaml").write_text("max_force_n: 1.5\n")
-        out = subprocess.run([str(SCRIPT), "run", "--port", port, "--no-realtime", "--json", "--scenario", "limits.yaml",
+        out = subprocess.run([*CLI, "run", "--port", port, "--no-realtime", "--json", "--scenario", "limits.yaml",
                               "--log", "unknown.csv"], cwd=tmp_path, capture_output=True, text=True, timeout=120)
         assert out.returncode == 0, out.stderr
         unknown = json.loads(out.stdout)
         assert unknown["true_stiffness_n_per_mm"] is None and unknown["error_percent"] is None
         assert unknown["depth_mm"] == 8.0 and unknown["forgetting"] == 0.95
         assert unknown["estimated_stiffness_n_per_mm"] == pytest.approx(0.079, rel=0.02)
-        out = subprocess.run([str(SCRIPT), "run", "--port", port, "--no-realtime"],
+        out = subprocess.run([*CLI, "run", "--port", port, "--no-realtime"],
                              cwd=tmp_path, capture_output=True, text=True, timeout=120)
         assert out.returncode == 0, out.stderr
         assert out.stdout.startswith("unknown object: K = 0.07") and len(out.stdout.splitlines()) == 1
         # the offline tools take a hand's log with no object named
-        out = subprocess.run([str(SCRIPT), "estimate", "unknown.csv"], cwd=tmp_path, capture_output=True, text=True)
+        out = subprocess.run([*CLI, "estimate", "unknown.csv"], cwd=tmp_path, capture_output=True, text=True)
         assert out.returncode == 0, out.stderr
         assert out.stdout.startswith("unknown object: K = 0.07")
     finally:
@@ -170,7 +167,7 @@ def test_emulate_and_run_commands(tmp_path):
     (["run", "--port", "/dev/ttyUSB0", "--no-realtime"], "unpaced run is for the lock-step emulator"),
 ])
 def test_run_bad_port_or_config_is_one_line(tmp_path, args, message):
-    out = subprocess.run([str(SCRIPT), *args], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    out = subprocess.run([*CLI, *args], cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert out.returncode != 0 and len(out.stderr.splitlines()) == 1, out.stderr
     assert message in out.stderr and "Traceback" not in out.stderr
 

@@ -10,6 +10,8 @@ import pytest
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from conftest import CLI  # noqa: E402
+
 NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
 
 
@@ -45,11 +47,9 @@ def test_notebooks_committed_without_outputs():
 
 def test_table2_notebook_matches_the_command_line():
     import subprocess
-    import sys
 
     namespace = run_notebook("table2_fig7.ipynb")  # paper settings: the full table (about 1.5 s)
-    script = Path(sys.executable).parent / "drake-leap"
-    cli = json.loads(subprocess.run([str(script), "table", "--json"], capture_output=True, text=True, check=True).stdout)
+    cli = json.loads(subprocess.run([*CLI, "table", "--json"], capture_output=True, text=True, check=True).stdout)
     ours = {r["object"]: r for r in namespace["rows"]}
     for row in cli:
         for key in ("estimated_stiffness_n_per_mm", "error_percent", "settle_deformation_mm", "settle_time_s"):

@@ -3,19 +3,18 @@
 import os
 import shutil
 import subprocess
-import sys
-from pathlib import Path
 
 import pytest
+
+from conftest import CLI
 from matplotlib.image import imread
 
-SCRIPT = Path(sys.executable).parent / "drake-leap"
 
 
 @pytest.fixture(scope="module")
 def replay(tmp_path_factory):
     folder = tmp_path_factory.mktemp("replay")
-    out = subprocess.run([str(SCRIPT), "simulate", "--object", "orange", "--duration", "1", "--hold", "0.2",
+    out = subprocess.run([*CLI, "simulate", "--object", "orange", "--duration", "1", "--hold", "0.2",
                           "--json", "--html", "replay.html"], cwd=folder, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.startswith("{")  # the JSON alone on stdout; Meshcat's lines go to stderr

@@ -57,14 +57,10 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
     plant.SetUseSampledOutputPorts(False)
     finger = add_finger(plant, X_WH)
     q0 = np.asarray(contact_configuration, float)
-    geometry_plant = make_finger_plant(X_WH)
-    geometry = FingerGeometry.from_plant(geometry_plant)
+    geometry = FingerGeometry.from_plant(make_finger_plant(X_WH))
     tip_H = forward_kinematics(q0, geometry)
     n_H = squeeze_axis(q0)
-    (thumb,) = make_parser(plant).AddModelsFromUrl(THUMB_URL)
-    R_HT = RotationMatrix(np.array([[n_H[0], -n_H[1], 0], [n_H[1], n_H[0], 0], [0, 0, 1.0]]))
-    X_HT = RigidTransform(R_HT, np.append(tip_H + diameter * n_H, 0.0))
-    plant.WeldFrames(plant.GetFrameByName("palm", finger), plant.GetFrameByName("thumb", thumb), X_HT)
+    weld_thumb(plant, finger, tip_H + diameter * n_H, n_H)
     plant.Finalize()
     plant.SetDefaultPositions(finger, q0)
 
@@ -74,20 +70,7 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
     builder.Connect(hold.get_output_port(), saturation.get_input_port())
     builder.Connect(saturation.get_output_port(), plant.get_actuation_input_port(finger))
 
-    tip = plant.GetFrameByName("fingertip", finger)
-    R_WH = X_WH.rotation()
-    spring = builder.AddNamedSystem(
-        "spring_object",
-        SpringContact(
-            stiffness=stiffness,
-            body_index=tip.body().index(),
-            p_BTip=tip.GetFixedPoseInBodyFrame().translation(),
-            p_WContact=X_WH @ np.append(tip_H, 0.0),
-            squeeze_axis_W=R_WH @ np.append(n_H, 0.0),
-        ),
-    )
-    builder.Connect(plant.get_body_poses_output_port(), spring.get_input_port())
-    builder.Connect(spring.GetOutputPort("spatial_force"), plant.get_applied_spatial_force_input_port())
+    spring = add_spring_object(builder, plant, X_WH, tip_H, n_H, stiffness)
 
     builder.ExportInput(hold.get_input_port(), "actuation")
     builder.ExportOutput(plant.get_state_output_port(finger), "state")
@@ -98,6 +81,33 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
     diagram = builder.Build()
     diagram.set_name("simulated_finger")
     return diagram, plant
+
+
+def weld_thumb(plant, finger, p_HPad, n_H):
+    """Welds the frozen thumb to the palm with its pad at ``p_HPad`` (hand frame, m), facing the
+    fingertip along the squeeze axis ``n_H``: the object's far side rests on it."""
+    (thumb,) = make_parser(plant).AddModelsFromUrl(THUMB_URL)
+    R_HT = RotationMatrix(np.array([[n_H[0], -n_H[1], 0], [n_H[1], n_H[0], 0], [0, 0, 1.0]]))
+    X_HT = RigidTransform(R_HT, np.append(p_HPad, 0.0))
+    plant.WeldFrames(plant.GetFrameByName("palm", finger), plant.GetFrameByName("thumb", thumb), X_HT)
+
+
+def add_spring_object(builder, plant, X_WH, tip_H, n_H, stiffness):
+    """Adds the object as a force element on the fingertip, wired to the plant; returns it."""
+    tip = plant.GetFrameByName("fingertip")
+    spring = builder.AddNamedSystem(
+        "spring_object",
+        SpringContact(
+            stiffness=stiffness,
+            body_index=tip.body().index(),
+            p_BTip=tip.GetFixedPoseInBodyFrame().translation(),
+            p_WContact=X_WH @ np.append(tip_H, 0.0),
+            squeeze_axis_W=X_WH.rotation() @ np.append(n_H, 0.0),
+        ),
+    )
+    builder.Connect(plant.get_body_poses_output_port(), spring.get_input_port())
+    builder.Connect(spring.GetOutputPort("spatial_force"), plant.get_applied_spatial_force_input_port())
+    return spring
 
 
 def prime_hold(finger, root_context):

@@ -4,19 +4,19 @@ import json
 import re
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from conftest import CLI
+
 from drake_leap.analysis.offline import estimate, linear_fit
 from drake_leap.runlog import COLUMNS, read_log
 from drake_leap.scenario import Scenario
 from drake_leap.trials import simulate
 
-SCRIPT = Path(sys.executable).parent / "drake-leap"
 
 
 @pytest.fixture(scope="module")
@@ -88,18 +88,18 @@ def test_malformed_logs_are_named(sim_log, tmp_path, mangle, message):
     bad.write_text("\n".join(mangle(lines_of(path))) + "\n")
     with pytest.raises(ValueError, match=re.escape(message)):
         read_log(bad)
-    out = subprocess.run([str(SCRIPT), "estimate", str(bad)], capture_output=True, text=True)
+    out = subprocess.run([*CLI, "estimate", str(bad)], capture_output=True, text=True)
     assert out.returncode == 1 and len(out.stderr.splitlines()) == 1 and "Traceback" not in out.stderr
 
 
 def test_estimate_and_plot_commands(sim_log, tmp_path):
     path, online = sim_log
-    out = subprocess.run([str(SCRIPT), "estimate", str(path), "--json"], capture_output=True, text=True, cwd=tmp_path)
+    out = subprocess.run([*CLI, "estimate", str(path), "--json"], capture_output=True, text=True, cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     result = json.loads(out.stdout)
     assert result["estimated_stiffness_n_per_mm"] == pytest.approx(online["estimated_stiffness_n_per_mm"], rel=1e-9)
     assert {"offline_fit_n_per_mm", "true_stiffness_n_per_mm", "settle_deformation_mm"} <= result.keys()
-    out = subprocess.run([str(SCRIPT), "plot", str(path), "-o", "run.png"], capture_output=True, text=True, cwd=tmp_path)
+    out = subprocess.run([*CLI, "plot", str(path), "-o", "run.png"], capture_output=True, text=True, cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     png = (tmp_path / "run.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
@@ -107,7 +107,7 @@ def test_estimate_and_plot_commands(sim_log, tmp_path):
 
 def test_ctrl_c_keeps_the_log(tmp_path):
     """A long run interrupted by SIGINT exits 130 and leaves a valid log of what it recorded."""
-    proc = subprocess.Popen([str(SCRIPT), "simulate", "--object", "mango", "--duration", "1000", "--log", "run.csv"],
+    proc = subprocess.Popen([*CLI, "simulate", "--object", "mango", "--duration", "1000", "--log", "run.csv"],
                             cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
     while not (tmp_path / "run.csv").exists():  # the log starts with the run

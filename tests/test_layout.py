@@ -1,0 +1,100 @@
+"""The layout of docs/architecture.md holds: imports only point down, modules stay readable, and the
+source tree runs as it is (from a checkout, not installed) as well as installed."""
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import CLI, PACKAGE_ROOT
+
+PACKAGE = PACKAGE_ROOT / "drake_leap"
+
+# What each layer may import of drake_leap (besides itself). The top modules sit in one layer above
+# systems and hardware; emulator and analysis above them; cli and bench on top.
+TOP = {"scenario", "station", "trials", "runlog", "visualization"}
+ALLOWED = {
+    "systems": set(),
+    "hardware": set(),
+    "top": {"systems", "hardware"} | TOP,
+    "emulator": {"systems", "hardware"} | TOP,
+    "analysis": {"systems", "hardware"} | TOP,
+    "cli": {"systems", "hardware", "emulator", "analysis", "bench"} | TOP,
+}
+LIMITS = {"module": 400, "class": 200, "function": 60}
+
+
+def layer(module):
+    """'systems', 'hardware', 'emulator', 'analysis', 'cli' (cli, bench, __main__) or 'top'."""
+    parts = module.split(".")[1:]
+    if parts[0] in ("systems", "hardware", "emulator", "analysis"):
+        return parts[0]
+    return "cli" if parts[0] in ("cli", "bench", "__main__") else "top"
+
+
+def modules():
+    for path in sorted(PACKAGE.rglob("*.py")):
+        name = ".".join(("drake_leap", *path.relative_to(PACKAGE).with_suffix("").parts)).removesuffix(".__init__")
+        yield name, path, ast.parse(path.read_text())
+
+
+def imported(tree):
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module:
+            yield node.module
+        elif isinstance(node, ast.Import):
+            yield from (a.name for a in node.names)
+
+
+def test_imports_only_point_down():
+    wrong = []
+    for name, _, tree in modules():
+        if name == "drake_leap":
+            continue
+        own = layer(name)
+        for target in imported(tree):
+            if not target.startswith("drake_leap.") or target.startswith("drake_leap.models"):
+                continue
+            other = target.split(".")[1]
+            if layer(target) != own and other not in ALLOWED[own] and layer(target) not in ALLOWED[own]:
+                wrong.append(f"{name} imports {target}")
+    assert not wrong, wrong
+
+
+def test_modules_classes_and_functions_stay_readable():
+    too_long = []
+    for name, path, tree in modules():
+        lines = len(path.read_text().splitlines())
+        if lines > LIMITS["module"]:
+            too_long.append(f"module {name}: {lines} lines")
+        for node in ast.walk(tree):
+            kind = {ast.ClassDef: "class", ast.FunctionDef: "function"}.get(type(node))
+            if kind and node.end_lineno - node.lineno + 1 > LIMITS[kind]:
+                too_long.append(f"{kind} {name}.{node.name}: {node.end_lineno - node.lineno + 1} lines")
+    assert not too_long, too_long
+
+
+def test_the_project_stands_alone():
+    """No file points to design notes outside the repository."""
+    root = PACKAGE_ROOT
+    files = [*PACKAGE.rglob("*.py"), *(root / "tests").rglob("*.py"), *(root / "notebooks").glob("*.ipynb"),
+             *(root / "docs").glob("*.md"), root / "README.md"]
+    markers = ("DESIGN" + ".md", "../" + "shared")
+    pointing = [str(f) for f in files if f.exists() and any(m in f.read_text() for m in markers)]
+    assert not pointing, pointing
+
+
+@pytest.mark.skipif(not (PACKAGE_ROOT / "pyproject.toml").exists(), reason="the package is installed, not a checkout")
+def test_the_source_tree_runs_as_it_is(tmp_path):
+    """From the repository root, without installing: the models come from the repository's models/."""
+    out = subprocess.run([sys.executable, "-c", "from drake_leap.systems.finger_model import models_folder; print(models_folder())"],
+                         cwd=PACKAGE_ROOT, capture_output=True, text=True, check=True)
+    assert Path(out.stdout.strip()) == PACKAGE_ROOT / "models"
+
+
+def test_the_command_finds_its_models_from_any_folder(tmp_path):
+    out = subprocess.run([*CLI, "simulate", "--object", "lemon", "--duration", "0.5", "--hold", "0", "--json"],
+                         cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
