@@ -105,3 +105,39 @@ def hardware_loop(seconds=2.0, rate_hz=200.0, scenario=None):
     bus_time = statistics.median(bus)
     return {"loop_rate_hz": float(1.0 / tick), "tick_us": float(1e6 * tick), "bus_us": float(1e6 * bus_time),
             "compute_us": float(1e6 * (tick - bus_time)), "ticks": int(len(starts) - 1)}
+
+
+def measure_all(repeats):
+    """Everything ``drake-leap bench`` reports, as a JSON-ready dict (medians of ``repeats``)."""
+    import subprocess
+    import sys
+
+    rtf = trial_real_time_factor(repeats)
+    walls = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "drake_leap", "table", "--json"], check=True, stdout=subprocess.DEVNULL)
+        walls.append(time.perf_counter() - start)
+    return {
+        "trial_real_time_factor": rtf["median"],
+        "trial_wall_time_s": rtf["wall_median_s"],
+        "table_wall_time_s": statistics.median(walls),
+        "control_tick_cost_us": control_tick_cost(),
+        "hardware_loop": hardware_loop(seconds=2.0, rate_hz=200.0),
+        "repeats": repeats,
+    }
+
+
+def report_text(result):
+    """``measure_all``'s result as the four lines ``drake-leap bench`` prints."""
+    r, tick, loop = result, result["control_tick_cost_us"], result["hardware_loop"]
+    return "\n".join([
+        f"one 5 s trial (mango): {r['trial_real_time_factor']:.1f}x real time "
+        f"(median wall {r['trial_wall_time_s']:.3f} s of {r['repeats']})",
+        f"whole table, imports included: {r['table_wall_time_s']:.2f} s (median of {r['repeats']})",
+        "per control tick: controller {controller:.0f} us + observer {observer:.0f} us + RLS {estimator:.0f} us "
+        "= {total:.0f} us (medians)".format(**tick),
+        "hardware path against the lock-step emulator (SDK sync read + sync write over a pty), unpaced: "
+        "{loop_rate_hz:.0f} ticks/s; per tick {tick_us:.0f} us = bus {bus_us:.0f} us + project {compute_us:.0f} us "
+        "(medians of {ticks})".format(**loop),
+    ])

@@ -10,91 +10,130 @@ Shorten a run for tests with the scenario's own options (``--duration 0.5 --hold
 
 import argparse
 import json
-import statistics
-import subprocess
+import os
 import sys
 import time
+from pathlib import Path
 
 # The package (and pydrake) is imported inside main(), so that even a Ctrl-C during start-up ends in
 # one line rather than a traceback.
 
+MAX_REPEATS = 1000
+IMAGE_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg", ".tif", ".tiff", ".webp", ".eps", ".ps", ".svgz", ".pgf")
+
 
 class _Parser(argparse.ArgumentParser):
-    """Bad arguments end in one line on stderr and exit status 2, not a usage dump."""
+    """Bad arguments end in one line on stderr and exit status 2, not a usage dump; options are never
+    abbreviated (``--dep 3`` is not ``--depth 3``)."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
 
     def error(self, message):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def _add_scenario_options(parser, with_object=True):
+def _repeats(text):
+    """argparse type: a whole number of repeats, 1 to MAX_REPEATS."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, got '{text}'") from None
+    if not 1 <= value <= MAX_REPEATS:
+        raise argparse.ArgumentTypeError(f"must be from 1 to {MAX_REPEATS}, got {value}")
+    return value
+
+
+def _add_object_options(parser):
     from drake_leap.systems.spring_object import OBJECTS
 
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--object", help=f"Table I object: {', '.join(OBJECTS)}")
+    group.add_argument("--stiffness", type=float, help="a custom object's stiffness, N/mm")
+    parser.add_argument("--diameter", type=float, help="a custom object's diameter, mm (default 50)")
+
+
+def _add_scenario_options(parser, defaults, with_object=True):
+    """The scenario's options, their help showing this command's defaults."""
     if with_object:
-        group = parser.add_mutually_exclusive_group()
-        group.add_argument("--object", help=f"Table I object: {', '.join(OBJECTS)} (default mango)")
-        group.add_argument("--stiffness", type=float, help="a custom object's stiffness, N/mm")
-        parser.add_argument("--diameter", type=float, help="a custom object's diameter, mm (default 50)")
+        _add_object_options(parser)
+    d = defaults
     parser.add_argument("--scenario", help="scenario YAML (keys of drake_leap.scenario.Scenario); options override it")
-    parser.add_argument("--depth", type=float, help="commanded deformation, mm (default 5)")
-    parser.add_argument("--duration", type=float, help="time of the cubic press, s (default 4)")
-    parser.add_argument("--hold", type=float, help="hold after the press, s (default 1)")
-    parser.add_argument("--forgetting", type=float, help="RLS forgetting factor in (0, 1] (default 0.5)")
-    parser.add_argument("--rate", type=float, help="control and estimation rate, Hz (default 50)")
-    parser.add_argument("--observer-gain", type=float, help="momentum observer gain K_O, 1/s (default half the rate: 25 at 50 Hz)")
-    parser.add_argument("--kp", type=float, help="controller position gain, 1/s^2 (default 900)")
-    parser.add_argument("--kd", type=float, help="controller velocity gain, 1/s (default 60)")
+    parser.add_argument("--depth", type=float, help=f"commanded deformation, mm (default {d.depth_mm:g})")
+    parser.add_argument("--duration", type=float, help=f"time of the cubic press, s (default {d.duration_s:g})")
+    parser.add_argument("--hold", type=float, help=f"hold after the press, s (default {d.hold_s:g})")
+    parser.add_argument("--forgetting", type=float, help=f"RLS forgetting factor in (0, 1] (default {d.forgetting:g})")
+    parser.add_argument("--rate", type=float, help=f"control and estimation rate, Hz (default {d.rate_hz:g})")
+    parser.add_argument("--observer-gain", type=float,
+                        help=f"momentum observer gain K_O, 1/s, at most the rate (default half the rate: {d.observer_gain_per_s:g} at {d.rate_hz:g} Hz)")
+    parser.add_argument("--kp", type=float, help=f"controller position gain, 1/s^2 (default {d.kp:g})")
+    parser.add_argument("--kd", type=float, help=f"controller velocity gain, 1/s (default {d.kd:g})")
     parser.add_argument("--no-compensation", action="store_true", help="do not feed the observed torque back (eq. 9)")
+
+
+def _check_output(path, option, suffixes=None):
+    """Refuses, before any work, an output file that could not be written: an empty name, a folder, a
+    missing or read-only folder, or (with ``suffixes``) a name without one of them."""
+    if path is None:
+        return
+    if not path.strip():
+        raise ValueError(f"{option}: the file name is empty")
+    target = Path(path)
+    if target.is_dir():
+        raise ValueError(f"{option} {path}: is a folder; give a file name")
+    folder = target.parent
+    if not folder.is_dir():
+        raise ValueError(f"{option} {path}: there is no folder {folder}")
+    if not os.access(folder, os.W_OK):
+        raise ValueError(f"{option} {path}: the folder {folder} is not writable")
+    if suffixes and target.suffix.lower() not in suffixes:
+        raise ValueError(f"{option} {path}: give a file name ending in {', '.join(suffixes[:3])}, ... (the image format)")
 
 
 def _scenario(args, object_name=None, hardware=False):
     from drake_leap.scenario import Scenario, hardware_scenario, load_scenario
 
     defaults = hardware_scenario() if hardware else Scenario()
-    scenario = load_scenario(args.scenario, defaults) if getattr(args, "scenario", None) else defaults
+    scenario = load_scenario(args.scenario, defaults) if getattr(args, "scenario", None) is not None else defaults
+    option = {name: getattr(args, name, None) for name in (
+        "depth", "duration", "hold", "forgetting", "rate", "observer_gain", "kp", "kd", "stiffness", "object", "diameter")}
     options = {
-        "depth_mm": args.depth, "duration_s": args.duration, "hold_s": args.hold, "forgetting": args.forgetting,
-        "rate_hz": args.rate, "observer_gain": args.observer_gain, "kp": args.kp, "kd": args.kd,
+        "depth_mm": option["depth"], "duration_s": option["duration"], "hold_s": option["hold"],
+        "forgetting": option["forgetting"], "rate_hz": option["rate"], "observer_gain": option["observer_gain"],
+        "kp": option["kp"], "kd": option["kd"], "diameter_mm": option["diameter"],
     }
     if object_name is not None:
         options["object"], scenario.stiffness_n_per_mm, scenario.diameter_mm = object_name, None, None
-    elif getattr(args, "stiffness", None) is not None:
-        options["stiffness_n_per_mm"] = args.stiffness
-    elif getattr(args, "object", None) is not None:
-        options["object"], scenario.stiffness_n_per_mm = args.object, None
-    if getattr(args, "diameter", None) is not None:
-        options["diameter_mm"] = args.diameter
+    elif option["stiffness"] is not None:
+        # A custom object is no Table I object: the log's scenario must not name one.
+        options["stiffness_n_per_mm"], scenario.object = option["stiffness"], None
+    elif option["object"] is not None:
+        options["object"], scenario.stiffness_n_per_mm = option["object"], None
     for key, value in options.items():
         if value is not None:
             setattr(scenario, key, value)
-    if args.no_compensation:
+    if getattr(args, "no_compensation", False):
         scenario.compensation = False
     scenario.validate(require_object=not hardware)
     return scenario
 
 
-def _fmt(value, spec):
-    from drake_leap.analysis.experiments import fmt
+def _report(result, as_json, wall=True):
+    """Prints a trial's result; exit status 1 if there is no estimate (nothing to trust)."""
+    from drake_leap.analysis.experiments import summary_line
 
-    return fmt(value, spec)
-
-
-def _summary_line(r, wall=True):
-    """One line: the estimate, against the truth where it is known."""
-    parts = [f"K = {r['estimated_stiffness_n_per_mm']:.5f} N/mm"]
-    if r["true_stiffness_n_per_mm"] is not None:
-        parts[0] += f" (true {r['true_stiffness_n_per_mm']:g}, error {r['error_percent']:+.3f} %)"
-        parts.append(f"settled within 2 % {_fmt(r['settle_time_s'], '.2f')} s after contact, at "
-                     f"{_fmt(r['settle_deformation_mm'], '.2f')} mm" if r["settle_time_s"] is not None
-                     else "never settled within 2 %")
-    parts.append(f"max deformation {r['max_deformation_mm']:.2f} mm")
-    if wall:
-        parts.append(f"{r['wall_time_s']:.2f} s wall")
-    return f"{r['object'] or 'unknown object'}: " + "; ".join(parts)
+    print(json.dumps(result) if as_json else summary_line(result, wall), flush=True)
+    if result["estimated_stiffness_n_per_mm"] is None:
+        return _fail(1, "error: no stiffness estimate: the deformation never reached the estimator's 0.05 mm")
+    return 0
 
 
 def cmd_simulate(args):
     from drake_leap.trials import simulate
 
+    _check_output(args.log, "--log")
+    _check_output(args.html, "--html", (".html",))
     scenario = _scenario(args)
     meshcat = None
     if args.meshcat or args.html:
@@ -104,28 +143,30 @@ def cmd_simulate(args):
         if args.meshcat:
             print(f"Meshcat: {meshcat.web_url()}", file=sys.stderr, flush=True)
     result, _, _ = simulate(scenario, log_path=args.log, meshcat=meshcat, html_path=args.html, realtime=args.meshcat)
-    print(json.dumps(result) if args.json else _summary_line(result), flush=True)
+    status = _report(result, args.json)
     if args.html:
         print(f"replay saved to {args.html}", file=sys.stderr)
     if args.meshcat and sys.stdin.isatty():
         input(f"the replay stays at {meshcat.web_url()}; press Enter to quit ")
+    return status
 
 
 def _hardware_config(args):
     from drake_leap.hardware import HardwareConfig, load_hardware_config
 
-    config = load_hardware_config(args.config) if args.config else HardwareConfig()
-    if getattr(args, "port", None):
-        config.port = args.port
+    config = load_hardware_config(args.config) if args.config is not None else HardwareConfig()
+    port = getattr(args, "port", None)
+    if port is not None:
+        if not port.strip():
+            raise ValueError("--port: the port name is empty")
+        config.port = port
     config.validate()
     return config
 
 
 def cmd_emulate(args):
-    import time as _time
-
-    from drake_leap.emulator.hand import FingerPhysics
     from drake_leap.emulator import MotorChainEmulator
+    from drake_leap.emulator.hand import FingerPhysics
 
     config = _hardware_config(args)
     scenario = _scenario(args)
@@ -139,16 +180,17 @@ def cmd_emulate(args):
               f"{'lock-step' if args.lockstep else 'real time'}, {scenario.rate_hz:g} Hz (run at the same --rate); "
               "Ctrl-C to stop", file=sys.stderr, flush=True)
         while True:
-            _time.sleep(3600)
+            time.sleep(3600)
 
 
 def cmd_run(args):
     from drake_leap.trials import run_on_hand
 
+    _check_output(args.log, "--log")
     config = _hardware_config(args)
     scenario = _scenario(args, hardware=True)
     result, _, _ = run_on_hand(scenario, config, log_path=args.log, realtime=not args.no_realtime)
-    print(json.dumps(result) if args.json else _summary_line(result), flush=True)
+    return _report(result, args.json)
 
 
 def cmd_table(args):
@@ -162,79 +204,72 @@ def cmd_table(args):
 
 
 def cmd_estimate(args):
-    from drake_leap.analysis.offline import estimate
     from drake_leap.runlog import read_log
 
-    result, _ = estimate(read_log(args.log), forgetting=args.forgetting, observer_gain=args.observer_gain)
-    if args.json:
-        print(json.dumps(result))
-        return
-    print(_summary_line(result, wall=False))
-    fit = result["offline_fit_n_per_mm"]
-    print(f"offline linear fit of observed force on deformation: {_fmt(fit, '.5f')} N/mm "
-          f"(intercept {_fmt(result['offline_fit_intercept_n'], '+.4f')} N)"
-          + ("" if result["true_force_fit_n_per_mm"] is None else f"; of the true force: {result['true_force_fit_n_per_mm']:.5f} N/mm"))
-    print(f"online estimate in the log: {result['logged_estimate_n_per_mm']:.5f} N/mm "
-          f"(largest relative difference from this replay {result['max_relative_difference_from_logged']:.1e})")
+    log = read_log(args.log)  # first, and before pydrake is imported: a wrong file is refused at once
+    from drake_leap.analysis.offline import estimate
+
+    result, _ = estimate(log, forgetting=args.forgetting, observer_gain=args.observer_gain)
+    if args.json or result["estimated_stiffness_n_per_mm"] is None:
+        return _report(result, args.json, wall=False)
+    from drake_leap.analysis.experiments import estimate_text
+
+    print(estimate_text(result))
+    return 0
 
 
 def cmd_plot(args):
-    from drake_leap.analysis.plots import plot_run
     from drake_leap.runlog import read_log
 
-    plot_run(read_log(args.log)).savefig(args.output, dpi=120)
+    _check_output(args.output, "-o", IMAGE_SUFFIXES)
+    log = read_log(args.log)
+    import matplotlib
+
+    matplotlib.use("Agg")  # a file, never a window
+    from drake_leap.analysis.plots import plot_run
+
+    plot_run(log).savefig(args.output, dpi=120)
     print(f"wrote {args.output}")
 
 
 def cmd_bench(args):
-    from drake_leap.bench import control_tick_cost, hardware_loop, trial_real_time_factor
+    from drake_leap.bench import measure_all, report_text
 
-    repeats = args.repeats
-    rtf = trial_real_time_factor(repeats)
-    walls = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "drake_leap", "table", "--json"], check=True, stdout=subprocess.DEVNULL)
-        walls.append(time.perf_counter() - start)
-    tick = control_tick_cost()
-    loop = hardware_loop(seconds=2.0, rate_hz=200.0)
-    result = {
-        "trial_real_time_factor": rtf["median"],
-        "trial_wall_time_s": rtf["wall_median_s"],
-        "table_wall_time_s": statistics.median(walls),
-        "control_tick_cost_us": tick,
-        "hardware_loop": loop,
-        "repeats": repeats,
-    }
-    if args.json:
-        print(json.dumps(result))
-        return
-    print(f"one 5 s trial (mango): {rtf['median']:.1f}x real time (median wall {rtf['wall_median_s']:.3f} s of {repeats})")
-    print(f"whole table, imports included: {statistics.median(walls):.2f} s (median of {repeats})")
-    print("per control tick: controller {controller:.0f} us + observer {observer:.0f} us + RLS {estimator:.0f} us "
-          "= {total:.0f} us (medians)".format(**tick))
-    print("hardware path against the lock-step emulator (SDK sync read + sync write over a pty), unpaced: "
-          "{loop_rate_hz:.0f} ticks/s; per tick {tick_us:.0f} us = bus {bus_us:.0f} us + project {compute_us:.0f} us "
-          "(medians of {ticks})".format(**loop))
+    result = measure_all(args.repeats)
+    print(json.dumps(result) if args.json else report_text(result))
+
+
+def _version():
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return f"drake-leap {version('drake_leap')} (drake {version('drake')}, Python {sys.version.split()[0]})"
+    except PackageNotFoundError:
+        return "drake-leap (not installed)"
 
 
 def _make_parser():
+    from drake_leap.scenario import Scenario, hardware_scenario
+
     parser = _Parser(prog="drake-leap", description="Sensorless stiffness perception on a LEAP finger (Drake).")
+    parser.add_argument("--version", action="version", version=_version())
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     p = sub.add_parser("simulate", help="one simulated squeeze and estimate")
-    _add_scenario_options(p)
+    _add_scenario_options(p, Scenario())
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--log", help="write the time series to this CSV file")
     p.add_argument("--meshcat", action="store_true", help="show the run live in Meshcat (localhost), in real time")
     p.add_argument("--html", help="save a self-contained Meshcat replay of the run to this HTML file")
     p.set_defaults(func=cmd_simulate)
     p = sub.add_parser("emulate", help="an emulated hand (XL330 chain on a pseudo-terminal) holding an object")
-    _add_scenario_options(p)
+    _add_object_options(p)
+    p.add_argument("--scenario", help="scenario YAML: the object, contact pose, hand orientation, plant step")
+    p.add_argument("--rate", type=float, help=f"the emulated hand's tick rate, Hz: give run the same (default {Scenario().rate_hz:g})")
     p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig): IDs, signs, limits")
     p.add_argument("--lockstep", action="store_true", help="advance one control tick per goal-current write (deterministic)")
     p.set_defaults(func=cmd_emulate)
     p = sub.add_parser("run", help="the squeeze and estimate on a LEAP hand through Dynamixel motors")
-    _add_scenario_options(p)
+    _add_scenario_options(p, hardware_scenario())
     p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig)")
     p.add_argument("--port", help="serial port of the Dynamixel bus (overrides the config's)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -242,7 +277,7 @@ def _make_parser():
     p.add_argument("--no-realtime", action="store_true", help="do not pace at wall-clock speed (lock-step emulator only)")
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("table", help="all six objects of the paper, beside its Table II simulation column")
-    _add_scenario_options(p, with_object=False)
+    _add_scenario_options(p, Scenario(), with_object=False)
     p.add_argument("--json", action="store_true", help="print a JSON list")
     p.set_defaults(func=cmd_table)
     p = sub.add_parser("estimate", help="re-run the observer and RLS offline on a run log")
@@ -257,7 +292,7 @@ def _make_parser():
     p.set_defaults(func=cmd_plot)
     p = sub.add_parser("bench", help="real-time factor, table wall time, cost per control tick")
     p.add_argument("--json", action="store_true")
-    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--repeats", type=_repeats, default=5, help=f"trials and tables to time, 1 to {MAX_REPEATS} (default 5)")
     p.set_defaults(func=cmd_bench)
     return parser
 
@@ -268,15 +303,39 @@ def _fail(status, message):
 
 
 def main(argv=None):
+    """The command; returns its exit status. Every failure is one line on stderr, never a traceback."""
     try:
         args = _make_parser().parse_args(argv)
-        args.func(args)
+        status = args.func(args) or 0
+        sys.stdout.flush()
+        return status
+    except SystemExit as e:  # argparse: --help, --version, bad arguments (already said in one line)
+        return e.code if isinstance(e.code, int) else 1
+    except BrokenPipeError:
+        # The reader went away (``| head``): say nothing more and exit as a tool killed by SIGPIPE.
+        _silence_stdout()
+        return 141
     except (ValueError, RuntimeError, OSError) as e:
-        # RuntimeError: Drake's own failures (a solver that did not converge, a bad YAML key).
-        return _fail(1, f"error: {str(e).splitlines()[0] if str(e) else type(e).__name__}")
+        # ValueError: our checks of the input. RuntimeError: Drake's own failures. OSError: files, ports.
+        return _fail(1, f"error: {_first_line(e)}")
     except KeyboardInterrupt:
         return _fail(130, "interrupted")
-    return 0
+    except Exception as e:  # the net under every specific message: still one line, never a traceback
+        return _fail(1, f"error: unexpected {type(e).__name__}: {_first_line(e)} (a bug; please report it)")
+
+
+def _first_line(error):
+    text = str(error).strip()
+    return text.splitlines()[0] if text else type(error).__name__
+
+
+def _silence_stdout():
+    """Points stdout at /dev/null, so that Python's flush at exit does not fail on the closed pipe."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):
+        pass
 
 
 if __name__ == "__main__":

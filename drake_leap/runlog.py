@@ -66,42 +66,87 @@ def append_rows(path, rows):
 
 
 
+MAX_ROWS = 50_001  # one row per control tick and the first: scenario.MAX_TICKS + 1
+MAX_LINE_BYTES = 1 << 16
+TRUTH_COLUMNS = ("true_force_n", "true_deformation_m")  # nan on hardware; every other value is finite
+
+
 def read_log(path) -> RunLog:
-    """Reads a run log, checking it whole.
+    """Reads a run log, checking it as it streams: the header first (so that a binary or endless file
+    is refused at once), then each row.
 
     Raises:
-        ValueError: naming the file, the line and the problem, for a missing, malformed or truncated log.
+        ValueError: naming the file, the line and the problem, for a missing, malformed, truncated
+            or non-finite log, or one of more rows than a trial has.
     """
     try:
-        with open(path) as f:
-            lines = f.read().splitlines()
+        with open(path, "rb") as f:
+            scenario, rows = _read_header(f, path), []
+            for number, line in _lines(f, path, first=4):
+                if len(rows) == MAX_ROWS:
+                    raise ValueError(f"log {path}: more than {MAX_ROWS:,} rows, longer than any trial")
+                rows.append(_row(line, path, number))
     except OSError as e:
         raise ValueError(f"log {path}: {e.strerror}") from None
-    if not lines or lines[0] != HEADER:
-        raise ValueError(f"log {path}: not a drake_leap run log (no '{HEADER}' header)")
-    if len(lines) < 3 or not lines[1].startswith("# scenario: "):
-        raise ValueError(f"log {path}: truncated in its header")
-    try:
-        scenario = json.loads(lines[1][len("# scenario: "):])
-    except json.JSONDecodeError as e:
-        raise ValueError(f"log {path}, line 2: unreadable scenario ({e.msg})") from None
-    if lines[2].split(",") != COLUMNS:
-        raise ValueError(f"log {path}, line 3: columns are not those of a drake_leap run log")
-    rows = []
-    for number, line in enumerate(lines[3:], start=4):
-        fields = line.split(",")
-        if len(fields) != len(COLUMNS):
-            raise ValueError(f"log {path}, line {number}: {len(fields)} of {len(COLUMNS)} values (truncated?)")
-        try:
-            rows.append([float(x) for x in fields])
-        except ValueError:
-            raise ValueError(f"log {path}, line {number}: a value is not a number") from None
     if not rows:
         raise ValueError(f"log {path}: no samples")
     data = np.array(rows)
+    _check_finite(data, path)
     if np.any(np.diff(data[:, 0]) <= 0):
         raise ValueError(f"log {path}: times do not increase")
     return RunLog(str(path), scenario, {name: data[:, i] for i, name in enumerate(COLUMNS)})
+
+
+def _lines(f, path, first):
+    """(line number, text) of the binary file ``f`` from its current line on, each checked for length
+    and UTF-8."""
+    for number, raw in enumerate(iter(lambda: f.readline(MAX_LINE_BYTES + 1), b""), start=first):
+        if len(raw) > MAX_LINE_BYTES:
+            raise ValueError(f"log {path}, line {number}: longer than {MAX_LINE_BYTES // 1024} KB (not a run log?)")
+        try:
+            yield number, raw.decode("utf-8").rstrip("\r\n")
+        except UnicodeDecodeError:
+            raise ValueError(f"log {path}, line {number}: not text (not a run log?)") from None
+
+
+def _read_header(f, path):
+    """Checks the three header lines; returns the scenario (a dict)."""
+    if f.readline(len(HEADER) + 2).rstrip(b"\r\n") != HEADER.encode():
+        raise ValueError(f"log {path}: not a drake_leap run log (no '{HEADER}' header)")
+    header = [line for _, line in zip(range(2), _lines(f, path, first=2))]
+    if len(header) < 2 or not header[0][1].startswith("# scenario: "):
+        raise ValueError(f"log {path}: truncated in its header")
+    try:
+        scenario = json.loads(header[0][1][len("# scenario: "):])
+    except json.JSONDecodeError as e:
+        raise ValueError(f"log {path}, line 2: unreadable scenario ({e.msg})") from None
+    if not isinstance(scenario, dict):
+        kind = {list: "an array", str: "a string", bool: "true or false"}.get(type(scenario), "a number or null")
+        raise ValueError(f"log {path}, line 2: the scenario is {kind}, not a JSON object")
+    if header[1][1].split(",") != COLUMNS:
+        raise ValueError(f"log {path}, line 3: columns are not those of a drake_leap run log")
+    return scenario
+
+
+def _row(line, path, number):
+    fields = line.split(",")
+    if len(fields) != len(COLUMNS):
+        raise ValueError(f"log {path}, line {number}: {len(fields)} of {len(COLUMNS)} values (truncated?)")
+    try:
+        return [float(x) for x in fields]
+    except ValueError:
+        raise ValueError(f"log {path}, line {number}: a value is not a number") from None
+
+
+def _check_finite(data, path):
+    """Every value finite, except the truth columns' nan (no truth on hardware)."""
+    bad = ~np.isfinite(data)
+    for name in TRUTH_COLUMNS:
+        column = data[:, COLUMNS.index(name)]
+        bad[:, COLUMNS.index(name)] = np.isinf(column)
+    if bad.any():
+        row, column = np.argwhere(bad)[0]
+        raise ValueError(f"log {path}, line {row + 4}: {COLUMNS[column]} is {data[row, column]} (a log's values must be finite)")
 
 
 def as_run_log(logs, squeeze_axis_H, scenario: dict, path="") -> RunLog:

@@ -3,19 +3,39 @@
 sweeps send it to workers."""
 
 import math
-from dataclasses import dataclass, field, replace
+import numbers
+import typing
+from dataclasses import dataclass, field, fields, replace
 from typing import Optional
 
-from pydrake.common.yaml import yaml_load_typed
+import numpy as np
+import yaml
+from pydrake.common.yaml import yaml_load_data, yaml_load_typed
 
-from drake_leap.systems.controller import check_gains
+from drake_leap.systems.controller import check_gains, contact_loop_radius, stable_stiffness_limit
 from drake_leap.systems.estimator import EstimatorSettings, check_forgetting
-from drake_leap.systems.finger_model import FingerGeometry, hand_pose, make_finger_plant, squeeze_axis
+from drake_leap.systems.finger_model import (
+    FingerGeometry, effective_mass, forward_kinematics, hand_pose, inverse_kinematics, make_finger_plant, squeeze_axis,
+)
 from drake_leap.systems.observer import check_observer_gain
 from drake_leap.systems.spring_object import SpringObject, lookup_object
 from drake_leap.systems.trajectory import check_reachable
 
 DEFAULT_DIAMETER_MM = 50.0
+
+# Bounds of a trial, checked by Scenario.validate before anything is built (README, "Limits").
+MAX_TICKS = 50_000  # control ticks in a trial: 1000 s at 50 Hz (a squeeze is 5 s), 100 s at 500 Hz
+MAX_PLANT_STEPS = 500_000  # simulated plant steps: 1000 s at 2 ms; at the ceiling 113 s of wall time, 320 MB
+MIN_PLANT_STEP_S = 1e-5  # 10 µs: a hundred times finer than the finger's fastest mode needs; only costs time
+MIN_DEPTH_MM = 0.5  # ten times the estimator's 0.05 mm gate, above the encoders' ~0.1 mm at the fingertip
+MAX_DIAMETER_MM = 150.0  # the hand is 0.15 m across: nothing larger fits between thumb and index
+# The XL330-M288's stall torque (0.52 N·m) on the three pressing joints holds at most 4.55 N along the
+# squeeze axis at the default contact pose: a force limit above this could never trip.
+MAX_FORCE_LIMIT_N = 4.5
+# From the default contact pose the fingertip reaches 27 mm along the squeeze axis: a deformation
+# limit beyond 30 mm could never trip.
+MAX_DEFORMATION_LIMIT_MM = 30.0
+MAX_SCENARIO_FILE_BYTES = 1 << 20
 
 
 @dataclass
@@ -81,40 +101,34 @@ class Scenario:
             k = self.stiffness_n_per_mm
             if not (isinstance(k, (int, float)) and math.isfinite(k) and k > 0):
                 raise ValueError(f"stiffness must be a positive number of N/mm, got {k}")
-            return SpringObject("custom", float(k), self.diameter_mm or DEFAULT_DIAMETER_MM)
+            return SpringObject("custom", float(k), DEFAULT_DIAMETER_MM if self.diameter_mm is None else self.diameter_mm)
         if self.object is None:
             return None
         obj = lookup_object(self.object)
-        return SpringObject(obj.name, obj.stiffness_n_per_mm, self.diameter_mm or obj.diameter_mm, obj.paper_estimate_n_per_mm)
+        diameter = obj.diameter_mm if self.diameter_mm is None else self.diameter_mm
+        return SpringObject(obj.name, obj.stiffness_n_per_mm, diameter, obj.paper_estimate_n_per_mm)
 
     def validate(self, require_object=True):
-        """Raises ValueError naming the first bad value; returns the target (None if not required and
-        not given)."""
-        def positive(name, value):
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be positive, got {value:g}")
+        """Checks every value before anything is built; raises ValueError naming the first bad one.
 
+        Args:
+            require_object: the finger is simulated (simulation, the emulator): the object must be
+                known, and the plant step and the stability of the finger pressing it are checked.
+
+        Returns:
+            the target (None if not required and not given).
+        """
+        _check_types(self)
         target = self.target()
         if target is None and require_object:
             raise ValueError("give an object or a stiffness")
-        positive("rate", self.rate_hz)
-        positive("duration", self.duration_s)
-        positive("depth", self.depth_mm)
-        positive("plant time step", self.plant_time_step_s)
-        positive("force limit", self.max_force_n)
-        positive("deformation limit", self.deformation_limit_mm)
-        if not (math.isfinite(self.hold_s) and self.hold_s >= 0):
-            raise ValueError(f"hold must be zero or positive, got {self.hold_s:g}")
-        check_forgetting(self.forgetting)
-        check_observer_gain(self.observer_gain_per_s, self.period)
-        check_gains(self.kp, self.kd, self.period)
-        if target is not None:
-            positive("diameter", target.diameter_mm)
-        if target is not None and self.depth_mm >= target.diameter_mm:
-            raise ValueError(f"depth {self.depth_mm:g} mm is not less than the object's diameter {target.diameter_mm:g} mm")
-        if len(self.contact_configuration_rad) != 3:
-            raise ValueError("contact configuration needs 3 joint angles")
-        check_reachable(self.contact_configuration_rad, self.depth_mm * 1e-3, self.geometry())
+        _check_numbers(self, target)
+        _check_work(self, simulated=require_object)
+        plant = make_finger_plant(self.hand_pose())
+        geometry = FingerGeometry.from_plant(plant)
+        check_reachable(self.contact_configuration_rad, self.depth_mm * 1e-3, geometry)
+        if require_object:
+            _check_contact_loop(self, target, plant, geometry)
         return target
 
     def estimator_settings(self):
@@ -139,11 +153,169 @@ def hardware_scenario(**overrides) -> Scenario:
     return replace(Scenario(object=None, depth_mm=8.0, forgetting=0.95), **overrides)
 
 
+def _is_number(value):
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+def _check_types(scenario: Scenario):
+    """Each field holds its declared type (from Python or a log's JSON, nothing has checked it yet)."""
+    for f in fields(scenario):
+        value, kind = getattr(scenario, f.name), f.type
+        if typing.get_origin(kind) is typing.Union:  # Optional[...]
+            if value is None:
+                continue
+            kind = next(k for k in typing.get_args(kind) if k is not type(None))
+        if kind is float:
+            ok, wanted = _is_number(value), "a number"
+        elif kind is bool:
+            ok, wanted = isinstance(value, bool), "true or false"
+        elif kind is str:
+            ok, wanted = isinstance(value, str), "a name"
+        else:  # list[float]
+            ok, wanted = isinstance(value, (list, tuple)) and all(map(_is_number, value)), "a list of numbers"
+        if not ok:
+            raise ValueError(f"{f.name} must be {wanted}, got {_short(value)}")
+
+
+def _short(value, limit=40):
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
+def _check_numbers(s: Scenario, target):
+    """Signs, ranges and the list lengths; the values here are numbers (``_check_types``)."""
+    def positive(name, value, unit=""):
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be positive, got {value:g}{unit}")
+
+    positive("rate", s.rate_hz)
+    positive("duration", s.duration_s)
+    positive("depth", s.depth_mm)
+    positive("plant time step", s.plant_time_step_s)
+    if not (math.isfinite(s.hold_s) and s.hold_s >= 0):
+        raise ValueError(f"hold must be zero or positive, got {s.hold_s:g}")
+    if s.depth_mm < MIN_DEPTH_MM:
+        raise ValueError(f"depth {s.depth_mm:g} mm is below {MIN_DEPTH_MM:g} mm: too little to estimate "
+                         "from (the estimator learns above 0.05 mm)")
+    check_forgetting(s.forgetting)
+    check_observer_gain(s.observer_gain_per_s, s.period)
+    check_gains(s.kp, s.kd, s.period)
+    positive("force limit", s.max_force_n)
+    if s.max_force_n > MAX_FORCE_LIMIT_N:
+        raise ValueError(f"force limit {s.max_force_n:g} N is beyond the {MAX_FORCE_LIMIT_N:g} N the finger's "
+                         "motors can press (it would never trip)")
+    positive("deformation limit", s.deformation_limit_mm)
+    if s.max_deformation_mm is not None and s.max_deformation_mm > MAX_DEFORMATION_LIMIT_MM:
+        raise ValueError(f"deformation limit {s.max_deformation_mm:g} mm is beyond the {MAX_DEFORMATION_LIMIT_MM:g} mm "
+                         "the finger can reach (it would never trip)")
+    if target is not None:
+        positive("diameter", target.diameter_mm, " mm")
+        if target.diameter_mm > MAX_DIAMETER_MM:
+            raise ValueError(f"diameter {target.diameter_mm:g} mm is beyond the {MAX_DIAMETER_MM:g} mm the hand can hold")
+        if s.depth_mm >= target.diameter_mm:
+            raise ValueError(f"depth {s.depth_mm:g} mm is not less than the object's diameter {target.diameter_mm:g} mm")
+    for name, values in (("contact_configuration_rad", s.contact_configuration_rad), ("hand_rpy_deg", s.hand_rpy_deg)):
+        if values is not None and (len(values) != 3 or not all(map(math.isfinite, values))):
+            raise ValueError(f"{name} needs 3 finite numbers, got {_short(list(values))}")
+
+
+def _check_work(s: Scenario, simulated):
+    """The trial's size (ticks, plant steps) is bounded, and the plant steps within a control tick."""
+    ticks = s.end_time * s.rate_hz
+    if s.duration_s < s.period:
+        raise ValueError(f"duration {s.duration_s:g} s is shorter than one control period "
+                         f"({s.period:g} s at {s.rate_hz:g} Hz)")
+    if simulated:
+        h, step = s.period, s.plant_time_step_s
+        if step > h * (1 + 1e-9):
+            raise ValueError(f"the plant step {step * 1e3:g} ms is longer than the control period "
+                             f"{h * 1e3:.3g} ms ({s.rate_hz:g} Hz): at most {1 / step:g} Hz with this step")
+        if step < MIN_PLANT_STEP_S:
+            raise ValueError(f"the plant step {step:g} s is below the {MIN_PLANT_STEP_S:g} s floor")
+        if s.end_time / step > MAX_PLANT_STEPS:
+            raise ValueError(f"the trial is {s.end_time / step:.3g} plant steps ({s.end_time:g} s of "
+                             f"{step * 1e3:g} ms), more than the {MAX_PLANT_STEPS:,} a trial may have")
+    if ticks > MAX_TICKS:
+        raise ValueError(f"the trial is {ticks:.3g} control ticks ({s.end_time:g} s at {s.rate_hz:g} Hz), "
+                         f"more than the {MAX_TICKS:,} a trial may have")
+
+
+def _check_contact_loop(s: Scenario, target, plant, geometry):
+    """Refuses an object too stiff for the simulated finger to press stably at this rate and these
+    gains (it would give a wrong estimate, or none): ``controller.contact_loop_radius``, at the
+    lightest fingertip of the press (its effective mass falls as the finger curls)."""
+    q0 = np.asarray(s.contact_configuration_rad, float)
+    n = squeeze_axis(q0)
+    q_end = inverse_kinematics(forward_kinematics(q0, geometry) + s.depth_mm * 1e-3 * n, np.sum(q0), geometry)
+    mass = min(effective_mass(plant, q, n, geometry) for q in (q0, q_end))
+
+    def loop(rate_hz, observer_gain):
+        return dict(kp=s.kp, kd=s.kd, observer_gain=observer_gain, period=1.0 / rate_hz,
+                    plant_step=s.plant_time_step_s, compensation=s.compensation)
+
+    if contact_loop_radius(target.stiffness, mass, **loop(s.rate_hz, s.observer_gain_per_s)) < 1.0:
+        return
+    limit = stable_stiffness_limit(mass, **loop(s.rate_hz, s.observer_gain_per_s)) * 1e-3
+    fastest = 1.0 / s.plant_time_step_s
+    hint = ""
+    if fastest > s.rate_hz * 1.01:
+        best = stable_stiffness_limit(mass, **loop(fastest, s.observer_gain or 0.5 * fastest)) * 1e-3
+        hint = f"; at {fastest:g} Hz, the most this plant step allows, up to {best:.3g} N/mm"
+    raise ValueError(f"stiffness {target.stiffness_n_per_mm:g} N/mm is rigid for this simulator at {s.rate_hz:g} Hz: "
+                     f"the finger pressing it is unstable above {limit:.3g} N/mm{hint}")
+
+
 def load_scenario(filename, defaults: Scenario = None) -> Scenario:
-    """A scenario from a YAML file (Drake's typed loader; missing keys keep ``defaults``)."""
+    """A scenario from a YAML file (Drake's typed loader; missing keys keep ``defaults``).
+
+    Raises:
+        ValueError: one line naming the file and the problem (missing, not text, not YAML, not a
+            mapping, an unknown key or a value of the wrong type).
+    """
+    text = read_text_file(filename, "scenario file", MAX_SCENARIO_FILE_BYTES)
     try:
-        return yaml_load_typed(schema=Scenario, filename=str(filename), defaults=defaults or Scenario())
-    except OSError as e:
-        raise ValueError(f"scenario file {filename}: {e.strerror}") from None
+        _refuse_tags(text)
+        document = yaml_load_data(text)
+        if not isinstance(document, dict):
+            raise ValueError("empty" if document is None else
+                             f"its top level is a {type(document).__name__}, not a mapping of Scenario keys")
+        defaults = defaults or Scenario()
+        known = {f.name for f in fields(Scenario)}
+        _check_types(replace(defaults, **{k: v for k, v in document.items() if k in known}))  # names the key
+        return yaml_load_typed(schema=Scenario, data=text, defaults=defaults)
+    except yaml.YAMLError as e:
+        raise ValueError(f"scenario file {filename}: not valid YAML: {yaml_problem(e)}") from None
     except (RuntimeError, ValueError, TypeError) as e:
         raise ValueError(f"scenario file {filename}: {str(e).splitlines()[0]}") from None
+
+
+def read_text_file(filename, what, max_bytes):
+    """The text of a small file (UTF-8), or ValueError naming it: missing, too large, or binary."""
+    try:
+        with open(filename, "rb") as f:
+            raw = f.read(max_bytes + 1)
+    except OSError as e:
+        raise ValueError(f"{what} {filename}: {e.strerror}") from None
+    try:
+        if b"\0" in raw:
+            raise UnicodeDecodeError("utf-8", raw, 0, 1, "NUL byte")
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ValueError(f"{what} {filename}: not a text file") from None
+    if len(raw) > max_bytes:
+        raise ValueError(f"{what} {filename}: larger than {max_bytes // 1024} KB")
+    return text
+
+
+def _refuse_tags(text):
+    """YAML tags (``!!python/...``, ``!custom``) are refused by name; nothing is constructed from them."""
+    for token in yaml.scan(text, Loader=yaml.SafeLoader):
+        if isinstance(token, yaml.TagToken):
+            raise ValueError(f"YAML tags are not supported ({''.join(token.value)} at line {token.start_mark.line + 1})")
+
+
+def yaml_problem(error: yaml.YAMLError):
+    """A YAML error in one line: the problem and where (line, column)."""
+    mark = getattr(error, "problem_mark", None)
+    problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+    return problem if mark is None else f"{problem} (line {mark.line + 1}, column {mark.column + 1})"

@@ -11,7 +11,7 @@ from pydrake.systems.framework import EventStatus
 from drake_leap.runlog import append_rows, log_table, start_log
 from drake_leap.scenario import Scenario
 from drake_leap.station import Station, make_diagram, make_simulator
-from drake_leap.systems.estimator import deformation
+from drake_leap.systems.estimator import EstimatorSettings, deformation
 
 SETTLE_TOLERANCE = 0.02
 
@@ -37,7 +37,10 @@ def summarize(station: Station, logs, wall_time):
     """The result of a trial as a JSON-ready dict (stiffness in N/mm, lengths in mm)."""
     target = station.target
     k_true = None if target is None else target.stiffness_n_per_mm
-    k_est = float(logs["stiffness"][-1, 0]) * 1e-3  # the estimate in the log's last row
+    # The estimate in the log's last row; None if the estimator never learnt (covariance still P₀:
+    # the deformation never passed its gate), rather than its initial 0.
+    learnt = logs["covariance"][-1, 0] < EstimatorSettings.initial_covariance
+    k_est = float(logs["stiffness"][-1, 0]) * 1e-3 if learnt else None
     x = logs["deformation"][:, 0]
     t_settle = x_settle = None
     if k_true is not None:
@@ -47,7 +50,7 @@ def summarize(station: Station, logs, wall_time):
         "object": None if target is None else target.name,
         "true_stiffness_n_per_mm": k_true,
         "estimated_stiffness_n_per_mm": k_est,
-        "error_percent": None if k_true is None else 100.0 * (k_est - k_true) / k_true,
+        "error_percent": None if k_true is None or k_est is None else 100.0 * (k_est - k_true) / k_true,
         "max_deformation_mm": float(np.max(x) * 1e3),
         "settle_time_s": t_settle,
         "settle_deformation_mm": None if x_settle is None else x_settle * 1e3,

@@ -6,6 +6,8 @@
     - deformation
 """
 
+import logging
+
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatParams, MeshcatVisualizer, Rgba, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
@@ -18,7 +20,13 @@ def start_meshcat() -> Meshcat:
     """A Meshcat server bound to localhost only (its URL is meshcat.web_url())."""
     params = MeshcatParams()
     params.host = "localhost"
-    return Meshcat(params)
+    drake_log = logging.getLogger("drake")
+    level = drake_log.level
+    drake_log.setLevel(logging.WARNING)  # not Meshcat's "listening" INFO line: the caller says where it is
+    try:
+        return Meshcat(params)
+    finally:
+        drake_log.setLevel(level)
 
 
 class ObjectVisualizer(LeafSystem):

@@ -5,7 +5,7 @@ A log from simulation, the emulator or a real hand serves alike: only the contra
 torque_measured) are read, plus the scenario in the header for the model and the contact configuration.
 """
 
-from dataclasses import fields
+from dataclasses import fields, replace
 
 import numpy as np
 
@@ -21,9 +21,13 @@ def scenario_of(log: RunLog, **overrides) -> Scenario:
     """The log's scenario, with overrides (e.g. forgetting, observer_gain) where not None."""
     known = {f.name for f in fields(Scenario)}
     values = {k: v for k, v in log.scenario.items() if k in known}
-    values.update({k: v for k, v in overrides.items() if v is not None})
-    scenario = Scenario(**values)
-    scenario.validate(require_object=False)  # a hand's log may name no object
+    try:
+        scenario = Scenario(**values)
+        scenario.validate(require_object=False)  # a hand's log may name no object
+    except ValueError as e:
+        raise ValueError(f"log {log.path}, line 2: its scenario: {e}") from None
+    scenario = replace(scenario, **{k: v for k, v in overrides.items() if v is not None})
+    scenario.validate(require_object=False)  # the overrides (options) named as options
     return scenario
 
 
@@ -90,7 +94,8 @@ def estimate(log: RunLog, forgetting=None, observer_gain=None):
     truth = None
     if log.scenario.get("stiffness_n_per_mm") is not None or log.scenario.get("object"):
         truth = scenario.target()
-    k_est = series["stiffness"][-1] * 1e-3
+    learnt = series["covariance"][-1] < scenario.estimator_settings().initial_covariance
+    k_est = float(series["stiffness"][-1] * 1e-3) if learnt else None  # None: nothing learnt (as online)
     x = log["deformation_m"]
     gate = scenario.estimator_settings().min_deformation
     fit_k, fit_b = linear_fit(series["lagged_deformation"], series["observed_force"], gate)
@@ -106,7 +111,8 @@ def estimate(log: RunLog, forgetting=None, observer_gain=None):
         "object": None if truth is None else truth.name,
         "true_stiffness_n_per_mm": None if truth is None else truth.stiffness_n_per_mm,
         "estimated_stiffness_n_per_mm": k_est,
-        "error_percent": None if truth is None else 100.0 * (k_est - truth.stiffness_n_per_mm) / truth.stiffness_n_per_mm,
+        "error_percent": None if truth is None or k_est is None
+        else 100.0 * (k_est - truth.stiffness_n_per_mm) / truth.stiffness_n_per_mm,
         "max_deformation_mm": float(np.max(x) * 1e3),
         "settle_time_s": t_settle,
         "settle_deformation_mm": None if x_settle is None else x_settle * 1e3,

@@ -10,16 +10,41 @@ import subprocess
 import matplotlib.pyplot as plt
 import numpy as np
 
+from drake_leap.analysis.offline import scenario_of
 from drake_leap.runlog import RunLog
-from drake_leap.systems.spring_object import lookup_object
+from drake_leap.systems.estimator import EstimatorSettings
+
+# Axis labels of the parameters a sweep varies (Scenario fields), with their units.
+PARAMETER_LABELS = {
+    "forgetting": "forgetting factor λ",
+    "observer_gain": "observer gain K_O (1/s)",
+    "rate_hz": "control rate (Hz)",
+    "kp": "controller gain kp (1/s²)",
+    "kd": "controller gain kd (1/s)",
+    "depth_mm": "press depth (mm)",
+    "duration_s": "press duration (s)",
+}
 
 
 def _true_stiffness_n_per_mm(log: RunLog):
-    if log.scenario.get("stiffness_n_per_mm") is not None:
-        return log.scenario["stiffness_n_per_mm"]
-    if log.scenario.get("object"):
-        return lookup_object(log.scenario["object"]).stiffness_n_per_mm
-    return None
+    target = scenario_of(log).target()
+    return None if target is None else target.stiffness_n_per_mm
+
+
+def run_title(log: RunLog):
+    """What was pressed: "mango (0.034 N/mm)", "custom object (0.05 N/mm)" or "unknown object"."""
+    target = scenario_of(log).target()
+    if target is None:
+        return "unknown object"
+    name = "custom object" if target.name == "custom" else target.name.replace("_", " ")
+    return f"{name} ({target.stiffness_n_per_mm:g} N/mm)"
+
+
+def estimate_n_per_mm(log: RunLog):
+    """The online estimate, N/mm; nan before its first update (the covariance still at P₀: nothing
+    learnt yet, and 0 there would read as an estimate)."""
+    learnt = log["covariance"] < EstimatorSettings.initial_covariance
+    return np.where(learnt, log["stiffness_n_per_m"] * 1e-3, np.nan)
 
 
 def plot_run(log: RunLog, title=None):
@@ -34,7 +59,7 @@ def plot_run(log: RunLog, title=None):
     if np.all(np.isfinite(log["true_force_n"])):
         ax_f.plot(t, log["true_force_n"], "--", label="true")
     ax_f.set_ylabel("pressing force (N)")
-    ax_k.plot(t, log["stiffness_n_per_m"] * 1e-3, label="RLS estimate")
+    ax_k.plot(t, estimate_n_per_mm(log), label="RLS estimate")
     k_true = _true_stiffness_n_per_mm(log)
     if k_true is not None:
         ax_k.axhline(k_true, color="k", ls=":", label=f"true {k_true:g} N/mm")
@@ -44,7 +69,7 @@ def plot_run(log: RunLog, title=None):
     for ax in (ax_x, ax_f, ax_k):
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize=8)
-    fig.suptitle(title or log.scenario.get("object") or "run")
+    fig.suptitle(title or run_title(log))
     fig.tight_layout()
     return fig
 
@@ -63,7 +88,7 @@ def plot_force_deformation(log: RunLog, fit=None, title=None):
     ax.set_ylabel("force (N)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title(title or log.scenario.get("object") or "run")
+    ax.set_title(title or run_title(log))
     fig.tight_layout()
     return fig
 
@@ -73,7 +98,7 @@ def plot_objects(logs: dict):
     fig, (ax_x, ax_k) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
     for name, log in logs.items():
         line, = ax_x.plot(log["time_s"], log["deformation_m"] * 1e3, label=name)
-        ax_k.plot(log["time_s"], log["stiffness_n_per_m"] * 1e-3, color=line.get_color())
+        ax_k.plot(log["time_s"], estimate_n_per_mm(log), color=line.get_color())
         k_true = _true_stiffness_n_per_mm(log)
         if k_true is not None:
             ax_k.axhline(k_true, color=line.get_color(), ls=":", lw=0.8)
@@ -88,22 +113,46 @@ def plot_objects(logs: dict):
     return fig
 
 
-def plot_sweep(rows, parameter, title=None):
-    """Final error and settle deformation against one scenario parameter (rows from ``experiments.sweep``)."""
-    fig, (ax_e, ax_s) = plt.subplots(1, 2, figsize=(9, 3.5))
+def plot_sweep(rows, parameter, title=None, settle=True):
+    """Final error and (with ``settle``) the deformation at which the estimate settled within 2 %,
+    against one scenario parameter (rows from ``experiments.sweep``), per object."""
+    label = PARAMETER_LABELS.get(parameter, parameter)
+    fig, axes = plt.subplots(1, 2 if settle else 1, figsize=(9, 3.5) if settle else (5, 3.5), squeeze=False)
+    ax_e = axes[0, 0]
     for name in dict.fromkeys(r["object"] for r in rows):
         mine = [r for r in rows if r["object"] == name]
         values = [r[parameter] for r in mine]
-        ax_e.plot(values, [abs(r["error_percent"]) for r in mine], "o-", label=name)
-        ax_s.plot(values, [np.nan if r["settle_deformation_mm"] is None else r["settle_deformation_mm"] for r in mine], "o-")
+        ax_e.plot(values, [abs(r["error_percent"]) for r in mine], "o-", label=name.replace("_", " "))
+        if settle:
+            axes[0, 1].plot(values, [np.nan if r["settle_deformation_mm"] is None else r["settle_deformation_mm"]
+                                     for r in mine], "o-")
     ax_e.set_yscale("log")
     ax_e.set_ylabel("|final error| (%)")
-    ax_s.set_ylabel("settle deformation (mm)")
-    for ax in (ax_e, ax_s):
-        ax.set_xlabel(parameter)
+    if settle:
+        axes[0, 1].set_ylabel("deformation when settled within 2 % (mm)")
+    for ax in axes[0]:
+        ax.set_xlabel(label)
         ax.grid(True, alpha=0.3)
     ax_e.legend(fontsize=8)
-    fig.suptitle(title or parameter)
+    fig.suptitle(title or f"sensitivity to the {label}")
+    fig.tight_layout()
+    return fig
+
+
+def plot_convergence(logs: dict, parameter, title=None):
+    """|error| of the online estimate over time, one curve per value of ``parameter`` (``logs``:
+    {value: RunLog} of one object, e.g. ``experiments.sweep(..., with_logs=True)[1][name]``)."""
+    label = PARAMETER_LABELS.get(parameter, parameter)
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    for value, log in logs.items():
+        k_true = _true_stiffness_n_per_mm(log)
+        ax.plot(log["time_s"], 100 * np.abs(estimate_n_per_mm(log) - k_true) / k_true, label=f"{value:g}")
+    ax.set_yscale("log")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("|estimate error| (%)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(title=label, fontsize=8)
+    ax.set_title(title or f"{run_title(next(iter(logs.values())))}: convergence against the {label}")
     fig.tight_layout()
     return fig
 

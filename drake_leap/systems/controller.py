@@ -34,6 +34,55 @@ def check_gains(kp, kd, period):
                          f"(need kd < {2 / h:g} and kp < 2·kd/h = {2 * kd / h:g})")
 
 
+def contact_loop_radius(stiffness, mass, *, kp, kd, observer_gain, period, plant_step, compensation=True):
+    """Spectral radius of the sampled loop of the finger pressing a spring (below 1: stable).
+
+    Linearised along the squeeze axis, the loop is one degree of freedom (exactly so: the spring adds a
+    rank-one term whose eigenvalue is K/m, m the fingertip's effective mass): m ẍ = u − K x, stepped
+    as the discrete plant steps (semi-implicit Euler at ``plant_step``, the spring force taken at the
+    step's start). Each tick the controller commands u_k = m(−kp x_k − kd v_k) − c r_{k−1} (the
+    observer's estimate of the tick before; c = 1 with compensation), which reaches the plant one plant
+    step late; the observer updates r_k = (1 − K_O h) r_{k−1} + K_O (m v_k − m v_{k−1} − h u_{k−1}).
+    Checked against full simulations: unstable above 0.22 N/mm at 50 Hz, 0.42 at 100 Hz, 1.5 at
+    500 Hz (default gains), as simulated (0.2 / 0.4 / 1.5 N/mm good, 0.4 / 0.6 / 2 N/mm wrong).
+
+    Args:
+        stiffness: K, N/m. mass: effective mass of the fingertip along the squeeze axis, kg.
+        kp, kd: controller gains, 1/s², 1/s. observer_gain: K_O, 1/s. period: control period h, s.
+        plant_step: the plant's discrete step, s. compensation: the observed torque is fed back.
+    """
+    K, m, h, hp, c = float(stiffness), float(mass), float(period), float(plant_step), float(compensation)
+    steps = max(1, round(h / hp))
+    # Columns: the images of the basis states [x_k, v_k, v_{k-1}, r_{k-1}, u_{k-1}] over one tick.
+    x, v, v_prev, r_prev, u_prev = np.eye(5)
+    u = m * (-kp * x - kd * v) - c * r_prev
+    r = (1.0 - observer_gain * h) * r_prev + observer_gain * (m * (v - v_prev) - h * u_prev)
+    x_next, v_next = x.copy(), v.copy()
+    with np.errstate(all="ignore"):  # an unstable loop may overflow: that is its answer
+        for i in range(steps):
+            v_next = v_next + hp / m * ((u_prev if i == 0 else u) - K * x_next)
+            x_next = x_next + hp * v_next
+        tick = np.vstack([x_next, v_next, v, r, u])
+    if not np.all(np.isfinite(tick)):
+        return float("inf")
+    return float(np.max(np.abs(np.linalg.eigvals(tick))))
+
+
+def stable_stiffness_limit(mass, **loop):
+    """The stiffness, N/m, above which ``contact_loop_radius`` reaches 1 (same keyword arguments but
+    the stiffness), to 1 %; inf if none below 1e7 N/m (10,000 N/mm)."""
+    grid = np.geomspace(1.0, 1e7, 141)
+    unstable = [k for k in grid if not contact_loop_radius(k, mass, **loop) < 1.0]
+    if not unstable:
+        return float("inf")
+    high = unstable[0]
+    low = high / grid[1] * grid[0]
+    while high / low > 1.01:
+        mid = np.sqrt(low * high)
+        low, high = (mid, high) if contact_loop_radius(mid, mass, **loop) < 1.0 else (low, mid)
+    return float(low)
+
+
 def make_controller(plant, *, kp, kd, compensation, effort, period):
     """The controller diagram.
 

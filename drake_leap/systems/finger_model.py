@@ -159,6 +159,15 @@ def inverse_kinematics(tip, pitch, geometry: FingerGeometry):
     return q
 
 
+def effective_mass(plant: MultibodyPlant, q, direction_H, geometry: FingerGeometry):
+    """Mass the fingertip presents to a force along ``direction_H`` (finger plane of H) at q, kg:
+    1 / (nᵀ J M⁻¹ Jᵀ n), with the motors' reflected inertia in M."""
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, np.asarray(q, float))
+    torque_per_newton = planar_jacobian(q, geometry).T @ np.asarray(direction_H, float)
+    return 1.0 / float(torque_per_newton @ np.linalg.solve(plant.CalcMassMatrix(context), torque_per_newton))
+
+
 class FingerDynamics:
     """The terms of the momentum observer, from a MultibodyPlant (no hand-derived dynamics).
 

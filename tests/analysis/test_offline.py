@@ -107,7 +107,7 @@ def test_estimate_and_plot_commands(sim_log, tmp_path):
 
 def test_ctrl_c_keeps_the_log(tmp_path):
     """A long run interrupted by SIGINT exits 130 and leaves a valid log of what it recorded."""
-    proc = subprocess.Popen([*CLI, "simulate", "--object", "mango", "--duration", "1000", "--log", "run.csv"],
+    proc = subprocess.Popen([*CLI, "simulate", "--object", "mango", "--duration", "900", "--log", "run.csv"],
                             cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
     while not (tmp_path / "run.csv").exists():  # the log starts with the run
