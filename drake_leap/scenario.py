@@ -28,6 +28,9 @@ MAX_TICKS = 50_000  # control ticks in a trial: 1000 s at 50 Hz (a squeeze is 5 
 MAX_PLANT_STEPS = 500_000  # simulated plant steps: 1000 s at 2 ms; at the ceiling 113 s of wall time, 320 MB
 MIN_PLANT_STEP_S = 1e-5  # 10 µs: a hundred times finer than the finger's fastest mode needs; only costs time
 MIN_DEPTH_MM = 0.5  # ten times the estimator's 0.05 mm gate, above the encoders' ~0.1 mm at the fingertip
+# Softer than this, a 5 mm press pushes back with under 5 mN: about one 1 mA current step of the
+# XL330s at the fingertip. Nothing this finger can feel (the ideal simulation goes down to 1e-6).
+MIN_STIFFNESS_N_PER_MM = 1e-3
 MAX_DIAMETER_MM = 150.0  # the hand is 0.15 m across: nothing larger fits between thumb and index
 # The XL330-M288's stall torque (0.52 N·m) on the three pressing joints holds at most 4.55 N along the
 # squeeze axis at the default contact pose: a force limit above this could never trip.
@@ -101,6 +104,9 @@ class Scenario:
             k = self.stiffness_n_per_mm
             if not (isinstance(k, (int, float)) and math.isfinite(k) and k > 0):
                 raise ValueError(f"stiffness must be a positive number of N/mm, got {k}")
+            if k < MIN_STIFFNESS_N_PER_MM:
+                raise ValueError(f"stiffness {k:g} N/mm is below {MIN_STIFFNESS_N_PER_MM:g} N/mm: too soft for the "
+                                 "finger to feel")
             return SpringObject("custom", float(k), DEFAULT_DIAMETER_MM if self.diameter_mm is None else self.diameter_mm)
         if self.object is None:
             return None
@@ -192,6 +198,9 @@ def _check_numbers(s: Scenario, target):
     positive("duration", s.duration_s)
     positive("depth", s.depth_mm)
     positive("plant time step", s.plant_time_step_s)
+    if s.duration_s < s.period:  # the press is sampled at the ticks: a shorter one is a step
+        raise ValueError(f"duration {s.duration_s:g} s is shorter than one control period "
+                         f"({s.period:g} s at {s.rate_hz:g} Hz)")
     if not (math.isfinite(s.hold_s) and s.hold_s >= 0):
         raise ValueError(f"hold must be zero or positive, got {s.hold_s:g}")
     if s.depth_mm < MIN_DEPTH_MM:
@@ -199,6 +208,9 @@ def _check_numbers(s: Scenario, target):
                          "from (the estimator learns above 0.05 mm)")
     check_forgetting(s.forgetting)
     check_observer_gain(s.observer_gain_per_s, s.period)
+    if s.observer_gain_per_s * s.duration_s < 1.0:  # the observer's lag (1/K_O) longer than the press
+        raise ValueError(f"observer gain {s.observer_gain_per_s:g} 1/s is too slow for a {s.duration_s:g} s press "
+                         f"(at least {1 / s.duration_s:g} 1/s: its time constant within the press)")
     check_gains(s.kp, s.kd, s.period)
     positive("force limit", s.max_force_n)
     if s.max_force_n > MAX_FORCE_LIMIT_N:
@@ -222,9 +234,6 @@ def _check_numbers(s: Scenario, target):
 def _check_work(s: Scenario, simulated):
     """The trial's size (ticks, plant steps) is bounded, and the plant steps within a control tick."""
     ticks = s.end_time * s.rate_hz
-    if s.duration_s < s.period:
-        raise ValueError(f"duration {s.duration_s:g} s is shorter than one control period "
-                         f"({s.period:g} s at {s.rate_hz:g} Hz)")
     if simulated:
         h, step = s.period, s.plant_time_step_s
         if step > h * (1 + 1e-9):
@@ -255,6 +264,9 @@ def _check_contact_loop(s: Scenario, target, plant, geometry):
 
     if contact_loop_radius(target.stiffness, mass, **loop(s.rate_hz, s.observer_gain_per_s)) < 1.0:
         return
+    if not contact_loop_radius(1e-6, mass, **loop(s.rate_hz, s.observer_gain_per_s)) < 1.0:
+        raise ValueError(f"the gains (kp {s.kp:g}, kd {s.kd:g}, observer gain {s.observer_gain_per_s:g}) give an "
+                         f"unstable loop at {s.rate_hz:g} Hz with a {s.plant_time_step_s * 1e3:g} ms plant step")
     limit = stable_stiffness_limit(mass, **loop(s.rate_hz, s.observer_gain_per_s)) * 1e-3
     fastest = 1.0 / s.plant_time_step_s
     hint = ""
@@ -280,13 +292,31 @@ def load_scenario(filename, defaults: Scenario = None) -> Scenario:
             raise ValueError("empty" if document is None else
                              f"its top level is a {type(document).__name__}, not a mapping of Scenario keys")
         defaults = defaults or Scenario()
-        known = {f.name for f in fields(Scenario)}
-        _check_types(replace(defaults, **{k: v for k, v in document.items() if k in known}))  # names the key
+        _check_types(replace(defaults, **_as_loaded(document)))  # names the key; Drake's message would not
         return yaml_load_typed(schema=Scenario, data=text, defaults=defaults)
     except yaml.YAMLError as e:
         raise ValueError(f"scenario file {filename}: not valid YAML: {yaml_problem(e)}") from None
     except (RuntimeError, ValueError, TypeError) as e:
         raise ValueError(f"scenario file {filename}: {str(e).splitlines()[0]}") from None
+
+
+def _as_loaded(document: dict):
+    """The document's Scenario keys with numbers as Drake's loader reads them: PyYAML leaves ``1e-3``
+    (no dot) a string, which Drake converts to a float where a number is expected."""
+    def number(value):
+        try:
+            return float(value) if isinstance(value, str) else value
+        except ValueError:
+            return value
+
+    out = {}
+    for f in fields(Scenario):
+        if f.name in document:
+            value = document[f.name]
+            if f.type not in (str, Optional[str]):
+                value = [number(v) for v in value] if isinstance(value, list) else number(value)
+            out[f.name] = value
+    return out
 
 
 def read_text_file(filename, what, max_bytes):

@@ -21,8 +21,22 @@ def test_readme_python_example_runs(capsys, tmp_path, monkeypatch):
 def test_readme_hardware_config_loads(tmp_path):
     from drake_leap.hardware import load_hardware_config
 
-    (block,) = re.findall(r"```yaml\n(.*?)```", README.read_text(), re.S)
+    (block,) = [b for b in re.findall(r"```yaml\n(.*?)```", README.read_text(), re.S) if "pressing_ids" in b]
     (tmp_path / "hand.yaml").write_text(block)
     config = load_hardware_config(tmp_path / "hand.yaml")
     config.validate()
     assert config.pressing_ids == [1, 2, 3] and config.current_limit_ma == 350
+
+
+def test_readme_scenario_yaml_has_every_key_and_the_defaults(tmp_path):
+    from dataclasses import fields
+
+    from drake_leap.scenario import Scenario, load_scenario
+
+    (block,) = [b for b in re.findall(r"```yaml\n(.*?)```", README.read_text(), re.S) if "depth_mm" in b]
+    keys = [line.split(":")[0] for line in block.splitlines() if line and not line.startswith("#")]
+    assert keys == [f.name for f in fields(Scenario)]
+    (tmp_path / "scenario.yaml").write_text(block)
+    scenario = load_scenario(tmp_path / "scenario.yaml", Scenario(object="lemon", depth_mm=3.0))
+    assert scenario == Scenario()
+    scenario.validate()

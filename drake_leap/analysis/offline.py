@@ -31,6 +31,27 @@ def scenario_of(log: RunLog, **overrides) -> Scenario:
     return scenario
 
 
+# What no LEAP finger records (XL330-M288: 0.52 N·m stall, 10.8 rad/s at no load): a log beyond these
+# is not of a finger, and replaying it would give a number that means nothing.
+PLAUSIBLE = {**{f"q{i}_rad": 2 * np.pi for i in (1, 2, 3)}, **{f"v{i}_rad_per_s": 100.0 for i in (1, 2, 3)},
+             **{f"tau{i}_nm": 10.0 for i in (1, 2, 3)}}
+
+
+def check_rows(log: RunLog, scenario: Scenario):
+    """Raises ValueError naming the line if the rows are not one control period apart, or a joint
+    angle, velocity or torque is beyond ``PLAUSIBLE``."""
+    steps = np.diff(log["time_s"])
+    off = np.flatnonzero(np.abs(steps - scenario.period) > 1e-6 * scenario.period + 1e-9)
+    if off.size:
+        raise ValueError(f"log {log.path}, line {off[0] + 5}: {steps[off[0]]:g} s after the row before, "
+                         f"not the control period {scenario.period:g} s of its scenario")
+    for name, bound in PLAUSIBLE.items():
+        beyond = np.flatnonzero(np.abs(log[name]) > bound)
+        if beyond.size:
+            raise ValueError(f"log {log.path}, line {beyond[0] + 4}: {name} {log[name][beyond[0]]:g} is beyond "
+                             f"what a finger records ({bound:g})")
+
+
 def replay(log: RunLog, scenario: Scenario):
     """Runs the observer and the estimator over the log.
 
@@ -90,6 +111,7 @@ def estimate(log: RunLog, forgetting=None, observer_gain=None):
         (result dict, replayed series).
     """
     scenario = scenario_of(log, forgetting=forgetting, observer_gain=observer_gain)
+    check_rows(log, scenario)
     series = replay(log, scenario)
     truth = None
     if log.scenario.get("stiffness_n_per_mm") is not None or log.scenario.get("object"):

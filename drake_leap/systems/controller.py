@@ -43,8 +43,9 @@ def contact_loop_radius(stiffness, mass, *, kp, kd, observer_gain, period, plant
     step's start). Each tick the controller commands u_k = m(−kp x_k − kd v_k) − c r_{k−1} (the
     observer's estimate of the tick before; c = 1 with compensation), which reaches the plant one plant
     step late; the observer updates r_k = (1 − K_O h) r_{k−1} + K_O (m v_k − m v_{k−1} − h u_{k−1}).
-    Checked against full simulations: unstable above 0.22 N/mm at 50 Hz, 0.42 at 100 Hz, 1.5 at
-    500 Hz (default gains), as simulated (0.2 / 0.4 / 1.5 N/mm good, 0.4 / 0.6 / 2 N/mm wrong).
+    Checked against full simulations (default gains, 5 mm press): unstable above 0.208 N/mm at 50 Hz,
+    0.401 at 100 Hz, 1.45 at 500 Hz; simulated, 0.2 / 0.4 / 1.5 N/mm came out right and 0.4 / 0.6 /
+    2 N/mm wrong by +314 / +30 / +68 %.
 
     Args:
         stiffness: K, N/m. mass: effective mass of the fingertip along the squeeze axis, kg.
