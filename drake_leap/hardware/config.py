@@ -1,0 +1,117 @@
+"""The hand's wiring and limits: ``HardwareConfig``, a typed YAML schema (loaded with Drake's
+``yaml_load_typed``), its validation, and ``load_hardware_config``."""
+
+import math
+import os
+from dataclasses import dataclass, field
+from typing import List, Optional
+
+from pydrake.common.yaml import yaml_load_typed
+
+from drake_leap.hardware.units import (
+    EXTENDED_POSITION_RANGE, MAX_ID, RAD_PER_COUNT, XL330_BAUD_RATES, XL330_CURRENT_LIMIT_MA,
+)
+
+
+@dataclass
+class HardwareConfig:
+    """The hand's wiring and limits (a YAML file loaded with ``load_hardware_config``).
+
+    Attributes:
+        port: serial device of the U2D2 (or any Protocol 2.0 bus).
+        baud_rate: bus baud rate, one of the XL330's (the motors' Baud Rate register must match).
+        pressing_ids: motor IDs of the pressing finger's flexion joints in model joint order
+            (LEAP index finger: MCP 1, PIP 2, DIP 3); driven in current control.
+        held_ids: the other motors on the bus (index abduction, thumb), held in current-based
+            position control.
+        hold_positions_rad: motor angles (raw, counts · 2π/4096) to hold ``held_ids`` at; None holds
+            them where they are at start-up.
+        signs: per pressing joint, +1 or −1: model angle = sign · (motor angle − offset).
+        zero_offsets_rad: per pressing joint, the motor angle of model angle 0, rad (LEAP: π).
+        torque_constant_nm_per_a: N·m per A of Present Current (XL330-M288: stall 0.52 N·m / 1.47 A).
+        current_limit_ma: clamp of the pressing joints' Goal Current, mA (lite hand: 350).
+        held_current_limit_ma: Goal Current of the held joints (their current cap), mA.
+        retries: extra attempts of one transfer after a transient fault (lost or corrupt reply).
+    """
+
+    port: str = "/dev/ttyUSB0"
+    baud_rate: int = 4_000_000
+    pressing_ids: List[int] = field(default_factory=lambda: [1, 2, 3])
+    held_ids: List[int] = field(default_factory=lambda: [0, 12, 13, 14, 15])
+    # `list`, not `typing.List`: Drake 1.51's yaml_load_typed cannot fill Optional[List[float]]
+    # from a None default ("Type List cannot be instantiated").
+    hold_positions_rad: Optional[list[float]] = None
+    signs: List[float] = field(default_factory=lambda: [1.0, 1.0, 1.0])
+    zero_offsets_rad: List[float] = field(default_factory=lambda: [math.pi, math.pi, math.pi])
+    torque_constant_nm_per_a: float = 0.354
+    current_limit_ma: float = 350.0
+    held_current_limit_ma: float = 350.0
+    retries: int = 2
+
+    @property
+    def all_ids(self) -> List[int]:
+        """Every motor on the bus: pressing, then held."""
+        return list(self.pressing_ids) + list(self.held_ids)
+
+    def validate(self) -> None:
+        """Checks every value.
+
+        Raises:
+            ValueError: naming the first bad key and value.
+        """
+        if not isinstance(self.port, str) or not self.port:
+            raise ValueError(f"port: must be a device path, got {self.port!r}")
+        if self.baud_rate not in XL330_BAUD_RATES:
+            raise ValueError(f"baud_rate: {self.baud_rate} is not an XL330 rate {list(XL330_BAUD_RATES)}")
+        if len(self.pressing_ids) != 3:
+            raise ValueError(f"pressing_ids: need 3 motor IDs (MCP, PIP, DIP), got {list(self.pressing_ids)}")
+        for key in ("pressing_ids", "held_ids"):
+            for i in getattr(self, key):
+                if not (isinstance(i, int) and 0 <= i <= MAX_ID):
+                    raise ValueError(f"{key}: motor ID {i} is outside 0..{MAX_ID}")
+        ids = self.all_ids
+        repeated = sorted({i for i in ids if ids.count(i) > 1})
+        if repeated:
+            raise ValueError(f"pressing_ids/held_ids: motor ID {repeated[0]} appears more than once")
+        if self.hold_positions_rad is not None:
+            if len(self.hold_positions_rad) != len(self.held_ids):
+                raise ValueError(f"hold_positions_rad: need {len(self.held_ids)} angles (one per held ID), "
+                                 f"got {len(self.hold_positions_rad)}")
+            for a in self.hold_positions_rad:
+                if not (math.isfinite(a) and abs(a) / RAD_PER_COUNT <= EXTENDED_POSITION_RANGE):
+                    raise ValueError(f"hold_positions_rad: {a} is not a reachable motor angle")
+        if len(self.signs) != 3 or any(s not in (1.0, -1.0) for s in self.signs):
+            raise ValueError(f"signs: need 3 values, each +1 or -1, got {list(self.signs)}")
+        if len(self.zero_offsets_rad) != 3 or not all(math.isfinite(o) for o in self.zero_offsets_rad):
+            raise ValueError(f"zero_offsets_rad: need 3 finite angles, got {list(self.zero_offsets_rad)}")
+        kt = self.torque_constant_nm_per_a
+        if not (math.isfinite(kt) and kt > 0):
+            raise ValueError(f"torque_constant_nm_per_a: must be positive, got {kt}")
+        for key in ("current_limit_ma", "held_current_limit_ma"):
+            value = getattr(self, key)
+            if not (math.isfinite(value) and 1 <= value <= XL330_CURRENT_LIMIT_MA):
+                raise ValueError(f"{key}: must be in 1..{XL330_CURRENT_LIMIT_MA} mA (XL330 Current Limit), got {value}")
+        if not (isinstance(self.retries, int) and 0 <= self.retries <= 10):
+            raise ValueError(f"retries: must be an integer in 0..10, got {self.retries}")
+
+
+def load_hardware_config(path) -> HardwareConfig:
+    """A hardware config from a YAML file (missing keys keep their defaults), validated.
+
+    Raises:
+        ValueError: "hardware config PATH: ..." for a missing file, an unknown key or a bad value.
+    """
+    path = os.fspath(path)
+    try:
+        with open(path) as f:
+            text = f.read()
+    except OSError as e:
+        raise ValueError(f"hardware config {path}: {e.strerror}") from None
+    meaningful = [line for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#")]
+    try:
+        # Drake's loader refuses an empty document; an empty file means all defaults.
+        config = yaml_load_typed(schema=HardwareConfig, data=text) if meaningful else HardwareConfig()
+        config.validate()
+    except (RuntimeError, ValueError, TypeError) as e:
+        raise ValueError(f"hardware config {path}: {str(e).splitlines()[0]}") from None
+    return config

@@ -1,0 +1,82 @@
+"""Bringing the motors up at ``DynamixelBus.open``: ping and model check, then operating modes and goals.
+
+Each step is a sequence of ``Transport`` transfers; the checks between them are pure functions.
+"""
+
+import math
+
+from drake_leap.hardware.config import HardwareConfig
+from drake_leap.hardware.transport import HardwareFault, Transport
+from drake_leap.hardware.units import (
+    ADDR_CURRENT_LIMIT, ADDR_GOAL_CURRENT, ADDR_GOAL_POSITION, ADDR_OPERATING_MODE, ADDR_PRESENT_POSITION,
+    ADDR_TORQUE_ENABLE, MODE_CURRENT, MODE_CURRENT_BASED_POSITION, MODEL_NUMBER_XL330_M288, RAD_PER_COUNT,
+    decode_signed,
+)
+
+
+def ping_all(transport: Transport, config: HardwareConfig, answered: list) -> None:
+    """Pings every ID and checks the model numbers.
+
+    One pass without retries first, so that a bus where nothing answers fails after one timeout
+    per ID; then the missing ones get the configured retries.
+
+    Args:
+        answered: filled in place with the IDs that answer, also when a later check fails, so that
+            the bus can still switch those off.
+
+    Raises:
+        HardwareFault: nothing answers, or a motor is missing or of the wrong model.
+    """
+    models = {i: transport.ping(i, attempts=1) for i in config.all_ids}
+    answered[:] = [i for i in config.all_ids if models[i] is not None]
+    if all(m is None for m in models.values()):
+        raise HardwareFault(f"port {config.port}: no Dynamixel motor answers at {config.baud_rate} baud "
+                            f"(pinged IDs {config.all_ids})")
+    for i in config.all_ids:
+        model = models[i] if models[i] is not None else transport.ping(i, attempts=config.retries)
+        if model is not None and i not in answered:
+            answered.append(i)
+        if model is None:
+            raise HardwareFault(f"motor {i}: no reply to ping (not connected, wrong ID or wrong baud rate)")
+        if model != MODEL_NUMBER_XL330_M288:
+            raise HardwareFault(f"motor {i}: model number {model}, expected "
+                                f"{MODEL_NUMBER_XL330_M288} (XL330-M288-T)")
+
+
+def check_current_limits(config: HardwareConfig, limits: dict) -> None:
+    """Refuses a motor whose Current Limit register (``limits``: {id: 2 bytes}) is below its configured cap.
+
+    Goal Current beyond the motor's Current Limit would be refused without a reply.
+    """
+    for ids, key in ((config.pressing_ids, "current_limit_ma"), (config.held_ids, "held_current_limit_ma")):
+        wanted = getattr(config, key)
+        for i in ids:
+            limit = int.from_bytes(limits[i], "little")
+            if limit < math.floor(wanted):
+                raise HardwareFault(f"motor {i}: its Current Limit register is {limit} mA, below {key} {wanted:g}")
+
+
+def configure(transport: Transport, config: HardwareConfig, error_read) -> None:
+    """Operating modes, goals and torque of every motor (see ``DynamixelBus.open``).
+
+    Args:
+        error_read: the bus's sync read group of Hardware Error Status of every motor.
+    """
+    for i in config.all_ids:
+        transport.write(i, ADDR_TORQUE_ENABLE, 1, 0)  # EEPROM (Operating Mode) is locked while on
+    transport.check_health(error_read, config.all_ids, hint=" (reboot the motor to clear it)")
+    check_current_limits(config, transport.sync_read_once(ADDR_CURRENT_LIMIT, 2, config.all_ids))
+    for i in config.pressing_ids:
+        transport.write(i, ADDR_OPERATING_MODE, 1, MODE_CURRENT)
+        transport.write(i, ADDR_GOAL_CURRENT, 2, 0)
+    if config.hold_positions_rad is None:
+        present = transport.sync_read_once(ADDR_PRESENT_POSITION, 4, config.held_ids)
+        hold = [decode_signed(present[i], 0, 4) for i in config.held_ids]
+    else:
+        hold = [int(round(a / RAD_PER_COUNT)) for a in config.hold_positions_rad]
+    for i, counts in zip(config.held_ids, hold):
+        transport.write(i, ADDR_OPERATING_MODE, 1, MODE_CURRENT_BASED_POSITION)
+        transport.write(i, ADDR_GOAL_CURRENT, 2, int(math.floor(config.held_current_limit_ma)))
+        transport.write(i, ADDR_GOAL_POSITION, 4, counts)
+    for i in config.held_ids:
+        transport.write(i, ADDR_TORQUE_ENABLE, 1, 1)
