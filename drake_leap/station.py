@@ -4,6 +4,7 @@ The finger block is the one swappable part: ``make_diagram(scenario)`` builds th
 ``make_diagram(scenario, finger=block)`` wires any block with the same ports (the swap contract).
 """
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,6 +16,7 @@ from drake_leap.scenario import Scenario
 from drake_leap.systems.controller import make_controller
 from drake_leap.systems.estimator import StiffnessEstimator
 from drake_leap.systems.finger_model import FingerGeometry, forward_kinematics, make_finger_plant, squeeze_axis
+from drake_leap.systems.lifetime import release_python_systems
 from drake_leap.systems.observer import MomentumObserver
 from drake_leap.systems.simulated_finger import make_simulated_finger, prime_hold
 from drake_leap.systems.spring_object import SpringObject
@@ -86,6 +88,7 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
         finger, _ = make_simulated_finger(
             X_WH=X_WH, contact_configuration=q0, stiffness=target.stiffness,
             diameter=target.diameter_mm * 1e-3, period=h, time_step=scenario.plant_time_step_s,
+            drawable=meshcat is not None,
         )
     finger = builder.AddSystem(finger)
     trajectory = builder.AddSystem(
@@ -123,7 +126,10 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
     loggers = export_and_log(builder, finger, observer, estimator, h)
     diagram = builder.Build()
     diagram.set_name("stiffness_perception")
-    return Station(scenario, target, diagram, finger, loggers)
+    station = Station(scenario, target, diagram, finger, loggers)
+    # The diagram lives as long as the station (or whoever holds the diagram itself), then is freed.
+    weakref.finalize(station, release_python_systems, diagram)
+    return station
 
 
 def export_and_log(builder, finger, observer, estimator, period):

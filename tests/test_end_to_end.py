@@ -76,3 +76,17 @@ def test_scenario_errors_are_value_errors():
         with pytest.raises(ValueError, match=message):
             simulate(Scenario(**kwargs))
     assert lookup_object("Sponge Ball").name == "sponge_ball"
+
+
+def test_repeated_trials_free_their_diagrams():
+    """A station's diagram and its Python systems go when the station goes (pydrake 1.51 would keep
+    every one of them: see systems/lifetime.py)."""
+    import gc
+    import weakref
+
+    _, _, station = simulate(Scenario(object="lemon", duration_s=0.2, hold_s=0.0))
+    alive = [weakref.ref(station.diagram)] + [weakref.ref(station.diagram.GetSubsystemByName(name))
+                                             for name in ("momentum_observer", "stiffness_estimator")]
+    del station
+    gc.collect()
+    assert [ref() is None for ref in alive] == [True, True, True]

@@ -12,12 +12,12 @@ each command for a control period and saturate at the effort limit::
     - torque_measured
     - true_contact_force
     - true_deformation
-    - query_object
+    - query_object (only when built ``drawable``, for Meshcat)
 """
 
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, DiscreteContactApproximation
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, DiscreteContactApproximation, MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Saturation, ZeroOrderHold
 
@@ -27,7 +27,7 @@ from drake_leap.systems.finger_model import (
 from drake_leap.systems.spring_object import SpringContact
 
 
-def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, period, time_step=2e-3):
+def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, period, time_step=2e-3, drawable=False):
     """The simulated finger block: plant of finger and frozen thumb, spring-contact object, motors.
 
     The motors sample the actuation once per control period and hold it (as a Dynamixel holds its last
@@ -40,13 +40,18 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
         diameter: object diameter, m: the thumb pad is welded this far along the squeeze axis.
         period: control period, s: how long the motors hold each command.
         time_step: the plant's discrete step, s.
+        drawable: add a SceneGraph and the ``query_object`` port, for drawing. Only when asked: the
+            physics needs no geometry, and pydrake 1.51 never frees about 0.2 MB of each SceneGraph.
 
     Returns:
-        (diagram, plant): the block (ports as in the module docstring; ``query_object`` is the scene
-        graph's, for visualisation) and its plant.
+        (diagram, plant): the block (ports as in the module docstring; ``query_object``, the scene
+        graph's, only if ``drawable``) and its plant.
     """
     builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=time_step)
+    if drawable:
+        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=time_step)
+    else:
+        plant = builder.AddNamedSystem("plant", MultibodyPlant(time_step))
     # No contact geometry touches here (the object is a force element), so the cheaper TAMSI solver
     # serves; it keeps joint limits as stiff penalties. Measured 4x faster per step than SAP.
     plant.set_discrete_contact_approximation(DiscreteContactApproximation.kTamsi)
@@ -77,7 +82,8 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
     builder.ExportOutput(saturation.get_output_port(), "torque_measured")
     builder.ExportOutput(spring.GetOutputPort("contact_force"), "true_contact_force")
     builder.ExportOutput(spring.GetOutputPort("deformation"), "true_deformation")
-    builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
+    if drawable:
+        builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
     diagram = builder.Build()
     diagram.set_name("simulated_finger")
     return diagram, plant

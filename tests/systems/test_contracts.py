@@ -34,7 +34,10 @@ def test_simulated_finger_ports_follow_the_swap_contract():
     finger, plant = make_simulated_finger(X_WH=X_WH, contact_configuration=Q0, stiffness=34.0, diameter=0.046, period=0.02)
     inputs, outputs = ports(finger)
     assert inputs == {"actuation": 3}
-    assert outputs == {"state": 6, "torque_measured": 3, "true_contact_force": 1, "true_deformation": 1, "query_object": 0}
+    assert outputs == {"state": 6, "torque_measured": 3, "true_contact_force": 1, "true_deformation": 1}
+    drawable, _ = make_simulated_finger(X_WH=X_WH, contact_configuration=Q0, stiffness=34.0, diameter=0.046, period=0.02,
+                                        drawable=True)
+    assert ports(drawable)[1] == outputs | {"query_object": 0}
     context = finger.CreateDefaultContext()
     np.testing.assert_allclose(finger.GetOutputPort("state").Eval(context), np.concatenate([Q0, np.zeros(3)]))
     # torque_measured is the applied torque: the command held at the tick, after saturation
