@@ -268,12 +268,22 @@ def _fail(status, message):
 
 
 def main(argv=None):
+    from drake_leap.signals import Terminated, stop_on_signals
+
+    args = None
     try:
-        args = _make_parser().parse_args(argv)
-        args.func(args)
+        with stop_on_signals():  # SIGTERM and SIGHUP end a run as Ctrl-C does: torque off, log kept
+            args = _make_parser().parse_args(argv)
+            args.func(args)
     except (ValueError, RuntimeError, OSError) as e:
-        # RuntimeError: Drake's own failures (a solver that did not converge, a bad YAML key).
-        return _fail(1, f"error: {str(e).splitlines()[0] if str(e) else type(e).__name__}")
+        # RuntimeError: Drake's own failures (a solver that did not converge, a bad YAML key), and a
+        # run that stopped early (trials.RunStopped), whose summary of what it recorded comes first.
+        if getattr(e, "summary", None) is not None and args is not None:
+            print(json.dumps(e.summary) if getattr(args, "json", False) else _summary_line(e.summary), flush=True)
+        return _fail(1, f"{'stopped' if getattr(e, 'summary', None) is not None else 'error'}: "
+                        f"{str(e).splitlines()[0] if str(e) else type(e).__name__}")
+    except Terminated as e:
+        return _fail(e.exit_status, "interrupted" if e.signum == 2 else f"terminated by {e}")
     except KeyboardInterrupt:
         return _fail(130, "interrupted")
     return 0

@@ -11,7 +11,9 @@ outputs (force) and the estimate are those of the previous tick; state, torque a
 ``numpy.loadtxt(path, delimiter=",", skiprows=3)`` or ``pandas.read_csv(path, comment="#")`` read it.
 """
 
+import contextlib
 import json
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -63,6 +65,59 @@ def append_rows(path, rows):
     """Appends rows at full double precision (so that offline replays reproduce the online numbers)."""
     with open(path, "a") as f:
         np.savetxt(f, rows, delimiter=",", fmt="%.17g")
+
+
+class LogError(OSError):
+    """Writing the run log failed (full disk, removed folder, ...): the message names the file."""
+
+
+class LogWriter:
+    """Streams a run's rows into its log while it runs, so that a killed process keeps them.
+
+    ``write(logs)`` appends the rows of ``logs`` (a ``Station.logs()``) not yet written, as whole
+    lines flushed to the operating system, at most every ``interval_s`` of wall time (and always with
+    ``final=True``): a SIGKILL or a crash loses at most that interval.
+    """
+
+    def __init__(self, path, scenario: dict, squeeze_axis_H, interval_s=0.1):
+        self.path, self.rows, self.interval_s = str(path), 0, float(interval_s)
+        self._axis = np.asarray(squeeze_axis_H)
+        self._last = time.monotonic()
+        self._file = None
+        self._attempt(lambda: start_log(path, scenario))
+        self._file = self._attempt(lambda: open(path, "a"))
+
+    def due(self):
+        """Whether ``interval_s`` has passed since the last write (so that a write would append)."""
+        return self._file is not None and time.monotonic() - self._last >= self.interval_s
+
+    def write(self, logs, final=False):
+        """Appends the new rows (if ``final``, or if ``interval_s`` has passed since the last write).
+
+        Raises:
+            LogError: the file cannot be written (it is then closed; later calls do nothing).
+        """
+        if self._file is None or not (final or self.due()):
+            return
+        new = {name: series[self.rows:] for name, series in logs.items()}
+        if len(new["time"]):
+            text = "\n".join(",".join(f"{x:.17g}" for x in row) for row in log_table(new, self._axis)) + "\n"
+            self._attempt(lambda: (self._file.write(text), self._file.flush()))
+            self.rows += len(new["time"])
+        self._last = time.monotonic()
+        if final:
+            self._attempt(self._file.close)
+            self._file = None
+
+    def _attempt(self, action):
+        try:
+            return action()
+        except OSError as e:
+            if self._file is not None:
+                with contextlib.suppress(OSError):
+                    self._file.close()
+                self._file = None
+            raise LogError(f"log {self.path}: {e.strerror or e}") from None
 
 
 

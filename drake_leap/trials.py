@@ -8,7 +8,7 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import EventStatus
 
-from drake_leap.runlog import append_rows, log_table, start_log
+from drake_leap.runlog import LogError, LogWriter
 from drake_leap.scenario import Scenario
 from drake_leap.station import Station, make_diagram, make_simulator
 from drake_leap.systems.estimator import deformation
@@ -66,14 +66,16 @@ def simulate(scenario: Scenario, log_path=None, meshcat=None, html_path=None, re
 
     Args:
         scenario: the trial.
-        log_path: if given, the CSV run log is written there, also when the run stops on an error or
-            Ctrl-C (with what was recorded up to then).
+        log_path: if given, the CSV run log is written there as the run goes (see ``run_station``).
         meshcat: a Meshcat to draw the run in (see ``visualization.start_meshcat``).
         html_path: if given (with ``meshcat``), a self-contained replay of the run is saved there.
         realtime: pace the simulation at wall-clock speed (to watch it live).
 
     Returns:
         (summary dict, logs dict, station).
+
+    Raises:
+        RunStopped: the run ended early (its ``summary`` is that of what was recorded).
     """
     start = time.perf_counter()
     station = make_diagram(scenario, meshcat=meshcat)
@@ -83,7 +85,7 @@ def simulate(scenario: Scenario, log_path=None, meshcat=None, html_path=None, re
     if html_path is not None:
         meshcat.StartRecording(set_visualizations_while_recording=True)
     try:
-        logs = run_station(station, simulator, log_path)
+        logs = run_station(station, simulator, log_path, start=start)
     finally:
         if html_path is not None:
             meshcat.StopRecording()
@@ -93,21 +95,63 @@ def simulate(scenario: Scenario, log_path=None, meshcat=None, html_path=None, re
     return summarize(station, logs, time.perf_counter() - start), logs, station
 
 
-def run_station(station: Station, simulator: Simulator, log_path=None):
-    """Advances to the scenario's end; the log is written (if asked) whatever happens on the way.
+class RunStopped(RuntimeError):
+    """A run that ended before its end time for a reason it names (a safety limit, the log, a late
+    control loop). ``summary`` is the summary of what it recorded, ``logs`` the logs."""
+
+    summary = None
+    logs = None
+
+
+class SafetyStop(RunStopped):
+    """A run stopped at a safety limit (force or deformation)."""
+
+
+def run_station(station: Station, simulator: Simulator, log_path=None, monitors=(), start=None):
+    """Advances to the scenario's end, streaming the log (if asked) as it goes.
+
+    The log's rows are appended while the run goes (at most 0.1 s of wall time behind), and the rest
+    on any exit: the end, an error, Ctrl-C or a signal (``signals.stop_on_signals``).
+
+    Args:
+        monitors: functions of the root context run as each step ends (a safety check); one that
+            raises stops the run.
+        start: ``time.perf_counter()`` at the trial's start, for the summary of a stopped run.
 
     Returns:
         the logs dict.
+
+    Raises:
+        RunStopped: a monitor stopped the run or the log could not be written, with ``summary`` and
+            ``logs`` of what was recorded.
     """
     context = simulator.get_context()
-    if log_path is not None:
-        start_log(log_path, asdict(station.scenario))
+    start = time.perf_counter() if start is None else start
+    writer = None if log_path is None else LogWriter(log_path, asdict(station.scenario), station.squeeze_axis)
+
+    def monitor(root_context):
+        for check in monitors:
+            check(root_context)
+        if writer is not None and writer.due():
+            writer.write(station.logs(root_context))
+        return EventStatus.Succeeded()
+
+    simulator.set_monitor(monitor)
+    stopped = None
     try:
         simulator.AdvanceTo(station.scenario.end_time)
+    except (RunStopped, LogError) as e:
+        stopped = e if isinstance(e, RunStopped) else RunStopped(str(e))
     finally:
         logs = station.logs(context)
-        if log_path is not None:
-            append_rows(log_path, log_table(logs, station.squeeze_axis))
+        if writer is not None:
+            try:
+                writer.write(logs, final=True)
+            except LogError as e:
+                stopped = stopped or RunStopped(str(e))
+    if stopped is not None:
+        stopped.logs, stopped.summary = logs, summarize(station, logs, time.perf_counter() - start)
+        raise stopped from None
     return logs
 
 
@@ -125,7 +169,7 @@ def deformation_guard(scenario: Scenario):
 
 
 def safety_monitor(station: Station):
-    """A Simulator monitor that stops the run (an error naming the limit) once the observed pressing
+    """A check for ``run_station``'s monitors that stops the run (an error naming the limit) once the observed pressing
     force or the measured deformation goes past the scenario's limits. It sees the values of the
     tick before (it runs as a step ends, before the next reading); the hardware block's guard checks
     the deformation of each reading before the command is written."""
@@ -140,13 +184,8 @@ def safety_monitor(station: Station):
             raise SafetyStop(f"observed force {force:.2f} N is beyond the limit of {scenario.max_force_n:g} N")
         if x_mm > scenario.deformation_limit_mm:
             raise SafetyStop(f"deformation {x_mm:.2f} mm is beyond the limit of {scenario.deformation_limit_mm:g} mm")
-        return EventStatus.Succeeded()
 
     return monitor
-
-
-class SafetyStop(RuntimeError):
-    """A run stopped at a safety limit (force or deformation)."""
 
 
 def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_class=None):
@@ -180,8 +219,7 @@ def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_cl
         finger = HardwareFinger(bus, scenario.period, guard=deformation_guard(scenario))
         station = make_diagram(scenario, finger=finger, torque_limit=limit)
         simulator = make_simulator(station)
-        simulator.set_monitor(safety_monitor(station))
         if realtime:
             simulator.set_target_realtime_rate(1.0)
-        logs = run_station(station, simulator, log_path)
+        logs = run_station(station, simulator, log_path, monitors=[safety_monitor(station)], start=start)
     return summarize(station, logs, time.perf_counter() - start), logs, station
