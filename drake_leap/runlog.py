@@ -13,6 +13,7 @@ outputs (force) and the estimate are those of the previous tick; state, torque a
 
 import contextlib
 import json
+import os
 import time
 from dataclasses import dataclass
 
@@ -83,9 +84,10 @@ class LogWriter:
         self.path, self.rows, self.interval_s = str(path), 0, float(interval_s)
         self._axis = np.asarray(squeeze_axis_H)
         self._last = time.monotonic()
-        self._file = None
+        self._file, self._whole = None, 0  # _whole: bytes of whole lines written
         self._attempt(lambda: start_log(path, scenario))
         self._file = self._attempt(lambda: open(path, "a"))
+        self._whole = self._file.tell()
 
     def due(self):
         """Whether ``interval_s`` has passed since the last write (so that a write would append)."""
@@ -111,13 +113,18 @@ class LogWriter:
 
     def _attempt(self, action):
         try:
-            return action()
+            result = action()
         except OSError as e:
             if self._file is not None:
-                with contextlib.suppress(OSError):
+                with contextlib.suppress(OSError, ValueError):
                     self._file.close()
                 self._file = None
+                with contextlib.suppress(OSError):  # a partly written line goes: the log stays whole
+                    os.truncate(self.path, self._whole)
             raise LogError(f"log {self.path}: {e.strerror or e}") from None
+        if self._file is not None and not self._file.closed:
+            self._whole = self._file.tell()
+        return result
 
 
 

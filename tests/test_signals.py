@@ -1,0 +1,69 @@
+"""Every ending a process lives through keeps what the run recorded: SIGINT, SIGTERM and SIGHUP end
+a command with exit 128+N and one line; the log streams as the run goes, so even SIGKILL keeps it;
+a log that cannot be written stops the run with one line naming it, after the summary."""
+
+import json
+import resource
+import signal
+import subprocess
+import time
+
+import pytest
+
+from conftest import CLI
+from drake_leap.runlog import read_log
+
+LONG = ["simulate", "--object", "mango", "--duration", "1000", "--hold", "0", "--log", "run.csv"]
+
+
+def start(tmp_path, args=LONG, **kwargs):
+    proc = subprocess.Popen([*CLI, *args], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, **kwargs)
+    deadline = time.monotonic() + 120
+    while rows(tmp_path / "run.csv") < 50:  # rows arrive while the run goes
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+    return proc
+
+
+def rows(path):
+    return max(0, len(path.read_text().splitlines()) - 3) if path.exists() else 0
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
+def test_a_signal_ends_the_run_with_its_log(tmp_path, signum):
+    proc = start(tmp_path)
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signum, err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert err.strip() == ("drake-leap: interrupted" if signum == signal.SIGINT
+                           else f"drake-leap: terminated by {signal.Signals(signum).name}")
+    log = read_log(tmp_path / "run.csv")
+    assert 0 < log["time_s"][-1] < 1000 and len(log["time_s"]) >= 50
+
+
+def test_sigkill_keeps_the_rows_already_streamed(tmp_path):
+    proc = start(tmp_path)
+    time.sleep(0.5)
+    proc.kill()
+    proc.communicate(timeout=60)
+    log = read_log(tmp_path / "run.csv")  # whole lines only: the file reads back
+    assert len(log["time_s"]) >= 50
+
+
+def _small_files():
+    """In the child: files may not grow past 40 kB (and the kernel's SIGXFSZ is an ordinary error)."""
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (40_000, 40_000))
+
+
+def test_a_log_that_cannot_be_written_stops_the_run_after_the_summary(tmp_path):
+    out = subprocess.run([*CLI, *LONG, "--json"], cwd=tmp_path, capture_output=True, text=True, timeout=300,
+                         preexec_fn=_small_files)
+    assert out.returncode == 1, out.stderr
+    assert out.stderr.strip() == "drake-leap: stopped: log run.csv: File too large"
+    summary = json.loads(out.stdout)
+    assert summary["object"] == "mango" and summary["max_deformation_mm"] >= 0
+    assert read_log(tmp_path / "run.csv")["time_s"][-1] < 1000
