@@ -218,6 +218,27 @@ def cmd_bench(args):
           "(medians of {ticks})".format(**loop))
 
 
+def _add_overwrite(parser):
+    parser.add_argument("--overwrite", action="store_true", help="replace output files that exist")
+
+
+def check_outputs(args):
+    """Refuses, before any work, to replace an existing output without ``--overwrite``, or to write an
+    output over an input or over another output (``s.yaml`` as both scenario and log)."""
+    import os
+
+    inputs = {key: getattr(args, key) for key in getattr(args, "inputs", ()) if getattr(args, key, None)}
+    outputs = {key: getattr(args, key) for key in getattr(args, "outputs", ()) if getattr(args, key, None)}
+    seen = {os.path.realpath(path): f"--{key}" for key, path in inputs.items()}
+    for key, path in outputs.items():
+        real, option = os.path.realpath(path), "-o" if key == "output" else f"--{key}"
+        if real in seen:
+            raise ValueError(f"{option} {path} is also {seen[real]}: refusing to write over it")
+        seen[real] = option
+        if os.path.exists(path) and not args.overwrite:
+            raise ValueError(f"{option} {path} exists: give --overwrite to replace it")
+
+
 def _make_parser():
     parser = _Parser(prog="drake-leap", description="Sensorless stiffness perception on a LEAP finger (Drake).")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -227,12 +248,13 @@ def _make_parser():
     p.add_argument("--log", help="write the time series to this CSV file")
     p.add_argument("--meshcat", action="store_true", help="show the run live in Meshcat (localhost), in real time")
     p.add_argument("--html", help="save a self-contained Meshcat replay of the run to this HTML file")
-    p.set_defaults(func=cmd_simulate)
+    _add_overwrite(p)
+    p.set_defaults(func=cmd_simulate, outputs=("log", "html"), inputs=("scenario",))
     p = sub.add_parser("emulate", help="an emulated hand (XL330 chain on a pseudo-terminal) holding an object")
     _add_scenario_options(p)
     p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig): IDs, signs, limits")
     p.add_argument("--lockstep", action="store_true", help="advance one control tick per goal-current write (deterministic)")
-    p.set_defaults(func=cmd_emulate)
+    p.set_defaults(func=cmd_emulate, inputs=("scenario", "config"))
     p = sub.add_parser("run", help="the squeeze and estimate on a LEAP hand through Dynamixel motors")
     _add_scenario_options(p)
     p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig)")
@@ -240,21 +262,23 @@ def _make_parser():
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--log", help="write the time series to this CSV file")
     p.add_argument("--no-realtime", action="store_true", help="do not pace at wall-clock speed (lock-step emulator only)")
-    p.set_defaults(func=cmd_run)
+    _add_overwrite(p)
+    p.set_defaults(func=cmd_run, outputs=("log",), inputs=("scenario", "config"))
     p = sub.add_parser("table", help="all six objects of the paper, beside its Table II simulation column")
     _add_scenario_options(p, with_object=False)
     p.add_argument("--json", action="store_true", help="print a JSON list")
-    p.set_defaults(func=cmd_table)
+    p.set_defaults(func=cmd_table, inputs=("scenario",))
     p = sub.add_parser("estimate", help="re-run the observer and RLS offline on a run log")
     p.add_argument("log", help="a CSV run log (simulate --log, run --log)")
     p.add_argument("--forgetting", type=float, help="RLS forgetting factor in (0, 1] (default: the log's)")
     p.add_argument("--observer-gain", type=float, help="observer gain K_O, 1/s (default: the log's)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=cmd_estimate)
+    p.set_defaults(func=cmd_estimate, inputs=("log",))
     p = sub.add_parser("plot", help="deformation, force and stiffness estimate against time, from a run log")
     p.add_argument("log", help="a CSV run log")
     p.add_argument("-o", "--output", required=True, help="image file to write (.png, .pdf, .svg)")
-    p.set_defaults(func=cmd_plot)
+    _add_overwrite(p)
+    p.set_defaults(func=cmd_plot, outputs=("output",), inputs=("log",))
     p = sub.add_parser("bench", help="real-time factor, table wall time, cost per control tick")
     p.add_argument("--json", action="store_true")
     p.add_argument("--repeats", type=int, default=5)
@@ -274,6 +298,7 @@ def main(argv=None):
     try:
         with stop_on_signals():  # SIGTERM and SIGHUP end a run as Ctrl-C does: torque off, log kept
             args = _make_parser().parse_args(argv)
+            check_outputs(args)
             args.func(args)
     except (ValueError, RuntimeError, OSError) as e:
         # RuntimeError: Drake's own failures (a solver that did not converge, a bad YAML key), and a

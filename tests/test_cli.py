@@ -111,3 +111,27 @@ def test_scenario_yaml_with_lists(tmp_path):
     (tmp_path / "bad.yaml").write_text("object: potato\nbogus: 1\n")
     out = run("simulate", "--scenario", "bad.yaml", cwd=tmp_path)
     assert out.returncode == 1 and "bogus" in out.stderr and len(out.stderr.splitlines()) == 1
+
+
+@pytest.mark.parametrize("args, message", [
+    (["simulate", "--log", "old.csv"], "--log old.csv exists: give --overwrite to replace it"),
+    (["simulate", "--scenario", "s.yaml", "--log", "s.yaml"], "--log s.yaml is also --scenario: refusing to write over it"),
+    (["simulate", "--scenario", "s.yaml", "--log", "s.yaml", "--overwrite"], "--log s.yaml is also --scenario"),
+    (["simulate", "--log", "new.csv", "--html", "new.csv"], "--html new.csv is also --log"),
+    (["plot", "old.csv", "-o", "old.csv", "--overwrite"], "-o old.csv is also --log"),
+    (["plot", "old.csv", "-o", "picture.png"], "-o picture.png exists: give --overwrite"),
+])
+def test_no_output_replaces_a_file_silently(tmp_path, args, message):
+    for name, text in (("old.csv", "a log\n"), ("s.yaml", "depth_mm: 4.0\n"), ("picture.png", "png\n")):
+        (tmp_path / name).write_text(text)
+    out = run(*args, cwd=tmp_path)
+    assert out.returncode == 1 and out.stderr.startswith(f"drake-leap: error: {message}"), out.stderr
+    assert (tmp_path / "old.csv").read_text() == "a log\n" and (tmp_path / "s.yaml").read_text() == "depth_mm: 4.0\n"
+    assert not (tmp_path / "new.csv").exists()
+
+
+def test_overwrite_replaces_a_log(tmp_path):
+    (tmp_path / "old.csv").write_text("a log\n")
+    out = run("simulate", "--duration", "0.5", "--hold", "0", "--log", "old.csv", "--overwrite", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert (tmp_path / "old.csv").read_text().startswith("# drake_leap run log v1")
