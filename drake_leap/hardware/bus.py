@@ -13,6 +13,8 @@ still turns torque off::
         simulator.AdvanceTo(scenario.end_time)  # a HardwareFault propagates out of here
 """
 
+import fcntl
+
 import dynamixel_sdk as dxl
 import numpy as np
 
@@ -20,8 +22,9 @@ from drake_leap.hardware.config import HardwareConfig
 from drake_leap.hardware.startup import configure, ping_all
 from drake_leap.hardware.transport import HardwareFault, Transport, open_error_reason, sync_read_group
 from drake_leap.hardware.units import (
-    ADDR_GOAL_CURRENT, ADDR_HARDWARE_ERROR_STATUS, ADDR_PRESENT_CURRENT, ADDR_TORQUE_ENABLE, BROADCAST_ID,
+    ADDR_BUS_WATCHDOG, ADDR_GOAL_CURRENT, ADDR_HARDWARE_ERROR_STATUS, ADDR_PRESENT_CURRENT, ADDR_TORQUE_ENABLE,
     STATE_READ_LENGTH, counts_to_model, current_to_torque, decode_state, torque_to_current, velocity_to_model,
+    watchdog_units,
 )
 
 __all__ = ["DynamixelBus", "HardwareFault"]
@@ -33,6 +36,19 @@ def _goal_current_write(transport: Transport, ids) -> dxl.GroupSyncWrite:
     for i in ids:
         group.addParam(i, [0, 0])
     return group
+
+
+def lock_port(port: dxl.PortHandler, path) -> None:
+    """Takes an exclusive lock on the open port, so that a second process cannot drive the same
+    motors mid-run; it goes with the port's file when the port closes (or the process dies).
+
+    Raises:
+        HardwareFault: another process holds the port.
+    """
+    try:
+        fcntl.flock(port.ser.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        raise HardwareFault(f"port {path}: in use by another process (locked)") from None
 
 
 def _goal_current_bytes(ma: int) -> list:
@@ -68,6 +84,9 @@ class DynamixelBus:
         self._state_read = sync_read_group(self._io, ADDR_PRESENT_CURRENT, STATE_READ_LENGTH, config.pressing_ids)
         self._error_read = sync_read_group(self._io, ADDR_HARDWARE_ERROR_STATUS, 1, config.all_ids)
         self._goal_write = _goal_current_write(self._io, config.pressing_ids)
+        self._torque_off_write = dxl.GroupSyncWrite(self._io.port, self._io.packet, ADDR_TORQUE_ENABLE, 1)
+        for i in config.all_ids:
+            self._torque_off_write.addParam(i, [0])
         self._signs = np.asarray(config.signs, float)
         self._offsets = np.asarray(config.zero_offsets_rad, float)
 
@@ -109,6 +128,7 @@ class DynamixelBus:
         try:
             if not self._io.call(self._port.setBaudRate, self.config.baud_rate):
                 raise HardwareFault(f"port {path}: baud rate {self.config.baud_rate} refused")
+            lock_port(self._port, path)  # after setBaudRate, which reopens the port
             ping_all(self._io, self.config, self._answered)
             configure(self._io, self.config, self._error_read)
             self._pressing_torque_on = False
@@ -122,7 +142,11 @@ class DynamixelBus:
         if not self._open:
             return
         try:
-            self.torque_off()
+            off = self.torque_off()
+            for i in off:  # the watchdog is not needed any more, and a tripped one is cleared
+                self._io.call(self._io.packet.write1ByteTxRx, self._port, i, ADDR_BUS_WATCHDOG, 0)
+        except Exception:  # noqa: BLE001 - best effort: torque is already off
+            pass
         finally:
             try:
                 self._port.closePort()
@@ -140,10 +164,10 @@ class DynamixelBus:
         return False
 
     def torque_off(self) -> list[int]:
-        """Best effort Torque Enable = 0 on every motor, both groups. Never raises.
+        """Best effort Torque Enable = 0 on every configured motor, both groups. Never raises.
 
-        First one broadcast write: every motor on the bus stops at once, answering or not, including
-        motors not in the config (e.g. the other fingers of a full hand); then one confirmed write
+        First one sync write to all of them: they stop at once, answering or not (motors not in the
+        config, such as the other fingers of a full hand, are left alone); then one confirmed write
         (with retries) per motor that answered the start-up ping, to learn which still answer.
 
         Returns:
@@ -153,7 +177,7 @@ class DynamixelBus:
             return []
         io = self._io
         try:
-            io.call(io.packet.write1ByteTxOnly, self._port, BROADCAST_ID, ADDR_TORQUE_ENABLE, 0)
+            io.call(self._torque_off_write.txPacket)
         except Exception:  # noqa: BLE001 - best effort: the confirmed writes follow
             pass
         off = []
@@ -219,6 +243,8 @@ class DynamixelBus:
         if not self._pressing_torque_on:
             for i in cfg.pressing_ids:
                 self._io.write(i, ADDR_TORQUE_ENABLE, 1, 1)
+            for i in cfg.all_ids:  # the control loop runs from now on: the watchdog at its own value
+                self._io.write(i, ADDR_BUS_WATCHDOG, 1, watchdog_units(cfg.bus_watchdog_ms))
             self._pressing_torque_on = True
         for i, m in zip(cfg.pressing_ids, ma):
             self._goal_write.changeParam(i, _goal_current_bytes(m))

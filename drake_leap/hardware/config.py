@@ -9,7 +9,8 @@ from typing import List, Optional
 from pydrake.common.yaml import yaml_load_typed
 
 from drake_leap.hardware.units import (
-    EXTENDED_POSITION_RANGE, MAX_ID, RAD_PER_COUNT, XL330_BAUD_RATES, XL330_CURRENT_LIMIT_MA,
+    EXTENDED_POSITION_RANGE, MAX_ID, RAD_PER_COUNT, RETURN_DELAY_MAX, RETURN_DELAY_UNIT_US, WATCHDOG_MAX,
+    WATCHDOG_UNIT_MS, XL330_BAUD_RATES, XL330_CURRENT_LIMIT_MA,
 )
 
 
@@ -32,6 +33,12 @@ class HardwareConfig:
         current_limit_ma: clamp of the pressing joints' Goal Current, mA (lite hand: 350).
         held_current_limit_ma: Goal Current of the held joints (their current cap), mA.
         retries: extra attempts of one transfer after a transient fault (lost or corrupt reply).
+        bus_watchdog_ms: the motors stop driving by themselves when no packet reaches them for this
+            long (Bus Watchdog, 20 ms steps up to 2540; 0 switches it off): after a crash, a SIGKILL
+            or a pulled cable. Set at the first control tick (2.54 s while the run is set up);
+            cleared at the end. Several control periods, so that one late tick does not trip it.
+        return_delay_time_us: written to each motor's Return Delay Time at start-up if given (0..508
+            µs, 2 µs steps). The factory 500 µs per reply caps the loop near 180 Hz: 0 is advised.
     """
 
     port: str = "/dev/ttyUSB0"
@@ -47,6 +54,8 @@ class HardwareConfig:
     current_limit_ma: float = 350.0
     held_current_limit_ma: float = 350.0
     retries: int = 2
+    bus_watchdog_ms: float = 100.0
+    return_delay_time_us: Optional[float] = None
 
     @property
     def all_ids(self) -> List[int]:
@@ -93,6 +102,12 @@ class HardwareConfig:
                 raise ValueError(f"{key}: must be in 1..{XL330_CURRENT_LIMIT_MA} mA (XL330 Current Limit), got {value}")
         if not (isinstance(self.retries, int) and 0 <= self.retries <= 10):
             raise ValueError(f"retries: must be an integer in 0..10, got {self.retries}")
+        most = WATCHDOG_MAX * WATCHDOG_UNIT_MS
+        if not (math.isfinite(self.bus_watchdog_ms) and 0 <= self.bus_watchdog_ms <= most):
+            raise ValueError(f"bus_watchdog_ms: must be in 0..{most} ms (0: off), got {self.bus_watchdog_ms}")
+        delay = self.return_delay_time_us
+        if delay is not None and not (math.isfinite(delay) and 0 <= delay <= RETURN_DELAY_MAX * RETURN_DELAY_UNIT_US):
+            raise ValueError(f"return_delay_time_us: must be in 0..{RETURN_DELAY_MAX * RETURN_DELAY_UNIT_US} µs, got {delay}")
 
 
 def load_hardware_config(path) -> HardwareConfig:

@@ -8,9 +8,9 @@ import math
 from drake_leap.hardware.config import HardwareConfig
 from drake_leap.hardware.transport import HardwareFault, Transport
 from drake_leap.hardware.units import (
-    ADDR_CURRENT_LIMIT, ADDR_GOAL_CURRENT, ADDR_GOAL_POSITION, ADDR_OPERATING_MODE, ADDR_PRESENT_POSITION,
-    ADDR_TORQUE_ENABLE, MODE_CURRENT, MODE_CURRENT_BASED_POSITION, MODEL_NUMBER_XL330_M288, RAD_PER_COUNT,
-    decode_signed,
+    ADDR_BUS_WATCHDOG, ADDR_CURRENT_LIMIT, ADDR_GOAL_CURRENT, ADDR_GOAL_POSITION, ADDR_OPERATING_MODE, ADDR_PRESENT_POSITION,
+    ADDR_RETURN_DELAY_TIME, ADDR_TORQUE_ENABLE, MODE_CURRENT, MODE_CURRENT_BASED_POSITION, MODEL_NUMBER_XL330_M288,
+    RAD_PER_COUNT, RETURN_DELAY_UNIT_US, WATCHDOG_MAX, decode_signed,
 )
 
 
@@ -64,6 +64,10 @@ def configure(transport: Transport, config: HardwareConfig, error_read) -> None:
     """
     for i in config.all_ids:
         transport.write(i, ADDR_TORQUE_ENABLE, 1, 0)  # EEPROM (Operating Mode) is locked while on
+        # 0 also clears a watchdog error left by a run that died: goals are read-only until then.
+        transport.write(i, ADDR_BUS_WATCHDOG, 1, 0)
+        if config.return_delay_time_us is not None:
+            transport.write(i, ADDR_RETURN_DELAY_TIME, 1, round(config.return_delay_time_us / RETURN_DELAY_UNIT_US))
     transport.check_health(error_read, config.all_ids, hint=" (reboot the motor to clear it)")
     check_current_limits(config, transport.sync_read_once(ADDR_CURRENT_LIMIT, 2, config.all_ids))
     for i in config.pressing_ids:
@@ -78,5 +82,8 @@ def configure(transport: Transport, config: HardwareConfig, error_read) -> None:
         transport.write(i, ADDR_OPERATING_MODE, 1, MODE_CURRENT_BASED_POSITION)
         transport.write(i, ADDR_GOAL_CURRENT, 2, int(math.floor(config.held_current_limit_ma)))
         transport.write(i, ADDR_GOAL_POSITION, 4, counts)
+    for i in config.all_ids:
+        # Until the first tick (the diagram is being built) the watchdog is at its longest.
+        transport.write(i, ADDR_BUS_WATCHDOG, 1, WATCHDOG_MAX if config.bus_watchdog_ms else 0)
     for i in config.held_ids:
         transport.write(i, ADDR_TORQUE_ENABLE, 1, 1)

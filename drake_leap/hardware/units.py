@@ -20,14 +20,25 @@ XL330_CURRENT_LIMIT_MA = 1750  # the Current Limit register's maximum
 XL330_BAUD_RATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)
 EXTENDED_POSITION_RANGE = 1_048_575  # Goal Position limit in current-based position mode, counts
 MAX_ID = 252
+WATCHDOG_UNIT_MS = 20
+WATCHDOG_MAX = 127  # 2.54 s: the watchdog while the run is being set up, before the first tick
+RETURN_DELAY_UNIT_US = 2
+RETURN_DELAY_MAX = 254
+
+
+def watchdog_units(ms) -> int:
+    """Bus Watchdog register value for a timeout of ``ms`` (rounded up to 20 ms; 0 is off)."""
+    return 0 if ms == 0 else min(WATCHDOG_MAX, max(1, math.ceil(ms / WATCHDOG_UNIT_MS - 1e-9)))
 BROADCAST_ID = 0xFE
 
 # --- Control table (the items the host uses) ----------------------------------------------------
 
+ADDR_RETURN_DELAY_TIME = 9  # EEPROM, 2 µs units; the factory 250 (500 µs) per reply caps the loop
 ADDR_OPERATING_MODE = 11
 ADDR_CURRENT_LIMIT = 38
 ADDR_TORQUE_ENABLE = 64
 ADDR_HARDWARE_ERROR_STATUS = 70
+ADDR_BUS_WATCHDOG = 98  # RAM, 20 ms units, 1..127; 0 off (clears a watchdog error), -1 tripped
 ADDR_GOAL_CURRENT = 102
 ADDR_GOAL_POSITION = 116
 ADDR_PRESENT_CURRENT = 126  # then Present Velocity (128, 4 B) and Present Position (132, 4 B)
@@ -40,6 +51,8 @@ MODE_CURRENT_BASED_POSITION = 5
 ADDRESS_NAMES = {
     ADDR_OPERATING_MODE: "Operating Mode",
     ADDR_TORQUE_ENABLE: "Torque Enable",
+    ADDR_RETURN_DELAY_TIME: "Return Delay Time",
+    ADDR_BUS_WATCHDOG: "Bus Watchdog",
     ADDR_GOAL_CURRENT: "Goal Current",
     ADDR_GOAL_POSITION: "Goal Position",
 }
