@@ -132,8 +132,6 @@ def _report(result, as_json, wall=True):
 def cmd_simulate(args):
     from drake_leap.trials import simulate
 
-    _check_output(args.log, "--log")
-    _check_output(args.html, "--html", (".html",))
     scenario = _scenario(args)
     meshcat = None
     if args.meshcat or args.html:
@@ -186,7 +184,6 @@ def cmd_emulate(args):
 def cmd_run(args):
     from drake_leap.trials import run_on_hand
 
-    _check_output(args.log, "--log")
     config = _hardware_config(args)
     scenario = _scenario(args, hardware=True)
     result, _, _ = run_on_hand(scenario, config, log_path=args.log, realtime=not args.no_realtime)
@@ -221,7 +218,6 @@ def cmd_estimate(args):
 def cmd_plot(args):
     from drake_leap.runlog import read_log
 
-    _check_output(args.output, "-o", IMAGE_SUFFIXES)
     log = read_log(args.log)
     import matplotlib
 
@@ -248,6 +244,28 @@ def _version():
         return "drake-leap (not installed)"
 
 
+def _add_overwrite(parser):
+    parser.add_argument("--overwrite", action="store_true", help="replace output files that exist")
+
+
+def check_outputs(args):
+    """Refuses, before any work, an output that could not be written (``_check_output``), to replace an
+    existing one without ``--overwrite``, or to write an output over an input or over another output
+    (``s.yaml`` as both scenario and log)."""
+    inputs = {key: getattr(args, key) for key in getattr(args, "inputs", ()) if getattr(args, key, None)}
+    outputs = {key: getattr(args, key) for key in getattr(args, "outputs", ()) if getattr(args, key, None) is not None}
+    seen = {os.path.realpath(path): f"--{key}" for key, path in inputs.items()}
+    for key, path in outputs.items():
+        option = "-o" if key == "output" else f"--{key}"
+        _check_output(path, option, {"output": IMAGE_SUFFIXES, "html": (".html",)}.get(key))
+        real = os.path.realpath(path)
+        if real in seen:
+            raise ValueError(f"{option} {path} is also {seen[real]}: refusing to write over it")
+        seen[real] = option
+        if os.path.exists(path) and not args.overwrite:
+            raise ValueError(f"{option} {path} exists: give --overwrite to replace it")
+
+
 def _make_parser():
     from drake_leap.scenario import Scenario, hardware_scenario
 
@@ -260,14 +278,15 @@ def _make_parser():
     p.add_argument("--log", help="write the time series to this CSV file")
     p.add_argument("--meshcat", action="store_true", help="show the run live in Meshcat (localhost), in real time")
     p.add_argument("--html", help="save a self-contained Meshcat replay of the run to this HTML file")
-    p.set_defaults(func=cmd_simulate)
+    _add_overwrite(p)
+    p.set_defaults(func=cmd_simulate, outputs=("log", "html"), inputs=("scenario",))
     p = sub.add_parser("emulate", help="an emulated hand (XL330 chain on a pseudo-terminal) holding an object")
     _add_object_options(p)
     p.add_argument("--scenario", help="scenario YAML: the object, contact pose, hand orientation, plant step")
     p.add_argument("--rate", type=float, help=f"the emulated hand's tick rate, Hz: give run the same (default {Scenario().rate_hz:g})")
     p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig): IDs, signs, limits")
     p.add_argument("--lockstep", action="store_true", help="advance one control tick per goal-current write (deterministic)")
-    p.set_defaults(func=cmd_emulate)
+    p.set_defaults(func=cmd_emulate, inputs=("scenario", "config"))
     p = sub.add_parser("run", help="the squeeze and estimate on a LEAP hand through Dynamixel motors")
     _add_scenario_options(p, hardware_scenario())
     p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig)")
@@ -275,21 +294,23 @@ def _make_parser():
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--log", help="write the time series to this CSV file")
     p.add_argument("--no-realtime", action="store_true", help="do not pace at wall-clock speed (lock-step emulator only)")
-    p.set_defaults(func=cmd_run)
+    _add_overwrite(p)
+    p.set_defaults(func=cmd_run, outputs=("log",), inputs=("scenario", "config"))
     p = sub.add_parser("table", help="all six objects of the paper, beside its Table II simulation column")
     _add_scenario_options(p, Scenario(), with_object=False)
     p.add_argument("--json", action="store_true", help="print a JSON list")
-    p.set_defaults(func=cmd_table)
+    p.set_defaults(func=cmd_table, inputs=("scenario",))
     p = sub.add_parser("estimate", help="re-run the observer and RLS offline on a run log")
     p.add_argument("log", help="a CSV run log (simulate --log, run --log)")
     p.add_argument("--forgetting", type=float, help="RLS forgetting factor in (0, 1] (default: the log's)")
     p.add_argument("--observer-gain", type=float, help="observer gain K_O, 1/s (default: the log's)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=cmd_estimate)
+    p.set_defaults(func=cmd_estimate, inputs=("log",))
     p = sub.add_parser("plot", help="deformation, force and stiffness estimate against time, from a run log")
     p.add_argument("log", help="a CSV run log")
     p.add_argument("-o", "--output", required=True, help="image file to write (.png, .pdf, .svg)")
-    p.set_defaults(func=cmd_plot)
+    _add_overwrite(p)
+    p.set_defaults(func=cmd_plot, outputs=("output",), inputs=("log",))
     p = sub.add_parser("bench", help="real-time factor, table wall time, cost per control tick")
     p.add_argument("--json", action="store_true")
     p.add_argument("--repeats", type=_repeats, default=5, help=f"trials and tables to time, 1 to {MAX_REPEATS} (default 5)")
@@ -304,11 +325,16 @@ def _fail(status, message):
 
 def main(argv=None):
     """The command; returns its exit status. Every failure is one line on stderr, never a traceback."""
+    from drake_leap.signals import Terminated, stop_on_signals
+
+    args = None
     try:
-        args = _make_parser().parse_args(argv)
-        status = args.func(args) or 0
-        sys.stdout.flush()
-        return status
+        with stop_on_signals():  # SIGTERM and SIGHUP end a run as Ctrl-C does: torque off, log kept
+            args = _make_parser().parse_args(argv)
+            check_outputs(args)
+            status = args.func(args) or 0
+            sys.stdout.flush()
+            return status
     except SystemExit as e:  # argparse: --help, --version, bad arguments (already said in one line)
         return e.code if isinstance(e.code, int) else 1
     except BrokenPipeError:
@@ -316,8 +342,17 @@ def main(argv=None):
         _silence_stdout()
         return 141
     except (ValueError, RuntimeError, OSError) as e:
-        # ValueError: our checks of the input. RuntimeError: Drake's own failures. OSError: files, ports.
-        return _fail(1, f"error: {_first_line(e)}")
+        # ValueError: the checks of the input. RuntimeError: Drake's own failures, and a run that
+        # stopped early (trials.RunStopped), whose summary of what it recorded comes first.
+        # OSError: files and ports.
+        summary = getattr(e, "summary", None)
+        if summary is not None and args is not None:
+            from drake_leap.analysis.experiments import summary_line
+
+            print(json.dumps(summary) if getattr(args, "json", False) else summary_line(summary), flush=True)
+        return _fail(1, f"{'stopped' if summary is not None else 'error'}: {_first_line(e)}")
+    except Terminated as e:
+        return _fail(e.exit_status, "interrupted" if e.signum == 2 else f"terminated by {e}")
     except KeyboardInterrupt:
         return _fail(130, "interrupted")
     except Exception as e:  # the net under every specific message: still one line, never a traceback
