@@ -257,11 +257,11 @@ def check_outputs(args):
     seen = {os.path.realpath(path): f"--{key}" for key, path in inputs.items()}
     for key, path in outputs.items():
         option = "-o" if key == "output" else f"--{key}"
-        _check_output(path, option, {"output": IMAGE_SUFFIXES, "html": (".html",)}.get(key))
         real = os.path.realpath(path)
-        if real in seen:
+        if path and real in seen:
             raise ValueError(f"{option} {path} is also {seen[real]}: refusing to write over it")
         seen[real] = option
+        _check_output(path, option, IMAGE_SUFFIXES if key == "output" else None)
         if os.path.exists(path) and not args.overwrite:
             raise ValueError(f"{option} {path} exists: give --overwrite to replace it")
 

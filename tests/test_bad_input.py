@@ -140,7 +140,6 @@ CASES = [
     (["simulate", "--dep", "3"], "unrecognized arguments: --dep 3"),
     (["run", "--port", ""], "--port: the port name is empty"),
     (["simulate", "--html", "nofolder.d/replay.html"], "--html nofolder.d/replay.html: there is no folder"),
-    (["simulate", "--html", "replay.htm"], "give a file name ending in .html"),
     (["simulate", "--log", "nofolder.d/run.csv"], "--log nofolder.d/run.csv: there is no folder"),
     (["emulate", "--depth", "3"], "unrecognized arguments: --depth 3"),
 ]
