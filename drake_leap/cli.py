@@ -163,22 +163,30 @@ def _hardware_config(args):
 
 
 def cmd_emulate(args):
-    from drake_leap.emulator import MotorChainEmulator
-    from drake_leap.emulator.hand import FingerPhysics
+    from drake_leap.emulator.hand import make_emulated_hand
 
-    config = _hardware_config(args)
+    faults = args.fault or []
     scenario = _scenario(args)
-    physics = FingerPhysics(scenario, config, scenario.period)
-    emulator = MotorChainEmulator(list(config.pressing_ids) + list(config.held_ids), physics=physics,
-                                  lockstep=args.lockstep, period=scenario.period)
-    physics.initialize(emulator.motors)
+    emulator, physics, schedule = make_emulated_hand(scenario, _hardware_config(args), args.lockstep, faults)
     with emulator:
         print(emulator.port_path, flush=True)
         print(f"emulating a LEAP hand holding {physics.target.name} ({physics.target.stiffness_n_per_mm:g} N/mm), "
-              f"{'lock-step' if args.lockstep else 'real time'}, {scenario.rate_hz:g} Hz (run at the same --rate); "
-              "Ctrl-C to stop", file=sys.stderr, flush=True)
-        while True:
-            time.sleep(3600)
+              f"{'lock-step' if args.lockstep else 'real time'}, {scenario.rate_hz:g} Hz (run at the same --rate)"
+              + "".join(f"; fault {f}" for f in faults) + "; Ctrl-C to stop", file=sys.stderr, flush=True)
+        while not schedule.vanish_requested.wait(1.0):
+            pass
+        emulator.vanish()
+        print("the port vanished (the fault injected): the emulator ends", file=sys.stderr, flush=True)
+
+
+def _fault(text):
+    """argparse type: an emulator fault, ``KIND[:ARG]@SECONDS`` (``emulator.faults``)."""
+    from drake_leap.emulator.faults import parse_fault
+
+    try:
+        return parse_fault(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def cmd_run(args):
@@ -286,6 +294,9 @@ def _make_parser():
     p.add_argument("--rate", type=float, help=f"the emulated hand's tick rate, Hz: give run the same (default {Scenario().rate_hz:g})")
     p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig): IDs, signs, limits")
     p.add_argument("--lockstep", action="store_true", help="advance one control tick per goal-current write (deterministic)")
+    p.add_argument("--fault", type=_fault, action="append", metavar="KIND[:ARG]@SECONDS",
+                   help="inject a fault that many seconds into a run (repeatable): drop:N, corrupt:N (the next N "
+                        "replies lost or with a bad CRC), silent:ID, overload:ID (a motor), vanish (the port)")
     p.set_defaults(func=cmd_emulate, inputs=("scenario", "config"))
     p = sub.add_parser("run", help="the squeeze and estimate on a LEAP hand through Dynamixel motors")
     _add_scenario_options(p, hardware_scenario())

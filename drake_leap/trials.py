@@ -214,7 +214,7 @@ def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_cl
         # Unpaced, simulated time would run ahead of the wall clock: the press would be far too fast.
         raise ValueError(f"an unpaced run is for the lock-step emulator (a /dev/pts/N port) only, not {config.port}")
     start = time.perf_counter()
-    with (bus_class or DynamixelBus)(config) as bus:
+    with (bus_class or DynamixelBus)(config, rate_hz=scenario.rate_hz) as bus:
         state, _ = bus.read_state()
         scenario = replace(scenario, contact_configuration_rad=[float(q) for q in state[:3]])
         # The controller knows the motors' real limit: the current limit, not the URDF's stall torque.

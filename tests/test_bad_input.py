@@ -142,6 +142,8 @@ CASES = [
     (["simulate", "--html", "nofolder.d/replay.html"], "--html nofolder.d/replay.html: there is no folder"),
     (["simulate", "--log", "nofolder.d/run.csv"], "--log nofolder.d/run.csv: there is no folder"),
     (["emulate", "--depth", "3"], "unrecognized arguments: --depth 3"),
+    (["emulate", "--fault", "boom@1"], "argument --fault: fault 'boom@1': unknown kind 'boom'"),
+    (["emulate", "--fault", "overload:99@1"], "--fault overload:99: no motor 99 on the bus"),
 ]
 
 

@@ -25,7 +25,7 @@ import threading
 import time
 from collections.abc import Callable, Iterable
 
-from drake_leap.emulator.control_table import MotorState
+from drake_leap.emulator.control_table import ADDR_EMULATOR_RATE, MotorState
 from drake_leap.emulator.instructions import Bus, execute
 from drake_leap.emulator.protocol import Packet
 from drake_leap.emulator.pty_port import PtyPort
@@ -67,7 +67,8 @@ class MotorChainEmulator:
         port_path: pty slave path (``/dev/pts/N``) for ``dynamixel_sdk.PortHandler``.
         physics: the physics callable.
         lockstep: whether physics advances on Goal Current writes (else on wall time).
-        period: physics time step (s).
+        period: physics time step (s); every motor tells its rate, 1/period, in mHz, at
+            ``ADDR_EMULATOR_RATE`` (reserved on a real XL330).
         ticks: physics steps run so far.
     """
 
@@ -89,6 +90,8 @@ class MotorChainEmulator:
         self.motors: dict[int, MotorState] = {i: MotorState(i) for i in ids}
         if len(self.motors) == 0:
             raise ValueError("no motor IDs")
+        for motor in self.motors.values():  # the rate a client must run at, told in a spare item
+            motor.set(ADDR_EMULATOR_RATE, 4, round(1000.0 / period))
         self.physics: Physics = physics or hold_position
         self.lockstep = lockstep
         self.period = float(period)

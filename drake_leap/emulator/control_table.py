@@ -32,6 +32,7 @@ ADDR_CURRENT_LIMIT = 38
 ADDR_VELOCITY_LIMIT = 44
 ADDR_MAX_POSITION_LIMIT = 48
 ADDR_MIN_POSITION_LIMIT = 52
+ADDR_EMULATOR_RATE = 56  # reserved on a real XL330; see CONTROL_TABLE
 ADDR_SHUTDOWN = 63
 ADDR_TORQUE_ENABLE = 64
 ADDR_LED = 65
@@ -116,6 +117,10 @@ CONTROL_TABLE = (
     Item("velocity_limit", 44, 4, True, 445, low=0, high=2047),
     Item("max_position_limit", 48, 4, True, 4095, low=0, high=4095),
     Item("min_position_limit", 52, 4, True, 0, low=0, high=4095),
+    # Not an XL330 item: addresses 56-59 are reserved on the real motor (it reads 0 there). The
+    # emulator tells its tick rate here, in mHz (50 Hz: 50000), read-only, so that a client
+    # (``run``) can refuse to run at another rate (``hardware.startup.check_emulator_rate``).
+    Item("emulator_rate_mhz", ADDR_EMULATOR_RATE, 4, False),
     Item("shutdown", 63, 1, True, 53),
     Item("torque_enable", 64, 1, True, 0, low=0, high=1),
     Item("led", 65, 1, True, 0, low=0, high=1),

@@ -9,6 +9,8 @@ at the real motors' resolution: 4096 counts/rev, 0.229 rpm, 1 mA.
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
+from drake_leap.emulator.chain import MotorChainEmulator
+from drake_leap.emulator.faults import FaultSchedule
 from drake_leap.systems.simulated_finger import make_simulated_finger, prime_hold
 from drake_leap.hardware import (
     MODE_CURRENT, HardwareConfig, current_to_torque, model_to_counts, model_to_velocity,
@@ -40,6 +42,11 @@ class FingerPhysics:
         self._context = self.simulator.get_mutable_context()
         self._actuation.FixValue(self._context, np.zeros(3))
         self._ticks = 0
+
+    @property
+    def run_ticks(self):
+        """Ticks of the run in progress (0 between runs: each run starts in contact again)."""
+        return self._ticks
 
     def initialize(self, motors):
         """Writes the present registers of the contact configuration (call before the bus opens)."""
@@ -87,3 +94,20 @@ class FingerPhysics:
     def true_deformation(self):
         """The object's true deformation now, m."""
         return float(self.finger.GetOutputPort("true_deformation").Eval(self._context)[0])
+
+
+def make_emulated_hand(scenario: Scenario, config: HardwareConfig, lockstep=True, faults=()):
+    """The emulated hand ``drake-leap emulate`` serves: the chain of the config's motors on a pty, its
+    physics this module's finger, and ``faults`` (``emulator.faults.Fault``) on their schedule.
+
+    Returns:
+        (MotorChainEmulator, FingerPhysics, FaultSchedule), not yet started.
+    """
+    for fault in faults:
+        if fault.kind in ("silent", "overload") and fault.argument not in config.all_ids:
+            raise ValueError(f"--fault {fault.kind}:{fault.argument}: no motor {fault.argument} on the bus {config.all_ids}")
+    physics = FingerPhysics(scenario, config, scenario.period)
+    schedule = FaultSchedule(physics, faults)
+    schedule.emulator = MotorChainEmulator(config.all_ids, physics=schedule, lockstep=lockstep, period=scenario.period)
+    physics.initialize(schedule.emulator.motors)
+    return schedule.emulator, physics, schedule

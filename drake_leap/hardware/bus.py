@@ -19,7 +19,7 @@ import dynamixel_sdk as dxl
 import numpy as np
 
 from drake_leap.hardware.config import HardwareConfig
-from drake_leap.hardware.startup import configure, ping_all
+from drake_leap.hardware.startup import check_emulator_rate, configure, ping_all
 from drake_leap.hardware.transport import HardwareFault, Transport, open_error_reason, sync_read_group
 from drake_leap.hardware.units import (
     ADDR_BUS_WATCHDOG, ADDR_GOAL_CURRENT, ADDR_HARDWARE_ERROR_STATUS, ADDR_PRESENT_CURRENT, ADDR_TORQUE_ENABLE,
@@ -68,14 +68,20 @@ class DynamixelBus:
     from a fully successful transfer.
     """
 
-    def __init__(self, config: HardwareConfig):
+    def __init__(self, config: HardwareConfig, rate_hz=None):
         """Checks the config; no I/O until ``open``.
+
+        Args:
+            config: the hardware config.
+            rate_hz: the control rate the bus will be driven at; on the emulator (a pty) ``open``
+                refuses one the emulator does not tick at (``startup.check_emulator_rate``).
 
         Raises:
             ValueError: on a bad config (naming the key).
         """
         config.validate()
         self.config = config
+        self.rate_hz = rate_hz
         self._io = Transport(config)
         self._port = self._io.port
         self._open = False
@@ -130,6 +136,7 @@ class DynamixelBus:
                 raise HardwareFault(f"port {path}: baud rate {self.config.baud_rate} refused")
             lock_port(self._port, path)  # after setBaudRate, which reopens the port
             ping_all(self._io, self.config, self._answered)
+            check_emulator_rate(self._io, self.config, self.rate_hz)
             configure(self._io, self.config, self._error_read)
             self._pressing_torque_on = False
         except BaseException:

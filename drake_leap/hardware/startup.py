@@ -8,7 +8,7 @@ import math
 from drake_leap.hardware.config import HardwareConfig
 from drake_leap.hardware.transport import HardwareFault, Transport
 from drake_leap.hardware.units import (
-    ADDR_BUS_WATCHDOG, ADDR_CURRENT_LIMIT, ADDR_GOAL_CURRENT, ADDR_GOAL_POSITION, ADDR_OPERATING_MODE, ADDR_PRESENT_POSITION,
+    ADDR_BUS_WATCHDOG, ADDR_CURRENT_LIMIT, ADDR_EMULATOR_RATE, ADDR_GOAL_CURRENT, ADDR_GOAL_POSITION, ADDR_OPERATING_MODE, ADDR_PRESENT_POSITION,
     ADDR_RETURN_DELAY_TIME, ADDR_TORQUE_ENABLE, MODE_CURRENT, MODE_CURRENT_BASED_POSITION, MODEL_NUMBER_XL330_M288,
     RAD_PER_COUNT, RETURN_DELAY_UNIT_US, WATCHDOG_MAX, decode_signed,
 )
@@ -41,6 +41,23 @@ def ping_all(transport: Transport, config: HardwareConfig, answered: list) -> No
         if model != MODEL_NUMBER_XL330_M288:
             raise HardwareFault(f"motor {i}: model number {model}, expected "
                                 f"{MODEL_NUMBER_XL330_M288} (XL330-M288-T)")
+
+
+def check_emulator_rate(transport: Transport, config: HardwareConfig, rate_hz) -> None:
+    """On a pty (the project's emulator, ``drake-leap emulate``), refuses a control rate other than
+    the one the emulator ticks at, which it tells at ``ADDR_EMULATOR_RATE`` (mHz). A real hand is
+    not on a pty (and its motors read 0 there): nothing is checked.
+
+    Raises:
+        ValueError: the rates differ (one line naming both).
+    """
+    if rate_hz is None or not str(config.port).startswith("/dev/pts/"):
+        return
+    motor = config.pressing_ids[0]
+    told = int.from_bytes(transport.sync_read_once(ADDR_EMULATOR_RATE, 4, [motor])[motor], "little")
+    if told and told != round(1000.0 * rate_hz):
+        raise ValueError(f"the emulator on {config.port} ticks at {told / 1000:g} Hz, not {rate_hz:g} Hz: "
+                         f"give run --rate {told / 1000:g} (or emulate --rate {rate_hz:g})")
 
 
 def check_current_limits(config: HardwareConfig, limits: dict) -> None:

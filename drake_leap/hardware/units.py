@@ -43,6 +43,8 @@ ADDR_GOAL_CURRENT = 102
 ADDR_GOAL_POSITION = 116
 ADDR_PRESENT_CURRENT = 126  # then Present Velocity (128, 4 B) and Present Position (132, 4 B)
 ADDR_PRESENT_POSITION = 132
+# Reserved on a real XL330 (reads 0); the project's emulator tells its tick rate there, in mHz.
+ADDR_EMULATOR_RATE = 56
 STATE_READ_LENGTH = 10
 
 MODE_CURRENT = 0

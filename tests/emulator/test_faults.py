@@ -1,0 +1,135 @@
+"""Scheduled faults of ``drake-leap emulate --fault``, and the emulator's rate told to the client:
+parsing, the schedule's timing, and both end to end through the command line."""
+
+import subprocess
+
+import pytest
+
+from conftest import CLI
+from drake_leap import cli
+from drake_leap.emulator.control_table import ADDR_EMULATOR_RATE, HW_ERROR_OVERLOAD, MotorState
+from drake_leap.emulator.faults import Fault, FaultSchedule, parse_fault
+
+
+@pytest.mark.parametrize("text, fault", [
+    ("drop@0.5", Fault("drop", 0.5, 1)),
+    ("drop:4@1", Fault("drop", 1.0, 4)),
+    ("corrupt:2@0", Fault("corrupt", 0.0, 2)),
+    ("silent:3@2.5", Fault("silent", 2.5, 3)),
+    ("overload:0@1", Fault("overload", 1.0, 0)),
+    ("vanish@3", Fault("vanish", 3.0)),
+])
+def test_faults_parse_as_written(text, fault):
+    assert parse_fault(text) == fault and str(fault) == text.replace("drop@", "drop:1@")
+
+
+@pytest.mark.parametrize("text, message", [
+    ("boom@1", "unknown kind 'boom'"),
+    ("drop:3", "give its time, as drop:N@SECONDS"),
+    ("overload@1", "give the motor, as overload:ID@1"),
+    ("drop:0@1", "N must be at least 1"),
+    ("silent:x@1", "ID 'x' is not a whole number"),
+    ("vanish:2@1", "vanish takes no argument"),
+    ("vanish@-1", "the time must be zero or positive"),
+    ("vanish@nan", "the time must be zero or positive"),
+    ("vanish@soon", "the time 'soon' is not a number of seconds"),
+])
+def test_bad_faults_are_refused_by_name(text, message):
+    with pytest.raises(ValueError, match="^fault '.*': " + message.replace("(", r"\(").replace(")", r"\)")):
+        parse_fault(text)
+
+
+class FakePhysics:
+    """Counts the ticks of a run, as FingerPhysics does (0 until the run begins)."""
+
+    def __init__(self, start_after):
+        self.calls, self.start_after, self.run_ticks = 0, start_after, 0
+
+    def __call__(self, motors, dt):
+        self.calls += 1
+        if self.calls > self.start_after:
+            self.run_ticks += 1
+
+
+class FakeEmulator:
+    def __init__(self):
+        self.events = []
+
+    def drop_next_replies(self, n):
+        self.events.append(("drop", n))
+
+    def corrupt_next_replies(self, n):
+        self.events.append(("corrupt", n))
+
+    def silence(self, motor):
+        self.events.append(("silent", motor))
+
+    def set_hardware_error(self, motor, bits):
+        self.events.append(("overload", motor, bits))
+
+
+def test_each_fault_fires_once_when_the_run_reaches_its_time():
+    physics, emulator = FakePhysics(start_after=10), FakeEmulator()
+    faults = [parse_fault(t) for t in ("overload:2@0.1", "drop:3@0", "vanish@0.2", "silent:1@0.1")]
+    schedule = FaultSchedule(physics, faults, emulator)
+    fired_at = {}
+    for tick in range(40):
+        before = len(emulator.events)
+        schedule({}, 0.02)
+        for event in emulator.events[before:]:
+            fired_at[event[0]] = physics.run_ticks
+        if schedule.vanish_requested.is_set() and "vanish" not in fired_at:
+            fired_at["vanish"] = physics.run_ticks
+    # Nothing before the run begins; then each at its time (ticks of 20 ms), once.
+    assert fired_at == {"drop": 1, "overload": 5, "silent": 5, "vanish": 10}
+    assert emulator.events == [("drop", 3), ("overload", 2, HW_ERROR_OVERLOAD), ("silent", 1)]
+
+
+def test_the_emulator_tells_its_rate_in_a_spare_item():
+    from drake_leap.emulator import MotorChainEmulator
+
+    emulator = MotorChainEmulator([1, 2], period=1 / 250)
+    assert {m.get(ADDR_EMULATOR_RATE, 4) for m in emulator.motors.values()} == {250_000}
+    assert MotorState(1).get(ADDR_EMULATOR_RATE, 4) == 0  # as a real motor reads its reserved bytes
+    error, data = emulator.motors[1].read(ADDR_EMULATOR_RATE, 4)
+    assert error == 0 and int.from_bytes(data, "little") == 250_000
+    assert emulator.motors[1].write(ADDR_EMULATOR_RATE, (1).to_bytes(4, "little")) != 0  # read-only
+
+
+@pytest.mark.usefixtures("patient_sdk")
+def test_run_refuses_another_rate_and_meets_the_scheduled_fault(tmp_path, monkeypatch, capsys):
+    """``emulate --fault overload:2@0.5`` at 50 Hz: ``run --rate 100`` is refused at start-up with one
+    line naming both rates; at 50 Hz the run stops at the overload, naming the motor."""
+    emulator = subprocess.Popen([*CLI, "emulate", "--object", "lemon", "--lockstep", "--fault", "overload:2@0.5"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    monkeypatch.chdir(tmp_path)
+    try:
+        port = emulator.stdout.readline().strip()
+        assert port.startswith("/dev/pts/")
+        status = cli.main(["run", "--port", port, "--rate", "100", "--no-realtime"])
+        err = capsys.readouterr().err
+        assert status == 1 and err == (f"drake-leap: error: the emulator on {port} ticks at 50 Hz, not 100 Hz: "
+                                       "give run --rate 50 (or emulate --rate 100)\n")
+        status = cli.main(["run", "--port", port, "--no-realtime", "--log", "hand.csv"])
+        out, err = capsys.readouterr()
+        assert status == 1 and "motor 2" in err and "overload" in err and len(err.splitlines()) == 1, err
+    finally:
+        emulator.terminate()
+        emulator.wait(timeout=10)
+    assert "fault overload:2@0.5" in emulator.stderr.read()
+
+
+def test_a_vanishing_port_ends_the_emulator(tmp_path):
+    emulator = subprocess.Popen([*CLI, "emulate", "--object", "lemon", "--lockstep", "--fault", "vanish@0.2"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        port = emulator.stdout.readline().strip()
+        run = subprocess.run([*CLI, "run", "--port", port, "--no-realtime"], cwd=tmp_path, capture_output=True,
+                             text=True, timeout=120)
+        assert run.returncode == 1 and f"port {port}" in run.stderr and len(run.stderr.splitlines()) == 1, run.stderr
+        assert emulator.wait(timeout=20) == 0
+        assert emulator.stderr.read().splitlines()[-1] == "the port vanished (the fault injected): the emulator ends"
+    finally:
+        if emulator.poll() is None:
+            emulator.terminate()
+            emulator.wait(timeout=10)
