@@ -17,7 +17,8 @@ def replay(tmp_path_factory):
     out = subprocess.run([*CLI, "simulate", "--object", "orange", "--duration", "1", "--hold", "0.2",
                           "--json", "--html", "replay.html"], cwd=folder, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.startswith("{")  # the JSON alone on stdout; Meshcat's lines go to stderr
+    assert out.stdout.startswith("{")  # the JSON alone on stdout
+    assert out.stderr == "replay saved to replay.html\n"  # and not Meshcat's "listening" INFO line
     return folder / "replay.html"
 
 

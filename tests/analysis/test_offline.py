@@ -120,3 +120,28 @@ def test_ctrl_c_keeps_the_log(tmp_path):
     assert err.strip() == "drake-leap: interrupted" and "Traceback" not in err
     log = read_log(tmp_path / "run.csv")
     assert 0 < log["time_s"][-1] < 1000 and len(log["time_s"]) > 10
+
+
+def test_sweep_figures_name_their_quantities_with_units():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from drake_leap.analysis.experiments import sweep
+    from drake_leap.analysis.plots import plot_convergence, plot_sweep
+
+    base = Scenario(duration_s=0.5, hold_s=0.1)
+    rows, logs = sweep("observer_gain", [10.0, 25.0], ("mango",), base, with_logs=True)
+    fig = plot_sweep(rows, "observer_gain")
+    assert [ax.get_xlabel() for ax in fig.axes] == ["observer gain K_O (1/s)"] * 2
+    assert fig._suptitle.get_text() == "sensitivity to the observer gain K_O (1/s)"
+    assert fig.axes[1].get_ylabel() == "deformation when settled within 2 % (mm)"
+    assert len(plot_sweep(rows, "observer_gain", settle=False).axes) == 1
+    fig = plot_convergence(logs["mango"], "observer_gain")
+    ax = fig.axes[0]
+    assert ax.get_title() == "mango (0.034 N/mm): convergence against the observer gain K_O (1/s)"
+    assert ax.get_legend().get_title().get_text() == "observer gain K_O (1/s)" and len(ax.get_lines()) == 2
+    errors = ax.get_lines()[0].get_ydata()
+    assert np.isnan(errors[0]) and np.nanmin(errors) < 0.1  # no estimate drawn before the first update
+    plt.close("all")
