@@ -9,8 +9,7 @@ from dataclasses import dataclass, field, fields, replace
 from typing import Optional
 
 import numpy as np
-import yaml
-from pydrake.common.yaml import yaml_load_data, yaml_load_typed
+from pydrake.common.yaml import yaml_load_typed
 
 from drake_leap.systems.controller import check_gains, contact_loop_radius, stable_stiffness_limit
 from drake_leap.systems.estimator import EstimatorSettings, check_forgetting
@@ -20,6 +19,7 @@ from drake_leap.systems.finger_model import (
 from drake_leap.systems.observer import check_observer_gain
 from drake_leap.systems.spring_object import SpringObject, lookup_object
 from drake_leap.systems.trajectory import check_reachable
+from drake_leap.typed_yaml import read_yaml_mapping
 
 DEFAULT_DIAMETER_MM = 50.0
 
@@ -38,7 +38,6 @@ MAX_FORCE_LIMIT_N = 4.5
 # From the default contact pose the fingertip reaches 27 mm along the squeeze axis: a deformation
 # limit beyond 30 mm could never trip.
 MAX_DEFORMATION_LIMIT_MM = 30.0
-MAX_SCENARIO_FILE_BYTES = 1 << 20
 
 
 @dataclass
@@ -278,24 +277,20 @@ def _check_contact_loop(s: Scenario, target, plant, geometry):
 
 
 def load_scenario(filename, defaults: Scenario = None) -> Scenario:
-    """A scenario from a YAML file (Drake's typed loader; missing keys keep ``defaults``).
+    """A scenario from a YAML file (Drake's typed loader; missing keys keep ``defaults``; a file of
+    nothing but comments keeps them all, as an empty hardware config does).
 
     Raises:
-        ValueError: one line naming the file and the problem (missing, not text, not YAML, not a
-            mapping, an unknown key or a value of the wrong type).
+        ValueError: one line naming the file and the problem (missing, not text, not YAML, YAML tags,
+            not a mapping, an unknown key or a value of the wrong type).
     """
-    text = read_text_file(filename, "scenario file", MAX_SCENARIO_FILE_BYTES)
+    text, document = read_yaml_mapping(filename, "scenario file")
+    defaults = defaults or Scenario()
+    if not document:
+        return replace(defaults)
     try:
-        _refuse_tags(text)
-        document = yaml_load_data(text)
-        if not isinstance(document, dict):
-            raise ValueError("empty" if document is None else
-                             f"its top level is a {type(document).__name__}, not a mapping of Scenario keys")
-        defaults = defaults or Scenario()
         _check_types(replace(defaults, **_as_loaded(document)))  # names the key; Drake's message would not
         return yaml_load_typed(schema=Scenario, data=text, defaults=defaults)
-    except yaml.YAMLError as e:
-        raise ValueError(f"scenario file {filename}: not valid YAML: {yaml_problem(e)}") from None
     except (RuntimeError, ValueError, TypeError) as e:
         raise ValueError(f"scenario file {filename}: {str(e).splitlines()[0]}") from None
 
@@ -317,35 +312,3 @@ def _as_loaded(document: dict):
                 value = [number(v) for v in value] if isinstance(value, list) else number(value)
             out[f.name] = value
     return out
-
-
-def read_text_file(filename, what, max_bytes):
-    """The text of a small file (UTF-8), or ValueError naming it: missing, too large, or binary."""
-    try:
-        with open(filename, "rb") as f:
-            raw = f.read(max_bytes + 1)
-    except OSError as e:
-        raise ValueError(f"{what} {filename}: {e.strerror}") from None
-    try:
-        if b"\0" in raw:
-            raise UnicodeDecodeError("utf-8", raw, 0, 1, "NUL byte")
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        raise ValueError(f"{what} {filename}: not a text file") from None
-    if len(raw) > max_bytes:
-        raise ValueError(f"{what} {filename}: larger than {max_bytes // 1024} KB")
-    return text
-
-
-def _refuse_tags(text):
-    """YAML tags (``!!python/...``, ``!custom``) are refused by name; nothing is constructed from them."""
-    for token in yaml.scan(text, Loader=yaml.SafeLoader):
-        if isinstance(token, yaml.TagToken):
-            raise ValueError(f"YAML tags are not supported ({''.join(token.value)} at line {token.start_mark.line + 1})")
-
-
-def yaml_problem(error: yaml.YAMLError):
-    """A YAML error in one line: the problem and where (line, column)."""
-    mark = getattr(error, "problem_mark", None)
-    problem = getattr(error, "problem", None) or str(error).splitlines()[0]
-    return problem if mark is None else f"{problem} (line {mark.line + 1}, column {mark.column + 1})"

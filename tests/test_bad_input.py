@@ -78,9 +78,12 @@ def run_main(args, capsys):
 CASES = [
     # scenario YAML
     (["simulate", "--scenario", "unclosed.yaml"], "not valid YAML: expected ',' or ']'"),
-    (["simulate", "--scenario", "empty.yaml"], "scenario file empty.yaml: empty"),
-    (["simulate", "--scenario", "comments.yaml"], "scenario file comments.yaml: empty"),
-    (["simulate", "--scenario", "list.yaml"], "its top level is a list, not a mapping"),
+    (["run", "--config", "unclosed.yaml"], "hardware config unclosed.yaml: not valid YAML: expected ',' or ']'"),
+    (["run", "--config", "/dev/zero"], "hardware config /dev/zero: not a text file"),
+    (["run", "--config", "python_tag.yaml"], "hardware config python_tag.yaml: YAML tags are not supported"),
+    (["emulate", "--config", "list.yaml"], "hardware config list.yaml: its top level is a list, not a mapping"),
+
+    (["simulate", "--scenario", "list.yaml"], "scenario file list.yaml: its top level is a list, not a mapping"),
     (["simulate", "--scenario", "python_tag.yaml"], "YAML tags are not supported (!!python/object/apply:os.system"),
     (["simulate", "--scenario", "custom_tag.yaml"], "YAML tags are not supported (!custom"),
     (["simulate", "--scenario", "/dev/zero"], "scenario file /dev/zero: not a text file"),
@@ -163,8 +166,12 @@ def corpus_commands():
     logs = ["list_scenario.csv", "string_scenario.csv", "string_rate.csv", "string_depth.csv", "object_5.csv",
             "nan_row.csv", "inf_row.csv", "huge_torque.csv", "run.png", "/dev/zero", "adir", "unclosed.yaml", ""]
     for name in scenarios:
+        if name in ("empty.yaml", "comments.yaml"):
+            continue  # all defaults: a legitimate file (tested apart)
         for command in (["simulate"], ["table"], ["emulate"], ["run", "--port", "/dev/pts/999"]):
             yield [*command, "--scenario", name]
+        yield ["run", "--config", name]  # none is a hardware config either (unknown keys at least)
+        yield ["emulate", "--config", name]
     for name in logs:
         yield ["estimate", name]
         yield ["plot", name, "-o", "out.png"]
@@ -195,7 +202,14 @@ def test_no_command_prints_a_traceback_for_any_bad_input(corpus, monkeypatch, ca
         assert len(err.splitlines()) <= 2, (args, err)  # one line; an argparse usage error adds its usage
         assert "unexpected" not in err, (args, err)  # each is a specific message, not the net's
         lengths.append(len(err.splitlines()))
-    assert len(lengths) > 250
+    assert len(lengths) > 280
+
+
+def test_a_scenario_file_of_nothing_but_comments_keeps_the_defaults(corpus):
+    from drake_leap.scenario import hardware_scenario, load_scenario
+
+    assert load_scenario(corpus / "empty.yaml") == Scenario()
+    assert load_scenario(corpus / "comments.yaml", hardware_scenario()) == hardware_scenario()
 
 
 def test_the_catch_all_turns_a_bug_into_one_line(monkeypatch, capsys):

@@ -15,20 +15,25 @@ PACKAGE = PACKAGE_ROOT / "drake_leap"
 # What each layer may import of drake_leap (besides itself). The top modules sit in one layer above
 # systems and hardware; emulator and analysis above them; cli and bench on top.
 TOP = {"scenario", "station", "trials", "runlog", "visualization"}
+# Leaf modules under everything (they import nothing of drake_leap): reading YAML files safely.
+BASE = {"typed_yaml"}
 ALLOWED = {
-    "systems": set(),
-    "hardware": set(),
-    "top": {"systems", "hardware"} | TOP,
-    "emulator": {"systems", "hardware"} | TOP,
-    "analysis": {"systems", "hardware"} | TOP,
-    "cli": {"systems", "hardware", "emulator", "analysis", "bench"} | TOP,
+    "base": set(),
+    "systems": {"base"},
+    "hardware": {"base"},
+    "top": {"base", "systems", "hardware"} | TOP,
+    "emulator": {"base", "systems", "hardware"} | TOP,
+    "analysis": {"base", "systems", "hardware"} | TOP,
+    "cli": {"base", "systems", "hardware", "emulator", "analysis", "bench"} | TOP,
 }
 LIMITS = {"module": 400, "class": 200, "function": 60}
 
 
 def layer(module):
-    """'systems', 'hardware', 'emulator', 'analysis', 'cli' (cli, bench, __main__) or 'top'."""
+    """'base', 'systems', 'hardware', 'emulator', 'analysis', 'cli' (cli, bench, __main__) or 'top'."""
     parts = module.split(".")[1:]
+    if parts[0] in BASE:
+        return "base"
     if parts[0] in ("systems", "hardware", "emulator", "analysis"):
         return parts[0]
     return "cli" if parts[0] in ("cli", "bench", "__main__") else "top"

@@ -12,6 +12,7 @@ from drake_leap.hardware.units import (
     EXTENDED_POSITION_RANGE, MAX_ID, RAD_PER_COUNT, RETURN_DELAY_MAX, RETURN_DELAY_UNIT_US, WATCHDOG_MAX,
     WATCHDOG_UNIT_MS, XL330_BAUD_RATES, XL330_CURRENT_LIMIT_MA,
 )
+from drake_leap.typed_yaml import read_yaml_mapping
 
 
 @dataclass
@@ -117,15 +118,10 @@ def load_hardware_config(path) -> HardwareConfig:
         ValueError: "hardware config PATH: ..." for a missing file, an unknown key or a bad value.
     """
     path = os.fspath(path)
-    try:
-        with open(path) as f:
-            text = f.read()
-    except OSError as e:
-        raise ValueError(f"hardware config {path}: {e.strerror}") from None
-    meaningful = [line for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#")]
+    text, document = read_yaml_mapping(path, "hardware config")  # bounded, text, no tags, a mapping
     try:
         # Drake's loader refuses an empty document; an empty file means all defaults.
-        config = yaml_load_typed(schema=HardwareConfig, data=text) if meaningful else HardwareConfig()
+        config = yaml_load_typed(schema=HardwareConfig, data=text) if document else HardwareConfig()
         config.validate()
     except (RuntimeError, ValueError, TypeError) as e:
         raise ValueError(f"hardware config {path}: {str(e).splitlines()[0]}") from None
