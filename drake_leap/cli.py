@@ -124,22 +124,27 @@ def _hardware_config(args):
 def cmd_emulate(args):
     import time as _time
 
-    from drake_leap.emulator.hand import FingerPhysics
     from drake_leap.emulator import MotorChainEmulator
+    from drake_leap.emulator.hand import FingerPhysics
 
     config = _hardware_config(args)
     scenario = _scenario(args)
-    physics = FingerPhysics(scenario, config, scenario.period)
+    # Lock-step: one control period per goal-current write. Real time: the motors' physics follows
+    # the wall clock at the plant's step, whatever the client's rate.
+    step = scenario.period if args.lockstep else scenario.plant_time_step_s
+    physics = FingerPhysics(scenario, config, step)
     emulator = MotorChainEmulator(list(config.pressing_ids) + list(config.held_ids), physics=physics,
-                                  lockstep=args.lockstep, period=scenario.period)
+                                  lockstep=args.lockstep, period=step)
     physics.initialize(emulator.motors)
     with emulator:
         print(emulator.port_path, flush=True)
+        timing = (f"lock-step, {scenario.rate_hz:g} Hz (run at the same --rate)" if args.lockstep
+                  else f"real time, physics every {step * 1e3:g} ms")
         print(f"emulating a LEAP hand holding {physics.target.name} ({physics.target.stiffness_n_per_mm:g} N/mm), "
-              f"{'lock-step' if args.lockstep else 'real time'}, {scenario.rate_hz:g} Hz (run at the same --rate); "
-              "Ctrl-C to stop", file=sys.stderr, flush=True)
-        while True:
-            _time.sleep(3600)
+              f"{timing}; Ctrl-C to stop", file=sys.stderr, flush=True)
+        while emulator.failure() is None:
+            _time.sleep(0.1)
+        raise RuntimeError(f"the emulator stopped: {emulator.failure()}")
 
 
 def cmd_run(args):

@@ -98,7 +98,9 @@ def test_persistent_fault_stops_the_run_keeps_the_log_and_switches_torque_off(tm
 
 def test_transient_faults_are_retried_within_the_tick():
     scenario = hardware_scenario(object="tomato")
-    config = HardwareConfig()
+    # A lost reply costs the patient SDK's timeout (2 x 250 ms) before the retry: the motors' bus
+    # watchdog must outlast it, as 100 ms outlasts the real SDK's 34 ms.
+    config = HardwareConfig(bus_watchdog_ms=2540)
     emulator, physics = emulated_hand(scenario, config)
 
     def transient(emu):

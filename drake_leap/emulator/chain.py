@@ -26,6 +26,7 @@ import time
 from collections.abc import Callable, Iterable
 
 from drake_leap.emulator.control_table import MotorState
+from drake_leap.emulator.faults import Faults
 from drake_leap.emulator.instructions import Bus, execute
 from drake_leap.emulator.protocol import Packet
 from drake_leap.emulator.pty_port import PtyPort
@@ -46,7 +47,7 @@ def hold_position(motors: dict[int, MotorState], dt: float) -> None:
         motor.present_velocity = 0
 
 
-class MotorChainEmulator:
+class MotorChainEmulator(Faults):
     """A chain of XL330 motors on one Protocol 2.0 bus, served on a Linux pseudo-terminal.
 
     A background thread reads instruction packets from the pty master and answers as the motors
@@ -56,8 +57,16 @@ class MotorChainEmulator:
     writes present registers, always under the emulator's lock. With ``lockstep=True`` it runs
     once (dt = ``period``) for every processed WRITE, SYNC_WRITE, BULK_WRITE or ACTION packet that
     writes Goal Current (address 102) to a motor on the bus, before any reply is sent; with
-    ``lockstep=False`` a thread runs it every ``period`` seconds of wall time. An exception in
-    physics stops the emulator (the bus goes silent) and is raised again by ``stop``.
+    ``lockstep=False`` it follows the wall clock, as motors do: before each packet is handled it
+    runs every step of ``period`` that is due (so a read sees the state of now and a goal applies
+    from now), and a thread keeps it going between packets. An exception in physics stops the
+    emulator (the bus goes silent) and is raised again by ``stop``; ``failure`` tells it at once.
+
+    Bus Watchdog (98): a motor with torque on and a watchdog set stops driving when no instruction
+    packet has come for longer than it (see ``MotorState.check_watchdog``), checked every 10 ms.
+
+    A packet the instructions cannot handle is ignored (counted in ``ignored``), as a motor would:
+    no bytes on the line can stop the serving thread.
 
     Motors reply at once: Return Delay Time and Baud Rate are stored but have no effect (a pty has
     no baud rate). Status Return Level (68) is honoured.
@@ -69,6 +78,7 @@ class MotorChainEmulator:
         lockstep: whether physics advances on Goal Current writes (else on wall time).
         period: physics time step (s).
         ticks: physics steps run so far.
+        ignored: packets that could not be handled (ignored).
     """
 
     def __init__(
@@ -93,8 +103,10 @@ class MotorChainEmulator:
         self.lockstep = lockstep
         self.period = float(period)
         self.ticks = 0
+        self.ignored = 0
         self._lock = threading.RLock()
-        self._drop = 0
+        self._last_packet = time.monotonic()
+        self._drop = 0  # the faults' state: see ``Faults``
         self._corrupt = 0
         self._silent: set[int] = set()
         self._errors: list[BaseException] = []
@@ -114,9 +126,8 @@ class MotorChainEmulator:
             raise RuntimeError("emulator stopped or vanished; create a new one")
         self._threads.append(threading.Thread(target=self._guarded, args=(self._serve,),
                                               name="dxl-emulator", daemon=True))
-        if not self.lockstep:
-            self._threads.append(threading.Thread(target=self._guarded, args=(self._run_physics,),
-                                                  name="dxl-emulator-physics", daemon=True))
+        self._threads.append(threading.Thread(target=self._guarded, args=(self._keep_time,),
+                                              name="dxl-emulator-clock", daemon=True))
         for thread in self._threads:
             thread.start()
         return self
@@ -142,53 +153,20 @@ class MotorChainEmulator:
     def __exit__(self, *exc_info) -> None:
         self.stop()
 
+    def failure(self) -> BaseException | None:
+        """What stopped a thread of a started emulator (an exception, or the thread ending), if any."""
+        if self._errors:
+            return self._errors[0]
+        dead = [t.name for t in self._threads if not t.is_alive()]
+        if dead and not (self._stop.is_set() or self._vanish.is_set()):
+            return RuntimeError(f"emulator thread {dead[0]} ended")
+        return None
+
     def step(self, dt: float | None = None) -> None:
         """Run physics once now (dt defaults to ``period``), whatever the mode."""
         with self._lock:
             self.physics(self.motors, self.period if dt is None else dt)
             self.ticks += 1
-
-    # Fault injection
-
-    def drop_next_replies(self, n: int = 1) -> None:
-        """Swallow the next ``n`` status packets (a FAST_SYNC_READ reply counts as one)."""
-        with self._lock:
-            self._drop += n
-
-    def corrupt_next_replies(self, n: int = 1) -> None:
-        """Send the next ``n`` status packets with a wrong CRC."""
-        with self._lock:
-            self._corrupt += n
-
-    def silence(self, motor_id: int, silent: bool = True) -> None:
-        """Make a motor deaf and mute (``silent=False`` restores it); physics still runs it."""
-        with self._lock:
-            if silent:
-                self._silent.add(motor_id)
-            else:
-                self._silent.discard(motor_id)
-
-    def set_hardware_error(self, motor_id: int, bits: int) -> None:
-        """Raise hardware-error bits (e.g. ``HW_ERROR_OVERLOAD``) on a motor, as a fault would.
-
-        The bits add to Hardware Error Status (70); every status packet of that motor then carries
-        the alert bit 0x80; if a bit is in Shutdown (63; overload is by default) torque goes off
-        and cannot be enabled again. Only REBOOT clears them.
-        """
-        with self._lock:
-            motor = self.motors[motor_id]
-            motor.hardware_error = motor.hardware_error | bits
-            if motor.in_shutdown:
-                motor.torque_enabled = False
-
-    def vanish(self) -> None:
-        """The port disappears: the pty is closed, so the SDK's reads and writes fail."""
-        self._vanish.set()
-        serving = self._threads and self._threads[0].is_alive()
-        self._port.wake()
-        if serving:
-            self._threads[0].join(timeout=2.0)
-        self._close_pty()
 
     # Serving
 
@@ -212,33 +190,38 @@ class MotorChainEmulator:
     def _process(self, packet: Packet) -> list[bytes]:
         """Execute one instruction packet; returns the status packets to send, in order."""
         with self._lock:
+            if not self.lockstep:
+                self._advance_to_now()
+            self._last_packet = time.monotonic()
             bus = Bus(self.motors, self._silent)
-            replies = execute(bus, packet)
+            try:
+                replies = execute(bus, packet)
+            except Exception:  # noqa: BLE001 - absurd contents (sizes, lengths): ignored, as by a motor
+                self.ignored += 1
+                return []
             if self.lockstep and bus.goal_current_written:
                 self.step()
             return replies
 
-    def _send(self, replies: list[bytes]) -> None:
-        """Write status packets to the bus, applying injected drop/corrupt faults."""
-        for reply in replies:
+    def _keep_time(self) -> None:
+        """Clock thread: every 10 ms (or ``period`` if shorter) the motors' watchdogs and, in real time,
+        the physics steps that are due."""
+        self._t0 = time.monotonic()
+        while not self._stop.wait(min(0.010, self.period)):
             with self._lock:
-                if self._drop:
-                    self._drop -= 1
-                    continue
-                if self._corrupt:
-                    self._corrupt -= 1
-                    reply = reply[:-2] + bytes([reply[-2] ^ 0xFF, reply[-1]])
-            self._port.write(reply)
+                if not self.lockstep:
+                    self._advance_to_now()
+                silent_s = time.monotonic() - self._last_packet
+                for motor in self.motors.values():
+                    motor.check_watchdog(silent_s)
 
-    def _run_physics(self) -> None:
-        """Real-time mode: physics every ``period`` s on a fixed schedule."""
-        next_t = time.monotonic()
-        while not self._stop.is_set():
-            next_t += self.period
-            delay = next_t - time.monotonic()
-            if delay > 0:
-                if self._stop.wait(delay):
-                    return
-            elif delay < -5 * self.period:
-                next_t = time.monotonic()  # fell far behind (machine busy): resync, no burst
+    def _advance_to_now(self) -> None:
+        """Real time: the physics steps due by the wall clock (at most a second's worth at once; a
+        machine too busy for that resynchronises rather than bursting)."""
+        due = int((time.monotonic() - self._t0) / self.period)
+        burst = max(1, round(1.0 / self.period))
+        if due - self.ticks > burst:
+            self._t0 = time.monotonic() - self.ticks * self.period
+            due = self.ticks + 1
+        while self.ticks < due:
             self.step()

@@ -41,6 +41,7 @@ ADDR_HARDWARE_ERROR_STATUS = 70
 ADDR_POSITION_D_GAIN = 80
 ADDR_POSITION_I_GAIN = 82
 ADDR_POSITION_P_GAIN = 84
+ADDR_BUS_WATCHDOG = 98
 ADDR_GOAL_PWM = 100
 ADDR_GOAL_CURRENT = 102
 ADDR_GOAL_VELOCITY = 104
@@ -67,6 +68,8 @@ HW_ERROR_OVERHEATING = 0x04
 HW_ERROR_ENCODER = 0x08
 HW_ERROR_ELECTRICAL_SHOCK = 0x10
 HW_ERROR_OVERLOAD = 0x20
+
+_GOALS = (ADDR_GOAL_PWM, ADDR_GOAL_CURRENT, ADDR_GOAL_VELOCITY, ADDR_GOAL_POSITION)
 
 
 @dataclass(frozen=True)
@@ -129,7 +132,7 @@ CONTROL_TABLE = (
     Item("position_p_gain", 84, 2, True, 400),
     Item("feedforward_2nd_gain", 88, 2, True),
     Item("feedforward_1st_gain", 90, 2, True),
-    Item("bus_watchdog", 98, 1, True),
+    Item("bus_watchdog", 98, 1, True, signed=True, low=0, high=127),  # -1 only when tripped
     Item("goal_pwm", 100, 2, True, signed=True),
     Item("goal_current", 102, 2, True, signed=True),
     Item("goal_velocity", 104, 4, True, signed=True),
@@ -234,6 +237,7 @@ class MotorState:
     position_d_gain = _register(ADDR_POSITION_D_GAIN, 2, doc="KPD = value / 16.")
     position_i_gain = _register(ADDR_POSITION_I_GAIN, 2, doc="KPI = value / 65536.")
     position_p_gain = _register(ADDR_POSITION_P_GAIN, 2, doc="KPP = value / 128.")
+    bus_watchdog = _register(ADDR_BUS_WATCHDOG, 1, signed=True, doc="20 ms units; 0 off; -1 tripped.")
     goal_pwm = _register(ADDR_GOAL_PWM, 2, signed=True)
     goal_current = _register(ADDR_GOAL_CURRENT, 2, signed=True, doc="mA, signed.")
     goal_velocity = _register(ADDR_GOAL_VELOCITY, 4, signed=True, doc="0.229 rpm, signed.")
@@ -252,6 +256,17 @@ class MotorState:
     @torque_enabled.setter
     def torque_enabled(self, on: bool) -> None:
         self.table[ADDR_TORQUE_ENABLE] = int(bool(on))
+
+    @property
+    def driving(self) -> bool:
+        """Whether the motor acts on its goals: torque on and its bus watchdog not tripped."""
+        return self.torque_enabled and self.bus_watchdog != -1
+
+    def check_watchdog(self, silent_s: float) -> None:
+        """Trips the Bus Watchdog (98 becomes -1: the motor stops, its goals turn read-only) if torque
+        is on and no instruction packet came for longer than the watchdog's time (20 ms units)."""
+        if self.torque_enabled and self.bus_watchdog > 0 and silent_s > self.bus_watchdog * 0.020:
+            self.bus_watchdog = -1
 
     @property
     def in_shutdown(self) -> bool:
@@ -333,6 +348,8 @@ class MotorState:
         limits = self._limits(item.address)
         if limits is not None and not limits[0] <= value <= limits[1]:
             return ERR_DATA_LIMIT
+        if item.address in _GOALS and self.bus_watchdog == -1:
+            return ERR_DATA_RANGE  # a tripped watchdog makes the goals read-only until 98 is cleared
         if item.address == ADDR_TORQUE_ENABLE and value and self.in_shutdown:
             return ERR_RESULT_FAIL  # torque stays off after a shutdown until REBOOT
         return 0

@@ -66,7 +66,7 @@ class FingerPhysics:
         currents = np.zeros(3, int)
         for i, motor_id in enumerate(c.pressing_ids):
             motor = motors[motor_id]
-            if motor.torque_enabled and motor.operating_mode == MODE_CURRENT:
+            if motor.driving and motor.operating_mode == MODE_CURRENT:
                 currents[i] = motor.goal_current  # the emulator refuses one beyond the Current Limit
         torques = [current_to_torque(currents[i], c.signs[i], c.torque_constant_nm_per_a) for i in range(3)]
         self._actuation.FixValue(self._context, torques)
@@ -80,7 +80,7 @@ class FingerPhysics:
         self._write_present(motors, x, currents)
         for motor_id in c.held_ids:
             motor = motors[motor_id]
-            if motor.torque_enabled:
+            if motor.driving:
                 motor.present_position = motor.goal_position
                 motor.present_velocity = 0
 

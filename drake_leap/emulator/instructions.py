@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from drake_leap.emulator.control_table import ADDR_GOAL_CURRENT, ADDR_REGISTERED_INSTRUCTION, MotorState
+from drake_leap.emulator.control_table import ADDR_GOAL_CURRENT, ADDR_REGISTERED_INSTRUCTION, TABLE_SIZE, MotorState
 from drake_leap.emulator.protocol import (
     BROADCAST_ID, ERR_DATA_LENGTH, ERR_INSTRUCTION, INST_ACTION, INST_BULK_READ, INST_BULK_WRITE,
     INST_FAST_SYNC_READ, INST_PING, INST_READ, INST_REBOOT, INST_REG_WRITE, INST_SYNC_READ,
@@ -189,6 +189,10 @@ def _on_fast_sync_read(bus: Bus, packet: Packet) -> list[bytes]:
         return []
     address, length = u16(packet.params, 0), u16(packet.params, 2)
     ids = packet.params[4:]
+    if length == 0 or address + length > TABLE_SIZE:
+        # Outside the table: each motor answers its error alone, as to a SYNC_READ (one packet of
+        # every motor's data could not even be framed: 0xFFFF bytes each).
+        return _on_sync_read(bus, packet)
     parts = []
     for motor_id in ids:
         motor = bus.listening(motor_id)

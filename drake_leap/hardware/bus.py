@@ -13,6 +13,7 @@ still turns torque off::
         simulator.AdvanceTo(scenario.end_time)  # a HardwareFault propagates out of here
 """
 
+import contextlib
 import fcntl
 
 import dynamixel_sdk as dxl
@@ -129,6 +130,14 @@ class DynamixelBus:
             if not self._io.call(self._port.setBaudRate, self.config.baud_rate):
                 raise HardwareFault(f"port {path}: baud rate {self.config.baud_rate} refused")
             lock_port(self._port, path)  # after setBaudRate, which reopens the port
+        except BaseException:
+            # Nothing has been sent yet, and on a port locked by another process not a byte may be
+            # (not even torque off: its motors are live): close it as it is.
+            with contextlib.suppress(Exception):
+                self._port.closePort()
+            self._port.is_using, self._open = False, False
+            raise
+        try:
             ping_all(self._io, self.config, self._answered)
             configure(self._io, self.config, self._error_read)
             self._pressing_torque_on = False
@@ -143,10 +152,8 @@ class DynamixelBus:
             return
         try:
             off = self.torque_off()
-            for i in off:  # the watchdog is not needed any more, and a tripped one is cleared
-                self._io.call(self._io.packet.write1ByteTxRx, self._port, i, ADDR_BUS_WATCHDOG, 0)
-        except Exception:  # noqa: BLE001 - best effort: torque is already off
-            pass
+            # The watchdog is not needed any more (and a tripped one is cleared).
+            self._io.best_effort_write(off, ADDR_BUS_WATCHDOG, 0)
         finally:
             try:
                 self._port.closePort()
@@ -180,19 +187,7 @@ class DynamixelBus:
             io.call(self._torque_off_write.txPacket)
         except Exception:  # noqa: BLE001 - best effort: the confirmed writes follow
             pass
-        off = []
-        for i in self._answered:
-            for _ in range(1 + self.config.retries):
-                try:
-                    result, _ = io.call(io.packet.write1ByteTxRx, self._port, i, ADDR_TORQUE_ENABLE, 0)
-                except HardwareFault:
-                    return off  # the port is gone: nothing else will answer
-                except Exception:  # noqa: BLE001 - best effort
-                    break
-                if result == dxl.COMM_SUCCESS:
-                    off.append(i)
-                    break
-        return off
+        return io.best_effort_write(self._answered, ADDR_TORQUE_ENABLE, 0)
 
     # The control loop's two calls
 

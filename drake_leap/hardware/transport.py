@@ -170,3 +170,23 @@ class Transport:
                                         f"{_PACKET_ERRORS.get(error, f'error {error}')}")
                 return
         raise HardwareFault(f"motor {motor_id}: writing {name}: {self.result_text(result)} (persistent)")
+
+    def best_effort_write(self, ids, address, value) -> list:
+        """A confirmed 1-byte write to each of ``ids`` (with retries) that never raises (shutdown).
+
+        Returns:
+            The IDs that acknowledged it (none after the port is found gone).
+        """
+        done = []
+        for i in ids:
+            for _ in range(1 + self.config.retries):
+                try:
+                    result, _ = self.call(self.packet.write1ByteTxRx, self.port, i, address, value)
+                except HardwareFault:
+                    return done  # the port is gone: nothing else will answer
+                except Exception:  # noqa: BLE001 - best effort
+                    break
+                if result == dxl.COMM_SUCCESS:
+                    done.append(i)
+                    break
+        return done

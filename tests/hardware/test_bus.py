@@ -133,3 +133,50 @@ def test_write_torques_converts_and_clamps(emu):
         assert [emu.motors[i].goal_current for i in PRESSING] == expected
         assert all(emu.motors[i].goal_current == 350 for i in HELD)  # the held caps are untouched
 
+
+
+# --- What protects the motors when the host dies ----------------------------------------------
+
+
+def test_the_watchdog_is_long_while_the_run_is_set_up_then_the_configured_value_then_off(emu):
+    bus = DynamixelBus(config_for(emu, bus_watchdog_ms=100.0))
+    with bus:
+        assert {emu.motors[i].bus_watchdog for i in ALL_IDS} == {127}  # 2.54 s until the first tick
+        bus.write_torques([0.0, 0.0, 0.0])
+        assert {emu.motors[i].bus_watchdog for i in ALL_IDS} == {5}  # 100 ms from the first tick on
+    assert {emu.motors[i].bus_watchdog for i in ALL_IDS} == {0}
+
+
+def test_a_watchdog_tripped_by_a_dead_run_is_cleared_at_start_up(emu):
+    for i in ALL_IDS:
+        emu.motors[i].bus_watchdog = -1  # goals are read-only until this is cleared
+    with DynamixelBus(config_for(emu)) as bus:
+        bus.write_torques([0.01, 0.0, 0.0])
+        assert eventually(lambda: emu.motors[1].goal_current != 0)
+
+
+def test_return_delay_time_is_written_when_the_config_asks(emu):
+    with DynamixelBus(config_for(emu, return_delay_time_us=0.0)):
+        assert {emu.motors[i].get(9, 1) for i in ALL_IDS} == {0}
+    emu.motors[1].set(9, 1, 250)
+    with DynamixelBus(config_for(emu)):  # not asked: left as it is
+        assert emu.motors[1].get(9, 1) == 250
+
+
+def test_a_second_process_on_the_port_is_refused(emu):
+    with DynamixelBus(config_for(emu)) as first:
+        first.write_torques([0.0, 0.0, 0.0])
+        with pytest.raises(HardwareFault, match=f"port {emu.port_path}: in use by another process"):
+            DynamixelBus(config_for(emu)).open()
+        assert all(torques_enabled(emu, ALL_IDS).values())  # the refused one sent nothing
+    with DynamixelBus(config_for(emu)):  # the lock goes with the port
+        pass
+
+
+def test_torque_off_leaves_motors_outside_the_config_alone():
+    with MotorChainEmulator(ALL_IDS + [4]) as emulator:  # 4: another finger of a full hand
+        emulator.motors[4].torque_enabled = True
+        with DynamixelBus(config_for(emulator)) as bus:
+            bus.write_torques([0.0, 0.0, 0.0])
+        assert not any(emulator.motors[i].torque_enabled for i in ALL_IDS)
+        assert emulator.motors[4].torque_enabled
