@@ -4,7 +4,8 @@ Columns, at the control rate, SI units: time_s; q1..q3_rad; v1..v3_rad_per_s; ta
 measured); force_x_n, force_y_n (observed force of the object on the fingertip, finger plane of the hand
 frame); observed_force_n (its pressing component along the squeeze axis); deformation_m (forward
 kinematics of the measured angles); stiffness_n_per_m (online estimate); covariance; true_force_n and
-true_deformation_m (simulation only; nan otherwise). Two header lines start with '#' (the format, then
+true_deformation_m (simulation only; nan otherwise); lateness_s (on hardware: how late the tick's reading
+was against its real-time deadline; nan otherwise). Two header lines start with '#' (the format, then
 ``# scenario: {...}`` the scenario as JSON), then the column names, then one row per control tick.
 Each row holds what the ports showed at that tick, before the tick's discrete updates: the observer's
 outputs (force) and the estimate are those of the previous tick; state, torque and deformation are now.
@@ -19,12 +20,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-COLUMNS = (
+COLUMNS_V1 = (
     ["time_s"] + [f"q{i}_rad" for i in (1, 2, 3)] + [f"v{i}_rad_per_s" for i in (1, 2, 3)]
     + [f"tau{i}_nm" for i in (1, 2, 3)]
     + ["force_x_n", "force_y_n", "observed_force_n", "deformation_m", "stiffness_n_per_m", "covariance",
        "true_force_n", "true_deformation_m"]
 )
+COLUMNS = COLUMNS_V1 + ["lateness_s"]
 
 
 def log_table(logs, squeeze_axis_H):
@@ -35,11 +37,12 @@ def log_table(logs, squeeze_axis_H):
     return np.hstack([
         logs["time"][:, None], logs["state"], logs["torque_measured"], logs["tip_force"], observed,
         logs["deformation"], logs["stiffness"], logs["covariance"],
-        logs.get("true_contact_force", nan), logs.get("true_deformation", nan),
+        logs.get("true_contact_force", nan), logs.get("true_deformation", nan), logs.get("lateness", nan),
     ])
 
 
-HEADER = "# drake_leap run log v1"
+HEADER = "# drake_leap run log v2"
+FORMATS = {"# drake_leap run log v1": COLUMNS_V1, HEADER: COLUMNS}  # v1: no lateness
 
 
 @dataclass
@@ -139,21 +142,22 @@ def read_log(path) -> RunLog:
             lines = f.read().splitlines()
     except OSError as e:
         raise ValueError(f"log {path}: {e.strerror}") from None
-    if not lines or lines[0] != HEADER:
+    if not lines or lines[0] not in FORMATS:
         raise ValueError(f"log {path}: not a drake_leap run log (no '{HEADER}' header)")
+    columns = FORMATS[lines[0]]
     if len(lines) < 3 or not lines[1].startswith("# scenario: "):
         raise ValueError(f"log {path}: truncated in its header")
     try:
         scenario = json.loads(lines[1][len("# scenario: "):])
     except json.JSONDecodeError as e:
         raise ValueError(f"log {path}, line 2: unreadable scenario ({e.msg})") from None
-    if lines[2].split(",") != COLUMNS:
+    if lines[2].split(",") != columns:
         raise ValueError(f"log {path}, line 3: columns are not those of a drake_leap run log")
     rows = []
     for number, line in enumerate(lines[3:], start=4):
         fields = line.split(",")
-        if len(fields) != len(COLUMNS):
-            raise ValueError(f"log {path}, line {number}: {len(fields)} of {len(COLUMNS)} values (truncated?)")
+        if len(fields) != len(columns):
+            raise ValueError(f"log {path}, line {number}: {len(fields)} of {len(columns)} values (truncated?)")
         try:
             rows.append([float(x) for x in fields])
         except ValueError:
@@ -163,7 +167,8 @@ def read_log(path) -> RunLog:
     data = np.array(rows)
     if np.any(np.diff(data[:, 0]) <= 0):
         raise ValueError(f"log {path}: times do not increase")
-    return RunLog(str(path), scenario, {name: data[:, i] for i, name in enumerate(COLUMNS)})
+    found = {name: data[:, i] for i, name in enumerate(columns)}
+    return RunLog(str(path), scenario, {name: found.get(name, np.full(len(data), np.nan)) for name in COLUMNS})
 
 
 def as_run_log(logs, squeeze_axis_H, scenario: dict, path="") -> RunLog:

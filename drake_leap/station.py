@@ -22,8 +22,9 @@ from drake_leap.systems.simulated_finger import make_simulated_finger, prime_hol
 from drake_leap.systems.spring_object import SpringObject
 from drake_leap.systems.trajectory import make_squeeze_trajectory
 
-# The contract's outputs, then simulation's cheat ports (truth, for tests and reports only).
-FINGER_OUTPUTS = ("state", "torque_measured", "true_contact_force", "true_deformation")
+# The contract's outputs, then simulation's cheat ports (truth, for tests and reports only) and the
+# hardware block's lateness of each tick.
+FINGER_OUTPUTS = ("state", "torque_measured", "true_contact_force", "true_deformation", "lateness")
 
 
 @dataclass

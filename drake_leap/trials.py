@@ -58,7 +58,17 @@ def summarize(station: Station, logs, wall_time):
         "forgetting": s.forgetting,
         "observer_gain": s.observer_gain_per_s,
         "compensation": s.compensation,
+        **lateness_summary(logs, s.period),
     }
+
+
+def lateness_summary(logs, period):
+    """On hardware: ticks that ran more than half a period late, and the largest lateness, ms."""
+    if "lateness" not in logs:
+        return {}
+    late = logs["lateness"][:, 0]
+    return {"late_ticks": int(np.sum(late > 0.5 * period)),
+            "max_lateness_ms": float(np.max(late, initial=0.0) * 1e3)}
 
 
 def simulate(scenario: Scenario, log_path=None, meshcat=None, html_path=None, realtime=False):
@@ -107,7 +117,7 @@ class SafetyStop(RunStopped):
     """A run stopped at a safety limit (force or deformation)."""
 
 
-def run_station(station: Station, simulator: Simulator, log_path=None, monitors=(), start=None):
+def run_station(station: Station, simulator: Simulator, log_path=None, monitors=(), start=None, stops=()):
     """Advances to the scenario's end, streaming the log (if asked) as it goes.
 
     The log's rows are appended while the run goes (at most 0.1 s of wall time behind), and the rest
@@ -117,6 +127,7 @@ def run_station(station: Station, simulator: Simulator, log_path=None, monitors=
         monitors: functions of the root context run as each step ends (a safety check); one that
             raises stops the run.
         start: ``time.perf_counter()`` at the trial's start, for the summary of a stopped run.
+        stops: more exception types that stop the run as a ``RunStopped`` does (a late loop).
 
     Returns:
         the logs dict.
@@ -140,7 +151,7 @@ def run_station(station: Station, simulator: Simulator, log_path=None, monitors=
     stopped = None
     try:
         simulator.AdvanceTo(station.scenario.end_time)
-    except (RunStopped, LogError) as e:
+    except (RunStopped, LogError, *stops) as e:
         stopped = e if isinstance(e, RunStopped) else RunStopped(str(e))
     finally:
         logs = station.logs(context)
@@ -205,7 +216,7 @@ def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_cl
     Returns:
         (summary dict, logs dict, station).
     """
-    from drake_leap.hardware import DynamixelBus, HardwareFinger
+    from drake_leap.hardware import DynamixelBus, HardwareFinger, LateLoop
 
     if not realtime and not str(config.port).startswith("/dev/pts/"):
         # Unpaced, simulated time would run ahead of the wall clock: the press would be far too fast.
@@ -216,10 +227,14 @@ def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_cl
         scenario = replace(scenario, contact_configuration_rad=[float(q) for q in state[:3]])
         # The controller knows the motors' real limit: the current limit, not the URDF's stall torque.
         limit = config.current_limit_ma * 1e-3 * config.torque_constant_nm_per_a
-        finger = HardwareFinger(bus, scenario.period, guard=deformation_guard(scenario))
+        # Half a period late for 3 ticks in a row stops it: the motors' watchdog (bus_watchdog_ms)
+        # should never be what notices a stalled loop.
+        finger = HardwareFinger(bus, scenario.period, guard=deformation_guard(scenario),
+                                max_lateness_s=0.5 * scenario.period if realtime else None)
         station = make_diagram(scenario, finger=finger, torque_limit=limit)
         simulator = make_simulator(station)
         if realtime:
             simulator.set_target_realtime_rate(1.0)
-        logs = run_station(station, simulator, log_path, monitors=[safety_monitor(station)], start=start)
+        logs = run_station(station, simulator, log_path, monitors=[safety_monitor(station)], start=start,
+                           stops=(LateLoop,))
     return summarize(station, logs, time.perf_counter() - start), logs, station

@@ -62,8 +62,10 @@ class MotorChainEmulator(Faults):
     from now), and a thread keeps it going between packets. An exception in physics stops the
     emulator (the bus goes silent) and is raised again by ``stop``; ``failure`` tells it at once.
 
-    Bus Watchdog (98): a motor with torque on and a watchdog set stops driving when no instruction
-    packet has come for longer than it (see ``MotorState.check_watchdog``), checked every 10 ms.
+    Bus Watchdog (98): in real time, a motor with torque on and a watchdog set stops driving when no
+    instruction packet has come for longer than it (see ``MotorState.check_watchdog``), checked every
+    10 ms. In lock-step the emulated clock stands still between packets, so no interval is ever long
+    and the watchdog never trips (a host paused by its scheduler must not change a deterministic run).
 
     A packet the instructions cannot handle is ignored (counted in ``ignored``), as a motor would:
     no bytes on the line can stop the serving thread.
@@ -126,8 +128,9 @@ class MotorChainEmulator(Faults):
             raise RuntimeError("emulator stopped or vanished; create a new one")
         self._threads.append(threading.Thread(target=self._guarded, args=(self._serve,),
                                               name="dxl-emulator", daemon=True))
-        self._threads.append(threading.Thread(target=self._guarded, args=(self._keep_time,),
-                                              name="dxl-emulator-clock", daemon=True))
+        if not self.lockstep:
+            self._threads.append(threading.Thread(target=self._guarded, args=(self._keep_time,),
+                                                  name="dxl-emulator-clock", daemon=True))
         for thread in self._threads:
             thread.start()
         return self
@@ -204,13 +207,12 @@ class MotorChainEmulator(Faults):
             return replies
 
     def _keep_time(self) -> None:
-        """Clock thread: every 10 ms (or ``period`` if shorter) the motors' watchdogs and, in real time,
-        the physics steps that are due."""
+        """Real-time clock thread: every 10 ms (or ``period`` if shorter) the physics steps that are
+        due and the motors' watchdogs."""
         self._t0 = time.monotonic()
         while not self._stop.wait(min(0.010, self.period)):
             with self._lock:
-                if not self.lockstep:
-                    self._advance_to_now()
+                self._advance_to_now()
                 silent_s = time.monotonic() - self._last_packet
                 for motor in self.motors.values():
                     motor.check_watchdog(silent_s)

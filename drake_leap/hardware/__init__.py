@@ -12,7 +12,7 @@ needed; nothing below it imports it.
 
 from drake_leap.hardware.bus import DynamixelBus
 from drake_leap.hardware.config import HardwareConfig, load_hardware_config
-from drake_leap.hardware.finger import HardwareFinger
+from drake_leap.hardware.finger import HardwareFinger, LateLoop
 from drake_leap.hardware.transport import HardwareFault
 from drake_leap.hardware.units import (
     ADDR_CURRENT_LIMIT, ADDR_GOAL_CURRENT, ADDR_GOAL_POSITION, ADDR_HARDWARE_ERROR_STATUS,
@@ -24,7 +24,7 @@ from drake_leap.hardware.units import (
 )
 
 __all__ = [
-    "DynamixelBus", "HardwareConfig", "HardwareFault", "HardwareFinger", "load_hardware_config",
+    "DynamixelBus", "HardwareConfig", "HardwareFault", "HardwareFinger", "LateLoop", "load_hardware_config",
     "ADDR_CURRENT_LIMIT", "ADDR_GOAL_CURRENT", "ADDR_GOAL_POSITION", "ADDR_HARDWARE_ERROR_STATUS",
     "ADDR_OPERATING_MODE", "ADDR_PRESENT_CURRENT", "ADDR_PRESENT_POSITION", "ADDR_TORQUE_ENABLE",
     "BROADCAST_ID", "COUNTS_PER_REV", "EXTENDED_POSITION_RANGE", "MAX_ID", "MODE_CURRENT",

@@ -8,17 +8,23 @@ contract ports (the hardware half of the swap contract, docs/architecture.md)::
     output_ports:
     - state
     - torque_measured
+    - lateness (not in the contract: how late each tick ran against the wall clock)
 
 Each control tick it reads the sensors (unrestricted update) and then writes the controller's command
 computed from them (discrete update at the same time), through a ``DynamixelBus`` the caller owns.
 """
 
 import math
+import time
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from drake_leap.hardware.bus import DynamixelBus
+
+
+class LateLoop(RuntimeError):
+    """A real-time run whose ticks fell behind the wall clock for several ticks in a row."""
 
 
 class HardwareFinger(LeafSystem):
@@ -28,6 +34,8 @@ class HardwareFinger(LeafSystem):
         actuation (input): joint torques of the three flexion joints, N·m (3).
         state (output): [q, v], rad and rad/s, model convention (6).
         torque_measured (output): present current × torque constant, N·m (3).
+        lateness (output): how far behind its deadline (start + simulated time) the tick's reading
+            ran, s (1); negative when ahead, as in an unpaced run.
 
     Each tick (``period``, offset 0) a periodic unrestricted update reads the sensors into the state;
     then a periodic discrete update at the same time (Drake runs unrestricted updates before discrete
@@ -44,13 +52,15 @@ class HardwareFinger(LeafSystem):
     # Loggers publish at a tick before its unrestricted read: they see each reading a tick late.
     sensor_lag_ticks = 1
 
-    def __init__(self, bus: DynamixelBus, period: float, guard=None):
+    def __init__(self, bus: DynamixelBus, period: float, guard=None, max_lateness_s=None, late_ticks=3):
         """
         Args:
             bus: the motors (opened by the caller before the simulation starts).
             period: control period, s.
             guard: called with (state, torque_measured) right after each read and before anything
                 is written; it raises to stop the run (a safety limit) within the same tick.
+            max_lateness_s: a real-time run stops (``LateLoop``) when ``late_ticks`` ticks in a row
+                run later than this behind their deadline; None never stops (unpaced runs).
         """
         super().__init__()
         if not (math.isfinite(period) and period > 0):
@@ -61,8 +71,12 @@ class HardwareFinger(LeafSystem):
         self._state_index = self.DeclareDiscreteState(6)
         self._torque_index = self.DeclareDiscreteState(3)
         self._current_index = self.DeclareDiscreteState(3)
+        self._lateness_index = self.DeclareDiscreteState(1)
         self.DeclareStateOutputPort("state", self._state_index)
         self.DeclareStateOutputPort("torque_measured", self._torque_index)
+        self.DeclareStateOutputPort("lateness", self._lateness_index)
+        self._max_lateness, self._late_ticks, self._late_in_a_row = max_lateness_s, int(late_ticks), 0
+        self._start = None  # wall clock at the first reading
         self.DeclareInitializationUnrestrictedUpdateEvent(self._read)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._read)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._write)
@@ -73,12 +87,29 @@ class HardwareFinger(LeafSystem):
         return context.get_discrete_state(self._current_index).get_value().copy()
 
     def _read(self, context, state):
+        late = self._lateness(context.get_time())
         x, tau = self._bus.read_state()
         if self._guard is not None:
             self._guard(x, tau)
         discrete = state.get_mutable_discrete_state()
         discrete.get_mutable_vector(self._state_index).SetFromVector(x)
         discrete.get_mutable_vector(self._torque_index).SetFromVector(tau)
+        discrete.get_mutable_vector(self._lateness_index).SetAtIndex(0, late)
+
+    def _lateness(self, t):
+        """How late this tick (simulated time ``t``) starts against the wall clock, s; raises
+        ``LateLoop`` once ``late_ticks`` ticks in a row are later than ``max_lateness_s``: the
+        controller would act on readings older than it assumes."""
+        now = time.monotonic()
+        if self._start is None:
+            self._start = now - t
+        late = now - (self._start + t)
+        limit = self._max_lateness
+        self._late_in_a_row = self._late_in_a_row + 1 if limit is not None and late > limit else 0
+        if self._late_in_a_row >= self._late_ticks:
+            raise LateLoop(f"the control loop is late: {self._late_ticks} ticks in a row more than "
+                           f"{limit * 1e3:.0f} ms behind the wall clock (the last by {late * 1e3:.0f} ms, at t = {t:.2f} s)")
+        return late
 
     def _write(self, context, discrete_state):
         ma = self._bus.write_torques(self._actuation.Eval(context))

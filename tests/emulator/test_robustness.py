@@ -17,7 +17,17 @@ from emulator_bus import IDS, OK, bus, make_bus, signed  # noqa: F401 (bus: a fi
 pytestmark = pytest.mark.usefixtures("patient_sdk")
 
 
-def test_the_bus_watchdog_stops_a_motor_the_host_went_quiet_on(bus):
+@pytest.fixture
+def realtime_bus():
+    emu = MotorChainEmulator(IDS, lockstep=False, period=0.002)
+    b = make_bus(emu)
+    yield b
+    b.close()
+    emu.stop()
+
+
+def test_the_bus_watchdog_stops_a_motor_the_host_went_quiet_on(realtime_bus):
+    bus = realtime_bus
     assert bus.write(1, ADDR_TORQUE_ENABLE, 1, 1)[0] == OK
     assert bus.write(1, ADDR_BUS_WATCHDOG, 1, 5)[0] == OK  # 100 ms
     assert bus.write(1, ADDR_GOAL_CURRENT, 2, 40)[0] == OK
@@ -32,7 +42,8 @@ def test_the_bus_watchdog_stops_a_motor_the_host_went_quiet_on(bus):
     assert bus.write(1, ADDR_GOAL_CURRENT, 2, 10) == (OK, 0) and bus.emu.motors[1].driving
 
 
-def test_traffic_keeps_the_watchdog_quiet_and_torque_off_disarms_it(bus):
+def test_traffic_keeps_the_watchdog_quiet_and_torque_off_disarms_it(realtime_bus):
+    bus = realtime_bus
     assert bus.write(2, ADDR_TORQUE_ENABLE, 1, 1)[0] == OK
     assert bus.write(2, ADDR_BUS_WATCHDOG, 1, 5)[0] == OK
     for _ in range(15):  # 0.3 s of packets every 20 ms
@@ -42,6 +53,14 @@ def test_traffic_keeps_the_watchdog_quiet_and_torque_off_disarms_it(bus):
     assert bus.write(2, ADDR_TORQUE_ENABLE, 1, 0)[0] == OK
     time.sleep(0.25)
     assert signed(bus.read(2, ADDR_BUS_WATCHDOG, 1)[0], 8) == 5  # it watches only with torque on
+
+
+def test_in_lock_step_the_watchdog_never_trips(bus):
+    """Lock-step time stands still between packets: a host paused by its scheduler changes nothing."""
+    assert bus.write(1, ADDR_TORQUE_ENABLE, 1, 1)[0] == OK
+    assert bus.write(1, ADDR_BUS_WATCHDOG, 1, 1)[0] == OK  # 20 ms
+    time.sleep(0.1)
+    assert bus.read(1, ADDR_BUS_WATCHDOG, 1)[0] == 1 and bus.emu.motors[1].driving
 
 
 def test_an_absurd_fast_sync_read_gets_an_error_not_a_dead_emulator(bus):

@@ -52,7 +52,10 @@ def test_hardware_block_has_exactly_the_simulated_blocks_contract_ports():
     contract = ({k: sim_inputs[k] for k in CONTRACT[0]}, {k: sim_outputs[k] for k in CONTRACT[1]})
     assert contract == CONTRACT
     finger = HardwareFinger(DynamixelBus(HardwareConfig()), PERIOD)  # built without I/O
-    assert ports(finger) == contract
+    inputs, outputs = ports(finger)
+    # the contract exactly, plus its own diagnostic (as simulation adds its truth)
+    assert (inputs, {k: v for k, v in outputs.items() if k != "lateness"}) == contract
+    assert outputs["lateness"] == 1
     assert finger.get_name() == "hardware_finger"
     assert not finger.HasAnyDirectFeedthrough()  # state output ports: no algebraic loop
     # and it wires into the one factory in place of the simulated block
