@@ -39,6 +39,14 @@ def _goal_current_write(transport: Transport, ids) -> dxl.GroupSyncWrite:
     return group
 
 
+def _sync_write(transport: Transport, address, ids, value) -> dxl.GroupSyncWrite:
+    """A sync write of one byte, the same ``value`` to each of ``ids``."""
+    group = dxl.GroupSyncWrite(transport.port, transport.packet, address, 1)
+    for i in ids:
+        group.addParam(i, [value])
+    return group
+
+
 def lock_port(port: dxl.PortHandler, path) -> None:
     """Takes an exclusive lock on the open port, so that a second process cannot drive the same
     motors mid-run; it goes with the port's file when the port closes (or the process dies).
@@ -85,9 +93,8 @@ class DynamixelBus:
         self._state_read = sync_read_group(self._io, ADDR_PRESENT_CURRENT, STATE_READ_LENGTH, config.pressing_ids)
         self._error_read = sync_read_group(self._io, ADDR_HARDWARE_ERROR_STATUS, 1, config.all_ids)
         self._goal_write = _goal_current_write(self._io, config.pressing_ids)
-        self._torque_off_write = dxl.GroupSyncWrite(self._io.port, self._io.packet, ADDR_TORQUE_ENABLE, 1)
-        for i in config.all_ids:
-            self._torque_off_write.addParam(i, [0])
+        self._torque_off_write = _sync_write(self._io, ADDR_TORQUE_ENABLE, config.all_ids, 0)
+        self._watchdog_write = _sync_write(self._io, ADDR_BUS_WATCHDOG, config.all_ids, watchdog_units(config.bus_watchdog_ms))
         self._signs = np.asarray(config.signs, float)
         self._offsets = np.asarray(config.zero_offsets_rad, float)
 
@@ -238,8 +245,8 @@ class DynamixelBus:
         if not self._pressing_torque_on:
             for i in cfg.pressing_ids:
                 self._io.write(i, ADDR_TORQUE_ENABLE, 1, 1)
-            for i in cfg.all_ids:  # the control loop runs from now on: the watchdog at its own value
-                self._io.write(i, ADDR_BUS_WATCHDOG, 1, watchdog_units(cfg.bus_watchdog_ms))
+            # The control loop runs from now on: the watchdog at its own value, in one packet.
+            self._io.sync_write(self._watchdog_write, "Bus Watchdog write")
             self._pressing_torque_on = True
         for i, m in zip(cfg.pressing_ids, ma):
             self._goal_write.changeParam(i, _goal_current_bytes(m))

@@ -76,7 +76,7 @@ class HardwareFinger(LeafSystem):
         self.DeclareStateOutputPort("torque_measured", self._torque_index)
         self.DeclareStateOutputPort("lateness", self._lateness_index)
         self._max_lateness, self._late_ticks, self._late_in_a_row = max_lateness_s, int(late_ticks), 0
-        self._start = None  # wall clock at the first reading
+        self._start = None  # the schedule: wall clock at simulated time 0
         self.DeclareInitializationUnrestrictedUpdateEvent(self._read)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._read)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._write)
@@ -100,10 +100,12 @@ class HardwareFinger(LeafSystem):
         """How late this tick (simulated time ``t``) starts against the wall clock, s; raises
         ``LateLoop`` once ``late_ticks`` ticks in a row are later than ``max_lateness_s``: the
         controller would act on readings older than it assumes."""
-        now = time.monotonic()
-        if self._start is None:
-            self._start = now - t
-        late = now - (self._start + t)
+        # Measured against the best start seen so far: the pacing never runs ahead of the wall
+        # clock, so the smallest (wall - simulated) offset is the schedule; a slow start-up tick
+        # (the first commands, the first calls into the SDK) does not count as lateness later.
+        offset = time.monotonic() - t
+        self._start = offset if self._start is None else min(self._start, offset)
+        late = offset - self._start
         limit = self._max_lateness
         self._late_in_a_row = self._late_in_a_row + 1 if limit is not None and late > limit else 0
         if self._late_in_a_row >= self._late_ticks:
