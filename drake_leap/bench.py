@@ -105,3 +105,50 @@ def hardware_loop(seconds=2.0, rate_hz=200.0, scenario=None):
     bus_time = statistics.median(bus)
     return {"loop_rate_hz": float(1.0 / tick), "tick_us": float(1e6 * tick), "bus_us": float(1e6 * bus_time),
             "compute_us": float(1e6 * (tick - bus_time)), "ticks": int(len(starts) - 1)}
+
+
+def realtime_pairs(pairs=20, objects=("tomato", "lemon", "mango", "orange", "potato", "sponge_ball"), busy=True):
+    """``emulate`` (real time) + ``run`` pairs, as a user runs them, optionally while another process
+    keeps one core busy; each pair's outcome: its error, or the line it stopped with.
+
+    Returns:
+        dict: counts (within 2 %, beyond 2 %, stopped late, stopped at a safety limit, other) and per
+        pair the object, error % or stop line, late ticks and the largest lateness, ms.
+    """
+    import json
+    import subprocess
+    import sys
+
+    command = [sys.executable, "-m", "drake_leap"]
+    burner = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if busy else None
+    outcomes = []
+    try:
+        for k in range(pairs):
+            name = objects[k % len(objects)]
+            emulator = subprocess.Popen([*command, "emulate", "--object", name], stdout=subprocess.PIPE,
+                                        stderr=subprocess.DEVNULL, text=True)
+            try:
+                port = emulator.stdout.readline().strip()
+                out = subprocess.run([*command, "run", "--port", port, "--object", name, "--json"],
+                                     capture_output=True, text=True, timeout=120)
+            finally:
+                emulator.terminate()
+                emulator.wait(timeout=10)
+            summary = json.loads(out.stdout.splitlines()[0]) if out.stdout.strip() else {}
+            outcomes.append({"object": name, "error_percent": summary.get("error_percent"),
+                             "late_ticks": summary.get("late_ticks"), "max_lateness_ms": summary.get("max_lateness_ms"),
+                             "stopped": out.stderr.strip() or None})
+    finally:
+        if burner is not None:
+            burner.kill()
+            burner.wait()
+
+    def kind(o):
+        if o["stopped"] is None:
+            return "within_2_percent" if abs(o["error_percent"]) <= 2.0 else "beyond_2_percent"
+        return "late" if "late" in o["stopped"] else "safety_limit" if "limit" in o["stopped"] else "other"
+
+    counts = {key: 0 for key in ("within_2_percent", "beyond_2_percent", "late", "safety_limit", "other")}
+    for o in outcomes:
+        counts[kind(o)] += 1
+    return {"pairs": pairs, "busy_core": busy, "counts": counts, "outcomes": outcomes}

@@ -192,8 +192,15 @@ def cmd_plot(args):
 
 
 def cmd_bench(args):
-    from drake_leap.bench import control_tick_cost, hardware_loop, trial_real_time_factor
+    from drake_leap.bench import control_tick_cost, hardware_loop, realtime_pairs, trial_real_time_factor
 
+    if args.realtime_pairs:
+        result = realtime_pairs(args.realtime_pairs, busy=not args.idle)
+        print(json.dumps(result) if args.json else
+              "{pairs} real-time emulate + run pairs{busy}: ".format(
+                  pairs=result["pairs"], busy=", one core kept busy" if result["busy_core"] else "")
+              + ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in result["counts"].items()))
+        return
     repeats = args.repeats
     rtf = trial_real_time_factor(repeats)
     walls = []
@@ -287,6 +294,9 @@ def _make_parser():
     p = sub.add_parser("bench", help="real-time factor, table wall time, cost per control tick")
     p.add_argument("--json", action="store_true")
     p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--realtime-pairs", type=int, metavar="N",
+                   help="instead: N real-time emulate + run pairs, one core kept busy; their outcomes")
+    p.add_argument("--idle", action="store_true", help="with --realtime-pairs: no busy core")
     p.set_defaults(func=cmd_bench)
     return parser
 

@@ -107,12 +107,7 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
     )
 
     if meshcat is not None and finger.HasOutputPort("query_object"):
-        from drake_leap.visualization import add_visualization
-
-        tip_H = forward_kinematics(q0, geometry)
-        add_visualization(builder, finger, meshcat, diameter=target.diameter_mm * 1e-3,
-                          p_WContact=X_WH @ np.append(tip_H, 0.0),
-                          squeeze_axis_W=X_WH.rotation() @ np.append(squeeze_axis(q0), 0.0))
+        draw(builder, finger, meshcat, target, X_WH, q0, geometry)
     state, torque = finger.GetOutputPort("state"), finger.GetOutputPort("torque_measured")
     builder.Connect(trajectory.GetOutputPort("desired_state"), controller.GetInputPort("desired_state"))
     builder.Connect(trajectory.GetOutputPort("desired_acceleration"), controller.GetInputPort("desired_acceleration"))
@@ -131,6 +126,15 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
     # The diagram lives as long as the station (or whoever holds the diagram itself), then is freed.
     weakref.finalize(station, release_python_systems, diagram)
     return station
+
+
+def draw(builder, finger, meshcat, target, X_WH, q0, geometry):
+    """Adds Meshcat drawing of the simulated finger and the squeezed object."""
+    from drake_leap.visualization import add_visualization
+
+    add_visualization(builder, finger, meshcat, diameter=target.diameter_mm * 1e-3,
+                      p_WContact=X_WH @ np.append(forward_kinematics(q0, geometry), 0.0),
+                      squeeze_axis_W=X_WH.rotation() @ np.append(squeeze_axis(q0), 0.0))
 
 
 def export_and_log(builder, finger, observer, estimator, period):
