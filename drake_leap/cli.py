@@ -170,18 +170,21 @@ def cmd_emulate(args):
     emulator, physics, schedule = make_emulated_hand(scenario, _hardware_config(args), args.lockstep, faults)
     with emulator:
         print(emulator.port_path, flush=True)
+        timing = (f"lock-step, {scenario.rate_hz:g} Hz (run at the same --rate)" if args.lockstep
+                  else f"real time, physics every {emulator.period * 1e3:g} ms")
         print(f"emulating a LEAP hand holding {physics.target.name} ({physics.target.stiffness_n_per_mm:g} N/mm), "
-              f"{'lock-step' if args.lockstep else 'real time'}, {scenario.rate_hz:g} Hz (run at the same --rate)"
-              + "".join(f"; fault {f}" for f in faults) + "; Ctrl-C to stop", file=sys.stderr, flush=True)
-        while not schedule.vanish_requested.wait(1.0):
+              f"{timing}" + "".join(f"; fault {f}" for f in faults) + "; Ctrl-C to stop", file=sys.stderr, flush=True)
+        while emulator.failure() is None and not schedule.vanish_requested.wait(0.1):
             pass
+        if not schedule.vanish_requested.is_set():
+            raise RuntimeError(f"the emulator stopped: {emulator.failure()}")
         emulator.vanish()
         print("the port vanished (the fault injected): the emulator ends", file=sys.stderr, flush=True)
 
 
 def _fault(text):
-    """argparse type: an emulator fault, ``KIND[:ARG]@SECONDS`` (``emulator.faults``)."""
-    from drake_leap.emulator.faults import parse_fault
+    """argparse type: an emulator fault, ``KIND[:ARG]@SECONDS`` (``emulator.fault_schedule``)."""
+    from drake_leap.emulator.fault_schedule import parse_fault
 
     try:
         return parse_fault(text)
@@ -237,9 +240,12 @@ def cmd_plot(args):
 
 
 def cmd_bench(args):
-    from drake_leap.bench import measure_all, report_text
+    from drake_leap.bench import measure_all, realtime_pairs, report_text
 
-    result = measure_all(args.repeats)
+    if args.realtime_pairs:
+        result = realtime_pairs(args.realtime_pairs, busy=not args.idle)
+    else:
+        result = measure_all(args.repeats)
     print(json.dumps(result) if args.json else report_text(result))
 
 
@@ -325,6 +331,9 @@ def _make_parser():
     p = sub.add_parser("bench", help="real-time factor, table wall time, cost per control tick")
     p.add_argument("--json", action="store_true")
     p.add_argument("--repeats", type=_repeats, default=5, help=f"trials and tables to time, 1 to {MAX_REPEATS} (default 5)")
+    p.add_argument("--realtime-pairs", type=_repeats, metavar="N",
+                   help="instead: N real-time emulate + run pairs, one core kept busy; their outcomes")
+    p.add_argument("--idle", action="store_true", help="with --realtime-pairs: no busy core")
     p.set_defaults(func=cmd_bench)
     return parser
 

@@ -4,7 +4,8 @@ Columns, at the control rate, SI units: time_s; q1..q3_rad; v1..v3_rad_per_s; ta
 measured); force_x_n, force_y_n (observed force of the object on the fingertip, finger plane of the hand
 frame); observed_force_n (its pressing component along the squeeze axis); deformation_m (forward
 kinematics of the measured angles); stiffness_n_per_m (online estimate); covariance; true_force_n and
-true_deformation_m (simulation only; nan otherwise). Two header lines start with '#' (the format, then
+true_deformation_m (simulation only; nan otherwise); lateness_s (on hardware: how late the tick's reading
+was against its real-time deadline; nan otherwise). Two header lines start with '#' (the format, then
 ``# scenario: {...}`` the scenario as JSON), then the column names, then one row per control tick.
 Each row holds what the ports showed at that tick, before the tick's discrete updates: the observer's
 outputs (force) and the estimate are those of the previous tick; state, torque and deformation are now.
@@ -19,12 +20,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-COLUMNS = (
+COLUMNS_V1 = (
     ["time_s"] + [f"q{i}_rad" for i in (1, 2, 3)] + [f"v{i}_rad_per_s" for i in (1, 2, 3)]
     + [f"tau{i}_nm" for i in (1, 2, 3)]
     + ["force_x_n", "force_y_n", "observed_force_n", "deformation_m", "stiffness_n_per_m", "covariance",
        "true_force_n", "true_deformation_m"]
 )
+COLUMNS = COLUMNS_V1 + ["lateness_s"]
 
 
 def log_table(logs, squeeze_axis_H):
@@ -35,11 +37,12 @@ def log_table(logs, squeeze_axis_H):
     return np.hstack([
         logs["time"][:, None], logs["state"], logs["torque_measured"], logs["tip_force"], observed,
         logs["deformation"], logs["stiffness"], logs["covariance"],
-        logs.get("true_contact_force", nan), logs.get("true_deformation", nan),
+        logs.get("true_contact_force", nan), logs.get("true_deformation", nan), logs.get("lateness", nan),
     ])
 
 
-HEADER = "# drake_leap run log v1"
+HEADER = "# drake_leap run log v2"
+FORMATS = {"# drake_leap run log v1": COLUMNS_V1, HEADER: COLUMNS}  # v1: no lateness
 
 
 @dataclass
@@ -130,12 +133,14 @@ class LogWriter:
 
 MAX_ROWS = 50_001  # one row per control tick and the first: scenario.MAX_TICKS + 1
 MAX_LINE_BYTES = 1 << 16
-TRUTH_COLUMNS = ("true_force_n", "true_deformation_m")  # nan on hardware; every other value is finite
+# nan where there is nothing to record (no truth on hardware, no lateness in simulation); every
+# other value of a log is finite.
+MAYBE_NAN = ("true_force_n", "true_deformation_m", "lateness_s")
 
 
 def read_log(path) -> RunLog:
-    """Reads a run log, checking it as it streams: the header first (so that a binary or endless file
-    is refused at once), then each row.
+    """Reads a run log (either format), checking it as it streams: the header first (so that a
+    binary or endless file is refused at once), then each row.
 
     Raises:
         ValueError: naming the file, the line and the problem, for a missing, malformed, truncated
@@ -143,20 +148,22 @@ def read_log(path) -> RunLog:
     """
     try:
         with open(path, "rb") as f:
-            scenario, rows = _read_header(f, path), []
+            scenario, columns = _read_header(f, path)
+            rows = []
             for number, line in _lines(f, path, first=4):
                 if len(rows) == MAX_ROWS:
                     raise ValueError(f"log {path}: more than {MAX_ROWS:,} rows, longer than any trial")
-                rows.append(_row(line, path, number))
+                rows.append(_row(line, path, number, columns))
     except OSError as e:
         raise ValueError(f"log {path}: {e.strerror}") from None
     if not rows:
         raise ValueError(f"log {path}: no samples")
     data = np.array(rows)
-    _check_finite(data, path)
+    _check_finite(data, path, columns)
     if np.any(np.diff(data[:, 0]) <= 0):
         raise ValueError(f"log {path}: times do not increase")
-    return RunLog(str(path), scenario, {name: data[:, i] for i, name in enumerate(COLUMNS)})
+    found = {name: data[:, i] for i, name in enumerate(columns)}
+    return RunLog(str(path), scenario, {name: found.get(name, np.full(len(data), np.nan)) for name in COLUMNS})
 
 
 def _lines(f, path, first):
@@ -172,8 +179,9 @@ def _lines(f, path, first):
 
 
 def _read_header(f, path):
-    """Checks the three header lines; returns the scenario (a dict)."""
-    if f.readline(len(HEADER) + 2).rstrip(b"\r\n") != HEADER.encode():
+    """Checks the three header lines; returns the scenario (a dict) and the format's columns."""
+    first = f.readline(max(map(len, FORMATS)) + 2).rstrip(b"\r\n").decode("utf-8", "replace")
+    if first not in FORMATS:
         raise ValueError(f"log {path}: not a drake_leap run log (no '{HEADER}' header)")
     header = [line for _, line in zip(range(2), _lines(f, path, first=2))]
     if len(header) < 2 or not header[0][1].startswith("# scenario: "):
@@ -185,30 +193,30 @@ def _read_header(f, path):
     if not isinstance(scenario, dict):
         kind = {list: "an array", str: "a string", bool: "true or false"}.get(type(scenario), "a number or null")
         raise ValueError(f"log {path}, line 2: the scenario is {kind}, not a JSON object")
-    if header[1][1].split(",") != COLUMNS:
+    if header[1][1].split(",") != FORMATS[first]:
         raise ValueError(f"log {path}, line 3: columns are not those of a drake_leap run log")
-    return scenario
+    return scenario, FORMATS[first]
 
 
-def _row(line, path, number):
+def _row(line, path, number, columns):
     fields = line.split(",")
-    if len(fields) != len(COLUMNS):
-        raise ValueError(f"log {path}, line {number}: {len(fields)} of {len(COLUMNS)} values (truncated?)")
+    if len(fields) != len(columns):
+        raise ValueError(f"log {path}, line {number}: {len(fields)} of {len(columns)} values (truncated?)")
     try:
         return [float(x) for x in fields]
     except ValueError:
         raise ValueError(f"log {path}, line {number}: a value is not a number") from None
 
 
-def _check_finite(data, path):
-    """Every value finite, except the truth columns' nan (no truth on hardware)."""
+def _check_finite(data, path, columns):
+    """Every value finite, except ``MAYBE_NAN``'s nan."""
     bad = ~np.isfinite(data)
-    for name in TRUTH_COLUMNS:
-        column = data[:, COLUMNS.index(name)]
-        bad[:, COLUMNS.index(name)] = np.isinf(column)
+    for i, name in enumerate(columns):
+        if name in MAYBE_NAN:
+            bad[:, i] = np.isinf(data[:, i])
     if bad.any():
         row, column = np.argwhere(bad)[0]
-        raise ValueError(f"log {path}, line {row + 4}: {COLUMNS[column]} is {data[row, column]} (a log's values must be finite)")
+        raise ValueError(f"log {path}, line {row + 4}: {columns[column]} is {data[row, column]} (a log's values must be finite)")
 
 
 def as_run_log(logs, squeeze_axis_H, scenario: dict, path="") -> RunLog:

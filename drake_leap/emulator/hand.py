@@ -10,7 +10,8 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 
 from drake_leap.emulator.chain import MotorChainEmulator
-from drake_leap.emulator.faults import FaultSchedule
+from drake_leap.emulator.control_table import ADDR_EMULATOR_RATE
+from drake_leap.emulator.fault_schedule import FaultSchedule
 from drake_leap.systems.simulated_finger import make_simulated_finger, prime_hold
 from drake_leap.hardware import (
     MODE_CURRENT, HardwareConfig, current_to_torque, model_to_counts, model_to_velocity,
@@ -73,7 +74,7 @@ class FingerPhysics:
         currents = np.zeros(3, int)
         for i, motor_id in enumerate(c.pressing_ids):
             motor = motors[motor_id]
-            if motor.torque_enabled and motor.operating_mode == MODE_CURRENT:
+            if motor.driving and motor.operating_mode == MODE_CURRENT:
                 currents[i] = motor.goal_current  # the emulator refuses one beyond the Current Limit
         torques = [current_to_torque(currents[i], c.signs[i], c.torque_constant_nm_per_a) for i in range(3)]
         self._actuation.FixValue(self._context, torques)
@@ -87,7 +88,7 @@ class FingerPhysics:
         self._write_present(motors, x, currents)
         for motor_id in c.held_ids:
             motor = motors[motor_id]
-            if motor.torque_enabled:
+            if motor.driving:
                 motor.present_position = motor.goal_position
                 motor.present_velocity = 0
 
@@ -98,7 +99,12 @@ class FingerPhysics:
 
 def make_emulated_hand(scenario: Scenario, config: HardwareConfig, lockstep=True, faults=()):
     """The emulated hand ``drake-leap emulate`` serves: the chain of the config's motors on a pty, its
-    physics this module's finger, and ``faults`` (``emulator.faults.Fault``) on their schedule.
+    physics this module's finger, and ``faults`` (``fault_schedule.Fault``) on their schedule.
+
+    Lock-step, the physics advances one control period per goal-current write, so a client must run
+    at the scenario's rate: the motors tell it at ``ADDR_EMULATOR_RATE`` (mHz; a spare item, reserved
+    on a real XL330), which ``run`` checks. In real time the physics follows the wall clock at the
+    plant's step, whatever the client's rate, and tells none (0).
 
     Returns:
         (MotorChainEmulator, FingerPhysics, FaultSchedule), not yet started.
@@ -106,8 +112,12 @@ def make_emulated_hand(scenario: Scenario, config: HardwareConfig, lockstep=True
     for fault in faults:
         if fault.kind in ("silent", "overload") and fault.argument not in config.all_ids:
             raise ValueError(f"--fault {fault.kind}:{fault.argument}: no motor {fault.argument} on the bus {config.all_ids}")
-    physics = FingerPhysics(scenario, config, scenario.period)
+    step = scenario.period if lockstep else scenario.plant_time_step_s
+    physics = FingerPhysics(scenario, config, step)
     schedule = FaultSchedule(physics, faults)
-    schedule.emulator = MotorChainEmulator(config.all_ids, physics=schedule, lockstep=lockstep, period=scenario.period)
+    schedule.emulator = MotorChainEmulator(config.all_ids, physics=schedule, lockstep=lockstep, period=step)
+    if lockstep:
+        for motor in schedule.emulator.motors.values():
+            motor.set(ADDR_EMULATOR_RATE, 4, round(1000.0 * scenario.rate_hz))
     physics.initialize(schedule.emulator.motors)
     return schedule.emulator, physics, schedule

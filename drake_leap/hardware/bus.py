@@ -13,6 +13,7 @@ still turns torque off::
         simulator.AdvanceTo(scenario.end_time)  # a HardwareFault propagates out of here
 """
 
+import contextlib
 import fcntl
 
 import dynamixel_sdk as dxl
@@ -35,6 +36,14 @@ def _goal_current_write(transport: Transport, ids) -> dxl.GroupSyncWrite:
     group = dxl.GroupSyncWrite(transport.port, transport.packet, ADDR_GOAL_CURRENT, 2)
     for i in ids:
         group.addParam(i, [0, 0])
+    return group
+
+
+def _sync_write(transport: Transport, address, ids, value) -> dxl.GroupSyncWrite:
+    """A sync write of one byte, the same ``value`` to each of ``ids``."""
+    group = dxl.GroupSyncWrite(transport.port, transport.packet, address, 1)
+    for i in ids:
+        group.addParam(i, [value])
     return group
 
 
@@ -90,9 +99,8 @@ class DynamixelBus:
         self._state_read = sync_read_group(self._io, ADDR_PRESENT_CURRENT, STATE_READ_LENGTH, config.pressing_ids)
         self._error_read = sync_read_group(self._io, ADDR_HARDWARE_ERROR_STATUS, 1, config.all_ids)
         self._goal_write = _goal_current_write(self._io, config.pressing_ids)
-        self._torque_off_write = dxl.GroupSyncWrite(self._io.port, self._io.packet, ADDR_TORQUE_ENABLE, 1)
-        for i in config.all_ids:
-            self._torque_off_write.addParam(i, [0])
+        self._torque_off_write = _sync_write(self._io, ADDR_TORQUE_ENABLE, config.all_ids, 0)
+        self._watchdog_write = _sync_write(self._io, ADDR_BUS_WATCHDOG, config.all_ids, watchdog_units(config.bus_watchdog_ms))
         self._signs = np.asarray(config.signs, float)
         self._offsets = np.asarray(config.zero_offsets_rad, float)
 
@@ -135,6 +143,14 @@ class DynamixelBus:
             if not self._io.call(self._port.setBaudRate, self.config.baud_rate):
                 raise HardwareFault(f"port {path}: baud rate {self.config.baud_rate} refused")
             lock_port(self._port, path)  # after setBaudRate, which reopens the port
+        except BaseException:
+            # Nothing has been sent yet, and on a port locked by another process not a byte may be
+            # (not even torque off: its motors are live): close it as it is.
+            with contextlib.suppress(Exception):
+                self._port.closePort()
+            self._port.is_using, self._open = False, False
+            raise
+        try:
             ping_all(self._io, self.config, self._answered)
             check_emulator_rate(self._io, self.config, self.rate_hz)
             configure(self._io, self.config, self._error_read)
@@ -150,10 +166,8 @@ class DynamixelBus:
             return
         try:
             off = self.torque_off()
-            for i in off:  # the watchdog is not needed any more, and a tripped one is cleared
-                self._io.call(self._io.packet.write1ByteTxRx, self._port, i, ADDR_BUS_WATCHDOG, 0)
-        except Exception:  # noqa: BLE001 - best effort: torque is already off
-            pass
+            # The watchdog is not needed any more (and a tripped one is cleared).
+            self._io.best_effort_write(off, ADDR_BUS_WATCHDOG, 0)
         finally:
             try:
                 self._port.closePort()
@@ -187,19 +201,7 @@ class DynamixelBus:
             io.call(self._torque_off_write.txPacket)
         except Exception:  # noqa: BLE001 - best effort: the confirmed writes follow
             pass
-        off = []
-        for i in self._answered:
-            for _ in range(1 + self.config.retries):
-                try:
-                    result, _ = io.call(io.packet.write1ByteTxRx, self._port, i, ADDR_TORQUE_ENABLE, 0)
-                except HardwareFault:
-                    return off  # the port is gone: nothing else will answer
-                except Exception:  # noqa: BLE001 - best effort
-                    break
-                if result == dxl.COMM_SUCCESS:
-                    off.append(i)
-                    break
-        return off
+        return io.best_effort_write(self._answered, ADDR_TORQUE_ENABLE, 0)
 
     # The control loop's two calls
 
@@ -250,8 +252,8 @@ class DynamixelBus:
         if not self._pressing_torque_on:
             for i in cfg.pressing_ids:
                 self._io.write(i, ADDR_TORQUE_ENABLE, 1, 1)
-            for i in cfg.all_ids:  # the control loop runs from now on: the watchdog at its own value
-                self._io.write(i, ADDR_BUS_WATCHDOG, 1, watchdog_units(cfg.bus_watchdog_ms))
+            # The control loop runs from now on: the watchdog at its own value, in one packet.
+            self._io.sync_write(self._watchdog_write, "Bus Watchdog write")
             self._pressing_torque_on = True
         for i, m in zip(cfg.pressing_ids, ma):
             self._goal_write.changeParam(i, _goal_current_bytes(m))

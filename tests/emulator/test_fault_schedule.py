@@ -8,7 +8,7 @@ import pytest
 from conftest import CLI
 from drake_leap import cli
 from drake_leap.emulator.control_table import ADDR_EMULATOR_RATE, HW_ERROR_OVERLOAD, MotorState
-from drake_leap.emulator.faults import Fault, FaultSchedule, parse_fault
+from drake_leap.emulator.fault_schedule import Fault, FaultSchedule, parse_fault
 
 
 @pytest.mark.parametrize("text, fault", [
@@ -85,15 +85,21 @@ def test_each_fault_fires_once_when_the_run_reaches_its_time():
     assert emulator.events == [("drop", 3), ("overload", 2, HW_ERROR_OVERLOAD), ("silent", 1)]
 
 
-def test_the_emulator_tells_its_rate_in_a_spare_item():
-    from drake_leap.emulator import MotorChainEmulator
+def test_the_lockstep_emulator_tells_its_rate_in_a_spare_item():
+    from drake_leap.emulator.hand import make_emulated_hand
+    from drake_leap.hardware import HardwareConfig
+    from drake_leap.scenario import Scenario
 
-    emulator = MotorChainEmulator([1, 2], period=1 / 250)
+    scenario = Scenario(object="lemon", rate_hz=250.0)
+    emulator, _, _ = make_emulated_hand(scenario, HardwareConfig(), lockstep=True)
     assert {m.get(ADDR_EMULATOR_RATE, 4) for m in emulator.motors.values()} == {250_000}
-    assert MotorState(1).get(ADDR_EMULATOR_RATE, 4) == 0  # as a real motor reads its reserved bytes
     error, data = emulator.motors[1].read(ADDR_EMULATOR_RATE, 4)
     assert error == 0 and int.from_bytes(data, "little") == 250_000
     assert emulator.motors[1].write(ADDR_EMULATOR_RATE, (1).to_bytes(4, "little")) != 0  # read-only
+    # In real time the physics follows the wall clock at the plant step: any client rate will do.
+    emulator, _, _ = make_emulated_hand(scenario, HardwareConfig(), lockstep=False)
+    assert {m.get(ADDR_EMULATOR_RATE, 4) for m in emulator.motors.values()} == {0}
+    assert MotorState(1).get(ADDR_EMULATOR_RATE, 4) == 0  # as a real motor reads its reserved bytes
 
 
 @pytest.mark.usefixtures("patient_sdk")
