@@ -25,8 +25,8 @@ DEFAULT_DIAMETER_MM = 50.0
 
 # Bounds of a trial, checked by Scenario.validate before anything is built (README, "Limits").
 MAX_TICKS = 50_000  # control ticks in a trial: 1000 s at 50 Hz (a squeeze is 5 s), 100 s at 500 Hz
-MAX_PLANT_STEPS = 500_000  # simulated plant steps: 1000 s at 2 ms; at the ceiling 113 s of wall time, 320 MB
-MIN_PLANT_STEP_S = 1e-5  # 10 µs: a hundred times finer than the finger's fastest mode needs; only costs time
+MAX_PLANT_STEPS = 500_000  # simulated plant steps: 1000 s at 2 ms; at the ceiling ~2 min of wall time, 320 MB
+MIN_PLANT_STEP_S = 1e-5  # 10 µs: a finer step buys nothing here (every object allowed is stable at 2 ms), costs time
 MIN_DEPTH_MM = 0.5  # ten times the estimator's 0.05 mm gate, above the encoders' ~0.1 mm at the fingertip
 # Softer than this, a 5 mm press pushes back with under 5 mN: about one 1 mA current step of the
 # XL330s at the fingertip. Nothing this finger can feel (the ideal simulation goes down to 1e-6).
@@ -52,7 +52,8 @@ class Scenario:
         duration_s: time of the cubic press, s; then held for ``hold_s``.
         rate_hz: control, observer and estimator rate, Hz.
         forgetting: RLS forgetting factor λ, in (0, 1].
-        observer_gain: K_O, 1/s, below 2·rate; None is half the rate (K_O·h = 0.5: 25 1/s at 50 Hz).
+        observer_gain: K_O, 1/s, from 1/duration to the rate; None is half the rate (K_O·h = 0.5: 25 1/s
+            at 50 Hz).
         kp, kd: gains of the feedback-linearised loop, 1/s² and 1/s.
         compensation: subtract the observed external torque in the controller (eq. 9).
         contact_configuration_rad: joint angles at first contact; their sum is held during the press.
