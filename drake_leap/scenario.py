@@ -12,7 +12,7 @@ from drake_leap.systems.controller import check_gains
 from drake_leap.systems.estimator import EstimatorSettings, check_forgetting
 from drake_leap.systems.finger_model import FingerGeometry, hand_pose, make_finger_plant, squeeze_axis
 from drake_leap.systems.observer import check_observer_gain
-from drake_leap.systems.spring_object import SpringObject, lookup_object
+from drake_leap.systems.spring_object import RETARDATION_TIME_S, SpringObject, lookup_object
 from drake_leap.systems.trajectory import check_reachable
 
 DEFAULT_DIAMETER_MM = 50.0
@@ -26,6 +26,8 @@ class Scenario:
         object: a Table I object (lemon, mango, orange, potato, tomato, sponge_ball).
         stiffness_n_per_mm: a custom object's stiffness; overrides ``object`` (reported as "custom").
         diameter_mm: a custom object's diameter (default 50 mm).
+        retardation_time_s: the object's Kelvin–Voigt damping over its stiffness, s (see spring_object:
+            0 is a lossless spring, which a sampled controller destabilises on stiff objects).
         depth_mm: commanded deformation, mm.
         duration_s: time of the cubic press, s; then held for ``hold_s``.
         rate_hz: control, observer and estimator rate, Hz.
@@ -43,6 +45,7 @@ class Scenario:
     object: Optional[str] = "mango"
     stiffness_n_per_mm: Optional[float] = None
     diameter_mm: Optional[float] = None
+    retardation_time_s: float = RETARDATION_TIME_S
     depth_mm: float = 5.0
     duration_s: float = 4.0
     hold_s: float = 1.0
@@ -81,11 +84,13 @@ class Scenario:
             k = self.stiffness_n_per_mm
             if not (isinstance(k, (int, float)) and math.isfinite(k) and k > 0):
                 raise ValueError(f"stiffness must be a positive number of N/mm, got {k}")
-            return SpringObject("custom", float(k), self.diameter_mm or DEFAULT_DIAMETER_MM)
+            return SpringObject("custom", float(k), self.diameter_mm or DEFAULT_DIAMETER_MM,
+                                retardation_time_s=self.retardation_time_s)
         if self.object is None:
             return None
         obj = lookup_object(self.object)
-        return SpringObject(obj.name, obj.stiffness_n_per_mm, self.diameter_mm or obj.diameter_mm, obj.paper_estimate_n_per_mm)
+        return SpringObject(obj.name, obj.stiffness_n_per_mm, self.diameter_mm or obj.diameter_mm, obj.paper_estimate_n_per_mm,
+                            self.retardation_time_s)
 
     def validate(self, require_object=True):
         """Raises ValueError naming the first bad value; returns the target (None if not required and
@@ -103,6 +108,8 @@ class Scenario:
         positive("plant time step", self.plant_time_step_s)
         positive("force limit", self.max_force_n)
         positive("deformation limit", self.deformation_limit_mm)
+        if not (math.isfinite(self.retardation_time_s) and self.retardation_time_s >= 0):
+            raise ValueError(f"retardation time must be zero or positive, got {self.retardation_time_s:g}")
         if not (math.isfinite(self.hold_s) and self.hold_s >= 0):
             raise ValueError(f"hold must be zero or positive, got {self.hold_s:g}")
         check_forgetting(self.forgetting)

@@ -86,6 +86,7 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
         finger, _ = make_simulated_finger(
             X_WH=X_WH, contact_configuration=q0, stiffness=target.stiffness,
             diameter=target.diameter_mm * 1e-3, period=h, time_step=scenario.plant_time_step_s,
+            retardation_time=target.retardation_time_s,
         )
     finger = builder.AddSystem(finger)
     trajectory = builder.AddSystem(

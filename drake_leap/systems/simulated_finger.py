@@ -18,16 +18,18 @@ each command for a control period and saturate at the effort limit::
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, DiscreteContactApproximation
+from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Saturation, ZeroOrderHold
 
 from drake_leap.systems.finger_model import (
     THUMB_URL, FingerGeometry, add_finger, forward_kinematics, make_finger_plant, make_parser, squeeze_axis,
 )
-from drake_leap.systems.spring_object import SpringContact
+from drake_leap.systems.spring_object import RETARDATION_TIME_S, SpringContact, stable_plant_step
 
 
-def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, period, time_step=2e-3):
+def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, period, time_step=2e-3,
+                          retardation_time=RETARDATION_TIME_S):
     """The simulated finger block: plant of finger and frozen thumb, spring-contact object, motors.
 
     The motors sample the actuation once per control period and hold it (as a Dynamixel holds its last
@@ -39,12 +41,20 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
         stiffness: object stiffness K, N/m.
         diameter: object diameter, m: the thumb pad is welded this far along the squeeze axis.
         period: control period, s: how long the motors hold each command.
-        time_step: the plant's discrete step, s.
+        time_step: the plant's largest discrete step, s; stiff objects get a shorter one that divides
+            the period (``stable_plant_step``).
+        retardation_time: the object's damping over its stiffness, s (Kelvin–Voigt, see spring_object),
+            at most critical damping of the fingertip's effective mass.
 
     Returns:
         (diagram, plant): the block (ports as in the module docstring; ``query_object`` is the scene
         graph's, for visualisation) and its plant.
     """
+    q0 = np.asarray(contact_configuration, float)
+    finger_plant = make_finger_plant(X_WH)
+    geometry = FingerGeometry.from_plant(finger_plant)
+    n_H = squeeze_axis(q0)
+    damping, time_step = contact_physics(finger_plant, q0, n_H, stiffness, retardation_time, period, time_step)
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=time_step)
     # No contact geometry touches here (the object is a force element), so the cheaper TAMSI solver
@@ -56,10 +66,7 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
     # the state one plant step later than the log records it.)
     plant.SetUseSampledOutputPorts(False)
     finger = add_finger(plant, X_WH)
-    q0 = np.asarray(contact_configuration, float)
-    geometry = FingerGeometry.from_plant(make_finger_plant(X_WH))
     tip_H = forward_kinematics(q0, geometry)
-    n_H = squeeze_axis(q0)
     weld_thumb(plant, finger, tip_H + diameter * n_H, n_H)
     plant.Finalize()
     plant.SetDefaultPositions(finger, q0)
@@ -70,7 +77,7 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
     builder.Connect(hold.get_output_port(), saturation.get_input_port())
     builder.Connect(saturation.get_output_port(), plant.get_actuation_input_port(finger))
 
-    spring = add_spring_object(builder, plant, X_WH, tip_H, n_H, stiffness)
+    spring = add_spring_object(builder, plant, X_WH, tip_H, n_H, stiffness, damping)
 
     builder.ExportInput(hold.get_input_port(), "actuation")
     builder.ExportOutput(plant.get_state_output_port(finger), "state")
@@ -92,7 +99,25 @@ def weld_thumb(plant, finger, p_HPad, n_H):
     plant.WeldFrames(plant.GetFrameByName("palm", finger), plant.GetFrameByName("thumb", thumb), X_HT)
 
 
-def add_spring_object(builder, plant, X_WH, tip_H, n_H, stiffness):
+def contact_physics(finger_plant, q0, n_H, stiffness, retardation_time, period, max_step):
+    """(damping b, N·s/m; plant step, s) of the object: b = K·τ, but at most critical on the fingertip's
+    effective mass (a stiffer contact would only need a finer step), and the step that integrates it."""
+    mass = tip_mass(finger_plant, q0, n_H)
+    damping = min(stiffness * retardation_time, 2.0 * np.sqrt(stiffness * mass))
+    return damping, stable_plant_step(stiffness, damping, mass, period, max_step)
+
+
+def tip_mass(plant, q, n_H):
+    """The fingertip's effective mass along the squeeze axis at q, kg: 1 / (nᵀ J M⁻¹ Jᵀ n)."""
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q)
+    tip, palm = plant.GetFrameByName("fingertip"), plant.GetFrameByName("palm")
+    J = plant.CalcJacobianTranslationalVelocity(context, JacobianWrtVariable.kV, tip, np.zeros(3), palm, palm)[:2]
+    Jn = n_H @ J
+    return 1.0 / float(Jn @ np.linalg.solve(plant.CalcMassMatrix(context), Jn))
+
+
+def add_spring_object(builder, plant, X_WH, tip_H, n_H, stiffness, damping=0.0):
     """Adds the object as a force element on the fingertip, wired to the plant; returns it."""
     tip = plant.GetFrameByName("fingertip")
     spring = builder.AddNamedSystem(
@@ -103,9 +128,11 @@ def add_spring_object(builder, plant, X_WH, tip_H, n_H, stiffness):
             p_BTip=tip.GetFixedPoseInBodyFrame().translation(),
             p_WContact=X_WH @ np.append(tip_H, 0.0),
             squeeze_axis_W=X_WH.rotation() @ np.append(n_H, 0.0),
+            damping=damping,
         ),
     )
-    builder.Connect(plant.get_body_poses_output_port(), spring.get_input_port())
+    builder.Connect(plant.get_body_poses_output_port(), spring.GetInputPort("body_poses"))
+    builder.Connect(plant.get_body_spatial_velocities_output_port(), spring.GetInputPort("body_spatial_velocities"))
     builder.Connect(spring.GetOutputPort("spatial_force"), plant.get_applied_spatial_force_input_port())
     return spring
 

@@ -1,13 +1,23 @@
-"""The grasped object: a unilateral linear spring between the fingertip and the frozen thumb.
+"""The grasped object: a unilateral Kelvin–Voigt contact between the fingertip and the frozen thumb.
 
-The object pushes back on the fingertip with F = K·max(0, x) along the squeeze axis, where x is how far
-the fingertip has moved along that axis past the contact point. Its far side rests on the rigid thumb,
-so only K enters the physics; the diameter places the thumb.
+The object pushes back on the fingertip with F = max(0, K·x + b·ẋ) while x > 0 (never pulls), along the
+squeeze axis, where x is how far the fingertip has moved along that axis past the contact point. Its
+far side rests on the rigid thumb, so only K and b enter the physics; the diameter places the thumb.
+
+The damping is b = K·τ with τ the retardation time (default ``RETARDATION_TIME_S``). Why it is there:
+a lossless spring pressed by a finger that is itself lossless conserves energy, and any feedback
+sampled and held at the control period pumps energy into a contact mode whose period is near or
+below it (for a held position feedback the product of the mode's two eigenvalues is
+1 + k/K·(1 − cos ωh) ≥ 1; for velocity feedback it exceeds 1 whenever ωh mod 2π ∈ (π, 2π)). Every real
+object dissipates (fruit tissue has retardation times of tens of ms; a wooden ball rebounds with a
+restitution well below 1); 5 ms is a small, conservative share of that. It vanishes at rest, so the
+stiffness found in a hold is the spring's.
 
     @system
     name: SpringContact
     input_ports:
     - body_poses
+    - body_spatial_velocities
     output_ports:
     - spatial_force
     - contact_force
@@ -19,9 +29,12 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
-from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.math import SpatialForce, SpatialVelocity
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.framework import LeafSystem
+
+
+RETARDATION_TIME_S = 5e-3
 
 
 @dataclass(frozen=True)
@@ -32,6 +45,7 @@ class SpringObject:
     stiffness_n_per_mm: float
     diameter_mm: float
     paper_estimate_n_per_mm: float | None = None  # Table II, simulation column
+    retardation_time_s: float = RETARDATION_TIME_S  # Kelvin–Voigt damping over stiffness, b = K·τ
 
     @property
     def stiffness(self):
@@ -52,17 +66,37 @@ OBJECTS = {
 }
 
 
+# What this simulator calls rigid (a wooden ball): 100 N/mm, about the stiffness of the finger's own
+# links and the stiffest contact the plant integrates at a few hundred sub-steps per control tick. At the
+# 2 N force limit it gives 0.02 mm, a sixth of one encoder count at the tip: to this hand it is rigid.
+RIGID = SpringObject("rigid", 100.0, 50.0)
+
+
 def lookup_object(name: str) -> SpringObject:
-    """The Table I object called ``name`` ("Sponge Ball", "sponge-ball" and "sponge_ball" alike)."""
+    """The Table I object called ``name`` ("Sponge Ball", "sponge-ball" and "sponge_ball" alike), or
+    ``rigid`` (``RIGID``)."""
     key = name.strip().lower().replace(" ", "_").replace("-", "_")
+    if key == RIGID.name:
+        return RIGID
     if key not in OBJECTS:
-        raise ValueError(f"unknown object '{name}' (known: {', '.join(OBJECTS)})")
+        raise ValueError(f"unknown object '{name}' (known: {', '.join(OBJECTS)}, {RIGID.name})")
     return OBJECTS[key]
 
 
-def spring_force(stiffness, deformation):
-    """Pressing force of a unilateral spring, N: K·max(0, x)."""
-    return stiffness * max(0.0, deformation)
+def spring_force(stiffness, deformation, damping=0.0, rate=0.0):
+    """Pressing force of a unilateral Kelvin–Voigt contact, N: max(0, K·x + b·ẋ) for x > 0, else 0."""
+    if deformation <= 0.0:
+        return 0.0
+    return max(0.0, stiffness * deformation + damping * rate)
+
+
+def stable_plant_step(stiffness, damping, mass, period, max_step):
+    """The largest plant step, s, that divides ``period`` into whole sub-steps, is at most ``max_step``
+    and integrates the contact (stiffness K, N/m, damping b, N·s/m, on the fingertip's effective mass
+    m, kg, along the squeeze axis) with margin: ω·h ≤ 0.3 and b·h/m ≤ 0.5, since the plant applies the
+    object's force explicitly (stable only for ω·h < 2 and b·h/m < 2)."""
+    limit = min(max_step, 0.3 / np.sqrt(stiffness / mass), 0.5 * mass / damping if damping > 0 else np.inf)
+    return period / int(np.ceil(period / limit - 1e-9))
 
 
 class SpringContact(LeafSystem):
@@ -71,13 +105,13 @@ class SpringContact(LeafSystem):
     Ports:
         body_poses (input): the plant's body poses in the world.
         spatial_force (output): list of ExternallyAppliedSpatialForce, on the fingertip body.
-        contact_force (output): true pressing force K·max(0, x), N (cheat port, for tests).
+        contact_force (output): true pressing force max(0, K·x + b·ẋ), N (cheat port, for tests).
         deformation (output): true deformation x, m (cheat port, for tests).
     """
 
-    def __init__(self, *, stiffness, body_index, p_BTip, p_WContact, squeeze_axis_W):
+    def __init__(self, *, stiffness, body_index, p_BTip, p_WContact, squeeze_axis_W, damping=0.0):
         super().__init__()
-        self._K = float(stiffness)
+        self._K, self._b = float(stiffness), float(damping)
         self._body = int(body_index)
         self._p_BTip = np.asarray(p_BTip, float)
         self._n_W = np.asarray(squeeze_axis_W, float)
@@ -86,17 +120,27 @@ class SpringContact(LeafSystem):
         self._force.body_index = body_index
         self._force.p_BoBq_B = self._p_BTip
         self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
+        self._velocities = self.DeclareAbstractInputPort("body_spatial_velocities", AbstractValue.Make([SpatialVelocity()]))
         self.DeclareAbstractOutputPort(
             "spatial_force", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]), self._calc_spatial_force
         )
-        self.DeclareVectorOutputPort("contact_force", 1, lambda c, out: out.SetAtIndex(0, spring_force(self._K, self._deformation(c))))
+        self.DeclareVectorOutputPort("contact_force", 1, lambda c, out: out.SetAtIndex(0, self._contact_force(c)))
         self.DeclareVectorOutputPort("deformation", 1, lambda c, out: out.SetAtIndex(0, self._deformation(c)))
 
     def _deformation(self, context):
         X_WB = self._poses.Eval(context)[self._body]
         return float(self._n_W @ X_WB.multiply(self._p_BTip)) - self._n_dot_contact
 
+    def _contact_force(self, context):
+        x = self._deformation(context)
+        if x <= 0.0 or self._b == 0.0:
+            return spring_force(self._K, x)
+        X_WB = self._poses.Eval(context)[self._body]
+        V_WB = self._velocities.Eval(context)[self._body]
+        rate = float(self._n_W @ V_WB.Shift(X_WB.rotation() @ self._p_BTip).translational())
+        return spring_force(self._K, x, self._b, rate)
+
     def _calc_spatial_force(self, context, output):
-        f = spring_force(self._K, self._deformation(context))
+        f = self._contact_force(context)
         self._force.F_Bq_W = SpatialForce(np.zeros(3), -f * self._n_W)
         output.set_value([self._force])

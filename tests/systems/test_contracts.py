@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 from pydrake.math import RigidTransform
+from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.tree import BodyIndex
 
 from conftest import ports
@@ -13,7 +14,7 @@ from drake_leap.systems.simulated_finger import make_simulated_finger, prime_hol
 from drake_leap.systems.observer import MomentumObserver
 from drake_leap.scenario import Scenario
 from drake_leap.station import make_diagram
-from drake_leap.systems.spring_object import SpringContact, spring_force
+from drake_leap.systems.spring_object import SpringContact, spring_force, stable_plant_step
 from drake_leap.systems.trajectory import make_squeeze_trajectory
 
 Q0 = np.array(Scenario().contact_configuration_rad)
@@ -48,16 +49,36 @@ def test_simulated_finger_ports_follow_the_swap_contract():
 def test_spring_contact_is_unilateral():
     n_W = np.array([0.0, 0.0, -1.0])
     spring = SpringContact(stiffness=100.0, body_index=BodyIndex(1), p_BTip=np.zeros(3), p_WContact=np.zeros(3), squeeze_axis_W=n_W)
-    assert ports(spring) == ({"body_poses": 0}, {"spatial_force": 0, "contact_force": 1, "deformation": 1})
+    assert ports(spring) == ({"body_poses": 0, "body_spatial_velocities": 0}, {"spatial_force": 0, "contact_force": 1, "deformation": 1})
     context = spring.CreateDefaultContext()
+    spring.GetInputPort("body_spatial_velocities").FixValue(context, [SpatialVelocity(), SpatialVelocity()])
     for z, expected in ((-0.004, 0.4), (0.003, 0.0)):
-        spring.get_input_port().FixValue(context, [RigidTransform(), RigidTransform([0, 0, z])])
+        spring.GetInputPort("body_poses").FixValue(context, [RigidTransform(), RigidTransform([0, 0, z])])
         assert spring.GetOutputPort("deformation").Eval(context)[0] == pytest.approx(-z)
         assert spring.GetOutputPort("contact_force").Eval(context)[0] == pytest.approx(expected)
         (force,) = spring.GetOutputPort("spatial_force").Eval(context)
         np.testing.assert_allclose(force.F_Bq_W.translational(), -expected * n_W)
         assert int(force.body_index) == 1
     assert spring_force(10.0, -1.0) == 0.0 and spring_force(10.0, 0.5) == 5.0
+
+
+def test_object_damping_pushes_while_pressed_and_never_pulls():
+    n_W = np.array([0.0, 0.0, -1.0])
+    spring = SpringContact(stiffness=100.0, damping=2.0, body_index=BodyIndex(1), p_BTip=np.zeros(3),
+                           p_WContact=np.zeros(3), squeeze_axis_W=n_W)
+    context = spring.CreateDefaultContext()
+    spring.GetInputPort("body_poses").FixValue(context, [RigidTransform(), RigidTransform([0, 0, -0.004])])
+    for vz, expected in ((-0.1, 0.4 + 0.2), (0.1, 0.4 - 0.2), (1.0, 0.0)):  # pressing, releasing, leaving fast
+        velocities = [SpatialVelocity(), SpatialVelocity(np.zeros(3), np.array([0, 0, vz]))]
+        spring.GetInputPort("body_spatial_velocities").FixValue(context, velocities)
+        assert spring.GetOutputPort("contact_force").Eval(context)[0] == pytest.approx(expected)
+
+
+def test_plant_step_divides_the_period_and_shrinks_for_stiff_objects():
+    assert stable_plant_step(34.0, 0.17, 0.033, 0.02, 2e-3) == pytest.approx(2e-3)
+    step = stable_plant_step(1e5, 114.0, 0.033, 0.02, 2e-3)
+    assert step * np.sqrt(1e5 / 0.033) <= 0.3 and step * 114.0 / 0.033 <= 0.5
+    assert 0.02 / step == pytest.approx(round(0.02 / step))
 
 
 def test_trajectory_ports(geometry):
