@@ -33,7 +33,8 @@ def replay(log: RunLog, scenario: Scenario):
     Returns:
         dict of series with the log's own timing (each row the values before that tick's update, as the
         online ports show them): ``tip_force`` (N, 2), ``observed_force`` (N), ``deformation`` (m),
-        ``lagged_deformation`` (m), ``stiffness`` (N/m), ``covariance``.
+        ``lagged_deformation`` (m), ``stiffness`` (N/m), ``covariance``, ``standard_error`` (N/m),
+        ``interval`` (N, 2: the 95 % interval of the stiffness, N/m).
     """
     q = np.column_stack([log[f"q{i}_rad"] for i in (1, 2, 3)])
     v = np.column_stack([log[f"v{i}_rad_per_s"] for i in (1, 2, 3)])
@@ -47,20 +48,22 @@ def replay(log: RunLog, scenario: Scenario):
 
     N = len(q)
     out = {"tip_force": np.zeros((N, 2)), "deformation": np.zeros(N), "lagged_deformation": np.zeros(N),
-           "stiffness": np.zeros(N), "covariance": np.zeros(N)}
+           "stiffness": np.zeros(N), "covariance": np.zeros(N), "standard_error": np.zeros(N),
+           "interval": np.zeros((N, 2))}
     p_prev, beta_prev, _ = dynamics.terms(q[0], v[0])
     r, F = np.zeros(3), np.zeros(2)
-    theta, P, phi = initial_estimate(settings)
+    theta, P, phi, stats, interval = initial_estimate(settings)
     x_prev = deformation(q[0], q0, geometry)
     for k in range(N):
         out["tip_force"][k], out["stiffness"][k], out["covariance"][k] = F, theta[0], P[0, 0]
+        out["standard_error"][k], out["interval"][k] = interval[0], interval[1:]
         out["lagged_deformation"][k] = phi[0]
         x = deformation(q[k], q0, geometry)
         out["deformation"][k] = x
         if k == 0:
             continue
         # The same order as online: the estimator pairs the observer's previous force with its φ.
-        theta, P, phi = estimator_step(theta, P, phi, x_prev, x, -float(n @ F), settings)
+        theta, P, phi, stats, interval = estimator_step(theta, P, phi, stats, interval, x_prev, x, -float(n @ F), settings)
         x_prev = x
         p, beta, J = dynamics.terms(q[k], v[k])
         r = observer_step(r, p, p_prev, tau[k], beta, beta_prev, settings.observer_gain, settings.period)
