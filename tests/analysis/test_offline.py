@@ -38,9 +38,11 @@ def test_replay_reproduces_the_online_estimate(sim_log):
     np.testing.assert_allclose(series["tip_force"], np.column_stack([log["force_x_n"], log["force_y_n"]]), rtol=1e-9, atol=1e-15)
     assert result["estimated_stiffness_n_per_mm"] == pytest.approx(online["estimated_stiffness_n_per_mm"], rel=1e-9)
     assert result["max_relative_difference_from_logged"] < 1e-9
-    # the fits: the true force is exactly K·x; the observed force a lag of it
-    assert result["true_force_fit_n_per_mm"] == pytest.approx(0.036, rel=1e-6)
-    assert result["offline_fit_n_per_mm"] == pytest.approx(0.036, rel=1e-3)
+    # the fits: the true force is K·x + b·ẋ (b = K·5 ms): over a press at ẋ/x ≲ 0.2 /s on average the
+    # viscous share tilts the line by about 0.1 %; the observed force is a lag of it
+    assert result["true_force_fit_n_per_mm"] == pytest.approx(0.036, rel=2e-3)
+    assert result["true_force_fit_n_per_mm"] < 0.036
+    assert result["offline_fit_n_per_mm"] == pytest.approx(0.036, rel=2e-3)
 
 
 def test_replay_with_other_settings(sim_log):

@@ -117,9 +117,11 @@ def test_observer_ports_and_state(plant):
 
 def test_estimator_ports_and_state(geometry):
     estimator = StiffnessEstimator(contact_configuration=Q0, geometry=geometry, settings=EstimatorSettings(0.5, 25.0, 0.02))
-    assert ports(estimator) == ({"state": 6, "tip_force": 2}, {"stiffness": 1, "covariance": 1, "deformation": 1})
+    assert ports(estimator) == ({"state": 6, "tip_force": 2}, {"stiffness": 1, "covariance": 1, "deformation": 1,
+                                                              "stiffness_standard_error": 1, "stiffness_interval": 2})
     context = estimator.CreateDefaultContext()
-    assert context.num_discrete_state_groups() == 5 and context.num_continuous_states() == 0
+    assert context.num_discrete_state_groups() == 7 and context.num_continuous_states() == 0
+    assert estimator.GetOutputPort("stiffness_standard_error").Eval(context)[0] == np.inf
 
 
 def test_station_exports_estimation_and_cheat_ports():
