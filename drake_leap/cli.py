@@ -44,6 +44,8 @@ def _add_scenario_options(parser, with_object=True):
     parser.add_argument("--kp", type=float, help="controller position gain, 1/s^2 (default 900)")
     parser.add_argument("--kd", type=float, help="controller velocity gain, 1/s (default 60)")
     parser.add_argument("--no-compensation", action="store_true", help="do not feed the observed torque back (eq. 9)")
+    parser.add_argument("--precision", type=float,
+                        help="end the press as soon as the 95 %% interval's half-width is within this, %% of the estimate")
 
 
 def _scenario(args, object_name=None, hardware=False):
@@ -68,6 +70,8 @@ def _scenario(args, object_name=None, hardware=False):
             setattr(scenario, key, value)
     if args.no_compensation:
         scenario.compensation = False
+    if getattr(args, "precision", None) is not None:
+        scenario.precision_percent, scenario.stop_at_precision = args.precision, True
     scenario.validate(require_object=not hardware)
     return scenario
 
@@ -78,11 +82,30 @@ def _fmt(value, spec):
     return fmt(value, spec)
 
 
+def _estimate_words(r):
+    """The estimate as its status allows: a number with its interval only when converged."""
+    low, high = r["stiffness_interval_n_per_mm"]
+    k, interval = r["estimated_stiffness_n_per_mm"], f"95 % interval [{low:.5f}, {high:.5f}]"
+    status = r["status"]
+    if status == "converged":
+        return f"K = {k:.5f} N/mm ({interval}, converged within {r['precision_percent']:g} %)"
+    if status == "stiffer_than_measurable":
+        return (f"stiffer than measurable: K ≥ {r['stiffness_lower_bound_n_per_mm']:.5f} N/mm "
+                f"(the press force came first, at {r['known_at_deformation_mm']:.3f} mm)")
+    if status == "stopped":
+        return f"STOPPED ({r['stop_reason']}); last estimate {k:.5f} N/mm, not converged"
+    return f"not converged: K ≈ {k:.5f} N/mm, {interval}, wider than {r['precision_percent']:g} %"
+
+
 def _summary_line(r, wall=True):
-    """One line: the estimate, against the truth where it is known."""
-    parts = [f"K = {r['estimated_stiffness_n_per_mm']:.5f} N/mm"]
+    """One line: the estimate in the words of its status, against the truth where it is known."""
+    parts = [_estimate_words(r)]
+    if r["press_end"] != "depth":
+        parts.append(f"press ended at the {r['press_end'].replace('_', ' ')}: {r['known_at_deformation_mm']:.2f} mm, "
+                     f"{r['known_at_force_n']:.3f} N")
     if r["true_stiffness_n_per_mm"] is not None:
-        parts[0] += f" (true {r['true_stiffness_n_per_mm']:g}, error {r['error_percent']:+.3f} %)"
+        numbered = r["status"] in ("converged", "not_converged")
+        parts.append(f"true {r['true_stiffness_n_per_mm']:g}" + (f", error {r['error_percent']:+.3f} %" if numbered else ""))
         parts.append(f"settled within 2 % {_fmt(r['settle_time_s'], '.2f')} s after contact, at "
                      f"{_fmt(r['settle_deformation_mm'], '.2f')} mm" if r["settle_time_s"] is not None
                      else "never settled within 2 %")
@@ -90,6 +113,15 @@ def _summary_line(r, wall=True):
     if wall:
         parts.append(f"{r['wall_time_s']:.2f} s wall")
     return f"{r['object'] or 'unknown object'}: " + "; ".join(parts)
+
+
+class _Stopped(Exception):
+    """A run ended at a safety limit: its summary is printed, the exit status says so."""
+
+
+def _exit_if_stopped(result):
+    if result["status"] == "stopped":
+        raise _Stopped(result["stop_reason"])
 
 
 def cmd_simulate(args):
@@ -105,6 +137,7 @@ def cmd_simulate(args):
             print(f"Meshcat: {meshcat.web_url()}", file=sys.stderr, flush=True)
     result, _, _ = simulate(scenario, log_path=args.log, meshcat=meshcat, html_path=args.html, realtime=args.meshcat)
     print(json.dumps(result) if args.json else _summary_line(result), flush=True)
+    _exit_if_stopped(result)
     if args.html:
         print(f"replay saved to {args.html}", file=sys.stderr)
     if args.meshcat and sys.stdin.isatty():
@@ -149,6 +182,7 @@ def cmd_run(args):
     scenario = _scenario(args, hardware=True)
     result, _, _ = run_on_hand(scenario, config, log_path=args.log, realtime=not args.no_realtime)
     print(json.dumps(result) if args.json else _summary_line(result), flush=True)
+    _exit_if_stopped(result)
 
 
 def cmd_table(args):
@@ -274,6 +308,8 @@ def main(argv=None):
     except (ValueError, RuntimeError, OSError) as e:
         # RuntimeError: Drake's own failures (a solver that did not converge, a bad YAML key).
         return _fail(1, f"error: {str(e).splitlines()[0] if str(e) else type(e).__name__}")
+    except _Stopped as e:
+        return _fail(3, f"stopped at a safety limit: {e}")
     except KeyboardInterrupt:
         return _fail(130, "interrupted")
     return 0

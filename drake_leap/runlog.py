@@ -4,7 +4,9 @@ Columns, at the control rate, SI units: time_s; q1..q3_rad; v1..v3_rad_per_s; ta
 measured); force_x_n, force_y_n (observed force of the object on the fingertip, finger plane of the hand
 frame); observed_force_n (its pressing component along the squeeze axis); deformation_m (forward
 kinematics of the measured angles); stiffness_n_per_m (online estimate); covariance; true_force_n and
-true_deformation_m (simulation only; nan otherwise). Two header lines start with '#' (the format, then
+true_deformation_m (simulation only; nan otherwise); stiffness_se_n_per_m, stiffness_low_n_per_m,
+stiffness_high_n_per_m (the estimate's standard error and 95 % interval; inf before it has learnt);
+press_phase (0 pressing, 1 held at the press force, 2 stopped at the precision). Two header lines start with '#' (the format, then
 ``# scenario: {...}`` the scenario as JSON), then the column names, then one row per control tick.
 Each row holds what the ports showed at that tick, before the tick's discrete updates: the observer's
 outputs (force) and the estimate are those of the previous tick; state, torque and deformation are now.
@@ -20,7 +22,8 @@ COLUMNS = (
     ["time_s"] + [f"q{i}_rad" for i in (1, 2, 3)] + [f"v{i}_rad_per_s" for i in (1, 2, 3)]
     + [f"tau{i}_nm" for i in (1, 2, 3)]
     + ["force_x_n", "force_y_n", "observed_force_n", "deformation_m", "stiffness_n_per_m", "covariance",
-       "true_force_n", "true_deformation_m"]
+       "true_force_n", "true_deformation_m",
+       "stiffness_se_n_per_m", "stiffness_low_n_per_m", "stiffness_high_n_per_m", "press_phase"]
 )
 
 
@@ -33,6 +36,7 @@ def log_table(logs, squeeze_axis_H):
         logs["time"][:, None], logs["state"], logs["torque_measured"], logs["tip_force"], observed,
         logs["deformation"], logs["stiffness"], logs["covariance"],
         logs.get("true_contact_force", nan), logs.get("true_deformation", nan),
+        logs["stiffness_standard_error"], logs["stiffness_interval"], logs["press_phase"],
     ])
 
 

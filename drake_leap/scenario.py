@@ -12,10 +12,12 @@ from drake_leap.systems.controller import check_gains
 from drake_leap.systems.estimator import EstimatorSettings, check_forgetting
 from drake_leap.systems.finger_model import FingerGeometry, hand_pose, make_finger_plant, squeeze_axis
 from drake_leap.systems.observer import check_observer_gain
+from drake_leap.systems.press_governor import GovernorSettings
 from drake_leap.systems.spring_object import RETARDATION_TIME_S, SpringObject, lookup_object
 from drake_leap.systems.trajectory import check_reachable
 
 DEFAULT_DIAMETER_MM = 50.0
+PRESS_FORCE_SHARE = 0.75
 
 
 @dataclass
@@ -38,7 +40,12 @@ class Scenario:
         contact_configuration_rad: joint angles at first contact; their sum is held during the press.
         hand_rpy_deg: palm orientation in the world; None presses straight down along gravity.
         plant_time_step_s: the simulated plant's discrete step, s.
-        max_force_n: on a real hand, the run stops if the observed pressing force exceeds this, N.
+        max_force_n: the run stops (status ``stopped``) if the observed pressing force exceeds this, N.
+        press_force_n: the press ends (held) once the observed pressing force reaches this, N (None:
+            ``PRESS_FORCE_SHARE`` of max_force_n, leaving room for the force the observer has not yet seen).
+        precision_percent: half-width of the 95 % interval, % of the estimate, below which an estimate
+            is ``converged``.
+        stop_at_precision: end the press (hold briefly, release) as soon as that precision is reached.
         max_deformation_mm: ... or the measured deformation exceeds this (None: depth + 2 mm), mm.
     """
 
@@ -59,6 +66,9 @@ class Scenario:
     hand_rpy_deg: Optional[list[float]] = None  # (Drake 1.51 cannot fill Optional[List[float]])
     plant_time_step_s: float = 2e-3
     max_force_n: float = 2.0
+    press_force_n: Optional[float] = None
+    precision_percent: float = 2.0
+    stop_at_precision: bool = False
     max_deformation_mm: Optional[float] = None
 
     @property
@@ -72,6 +82,13 @@ class Scenario:
     @property
     def deformation_limit_mm(self):
         return self.depth_mm + 2.0 if self.max_deformation_mm is None else self.max_deformation_mm
+
+    @property
+    def press_force_limit_n(self):
+        return PRESS_FORCE_SHARE * self.max_force_n if self.press_force_n is None else self.press_force_n
+
+    def governor_settings(self):
+        return GovernorSettings(self.press_force_limit_n, self.precision_percent / 100.0 if self.stop_at_precision else None)
 
     @property
     def end_time(self):
@@ -107,6 +124,12 @@ class Scenario:
         positive("depth", self.depth_mm)
         positive("plant time step", self.plant_time_step_s)
         positive("force limit", self.max_force_n)
+        positive("press force", self.press_force_limit_n)
+        if self.press_force_limit_n > self.max_force_n:
+            raise ValueError(f"press force {self.press_force_limit_n:g} N is above the force limit {self.max_force_n:g} N")
+        if not (isinstance(self.precision_percent, (int, float)) and math.isfinite(self.precision_percent)
+                and 0 < self.precision_percent < 100):
+            raise ValueError(f"precision must be a percentage in (0, 100), got {self.precision_percent}")
         positive("deformation limit", self.deformation_limit_mm)
         if not (math.isfinite(self.retardation_time_s) and self.retardation_time_s >= 0):
             raise ValueError(f"retardation time must be zero or positive, got {self.retardation_time_s:g}")

@@ -16,12 +16,14 @@ from drake_leap.systems.controller import make_controller
 from drake_leap.systems.estimator import StiffnessEstimator
 from drake_leap.systems.finger_model import FingerGeometry, forward_kinematics, make_finger_plant, squeeze_axis
 from drake_leap.systems.observer import MomentumObserver
+from drake_leap.systems.press_governor import PressGovernor
 from drake_leap.systems.simulated_finger import make_simulated_finger, prime_hold
 from drake_leap.systems.spring_object import SpringObject
 from drake_leap.systems.trajectory import make_squeeze_trajectory
 
 # The contract's outputs, then simulation's cheat ports (truth, for tests and reports only).
 FINGER_OUTPUTS = ("state", "torque_measured", "true_contact_force", "true_deformation")
+ESTIMATOR_OUTPUTS = ("stiffness", "covariance", "deformation", "stiffness_standard_error", "stiffness_interval")
 
 
 @dataclass
@@ -30,7 +32,8 @@ class Station:
 
     ``diagram`` exports the finger block's ports (``state``, ``torque_measured`` and, in simulation,
     ``true_contact_force``, ``true_deformation``) and the estimation chain's (``external_torque``,
-    ``tip_force``, ``stiffness`` in N/m, ``covariance``, ``deformation`` in m). ``loggers`` maps the same
+    ``tip_force``, ``stiffness`` in N/m, ``covariance``, ``deformation`` in m, ``stiffness_standard_error``
+    and ``stiffness_interval`` in N/m, the governor's ``press_phase``). ``loggers`` maps the same
     names to VectorLogSinks sampled at the control rate.
     """
 
@@ -102,6 +105,10 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
         "stiffness_estimator",
         StiffnessEstimator(contact_configuration=q0, geometry=geometry, settings=scenario.estimator_settings()),
     )
+    governor = builder.AddNamedSystem(
+        "press_governor",
+        PressGovernor(contact_configuration=q0, squeeze_axis=squeeze_axis(q0), settings=scenario.governor_settings(), period=h),
+    )
 
     if meshcat is not None and finger.HasOutputPort("query_object"):
         from drake_leap.visualization import add_visualization
@@ -111,8 +118,14 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
                           p_WContact=X_WH @ np.append(tip_H, 0.0),
                           squeeze_axis_W=X_WH.rotation() @ np.append(squeeze_axis(q0), 0.0))
     state, torque = finger.GetOutputPort("state"), finger.GetOutputPort("torque_measured")
-    builder.Connect(trajectory.GetOutputPort("desired_state"), controller.GetInputPort("desired_state"))
-    builder.Connect(trajectory.GetOutputPort("desired_acceleration"), controller.GetInputPort("desired_acceleration"))
+    builder.Connect(trajectory.GetOutputPort("desired_state"), governor.GetInputPort("planned_state"))
+    builder.Connect(trajectory.GetOutputPort("desired_acceleration"), governor.GetInputPort("planned_acceleration"))
+    builder.Connect(state, governor.GetInputPort("state"))
+    builder.Connect(observer.GetOutputPort("tip_force"), governor.GetInputPort("tip_force"))
+    for name in ("stiffness", "stiffness_interval"):
+        builder.Connect(estimator.GetOutputPort(name), governor.GetInputPort(name))
+    builder.Connect(governor.GetOutputPort("desired_state"), controller.GetInputPort("desired_state"))
+    builder.Connect(governor.GetOutputPort("desired_acceleration"), controller.GetInputPort("desired_acceleration"))
     builder.Connect(state, controller.GetInputPort("state"))
     builder.Connect(controller.GetOutputPort("actuation"), finger.GetInputPort("actuation"))
     builder.Connect(state, observer.GetInputPort("state"))
@@ -121,18 +134,19 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
     builder.Connect(state, estimator.GetInputPort("state"))
     builder.Connect(observer.GetOutputPort("tip_force"), estimator.GetInputPort("tip_force"))
 
-    loggers = export_and_log(builder, finger, observer, estimator, h)
+    loggers = export_and_log(builder, finger, observer, estimator, governor, h)
     diagram = builder.Build()
     diagram.set_name("stiffness_perception")
     return Station(scenario, target, diagram, finger, loggers)
 
 
-def export_and_log(builder, finger, observer, estimator, period):
-    """Exports the finger's, observer's and estimator's outputs under their names and logs each at the
-    control rate; returns {name: VectorLogSink}."""
+def export_and_log(builder, finger, observer, estimator, governor, period):
+    """Exports the finger's, observer's, estimator's and governor's outputs under their names and logs
+    each at the control rate; returns {name: VectorLogSink}."""
     outputs = {name: finger.GetOutputPort(name) for name in FINGER_OUTPUTS if finger.HasOutputPort(name)}
     outputs |= {name: observer.GetOutputPort(name) for name in ("external_torque", "tip_force")}
-    outputs |= {name: estimator.GetOutputPort(name) for name in ("stiffness", "covariance", "deformation")}
+    outputs |= {name: estimator.GetOutputPort(name) for name in ESTIMATOR_OUTPUTS}
+    outputs["press_phase"] = governor.GetOutputPort("press_phase")
     loggers = {}
     for name, port in outputs.items():
         builder.ExportOutput(port, name)

@@ -11,7 +11,8 @@ from pydrake.systems.framework import EventStatus
 from drake_leap.runlog import append_rows, log_table, start_log
 from drake_leap.scenario import Scenario
 from drake_leap.station import Station, make_diagram, make_simulator
-from drake_leap.systems.estimator import deformation
+from drake_leap.systems.estimator import deformation, relative_half_width
+from drake_leap.systems.press_governor import PHASES, PRESSING
 
 SETTLE_TOLERANCE = 0.02
 
@@ -33,22 +34,75 @@ def settle(times, estimates, deformation, true_stiffness, tolerance=SETTLE_TOLER
     return float(times[first_good] - times[contact]), float(deformation[first_good])
 
 
-def summarize(station: Station, logs, wall_time):
+def decisive_row(phase):
+    """The row whose estimate ended the press (the governor latched on it: the next row shows the new
+    phase), or the last row if the press ran as planned. Returns (row, press end: depth, force_limit or
+    precision)."""
+    latched = np.flatnonzero(phase != PRESSING)
+    if latched.size == 0:
+        return len(phase) - 1, "depth"
+    return max(latched[0] - 1, 0), PHASES[phase[latched[0]]]
+
+
+def trial_status(k, low, high, press_end, force, x, scenario: Scenario, stop_reason=None):
+    """(status, lower bound N/m or None) of an estimate k with interval [low, high], N/m: ``stopped`` at
+    a safety limit; ``converged`` if the half-width is within the precision; ``stiffer_than_measurable``
+    if the press force came first (the lower bound it proves: the force held over the largest
+    deformation it can hide, resolution included); else ``not_converged``."""
+    if stop_reason is not None:
+        return "stopped", None
+    if relative_half_width(k, low, high) <= scenario.precision_percent / 100.0:
+        return "converged", None
+    if press_end == "force_limit":
+        settings = scenario.estimator_settings()
+        return "stiffer_than_measurable", force / (max(x, settings.min_deformation) + settings.deformation_resolution)
+    return "not_converged", None
+
+
+def interval_summary(times, stiffness, interval, phase, force, x, scenario: Scenario, stop_reason=None):
+    """The estimate's part of a summary (N/mm, mm, N) from the per-tick series (N/m, m, N)."""
+    row, press_end = decisive_row(phase)
+    k, (low, high) = float(stiffness[row]), interval[row]
+    if stop_reason is None:
+        # After a hold at the press force, the hold's last row: the finger at rest, the force seen whole.
+        row = len(phase) - 1 if press_end == "force_limit" else row
+        k, (low, high) = float(stiffness[row]), interval[row]
+    status, bound = trial_status(k, low, high, press_end, float(force[row]), float(x[row]), scenario, stop_reason)
+    return {
+        "estimated_stiffness_n_per_mm": k * 1e-3,
+        "stiffness_interval_n_per_mm": [float(low) * 1e-3, float(high) * 1e-3],
+        "status": status,
+        "stop_reason": stop_reason,
+        "stiffness_lower_bound_n_per_mm": None if bound is None else bound * 1e-3,
+        "precision_percent": scenario.precision_percent,
+        "press_end": press_end,
+        "known_at_time_s": float(times[row]),
+        "known_at_deformation_mm": float(x[row]) * 1e3,
+        "known_at_force_n": float(force[row]),
+    }
+
+
+def summarize(station: Station, logs, wall_time, stop_reason=None):
     """The result of a trial as a JSON-ready dict (stiffness in N/mm, lengths in mm)."""
     target = station.target
     k_true = None if target is None else target.stiffness_n_per_mm
-    k_est = float(logs["stiffness"][-1, 0]) * 1e-3  # the estimate in the log's last row
     x = logs["deformation"][:, 0]
+    force = -(logs["tip_force"] @ station.squeeze_axis)
+    s = station.scenario
+    estimate = interval_summary(logs["time"], logs["stiffness"][:, 0], logs["stiffness_interval"], logs["press_phase"][:, 0],
+                                force, x, s, stop_reason)
+    k_est = estimate["estimated_stiffness_n_per_mm"]
     t_settle = x_settle = None
     if k_true is not None:
         t_settle, x_settle = settle(logs["time"], logs["stiffness"][:, 0] * 1e-3, x, k_true)
-    s = station.scenario
+    true_force = logs.get("true_contact_force")
     return {
         "object": None if target is None else target.name,
         "true_stiffness_n_per_mm": k_true,
-        "estimated_stiffness_n_per_mm": k_est,
+        **estimate,
         "error_percent": None if k_true is None else 100.0 * (k_est - k_true) / k_true,
         "max_deformation_mm": float(np.max(x) * 1e3),
+        "peak_true_force_n": None if true_force is None else float(np.max(true_force)),
         "settle_time_s": t_settle,
         "settle_deformation_mm": None if x_settle is None else x_settle * 1e3,
         "wall_time_s": wall_time,
@@ -78,37 +132,42 @@ def simulate(scenario: Scenario, log_path=None, meshcat=None, html_path=None, re
     start = time.perf_counter()
     station = make_diagram(scenario, meshcat=meshcat)
     simulator = make_simulator(station)
+    simulator.set_monitor(safety_monitor(station))
     if realtime:
         simulator.set_target_realtime_rate(1.0)
     if html_path is not None:
         meshcat.StartRecording(set_visualizations_while_recording=True)
     try:
-        logs = run_station(station, simulator, log_path)
+        logs, stop = run_station(station, simulator, log_path)
     finally:
         if html_path is not None:
             meshcat.StopRecording()
             meshcat.PublishRecording()
             with open(html_path, "w") as f:
                 f.write(meshcat.StaticHtml())
-    return summarize(station, logs, time.perf_counter() - start), logs, station
+    return summarize(station, logs, time.perf_counter() - start, stop), logs, station
 
 
 def run_station(station: Station, simulator: Simulator, log_path=None):
-    """Advances to the scenario's end; the log is written (if asked) whatever happens on the way.
+    """Advances to the scenario's end; the log is written (if asked) whatever happens on the way. A
+    safety limit ends the run early (its message is returned); any other error propagates.
 
     Returns:
-        the logs dict.
+        (the logs dict, the safety stop's message or None).
     """
     context = simulator.get_context()
     if log_path is not None:
         start_log(log_path, asdict(station.scenario))
+    stop = None
     try:
         simulator.AdvanceTo(station.scenario.end_time)
+    except SafetyStop as e:
+        stop = str(e)
     finally:
         logs = station.logs(context)
         if log_path is not None:
             append_rows(log_path, log_table(logs, station.squeeze_axis))
-    return logs
+    return logs, stop
 
 
 def deformation_guard(scenario: Scenario):
@@ -133,7 +192,12 @@ def safety_monitor(station: Station):
     force_port = station.diagram.GetOutputPort("tip_force")
     deformation_port = station.diagram.GetOutputPort("deformation")
 
+    period = scenario.period
+
     def monitor(context):
+        ticks = context.get_time() / period
+        if abs(ticks - round(ticks)) > 1e-6:  # between ticks (plant sub-steps) nothing it reads has changed
+            return EventStatus.Succeeded()
         force = -float(n @ force_port.Eval(context))
         x_mm = deformation_port.Eval(context)[0] * 1e3
         if force > scenario.max_force_n:
@@ -183,5 +247,5 @@ def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_cl
         simulator.set_monitor(safety_monitor(station))
         if realtime:
             simulator.set_target_realtime_rate(1.0)
-        logs = run_station(station, simulator, log_path)
-    return summarize(station, logs, time.perf_counter() - start), logs, station
+        logs, stop = run_station(station, simulator, log_path)
+    return summarize(station, logs, time.perf_counter() - start, stop), logs, station
