@@ -209,7 +209,8 @@ def cmd_estimate(args):
           f"(intercept {_fmt(result['offline_fit_intercept_n'], '+.4f')} N)"
           + ("" if result["true_force_fit_n_per_mm"] is None else f"; of the true force: {result['true_force_fit_n_per_mm']:.5f} N/mm"))
     print(f"online estimate in the log: {result['logged_estimate_n_per_mm']:.5f} N/mm "
-          f"(largest relative difference from this replay {result['max_relative_difference_from_logged']:.1e})")
+          f"(largest relative difference from this replay {result['max_relative_difference_from_logged']:.1e}, "
+          f"of its interval {result['max_interval_difference_from_logged']:.1e})")
 
 
 def cmd_plot(args):

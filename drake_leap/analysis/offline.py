@@ -14,7 +14,7 @@ from drake_leap.systems.finger_model import FingerDynamics, FingerGeometry, make
 from drake_leap.systems.observer import check_observer_gain, observer_step, tip_force
 from drake_leap.runlog import RunLog
 from drake_leap.scenario import Scenario
-from drake_leap.trials import settle
+from drake_leap.trials import interval_summary, settle
 
 
 def scenario_of(log: RunLog, **overrides) -> Scenario:
@@ -82,6 +82,15 @@ def linear_fit(deformation_m, force_n, min_deformation):
     return float(slope * 1e-3), float(intercept)
 
 
+def interval_difference(interval, log: RunLog):
+    """Largest difference of the replayed interval from the logged one, relative to the logged stiffness
+    (0 where both are infinite, before anything was learnt)."""
+    logged = np.column_stack([log["stiffness_low_n_per_m"], log["stiffness_high_n_per_m"]])
+    both_inf = np.isinf(logged) & np.isinf(interval) & (np.sign(logged) == np.sign(interval))
+    diff = np.where(both_inf, 0.0, np.abs(interval - logged))
+    return float(np.max(diff / np.maximum(np.abs(log["stiffness_n_per_m"]), 1e-12)[:, None]))
+
+
 def estimate(log: RunLog, forgetting=None, observer_gain=None):
     """The offline result of a log, in the keys of ``simulate --json`` plus the fits.
 
@@ -93,8 +102,10 @@ def estimate(log: RunLog, forgetting=None, observer_gain=None):
     truth = None
     if log.scenario.get("stiffness_n_per_mm") is not None or log.scenario.get("object"):
         truth = scenario.target()
-    k_est = series["stiffness"][-1] * 1e-3
     x = log["deformation_m"]
+    summary = interval_summary(log["time_s"], series["stiffness"], series["interval"], log["press_phase"],
+                               series["observed_force"], x, scenario)
+    k_est = summary["estimated_stiffness_n_per_mm"]
     gate = scenario.estimator_settings().min_deformation
     fit_k, fit_b = linear_fit(series["lagged_deformation"], series["observed_force"], gate)
     true_force = log["true_force_n"]
@@ -108,7 +119,7 @@ def estimate(log: RunLog, forgetting=None, observer_gain=None):
         "log": log.path,
         "object": None if truth is None else truth.name,
         "true_stiffness_n_per_mm": None if truth is None else truth.stiffness_n_per_mm,
-        "estimated_stiffness_n_per_mm": k_est,
+        **summary,
         "error_percent": None if truth is None else 100.0 * (k_est - truth.stiffness_n_per_mm) / truth.stiffness_n_per_mm,
         "max_deformation_mm": float(np.max(x) * 1e3),
         "settle_time_s": t_settle,
@@ -120,5 +131,6 @@ def estimate(log: RunLog, forgetting=None, observer_gain=None):
         "true_force_fit_n_per_mm": true_fit,
         "logged_estimate_n_per_mm": float(logged[-1] * 1e-3),
         "max_relative_difference_from_logged": float(np.max(np.abs(series["stiffness"] - logged) / scale)),
+        "max_interval_difference_from_logged": interval_difference(series["interval"], log),
     }
     return result, series
