@@ -110,6 +110,7 @@ def summarize(station: Station, logs, wall_time, stop_reason=None):
         "duration_s": s.duration_s,
         "rate_hz": s.rate_hz,
         "forgetting": s.forgetting,
+        "max_force_n": s.max_force_n,
         "observer_gain": s.observer_gain_per_s,
         "compensation": s.compensation,
     }

@@ -59,3 +59,34 @@ def table_text(rows):
             f"{r['estimated_stiffness_n_per_mm']:>9.5f} {r['error_percent']:>+9.4f} "
             f"{fmt(r['settle_deformation_mm'], '>8.3f')} {fmt(r['settle_time_s'], '>7.2f')}")
     return "\n".join(lines)
+
+
+STIFFNESS_RANGE_N_PER_MM = (0.002, 0.005, 0.023, 0.119, 0.3, 0.5, 1.0, 2.0, 5.0)
+
+
+def range_scenarios(base: Scenario = None, stiffnesses=STIFFNESS_RANGE_N_PER_MM, rigid=True):
+    """The soft-to-rigid study as data: one scenario per stiffness (N/mm), then the rigid object."""
+    base = base or Scenario()
+    scenarios = [replace(base, object=None, stiffness_n_per_mm=k) for k in stiffnesses]
+    return scenarios + ([replace(base, object="rigid", stiffness_n_per_mm=None)] if rigid else [])
+
+
+def honesty(rows):
+    """Counts of a study's summaries against their truths: the truth inside the 95 % interval; the
+    converged ones more than 3 half-widths off; the stiffer-than-measurable ones whose bound is false;
+    the peak true force over the limit."""
+    inside = off = false_bound = over = 0
+    for r in rows:
+        k, (low, high) = r["true_stiffness_n_per_mm"], r["stiffness_interval_n_per_mm"]
+        inside += low <= k <= high
+        half = 0.5 * (high - low)
+        off += r["status"] == "converged" and abs(r["estimated_stiffness_n_per_mm"] - k) > 3 * half
+        false_bound += r["status"] == "stiffer_than_measurable" and r["stiffness_lower_bound_n_per_mm"] > k
+        over += r["peak_true_force_n"] is not None and r["peak_true_force_n"] > r["max_force_n"]
+    return {"trials": len(rows), "inside_interval": inside, "converged_beyond_3_half_widths": off,
+            "false_lower_bounds": false_bound, "over_force_limit": over}
+
+
+def run_study(scenarios):
+    """``simulate`` summaries of a list of scenarios (serially; a sweep runner can take the same list)."""
+    return [simulate(s)[0] for s in scenarios]

@@ -80,7 +80,7 @@ def lines_of(path):
     (lambda lines: lines[:1] + ["# scenario: {oops"] + lines[2:], "line 2: unreadable scenario"),
     (lambda lines: lines[:2] + ["a,b,c"] + lines[3:], "line 3: columns"),
     (lambda lines: lines[:3], "no samples"),
-    (lambda lines: lines[:50] + [lines[50][:20]], "line 51: 2 of 18 values (truncated?)"),
+    (lambda lines: lines[:50] + [lines[50][:20]], "line 51: 2 of 22 values (truncated?)"),
     (lambda lines: lines[:10] + [lines[10].replace(",", ",x", 1)] + lines[11:], "line 11: a value is not a number"),
     (lambda lines: lines[:10] + [lines[9]] + lines[10:], "times do not increase"),
 ])
