@@ -70,15 +70,13 @@ class Station:
 
 def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=None) -> Station:
     """Builds the whole diagram for ``scenario``.
-
     Args:
         scenario: the trial.
         finger: another finger block with the contract's ports (hardware); None simulates it.
         meshcat: draw the simulated finger and the object there (pydrake Meshcat).
         torque_limit: the controller's saturation, N·m (default the URDF's effort limits).
     """
-    target = scenario.validate(require_object=finger is None)
-    X_WH = scenario.hand_pose()
+    target, X_WH = scenario.validate(require_object=finger is None), scenario.hand_pose()
     plant = make_finger_plant(X_WH)
     geometry = FingerGeometry.from_plant(plant)
     q0 = np.asarray(scenario.contact_configuration_rad, float)
@@ -105,10 +103,8 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
         "stiffness_estimator",
         StiffnessEstimator(contact_configuration=q0, geometry=geometry, settings=scenario.estimator_settings()),
     )
-    governor = builder.AddNamedSystem(
-        "press_governor",
-        PressGovernor(contact_configuration=q0, squeeze_axis=squeeze_axis(q0), settings=scenario.governor_settings(), period=h),
-    )
+    governor = builder.AddNamedSystem("press_governor", PressGovernor(
+        contact_configuration=q0, squeeze_axis=squeeze_axis(q0), settings=scenario.governor_settings(), period=h))
 
     if meshcat is not None and finger.HasOutputPort("query_object"):
         from drake_leap.visualization import add_visualization
@@ -118,14 +114,7 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
                           p_WContact=X_WH @ np.append(tip_H, 0.0),
                           squeeze_axis_W=X_WH.rotation() @ np.append(squeeze_axis(q0), 0.0))
     state, torque = finger.GetOutputPort("state"), finger.GetOutputPort("torque_measured")
-    builder.Connect(trajectory.GetOutputPort("desired_state"), governor.GetInputPort("planned_state"))
-    builder.Connect(trajectory.GetOutputPort("desired_acceleration"), governor.GetInputPort("planned_acceleration"))
-    builder.Connect(state, governor.GetInputPort("state"))
-    builder.Connect(observer.GetOutputPort("tip_force"), governor.GetInputPort("tip_force"))
-    for name in ("stiffness", "stiffness_interval"):
-        builder.Connect(estimator.GetOutputPort(name), governor.GetInputPort(name))
-    builder.Connect(governor.GetOutputPort("desired_state"), controller.GetInputPort("desired_state"))
-    builder.Connect(governor.GetOutputPort("desired_acceleration"), controller.GetInputPort("desired_acceleration"))
+    connect_governor(builder, governor, trajectory, controller, state, observer, estimator)
     builder.Connect(state, controller.GetInputPort("state"))
     builder.Connect(controller.GetOutputPort("actuation"), finger.GetInputPort("actuation"))
     builder.Connect(state, observer.GetInputPort("state"))
@@ -138,6 +127,18 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
     diagram = builder.Build()
     diagram.set_name("stiffness_perception")
     return Station(scenario, target, diagram, finger, loggers)
+
+
+def connect_governor(builder, governor, trajectory, controller, state, observer, estimator):
+    """The press governor between the trajectory and the controller, with what it watches."""
+    builder.Connect(trajectory.GetOutputPort("desired_state"), governor.GetInputPort("planned_state"))
+    builder.Connect(trajectory.GetOutputPort("desired_acceleration"), governor.GetInputPort("planned_acceleration"))
+    builder.Connect(state, governor.GetInputPort("state"))
+    builder.Connect(observer.GetOutputPort("tip_force"), governor.GetInputPort("tip_force"))
+    for name in ("stiffness", "stiffness_interval"):
+        builder.Connect(estimator.GetOutputPort(name), governor.GetInputPort(name))
+    builder.Connect(governor.GetOutputPort("desired_state"), controller.GetInputPort("desired_state"))
+    builder.Connect(governor.GetOutputPort("desired_acceleration"), controller.GetInputPort("desired_acceleration"))
 
 
 def export_and_log(builder, finger, observer, estimator, governor, period):

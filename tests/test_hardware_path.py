@@ -1,6 +1,7 @@
 """The whole hardware path on a laptop: the real dynamixel-sdk, over a pty, to the emulated XL330 chain
 whose motors are the project's Drake finger pressing an object (lock-step, real motor resolution)."""
 
+import re
 import json
 import subprocess
 from dataclasses import replace
@@ -189,19 +190,18 @@ def test_replay_of_a_hardware_log_reproduces_the_online_estimate(tmp_path):
 
 
 @pytest.mark.parametrize("limits, message", [
-    ({"max_force_n": 0.3}, "observed force .* beyond the limit of 0.3 N"),
+    # the press force at the limit itself, so that the governor's hold does not keep the force below it
+    ({"max_force_n": 0.3, "press_force_n": 0.3}, "observed force .* beyond the limit of 0.3 N"),
     ({"max_deformation_mm": 2.0}, r"deformation 2\.\d\d mm is beyond the limit of 2 mm"),
 ])
 def test_safety_limits_stop_the_run_with_torque_off(limits, message):
-    from drake_leap.trials import SafetyStop
-
     scenario = hardware_scenario(object="potato", **limits)
     config = HardwareConfig()
     emulator, physics = emulated_hand(scenario, config)
     with emulator:
         config.port = emulator.port_path
-        with pytest.raises(SafetyStop, match=message):
-            run_on_hand(scenario, config, realtime=False)
+        result, _, _ = run_on_hand(scenario, config, realtime=False)
+        assert result["status"] == "stopped" and re.match(message, result["stop_reason"])
         assert not any(m.torque_enabled for m in emulator.motors.values())
     if "max_deformation_mm" in limits:
         # Checked on each reading before the tick's command: at most a tick of travel (0.06 mm at the

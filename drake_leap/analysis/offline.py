@@ -87,7 +87,8 @@ def interval_difference(interval, log: RunLog):
     (0 where both are infinite, before anything was learnt)."""
     logged = np.column_stack([log["stiffness_low_n_per_m"], log["stiffness_high_n_per_m"]])
     both_inf = np.isinf(logged) & np.isinf(interval) & (np.sign(logged) == np.sign(interval))
-    diff = np.where(both_inf, 0.0, np.abs(interval - logged))
+    with np.errstate(invalid="ignore"):
+        diff = np.where(both_inf, 0.0, np.abs(interval - logged))
     return float(np.max(diff / np.maximum(np.abs(log["stiffness_n_per_m"]), 1e-12)[:, None]))
 
 

@@ -121,10 +121,13 @@ def test_the_scenario_diagram_runs_on_the_emulated_hand(emu):
         ticks0 = emu.ticks
         simulator.AdvanceTo(0.09)
         assert eventually(lambda: emu.ticks - ticks0 == 5)
-        # held at the open pose, far from the contact configuration: the controller saturates
-        assert all(0 < abs(emu.motors[i].goal_current) <= 350 for i in PRESSING)
+        assert all(abs(emu.motors[i].goal_current) <= 350 for i in PRESSING)
         logs = station.logs(simulator.get_context())
         np.testing.assert_allclose(logs["state"], 0.0)
+        # This emulator has no physics: held at the open pose, far from the contact configuration, the
+        # finger does not move, so the observer reads the (saturated) command as an external force, and
+        # through the straight finger's near-singular Jacobian an enormous one: the governor holds.
+        assert logs["press_phase"][-1, 0] == 1.0
 
 
 # --- Faults -------------------------------------------------------------------------------------

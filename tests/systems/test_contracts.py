@@ -128,7 +128,8 @@ def test_station_exports_estimation_and_cheat_ports():
     station = make_diagram(Scenario(object="lemon"))
     _, outputs = ports(station.diagram)
     assert outputs == {"state": 6, "torque_measured": 3, "true_contact_force": 1, "true_deformation": 1,
-                       "external_torque": 3, "tip_force": 2, "stiffness": 1, "covariance": 1, "deformation": 1}
+                       "external_torque": 3, "tip_force": 2, "stiffness": 1, "covariance": 1, "deformation": 1,
+                       "stiffness_standard_error": 1, "stiffness_interval": 2, "press_phase": 1}
     assert station.diagram.num_input_ports() == 0
     assert station.target.stiffness == pytest.approx(79.0)
 
