@@ -195,13 +195,16 @@ def test_replay_of_a_hardware_log_reproduces_the_online_estimate(tmp_path):
     ({"max_deformation_mm": 2.0}, r"deformation 2\.\d\d mm is beyond the limit of 2 mm"),
 ])
 def test_safety_limits_stop_the_run_with_torque_off(limits, message):
+    from drake_leap.trials import SafetyStop
+
     scenario = hardware_scenario(object="potato", **limits)
     config = HardwareConfig()
     emulator, physics = emulated_hand(scenario, config)
     with emulator:
         config.port = emulator.port_path
-        result, _, _ = run_on_hand(scenario, config, realtime=False)
-        assert result["status"] == "stopped" and re.match(message, result["stop_reason"])
+        with pytest.raises(SafetyStop, match=message) as stop:
+            run_on_hand(scenario, config, realtime=False)
+        assert stop.value.summary["status"] == "stopped" and re.match(message, stop.value.summary["stop_reason"])
         assert not any(m.torque_enabled for m in emulator.motors.values())
     if "max_deformation_mm" in limits:
         # Checked on each reading before the tick's command: at most a tick of travel (0.06 mm at the

@@ -33,6 +33,8 @@ from pydrake.multibody.math import SpatialForce, SpatialVelocity
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.framework import LeafSystem
 
+from drake_leap.systems.lifetime import weak_method
+
 
 RETARDATION_TIME_S = 5e-3
 
@@ -122,10 +124,10 @@ class SpringContact(LeafSystem):
         self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
         self._velocities = self.DeclareAbstractInputPort("body_spatial_velocities", AbstractValue.Make([SpatialVelocity()]))
         self.DeclareAbstractOutputPort(
-            "spatial_force", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]), self._calc_spatial_force
+            "spatial_force", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]), weak_method(self._calc_spatial_force)
         )
-        self.DeclareVectorOutputPort("contact_force", 1, lambda c, out: out.SetAtIndex(0, self._contact_force(c)))
-        self.DeclareVectorOutputPort("deformation", 1, lambda c, out: out.SetAtIndex(0, self._deformation(c)))
+        self.DeclareVectorOutputPort("contact_force", 1, weak_method(self._calc_contact_force))
+        self.DeclareVectorOutputPort("deformation", 1, weak_method(self._calc_deformation))
 
     def _deformation(self, context):
         X_WB = self._poses.Eval(context)[self._body]
@@ -139,6 +141,12 @@ class SpringContact(LeafSystem):
         V_WB = self._velocities.Eval(context)[self._body]
         rate = float(self._n_W @ V_WB.Shift(X_WB.rotation() @ self._p_BTip).translational())
         return spring_force(self._K, x, self._b, rate)
+
+    def _calc_contact_force(self, context, output):
+        output.SetAtIndex(0, self._contact_force(context))
+
+    def _calc_deformation(self, context, output):
+        output.SetAtIndex(0, self._deformation(context))
 
     def _calc_spatial_force(self, context, output):
         f = self._contact_force(context)
