@@ -93,19 +93,16 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
             drawable=meshcat is not None,
         )
     finger = builder.AddSystem(finger)
-    trajectory = builder.AddSystem(
-        make_squeeze_trajectory(contact_configuration=q0, depth=scenario.depth_mm * 1e-3, duration=scenario.duration_s,
-                                hold=scenario.hold_s, geometry=geometry, knot_period=h)
-    )
+    trajectory = builder.AddSystem(make_squeeze_trajectory(
+        contact_configuration=q0, depth=scenario.depth_mm * 1e-3, duration=scenario.duration_s, hold=scenario.hold_s,
+        geometry=geometry, knot_period=h))
     controller = builder.AddSystem(
         make_controller(plant, kp=scenario.kp, kd=scenario.kd, compensation=scenario.compensation,
                         effort=geometry.effort if torque_limit is None else np.minimum(geometry.effort, torque_limit), period=h)
     )
     observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(plant, gain=scenario.observer_gain_per_s, period=h))
-    estimator = builder.AddNamedSystem(
-        "stiffness_estimator",
-        StiffnessEstimator(contact_configuration=q0, geometry=geometry, settings=scenario.estimator_settings()),
-    )
+    estimator = builder.AddNamedSystem("stiffness_estimator", StiffnessEstimator(
+        contact_configuration=q0, geometry=geometry, settings=scenario.estimator_settings()))
     governor = builder.AddNamedSystem("press_governor", PressGovernor(
         contact_configuration=q0, squeeze_axis=squeeze_axis(q0), settings=scenario.governor_settings(), period=h))
 

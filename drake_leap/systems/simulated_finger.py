@@ -58,18 +58,7 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
     n_H = squeeze_axis(q0)
     damping, time_step = contact_physics(finger_plant, q0, n_H, stiffness, retardation_time, period, time_step)
     builder = DiagramBuilder()
-    if drawable:
-        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=time_step)
-    else:
-        plant = builder.AddNamedSystem("plant", MultibodyPlant(time_step))
-    # No contact geometry touches here (the object is a force element), so the cheaper TAMSI solver
-    # serves; it keeps joint limits as stiff penalties. Measured 4x faster per step than SAP.
-    plant.set_discrete_contact_approximation(DiscreteContactApproximation.kTamsi)
-    # Unsampled output ports make the plant's step an ordinary discrete update, simultaneous with the
-    # controller's, observer's and estimator's ticks and the loggers': all see the state at the tick.
-    # (Sampled ports step the plant in the earlier unrestricted phase: the estimation chain would see
-    # the state one plant step later than the log records it.)
-    plant.SetUseSampledOutputPorts(False)
+    plant, scene_graph = add_plant(builder, time_step, drawable)
     finger = add_finger(plant, X_WH)
     tip_H = forward_kinematics(q0, geometry)
     weld_thumb(plant, finger, tip_H + diameter * n_H, n_H)
@@ -94,6 +83,24 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
     diagram = builder.Build()
     diagram.set_name("simulated_finger")
     return diagram, plant
+
+
+def add_plant(builder, time_step, drawable):
+    """The finger's discrete plant, with a SceneGraph only if ``drawable``: (plant, scene graph or None)."""
+    scene_graph = None
+    if drawable:
+        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=time_step)
+    else:
+        plant = builder.AddNamedSystem("plant", MultibodyPlant(time_step))
+    # No contact geometry touches here (the object is a force element), so the cheaper TAMSI solver
+    # serves; it keeps joint limits as stiff penalties. Measured 4x faster per step than SAP.
+    plant.set_discrete_contact_approximation(DiscreteContactApproximation.kTamsi)
+    # Unsampled output ports make the plant's step an ordinary discrete update, simultaneous with the
+    # controller's, observer's and estimator's ticks and the loggers': all see the state at the tick.
+    # (Sampled ports step the plant in the earlier unrestricted phase: the estimation chain would see
+    # the state one plant step later than the log records it.)
+    plant.SetUseSampledOutputPorts(False)
+    return plant, scene_graph
 
 
 def weld_thumb(plant, finger, p_HPad, n_H):
