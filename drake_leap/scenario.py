@@ -46,6 +46,8 @@ class Scenario:
         precision_percent: half-width of the 95 % interval, % of the estimate, below which an estimate
             is ``converged``.
         stop_at_precision: end the press (hold briefly, release) as soon as that precision is reached.
+        deformation_resolution_mm: how well the deformation's origin is known, mm, for the interval (0 in
+            simulation; on a hand, half an encoder count through the fingertip's Jacobian).
         max_deformation_mm: ... or the measured deformation exceeds this (None: depth + 2 mm), mm.
     """
 
@@ -69,6 +71,7 @@ class Scenario:
     press_force_n: Optional[float] = None
     precision_percent: float = 2.0
     stop_at_precision: bool = False
+    deformation_resolution_mm: float = 0.0
     max_deformation_mm: Optional[float] = None
 
     @property
@@ -131,6 +134,8 @@ class Scenario:
                 and 0 < self.precision_percent < 100):
             raise ValueError(f"precision must be a percentage in (0, 100), got {self.precision_percent}")
         positive("deformation limit", self.deformation_limit_mm)
+        if not (math.isfinite(self.deformation_resolution_mm) and self.deformation_resolution_mm >= 0):
+            raise ValueError(f"deformation resolution must be zero or positive, got {self.deformation_resolution_mm:g}")
         if not (math.isfinite(self.retardation_time_s) and self.retardation_time_s >= 0):
             raise ValueError(f"retardation time must be zero or positive, got {self.retardation_time_s:g}")
         if not (math.isfinite(self.hold_s) and self.hold_s >= 0):
@@ -148,7 +153,8 @@ class Scenario:
         return target
 
     def estimator_settings(self):
-        return EstimatorSettings(self.forgetting, self.observer_gain_per_s, self.period)
+        return EstimatorSettings(self.forgetting, self.observer_gain_per_s, self.period,
+                                 deformation_resolution=self.deformation_resolution_mm * 1e-3)
 
     def hand_pose(self):
         return hand_pose(squeeze_axis(self.contact_configuration_rad), self.hand_rpy_deg)

@@ -248,6 +248,17 @@ def safety_monitor(station: Station):
     return monitor
 
 
+def encoder_resolution_mm(scenario: Scenario):
+    """How well the contact origin is known from the start pose read through the encoders, mm: half a
+    count (2π/4096 rad) per joint, combined through the fingertip's Jacobian along the squeeze axis."""
+    from drake_leap.hardware.units import COUNTS_PER_REV
+    from drake_leap.systems.finger_model import planar_jacobian, squeeze_axis
+
+    q0 = np.asarray(scenario.contact_configuration_rad, float)
+    lever = squeeze_axis(q0) @ planar_jacobian(q0, scenario.geometry())
+    return 0.5 * (2 * np.pi / COUNTS_PER_REV) * float(np.linalg.norm(lever)) * 1e3
+
+
 def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_class=None):
     """The same squeeze and estimation on a hand (or the emulator) through Dynamixel motors.
 
@@ -274,6 +285,8 @@ def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_cl
     with (bus_class or DynamixelBus)(config) as bus:
         state, _ = bus.read_state()
         scenario = replace(scenario, contact_configuration_rad=[float(q) for q in state[:3]])
+        if scenario.deformation_resolution_mm == 0.0:
+            scenario = replace(scenario, deformation_resolution_mm=encoder_resolution_mm(scenario))
         # The controller knows the motors' real limit: the current limit, not the URDF's stall torque.
         limit = config.current_limit_ma * 1e-3 * config.torque_constant_nm_per_a
         finger = HardwareFinger(bus, scenario.period, guard=deformation_guard(scenario))
