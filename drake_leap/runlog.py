@@ -4,8 +4,10 @@ Columns, at the control rate, SI units: time_s; q1..q3_rad; v1..v3_rad_per_s; ta
 measured); force_x_n, force_y_n (observed force of the object on the fingertip, finger plane of the hand
 frame); observed_force_n (its pressing component along the squeeze axis); deformation_m (forward
 kinematics of the measured angles); stiffness_n_per_m (online estimate); covariance; true_force_n and
-true_deformation_m (simulation only; nan otherwise); lateness_s (on hardware: how late the tick's reading
-was against its real-time deadline; nan otherwise). Two header lines start with '#' (the format, then
+true_deformation_m (simulation only; nan otherwise); stiffness_se_n_per_m, stiffness_low_n_per_m,
+stiffness_high_n_per_m (the estimate's standard error and 95 % interval; inf before it has learnt);
+press_phase (0 pressing, 1 held at the press force, 2 stopped at the precision); lateness_s (on
+hardware: how late the tick ran against the wall clock; nan otherwise). Two header lines start with '#' (the format, then
 ``# scenario: {...}`` the scenario as JSON), then the column names, then one row per control tick.
 Each row holds what the ports showed at that tick, before the tick's discrete updates: the observer's
 outputs (force) and the estimate are those of the previous tick; state, torque and deformation are now.
@@ -26,7 +28,9 @@ COLUMNS_V1 = (
     + ["force_x_n", "force_y_n", "observed_force_n", "deformation_m", "stiffness_n_per_m", "covariance",
        "true_force_n", "true_deformation_m"]
 )
-COLUMNS = COLUMNS_V1 + ["lateness_s"]
+# v2: the estimate's interval, the press phase and the hardware's lateness of each tick.
+COLUMNS = COLUMNS_V1 + ["stiffness_se_n_per_m", "stiffness_low_n_per_m", "stiffness_high_n_per_m", "press_phase",
+                        "lateness_s"]
 
 
 def log_table(logs, squeeze_axis_H):
@@ -37,12 +41,13 @@ def log_table(logs, squeeze_axis_H):
     return np.hstack([
         logs["time"][:, None], logs["state"], logs["torque_measured"], logs["tip_force"], observed,
         logs["deformation"], logs["stiffness"], logs["covariance"],
-        logs.get("true_contact_force", nan), logs.get("true_deformation", nan), logs.get("lateness", nan),
+        logs.get("true_contact_force", nan), logs.get("true_deformation", nan),
+        logs["stiffness_standard_error"], logs["stiffness_interval"], logs["press_phase"], logs.get("lateness", nan),
     ])
 
 
 HEADER = "# drake_leap run log v2"
-FORMATS = {"# drake_leap run log v1": COLUMNS_V1, HEADER: COLUMNS}  # v1: no lateness
+FORMATS = {"# drake_leap run log v1": COLUMNS_V1, HEADER: COLUMNS}  # v1 logs read with nan for the rest
 
 
 @dataclass

@@ -12,10 +12,12 @@ from drake_leap.systems.controller import check_gains
 from drake_leap.systems.estimator import EstimatorSettings, check_forgetting
 from drake_leap.systems.finger_model import FingerGeometry, hand_pose, make_finger_plant, squeeze_axis
 from drake_leap.systems.observer import check_observer_gain
-from drake_leap.systems.spring_object import SpringObject, lookup_object
+from drake_leap.systems.press_governor import GovernorSettings
+from drake_leap.systems.spring_object import RETARDATION_TIME_S, SpringObject, lookup_object
 from drake_leap.systems.trajectory import check_reachable
 
 DEFAULT_DIAMETER_MM = 50.0
+PRESS_FORCE_SHARE = 0.75
 
 
 @dataclass
@@ -26,6 +28,8 @@ class Scenario:
         object: a Table I object (lemon, mango, orange, potato, tomato, sponge_ball).
         stiffness_n_per_mm: a custom object's stiffness; overrides ``object`` (reported as "custom").
         diameter_mm: a custom object's diameter (default 50 mm).
+        retardation_time_s: the object's Kelvin–Voigt damping over its stiffness, s (see spring_object:
+            0 is a lossless spring, which a sampled controller destabilises on stiff objects).
         depth_mm: commanded deformation, mm.
         duration_s: time of the cubic press, s; then held for ``hold_s``.
         rate_hz: control, observer and estimator rate, Hz.
@@ -36,13 +40,21 @@ class Scenario:
         contact_configuration_rad: joint angles at first contact; their sum is held during the press.
         hand_rpy_deg: palm orientation in the world; None presses straight down along gravity.
         plant_time_step_s: the simulated plant's discrete step, s.
-        max_force_n: on a real hand, the run stops if the observed pressing force exceeds this, N.
+        max_force_n: the run stops (status ``stopped``) if the observed pressing force exceeds this, N.
+        press_force_n: the press ends (held) once the observed pressing force reaches this, N (None:
+            ``PRESS_FORCE_SHARE`` of max_force_n, leaving room for the force the observer has not yet seen).
+        precision_percent: half-width of the 95 % interval, % of the estimate, below which an estimate
+            is ``converged``.
+        stop_at_precision: end the press (hold briefly, release) as soon as that precision is reached.
+        deformation_resolution_mm: how well the deformation's origin is known, mm, for the interval (0 in
+            simulation; on a hand, half an encoder count through the fingertip's Jacobian).
         max_deformation_mm: ... or the measured deformation exceeds this (None: depth + 2 mm), mm.
     """
 
     object: Optional[str] = "mango"
     stiffness_n_per_mm: Optional[float] = None
     diameter_mm: Optional[float] = None
+    retardation_time_s: float = RETARDATION_TIME_S
     depth_mm: float = 5.0
     duration_s: float = 4.0
     hold_s: float = 1.0
@@ -56,6 +68,10 @@ class Scenario:
     hand_rpy_deg: Optional[list[float]] = None  # (Drake 1.51 cannot fill Optional[List[float]])
     plant_time_step_s: float = 2e-3
     max_force_n: float = 2.0
+    press_force_n: Optional[float] = None
+    precision_percent: float = 2.0
+    stop_at_precision: bool = False
+    deformation_resolution_mm: float = 0.0
     max_deformation_mm: Optional[float] = None
 
     @property
@@ -71,6 +87,13 @@ class Scenario:
         return self.depth_mm + 2.0 if self.max_deformation_mm is None else self.max_deformation_mm
 
     @property
+    def press_force_limit_n(self):
+        return PRESS_FORCE_SHARE * self.max_force_n if self.press_force_n is None else self.press_force_n
+
+    def governor_settings(self):
+        return GovernorSettings(self.press_force_limit_n, self.precision_percent / 100.0 if self.stop_at_precision else None)
+
+    @property
     def end_time(self):
         return self.duration_s + self.hold_s
 
@@ -81,11 +104,13 @@ class Scenario:
             k = self.stiffness_n_per_mm
             if not (isinstance(k, (int, float)) and math.isfinite(k) and k > 0):
                 raise ValueError(f"stiffness must be a positive number of N/mm, got {k}")
-            return SpringObject("custom", float(k), self.diameter_mm or DEFAULT_DIAMETER_MM)
+            return SpringObject("custom", float(k), self.diameter_mm or DEFAULT_DIAMETER_MM,
+                                retardation_time_s=self.retardation_time_s)
         if self.object is None:
             return None
         obj = lookup_object(self.object)
-        return SpringObject(obj.name, obj.stiffness_n_per_mm, self.diameter_mm or obj.diameter_mm, obj.paper_estimate_n_per_mm)
+        return SpringObject(obj.name, obj.stiffness_n_per_mm, self.diameter_mm or obj.diameter_mm, obj.paper_estimate_n_per_mm,
+                            self.retardation_time_s)
 
     def validate(self, require_object=True):
         """Raises ValueError naming the first bad value; returns the target (None if not required and
@@ -102,7 +127,17 @@ class Scenario:
         positive("depth", self.depth_mm)
         positive("plant time step", self.plant_time_step_s)
         positive("force limit", self.max_force_n)
+        positive("press force", self.press_force_limit_n)
+        if self.press_force_limit_n > self.max_force_n:
+            raise ValueError(f"press force {self.press_force_limit_n:g} N is above the force limit {self.max_force_n:g} N")
+        if not (isinstance(self.precision_percent, (int, float)) and math.isfinite(self.precision_percent)
+                and 0 < self.precision_percent < 100):
+            raise ValueError(f"precision must be a percentage in (0, 100), got {self.precision_percent}")
         positive("deformation limit", self.deformation_limit_mm)
+        if not (math.isfinite(self.deformation_resolution_mm) and self.deformation_resolution_mm >= 0):
+            raise ValueError(f"deformation resolution must be zero or positive, got {self.deformation_resolution_mm:g}")
+        if not (math.isfinite(self.retardation_time_s) and self.retardation_time_s >= 0):
+            raise ValueError(f"retardation time must be zero or positive, got {self.retardation_time_s:g}")
         if not (math.isfinite(self.hold_s) and self.hold_s >= 0):
             raise ValueError(f"hold must be zero or positive, got {self.hold_s:g}")
         check_forgetting(self.forgetting)
@@ -118,7 +153,8 @@ class Scenario:
         return target
 
     def estimator_settings(self):
-        return EstimatorSettings(self.forgetting, self.observer_gain_per_s, self.period)
+        return EstimatorSettings(self.forgetting, self.observer_gain_per_s, self.period,
+                                 deformation_resolution=self.deformation_resolution_mm * 1e-3)
 
     def hand_pose(self):
         return hand_pose(squeeze_axis(self.contact_configuration_rad), self.hand_rpy_deg)
