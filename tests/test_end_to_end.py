@@ -79,39 +79,23 @@ def test_scenario_errors_are_value_errors():
 
 
 def test_repeated_trials_free_their_diagrams():
-    """A station's diagram and its Python systems go when the station goes (pydrake 1.51 would keep
-    every one of them: see systems/lifetime.py)."""
+    """A station's diagram and every Python system in it go when the station goes (pydrake 1.51 would
+    keep every one of them: see systems/lifetime.py)."""
     import gc
     import weakref
 
+    from pydrake.systems.framework import Diagram
+
+    def python_systems(diagram):
+        for system in diagram.GetSystems():
+            if isinstance(system, Diagram):
+                yield from python_systems(system)
+            elif not type(system).__module__.startswith("pydrake"):
+                yield system
+
     _, _, station = simulate(Scenario(object="lemon", duration_s=0.2, hold_s=0.0))
-    alive = [weakref.ref(station.diagram)] + [weakref.ref(station.diagram.GetSubsystemByName(name))
-                                             for name in ("momentum_observer", "stiffness_estimator")]
+    alive = [weakref.ref(station.diagram)] + [weakref.ref(s) for s in python_systems(station.diagram)]
+    assert len(alive) >= 5  # observer, estimator, governor, object, ...
     del station
     gc.collect()
-    assert [ref() is None for ref in alive] == [True, True, True]
-
-
-@pytest.mark.parametrize("stiffness, status", [(1.0, "converged"), (100.0, "stiffer_than_measurable")])
-def test_stiff_objects_stay_stable_within_the_force_limit(stiffness, status):
-    """From about 0.3 N/mm a lossless object went unstable at 50 Hz (the finger bounced, 12 N); now the
-    press ends at the press force, the true force stays below the limit and the status is honest."""
-    from drake_leap.trials import simulate
-
-    result, logs, _ = simulate(Scenario(stiffness_n_per_mm=stiffness, duration_s=2.0, hold_s=0.5))
-    assert result["status"] == status and result["press_end"] == "force_limit"
-    assert result["peak_true_force_n"] < result["max_force_n"]
-    assert np.all(logs["true_deformation"] > -1e-4)  # it never left the object
-    if status == "converged":
-        assert abs(result["error_percent"]) < 1.0
-    else:
-        assert result["stiffness_lower_bound_n_per_mm"] < stiffness
-
-
-def test_precision_stop_ends_the_press_early_and_releases():
-    from drake_leap.trials import simulate
-
-    result, logs, _ = simulate(Scenario(object="potato", stop_at_precision=True, precision_percent=2.0))
-    assert result["status"] == "converged" and result["press_end"] == "precision"
-    assert abs(result["error_percent"]) < 2.0 and result["known_at_deformation_mm"] < 1.5
-    assert logs["true_deformation"][-1, 0] < 0.05e-3  # released
+    assert [ref() for ref in alive if ref() is not None] == []

@@ -29,6 +29,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from drake_leap.systems.estimator import relative_half_width
+from drake_leap.systems.lifetime import weak_method
 from drake_leap.systems.trajectory import cubic
 
 PRESSING, FORCE_LIMIT, PRECISION = 0.0, 1.0, 2.0
@@ -93,13 +94,15 @@ class PressGovernor(LeafSystem):
         self._stiffness = self.DeclareVectorInputPort("stiffness", 1)
         self._interval = self.DeclareVectorInputPort("stiffness_interval", 2)
         self._latch = self.DeclareDiscreteState(5)  # phase, latch time, q held (3)
-        self.DeclareVectorOutputPort("desired_state", 6, self._calc_state,
+        self.DeclareVectorOutputPort("desired_state", 6, weak_method(self._calc_state),
                                      prerequisites_of_calc={self._planned_state.ticket(), self.xd_ticket(), self.time_ticket()})
-        self.DeclareVectorOutputPort("desired_acceleration", 3, self._calc_acceleration,
+        self.DeclareVectorOutputPort("desired_acceleration", 3, weak_method(self._calc_acceleration),
                                      prerequisites_of_calc={self._planned_acceleration.ticket(), self.xd_ticket(), self.time_ticket()})
-        self.DeclareVectorOutputPort("press_phase", 1, lambda c, out: out.SetAtIndex(0, c.get_discrete_state(self._latch).GetAtIndex(0)),
-                                     prerequisites_of_calc={self.xd_ticket()})
+        self.DeclareVectorOutputPort("press_phase", 1, weak_method(self._calc_phase), prerequisites_of_calc={self.xd_ticket()})
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+
+    def _calc_phase(self, context, output):
+        output.SetAtIndex(0, context.get_discrete_state(self._latch).GetAtIndex(0))
 
     def _held(self, context):
         phase, t_latch, *q_hold = context.get_discrete_state(self._latch).value()
