@@ -70,6 +70,8 @@ def _add_scenario_options(parser, defaults, with_object=True):
     parser.add_argument("--kp", type=float, help=f"controller position gain, 1/s^2 (default {d.kp:g})")
     parser.add_argument("--kd", type=float, help=f"controller velocity gain, 1/s (default {d.kd:g})")
     parser.add_argument("--no-compensation", action="store_true", help="do not feed the observed torque back (eq. 9)")
+    parser.add_argument("--precision", type=float,
+                        help="end the press as soon as the 95 %% interval's half-width is within this, %% of the estimate")
 
 
 def _check_output(path, option, suffixes=None):
@@ -115,18 +117,17 @@ def _scenario(args, object_name=None, hardware=False):
             setattr(scenario, key, value)
     if getattr(args, "no_compensation", False):
         scenario.compensation = False
+    if getattr(args, "precision", None) is not None:
+        scenario.precision_percent, scenario.stop_at_precision = args.precision, True
     scenario.validate(require_object=not hardware)
     return scenario
 
 
 def _report(result, as_json, wall=True):
-    """Prints a trial's result; exit status 1 if there is no estimate (nothing to trust)."""
+    """Prints a trial's result: one JSON object, or one line."""
     from drake_leap.analysis.experiments import summary_line
 
     print(json.dumps(result) if as_json else summary_line(result, wall), flush=True)
-    if result["estimated_stiffness_n_per_mm"] is None:
-        return _fail(1, "error: no stiffness estimate: the deformation never reached the estimator's 0.05 mm")
-    return 0
 
 
 def cmd_simulate(args):
@@ -215,15 +216,11 @@ def cmd_estimate(args):
     from drake_leap.runlog import read_log
 
     log = read_log(args.log)  # first, and before pydrake is imported: a wrong file is refused at once
+    from drake_leap.analysis.experiments import estimate_text
     from drake_leap.analysis.offline import estimate
 
     result, _ = estimate(log, forgetting=args.forgetting, observer_gain=args.observer_gain)
-    if args.json or result["estimated_stiffness_n_per_mm"] is None:
-        return _report(result, args.json, wall=False)
-    from drake_leap.analysis.experiments import estimate_text
-
-    print(estimate_text(result))
-    return 0
+    print(json.dumps(result) if args.json else estimate_text(result))
 
 
 def cmd_plot(args):

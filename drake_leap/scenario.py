@@ -11,22 +11,23 @@ from typing import Optional
 import numpy as np
 from pydrake.common.yaml import yaml_load_typed
 
-from drake_leap.systems.controller import check_gains, contact_loop_radius, stable_stiffness_limit
+from drake_leap.systems.controller import check_gains
 from drake_leap.systems.estimator import EstimatorSettings, check_forgetting
-from drake_leap.systems.finger_model import (
-    FingerGeometry, effective_mass, forward_kinematics, hand_pose, inverse_kinematics, make_finger_plant, squeeze_axis,
-)
+from drake_leap.systems.finger_model import FingerGeometry, hand_pose, make_finger_plant, squeeze_axis
 from drake_leap.systems.observer import check_observer_gain
-from drake_leap.systems.spring_object import SpringObject, lookup_object
+from drake_leap.systems.press_governor import GovernorSettings
+from drake_leap.systems.simulated_finger import contact_physics
+from drake_leap.systems.spring_object import RETARDATION_TIME_S, RIGID, SpringObject, lookup_object
 from drake_leap.systems.trajectory import check_reachable
 from drake_leap.typed_yaml import read_yaml_mapping
 
 DEFAULT_DIAMETER_MM = 50.0
+PRESS_FORCE_SHARE = 0.75
 
 # Bounds of a trial, checked by Scenario.validate before anything is built (README, "Limits").
 MAX_TICKS = 50_000  # control ticks in a trial: 1000 s at 50 Hz (a squeeze is 5 s), 100 s at 500 Hz
-MAX_PLANT_STEPS = 500_000  # simulated plant steps: 1000 s at 2 ms; at the ceiling ~2 min of wall time, 320 MB
-MIN_PLANT_STEP_S = 1e-5  # 10 µs: a finer step buys nothing here (every object allowed is stable at 2 ms), costs time
+MAX_PLANT_STEPS = 500_000  # simulated plant steps: 1000 s at 2 ms, 71 s on the rigid object; about 2 min of wall time
+MIN_PLANT_STEP_S = 1e-5  # 10 µs: finer than any object allowed needs (rigid: 142 µs at 50 Hz); only costs time
 MIN_DEPTH_MM = 0.5  # ten times the estimator's 0.05 mm gate, above the encoders' ~0.1 mm at the fingertip
 # Softer than this, a 5 mm press pushes back with under 5 mN: about one 1 mA current step of the
 # XL330s at the fingertip. Nothing this finger can feel (the ideal simulation goes down to 1e-6).
@@ -48,6 +49,8 @@ class Scenario:
         object: a Table I object (lemon, mango, orange, potato, tomato, sponge_ball).
         stiffness_n_per_mm: a custom object's stiffness; overrides ``object`` (reported as "custom").
         diameter_mm: a custom object's diameter (default 50 mm).
+        retardation_time_s: the object's Kelvin–Voigt damping over its stiffness, s (see spring_object:
+            0 is a lossless spring, which a sampled controller destabilises on stiff objects).
         depth_mm: commanded deformation, mm.
         duration_s: time of the cubic press, s; then held for ``hold_s``.
         rate_hz: control, observer and estimator rate, Hz.
@@ -59,13 +62,21 @@ class Scenario:
         contact_configuration_rad: joint angles at first contact; their sum is held during the press.
         hand_rpy_deg: palm orientation in the world; None presses straight down along gravity.
         plant_time_step_s: the simulated plant's discrete step, s.
-        max_force_n: on a real hand, the run stops if the observed pressing force exceeds this, N.
+        max_force_n: the run stops (status ``stopped``) if the observed pressing force exceeds this, N.
+        press_force_n: the press ends (held) once the observed pressing force reaches this, N (None:
+            ``PRESS_FORCE_SHARE`` of max_force_n, leaving room for the force the observer has not yet seen).
+        precision_percent: half-width of the 95 % interval, % of the estimate, below which an estimate
+            is ``converged``.
+        stop_at_precision: end the press (hold briefly, release) as soon as that precision is reached.
+        deformation_resolution_mm: how well the deformation's origin is known, mm, for the interval (0 in
+            simulation; on a hand, half an encoder count through the fingertip's Jacobian).
         max_deformation_mm: ... or the measured deformation exceeds this (None: depth + 2 mm), mm.
     """
 
     object: Optional[str] = "mango"
     stiffness_n_per_mm: Optional[float] = None
     diameter_mm: Optional[float] = None
+    retardation_time_s: float = RETARDATION_TIME_S
     depth_mm: float = 5.0
     duration_s: float = 4.0
     hold_s: float = 1.0
@@ -79,6 +90,10 @@ class Scenario:
     hand_rpy_deg: Optional[list[float]] = None  # (Drake 1.51 cannot fill Optional[List[float]])
     plant_time_step_s: float = 2e-3
     max_force_n: float = 2.0
+    press_force_n: Optional[float] = None
+    precision_percent: float = 2.0
+    stop_at_precision: bool = False
+    deformation_resolution_mm: float = 0.0
     max_deformation_mm: Optional[float] = None
 
     @property
@@ -94,6 +109,13 @@ class Scenario:
         return self.depth_mm + 2.0 if self.max_deformation_mm is None else self.max_deformation_mm
 
     @property
+    def press_force_limit_n(self):
+        return PRESS_FORCE_SHARE * self.max_force_n if self.press_force_n is None else self.press_force_n
+
+    def governor_settings(self):
+        return GovernorSettings(self.press_force_limit_n, self.precision_percent / 100.0 if self.stop_at_precision else None)
+
+    @property
     def end_time(self):
         return self.duration_s + self.hold_s
 
@@ -107,19 +129,23 @@ class Scenario:
             if k < MIN_STIFFNESS_N_PER_MM:
                 raise ValueError(f"stiffness {k:g} N/mm is below {MIN_STIFFNESS_N_PER_MM:g} N/mm: too soft for the "
                                  "finger to feel")
-            return SpringObject("custom", float(k), DEFAULT_DIAMETER_MM if self.diameter_mm is None else self.diameter_mm)
+            if k > RIGID.stiffness_n_per_mm:
+                raise ValueError(f"stiffness {k:g} N/mm is beyond the {RIGID.stiffness_n_per_mm:g} N/mm this simulator "
+                                 "calls rigid (--object rigid)")
+            diameter = DEFAULT_DIAMETER_MM if self.diameter_mm is None else self.diameter_mm
+            return SpringObject("custom", float(k), diameter, retardation_time_s=self.retardation_time_s)
         if self.object is None:
             return None
         obj = lookup_object(self.object)
         diameter = obj.diameter_mm if self.diameter_mm is None else self.diameter_mm
-        return SpringObject(obj.name, obj.stiffness_n_per_mm, diameter, obj.paper_estimate_n_per_mm)
+        return SpringObject(obj.name, obj.stiffness_n_per_mm, diameter, obj.paper_estimate_n_per_mm, self.retardation_time_s)
 
     def validate(self, require_object=True):
         """Checks every value before anything is built; raises ValueError naming the first bad one.
 
         Args:
             require_object: the finger is simulated (simulation, the emulator): the object must be
-                known, and the plant step and the stability of the finger pressing it are checked.
+                known, and the plant steps are counted.
 
         Returns:
             the target (None if not required and not given).
@@ -129,16 +155,17 @@ class Scenario:
         if target is None and require_object:
             raise ValueError("give an object or a stiffness")
         _check_numbers(self, target)
-        _check_work(self, simulated=require_object)
+        _check_ticks(self)
         plant = make_finger_plant(self.hand_pose())
         geometry = FingerGeometry.from_plant(plant)
         check_reachable(self.contact_configuration_rad, self.depth_mm * 1e-3, geometry)
         if require_object:
-            _check_contact_loop(self, target, plant, geometry)
+            _check_plant_steps(self, target, plant)
         return target
 
     def estimator_settings(self):
-        return EstimatorSettings(self.forgetting, self.observer_gain_per_s, self.period)
+        return EstimatorSettings(self.forgetting, self.observer_gain_per_s, self.period,
+                                 deformation_resolution=self.deformation_resolution_mm * 1e-3)
 
     def hand_pose(self):
         return hand_pose(squeeze_axis(self.contact_configuration_rad), self.hand_rpy_deg)
@@ -213,6 +240,14 @@ def _check_numbers(s: Scenario, target):
                          f"(at least {1 / s.duration_s:g} 1/s: its time constant within the press)")
     check_gains(s.kp, s.kd, s.period)
     positive("force limit", s.max_force_n)
+    positive("press force", s.press_force_limit_n)
+    if s.press_force_limit_n > s.max_force_n:
+        raise ValueError(f"press force {s.press_force_limit_n:g} N is above the force limit {s.max_force_n:g} N")
+    if not (math.isfinite(s.precision_percent) and 0 < s.precision_percent < 100):
+        raise ValueError(f"precision must be a percentage in (0, 100), got {s.precision_percent:g}")
+    for name, value in (("deformation resolution", s.deformation_resolution_mm), ("retardation time", s.retardation_time_s)):
+        if not (math.isfinite(value) and value >= 0):
+            raise ValueError(f"{name} must be zero or positive, got {value:g}")
     if s.max_force_n > MAX_FORCE_LIMIT_N:
         raise ValueError(f"force limit {s.max_force_n:g} N is beyond the {MAX_FORCE_LIMIT_N:g} N the finger's "
                          "motors can press (it would never trip)")
@@ -231,50 +266,26 @@ def _check_numbers(s: Scenario, target):
             raise ValueError(f"{name} needs 3 finite numbers, got {_short(list(values))}")
 
 
-def _check_work(s: Scenario, simulated):
-    """The trial's size (ticks, plant steps) is bounded, and the plant steps within a control tick."""
+def _check_ticks(s: Scenario):
+    """The trial's control ticks are bounded (checked before anything is built)."""
     ticks = s.end_time * s.rate_hz
-    if simulated:
-        h, step = s.period, s.plant_time_step_s
-        if step > h * (1 + 1e-9):
-            raise ValueError(f"the plant step {step * 1e3:g} ms is longer than the control period "
-                             f"{h * 1e3:.3g} ms ({s.rate_hz:g} Hz): at most {1 / step:g} Hz with this step")
-        if step < MIN_PLANT_STEP_S:
-            raise ValueError(f"the plant step {step:g} s is below the {MIN_PLANT_STEP_S:g} s floor")
-        if s.end_time / step > MAX_PLANT_STEPS:
-            raise ValueError(f"the trial is {s.end_time / step:.3g} plant steps ({s.end_time:g} s of "
-                             f"{step * 1e3:g} ms), more than the {MAX_PLANT_STEPS:,} a trial may have")
     if ticks > MAX_TICKS:
         raise ValueError(f"the trial is {ticks:.3g} control ticks ({s.end_time:g} s at {s.rate_hz:g} Hz), "
                          f"more than the {MAX_TICKS:,} a trial may have")
 
 
-def _check_contact_loop(s: Scenario, target, plant, geometry):
-    """Refuses an object too stiff for the simulated finger to press stably at this rate and these
-    gains (it would give a wrong estimate, or none): ``controller.contact_loop_radius``, at the
-    lightest fingertip of the press (its effective mass falls as the finger curls)."""
+def _check_plant_steps(s: Scenario, target, plant):
+    """The simulated trial's plant steps are bounded, counted at the step the simulated finger will
+    take: ``plant_time_step_s`` or shorter, dividing the control period, and shorter still for a stiff
+    object's contact (``simulated_finger.contact_physics``)."""
+    if s.plant_time_step_s < MIN_PLANT_STEP_S:
+        raise ValueError(f"the plant step {s.plant_time_step_s:g} s is below the {MIN_PLANT_STEP_S:g} s floor")
     q0 = np.asarray(s.contact_configuration_rad, float)
-    n = squeeze_axis(q0)
-    q_end = inverse_kinematics(forward_kinematics(q0, geometry) + s.depth_mm * 1e-3 * n, np.sum(q0), geometry)
-    mass = min(effective_mass(plant, q, n, geometry) for q in (q0, q_end))
-
-    def loop(rate_hz, observer_gain):
-        return dict(kp=s.kp, kd=s.kd, observer_gain=observer_gain, period=1.0 / rate_hz,
-                    plant_step=s.plant_time_step_s, compensation=s.compensation)
-
-    if contact_loop_radius(target.stiffness, mass, **loop(s.rate_hz, s.observer_gain_per_s)) < 1.0:
-        return
-    if not contact_loop_radius(1e-6, mass, **loop(s.rate_hz, s.observer_gain_per_s)) < 1.0:
-        raise ValueError(f"the gains (kp {s.kp:g}, kd {s.kd:g}, observer gain {s.observer_gain_per_s:g}) give an "
-                         f"unstable loop at {s.rate_hz:g} Hz with a {s.plant_time_step_s * 1e3:g} ms plant step")
-    limit = stable_stiffness_limit(mass, **loop(s.rate_hz, s.observer_gain_per_s)) * 1e-3
-    fastest = 1.0 / s.plant_time_step_s
-    hint = ""
-    if fastest > s.rate_hz * 1.01:
-        best = stable_stiffness_limit(mass, **loop(fastest, s.observer_gain or 0.5 * fastest)) * 1e-3
-        hint = f"; at {fastest:g} Hz, the most this plant step allows, up to {best:.3g} N/mm"
-    raise ValueError(f"stiffness {target.stiffness_n_per_mm:g} N/mm is rigid for this simulator at {s.rate_hz:g} Hz: "
-                     f"the finger pressing it is unstable above {limit:.3g} N/mm{hint}")
+    _, step = contact_physics(plant, q0, squeeze_axis(q0), target.stiffness, s.retardation_time_s, s.period,
+                              s.plant_time_step_s)
+    if s.end_time / step > MAX_PLANT_STEPS:
+        raise ValueError(f"the trial is {s.end_time / step:.3g} plant steps ({s.end_time:g} s of {step * 1e6:.3g} µs), "
+                         f"more than the {MAX_PLANT_STEPS:,} a trial may have")
 
 
 def load_scenario(filename, defaults: Scenario = None) -> Scenario:

@@ -18,6 +18,7 @@ from drake_leap.systems.estimator import StiffnessEstimator
 from drake_leap.systems.finger_model import FingerGeometry, forward_kinematics, make_finger_plant, squeeze_axis
 from drake_leap.systems.lifetime import release_python_systems
 from drake_leap.systems.observer import MomentumObserver
+from drake_leap.systems.press_governor import PressGovernor
 from drake_leap.systems.simulated_finger import make_simulated_finger, prime_hold
 from drake_leap.systems.spring_object import SpringObject
 from drake_leap.systems.trajectory import make_squeeze_trajectory
@@ -25,6 +26,7 @@ from drake_leap.systems.trajectory import make_squeeze_trajectory
 # The contract's outputs, then simulation's cheat ports (truth, for tests and reports only) and the
 # hardware block's lateness of each tick.
 FINGER_OUTPUTS = ("state", "torque_measured", "true_contact_force", "true_deformation", "lateness")
+ESTIMATOR_OUTPUTS = ("stiffness", "covariance", "deformation", "stiffness_standard_error", "stiffness_interval")
 
 
 @dataclass
@@ -33,7 +35,8 @@ class Station:
 
     ``diagram`` exports the finger block's ports (``state``, ``torque_measured`` and, in simulation,
     ``true_contact_force``, ``true_deformation``) and the estimation chain's (``external_torque``,
-    ``tip_force``, ``stiffness`` in N/m, ``covariance``, ``deformation`` in m). ``loggers`` maps the same
+    ``tip_force``, ``stiffness`` in N/m, ``covariance``, ``deformation`` in m, ``stiffness_standard_error``
+    and ``stiffness_interval`` in N/m, the governor's ``press_phase``). ``loggers`` maps the same
     names to VectorLogSinks sampled at the control rate.
     """
 
@@ -70,15 +73,13 @@ class Station:
 
 def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=None) -> Station:
     """Builds the whole diagram for ``scenario``.
-
     Args:
         scenario: the trial.
         finger: another finger block with the contract's ports (hardware); None simulates it.
         meshcat: draw the simulated finger and the object there (pydrake Meshcat).
         torque_limit: the controller's saturation, N·m (default the URDF's effort limits).
     """
-    target = scenario.validate(require_object=finger is None)
-    X_WH = scenario.hand_pose()
+    target, X_WH = scenario.validate(require_object=finger is None), scenario.hand_pose()
     plant = make_finger_plant(X_WH)
     geometry = FingerGeometry.from_plant(plant)
     q0 = np.asarray(scenario.contact_configuration_rad, float)
@@ -89,28 +90,27 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
         finger, _ = make_simulated_finger(
             X_WH=X_WH, contact_configuration=q0, stiffness=target.stiffness,
             diameter=target.diameter_mm * 1e-3, period=h, time_step=scenario.plant_time_step_s,
+            retardation_time=target.retardation_time_s,
             drawable=meshcat is not None,
         )
     finger = builder.AddSystem(finger)
-    trajectory = builder.AddSystem(
-        make_squeeze_trajectory(contact_configuration=q0, depth=scenario.depth_mm * 1e-3, duration=scenario.duration_s,
-                                hold=scenario.hold_s, geometry=geometry, knot_period=h)
-    )
+    trajectory = builder.AddSystem(make_squeeze_trajectory(
+        contact_configuration=q0, depth=scenario.depth_mm * 1e-3, duration=scenario.duration_s, hold=scenario.hold_s,
+        geometry=geometry, knot_period=h))
     controller = builder.AddSystem(
         make_controller(plant, kp=scenario.kp, kd=scenario.kd, compensation=scenario.compensation,
                         effort=geometry.effort if torque_limit is None else np.minimum(geometry.effort, torque_limit), period=h)
     )
     observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(plant, gain=scenario.observer_gain_per_s, period=h))
-    estimator = builder.AddNamedSystem(
-        "stiffness_estimator",
-        StiffnessEstimator(contact_configuration=q0, geometry=geometry, settings=scenario.estimator_settings()),
-    )
+    estimator = builder.AddNamedSystem("stiffness_estimator", StiffnessEstimator(
+        contact_configuration=q0, geometry=geometry, settings=scenario.estimator_settings()))
+    governor = builder.AddNamedSystem("press_governor", PressGovernor(
+        contact_configuration=q0, squeeze_axis=squeeze_axis(q0), settings=scenario.governor_settings(), period=h))
 
     if meshcat is not None and finger.HasOutputPort("query_object"):
         draw(builder, finger, meshcat, target, X_WH, q0, geometry)
     state, torque = finger.GetOutputPort("state"), finger.GetOutputPort("torque_measured")
-    builder.Connect(trajectory.GetOutputPort("desired_state"), controller.GetInputPort("desired_state"))
-    builder.Connect(trajectory.GetOutputPort("desired_acceleration"), controller.GetInputPort("desired_acceleration"))
+    connect_governor(builder, governor, trajectory, controller, state, observer, estimator)
     builder.Connect(state, controller.GetInputPort("state"))
     builder.Connect(controller.GetOutputPort("actuation"), finger.GetInputPort("actuation"))
     builder.Connect(state, observer.GetInputPort("state"))
@@ -119,7 +119,7 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
     builder.Connect(state, estimator.GetInputPort("state"))
     builder.Connect(observer.GetOutputPort("tip_force"), estimator.GetInputPort("tip_force"))
 
-    loggers = export_and_log(builder, finger, observer, estimator, h)
+    loggers = export_and_log(builder, finger, observer, estimator, governor, h)
     diagram = builder.Build()
     diagram.set_name("stiffness_perception")
     station = Station(scenario, target, diagram, finger, loggers)
@@ -137,12 +137,25 @@ def draw(builder, finger, meshcat, target, X_WH, q0, geometry):
                       squeeze_axis_W=X_WH.rotation() @ np.append(squeeze_axis(q0), 0.0))
 
 
-def export_and_log(builder, finger, observer, estimator, period):
-    """Exports the finger's, observer's and estimator's outputs under their names and logs each at the
-    control rate; returns {name: VectorLogSink}."""
+def connect_governor(builder, governor, trajectory, controller, state, observer, estimator):
+    """The press governor between the trajectory and the controller, with what it watches."""
+    builder.Connect(trajectory.GetOutputPort("desired_state"), governor.GetInputPort("planned_state"))
+    builder.Connect(trajectory.GetOutputPort("desired_acceleration"), governor.GetInputPort("planned_acceleration"))
+    builder.Connect(state, governor.GetInputPort("state"))
+    builder.Connect(observer.GetOutputPort("tip_force"), governor.GetInputPort("tip_force"))
+    for name in ("stiffness", "stiffness_interval"):
+        builder.Connect(estimator.GetOutputPort(name), governor.GetInputPort(name))
+    builder.Connect(governor.GetOutputPort("desired_state"), controller.GetInputPort("desired_state"))
+    builder.Connect(governor.GetOutputPort("desired_acceleration"), controller.GetInputPort("desired_acceleration"))
+
+
+def export_and_log(builder, finger, observer, estimator, governor, period):
+    """Exports the finger's, observer's, estimator's and governor's outputs under their names and logs
+    each at the control rate; returns {name: VectorLogSink}."""
     outputs = {name: finger.GetOutputPort(name) for name in FINGER_OUTPUTS if finger.HasOutputPort(name)}
     outputs |= {name: observer.GetOutputPort(name) for name in ("external_torque", "tip_force")}
-    outputs |= {name: estimator.GetOutputPort(name) for name in ("stiffness", "covariance", "deformation")}
+    outputs |= {name: estimator.GetOutputPort(name) for name in ESTIMATOR_OUTPUTS}
+    outputs["press_phase"] = governor.GetOutputPort("press_phase")
     loggers = {}
     for name, port in outputs.items():
         builder.ExportOutput(port, name)

@@ -24,7 +24,7 @@ FILES = {
     "rpy2.yaml": "hand_rpy_deg: [0, 0]\n",
     "rpy_nan.yaml": "hand_rpy_deg: [.nan, 0, 0]\n",
     "q_nan.yaml": "contact_configuration_rad: [.nan, 0.5, 0.4]\n",
-    "step10.yaml": "plant_time_step_s: 10\n",
+    "step1us.yaml": "plant_time_step_s: 1e-6\n",
     "force.yaml": "max_force_n: 1e308\n",
     "deformation.yaml": "max_deformation_mm: 1e308\n",
     "fast.yaml": "rate_hz: fast\n",
@@ -93,7 +93,7 @@ CASES = [
     (["simulate", "--scenario", "q_nan.yaml"], "contact_configuration_rad needs 3 finite numbers"),
     (["simulate", "--scenario", "fast.yaml"], "scenario file fast.yaml: rate_hz must be a number, got 'fast'"),
     (["simulate", "--scenario", "bogus.yaml"], "bogus"),
-    (["simulate", "--scenario", "step10.yaml"], "the plant step 10000 ms is longer than the control period 20 ms"),
+    (["simulate", "--scenario", "step1us.yaml"], "the plant step 1e-06 s is below the 1e-05 s floor"),
     (["simulate", "--scenario", "force.yaml"], "force limit 1e+308 N is beyond the 4.5 N"),
     (["simulate", "--scenario", "deformation.yaml"], "deformation limit 1e+308 mm is beyond the 30 mm"),
     (["run", "--scenario", "force.yaml", "--port", "/dev/pts/999"], "force limit 1e+308 N is beyond the 4.5 N"),
@@ -114,19 +114,19 @@ CASES = [
     (["estimate", "adir"], "log adir: Is a directory"),
     (["estimate", "missing.csv"], "log missing.csv: No such file or directory"),
     # numbers
-    (["simulate", "--rate", "1e9"], "the plant step 2 ms is longer than the control period"),
-    (["simulate", "--rate", "5000"], "longer than the control period 0.2 ms (5000 Hz): at most 500 Hz"),
-    (["simulate", "--rate", "1e6"], "longer than the control period"),
+    (["simulate", "--rate", "1e9"], "the trial is 5e+09 control ticks (5 s at 1e+09 Hz), more than the 50,000"),
+    (["simulate", "--rate", "1e6"], "the trial is 5e+06 control ticks"),
     (["run", "--rate", "1e6", "--port", "/dev/pts/999"], "the trial is 5e+06 control ticks"),
-    (["simulate", "--duration", "1e6"], "plant steps (1e+06 s of 2 ms), more than the 500,000"),
-    (["simulate", "--hold", "1e6"], "plant steps"),
+    (["simulate", "--duration", "1e6"], "the trial is 5e+07 control ticks (1e+06 s at 50 Hz), more than the 50,000"),
+    (["simulate", "--hold", "1e6"], "control ticks"),
+    (["simulate", "--object", "rigid", "--duration", "900"], "the trial is 6.35e+06 plant steps (901 s of 142 µs)"),
     (["run", "--duration", "1e6", "--port", "/dev/pts/999"], "control ticks (1e+06 s at 50 Hz), more than the 50,000"),
     (["run", "--hold", "1e6", "--port", "/dev/pts/999"], "control ticks"),
-    (["simulate", "--stiffness", "100"], "stiffness 100 N/mm is rigid for this simulator at 50 Hz"),
-    (["simulate", "--stiffness", "1e4"], "is rigid for this simulator"),
-    (["simulate", "--stiffness", "1e308"], "is rigid for this simulator"),
-    (["simulate", "--stiffness", "0.4"], "unstable above 0.2"),
-    (["emulate", "--stiffness", "100"], "is rigid for this simulator"),
+    (["simulate", "--stiffness", "1e4"], "stiffness 10000 N/mm is beyond the 100 N/mm this simulator calls rigid"),
+    (["simulate", "--stiffness", "1e308"], "beyond the 100 N/mm this simulator calls rigid (--object rigid)"),
+    (["emulate", "--stiffness", "1e6"], "beyond the 100 N/mm this simulator calls rigid"),
+    (["simulate", "--stiffness", "1e-308"], "stiffness 1e-308 N/mm is below 0.001 N/mm"),
+    (["simulate", "--observer-gain", "1e-308"], "observer gain 1e-308 1/s is too slow for a 4 s press"),
     (["simulate", "--observer-gain", "99.99"], "observer gain must be in (0, 50] 1/s"),
     (["simulate", "--duration", "1e-300"], "duration 1e-300 s is shorter than one control period"),
     (["simulate", "--depth", "1e-9"], "depth 1e-09 mm is below 0.5 mm"),
@@ -262,7 +262,7 @@ def test_help_shows_each_commands_own_defaults(capsys):
 
 def test_legitimate_inputs_get_the_right_answer(tmp_path, monkeypatch, capsys):
     """The diameter given is the diameter used; a custom object is not logged as mango; its plot says so;
-    a stiff object at a rate that can press it is simulated."""
+    a plant step longer than the control period is taken as the period (a right answer, not a refusal)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -276,31 +276,15 @@ def test_legitimate_inputs_get_the_right_answer(tmp_path, monkeypatch, capsys):
     log = read_log("run.csv")
     assert log.scenario["diameter_mm"] == 60.0 and log.scenario["object"] is None
     assert plot_run(log)._suptitle.get_text() == "custom object (0.05 N/mm)"
-    status, out, _ = run_main(["simulate", "--stiffness", "1.0", "--rate", "500", "--duration", "1", "--hold", "0.2",
-                               "--json"], capsys)
-    assert status == 0 and abs(json.loads(out)["error_percent"]) < 0.1  # 1 N/mm: stable at 500 Hz
+    (tmp_path / "step10.yaml").write_text("plant_time_step_s: 10\n")  # shortened to divide the period
+    status, out, _ = run_main(["simulate", "--scenario", "step10.yaml", "--json"], capsys)
+    assert status == 0 and abs(json.loads(out)["error_percent"]) < 0.1
 
 
-def test_no_estimate_is_not_zero(tmp_path, monkeypatch, capsys, corpus):
-    """A log in which the finger never pressed (joint angles at the contact pose throughout): no
-    estimate, said so, and a non-zero exit; the plot draws no estimate rather than 0."""
+def test_the_estimate_is_not_drawn_before_its_first_update(corpus):
     from drake_leap.analysis.plots import estimate_n_per_mm
     from drake_leap.runlog import read_log
 
-    lines = (corpus / "good.csv").read_text().splitlines()
-    q0 = Scenario().contact_configuration_rad
-    rows = []
-    for line in lines[3:]:
-        values = line.split(",")
-        values[1:7] = [repr(q) for q in q0] + ["0", "0", "0"]
-        rows.append(",".join(values))
-    (tmp_path / "still.csv").write_text("\n".join(lines[:3] + rows) + "\n")
-    monkeypatch.chdir(tmp_path)
-    status, out, err = run_main(["estimate", "still.csv"], capsys)
-    assert status == 1 and "no estimate" in out and len(out.splitlines()) == 1
-    assert err == "drake-leap: error: no stiffness estimate: the deformation never reached the estimator's 0.05 mm\n"
-    status, out, _ = run_main(["estimate", "still.csv", "--json"], capsys)
-    assert status == 1 and json.loads(out)["estimated_stiffness_n_per_mm"] is None
     estimate = estimate_n_per_mm(read_log(corpus / "good.csv"))
     assert np.isnan(estimate[0]) and np.isfinite(estimate[-1]) and np.all(estimate[np.isfinite(estimate)] > 0)
 

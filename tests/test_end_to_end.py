@@ -79,14 +79,23 @@ def test_scenario_errors_are_value_errors():
 
 
 def test_repeated_trials_free_their_diagrams():
-    """A station's diagram and its Python systems go when the station goes (pydrake 1.51 would keep
-    every one of them: see systems/lifetime.py)."""
+    """A station's diagram and every Python system in it go when the station goes (pydrake 1.51 would
+    keep every one of them: see systems/lifetime.py)."""
     import gc
     import weakref
 
+    from pydrake.systems.framework import Diagram
+
+    def python_systems(diagram):
+        for system in diagram.GetSystems():
+            if isinstance(system, Diagram):
+                yield from python_systems(system)
+            elif not type(system).__module__.startswith("pydrake"):
+                yield system
+
     _, _, station = simulate(Scenario(object="lemon", duration_s=0.2, hold_s=0.0))
-    alive = [weakref.ref(station.diagram)] + [weakref.ref(station.diagram.GetSubsystemByName(name))
-                                             for name in ("momentum_observer", "stiffness_estimator")]
+    alive = [weakref.ref(station.diagram)] + [weakref.ref(s) for s in python_systems(station.diagram)]
+    assert len(alive) >= 5  # observer, estimator, governor, object, ...
     del station
     gc.collect()
-    assert [ref() is None for ref in alive] == [True, True, True]
+    assert [ref() for ref in alive if ref() is not None] == []

@@ -64,18 +64,65 @@ def table_text(rows):
     return "\n".join(lines)
 
 
+STIFFNESS_RANGE_N_PER_MM = (0.002, 0.005, 0.023, 0.119, 0.3, 0.5, 1.0, 2.0, 5.0)
+
+
+def range_scenarios(base: Scenario = None, stiffnesses=STIFFNESS_RANGE_N_PER_MM, rigid=True):
+    """The soft-to-rigid study as data: one scenario per stiffness (N/mm), then the rigid object."""
+    base = base or Scenario()
+    scenarios = [replace(base, object=None, stiffness_n_per_mm=k) for k in stiffnesses]
+    return scenarios + ([replace(base, object="rigid", stiffness_n_per_mm=None)] if rigid else [])
+
+
+def honesty(rows):
+    """Counts of a study's summaries against their truths: the truth inside the 95 % interval; the
+    converged ones more than 3 half-widths off; the stiffer-than-measurable ones whose bound is false;
+    the peak true force over the limit."""
+    inside = off = false_bound = over = 0
+    for r in rows:
+        k, (low, high) = r["true_stiffness_n_per_mm"], r["stiffness_interval_n_per_mm"]
+        inside += low <= k <= high
+        half = 0.5 * (high - low)
+        off += r["status"] == "converged" and abs(r["estimated_stiffness_n_per_mm"] - k) > 3 * half
+        false_bound += r["status"] == "stiffer_than_measurable" and r["stiffness_lower_bound_n_per_mm"] > k
+        over += r["peak_true_force_n"] is not None and r["peak_true_force_n"] > r["max_force_n"]
+    return {"trials": len(rows), "inside_interval": inside, "converged_beyond_3_half_widths": off,
+            "false_lower_bounds": false_bound, "over_force_limit": over}
+
+
+def run_study(scenarios):
+    """``simulate`` summaries of a list of scenarios (serially; a sweep runner can take the same list)."""
+    return [simulate(s)[0] for s in scenarios]
+
+
+def _estimate_words(r):
+    """The estimate as its status allows: a number with its interval only when converged."""
+    low, high = r["stiffness_interval_n_per_mm"]
+    k, interval = r["estimated_stiffness_n_per_mm"], f"95 % interval [{low:.5f}, {high:.5f}]"
+    status = r["status"]
+    if status == "converged":
+        return f"K = {k:.5f} N/mm ({interval}, converged within {r['precision_percent']:g} %)"
+    if status == "stiffer_than_measurable":
+        return (f"stiffer than measurable: K ≥ {r['stiffness_lower_bound_n_per_mm']:.5f} N/mm "
+                f"(the press force came first, at {r['known_at_deformation_mm']:.3f} mm)")
+    if status == "stopped":
+        return f"STOPPED ({r['stop_reason']}); last estimate {k:.5f} N/mm, not converged"
+    return f"not converged: K ≈ {k:.5f} N/mm, {interval}, wider than {r['precision_percent']:g} %"
+
+
 def summary_line(r, wall=True):
     """A trial's result (``simulate``, ``run_on_hand`` or ``offline.estimate``) in one line: the
-    estimate, against the truth where it is known."""
-    if r["estimated_stiffness_n_per_mm"] is None:
-        parts = ["no estimate (the deformation never reached the estimator's 0.05 mm)"]
-    else:
-        parts = [f"K = {r['estimated_stiffness_n_per_mm']:.5f} N/mm"]
-        if r["true_stiffness_n_per_mm"] is not None:
-            parts[0] += f" (true {r['true_stiffness_n_per_mm']:g}, error {r['error_percent']:+.3f} %)"
-            parts.append(f"settled within 2 % {fmt(r['settle_time_s'], '.2f')} s after contact, at "
-                         f"{fmt(r['settle_deformation_mm'], '.2f')} mm" if r["settle_time_s"] is not None
-                         else "never settled within 2 %")
+    estimate in the words of its status, against the truth where it is known."""
+    parts = [_estimate_words(r)]
+    if r["press_end"] != "depth":
+        parts.append(f"press ended at the {r['press_end'].replace('_', ' ')}: {r['known_at_deformation_mm']:.2f} mm, "
+                     f"{r['known_at_force_n']:.3f} N")
+    if r["true_stiffness_n_per_mm"] is not None:
+        numbered = r["status"] in ("converged", "not_converged")
+        parts.append(f"true {r['true_stiffness_n_per_mm']:g}" + (f", error {r['error_percent']:+.3f} %" if numbered else ""))
+        parts.append(f"settled within 2 % {fmt(r['settle_time_s'], '.2f')} s after contact, at "
+                     f"{fmt(r['settle_deformation_mm'], '.2f')} mm" if r["settle_time_s"] is not None
+                     else "never settled within 2 %")
     parts.append(f"max deformation {r['max_deformation_mm']:.2f} mm")
     if wall:
         parts.append(f"{r['wall_time_s']:.2f} s wall")
@@ -91,5 +138,6 @@ def estimate_text(result):
         f"(intercept {fmt(result['offline_fit_intercept_n'], '+.4f')} N)"
         + ("" if true_fit is None else f"; of the true force: {true_fit:.5f} N/mm"),
         f"online estimate in the log: {result['logged_estimate_n_per_mm']:.5f} N/mm "
-        f"(largest relative difference from this replay {result['max_relative_difference_from_logged']:.1e})",
+        f"(largest relative difference from this replay {result['max_relative_difference_from_logged']:.1e}, "
+        f"of its interval {result['max_interval_difference_from_logged']:.1e})",
     ])
