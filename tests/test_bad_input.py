@@ -178,7 +178,7 @@ def corpus_commands():
         yield ["estimate", "good.csv", "--forgetting", name]
     for value in ("nan", "inf", "-inf", "-1", "0", "1e308", "-1e308", "1e-308", "x", ""):
         for option in ("--depth", "--duration", "--hold", "--rate", "--forgetting", "--observer-gain", "--kp", "--kd",
-                       "--stiffness", "--diameter"):
+                       "--stiffness", "--diameter", "--precision"):
             yield ["simulate", option, value]
         yield ["run", "--port", "/dev/pts/999", "--rate", value]
         yield ["emulate", "--rate", value]

@@ -145,5 +145,7 @@ def test_sweep_figures_name_their_quantities_with_units():
     assert ax.get_title() == "mango (0.034 N/mm): convergence against the observer gain K_O (1/s)"
     assert ax.get_legend().get_title().get_text() == "observer gain K_O (1/s)" and len(ax.get_lines()) == 2
     errors = ax.get_lines()[0].get_ydata()
-    assert np.isnan(errors[0]) and np.nanmin(errors) < 0.1  # no estimate drawn before the first update
+    drawn = errors[np.isfinite(errors)]
+    assert np.isnan(errors[0]) and drawn.size > 10  # no estimate drawn before the first update
+    assert drawn[-1] < drawn[0] and drawn[-1] < 2.0  # then it converges (a 0.5 s press: within 2 %)
     plt.close("all")
