@@ -40,7 +40,8 @@ def tip_force(external_torque, jacobian):
 def check_observer_gain(gain, period):
     """Refuses K_O outside (0, 1/h]: the residual's lag 1 − K_O·h must not be negative. (The filter
     alone is stable up to K_O·h < 2, but beyond 1 it alternates sign every tick, and with the
-    compensation fed back the loop goes unstable: 80 1/s at 50 Hz gave −3925 %.)"""
+    compensation fed back the finger oscillates: at 50 Hz, 80 and 99.99 1/s end at the 2 N force
+    limit; 60 still converges.)"""
     if not (gain > 0 and gain * period <= 1.0 + 1e-12):
         raise ValueError(f"observer gain must be in (0, {1.0 / period:g}] 1/s at this rate (at most the rate), got {gain:g}")
 
