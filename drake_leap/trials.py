@@ -300,10 +300,10 @@ def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_cl
             scenario = replace(scenario, deformation_resolution_mm=encoder_resolution_mm(scenario))
         # The controller knows the motors' real limit: the current limit, not the URDF's stall torque.
         limit = config.current_limit_ma * 1e-3 * config.torque_constant_nm_per_a
-        # Half a period late for 3 ticks in a row stops it: the motors' watchdog (bus_watchdog_ms)
-        # should never be what notices a stalled loop.
+        # Late by more than max_lateness_periods for 3 ticks in a row stops it: the motors' watchdog
+        # (bus_watchdog_ms) should never be what notices a stalled loop.
         finger = HardwareFinger(bus, scenario.period, guard=deformation_guard(scenario),
-                                max_lateness_s=0.5 * scenario.period if realtime else None)
+                                max_lateness_s=config.max_lateness_periods * scenario.period if realtime else None)
         station = make_diagram(scenario, finger=finger, torque_limit=limit)
         simulator = make_simulator(station)
         if realtime:

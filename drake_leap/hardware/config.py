@@ -40,6 +40,8 @@ class HardwareConfig:
             cleared at the end. Several control periods, so that one late tick does not trip it.
         return_delay_time_us: written to each motor's Return Delay Time at start-up if given (0..508
             µs, 2 µs steps). The factory 500 µs per reply caps the loop near 180 Hz: 0 is advised.
+        max_lateness_periods: a real-time run stops when 3 ticks in a row run later than this many
+            control periods behind the wall clock (0 < value ≤ 2: well inside the watchdog).
     """
 
     port: str = "/dev/ttyUSB0"
@@ -57,6 +59,7 @@ class HardwareConfig:
     retries: int = 2
     bus_watchdog_ms: float = 100.0
     return_delay_time_us: Optional[float] = None
+    max_lateness_periods: float = 0.5
 
     @property
     def all_ids(self) -> List[int]:
@@ -106,6 +109,9 @@ class HardwareConfig:
         most = WATCHDOG_MAX * WATCHDOG_UNIT_MS
         if not (math.isfinite(self.bus_watchdog_ms) and 0 <= self.bus_watchdog_ms <= most):
             raise ValueError(f"bus_watchdog_ms: must be in 0..{most} ms (0: off), got {self.bus_watchdog_ms}")
+        late = self.max_lateness_periods
+        if not (isinstance(late, (int, float)) and math.isfinite(late) and 0 < late <= 2):
+            raise ValueError(f"max_lateness_periods: must be in (0, 2] control periods, got {late}")
         delay = self.return_delay_time_us
         if delay is not None and not (math.isfinite(delay) and 0 <= delay <= RETURN_DELAY_MAX * RETURN_DELAY_UNIT_US):
             raise ValueError(f"return_delay_time_us: must be in 0..{RETURN_DELAY_MAX * RETURN_DELAY_UNIT_US} µs, got {delay}")
