@@ -205,6 +205,11 @@ def run_station(station: Station, simulator: Simulator, log_path=None, monitors=
     simulator.set_monitor(monitor)
     stopped = None
     try:
+        if simulator.get_target_realtime_rate() > 0:
+            # A paced run's clock starts after the first tick, which does the start-up work (the
+            # first commands, torque on): else the pacing would rush the next ticks to catch up.
+            simulator.AdvanceTo(min(0.5 * station.scenario.period, station.scenario.end_time))
+            simulator.ResetStatistics()
         simulator.AdvanceTo(station.scenario.end_time)
     except (RunStopped, LogError, *stops) as e:
         stopped = e if isinstance(e, RunStopped) else RunStopped(str(e))

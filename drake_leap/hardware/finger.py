@@ -104,6 +104,8 @@ class HardwareFinger(LeafSystem):
         # clock, so the smallest (wall - simulated) offset is the schedule; a slow start-up tick
         # (the first commands, the first calls into the SDK) does not count as lateness later.
         offset = time.monotonic() - t
+        if t == 0.0:
+            return 0.0  # the start-up tick sets no schedule (the run's clock starts after it)
         self._start = offset if self._start is None else min(self._start, offset)
         late = offset - self._start
         limit = self._max_lateness
