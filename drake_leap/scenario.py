@@ -10,6 +10,8 @@ from pydrake.common.yaml import yaml_load_typed
 
 from drake_leap.systems.controller import check_gains
 from drake_leap.systems.estimator import EstimatorSettings, check_forgetting
+from drake_leap.systems.model_selection import check_estimate_model
+from drake_leap.systems.object_models import ObjectModel, make_model
 from drake_leap.systems.finger_model import FingerGeometry, hand_pose, make_finger_plant, squeeze_axis
 from drake_leap.systems.observer import check_observer_gain
 from drake_leap.systems.press_governor import GovernorSettings
@@ -49,6 +51,12 @@ class Scenario:
         deformation_resolution_mm: how well the deformation's origin is known, mm, for the interval (0 in
             simulation; on a hand, half an encoder count through the fingertip's Jacobian).
         max_deformation_mm: ... or the measured deformation exceeds this (None: depth + 2 mm), mm.
+        object_model: the simulated object's model (``object_models.MODELS``: spring, kelvin_voigt,
+            hunt_crossley, standard_linear_solid, burgers), its parameters from the catalogue for the
+            object's stiffness, except those given in ``object_parameters`` (name → value, SI units
+            in the name, as ``object_models.PARAMETERS``).
+        estimate_model: the model the estimate is for (a model name, or ``auto``: fit them all and
+            choose by the information criterion); ``spring`` is the paper's online RLS.
     """
 
     object: Optional[str] = "mango"
@@ -73,6 +81,9 @@ class Scenario:
     stop_at_precision: bool = False
     deformation_resolution_mm: float = 0.0
     max_deformation_mm: Optional[float] = None
+    object_model: str = "spring"
+    object_parameters: dict[str, float] = field(default_factory=dict)
+    estimate_model: str = "spring"
 
     @property
     def period(self):
@@ -112,6 +123,13 @@ class Scenario:
         return SpringObject(obj.name, obj.stiffness_n_per_mm, self.diameter_mm or obj.diameter_mm, obj.paper_estimate_n_per_mm,
                             self.retardation_time_s)
 
+    def true_model(self) -> Optional[ObjectModel]:
+        """The simulated object's model (catalogue for its stiffness, with ``object_parameters``), or None."""
+        target = self.target()
+        if target is None:
+            return None
+        return make_model(self.object_model, target.stiffness, self.object_parameters, soft_foam=target.name == "sponge_ball")
+
     def validate(self, require_object=True):
         """Raises ValueError naming the first bad value; returns the target (None if not required and
         not given)."""
@@ -141,6 +159,11 @@ class Scenario:
         if not (math.isfinite(self.hold_s) and self.hold_s >= 0):
             raise ValueError(f"hold must be zero or positive, got {self.hold_s:g}")
         check_forgetting(self.forgetting)
+        check_estimate_model(self.estimate_model)
+        if target is not None:
+            self.true_model()
+        elif self.object_model != "spring" or self.object_parameters:
+            make_model(self.object_model, 1.0, self.object_parameters)
         check_observer_gain(self.observer_gain_per_s, self.period)
         check_gains(self.kp, self.kd, self.period)
         if target is not None:

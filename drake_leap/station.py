@@ -87,10 +87,12 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
 
     builder = DiagramBuilder()
     if finger is None:
+        model = scenario.true_model()
         finger, _ = make_simulated_finger(
-            X_WH=X_WH, contact_configuration=q0, stiffness=target.stiffness,
+            X_WH=X_WH, contact_configuration=q0,
+            stiffness=model["stiffness_n_per_m"] if model.name == "spring" else target.stiffness,
             diameter=target.diameter_mm * 1e-3, period=h, time_step=scenario.plant_time_step_s,
-            retardation_time=target.retardation_time_s,
+            retardation_time=target.retardation_time_s, object_model=model,
             drawable=meshcat is not None,
         )
     finger = builder.AddSystem(finger)

@@ -31,7 +31,7 @@ class FingerPhysics:
         self.finger, self.plant = make_simulated_finger(
             X_WH=scenario.hand_pose(), contact_configuration=q0, stiffness=self.target.stiffness,
             diameter=self.target.diameter_mm * 1e-3, period=period, time_step=scenario.plant_time_step_s,
-            retardation_time=self.target.retardation_time_s)
+            retardation_time=self.target.retardation_time_s, object_model=scenario.true_model())
         self._actuation = self.finger.GetInputPort("actuation")
         self._q0 = q0
         self._reset()

@@ -25,11 +25,13 @@ from pydrake.systems.primitives import Saturation, ZeroOrderHold
 from drake_leap.systems.finger_model import (
     THUMB_URL, FingerGeometry, add_finger, forward_kinematics, make_finger_plant, make_parser, squeeze_axis,
 )
+from drake_leap.systems.object_contact import ObjectContact
+from drake_leap.systems.object_models import stiffness_envelope
 from drake_leap.systems.spring_object import RETARDATION_TIME_S, SpringContact, stable_plant_step
 
 
 def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, period, time_step=2e-3,
-                          retardation_time=RETARDATION_TIME_S, drawable=False):
+                          retardation_time=RETARDATION_TIME_S, object_model=None, drawable=False):
     """The simulated finger block: plant of finger and frozen thumb, spring-contact object, motors.
 
     The motors sample the actuation once per control period and hold it (as a Dynamixel holds its last
@@ -45,6 +47,8 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
             the period (``stable_plant_step``).
         retardation_time: the object's damping over its stiffness, s (Kelvin–Voigt, see spring_object),
             at most critical damping of the fingertip's effective mass.
+        object_model: an ``object_models.ObjectModel`` other than the spring (None or ``spring``: the
+            spring of ``stiffness`` and ``retardation_time``), applied by ``object_contact.ObjectContact``.
         drawable: add a SceneGraph and the ``query_object`` port, for drawing. Only when asked: the
             physics needs no geometry, and pydrake 1.51 never frees about 0.2 MB of each SceneGraph.
 
@@ -57,6 +61,8 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
     geometry = FingerGeometry.from_plant(finger_plant)
     n_H = squeeze_axis(q0)
     damping, time_step = contact_physics(finger_plant, q0, n_H, stiffness, retardation_time, period, time_step)
+    if object_model is not None and object_model.name != "spring":
+        time_step = stable_plant_step(*stiffness_envelope(object_model), tip_mass(finger_plant, q0, n_H), period, time_step)
     builder = DiagramBuilder()
     plant, scene_graph = add_plant(builder, time_step, drawable)
     finger = add_finger(plant, X_WH)
@@ -71,7 +77,8 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
     builder.Connect(hold.get_output_port(), saturation.get_input_port())
     builder.Connect(saturation.get_output_port(), plant.get_actuation_input_port(finger))
 
-    spring = add_spring_object(builder, plant, X_WH, tip_H, n_H, stiffness, damping)
+    spring = add_spring_object(builder, plant, X_WH, tip_H, n_H, stiffness, damping,
+                               None if object_model is None or object_model.name == "spring" else object_model, time_step)
 
     builder.ExportInput(hold.get_input_port(), "actuation")
     builder.ExportOutput(plant.get_state_output_port(finger), "state")
@@ -130,20 +137,17 @@ def tip_mass(plant, q, n_H):
     return 1.0 / float(Jn @ np.linalg.solve(plant.CalcMassMatrix(context), Jn))
 
 
-def add_spring_object(builder, plant, X_WH, tip_H, n_H, stiffness, damping=0.0):
-    """Adds the object as a force element on the fingertip, wired to the plant; returns it."""
+def add_spring_object(builder, plant, X_WH, tip_H, n_H, stiffness, damping=0.0, model=None, time_step=None):
+    """Adds the object as a force element on the fingertip, wired to the plant; returns it (the spring,
+    or ``model`` applied at the plant's ``time_step``)."""
     tip = plant.GetFrameByName("fingertip")
-    spring = builder.AddNamedSystem(
-        "spring_object",
-        SpringContact(
-            stiffness=stiffness,
-            body_index=tip.body().index(),
-            p_BTip=tip.GetFixedPoseInBodyFrame().translation(),
-            p_WContact=X_WH @ np.append(tip_H, 0.0),
-            squeeze_axis_W=X_WH.rotation() @ np.append(n_H, 0.0),
-            damping=damping,
-        ),
-    )
+    where = dict(body_index=tip.body().index(), p_BTip=tip.GetFixedPoseInBodyFrame().translation(),
+                 p_WContact=X_WH @ np.append(tip_H, 0.0), squeeze_axis_W=X_WH.rotation() @ np.append(n_H, 0.0))
+    if model is None:
+        contact = SpringContact(stiffness=stiffness, damping=damping, **where)
+    else:
+        contact = ObjectContact(model=model, time_step=time_step, **where)
+    spring = builder.AddNamedSystem("spring_object", contact)
     builder.Connect(plant.get_body_poses_output_port(), spring.GetInputPort("body_poses"))
     builder.Connect(plant.get_body_spatial_velocities_output_port(), spring.GetInputPort("body_spatial_velocities"))
     builder.Connect(spring.GetOutputPort("spatial_force"), plant.get_applied_spatial_force_input_port())

@@ -1,0 +1,248 @@
+"""Estimators of the object models' parameters (object_models) from force and deformation at the ticks.
+
+What the estimation chain sees of the object is the observer's force: a first-order lag (gain K_O, the
+observer's own) of the force averaged over each tick, and the deformation x from the joint angles at
+each tick. So every model is compared with what it predicts *there*: its force averaged over each tick
+(the rate terms exactly: the mean of ẋ over a tick is Δx/h, of xⁿẋ is Δxⁿ⁺¹/((n+1)h); the rest by the
+trapezoid; the internal state propagated exactly for x linear over the tick), through the same lag.
+Row j of the series pairs the force the observer showed at row j with the lag up to row j − 1, as the
+linear estimator does (``estimator.estimator_step``).
+
+- ``spring`` (K, with the object family's 5 ms retardation) and ``kelvin_voigt`` (K, c): recursive
+  least squares on the lagged regressors [x] and [x, ẋ] (``rls_update``, no forgetting: the whole
+  contact, so that c stays known through the hold where ẋ = 0).
+- ``hunt_crossley`` (k, n, α), ``standard_linear_solid`` (K_r, K_i, τ), ``burgers`` (k_M, η_M, k_K,
+  η_K): one stage of nonlinear least squares on all parameters at once (Levenberg–Marquardt in their
+  logarithms, α as it is), from a start found by a coarse search of the nonlinear ones with the
+  linear ones solved for. This is the single-stage identification of Haddadi & Hashtrudi-Zaad (T-RO 2012)
+  in batch form: no two-stage split of the exponent from the gains, no linearisation of xⁿ.
+
+Uncertainties: the covariance of least squares, σ² (JᵀJ)⁻¹ with σ² the residual variance (white
+residuals assumed: an optimistic bound where the residual is a model error), 95 % intervals with
+Student's t on N − p degrees of freedom.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from drake_leap.systems.estimator import rls_update, t975
+from drake_leap.systems.object_models import (
+    PARAMETERS, SPRING_RETARDATION_TIME_S, ObjectModel, hold_discretization, quasi_static_stiffness, state_space,
+)
+
+# Below this residual (N, rms) a better fit is no evidence: a tenth of a millinewton, far under a hand's
+# force resolution (a 1 mA current step is several mN at the fingertip). It keeps the information
+# criterion from choosing among fits that all reproduce noise-free data to rounding.
+NOISE_FLOOR_N = 1e-4
+CRITERION = "BIC"
+
+
+@dataclass(frozen=True)
+class Series:
+    """x (m) at the ticks, the observer's pressing force (N) at the same rows, the tick h (s), the
+    observer's gain K_O (1/s), the rows that count (a boolean mask: in contact, past the gate)."""
+
+    x: np.ndarray
+    force: np.ndarray
+    period: float
+    observer_gain: float
+    rows: np.ndarray
+
+
+def tick_mean_force(model: ObjectModel, x, h):
+    """The model's force averaged over each tick (row m: from row m − 1 to m; row 0: 0), N."""
+    x = np.maximum(np.asarray(x, float), 0.0)
+    dx = np.diff(x)
+    if model.name == "hunt_crossley":
+        k, n, alpha = (model[key] for key in PARAMETERS["hunt_crossley"])
+        xn = x ** n
+        mean = k * 0.5 * (xn[1:] + xn[:-1]) + 1.5 * k * alpha * np.diff(x ** (n + 1.0)) / ((n + 1.0) * h)
+        return np.concatenate([[0.0], np.maximum(mean, 0.0)])
+    A, b, c, d, e = state_space(model)
+    elastic = d * x
+    if model.num_states:
+        Phi, G0, G1 = hold_discretization(A, b, h)
+        s, internal = np.zeros(len(A)), np.zeros(len(x))
+        for m in range(1, len(x)):
+            s = Phi @ s + G0 * x[m - 1] + G1 * x[m]
+            internal[m] = c @ s
+        elastic = elastic + internal
+    mean = 0.5 * (elastic[1:] + elastic[:-1]) + e * dx / h
+    return np.concatenate([[0.0], np.maximum(mean, 0.0)])
+
+
+def observed(mean_force, h, gain):
+    """The observer's view of a tick-mean force: the first-order lag, then a row later (see docstring)."""
+    a = gain * h
+    lag, out = 0.0, np.zeros(len(mean_force))
+    for m in range(1, len(mean_force)):
+        out[m] = lag
+        lag = (1.0 - a) * lag + a * mean_force[m]
+    return out
+
+
+def predict(model: ObjectModel, series: Series):
+    """The force the observer would show at each row if the object were ``model``, N."""
+    return observed(tick_mean_force(model, series.x, series.period), series.period, series.observer_gain)
+
+
+@dataclass(frozen=True)
+class Fit:
+    """A model fitted: its parameters, their standard errors and 95 % intervals (same keys), the
+    residual's sum of squares and count, and the information criterion (lower is better)."""
+
+    model: ObjectModel
+    standard_errors: dict
+    intervals: dict
+    sse: float
+    samples: int
+    criterion: float
+
+    def quasi_static(self, depth):
+        return quasi_static_stiffness(self.model, depth)
+
+
+def with_values(name, values):
+    return ObjectModel(name, dict(zip(PARAMETERS[name], (float(v) for v in values))))
+
+
+def jacobian(name, values, series: Series, base=None):
+    """∂(predicted force on the rows)/∂(parameters), by central differences (relative steps)."""
+    values = np.asarray(values, float)
+    columns = []
+    for i, v in enumerate(values):
+        step = 1e-6 * max(abs(v), 1e-3)
+        plus, minus = values.copy(), values.copy()
+        plus[i], minus[i] = v + step, v - step
+        columns.append((predict(with_values(name, plus), series) - predict(with_values(name, minus), series))[series.rows] / (2 * step))
+    return np.column_stack(columns)
+
+
+def finish(name, values, series: Series):
+    """The Fit of parameters ``values``: residual, covariance from the Jacobian, criterion."""
+    model = with_values(name, values)
+    residual = (series.force - predict(model, series))[series.rows]
+    N, p = len(residual), len(values)
+    sse = float(residual @ residual)
+    sigma2 = sse / max(N - p, 1)
+    J = jacobian(name, values, series)
+    covariance = sigma2 * np.linalg.pinv(J.T @ J)
+    se = np.sqrt(np.maximum(np.diag(covariance), 0.0))
+    t = t975(max(N - p, 1))
+    keys = PARAMETERS[name]
+    criterion = N * np.log(sse / N + NOISE_FLOOR_N**2) + p * np.log(N)
+    return Fit(model, dict(zip(keys, se.tolist())), {k: [float(v - t * s), float(v + t * s)] for k, v, s in zip(keys, values, se)},
+               sse, N, float(criterion))
+
+
+def rls_fit(name, series: Series):
+    """Spring or Kelvin–Voigt by RLS over the rows on the lagged regressors ([x(+τ₀ẋ)] or [x, ẋ])."""
+    x, h = np.maximum(series.x, 0.0), series.period
+    rate = np.concatenate([[0.0], np.diff(x) / h])
+    mean_x = np.concatenate([[0.0], 0.5 * (x[1:] + x[:-1])])
+    basis = [observed(mean_x, h, series.observer_gain), observed(rate, h, series.observer_gain)]
+    if name == "spring":
+        basis = [basis[0] + SPRING_RETARDATION_TIME_S * basis[1]]
+    phi = np.column_stack(basis)
+    theta, P = np.zeros(len(basis)), np.eye(len(basis)) * 1e12
+    for row in np.flatnonzero(series.rows):
+        theta, P = rls_update(theta, P, phi[row], series.force[row], 1.0)
+    return finish(name, theta, series)
+
+
+def fit(name, series: Series):
+    """The least-squares fit of model ``name`` to the series (see the module docstring)."""
+    if name in ("spring", "kelvin_voigt"):
+        return rls_fit(name, series)
+    start = initial_guess(name, series)
+    return finish(name, levenberg_marquardt(name, start, series), series)
+
+
+_LINEAR_COORDINATES = {"exponent", "damping_s_per_m"}  # fitted as they are; the rest in logarithms
+
+
+def to_coordinates(name, values):
+    """Fitting coordinates of parameter values: logarithms (the standard linear solid's K_i as its
+    excess over K_r, so that K_r ≤ K_i always), the exponent and α as they are."""
+    values = np.array(values, float)
+    if name == "standard_linear_solid":
+        values[1] = max(values[1] - values[0], 1e-12)
+    return np.array([v if key in _LINEAR_COORDINATES else np.log(max(v, 1e-300)) for key, v in zip(PARAMETERS[name], values)])
+
+
+def from_coordinates(name, z):
+    values = np.array([v if key in _LINEAR_COORDINATES else np.exp(v) for key, v in zip(PARAMETERS[name], z)])
+    if name == "standard_linear_solid":
+        values[1] += values[0]
+    return values
+
+
+def residual_of(name, z, series: Series):
+    return (series.force - predict(with_values(name, from_coordinates(name, z)), series))[series.rows]
+
+
+def levenberg_marquardt(name, start, series: Series, iterations=60):
+    """Least squares of the predicted force in the fitting coordinates, from ``start`` (values)."""
+    z = to_coordinates(name, start)
+    r = residual_of(name, z, series)
+    cost, mu = float(r @ r), 1e-3
+    for _ in range(iterations):
+        J = np.column_stack([(residual_of(name, z + dz, series) - residual_of(name, z - dz, series)) / (-2e-6)
+                             for dz in 1e-6 * np.eye(len(z))])
+        JTJ, g = J.T @ J, J.T @ r
+        improved = False
+        while mu < 1e12:
+            step = np.linalg.solve(JTJ + mu * np.diag(np.diag(JTJ) + 1e-30), g)
+            trial = residual_of(name, z + step, series)
+            if np.all(np.isfinite(trial)) and trial @ trial < cost:
+                z, r, improved = z + step, trial, True
+                relative, cost, mu = (cost - trial @ trial) / max(cost, 1e-300), float(trial @ trial), max(mu / 10, 1e-12)
+                break
+            mu *= 10
+        if not improved or relative < 1e-14:
+            break
+    return from_coordinates(name, z)
+
+
+def linear_solve(basis, series: Series):
+    """Least squares of the force on the rows over lagged basis columns: (coefficients, sse)."""
+    A = np.column_stack([observed(b, series.period, series.observer_gain) for b in basis])[series.rows]
+    coefficients, *_ = np.linalg.lstsq(A, series.force[series.rows], rcond=None)
+    r = series.force[series.rows] - A @ coefficients
+    return coefficients, float(r @ r)
+
+
+def initial_guess(name, series: Series):
+    """A start for the nonlinear fit: a coarse search of the nonlinear parameters, the linear ones solved."""
+    x, h = np.maximum(series.x, 0.0), series.period
+    best = (np.inf, None)
+    if name == "hunt_crossley":
+        for n in np.linspace(0.8, 2.4, 17):
+            (k, k_alpha), sse = linear_solve([np.concatenate([[0.0], 0.5 * (x[1:] ** n + x[:-1] ** n)]),
+                                              np.concatenate([[0.0], np.diff(x ** (n + 1)) / ((n + 1) * h)])], series)
+            if k > 0 and sse < best[0]:
+                best = (sse, (k, n, k_alpha / (1.5 * k)))
+        return best[1]
+    if name in ("standard_linear_solid", "burgers"):
+        for tau in np.logspace(-2, 1.5, 15):
+            arm = tick_mean_force(ObjectModel("standard_linear_solid", {
+                "relaxed_stiffness_n_per_m": 1e-12, "instantaneous_stiffness_n_per_m": 1.0 + 1e-12, "relaxation_time_s": tau}), x, h)
+            (k_r, k1), sse = linear_solve([np.concatenate([[0.0], 0.5 * (x[1:] + x[:-1])]), arm], series)
+            if k_r > 0 and k1 > 0 and sse < best[0]:
+                best = (sse, (k_r, k_r + k1, tau))
+        if name == "standard_linear_solid" or best[1] is None:
+            return best[1]
+        return burgers_start(best[1], series)
+    raise ValueError(f"unknown object model '{name}'")
+
+
+def burgers_start(sls, series: Series):
+    """A Burgers start from a standard linear solid (K_r, K_i, τ) (its series form, the limit of Burgers
+    without flow), with the flow's viscosity the best of a coarse search."""
+    k_r, k_i, tau = sls
+    k_K = k_i * k_r / (k_i - k_r)
+    eta_K = tau * (k_i + k_K)
+    candidates = [(k_i, k_r * flow, k_K, eta_K) for flow in np.logspace(0, 3, 13)]
+    costs = [np.sum((series.force - predict(with_values("burgers", c), series))[series.rows] ** 2) for c in candidates]
+    return candidates[int(np.argmin(costs))]
