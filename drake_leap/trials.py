@@ -12,6 +12,8 @@ from drake_leap.runlog import LogError, LogWriter
 from drake_leap.scenario import Scenario
 from drake_leap.station import Station, make_diagram, make_simulator
 from drake_leap.systems.estimator import deformation, relative_half_width
+from drake_leap.systems.model_selection import make_series, model_estimate
+from drake_leap.systems.object_models import quasi_static_stiffness
 from drake_leap.systems.press_governor import PHASES, PRESSING
 
 SETTLE_TOLERANCE = 0.02
@@ -91,10 +93,15 @@ def summarize(station: Station, logs, wall_time, stop_reason=None):
     s = station.scenario
     estimate = interval_summary(logs["time"], logs["stiffness"][:, 0], logs["stiffness_interval"], logs["press_phase"][:, 0],
                                 force, x, s, stop_reason)
-    k_est = estimate["estimated_stiffness_n_per_mm"]
+    true_model = s.true_model()
+    if true_model is not None and true_model.name != "spring":
+        k_true = quasi_static_stiffness(true_model, float(np.max(x))) * 1e-3
     t_settle = x_settle = None
     if k_true is not None:
         t_settle, x_settle = settle(logs["time"], logs["stiffness"][:, 0] * 1e-3, x, k_true)
+    estimate = model_summary(s, x, force, estimate) | {
+        "true_parameters": None if true_model is None else dict(true_model.parameters)}
+    k_est = estimate["estimated_stiffness_n_per_mm"]
     true_force = logs.get("true_contact_force")
     return {
         "object": None if target is None else target.name,
@@ -115,6 +122,34 @@ def summarize(station: Station, logs, wall_time, stop_reason=None):
         "compensation": s.compensation,
         **lateness_summary(logs, s.period),
     }
+
+
+def model_summary(scenario: Scenario, x, force, estimate):
+    """The estimate in the object model's words, added to (and, beyond the spring, replacing the
+    stiffness of) ``estimate`` (``interval_summary``'s): ``object_model``, ``estimate_model`` (the one
+    used or chosen), ``parameters`` and ``parameter_intervals`` (SI, units in the keys), and with
+    ``auto`` every candidate's fit in ``model_fits``. ``estimated_stiffness_n_per_mm`` is the
+    quasi-static stiffness at the largest deformation reached; its status is ``converged`` when its
+    interval is within the precision (a stop or a press ended by the force keeps its status)."""
+    low, high = estimate["stiffness_interval_n_per_mm"]
+    out = dict(estimate, object_model=scenario.object_model, estimate_model="spring",
+               parameters={"stiffness_n_per_m": estimate["estimated_stiffness_n_per_mm"] * 1e3},
+               parameter_intervals={"stiffness_n_per_m": [low * 1e3, high * 1e3]}, model_fits=None)
+    settings = scenario.estimator_settings()
+    series = make_series(x, force, settings.period, settings.observer_gain, settings.min_deformation)
+    depth = float(np.max(x))
+    if scenario.estimate_model == "spring" or not np.any(series.rows):
+        return out
+    chosen, report, reports = model_estimate(series, scenario.estimate_model, depth)
+    k, (low, high) = report["quasi_static_stiffness_n_per_mm"], report["quasi_static_interval_n_per_mm"]
+    status = estimate["status"]
+    if status in ("converged", "not_converged"):
+        status = "converged" if relative_half_width(k, low, high) <= scenario.precision_percent / 100.0 else "not_converged"
+    out.update(estimated_stiffness_n_per_mm=k, stiffness_interval_n_per_mm=[low, high], status=status,
+               estimate_model=chosen, parameters=report["parameters"], parameter_intervals=report["parameter_intervals"],
+               known_at_deformation_mm=depth * 1e3,
+               model_fits=reports if scenario.estimate_model == "auto" else None)
+    return out
 
 
 def lateness_summary(logs, period):

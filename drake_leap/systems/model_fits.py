@@ -31,10 +31,11 @@ from drake_leap.systems.object_models import (
     PARAMETERS, SPRING_RETARDATION_TIME_S, ObjectModel, hold_discretization, quasi_static_stiffness, state_space,
 )
 
-# Below this residual (N, rms) a better fit is no evidence: a tenth of a millinewton, far under a hand's
-# force resolution (a 1 mA current step is several mN at the fingertip). It keeps the information
-# criterion from choosing among fits that all reproduce noise-free data to rounding.
-NOISE_FLOOR_N = 1e-4
+# Below this residual (N, rms) a better fit is no evidence: a millinewton, under what a hand resolves
+# (a 1 mA current step is 3-7 mN at the fingertip) and above what the simulated hand's own small
+# errors leave in a fit of the true model (its actuation a plant step late, the trapezoids: ~1e-5 N).
+# It keeps the information criterion from choosing among fits that all reproduce the data.
+NOISE_FLOOR_N = 1e-3
 CRITERION = "BIC"
 
 
@@ -172,7 +173,8 @@ def to_coordinates(name, values):
 
 
 def from_coordinates(name, z):
-    values = np.array([v if key in _LINEAR_COORDINATES else np.exp(v) for key, v in zip(PARAMETERS[name], z)])
+    # Logarithms clipped to 1e-9 .. 1e12: a viscosity that a fit sends to infinity (no flow seen) stays finite.
+    values = np.array([v if key in _LINEAR_COORDINATES else np.exp(np.clip(v, -20.7, 27.6)) for key, v in zip(PARAMETERS[name], z)])
     if name == "standard_linear_solid":
         values[1] += values[0]
     return values
@@ -223,7 +225,7 @@ def initial_guess(name, series: Series):
                                               np.concatenate([[0.0], np.diff(x ** (n + 1)) / ((n + 1) * h)])], series)
             if k > 0 and sse < best[0]:
                 best = (sse, (k, n, k_alpha / (1.5 * k)))
-        return best[1]
+        return best[1] or (fallback_start(series)[0], 1.0, 0.0)
     if name in ("standard_linear_solid", "burgers"):
         for tau in np.logspace(-2, 1.5, 15):
             arm = tick_mean_force(ObjectModel("standard_linear_solid", {
@@ -231,10 +233,17 @@ def initial_guess(name, series: Series):
             (k_r, k1), sse = linear_solve([np.concatenate([[0.0], 0.5 * (x[1:] + x[:-1])]), arm], series)
             if k_r > 0 and k1 > 0 and sse < best[0]:
                 best = (sse, (k_r, k_r + k1, tau))
-        if name == "standard_linear_solid" or best[1] is None:
-            return best[1]
-        return burgers_start(best[1], series)
+        start = best[1] or fallback_start(series)
+        return start if name == "standard_linear_solid" else burgers_start(start, series)
     raise ValueError(f"unknown object model '{name}'")
+
+
+def fallback_start(series: Series):
+    """A standard linear solid start (K_r, K_i, τ) from the secant F/x: (K, 2K, 0.5 s)."""
+    rows = series.rows
+    k = float(np.sum(series.force[rows] * series.x[rows]) / max(np.sum(series.x[rows] ** 2), 1e-30))
+    k = k if k > 0 else 1.0
+    return k, 2.0 * k, 0.5
 
 
 def burgers_start(sls, series: Series):
