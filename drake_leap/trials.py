@@ -94,8 +94,7 @@ def summarize(station: Station, logs, wall_time, stop_reason=None):
     estimate = interval_summary(logs["time"], logs["stiffness"][:, 0], logs["stiffness_interval"], logs["press_phase"][:, 0],
                                 force, x, s, stop_reason)
     true_model = s.true_model()
-    if true_model is not None and true_model.name != "spring":
-        k_true = quasi_static_stiffness(true_model, float(np.max(x))) * 1e-3
+    k_true = true_stiffness_n_per_mm(s, x)
     t_settle = x_settle = None
     if k_true is not None:
         t_settle, x_settle = settle(logs["time"], logs["stiffness"][:, 0] * 1e-3, x, k_true)
@@ -122,6 +121,17 @@ def summarize(station: Station, logs, wall_time, stop_reason=None):
         "compensation": s.compensation,
         **lateness_summary(logs, s.period),
     }
+
+
+def true_stiffness_n_per_mm(scenario: Scenario, x):
+    """The simulated object's quasi-static stiffness at the largest deformation of ``x`` (m), N/mm: the
+    Table I (or given) K for the spring; None if no object is known."""
+    target, model = scenario.target(), scenario.true_model()
+    if target is None:
+        return None
+    if model.name == "spring":
+        return target.stiffness_n_per_mm if not scenario.object_parameters else model["stiffness_n_per_m"] * 1e-3
+    return quasi_static_stiffness(model, float(np.max(x))) * 1e-3
 
 
 def model_summary(scenario: Scenario, x, force, estimate):

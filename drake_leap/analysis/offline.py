@@ -14,7 +14,7 @@ from drake_leap.systems.finger_model import FingerDynamics, FingerGeometry, make
 from drake_leap.systems.observer import check_observer_gain, observer_step, tip_force
 from drake_leap.runlog import RunLog
 from drake_leap.scenario import Scenario
-from drake_leap.trials import interval_summary, settle
+from drake_leap.trials import interval_summary, model_summary, settle, true_stiffness_n_per_mm
 
 
 def scenario_of(log: RunLog, **overrides) -> Scenario:
@@ -92,13 +92,14 @@ def interval_difference(interval, log: RunLog):
     return float(np.max(diff / np.maximum(np.abs(log["stiffness_n_per_m"]), 1e-12)[:, None]))
 
 
-def estimate(log: RunLog, forgetting=None, observer_gain=None):
-    """The offline result of a log, in the keys of ``simulate --json`` plus the fits.
+def estimate(log: RunLog, forgetting=None, observer_gain=None, estimate_model=None):
+    """The offline result of a log, in the keys of ``simulate --json`` plus the fits (``estimate_model``:
+    the object model to estimate instead of the log's).
 
     Returns:
         (result dict, replayed series).
     """
-    scenario = scenario_of(log, forgetting=forgetting, observer_gain=observer_gain)
+    scenario = scenario_of(log, forgetting=forgetting, observer_gain=observer_gain, estimate_model=estimate_model)
     series = replay(log, scenario)
     truth = None
     if log.scenario.get("stiffness_n_per_mm") is not None or log.scenario.get("object"):
@@ -106,6 +107,7 @@ def estimate(log: RunLog, forgetting=None, observer_gain=None):
     x = log["deformation_m"]
     summary = interval_summary(log["time_s"], series["stiffness"], series["interval"], log["press_phase"],
                                series["observed_force"], x, scenario)
+    summary = model_summary(scenario, x, series["observed_force"], summary)
     k_est = summary["estimated_stiffness_n_per_mm"]
     gate = scenario.estimator_settings().min_deformation
     fit_k, fit_b = linear_fit(series["lagged_deformation"], series["observed_force"], gate)
@@ -114,14 +116,15 @@ def estimate(log: RunLog, forgetting=None, observer_gain=None):
     logged = log["stiffness_n_per_m"]
     scale = np.maximum(np.abs(logged), 1e-12)
     t_settle = x_settle = None
+    k_true = None if truth is None else true_stiffness_n_per_mm(scenario, x)
     if truth is not None:
-        t_settle, x_settle = settle(log["time_s"], series["stiffness"] * 1e-3, x, truth.stiffness_n_per_mm)
+        t_settle, x_settle = settle(log["time_s"], series["stiffness"] * 1e-3, x, k_true)
     result = {
         "log": log.path,
         "object": None if truth is None else truth.name,
-        "true_stiffness_n_per_mm": None if truth is None else truth.stiffness_n_per_mm,
+        "true_stiffness_n_per_mm": k_true,
         **summary,
-        "error_percent": None if truth is None else 100.0 * (k_est - truth.stiffness_n_per_mm) / truth.stiffness_n_per_mm,
+        "error_percent": None if truth is None else 100.0 * (k_est - k_true) / k_true,
         "max_deformation_mm": float(np.max(x) * 1e3),
         "settle_time_s": t_settle,
         "settle_deformation_mm": None if x_settle is None else x_settle * 1e3,

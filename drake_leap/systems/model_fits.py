@@ -28,7 +28,7 @@ import numpy as np
 
 from drake_leap.systems.estimator import rls_update, t975
 from drake_leap.systems.object_models import (
-    PARAMETERS, SPRING_RETARDATION_TIME_S, ObjectModel, hold_discretization, quasi_static_stiffness, state_space,
+    PARAMETERS, SPRING_RETARDATION_TIME_S, ObjectModel, hold_discretization, state_space,
 )
 
 # Below this residual (N, rms) a better fit is no evidence: a millinewton, under what a hand resolves
@@ -37,6 +37,10 @@ from drake_leap.systems.object_models import (
 # It keeps the information criterion from choosing among fits that all reproduce the data.
 NOISE_FLOOR_N = 1e-3
 CRITERION = "BIC"
+# How well the observed force's timing against the deformation is known, s: the interval allows for a
+# shift of this much, a bias no residual shows (the rate parameters take it up). A tenth of the 50 Hz
+# tick: the simulated hand applies each command one 2 ms plant step late, a hand's bus adds as much.
+TIMING_UNCERTAINTY_S = 2e-3
 
 
 @dataclass(frozen=True)
@@ -90,18 +94,18 @@ def predict(model: ObjectModel, series: Series):
 
 @dataclass(frozen=True)
 class Fit:
-    """A model fitted: its parameters, their standard errors and 95 % intervals (same keys), the
-    residual's sum of squares and count, and the information criterion (lower is better)."""
+    """A model fitted: its parameters; their statistical standard errors, timing biases (the change a
+    force shifted by ``TIMING_UNCERTAINTY_S`` would make, signed) and 95 % intervals (the t-interval
+    of the standard error widened by the bias), all keyed as the parameters; the residual's sum of
+    squares and count, and the information criterion (lower is better)."""
 
     model: ObjectModel
     standard_errors: dict
+    biases: dict
     intervals: dict
     sse: float
     samples: int
     criterion: float
-
-    def quasi_static(self, depth):
-        return quasi_static_stiffness(self.model, depth)
 
 
 def with_values(name, values):
@@ -128,13 +132,15 @@ def finish(name, values, series: Series):
     sse = float(residual @ residual)
     sigma2 = sse / max(N - p, 1)
     J = jacobian(name, values, series)
-    covariance = sigma2 * np.linalg.pinv(J.T @ J)
-    se = np.sqrt(np.maximum(np.diag(covariance), 0.0))
+    pinv = np.linalg.pinv(J)
+    se = np.sqrt(np.maximum(sigma2 * np.sum(pinv * pinv, axis=1), 0.0))
+    bias = pinv @ (TIMING_UNCERTAINTY_S * np.gradient(series.force, series.period)[series.rows])
     t = t975(max(N - p, 1))
     keys = PARAMETERS[name]
     criterion = N * np.log(sse / N + NOISE_FLOOR_N**2) + p * np.log(N)
-    return Fit(model, dict(zip(keys, se.tolist())), {k: [float(v - t * s), float(v + t * s)] for k, v, s in zip(keys, values, se)},
-               sse, N, float(criterion))
+    half = t * se + np.abs(bias)
+    return Fit(model, dict(zip(keys, se.tolist())), dict(zip(keys, bias.tolist())),
+               {k: [float(v - w), float(v + w)] for k, v, w in zip(keys, values, half)}, sse, N, float(criterion))
 
 
 def rls_fit(name, series: Series):

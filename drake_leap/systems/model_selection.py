@@ -45,7 +45,8 @@ def choose(fits):
 
 
 def quasi_static_interval(fit_: Fit, depth):
-    """(quasi-static stiffness, standard error, 95 % low, high), N/m, by the delta method."""
+    """(quasi-static stiffness, standard error, 95 % low, high), N/m, by the delta method: the
+    statistical part from the parameters' standard errors, the timing bias carried through whole."""
     keys = list(fit_.model.parameters)
     values = np.array([fit_.model[k] for k in keys])
     k_qs = quasi_static_stiffness(fit_.model, depth)
@@ -58,8 +59,9 @@ def quasi_static_interval(fit_: Fit, depth):
     # The parameters' errors are correlated; without their covariance here, combine them as if not
     # (an overestimate where they compensate, as k and n of Hunt–Crossley do).
     se = float(np.sqrt(sum((g * fit_.standard_errors[k]) ** 2 for g, k in zip(gradient, keys))))
-    t = t975(max(fit_.samples - len(keys), 1))
-    return k_qs, se, k_qs - t * se, k_qs + t * se
+    bias = abs(sum(g * fit_.biases[k] for g, k in zip(gradient, keys)))
+    half = t975(max(fit_.samples - len(keys), 1)) * se + bias
+    return k_qs, float(np.hypot(se, bias / np.sqrt(3.0))), k_qs - half, k_qs + half
 
 
 def fit_report(fit_: Fit, depth):
