@@ -15,6 +15,8 @@ import subprocess
 import sys
 import time
 
+from drake_leap.cli_models import add_model_options, add_models_parser, model_words, object_parameters
+
 # The package (and pydrake) is imported inside main(), so that even a Ctrl-C during start-up ends in
 # one line rather than a traceback.
 
@@ -46,35 +48,7 @@ def _add_scenario_options(parser, with_object=True):
     parser.add_argument("--no-compensation", action="store_true", help="do not feed the observed torque back (eq. 9)")
     parser.add_argument("--precision", type=float,
                         help="end the press as soon as the 95 %% interval's half-width is within this, %% of the estimate")
-    _add_model_options(parser)
-
-
-def _add_model_options(parser, simulated=True):
-    from drake_leap.systems.model_selection import ESTIMATE_MODELS
-    from drake_leap.systems.object_models import MODELS
-
-    if simulated:
-        parser.add_argument("--object-model", choices=MODELS, metavar="NAME",
-                            help=f"the simulated object's model: {', '.join(MODELS)} (default spring)")
-        parser.add_argument("--object-parameter", action="append", metavar="KEY=VALUE", default=[],
-                            help="one of the model's parameters instead of the catalogue's, SI units as in its key "
-                                 "(e.g. damping_n_s_per_m=2.0); repeat for more")
-    parser.add_argument("--estimate-model", choices=ESTIMATE_MODELS, metavar="NAME",
-                        help=f"the model to estimate: {', '.join(ESTIMATE_MODELS)} (default spring: the paper's RLS)")
-
-
-def _object_parameters(pairs):
-    """{key: value} from KEY=VALUE strings; ValueError naming a malformed one."""
-    parameters = {}
-    for pair in pairs:
-        key, sep, value = pair.partition("=")
-        try:
-            parameters[key.strip()] = float(value)
-        except ValueError:
-            sep = ""
-        if not sep or not key.strip():
-            raise ValueError(f"--object-parameter {pair}: expected KEY=NUMBER")
-    return parameters
+    add_model_options(parser)
 
 
 def _scenario(args, object_name=None, hardware=False):
@@ -104,7 +78,7 @@ def _scenario(args, object_name=None, hardware=False):
     if getattr(args, "object_model", None) is not None:
         scenario.object_model = args.object_model
     if getattr(args, "object_parameter", None):
-        scenario.object_parameters = {**scenario.object_parameters, **_object_parameters(args.object_parameter)}
+        scenario.object_parameters = {**scenario.object_parameters, **object_parameters(args.object_parameter)}
     if getattr(args, "estimate_model", None) is not None:
         scenario.estimate_model = args.estimate_model
     scenario.validate(require_object=not hardware)
@@ -132,24 +106,10 @@ def _estimate_words(r):
     return f"not converged: K ≈ {k:.5f} N/mm, {interval}, wider than {r['precision_percent']:g} %"
 
 
-def _model_words(r):
-    """The object model's estimate: its parameters with their 95 % intervals (and, with auto, what was
-    chosen from what); None for the paper's spring on a spring."""
-    if r.get("estimate_model", "spring") == "spring" and r.get("object_model", "spring") == "spring":
-        return None
-    if r["estimate_model"] == "spring":
-        return f"object {r['object_model']}, estimated as the paper's spring"
-    values = ", ".join(f"{key} {value:.4g} [{low:.4g}, {high:.4g}]" for (key, value), (low, high)
-                       in zip(r["parameters"].items(), r["parameter_intervals"].values()))
-    chosen = (f", chosen by BIC from {', '.join(r['model_fits'])}" if r.get("model_fits") else "")
-    return (f"estimated as {r['estimate_model']}{chosen}: {values}; K is the quasi-static stiffness at "
-            f"{r['known_at_deformation_mm']:.2f} mm (object {r['object_model']})")
-
-
 def _summary_line(r, wall=True):
     """One line: the estimate in the words of its status, against the truth where it is known."""
     parts = [_estimate_words(r)]
-    model = _model_words(r)
+    model = model_words(r)
     if model is not None:
         parts.append(model)
     if r["press_end"] != "depth":
@@ -357,11 +317,12 @@ def _make_parser():
     _add_scenario_options(p, with_object=False)
     p.add_argument("--json", action="store_true", help="print a JSON list")
     p.set_defaults(func=cmd_table, inputs=("scenario",))
+    add_models_parser(sub, _add_scenario_options, lambda args: _scenario(args, object_name="mango"))
     p = sub.add_parser("estimate", help="re-run the observer and RLS offline on a run log")
     p.add_argument("log", help="a CSV run log (simulate --log, run --log)")
     p.add_argument("--forgetting", type=float, help="RLS forgetting factor in (0, 1] (default: the log's)")
     p.add_argument("--observer-gain", type=float, help="observer gain K_O, 1/s (default: the log's)")
-    _add_model_options(p, simulated=False)
+    add_model_options(p, simulated=False)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_estimate, inputs=("log",))
     p = sub.add_parser("plot", help="deformation, force and stiffness estimate against time, from a run log")

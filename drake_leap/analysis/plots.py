@@ -121,3 +121,25 @@ def draw_diagram(diagram, max_depth=1):
     ax.axis("off")
     fig.tight_layout()
     return fig
+
+
+def plot_model_loops(demo):
+    """Force against deformation for each object model (``model_study.model_demo``): the true force,
+    the observed one, the fitted model's prediction, and the lines of the paper's RLS estimate (its
+    last) and of the true quasi-static stiffness."""
+    fig, axes = plt.subplots(1, len(demo), figsize=(3.6 * len(demo), 3.6), squeeze=False)
+    for ax, (model, run) in zip(axes[0], demo.items()):
+        summary, x = run["summary"], run["deformation_mm"]
+        ax.plot(run["true_deformation_mm"], run["true_force_n"], label="true force")
+        ax.plot(x, run["observed_force_n"], ".", ms=2, label="observed")
+        ax.plot(x, run["fitted_force_n"], "--", label=f"fitted {summary['estimate_model'].replace('_', ' ')}")
+        depth = np.linspace(0.0, np.max(x), 2)
+        k_rls, k_true = run["rls_n_per_mm"][-1], summary["true_stiffness_n_per_mm"]
+        ax.plot(depth, k_rls * depth, ":", label=f"paper's RLS K {k_rls:.4f} N/mm")
+        ax.plot(depth, k_true * depth, "k:", lw=0.8, label=f"quasi-static K {k_true:.4f} N/mm")
+        ax.set_title(model.replace("_", " "))
+        ax.set_xlabel("deformation (mm)")
+        ax.legend(fontsize=6)
+    axes[0][0].set_ylabel("pressing force (N)")
+    fig.tight_layout()
+    return fig

@@ -162,8 +162,13 @@ def fit(name, series: Series):
     """The least-squares fit of model ``name`` to the series (see the module docstring)."""
     if name in ("spring", "kelvin_voigt"):
         return rls_fit(name, series)
-    start = initial_guess(name, series)
-    return finish(name, levenberg_marquardt(name, start, series), series)
+    best, cost = None, np.inf
+    for start in initial_guesses(name, series):
+        values = model_least_squares(name, start, series, iterations=20 if name == "burgers" else 60)
+        r = residual_of(name, to_coordinates(name, values), series)
+        if r @ r < cost:
+            best, cost = values, float(r @ r)
+    return finish(name, best, series)
 
 
 _LINEAR_COORDINATES = {"exponent", "damping_s_per_m"}  # fitted as they are; the rest in logarithms
@@ -190,19 +195,18 @@ def residual_of(name, z, series: Series):
     return (series.force - predict(with_values(name, from_coordinates(name, z)), series))[series.rows]
 
 
-def levenberg_marquardt(name, start, series: Series, iterations=60):
-    """Least squares of the predicted force in the fitting coordinates, from ``start`` (values)."""
-    z = to_coordinates(name, start)
-    r = residual_of(name, z, series)
+def levenberg_marquardt(residual, z, iterations=60):
+    """Least squares: the z that minimises |residual(z)|², from ``z`` (central-difference Jacobian)."""
+    z = np.asarray(z, float)
+    r = residual(z)
     cost, mu = float(r @ r), 1e-3
     for _ in range(iterations):
-        J = np.column_stack([(residual_of(name, z + dz, series) - residual_of(name, z - dz, series)) / (-2e-6)
-                             for dz in 1e-6 * np.eye(len(z))])
+        J = np.column_stack([(residual(z + dz) - residual(z - dz)) / 2e-6 for dz in 1e-6 * np.eye(len(z))])
         JTJ, g = J.T @ J, J.T @ r
         improved = False
         while mu < 1e12:
-            step = np.linalg.solve(JTJ + mu * np.diag(np.diag(JTJ) + 1e-30), g)
-            trial = residual_of(name, z + step, series)
+            step = np.linalg.solve(JTJ + mu * np.diag(np.diag(JTJ) + 1e-30), -g)
+            trial = residual(z + step)
             if np.all(np.isfinite(trial)) and trial @ trial < cost:
                 z, r, improved = z + step, trial, True
                 relative, cost, mu = (cost - trial @ trial) / max(cost, 1e-300), float(trial @ trial), max(mu / 10, 1e-12)
@@ -210,6 +214,12 @@ def levenberg_marquardt(name, start, series: Series, iterations=60):
             mu *= 10
         if not improved or relative < 1e-14:
             break
+    return z
+
+
+def model_least_squares(name, start, series: Series, iterations=60):
+    """The parameter values of model ``name`` that fit the series best, from ``start`` (values)."""
+    z = levenberg_marquardt(lambda z: residual_of(name, z, series), to_coordinates(name, start), iterations)
     return from_coordinates(name, z)
 
 
@@ -221,8 +231,9 @@ def linear_solve(basis, series: Series):
     return coefficients, float(r @ r)
 
 
-def initial_guess(name, series: Series):
-    """A start for the nonlinear fit: a coarse search of the nonlinear parameters, the linear ones solved."""
+def initial_guesses(name, series: Series):
+    """Starts for the nonlinear fit: a coarse search of the nonlinear parameters, the linear ones solved
+    (Burgers: the three best of its search, which has more than one valley)."""
     x, h = np.maximum(series.x, 0.0), series.period
     best = (np.inf, None)
     if name == "hunt_crossley":
@@ -231,7 +242,7 @@ def initial_guess(name, series: Series):
                                               np.concatenate([[0.0], np.diff(x ** (n + 1)) / ((n + 1) * h)])], series)
             if k > 0 and sse < best[0]:
                 best = (sse, (k, n, k_alpha / (1.5 * k)))
-        return best[1] or (fallback_start(series)[0], 1.0, 0.0)
+        return [best[1] or (fallback_start(series)[0], 1.0, 0.0)]
     if name in ("standard_linear_solid", "burgers"):
         for tau in np.logspace(-2, 1.5, 15):
             arm = tick_mean_force(ObjectModel("standard_linear_solid", {
@@ -240,7 +251,7 @@ def initial_guess(name, series: Series):
             if k_r > 0 and k1 > 0 and sse < best[0]:
                 best = (sse, (k_r, k_r + k1, tau))
         start = best[1] or fallback_start(series)
-        return start if name == "standard_linear_solid" else burgers_start(start, series)
+        return [start] if name == "standard_linear_solid" else burgers_starts(start, series)
     raise ValueError(f"unknown object model '{name}'")
 
 
@@ -252,12 +263,54 @@ def fallback_start(series: Series):
     return k, 2.0 * k, 0.5
 
 
-def burgers_start(sls, series: Series):
-    """A Burgers start from a standard linear solid (K_r, K_i, τ) (its series form, the limit of Burgers
-    without flow), with the flow's viscosity the best of a coarse search."""
-    k_r, k_i, tau = sls
-    k_K = k_i * k_r / (k_i - k_r)
-    eta_K = tau * (k_i + k_K)
-    candidates = [(k_i, k_r * flow, k_K, eta_K) for flow in np.logspace(0, 3, 13)]
-    costs = [np.sum((series.force - predict(with_values("burgers", c), series))[series.rows] ** 2) for c in candidates]
-    return candidates[int(np.argmin(costs))]
+def maxwell_arm(tau, series: Series):
+    """The tick-mean force of a unit Maxwell arm (stiffness 1 N/m, relaxation time ``tau``) on the series."""
+    unit = ObjectModel("standard_linear_solid", {"relaxed_stiffness_n_per_m": 1e-12,
+                                                 "instantaneous_stiffness_n_per_m": 1.0 + 1e-12, "relaxation_time_s": tau})
+    return tick_mean_force(unit, np.maximum(series.x, 0.0), series.period)
+
+
+def burgers_from_maxwell_pair(A1, tau1, A2, tau2):
+    """Burgers (k_M, η_M, k_K, η_K) of the same relaxation modulus as two Maxwell arms in parallel
+    (A₁ e^(−t/τ₁) + A₂ e^(−t/τ₂)): matching E(s) = k_M s (s + k_K/η_K)/(s² + p₁ s + p₀) term by term."""
+    a1, a2 = 1.0 / tau1, 1.0 / tau2
+    kM = A1 + A2
+    r = (A1 * a2 + A2 * a1) / kM          # k_K/η_K
+    etaM = kM * r / (a1 * a2)
+    etaK = kM / (a1 + a2 - r - kM / etaM)
+    return kM, etaM, r * etaK, etaK
+
+
+def maxwell_pair_residual(log_taus, series: Series):
+    """Residual of the best two Maxwell arms of relaxation times e^log_taus (amplitudes solved), and them."""
+    arms = [maxwell_arm(np.exp(v), series) for v in np.clip(log_taus, -9.0, 9.0)]
+    A = np.column_stack([observed(b, series.period, series.observer_gain) for b in arms])[series.rows]
+    amplitudes, *_ = np.linalg.lstsq(A, series.force[series.rows], rcond=None)
+    return series.force[series.rows] - A @ amplitudes, amplitudes
+
+
+def burgers_starts(sls, series: Series, count=2):
+    """Burgers starts: the best pairs of Maxwell arms of a coarse search of their two relaxation times,
+    each refined by least squares over the two times alone (the amplitudes solved: variable projection,
+    well conditioned where Burgers' own coordinates are not), turned into Burgers parameters; the
+    standard linear solid's series form (Burgers without flow) if no pair gives positive ones."""
+    taus = np.logspace(-2, 3, 16)
+    arms = [maxwell_arm(tau, series) for tau in taus]
+    pairs = []
+    for i in range(len(taus)):
+        for j in range(i + 1, len(taus)):
+            (A1, A2), sse = linear_solve([arms[i], arms[j]], series)
+            if A1 > 0 and A2 > 0:
+                pairs.append((sse, (taus[i], taus[j])))
+    found = []
+    for _, pair in sorted(pairs)[:count]:
+        log_taus = levenberg_marquardt(lambda z: maxwell_pair_residual(z, series)[0], np.log(pair), iterations=40)
+        (A1, A2), tau1, tau2 = maxwell_pair_residual(log_taus, series)[1], *np.exp(log_taus)
+        start = burgers_from_maxwell_pair(A1, tau1, A2, tau2)
+        if A1 > 0 and A2 > 0 and all(np.isfinite(start)) and min(start) > 0:
+            found.append(start)
+    if not found:
+        k_r, k_i, tau = sls
+        k_K = k_i * k_r / (k_i - k_r)
+        return [(k_i, 1e3 * k_r, k_K, tau * (k_i + k_K))]
+    return found
