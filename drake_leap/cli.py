@@ -229,7 +229,14 @@ def cmd_plot(args):
 
 
 def cmd_bench(args):
-    from drake_leap.bench import control_tick_cost, hardware_loop, realtime_pairs, trial_real_time_factor
+    from drake_leap.bench import control_tick_cost, hardware_loop, object_model_cost, realtime_pairs, trial_real_time_factor
+
+    if args.object_models:
+        result = object_model_cost(args.repeats)
+        print(json.dumps(result) if args.json else "\n".join(
+            f"{m:<22} trial {r['trial_wall_s']:.3f} s ({r['ratio_to_spring']:.2f}x the spring's; plant step "
+            f"{r['plant_step_s'] * 1e3:.2f} ms), its fit {r['fit_wall_s']:.3f} s" for m, r in result.items()))
+        return
 
     if args.realtime_pairs:
         result = realtime_pairs(args.realtime_pairs, busy=not args.idle)
@@ -336,6 +343,7 @@ def _make_parser():
     p.add_argument("--realtime-pairs", type=int, metavar="N",
                    help="instead: N real-time emulate + run pairs, one core kept busy; their outcomes")
     p.add_argument("--idle", action="store_true", help="with --realtime-pairs: no busy core")
+    p.add_argument("--object-models", action="store_true", help="instead: the cost of one trial with each object model")
     p.set_defaults(func=cmd_bench)
     return parser
 

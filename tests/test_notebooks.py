@@ -36,7 +36,7 @@ def run_notebook(name, **parameters):
 
 def test_notebooks_committed_without_outputs():
     names = sorted(p.name for p in NOTEBOOKS.glob("*.ipynb"))
-    assert names == ["build_diagram.ipynb", "log_analysis.ipynb", "sensitivity.ipynb", "table2_fig7.ipynb"]
+    assert names == ["build_diagram.ipynb", "log_analysis.ipynb", "object_models.ipynb", "sensitivity.ipynb", "table2_fig7.ipynb"]
     for name in names:
         notebook = json.loads((NOTEBOOKS / name).read_text())
         for cell in notebook["cells"]:
@@ -76,3 +76,10 @@ def test_build_diagram_notebook_runs():
     namespace = run_notebook("build_diagram.ipynb", DURATION_S=1.0, HOLD_S=0.5)
     assert namespace["estimate"] * 1e-3 == pytest.approx(0.075, rel=1e-3)
     assert namespace["swapped"] * 1e-3 == pytest.approx(0.05, rel=1e-3)
+
+
+def test_object_models_notebook_runs():
+    namespace = run_notebook("object_models.ipynb", OBJECT="potato", MODELS=("spring", "standard_linear_solid"), DURATION_S=1.5, HOLD_S=0.5)
+    (spring, *_), (sls, k_true, k_rls, k_model, errors, inside) = namespace["rows"]
+    assert spring == "spring" and sls == "standard_linear_solid"
+    assert k_model == pytest.approx(k_true, rel=0.01) and abs(k_rls - k_true) > 0.02 * k_true

@@ -38,9 +38,11 @@ from drake_leap.systems.object_models import (
 NOISE_FLOOR_N = 1e-3
 CRITERION = "BIC"
 # How well the observed force's timing against the deformation is known, s: the interval allows for a
-# shift of this much, a bias no residual shows (the rate parameters take it up). A tenth of the 50 Hz
-# tick: the simulated hand applies each command one 2 ms plant step late, a hand's bus adds as much.
-TIMING_UNCERTAINTY_S = 2e-3
+# shift of this much, a bias no residual shows (the rate parameters take it up). The simulated hand
+# applies each command one 2 ms plant step after the observer assumes (so its observed force leads by
+# about that: refitting with the force delayed 2 ms brings Burgers' parameters within 0.3 %), and a
+# hand's bus adds as much; 3 ms leaves room for the bias's linearisation.
+TIMING_UNCERTAINTY_S = 3e-3
 
 
 @dataclass(frozen=True)
@@ -305,7 +307,7 @@ def burgers_starts(sls, series: Series, count=2):
     found = []
     for _, pair in sorted(pairs)[:count]:
         log_taus = levenberg_marquardt(lambda z: maxwell_pair_residual(z, series)[0], np.log(pair), iterations=40)
-        (A1, A2), tau1, tau2 = maxwell_pair_residual(log_taus, series)[1], *np.exp(log_taus)
+        (A1, A2), tau1, tau2 = maxwell_pair_residual(log_taus, series)[1], *np.exp(np.clip(log_taus, -9.0, 9.0))
         start = burgers_from_maxwell_pair(A1, tau1, A2, tau2)
         if A1 > 0 and A2 > 0 and all(np.isfinite(start)) and min(start) > 0:
             found.append(start)

@@ -1,0 +1,66 @@
+"""Object models through the whole diagram (short presses): the simulated object is the model, the
+estimate recovers it, ``auto`` chooses it, the summary and the command line carry the names; bad
+parameters end in one line."""
+
+import json
+import subprocess
+
+import pytest
+
+from conftest import CLI
+from drake_leap.scenario import Scenario, load_scenario
+from drake_leap.systems.object_models import MODELS
+from drake_leap.trials import simulate
+
+SHORT = dict(duration_s=2.0, hold_s=1.0)
+
+
+@pytest.mark.parametrize("model", ["hunt_crossley", "standard_linear_solid"])
+def test_auto_chooses_the_simulated_model_and_recovers_its_quasi_static_stiffness(model):
+    summary, _, _ = simulate(Scenario(object="potato", object_model=model, estimate_model="auto", **SHORT))
+    assert summary["object_model"] == model and summary["estimate_model"] == model
+    assert set(summary["model_fits"]) == set(MODELS)
+    assert summary["estimated_stiffness_n_per_mm"] == pytest.approx(summary["true_stiffness_n_per_mm"], rel=0.01)
+    for key, value in summary["true_parameters"].items():
+        tolerance = 0.02 if key == "exponent" else 0.05 * value  # rate parameters carry the hand's 2 ms latency
+        assert summary["parameters"][key] == pytest.approx(value, abs=tolerance), key
+    low, high = summary["stiffness_interval_n_per_mm"]
+    assert low <= summary["true_stiffness_n_per_mm"] <= high
+
+
+def test_the_spring_is_still_the_papers_and_other_models_mislead_it():
+    spring, _, _ = simulate(Scenario(object="lemon", **SHORT))
+    assert spring["estimate_model"] == "spring" and spring["object_model"] == "spring" and spring["model_fits"] is None
+    assert spring["parameters"] == {"stiffness_n_per_m": pytest.approx(spring["estimated_stiffness_n_per_mm"] * 1e3)}
+    relaxing, _, _ = simulate(Scenario(object="lemon", object_model="standard_linear_solid", **SHORT))
+    assert relaxing["estimate_model"] == "spring"
+    assert relaxing["error_percent"] > 2.0  # the unrelaxed force read as stiffness
+
+
+def test_scenario_yaml_names_the_model_and_its_parameters(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text("object: tomato\nobject_model: kelvin_voigt\nobject_parameters: {damping_n_s_per_m: 3.0}\n"
+                    "estimate_model: kelvin_voigt\n")
+    scenario = load_scenario(path)
+    assert scenario.true_model().parameters == {"stiffness_n_per_m": 36.0, "damping_n_s_per_m": 3.0}
+    out = subprocess.run([*CLI, "simulate", "--scenario", str(path), "--duration", "2", "--json"],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout)
+    assert result["object_model"] == "kelvin_voigt" and result["estimate_model"] == "kelvin_voigt"
+    assert set(result["parameters"]) == set(result["parameter_intervals"]) == {"stiffness_n_per_m", "damping_n_s_per_m"}
+    assert result["parameters"]["stiffness_n_per_m"] == pytest.approx(36.0, rel=0.01)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--object-model", "hunt_crossley", "--object-parameter", "exponent=-1"], "exponent must be positive"),
+    (["--object-model", "standard_linear_solid", "--object-parameter", "relaxation_time_s=0"], "relaxation_time_s must be positive"),
+    (["--object-model", "standard_linear_solid", "--object-parameter", "instantaneous_stiffness_n_per_m=10"],
+     "relaxed stiffness 36 N/m is above the instantaneous one 10 N/m"),
+    (["--object-model", "kelvin_voigt", "--object-parameter", "damping=2"], "unknown parameter damping"),
+    (["--object-parameter", "stiffness_n_per_m"], "expected KEY=NUMBER"),
+])
+def test_bad_model_parameters_end_in_one_line(args, message):
+    out = subprocess.run([*CLI, "simulate", "--object", "tomato", *args], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 1 and out.stdout == ""
+    assert out.stderr.count("\n") == 1 and message in out.stderr, out.stderr
