@@ -64,3 +64,16 @@ def test_bad_model_parameters_end_in_one_line(args, message):
     out = subprocess.run([*CLI, "simulate", "--object", "tomato", *args], capture_output=True, text=True, timeout=120)
     assert out.returncode == 1 and out.stdout == ""
     assert out.stderr.count("\n") == 1 and message in out.stderr, out.stderr
+
+
+def test_a_stateful_object_is_freed_with_its_station():
+    import gc
+    import weakref
+
+    _, _, station = simulate(Scenario(object="lemon", object_model="burgers", duration_s=0.2, hold_s=0.0))
+    contact = station.finger.GetSubsystemByName("spring_object")
+    assert type(contact).__name__ == "ObjectContact"
+    alive = weakref.ref(contact)
+    del station, contact
+    gc.collect()
+    assert alive() is None
