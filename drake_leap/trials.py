@@ -146,7 +146,8 @@ def model_summary(scenario: Scenario, x, force, estimate):
                parameters={"stiffness_n_per_m": estimate["estimated_stiffness_n_per_mm"] * 1e3},
                parameter_intervals={"stiffness_n_per_m": [low * 1e3, high * 1e3]}, model_fits=None)
     settings = scenario.estimator_settings()
-    series = make_series(x, force, settings.period, settings.observer_gain, settings.min_deformation)
+    series = make_series(x, force, settings.period, settings.observer_gain, settings.min_deformation,
+                         fit_offset=settings.deformation_resolution > 0)
     depth = float(np.max(x))
     if scenario.estimate_model == "spring" or not np.any(series.rows):
         return out

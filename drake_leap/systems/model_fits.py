@@ -22,7 +22,7 @@ residuals assumed: an optimistic bound where the residual is a model error), 95 
 Student's t on N − p degrees of freedom.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -48,13 +48,20 @@ TIMING_UNCERTAINTY_S = 3e-3
 @dataclass(frozen=True)
 class Series:
     """x (m) at the ticks, the observer's pressing force (N) at the same rows, the tick h (s), the
-    observer's gain K_O (1/s), the rows that count (a boolean mask: in contact, past the gate)."""
+    observer's gain K_O (1/s), the rows that count (a boolean mask: in contact, past the gate), and
+    whether to fit the contact origin's offset too (on a hand, where the start pose is read through
+    encoders: x is known up to a constant)."""
 
     x: np.ndarray
     force: np.ndarray
     period: float
     observer_gain: float
     rows: np.ndarray
+    fit_offset: bool = False
+
+    def shifted(self, offset):
+        """The same series with the deformation moved by ``offset``, m (the contact origin corrected)."""
+        return Series(self.x + offset, self.force, self.period, self.observer_gain, self.rows, False)
 
 
 def tick_mean_force(model: ObjectModel, x, h):
@@ -108,6 +115,7 @@ class Fit:
     sse: float
     samples: int
     criterion: float
+    contact_offset: float = 0.0  # m, added to the measured deformation (when the series fits it)
 
 
 def with_values(name, values):
@@ -126,15 +134,20 @@ def jacobian(name, values, series: Series, base=None):
     return np.column_stack(columns)
 
 
-def finish(name, values, series: Series):
-    """The Fit of parameters ``values``: residual, covariance from the Jacobian, criterion."""
+def finish(name, values, series: Series, offset=None):
+    """The Fit of parameters ``values`` (and the contact ``offset``, m, if fitted): residual, covariance
+    from the Jacobian (the offset's column in it, so that its uncertainty widens the others'), criterion."""
     model = with_values(name, values)
-    residual = (series.force - predict(model, series))[series.rows]
-    N, p = len(residual), len(values)
+    fitted = series if offset is None else series.shifted(offset)
+    residual = (series.force - predict(model, fitted))[series.rows]
+    N, p = len(residual), len(values) + (offset is not None)
     sse = float(residual @ residual)
     sigma2 = sse / max(N - p, 1)
-    J = jacobian(name, values, series)
-    pinv = np.linalg.pinv(J)
+    J = jacobian(name, values, fitted)
+    if offset is not None:
+        step = 1e-7
+        J = np.column_stack([J, (predict(model, series.shifted(offset + step)) - predict(model, series.shifted(offset - step)))[series.rows] / (2 * step)])
+    pinv = np.linalg.pinv(J)[:len(values)]
     se = np.sqrt(np.maximum(sigma2 * np.sum(pinv * pinv, axis=1), 0.0))
     bias = pinv @ (TIMING_UNCERTAINTY_S * np.gradient(series.force, series.period)[series.rows])
     t = t975(max(N - p, 1))
@@ -142,7 +155,8 @@ def finish(name, values, series: Series):
     criterion = N * np.log(sse / N + NOISE_FLOOR_N**2) + p * np.log(N)
     half = t * se + np.abs(bias)
     return Fit(model, dict(zip(keys, se.tolist())), dict(zip(keys, bias.tolist())),
-               {k: [float(v - w), float(v + w)] for k, v, w in zip(keys, values, half)}, sse, N, float(criterion))
+               {k: [float(v - w), float(v + w)] for k, v, w in zip(keys, values, half)}, sse, N, float(criterion),
+               0.0 if offset is None else float(offset))
 
 
 def rls_fit(name, series: Series):
@@ -161,7 +175,10 @@ def rls_fit(name, series: Series):
 
 
 def fit(name, series: Series):
-    """The least-squares fit of model ``name`` to the series (see the module docstring)."""
+    """The least-squares fit of model ``name`` to the series (see the module docstring); with the
+    series' ``fit_offset``, the contact origin's offset too, from the fit without it."""
+    if series.fit_offset:
+        return fit_with_offset(name, series)
     if name in ("spring", "kelvin_voigt"):
         return rls_fit(name, series)
     best, cost = None, np.inf
@@ -191,6 +208,22 @@ def from_coordinates(name, z):
     if name == "standard_linear_solid":
         values[1] += values[0]
     return values
+
+
+def fit_with_offset(name, series: Series):
+    """Model ``name`` and the contact origin's offset δ (m: the object's force is the model's at x + δ)
+    by least squares of both, from the fit without the offset. Why: on a hand the start pose read
+    through the encoders puts the origin up to ~0.1 mm off, a constant force K·δ that the rate terms
+    would otherwise take up (Kelvin–Voigt's c by −40 % on the emulated hand)."""
+    plain = fit(name, replace(series, fit_offset=False))
+    z0 = np.append(to_coordinates(name, list(plain.model.parameters.values())), 0.0)
+
+    def residual(z):  # the offset in mm, so that its steps are of the size of the others'
+        shifted = series.shifted(z[-1] * 1e-3)
+        return (series.force - predict(with_values(name, from_coordinates(name, z[:-1])), shifted))[series.rows]
+
+    z = levenberg_marquardt(residual, z0, iterations=60)
+    return finish(name, from_coordinates(name, z[:-1]), series, offset=z[-1] * 1e-3)
 
 
 def residual_of(name, z, series: Series):

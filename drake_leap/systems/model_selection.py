@@ -20,12 +20,13 @@ def check_estimate_model(name):
         raise ValueError(f"unknown estimate model '{name}' (known: {', '.join(ESTIMATE_MODELS)})")
 
 
-def make_series(x, force, period, observer_gain, min_deformation):
-    """The fits' Series from per-row deformation (m) and observed force (N): rows past the gate."""
+def make_series(x, force, period, observer_gain, min_deformation, fit_offset=False):
+    """The fits' Series from per-row deformation (m) and observed force (N): rows past the gate
+    (``fit_offset``: fit the contact origin's offset too, on a hand)."""
     x, force = np.asarray(x, float), np.asarray(force, float)
     rows = (x >= min_deformation) & np.isfinite(force)
     rows[0] = False
-    return Series(x, np.where(np.isfinite(force), force, 0.0), period, observer_gain, rows)
+    return Series(x, np.where(np.isfinite(force), force, 0.0), period, observer_gain, rows, fit_offset)
 
 
 def fit_models(series: Series, names):
@@ -45,8 +46,10 @@ def choose(fits):
 
 
 def quasi_static_interval(fit_: Fit, depth):
-    """(quasi-static stiffness, standard error, 95 % low, high), N/m, by the delta method: the
-    statistical part from the parameters' standard errors, the timing bias carried through whole."""
+    """(quasi-static stiffness, standard error, 95 % low, high), N/m, at the measured ``depth`` (m; with
+    the fit's contact offset added), by the delta method: the statistical part from the parameters'
+    standard errors, the timing bias carried through whole."""
+    depth = depth + fit_.contact_offset
     keys = list(fit_.model.parameters)
     values = np.array([fit_.model[k] for k in keys])
     k_qs = quasi_static_stiffness(fit_.model, depth)
@@ -73,6 +76,7 @@ def fit_report(fit_: Fit, depth):
         "quasi_static_stiffness_n_per_mm": k_qs * 1e-3,
         "quasi_static_interval_n_per_mm": [low * 1e-3, high * 1e-3],
         "residual_rms_n": float(np.sqrt(fit_.sse / fit_.samples)),
+        "contact_offset_mm": fit_.contact_offset * 1e3,
         CRITERION.lower(): fit_.criterion,
     }
 

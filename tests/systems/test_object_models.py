@@ -150,3 +150,18 @@ def test_object_contact_keeps_the_standard_linear_solid_state_and_relaxes():
     expected = 40.0 * 0.004 + 40.0 * 0.004 * np.exp(-0.5 / 0.5)
     assert contact.GetOutputPort("contact_force").Eval(context)[0] == pytest.approx(expected, rel=0.01)
     assert contact.GetOutputPort("deformation").Eval(context)[0] == pytest.approx(0.004)
+
+
+@pytest.mark.parametrize("name", ["kelvin_voigt", "hunt_crossley"])
+def test_on_a_hand_the_contact_origin_offset_is_fitted_too(name):
+    from dataclasses import replace
+
+    truth = ObjectModel(name, CUSTOM[name])
+    exact = synthetic_series(truth)
+    measured = replace(exact, x=exact.x - 1e-4, fit_offset=True)  # the origin read 0.1 mm late
+    found = fit(name, measured)
+    assert found.contact_offset == pytest.approx(1e-4, rel=1e-3)
+    for key, value in truth.parameters.items():
+        assert found.model[key] == pytest.approx(value, rel=1e-3), key
+    ignored = fit(name, replace(measured, fit_offset=False))
+    assert max(abs(ignored.model[k] / v - 1) for k, v in truth.parameters.items()) > 0.05
