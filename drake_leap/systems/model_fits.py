@@ -122,7 +122,7 @@ def with_values(name, values):
     return ObjectModel(name, dict(zip(PARAMETERS[name], (float(v) for v in values))))
 
 
-def jacobian(name, values, series: Series, base=None):
+def jacobian(name, values, series: Series):
     """∂(predicted force on the rows)/∂(parameters), by central differences (relative steps)."""
     values = np.asarray(values, float)
     columns = []
