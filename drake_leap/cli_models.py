@@ -30,24 +30,32 @@ def object_parameters(pairs):
     return parameters
 
 
-def model_words(r):
-    """The object model's estimate: its parameters with their 95 % intervals (and, with auto, what was
-    chosen from what); None for the paper's spring on a spring."""
-    if r.get("estimate_model", "spring") == "spring" and r.get("object_model", "spring") == "spring":
-        return None
-    if r["estimate_model"] == "spring":
-        return f"object {r['object_model']}, estimated as the paper's spring"
-    values = ", ".join(f"{key} {value:.4g} [{low:.4g}, {high:.4g}]" for (key, value), (low, high)
-                       in zip(r["parameters"].items(), r["parameter_intervals"].values()))
-    chosen = (f", chosen by BIC from {', '.join(r['model_fits'])}" if r.get("model_fits") else "")
-    return (f"estimated as {r['estimate_model']}{chosen}: {values}; K is the quasi-static stiffness at "
-            f"{r['known_at_deformation_mm']:.2f} mm (object {r['object_model']})")
+def apply_model_options(scenario, args):
+    """Sets the scenario's object model, its parameters and the estimate model from the options given."""
+    if getattr(args, "object_model", None) is not None:
+        scenario.object_model = args.object_model
+    if getattr(args, "object_parameter", None):
+        scenario.object_parameters = {**scenario.object_parameters, **object_parameters(args.object_parameter)}
+    if getattr(args, "estimate_model", None) is not None:
+        scenario.estimate_model = args.estimate_model
+
+
+def models_cost(args):
+    """``drake-leap models --cost``: one trial's cost per object model (``bench.object_model_cost``)."""
+    from drake_leap.bench import object_model_cost
+
+    result = object_model_cost(args.repeats)
+    print(json.dumps(result) if args.json else "\n".join(
+        f"{m:<22} trial {r['trial_wall_s']:.3f} s ({r['ratio_to_spring']:.2f}x the spring's; plant step "
+        f"{r['plant_step_s'] * 1e3:.2f} ms), its fit {r['fit_wall_s']:.3f} s" for m, r in result.items()))
 
 
 def cmd_models(args, scenario):
     """``drake-leap models``: the object-model study (analysis.model_study) on the scenario's settings."""
     from drake_leap.analysis.model_study import confusion, run_model_study, study_text, worst_errors
 
+    if args.cost:
+        return models_cost(args)
     rows = run_model_study(scenario, extra=not args.catalogue_only)
     if args.json:
         print(json.dumps({"rows": rows, "worst_errors": worst_errors(rows), "confusion": confusion(rows)}))
@@ -60,5 +68,7 @@ def add_models_parser(sub, add_scenario_options, make_scenario):
     p = sub.add_parser("models", help="every object model on every object, estimated with auto: errors and confusion table")
     add_scenario_options(p, with_object=False)
     p.add_argument("--catalogue-only", action="store_true", help="the six Table I objects only (not the two others)")
+    p.add_argument("--cost", action="store_true", help="instead: the cost of one trial with each object model")
+    p.add_argument("--repeats", type=int, default=5, help="with --cost: trials per model (medians)")
     p.add_argument("--json", action="store_true", help="print one JSON object (rows, worst errors, confusion)")
     p.set_defaults(func=lambda args: cmd_models(args, make_scenario(args)), inputs=("scenario",))

@@ -3,9 +3,12 @@
 sweeps send it to workers."""
 
 import math
-from dataclasses import dataclass, field, replace
+import numbers
+import typing
+from dataclasses import dataclass, field, fields, replace
 from typing import Optional
 
+import numpy as np
 from pydrake.common.yaml import yaml_load_typed
 
 from drake_leap.systems.controller import check_gains
@@ -15,11 +18,29 @@ from drake_leap.systems.object_models import ObjectModel, make_model
 from drake_leap.systems.finger_model import FingerGeometry, hand_pose, make_finger_plant, squeeze_axis
 from drake_leap.systems.observer import check_observer_gain
 from drake_leap.systems.press_governor import GovernorSettings
-from drake_leap.systems.spring_object import RETARDATION_TIME_S, SpringObject, lookup_object
+from drake_leap.systems.simulated_finger import contact_physics
+from drake_leap.systems.spring_object import RETARDATION_TIME_S, RIGID, SpringObject, lookup_object
 from drake_leap.systems.trajectory import check_reachable
+from drake_leap.typed_yaml import read_yaml_mapping
 
 DEFAULT_DIAMETER_MM = 50.0
 PRESS_FORCE_SHARE = 0.75
+
+# Bounds of a trial, checked by Scenario.validate before anything is built (README, "Limits").
+MAX_TICKS = 50_000  # control ticks in a trial: 1000 s at 50 Hz (a squeeze is 5 s), 100 s at 500 Hz
+MAX_PLANT_STEPS = 500_000  # simulated plant steps: 1000 s at 2 ms, 71 s on the rigid object; about 2 min of wall time
+MIN_PLANT_STEP_S = 1e-5  # 10 µs: finer than any object allowed needs (rigid: 142 µs at 50 Hz); only costs time
+MIN_DEPTH_MM = 0.5  # ten times the estimator's 0.05 mm gate, above the encoders' ~0.1 mm at the fingertip
+# Softer than this, a 5 mm press pushes back with under 5 mN: about one 1 mA current step of the
+# XL330s at the fingertip. Nothing this finger can feel (the ideal simulation goes down to 1e-6).
+MIN_STIFFNESS_N_PER_MM = 1e-3
+MAX_DIAMETER_MM = 150.0  # the hand is 0.15 m across: nothing larger fits between thumb and index
+# The XL330-M288's stall torque (0.52 N·m) on the three pressing joints holds at most 4.55 N along the
+# squeeze axis at the default contact pose: a force limit above this could never trip.
+MAX_FORCE_LIMIT_N = 4.5
+# From the default contact pose the fingertip reaches 27 mm along the squeeze axis: a deformation
+# limit beyond 30 mm could never trip.
+MAX_DEFORMATION_LIMIT_MM = 30.0
 
 
 @dataclass
@@ -36,7 +57,8 @@ class Scenario:
         duration_s: time of the cubic press, s; then held for ``hold_s``.
         rate_hz: control, observer and estimator rate, Hz.
         forgetting: RLS forgetting factor λ, in (0, 1].
-        observer_gain: K_O, 1/s, below 2·rate; None is half the rate (K_O·h = 0.5: 25 1/s at 50 Hz).
+        observer_gain: K_O, 1/s, from 1/duration to the rate; None is half the rate (K_O·h = 0.5: 25 1/s
+            at 50 Hz).
         kp, kd: gains of the feedback-linearised loop, 1/s² and 1/s.
         compensation: subtract the observed external torque in the controller (eq. 9).
         contact_configuration_rad: joint angles at first contact; their sum is held during the press.
@@ -115,13 +137,19 @@ class Scenario:
             k = self.stiffness_n_per_mm
             if not (isinstance(k, (int, float)) and math.isfinite(k) and k > 0):
                 raise ValueError(f"stiffness must be a positive number of N/mm, got {k}")
-            return SpringObject("custom", float(k), self.diameter_mm or DEFAULT_DIAMETER_MM,
-                                retardation_time_s=self.retardation_time_s)
+            if k < MIN_STIFFNESS_N_PER_MM:
+                raise ValueError(f"stiffness {k:g} N/mm is below {MIN_STIFFNESS_N_PER_MM:g} N/mm: too soft for the "
+                                 "finger to feel")
+            if k > RIGID.stiffness_n_per_mm:
+                raise ValueError(f"stiffness {k:g} N/mm is beyond the {RIGID.stiffness_n_per_mm:g} N/mm this simulator "
+                                 "calls rigid (--object rigid)")
+            diameter = DEFAULT_DIAMETER_MM if self.diameter_mm is None else self.diameter_mm
+            return SpringObject("custom", float(k), diameter, retardation_time_s=self.retardation_time_s)
         if self.object is None:
             return None
         obj = lookup_object(self.object)
-        return SpringObject(obj.name, obj.stiffness_n_per_mm, self.diameter_mm or obj.diameter_mm, obj.paper_estimate_n_per_mm,
-                            self.retardation_time_s)
+        diameter = obj.diameter_mm if self.diameter_mm is None else self.diameter_mm
+        return SpringObject(obj.name, obj.stiffness_n_per_mm, diameter, obj.paper_estimate_n_per_mm, self.retardation_time_s)
 
     def true_model(self) -> Optional[ObjectModel]:
         """The simulated object's model (catalogue for its stiffness, with ``object_parameters``), or None."""
@@ -131,48 +159,27 @@ class Scenario:
         return make_model(self.object_model, target.stiffness, self.object_parameters, soft_foam=target.name == "sponge_ball")
 
     def validate(self, require_object=True):
-        """Raises ValueError naming the first bad value; returns the target (None if not required and
-        not given)."""
-        def positive(name, value):
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be positive, got {value:g}")
+        """Checks every value before anything is built; raises ValueError naming the first bad one.
 
+        Args:
+            require_object: the finger is simulated (simulation, the emulator): the object must be
+                known, and the plant steps are counted.
+
+        Returns:
+            the target (None if not required and not given).
+        """
+        _check_types(self)
         target = self.target()
         if target is None and require_object:
             raise ValueError("give an object or a stiffness")
-        positive("rate", self.rate_hz)
-        positive("duration", self.duration_s)
-        positive("depth", self.depth_mm)
-        positive("plant time step", self.plant_time_step_s)
-        positive("force limit", self.max_force_n)
-        positive("press force", self.press_force_limit_n)
-        if self.press_force_limit_n > self.max_force_n:
-            raise ValueError(f"press force {self.press_force_limit_n:g} N is above the force limit {self.max_force_n:g} N")
-        if not (isinstance(self.precision_percent, (int, float)) and math.isfinite(self.precision_percent)
-                and 0 < self.precision_percent < 100):
-            raise ValueError(f"precision must be a percentage in (0, 100), got {self.precision_percent}")
-        positive("deformation limit", self.deformation_limit_mm)
-        if not (math.isfinite(self.deformation_resolution_mm) and self.deformation_resolution_mm >= 0):
-            raise ValueError(f"deformation resolution must be zero or positive, got {self.deformation_resolution_mm:g}")
-        if not (math.isfinite(self.retardation_time_s) and self.retardation_time_s >= 0):
-            raise ValueError(f"retardation time must be zero or positive, got {self.retardation_time_s:g}")
-        if not (math.isfinite(self.hold_s) and self.hold_s >= 0):
-            raise ValueError(f"hold must be zero or positive, got {self.hold_s:g}")
-        check_forgetting(self.forgetting)
-        check_estimate_model(self.estimate_model)
-        if target is not None:
-            self.true_model()
-        elif self.object_model != "spring" or self.object_parameters:
-            make_model(self.object_model, 1.0, self.object_parameters)
-        check_observer_gain(self.observer_gain_per_s, self.period)
-        check_gains(self.kp, self.kd, self.period)
-        if target is not None:
-            positive("diameter", target.diameter_mm)
-        if target is not None and self.depth_mm >= target.diameter_mm:
-            raise ValueError(f"depth {self.depth_mm:g} mm is not less than the object's diameter {target.diameter_mm:g} mm")
-        if len(self.contact_configuration_rad) != 3:
-            raise ValueError("contact configuration needs 3 joint angles")
-        check_reachable(self.contact_configuration_rad, self.depth_mm * 1e-3, self.geometry())
+        _check_numbers(self, target)
+        _check_models(self, target)
+        _check_ticks(self)
+        plant = make_finger_plant(self.hand_pose())
+        geometry = FingerGeometry.from_plant(plant)
+        check_reachable(self.contact_configuration_rad, self.depth_mm * 1e-3, geometry)
+        if require_object:
+            _check_plant_steps(self, target, plant)
         return target
 
     def estimator_settings(self):
@@ -198,11 +205,154 @@ def hardware_scenario(**overrides) -> Scenario:
     return replace(Scenario(object=None, depth_mm=8.0, forgetting=0.95), **overrides)
 
 
+def _is_number(value):
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+def _check_types(scenario: Scenario):
+    """Each field holds its declared type (from Python or a log's JSON, nothing has checked it yet)."""
+    for f in fields(scenario):
+        value, kind = getattr(scenario, f.name), f.type
+        if typing.get_origin(kind) is typing.Union:  # Optional[...]
+            if value is None:
+                continue
+            kind = next(k for k in typing.get_args(kind) if k is not type(None))
+        if kind is float:
+            ok, wanted = _is_number(value), "a number"
+        elif kind is bool:
+            ok, wanted = isinstance(value, bool), "true or false"
+        elif kind is str:
+            ok, wanted = isinstance(value, str), "a name"
+        elif typing.get_origin(kind) is dict:
+            ok = isinstance(value, dict) and all(isinstance(k, str) and _is_number(v) for k, v in value.items())
+            wanted = "a mapping of names to numbers"
+        else:  # list[float]
+            ok, wanted = isinstance(value, (list, tuple)) and all(map(_is_number, value)), "a list of numbers"
+        if not ok:
+            raise ValueError(f"{f.name} must be {wanted}, got {_short(value)}")
+
+
+def _check_models(s: Scenario, target):
+    """The object model and its parameters (the catalogue's for the object, or for any stiffness when
+    no object is named), and the estimate model's name."""
+    check_estimate_model(s.estimate_model)
+    if target is not None:
+        s.true_model()
+    elif s.object_model != "spring" or s.object_parameters:
+        make_model(s.object_model, 1.0, s.object_parameters)
+
+
+def _short(value, limit=40):
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
+def _check_numbers(s: Scenario, target):
+    """Signs, ranges and the list lengths; the values here are numbers (``_check_types``)."""
+    def positive(name, value, unit=""):
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be positive, got {value:g}{unit}")
+
+    positive("rate", s.rate_hz)
+    positive("duration", s.duration_s)
+    positive("depth", s.depth_mm)
+    positive("plant time step", s.plant_time_step_s)
+    if s.duration_s < s.period:  # the press is sampled at the ticks: a shorter one is a step
+        raise ValueError(f"duration {s.duration_s:g} s is shorter than one control period "
+                         f"({s.period:g} s at {s.rate_hz:g} Hz)")
+    if not (math.isfinite(s.hold_s) and s.hold_s >= 0):
+        raise ValueError(f"hold must be zero or positive, got {s.hold_s:g}")
+    if s.depth_mm < MIN_DEPTH_MM:
+        raise ValueError(f"depth {s.depth_mm:g} mm is below {MIN_DEPTH_MM:g} mm: too little to estimate "
+                         "from (the estimator learns above 0.05 mm)")
+    check_forgetting(s.forgetting)
+    check_observer_gain(s.observer_gain_per_s, s.period)
+    if s.observer_gain_per_s * s.duration_s < 1.0:  # the observer's lag (1/K_O) longer than the press
+        raise ValueError(f"observer gain {s.observer_gain_per_s:g} 1/s is too slow for a {s.duration_s:g} s press "
+                         f"(at least {1 / s.duration_s:g} 1/s: its time constant within the press)")
+    check_gains(s.kp, s.kd, s.period)
+    positive("force limit", s.max_force_n)
+    positive("press force", s.press_force_limit_n)
+    if s.press_force_limit_n > s.max_force_n:
+        raise ValueError(f"press force {s.press_force_limit_n:g} N is above the force limit {s.max_force_n:g} N")
+    if not (math.isfinite(s.precision_percent) and 0 < s.precision_percent < 100):
+        raise ValueError(f"precision must be a percentage in (0, 100), got {s.precision_percent:g}")
+    for name, value in (("deformation resolution", s.deformation_resolution_mm), ("retardation time", s.retardation_time_s)):
+        if not (math.isfinite(value) and value >= 0):
+            raise ValueError(f"{name} must be zero or positive, got {value:g}")
+    if s.max_force_n > MAX_FORCE_LIMIT_N:
+        raise ValueError(f"force limit {s.max_force_n:g} N is beyond the {MAX_FORCE_LIMIT_N:g} N the finger's "
+                         "motors can press (it would never trip)")
+    positive("deformation limit", s.deformation_limit_mm)
+    if s.max_deformation_mm is not None and s.max_deformation_mm > MAX_DEFORMATION_LIMIT_MM:
+        raise ValueError(f"deformation limit {s.max_deformation_mm:g} mm is beyond the {MAX_DEFORMATION_LIMIT_MM:g} mm "
+                         "the finger can reach (it would never trip)")
+    if target is not None:
+        positive("diameter", target.diameter_mm, " mm")
+        if target.diameter_mm > MAX_DIAMETER_MM:
+            raise ValueError(f"diameter {target.diameter_mm:g} mm is beyond the {MAX_DIAMETER_MM:g} mm the hand can hold")
+        if s.depth_mm >= target.diameter_mm:
+            raise ValueError(f"depth {s.depth_mm:g} mm is not less than the object's diameter {target.diameter_mm:g} mm")
+    for name, values in (("contact_configuration_rad", s.contact_configuration_rad), ("hand_rpy_deg", s.hand_rpy_deg)):
+        if values is not None and (len(values) != 3 or not all(map(math.isfinite, values))):
+            raise ValueError(f"{name} needs 3 finite numbers, got {_short(list(values))}")
+
+
+def _check_ticks(s: Scenario):
+    """The trial's control ticks are bounded (checked before anything is built)."""
+    ticks = s.end_time * s.rate_hz
+    if ticks > MAX_TICKS:
+        raise ValueError(f"the trial is {ticks:.3g} control ticks ({s.end_time:g} s at {s.rate_hz:g} Hz), "
+                         f"more than the {MAX_TICKS:,} a trial may have")
+
+
+def _check_plant_steps(s: Scenario, target, plant):
+    """The simulated trial's plant steps are bounded, counted at the step the simulated finger will
+    take: ``plant_time_step_s`` or shorter, dividing the control period, and shorter still for a stiff
+    object's contact (``simulated_finger.contact_physics``)."""
+    if s.plant_time_step_s < MIN_PLANT_STEP_S:
+        raise ValueError(f"the plant step {s.plant_time_step_s:g} s is below the {MIN_PLANT_STEP_S:g} s floor")
+    q0 = np.asarray(s.contact_configuration_rad, float)
+    _, step = contact_physics(plant, q0, squeeze_axis(q0), target.stiffness, s.retardation_time_s, s.period,
+                              s.plant_time_step_s, s.true_model())
+    if s.end_time / step > MAX_PLANT_STEPS:
+        raise ValueError(f"the trial is {s.end_time / step:.3g} plant steps ({s.end_time:g} s of {step * 1e6:.3g} µs), "
+                         f"more than the {MAX_PLANT_STEPS:,} a trial may have")
+
+
 def load_scenario(filename, defaults: Scenario = None) -> Scenario:
-    """A scenario from a YAML file (Drake's typed loader; missing keys keep ``defaults``)."""
+    """A scenario from a YAML file (Drake's typed loader; missing keys keep ``defaults``; a file of
+    nothing but comments keeps them all, as an empty hardware config does).
+
+    Raises:
+        ValueError: one line naming the file and the problem (missing, not text, not YAML, YAML tags,
+            not a mapping, an unknown key or a value of the wrong type).
+    """
+    text, document = read_yaml_mapping(filename, "scenario file")
+    defaults = defaults or Scenario()
+    if not document:
+        return replace(defaults)
     try:
-        return yaml_load_typed(schema=Scenario, filename=str(filename), defaults=defaults or Scenario())
-    except OSError as e:
-        raise ValueError(f"scenario file {filename}: {e.strerror}") from None
+        _check_types(replace(defaults, **_as_loaded(document)))  # names the key; Drake's message would not
+        return yaml_load_typed(schema=Scenario, data=text, defaults=defaults)
     except (RuntimeError, ValueError, TypeError) as e:
         raise ValueError(f"scenario file {filename}: {str(e).splitlines()[0]}") from None
+
+
+def _as_loaded(document: dict):
+    """The document's Scenario keys with numbers as Drake's loader reads them: PyYAML leaves ``1e-3``
+    (no dot) a string, which Drake converts to a float where a number is expected."""
+    def number(value):
+        try:
+            return float(value) if isinstance(value, str) else value
+        except ValueError:
+            return value
+
+    out = {}
+    for f in fields(Scenario):
+        if f.name in document:
+            value = document[f.name]
+            if f.type not in (str, Optional[str]):
+                value = [number(v) for v in value] if isinstance(value, list) else number(value)
+            out[f.name] = value
+    return out

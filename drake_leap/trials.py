@@ -339,17 +339,17 @@ def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_cl
         # Unpaced, simulated time would run ahead of the wall clock: the press would be far too fast.
         raise ValueError(f"an unpaced run is for the lock-step emulator (a /dev/pts/N port) only, not {config.port}")
     start = time.perf_counter()
-    with (bus_class or DynamixelBus)(config) as bus:
+    with (bus_class or DynamixelBus)(config, rate_hz=scenario.rate_hz) as bus:
         state, _ = bus.read_state()
         scenario = replace(scenario, contact_configuration_rad=[float(q) for q in state[:3]])
         if scenario.deformation_resolution_mm == 0.0:
             scenario = replace(scenario, deformation_resolution_mm=encoder_resolution_mm(scenario))
         # The controller knows the motors' real limit: the current limit, not the URDF's stall torque.
         limit = config.current_limit_ma * 1e-3 * config.torque_constant_nm_per_a
-        # Half a period late for 3 ticks in a row stops it: the motors' watchdog (bus_watchdog_ms)
-        # should never be what notices a stalled loop.
+        # Late by more than max_lateness_periods for 3 ticks in a row stops it: the motors' watchdog
+        # (bus_watchdog_ms) should never be what notices a stalled loop.
         finger = HardwareFinger(bus, scenario.period, guard=deformation_guard(scenario),
-                                max_lateness_s=0.5 * scenario.period if realtime else None)
+                                max_lateness_s=config.max_lateness_periods * scenario.period if realtime else None)
         station = make_diagram(scenario, finger=finger, torque_limit=limit)
         simulator = make_simulator(station)
         if realtime:

@@ -22,16 +22,19 @@ def run_table(base: Scenario = None, with_logs=False):
     return (rows, logs) if with_logs else rows
 
 
-def sweep(parameter, values, objects=("mango", "potato"), base: Scenario = None):
-    """One summary per (object, value) with ``parameter`` (a Scenario field) set to each value."""
+def sweep(parameter, values, objects=("mango", "potato"), base: Scenario = None, with_logs=False):
+    """One summary per (object, value) with ``parameter`` (a Scenario field) set to each value; with
+    ``with_logs`` also {object: {value: RunLog}}."""
     base = base or Scenario()
-    rows = []
+    rows, logs = [], {}
     for name in objects:
         for value in values:
-            result, _, _ = simulate(replace(base, object=name, stiffness_n_per_mm=None, **{parameter: value}))
+            scenario = replace(base, object=name, stiffness_n_per_mm=None, **{parameter: value})
+            result, raw, station = simulate(scenario)
             result[parameter] = value
             rows.append(result)
-    return rows
+            logs.setdefault(name, {})[value] = as_run_log(raw, station.squeeze_axis, asdict(scenario))
+    return (rows, logs) if with_logs else rows
 
 
 def record_log(scenario: Scenario, path):
@@ -90,3 +93,56 @@ def honesty(rows):
 def run_study(scenarios):
     """``simulate`` summaries of a list of scenarios (serially; a sweep runner can take the same list)."""
     return [simulate(s)[0] for s in scenarios]
+
+
+def _estimate_words(r):
+    """The estimate as its status allows: a number with its interval only when converged."""
+    low, high = r["stiffness_interval_n_per_mm"]
+    k, interval = r["estimated_stiffness_n_per_mm"], f"95 % interval [{low:.5f}, {high:.5f}]"
+    status = r["status"]
+    if status == "converged":
+        return f"K = {k:.5f} N/mm ({interval}, converged within {r['precision_percent']:g} %)"
+    if status == "stiffer_than_measurable":
+        return (f"stiffer than measurable: K ≥ {r['stiffness_lower_bound_n_per_mm']:.5f} N/mm "
+                f"(the press force came first, at {r['known_at_deformation_mm']:.3f} mm)")
+    if status == "stopped":
+        return f"STOPPED ({r['stop_reason']}); last estimate {k:.5f} N/mm, not converged"
+    return f"not converged: K ≈ {k:.5f} N/mm, {interval}, wider than {r['precision_percent']:g} %"
+
+
+def summary_line(r, wall=True):
+    """A trial's result (``simulate``, ``run_on_hand`` or ``offline.estimate``) in one line: the
+    estimate in the words of its status, against the truth where it is known."""
+    from drake_leap.analysis.model_study import model_words
+
+    parts = [_estimate_words(r)]
+    model = model_words(r)
+    if model is not None:
+        parts.append(model)
+    if r["press_end"] != "depth":
+        parts.append(f"press ended at the {r['press_end'].replace('_', ' ')}: {r['known_at_deformation_mm']:.2f} mm, "
+                     f"{r['known_at_force_n']:.3f} N")
+    if r["true_stiffness_n_per_mm"] is not None:
+        numbered = r["status"] in ("converged", "not_converged")
+        parts.append(f"true {r['true_stiffness_n_per_mm']:g}" + (f", error {r['error_percent']:+.3f} %" if numbered else ""))
+        parts.append(f"settled within 2 % {fmt(r['settle_time_s'], '.2f')} s after contact, at "
+                     f"{fmt(r['settle_deformation_mm'], '.2f')} mm" if r["settle_time_s"] is not None
+                     else "never settled within 2 %")
+    parts.append(f"max deformation {r['max_deformation_mm']:.2f} mm")
+    if wall:
+        parts.append(f"{r['wall_time_s']:.2f} s wall")
+    return f"{r['object'] or 'unknown object'}: " + "; ".join(parts)
+
+
+def estimate_text(result):
+    """``offline.estimate``'s result as three lines: the summary, the offline fits, the online estimate."""
+    fit, true_fit = result["offline_fit_n_per_mm"], result["true_force_fit_n_per_mm"]
+    return "\n".join([
+        summary_line(result, wall=False),
+        f"offline linear fit of observed force on deformation: {fmt(fit, '.5f')} N/mm "
+        f"(intercept {fmt(result['offline_fit_intercept_n'], '+.4f')} N)"
+        + ("" if true_fit is None else f"; of the true force: {true_fit:.5f} N/mm"),
+        f"online estimate in the log: {result['logged_estimate_n_per_mm']:.5f} N/mm "
+        f"(largest relative difference from this replay {result['max_relative_difference_from_logged']:.1e}, "
+        f"of its interval {result['max_interval_difference_from_logged']:.1e})",
+    ])

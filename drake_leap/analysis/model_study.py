@@ -149,3 +149,17 @@ def model_demo(base: Scenario = None, models=MODELS):
                       "true_force_n": logs["true_contact_force"][:, 0], "observed_force_n": force, "fitted_force_n": fitted,
                       "rls_n_per_mm": logs["stiffness"][:, 0] * 1e-3}
     return out
+
+
+def model_words(r):
+    """The object model's estimate: its parameters with their 95 % intervals (and, with auto, what was
+    chosen from what); None for the paper's spring on a spring."""
+    if r.get("estimate_model", "spring") == "spring" and r.get("object_model", "spring") == "spring":
+        return None
+    if r["estimate_model"] == "spring":
+        return f"object {r['object_model']}, estimated as the paper's spring"
+    values = ", ".join(f"{key} {value:.4g} [{low:.4g}, {high:.4g}]" for (key, value), (low, high)
+                       in zip(r["parameters"].items(), r["parameter_intervals"].values()))
+    chosen = (f", chosen by BIC from {', '.join(r['model_fits'])}" if r.get("model_fits") else "")
+    return (f"estimated as {r['estimate_model']}{chosen}: {values}; K is the quasi-static stiffness at "
+            f"{r['known_at_deformation_mm']:.2f} mm (object {r['object_model']})")

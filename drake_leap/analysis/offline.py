@@ -5,7 +5,7 @@ A log from simulation, the emulator or a real hand serves alike: only the contra
 torque_measured) are read, plus the scenario in the header for the model and the contact configuration.
 """
 
-from dataclasses import fields
+from dataclasses import fields, replace
 
 import numpy as np
 
@@ -21,10 +21,35 @@ def scenario_of(log: RunLog, **overrides) -> Scenario:
     """The log's scenario, with overrides (e.g. forgetting, observer_gain) where not None."""
     known = {f.name for f in fields(Scenario)}
     values = {k: v for k, v in log.scenario.items() if k in known}
-    values.update({k: v for k, v in overrides.items() if v is not None})
-    scenario = Scenario(**values)
-    scenario.validate(require_object=False)  # a hand's log may name no object
+    try:
+        scenario = Scenario(**values)
+        scenario.validate(require_object=False)  # a hand's log may name no object
+    except ValueError as e:
+        raise ValueError(f"log {log.path}, line 2: its scenario: {e}") from None
+    scenario = replace(scenario, **{k: v for k, v in overrides.items() if v is not None})
+    scenario.validate(require_object=False)  # the overrides (options) named as options
     return scenario
+
+
+# What no LEAP finger records (XL330-M288: 0.52 N·m stall, 10.8 rad/s at no load): a log beyond these
+# is not of a finger, and replaying it would give a number that means nothing.
+PLAUSIBLE = {**{f"q{i}_rad": 2 * np.pi for i in (1, 2, 3)}, **{f"v{i}_rad_per_s": 100.0 for i in (1, 2, 3)},
+             **{f"tau{i}_nm": 10.0 for i in (1, 2, 3)}}
+
+
+def check_rows(log: RunLog, scenario: Scenario):
+    """Raises ValueError naming the line if the rows are not one control period apart, or a joint
+    angle, velocity or torque is beyond ``PLAUSIBLE``."""
+    steps = np.diff(log["time_s"])
+    off = np.flatnonzero(np.abs(steps - scenario.period) > 1e-6 * scenario.period + 1e-9)
+    if off.size:
+        raise ValueError(f"log {log.path}, line {off[0] + 5}: {steps[off[0]]:g} s after the row before, "
+                         f"not the control period {scenario.period:g} s of its scenario")
+    for name, bound in PLAUSIBLE.items():
+        beyond = np.flatnonzero(np.abs(log[name]) > bound)
+        if beyond.size:
+            raise ValueError(f"log {log.path}, line {beyond[0] + 4}: {name} {log[name][beyond[0]]:g} is beyond "
+                             f"what a finger records ({bound:g})")
 
 
 def replay(log: RunLog, scenario: Scenario):
@@ -100,6 +125,7 @@ def estimate(log: RunLog, forgetting=None, observer_gain=None, estimate_model=No
         (result dict, replayed series).
     """
     scenario = scenario_of(log, forgetting=forgetting, observer_gain=observer_gain, estimate_model=estimate_model)
+    check_rows(log, scenario)
     series = replay(log, scenario)
     truth = None
     if log.scenario.get("stiffness_n_per_mm") is not None or log.scenario.get("object"):

@@ -60,9 +60,7 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
     finger_plant = make_finger_plant(X_WH)
     geometry = FingerGeometry.from_plant(finger_plant)
     n_H = squeeze_axis(q0)
-    damping, time_step = contact_physics(finger_plant, q0, n_H, stiffness, retardation_time, period, time_step)
-    if object_model is not None and object_model.name != "spring":
-        time_step = stable_plant_step(*stiffness_envelope(object_model), tip_mass(finger_plant, q0, n_H), period, time_step)
+    damping, time_step = contact_physics(finger_plant, q0, n_H, stiffness, retardation_time, period, time_step, object_model)
     builder = DiagramBuilder()
     plant, scene_graph = add_plant(builder, time_step, drawable)
     finger = add_finger(plant, X_WH)
@@ -119,12 +117,17 @@ def weld_thumb(plant, finger, p_HPad, n_H):
     plant.WeldFrames(plant.GetFrameByName("palm", finger), plant.GetFrameByName("thumb", thumb), X_HT)
 
 
-def contact_physics(finger_plant, q0, n_H, stiffness, retardation_time, period, max_step):
+def contact_physics(finger_plant, q0, n_H, stiffness, retardation_time, period, max_step, object_model=None):
     """(damping b, N·s/m; plant step, s) of the object: b = K·τ, but at most critical on the fingertip's
-    effective mass (a stiffer contact would only need a finer step), and the step that integrates it."""
+    effective mass (a stiffer contact would only need a finer step), and the step that integrates it;
+    for an ``object_model`` beyond the spring, the step that integrates its stiffest and most damped
+    contact (``object_models.stiffness_envelope``)."""
     mass = tip_mass(finger_plant, q0, n_H)
     damping = min(stiffness * retardation_time, 2.0 * np.sqrt(stiffness * mass))
-    return damping, stable_plant_step(stiffness, damping, mass, period, max_step)
+    step = stable_plant_step(stiffness, damping, mass, period, max_step)
+    if object_model is not None and object_model.name != "spring":
+        step = stable_plant_step(*stiffness_envelope(object_model), mass, period, step)
+    return damping, step
 
 
 def tip_mass(plant, q, n_H):
