@@ -353,6 +353,9 @@ def _as_loaded(document: dict):
         if f.name in document:
             value = document[f.name]
             if f.type not in (str, Optional[str]):
-                value = [number(v) for v in value] if isinstance(value, list) else number(value)
+                if isinstance(value, dict):
+                    value = {k: number(v) for k, v in value.items()}
+                else:
+                    value = [number(v) for v in value] if isinstance(value, list) else number(value)
             out[f.name] = value
     return out

@@ -292,7 +292,8 @@ def test_the_estimate_is_not_drawn_before_its_first_update(corpus):
 def test_scenario_fields_all_checked():
     """Each field of the wrong type is refused by name (from Python, as from a log)."""
     wrong = {"object": 5, "stiffness_n_per_mm": "0.1", "compensation": "yes", "contact_configuration_rad": "0.4",
-             "hand_rpy_deg": [0, "0", 0], "max_deformation_mm": [3]}
+             "hand_rpy_deg": [0, "0", 0], "max_deformation_mm": [3], "object_model": 5, "object_parameters": {"exponent": "x"},
+             "estimate_model": 1.5}
     for f in fields(Scenario):
         value = wrong.get(f.name, "fast")
         with pytest.raises(ValueError, match=f"^{f.name} must be"):

@@ -77,3 +77,20 @@ def test_a_stateful_object_is_freed_with_its_station():
     del station, contact
     gc.collect()
     assert alive() is None
+
+
+@pytest.mark.parametrize("text, message", [
+    ("object_parameters: [1, 2]\n", "object_parameters must be a mapping of names to numbers"),
+    ("object_model: 5\n", "object_model must be a name"),
+])
+def test_bad_model_keys_in_yaml_end_in_one_line(tmp_path, text, message):
+    path = tmp_path / "s.yaml"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=message):
+        load_scenario(path)
+
+
+def test_yaml_numbers_in_the_parameters_read_as_numbers(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text("object_model: hunt_crossley\nobject_parameters: {damping_s_per_m: 5e0}\n")
+    assert load_scenario(path).true_model()["damping_s_per_m"] == 5.0
