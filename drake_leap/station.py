@@ -15,6 +15,7 @@ from pydrake.systems.primitives import LogVectorOutput
 from drake_leap.scenario import Scenario
 from drake_leap.systems.controller import make_controller
 from drake_leap.systems.estimator import StiffnessEstimator
+from drake_leap.systems.hunt_crossley_estimator import HuntCrossleyEstimator
 from drake_leap.systems.finger_model import FingerGeometry, forward_kinematics, make_finger_plant, squeeze_axis
 from drake_leap.systems.lifetime import release_python_systems
 from drake_leap.systems.observer import MomentumObserver
@@ -122,6 +123,8 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
     builder.Connect(observer.GetOutputPort("tip_force"), estimator.GetInputPort("tip_force"))
 
     loggers = export_and_log(builder, finger, observer, estimator, governor, h)
+    if scenario.estimate_model in ("hunt_crossley", "auto"):
+        loggers |= add_hunt_crossley_estimator(builder, scenario, geometry, state, observer)
     diagram = builder.Build()
     diagram.set_name("stiffness_perception")
     station = Station(scenario, target, diagram, finger, loggers)
@@ -149,6 +152,18 @@ def connect_governor(builder, governor, trajectory, controller, state, observer,
         builder.Connect(estimator.GetOutputPort(name), governor.GetInputPort(name))
     builder.Connect(governor.GetOutputPort("desired_state"), controller.GetInputPort("desired_state"))
     builder.Connect(governor.GetOutputPort("desired_acceleration"), controller.GetInputPort("desired_acceleration"))
+
+
+def add_hunt_crossley_estimator(builder, scenario, geometry, state, observer):
+    """The online Hunt–Crossley bank beside the linear estimator, its output exported and logged as
+    ``hunt_crossley_parameters``; returns {that name: VectorLogSink}."""
+    hc = builder.AddNamedSystem("hunt_crossley_estimator", HuntCrossleyEstimator(
+        contact_configuration=scenario.contact_configuration_rad, geometry=geometry, settings=scenario.estimator_settings()))
+    builder.Connect(state, hc.GetInputPort("state"))
+    builder.Connect(observer.GetOutputPort("tip_force"), hc.GetInputPort("tip_force"))
+    port = hc.GetOutputPort("hunt_crossley_parameters")
+    builder.ExportOutput(port, "hunt_crossley_parameters")
+    return {"hunt_crossley_parameters": LogVectorOutput(port, builder, scenario.period)}
 
 
 def export_and_log(builder, finger, observer, estimator, governor, period):

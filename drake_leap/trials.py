@@ -13,7 +13,7 @@ from drake_leap.scenario import Scenario
 from drake_leap.station import Station, make_diagram, make_simulator
 from drake_leap.systems.estimator import deformation, relative_half_width
 from drake_leap.systems.model_selection import make_series, model_estimate
-from drake_leap.systems.object_models import quasi_static_stiffness
+from drake_leap.systems.object_models import PARAMETERS, quasi_static_stiffness
 from drake_leap.systems.press_governor import PHASES, PRESSING
 
 SETTLE_TOLERANCE = 0.02
@@ -100,6 +100,8 @@ def summarize(station: Station, logs, wall_time, stop_reason=None):
         t_settle, x_settle = settle(logs["time"], logs["stiffness"][:, 0] * 1e-3, x, k_true)
     estimate = model_summary(s, x, force, estimate) | {
         "true_parameters": None if true_model is None else dict(true_model.parameters)}
+    if "hunt_crossley_parameters" in logs:  # the online bank's last estimate, beside the fit at the end
+        estimate["online_hunt_crossley_parameters"] = dict(zip(PARAMETERS["hunt_crossley"], logs["hunt_crossley_parameters"][-1].tolist()))
     k_est = estimate["estimated_stiffness_n_per_mm"]
     true_force = logs.get("true_contact_force")
     return {

@@ -26,6 +26,9 @@ def test_auto_chooses_the_simulated_model_and_recovers_its_quasi_static_stiffnes
         assert summary["parameters"][key] == pytest.approx(value, abs=tolerance), key
     low, high = summary["stiffness_interval_n_per_mm"]
     assert low <= summary["true_stiffness_n_per_mm"] <= high
+    online = summary["online_hunt_crossley_parameters"]  # the bank ran beside the linear estimator
+    if model == "hunt_crossley":
+        assert online["exponent"] == pytest.approx(1.5, abs=0.02)
 
 
 def test_the_spring_is_still_the_papers_and_other_models_mislead_it():

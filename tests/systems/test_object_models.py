@@ -165,3 +165,20 @@ def test_on_a_hand_the_contact_origin_offset_is_fitted_too(name):
         assert found.model[key] == pytest.approx(value, rel=1e-3), key
     ignored = fit(name, replace(measured, fit_offset=False))
     assert max(abs(ignored.model[k] / v - 1) for k, v in truth.parameters.items()) > 0.05
+
+
+@pytest.mark.parametrize("params", [CUSTOM["hunt_crossley"], {"stiffness_n_per_m_pow_n": 5000.0, "exponent": 1.8, "damping_s_per_m": 15.0}])
+def test_the_online_hunt_crossley_bank_follows_the_model_tick_by_tick(params):
+    from drake_leap.systems.estimator import EstimatorSettings
+    from drake_leap.systems.hunt_crossley_estimator import bank_estimate, bank_initial, bank_step
+
+    series = synthetic_series(ObjectModel("hunt_crossley", params))
+    settings = EstimatorSettings(0.5, series.observer_gain, series.period)
+    bank, phi, a = bank_initial(), 0.0, series.observer_gain * series.period
+    for k in range(1, len(series.x)):
+        bank = bank_step(bank, series.x[k - 1], series.x[k], series.force[k], phi, settings)
+        phi = (1 - a) * phi + a * 0.5 * (series.x[k] + series.x[k - 1])
+    k, n, alpha = bank_estimate(bank)
+    assert n == pytest.approx(params["exponent"], abs=0.002)
+    assert k == pytest.approx(params["stiffness_n_per_m_pow_n"], rel=0.01)
+    assert alpha == pytest.approx(params["damping_s_per_m"], rel=0.02)
