@@ -15,6 +15,8 @@ import sys
 import time
 from pathlib import Path
 
+from drake_leap.cli_models import add_model_options, add_models_parser, apply_model_options
+
 # The package (and pydrake) is imported inside main(), so that even a Ctrl-C during start-up ends in
 # one line rather than a traceback.
 
@@ -72,6 +74,7 @@ def _add_scenario_options(parser, defaults, with_object=True):
     parser.add_argument("--no-compensation", action="store_true", help="do not feed the observed torque back (eq. 9)")
     parser.add_argument("--precision", type=float,
                         help="end the press as soon as the 95 %% interval's half-width is within this, %% of the estimate")
+    add_model_options(parser)
 
 
 def _check_output(path, option, suffixes=None):
@@ -119,6 +122,7 @@ def _scenario(args, object_name=None, hardware=False):
         scenario.compensation = False
     if getattr(args, "precision", None) is not None:
         scenario.precision_percent, scenario.stop_at_precision = args.precision, True
+    apply_model_options(scenario, args)
     scenario.validate(require_object=not hardware)
     return scenario
 
@@ -219,7 +223,7 @@ def cmd_estimate(args):
     from drake_leap.analysis.experiments import estimate_text
     from drake_leap.analysis.offline import estimate
 
-    result, _ = estimate(log, forgetting=args.forgetting, observer_gain=args.observer_gain)
+    result, _ = estimate(log, forgetting=args.forgetting, observer_gain=args.observer_gain, estimate_model=args.estimate_model)
     print(json.dumps(result) if args.json else estimate_text(result))
 
 
@@ -314,10 +318,12 @@ def _make_parser():
     _add_scenario_options(p, Scenario(), with_object=False)
     p.add_argument("--json", action="store_true", help="print a JSON list")
     p.set_defaults(func=cmd_table, inputs=("scenario",))
+    add_models_parser(sub, lambda p, **kw: _add_scenario_options(p, Scenario(), **kw), lambda args: _scenario(args, object_name="mango"))
     p = sub.add_parser("estimate", help="re-run the observer and RLS offline on a run log")
     p.add_argument("log", help="a CSV run log (simulate --log, run --log)")
     p.add_argument("--forgetting", type=float, help="RLS forgetting factor in (0, 1] (default: the log's)")
     p.add_argument("--observer-gain", type=float, help="observer gain K_O, 1/s (default: the log's)")
+    add_model_options(p, simulated=False)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_estimate, inputs=("log",))
     p = sub.add_parser("plot", help="deformation, force and stiffness estimate against time, from a run log")

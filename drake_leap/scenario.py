@@ -13,6 +13,8 @@ from pydrake.common.yaml import yaml_load_typed
 
 from drake_leap.systems.controller import check_gains
 from drake_leap.systems.estimator import EstimatorSettings, check_forgetting
+from drake_leap.systems.model_selection import check_estimate_model
+from drake_leap.systems.object_models import ObjectModel, make_model
 from drake_leap.systems.finger_model import FingerGeometry, hand_pose, make_finger_plant, squeeze_axis
 from drake_leap.systems.observer import check_observer_gain
 from drake_leap.systems.press_governor import GovernorSettings
@@ -71,6 +73,12 @@ class Scenario:
         deformation_resolution_mm: how well the deformation's origin is known, mm, for the interval (0 in
             simulation; on a hand, half an encoder count through the fingertip's Jacobian).
         max_deformation_mm: ... or the measured deformation exceeds this (None: depth + 2 mm), mm.
+        object_model: the simulated object's model (``object_models.MODELS``: spring, kelvin_voigt,
+            hunt_crossley, standard_linear_solid, burgers), its parameters from the catalogue for the
+            object's stiffness, except those given in ``object_parameters`` (name → value, SI units
+            in the name, as ``object_models.PARAMETERS``).
+        estimate_model: the model the estimate is for (a model name, or ``auto``: fit them all and
+            choose by the information criterion); ``spring`` is the paper's online RLS.
     """
 
     object: Optional[str] = "mango"
@@ -95,6 +103,9 @@ class Scenario:
     stop_at_precision: bool = False
     deformation_resolution_mm: float = 0.0
     max_deformation_mm: Optional[float] = None
+    object_model: str = "spring"
+    object_parameters: dict[str, float] = field(default_factory=dict)
+    estimate_model: str = "spring"
 
     @property
     def period(self):
@@ -140,6 +151,13 @@ class Scenario:
         diameter = obj.diameter_mm if self.diameter_mm is None else self.diameter_mm
         return SpringObject(obj.name, obj.stiffness_n_per_mm, diameter, obj.paper_estimate_n_per_mm, self.retardation_time_s)
 
+    def true_model(self) -> Optional[ObjectModel]:
+        """The simulated object's model (catalogue for its stiffness, with ``object_parameters``), or None."""
+        target = self.target()
+        if target is None:
+            return None
+        return make_model(self.object_model, target.stiffness, self.object_parameters, soft_foam=target.name == "sponge_ball")
+
     def validate(self, require_object=True):
         """Checks every value before anything is built; raises ValueError naming the first bad one.
 
@@ -155,6 +173,7 @@ class Scenario:
         if target is None and require_object:
             raise ValueError("give an object or a stiffness")
         _check_numbers(self, target)
+        _check_models(self, target)
         _check_ticks(self)
         plant = make_finger_plant(self.hand_pose())
         geometry = FingerGeometry.from_plant(plant)
@@ -204,10 +223,23 @@ def _check_types(scenario: Scenario):
             ok, wanted = isinstance(value, bool), "true or false"
         elif kind is str:
             ok, wanted = isinstance(value, str), "a name"
+        elif typing.get_origin(kind) is dict:
+            ok = isinstance(value, dict) and all(isinstance(k, str) and _is_number(v) for k, v in value.items())
+            wanted = "a mapping of names to numbers"
         else:  # list[float]
             ok, wanted = isinstance(value, (list, tuple)) and all(map(_is_number, value)), "a list of numbers"
         if not ok:
             raise ValueError(f"{f.name} must be {wanted}, got {_short(value)}")
+
+
+def _check_models(s: Scenario, target):
+    """The object model and its parameters (the catalogue's for the object, or for any stiffness when
+    no object is named), and the estimate model's name."""
+    check_estimate_model(s.estimate_model)
+    if target is not None:
+        s.true_model()
+    elif s.object_model != "spring" or s.object_parameters:
+        make_model(s.object_model, 1.0, s.object_parameters)
 
 
 def _short(value, limit=40):
@@ -282,7 +314,7 @@ def _check_plant_steps(s: Scenario, target, plant):
         raise ValueError(f"the plant step {s.plant_time_step_s:g} s is below the {MIN_PLANT_STEP_S:g} s floor")
     q0 = np.asarray(s.contact_configuration_rad, float)
     _, step = contact_physics(plant, q0, squeeze_axis(q0), target.stiffness, s.retardation_time_s, s.period,
-                              s.plant_time_step_s)
+                              s.plant_time_step_s, s.true_model())
     if s.end_time / step > MAX_PLANT_STEPS:
         raise ValueError(f"the trial is {s.end_time / step:.3g} plant steps ({s.end_time:g} s of {step * 1e6:.3g} µs), "
                          f"more than the {MAX_PLANT_STEPS:,} a trial may have")
@@ -321,6 +353,9 @@ def _as_loaded(document: dict):
         if f.name in document:
             value = document[f.name]
             if f.type not in (str, Optional[str]):
-                value = [number(v) for v in value] if isinstance(value, list) else number(value)
+                if isinstance(value, dict):
+                    value = {k: number(v) for k, v in value.items()}
+                else:
+                    value = [number(v) for v in value] if isinstance(value, list) else number(value)
             out[f.name] = value
     return out

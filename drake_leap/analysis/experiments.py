@@ -113,7 +113,12 @@ def _estimate_words(r):
 def summary_line(r, wall=True):
     """A trial's result (``simulate``, ``run_on_hand`` or ``offline.estimate``) in one line: the
     estimate in the words of its status, against the truth where it is known."""
+    from drake_leap.analysis.model_study import model_words
+
     parts = [_estimate_words(r)]
+    model = model_words(r)
+    if model is not None:
+        parts.append(model)
     if r["press_end"] != "depth":
         parts.append(f"press ended at the {r['press_end'].replace('_', ' ')}: {r['known_at_deformation_mm']:.2f} mm, "
                      f"{r['known_at_force_n']:.3f} N")
