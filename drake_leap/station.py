@@ -15,6 +15,7 @@ from drake_leap.scenario import Scenario
 from drake_leap.systems.controller import make_controller
 from drake_leap.systems.estimator import StiffnessEstimator
 from drake_leap.systems.finger_model import FingerGeometry, forward_kinematics, make_finger_plant, squeeze_axis
+from drake_leap.systems.lifetime import release
 from drake_leap.systems.observer import MomentumObserver
 from drake_leap.systems.simulated_finger import make_simulated_finger, prime_hold
 from drake_leap.systems.spring_object import SpringObject
@@ -45,6 +46,11 @@ class Station:
     def prime_controller(self, context):
         """Latches the controller's first command into the simulated motors' hold (``finger.prime_hold``)."""
         prime_hold(self.finger, context)
+
+    def release(self):
+        """Lets the diagram be freed once done with (pydrake 1.51 would keep it: ``systems.lifetime``);
+        the station is unusable afterwards. A sweep's worker calls it after each trial."""
+        release(self.diagram)
 
     def logs(self, context):
         """Time series recorded so far: {"time": (N,), name: (N, size)}. A run stopped mid-tick (an

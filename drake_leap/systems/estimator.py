@@ -26,6 +26,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from drake_leap.systems.finger_model import FingerGeometry, forward_kinematics, squeeze_axis
+from drake_leap.systems.lifetime import weak
 
 
 def rls_update(theta, P, phi, y, forgetting):
@@ -111,11 +112,9 @@ class StiffnessEstimator(LeafSystem):
         self._x = self.DeclareDiscreteState(1)  # deformation at the previous tick
         self._phi = self.DeclareDiscreteState(phi)  # regressor matched to the force now observed
         self._started = self.DeclareDiscreteState(1)  # 0 until the first tick has been remembered
-        self.DeclareVectorOutputPort("stiffness", 1, lambda c, out: out.SetAtIndex(0, c.get_discrete_state(self._theta).GetAtIndex(0)),
-                                     prerequisites_of_calc={self.discrete_state_ticket(self._theta)})
-        self.DeclareVectorOutputPort("covariance", 1, lambda c, out: out.SetAtIndex(0, c.get_discrete_state(self._P).GetAtIndex(0)),
-                                     prerequisites_of_calc={self.discrete_state_ticket(self._P)})
-        self.DeclareVectorOutputPort("deformation", 1, self._calc_deformation, prerequisites_of_calc={self._state.ticket()})
+        self.DeclareStateOutputPort("stiffness", self._theta)
+        self.DeclareStateOutputPort("covariance", self._P)
+        self.DeclareVectorOutputPort("deformation", 1, weak(self._calc_deformation), prerequisites_of_calc={self._state.ticket()})
         # Offset 0, in step with the observer; the first tick only remembers the deformation.
         self.DeclarePeriodicDiscreteUpdateEvent(settings.period, 0.0, self._update)
 

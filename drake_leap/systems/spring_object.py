@@ -23,6 +23,8 @@ from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.framework import LeafSystem
 
+from drake_leap.systems.lifetime import weak
+
 
 @dataclass(frozen=True)
 class SpringObject:
@@ -87,14 +89,20 @@ class SpringContact(LeafSystem):
         self._force.p_BoBq_B = self._p_BTip
         self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
         self.DeclareAbstractOutputPort(
-            "spatial_force", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]), self._calc_spatial_force
+            "spatial_force", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]), weak(self._calc_spatial_force)
         )
-        self.DeclareVectorOutputPort("contact_force", 1, lambda c, out: out.SetAtIndex(0, spring_force(self._K, self._deformation(c))))
-        self.DeclareVectorOutputPort("deformation", 1, lambda c, out: out.SetAtIndex(0, self._deformation(c)))
+        self.DeclareVectorOutputPort("contact_force", 1, weak(self._calc_contact_force))
+        self.DeclareVectorOutputPort("deformation", 1, weak(self._calc_deformation))
 
     def _deformation(self, context):
         X_WB = self._poses.Eval(context)[self._body]
         return float(self._n_W @ X_WB.multiply(self._p_BTip)) - self._n_dot_contact
+
+    def _calc_contact_force(self, context, output):
+        output.SetAtIndex(0, spring_force(self._K, self._deformation(context)))
+
+    def _calc_deformation(self, context, output):
+        output.SetAtIndex(0, self._deformation(context))
 
     def _calc_spatial_force(self, context, output):
         f = spring_force(self._K, self._deformation(context))
