@@ -1,0 +1,124 @@
+"""A sweep's results file: rows kept as trials end, so that an interrupted sweep loses nothing.
+
+Each row is appended to a journal beside the table (``results.parquet.journal``, JSON lines, flushed
+per row) as it arrives; closing folds the journal into the table (Parquet through pandas and pyarrow,
+or CSV for a ``.csv`` name), written whole to a temporary file and renamed into place. A sweep that
+dies before closing leaves the journal, which the next ``--resume`` (or ``read_results``) reads too.
+"""
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+
+def journal_path(path):
+    return Path(f"{path}.journal")
+
+
+def _python(value):
+    """A table cell as plain Python (JSON-ready): NaN and NA as None, numpy scalars and arrays unwrapped."""
+    if isinstance(value, np.ndarray):
+        return [_python(v) for v in value.tolist()]
+    if isinstance(value, (list, tuple)):
+        return [_python(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if value is None or value is pd.NA or (isinstance(value, float) and math.isnan(value)):
+        return None
+    return value
+
+
+def records(table: pd.DataFrame):
+    """The rows of a results table as dicts of plain Python values (None where nothing was measured)."""
+    return [{k: _python(v) for k, v in row.items()} for row in table.to_dict("records")]
+
+
+def _read_table(path):
+    try:
+        if str(path).endswith(".csv"):
+            return pd.read_csv(path)
+        return pd.read_parquet(path)
+    except FileNotFoundError:
+        raise ValueError(f"results {path}: no such file") from None
+    except Exception as e:  # pyarrow's and pandas' own errors for a file that is not a table
+        raise ValueError(f"results {path}: not a readable results table ({str(e).splitlines()[0]})") from None
+
+
+def _read_journal(path):
+    """Rows of a journal; a last line cut short by a crash is dropped."""
+    rows = []
+    try:
+        lines = journal_path(path).read_text().splitlines()
+    except FileNotFoundError:
+        return rows
+    for number, line in enumerate(lines, start=1):
+        try:
+            rows.append(json.loads(line))
+        except json.JSONDecodeError:
+            if number < len(lines):
+                raise ValueError(f"results journal {journal_path(path)}, line {number}: unreadable") from None
+    return rows
+
+
+def _frame(rows):
+    table = pd.DataFrame(rows)
+    return table.sort_values("trial", kind="stable").reset_index(drop=True) if "trial" in table else table
+
+
+def read_results(path) -> pd.DataFrame:
+    """A results table (Parquet or CSV), with any rows still in its journal; sorted by trial."""
+    table = _read_table(path) if Path(path).exists() or not journal_path(path).exists() else pd.DataFrame()
+    return _frame(records(table) + _read_journal(path))
+
+
+class Results:
+    """The rows of one sweep, on disk as they arrive (or in memory only, without a path).
+
+    Args:
+        path: the table to write (``.parquet``, or ``.csv``); None keeps the rows in memory.
+        resume: keep the rows already in ``path`` (and its journal); without it an existing file is
+            refused rather than overwritten.
+    """
+
+    def __init__(self, path=None, resume=False):
+        self.path, self.rows, self._journal = path, [], None
+        if path is None:
+            return
+        exists = Path(path).exists() or journal_path(path).exists()
+        if exists and not resume:
+            raise ValueError(f"{path} exists: --resume to complete it, or give another file")
+        if exists:
+            self.rows = records(read_results(path))
+        if not Path(path).parent.is_dir():
+            raise ValueError(f"results {path}: no such directory")
+        self._journal = open(journal_path(path), "a")
+
+    def done(self):
+        """{trial number: key} of the rows kept."""
+        return {row["trial"]: row["key"] for row in self.rows}
+
+    def add(self, row):
+        self.rows.append(row)
+        if self._journal is not None:
+            self._journal.write(json.dumps(row, default=_python) + "\n")
+            self._journal.flush()
+
+    def close(self) -> pd.DataFrame:
+        """The table of every row kept, written to ``path`` (the journal folded in and removed)."""
+        table = _frame(self.rows)
+        if self._journal is None:
+            return table
+        self._journal.close()
+        self._journal = None
+        temporary = Path(f"{self.path}.tmp")
+        if str(self.path).endswith(".csv"):
+            table.to_csv(temporary, index=False)
+        else:
+            table.to_parquet(temporary, index=False)
+        os.replace(temporary, self.path)
+        journal_path(self.path).unlink(missing_ok=True)
+        return table

@@ -1,0 +1,363 @@
+"""Sweeps: many trials from one spec, run in parallel on Dask, one results row per trial.
+
+A spec (YAML, or the same as a dict) names a base scenario and what varies; every trial is a
+``Scenario`` (data: Drake diagrams do not pickle), built and simulated in a worker::
+
+    base: {depth_mm: 5.0, hold_s: 1.0}                        # any Scenario fields
+    grid: {object: [lemon, mango], forgetting: [0.5, 0.95]}   # Cartesian product (or a list of grids)
+    sample: {trials: 100, seed: 1, uniform: {stiffness_n_per_mm: [0.01, 0.2]}}
+
+Grid values are a list, or ``{linspace: [a, b, n]}``, ``{logspace: [a, b, n]}`` (a to b, geometric),
+``{range: [a, b]}`` (integers a to b - 1). Sample distributions: ``uniform`` and ``log_uniform``
+``[low, high]``, ``integers`` ``[low, high)``, ``choice`` ``[values]``; every grid point gets the same
+``trials`` draws (seeded by ``seed``), so grid points are compared on the same samples. The fields are
+``Scenario``'s, whatever they are: a field added to it can be swept with no change here.
+
+Expansion is pure (``expand``, ``load_spec``); ``run_sweep`` runs the trials on a Dask ``LocalCluster``
+of processes, on a running Dask scheduler (``scheduler="tcp://host:port"``), or in this process.
+"""
+
+import contextlib
+import hashlib
+import importlib
+import itertools
+import logging
+import math
+import os
+import socket
+import sys
+from dataclasses import asdict, fields, replace
+
+import numpy as np
+from pydrake.common.yaml import yaml_dump, yaml_load, yaml_load_typed
+
+from drake_leap.analysis.results import Results
+from drake_leap.runlog import as_run_log
+from drake_leap.scenario import Scenario
+from drake_leap.trials import simulate
+
+SPEC_KEYS = ("base", "grid", "sample")
+DISTRIBUTIONS = ("uniform", "log_uniform", "integers", "choice")
+# Below this many trials, run in this process: a local cluster's start-up (~0.6 s, and ~1 s for each
+# worker to import pydrake) costs more than it saves.
+IN_PROCESS_BELOW = 12
+RESULT_PREFIX = "result_"  # a summary key that is also a scenario field
+
+
+def field_names():
+    return [f.name for f in fields(Scenario)]
+
+
+def _fail(where, message):
+    raise ValueError(f"sweep spec: {where}: {message}")
+
+
+def _typed(name, value, where):
+    """``value`` as the Scenario field ``name`` holds it (Drake's typed YAML: the scenario files' rules)."""
+    if name not in field_names():
+        _fail(where, f"unknown scenario field '{name}'")
+    try:
+        return getattr(yaml_load_typed(schema=Scenario, data=yaml_dump({name: value}), defaults=Scenario()), name)
+    except (RuntimeError, ValueError, TypeError) as e:
+        _fail(where, str(e).splitlines()[0])
+
+
+def _mapping(value, where, empty_ok=False):
+    if not isinstance(value, dict):
+        _fail(where, f"expected a mapping, got {value!r}")
+    if not value and not empty_ok:
+        _fail(where, "is empty")
+    return value
+
+
+def _grid_values(name, value, where):
+    """One grid axis: its values, each typed as the field."""
+    if isinstance(value, dict):
+        if len(value) != 1 or next(iter(value)) not in ("linspace", "logspace", "range"):
+            _fail(where, "expected a list, or one of {linspace: [a, b, n]}, {logspace: [a, b, n]}, {range: [a, b]}")
+        (kind, args), = value.items()
+        count = 2 if kind == "range" else 3
+        if not (isinstance(args, list) and len(args) == count and all(_is_number(a) for a in args)):
+            _fail(where, f"{kind} needs {count} numbers, got {args!r}")
+        if kind == "range":
+            value = list(range(int(args[0]), int(args[1])))
+        elif kind == "logspace" and not (args[0] > 0 and args[1] > 0):
+            _fail(where, "logspace needs positive ends")
+        else:
+            space = np.linspace if kind == "linspace" else np.geomspace
+            value = [float(v) for v in space(args[0], args[1], int(args[2]))]
+    if not isinstance(value, list):
+        _fail(where, f"expected a list of values, got {value!r}")
+    if not value:
+        _fail(where, "no values")
+    return [_typed(name, v, f"{where}[{i}]") for i, v in enumerate(value)]
+
+
+def _is_number(x):
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _grid_points(grid):
+    """The grid (a mapping, or a list of mappings whose products are joined): a list of {field: value}."""
+    grids = grid if isinstance(grid, list) else [grid]
+    if not grids:
+        _fail("grid", "is empty")
+    points = []
+    for g, one in enumerate(grids):
+        where = "grid" if not isinstance(grid, list) else f"grid[{g}]"
+        axes = {name: _grid_values(name, values, f"{where}.{name}") for name, values in _mapping(one, where).items()}
+        points += [dict(zip(axes, combo)) for combo in itertools.product(*axes.values())]
+    return points
+
+
+def _draws(sample):
+    """The sample's draws: a list of ``trials`` {field: value}, reproducible from its ``seed``."""
+    sample = _mapping(sample, "sample")
+    for key in sample:
+        if key not in ("trials", "seed", *DISTRIBUTIONS):
+            _fail("sample", f"unknown key '{key}' (expected trials, seed, {', '.join(DISTRIBUTIONS)})")
+    trials, seed = sample.get("trials"), sample.get("seed", 0)
+    if not (isinstance(trials, int) and not isinstance(trials, bool) and trials > 0):
+        _fail("sample.trials", f"expected a positive integer, got {trials!r}")
+    if not (isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0):
+        _fail("sample.seed", f"expected a non-negative integer, got {seed!r}")
+    rng = np.random.default_rng(seed)
+    columns, seen = {}, set()
+    for kind in DISTRIBUTIONS:
+        for name, args in _mapping(sample.get(kind, {}), f"sample.{kind}", empty_ok=True).items():
+            where = f"sample.{kind}.{name}"
+            if name in seen:
+                _fail(where, "drawn twice")
+            seen.add(name)
+            columns[name] = _draw(kind, name, args, trials, rng, where)
+    if not columns:
+        _fail("sample", f"no distribution (give one of {', '.join(DISTRIBUTIONS)})")
+    return [{name: values[i] for name, values in columns.items()} for i in range(trials)]
+
+
+def _draw(kind, name, args, trials, rng, where):
+    if kind == "choice":
+        options = _grid_values(name, args, where)
+        return [options[i] for i in rng.integers(0, len(options), trials)]
+    if not (isinstance(args, list) and len(args) == 2 and all(_is_number(a) for a in args) and args[0] < args[1]):
+        _fail(where, f"expected [low, high] with low < high, got {args!r}")
+    low, high = args
+    if kind == "integers":
+        _typed(name, int(low), where)
+        return [int(v) for v in rng.integers(int(low), int(high), trials)]
+    _typed(name, float(low), where)
+    if kind == "uniform":
+        return [float(v) for v in rng.uniform(low, high, trials)]
+    if low <= 0:
+        _fail(where, "log_uniform needs a positive low end")
+    return [float(v) for v in np.exp(rng.uniform(math.log(low), math.log(high), trials))]
+
+
+def expand(spec, base: Scenario = None):
+    """The trials of a spec (a dict as in the module docstring), in order: grid points, then draws.
+
+    Args:
+        spec: {"base": {...}, "grid": {...} or [...], "sample": {...}}; each key optional.
+        base: the scenario the spec's ``base`` fields are applied to (default ``Scenario()``).
+
+    Returns:
+        list of Scenario.
+
+    Raises:
+        ValueError: one line naming the first problem (an unknown key or field, an empty grid, a value
+            of the wrong type), before anything runs.
+    """
+    if not isinstance(spec, dict):
+        raise ValueError(f"sweep spec: expected a mapping with {', '.join(SPEC_KEYS)}, got {spec!r}")
+    for key in spec:
+        if key not in SPEC_KEYS:
+            _fail(key, f"unknown key (expected {', '.join(SPEC_KEYS)})")
+    fixed = {name: _typed(name, v, f"base.{name}")
+             for name, v in _mapping(spec.get("base", {}), "base", empty_ok=True).items()}
+    points = _grid_points(spec["grid"]) if "grid" in spec else [{}]
+    draws = _draws(spec["sample"]) if "sample" in spec else [{}]
+    both = set().union(*points) & set().union(*draws)
+    if both:
+        _fail("sample", f"'{sorted(both)[0]}' is also in the grid")
+    base = replace(base or Scenario(), **fixed)
+    return [replace(base, **point, **draw) for point in points for draw in draws]
+
+
+def load_spec(path, base: Scenario = None):
+    """The trials of a spec file (YAML); a bad file or spec raises ValueError with one line."""
+    try:
+        spec = yaml_load(filename=str(path))
+    except OSError as e:
+        raise ValueError(f"sweep spec {path}: {e.strerror}") from None
+    except Exception as e:  # PyYAML's parse errors, through Drake
+        raise ValueError(f"sweep spec {path}: {str(e).splitlines()[0]}") from None
+    return expand(spec, base)
+
+
+def scenario_yaml(scenario: Scenario):
+    """The trial's scenario as YAML, every field (None too): ``drake-leap simulate --scenario`` reads it."""
+    return yaml_dump(asdict(scenario))
+
+
+def scenario_key(scenario: Scenario):
+    """A short hash of the scenario: a results file's rows are checked against their spec with it."""
+    return hashlib.sha1(scenario_yaml(scenario).encode()).hexdigest()[:16]
+
+
+def simulate_trial(scenario: Scenario, keep_log=False):
+    """The worker's trial: ``trials.simulate``; returns (summary, RunLog or None)."""
+    summary, logs, station = simulate(scenario)
+    log = as_run_log(logs, station.squeeze_axis, asdict(scenario)) if keep_log else None
+    station.release()  # else each trial's diagram stays in the worker's memory (about 3 MB)
+    return summary, log
+
+
+def execute(trial_fn, scenario, keep_log=False):
+    """Runs one trial where it is called (a worker): (summary, log, error line or None, worker name).
+    A trial that raises is an outcome, recorded with its one-line error."""
+    worker = f"{socket.gethostname()}:{os.getpid()}"
+    try:
+        summary, log = trial_fn(scenario, keep_log)
+        return summary, log, None, worker
+    except Exception as e:
+        lines = str(e).strip().splitlines()
+        return {}, None, f"{type(e).__name__}: {lines[0] if lines else ''}".rstrip(": "), worker
+
+
+def result_row(trial, scenario, outcome):
+    """One row: trial number and key, the scenario's fields, the summary's keys (a key that is also a
+    field, as ``max_deformation_mm``, the measured maximum, gets the prefix ``result_``), the error,
+    the worker and the scenario's YAML."""
+    summary, _, error, worker = outcome
+    names = set(field_names())
+    measured = {(f"{RESULT_PREFIX}{k}" if k in names else k): v for k, v in summary.items()}
+    return {"trial": trial, "key": scenario_key(scenario), **asdict(scenario), **measured, "error": error,
+            "worker": worker, "scenario": scenario_yaml(scenario)}
+
+
+def summary_view(row):
+    """A row with the summary's keys unprefixed (over the fields they shadow), as ``simulate`` gives them."""
+    names, out = set(field_names()), {}
+    for key, value in row.items():  # the fields come first in a row, so the summary's values win
+        bare = key[len(RESULT_PREFIX):]
+        out[bare if key.startswith(RESULT_PREFIX) and bare in names else key] = value
+    return out
+
+@contextlib.contextmanager
+def dask_client(workers=None, scheduler=None):
+    """A Dask client: of a running scheduler (``tcp://host:port``), or of a ``LocalCluster`` of
+    ``workers`` single-threaded processes on loopback (default one per core). Closed on exit."""
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout=10)
+        except (OSError, TimeoutError) as e:
+            raise ValueError(f"no Dask scheduler at {scheduler} ({str(e).splitlines()[0]})") from None
+        with client:
+            yield client
+        return
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise ValueError(f"workers must be a positive integer, got {workers!r}")
+    # One thread per process: a trial holds the GIL; processes, since diagrams are built per trial.
+    with LocalCluster(n_workers=workers or os.cpu_count(), threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None, silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+        yield client
+
+
+def _in_process(todo, trial_fn, keep_log):
+    for trial, scenario in todo:
+        yield trial, scenario, execute(trial_fn, scenario, keep_log)
+
+
+def _import(module):
+    importlib.import_module(module)
+
+
+def _on_dask(client, todo, trial_fn, keep_log):
+    """Yields each trial's outcome as it ends (a worker lost mid-trial: Dask runs it again elsewhere)."""
+    from dask.distributed import as_completed
+
+    client.run(_import, trial_fn.__module__)  # each worker imports pydrake before the clock starts
+    futures = {client.submit(execute, trial_fn, scenario, keep_log, pure=False): (trial, scenario)
+               for trial, scenario in todo}
+    try:
+        for future in as_completed(futures):
+            trial, scenario = futures[future]
+            try:
+                outcome = future.result()
+            except Exception as e:  # KilledWorker: the trial took down every worker it was tried on
+                outcome = ({}, None, f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}", None)
+            future.release()
+            yield trial, scenario, outcome
+    finally:
+        client.cancel(list(futures))
+
+
+def _todo(trials, results):
+    """The (trial number, scenario) not yet in ``results``; a kept row of another spec is refused."""
+    keys = [scenario_key(s) for s in trials]
+    for trial, key in results.done().items():
+        if trial >= len(trials) or keys[trial] != key:
+            raise ValueError(f"{results.path} holds trial {trial} of another sweep (its scenario differs from "
+                             "this spec's): give another file")
+    done = results.done()
+    return [(i, s) for i, s in enumerate(trials) if i not in done]
+
+
+def run_sweep(trials, output=None, *, workers=None, scheduler=None, client=None, resume=False, progress=False,
+              trial_fn=simulate_trial, keep_logs=False):
+    """Runs trials (Scenarios, e.g. from ``expand``), one results row each.
+
+    Args:
+        trials: list of Scenario; the trial number of each is its position.
+        output: results file (``.parquet`` or ``.csv``), written as rows arrive; None: in memory only.
+        workers: Dask ``LocalCluster`` worker processes (default one per core); 0 runs in this process.
+            With neither ``workers`` nor ``scheduler`` nor ``client``, fewer than ``IN_PROCESS_BELOW``
+            trials run in this process.
+        scheduler: address of a running Dask scheduler (``tcp://host:port``) to run on instead.
+        client: a Dask client to run on (kept open: several sweeps can share one cluster).
+        resume: keep the rows already in ``output``; run only the trials missing from it.
+        progress: show a progress bar on stderr (trials done, failed, rate, ETA).
+        trial_fn: the trial run in the worker, ``fn(scenario, keep_log) -> (summary, log)``; importable.
+        keep_logs: also return each trial's RunLog.
+
+    Returns:
+        the results table (pandas DataFrame, one row per trial, by trial number); with ``keep_logs``,
+        (table, {trial number: RunLog}). Interrupted (Ctrl-C), the rows finished are written first.
+    """
+    results = Results(output, resume)
+    try:
+        todo = _todo(trials, results)
+    except ValueError:
+        results.close()
+        raise
+    logs, failed, bar = {}, sum(row.get("error") is not None for row in results.rows), None
+    if client is None and scheduler is None and (workers == 0 or (workers is None and len(todo) < IN_PROCESS_BELOW)):
+        engine = contextlib.nullcontext(None)
+    else:
+        engine = contextlib.nullcontext(client) if client is not None else dask_client(workers, scheduler)
+    try:
+        with engine as dask:
+            bar = _progress_bar(len(trials), len(trials) - len(todo), failed, progress)
+            outcomes = _in_process(todo, trial_fn, keep_logs) if dask is None else _on_dask(dask, todo, trial_fn, keep_logs)
+            for trial, scenario, outcome in outcomes:
+                results.add(result_row(trial, scenario, outcome))
+                logs[trial] = outcome[1]
+                failed += outcome[2] is not None
+                bar.set_postfix_str(f"{failed} failed", refresh=False)
+                bar.update()
+    finally:
+        if bar is not None:
+            bar.close()
+        table = results.close()
+    return (table, logs) if keep_logs else table
+
+
+def _progress_bar(total, done, failed, enabled):
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, initial=done, unit="trial", file=sys.stderr, disable=not enabled, dynamic_ncols=True,
+               smoothing=0.1)
+    bar.set_postfix_str(f"{failed} failed", refresh=False)
+    return bar
