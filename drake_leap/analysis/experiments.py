@@ -1,37 +1,68 @@
-"""Batches of simulated trials: the paper's Table II, and sweeps of one scenario parameter."""
+"""Batches of simulated trials: the paper's Table II and one-setting-at-a-time parameter studies.
 
-from dataclasses import asdict, replace
+Every one runs through the sweep engine (``analysis.sweep``): a list of Scenarios, one results row
+each. Table II's six trials run in this process (a local cluster's start-up would cost more than it
+saves); the studies use a local Dask cluster once they have enough trials (``sweep.IN_PROCESS_BELOW``).
+"""
 
-from drake_leap.runlog import as_run_log
+from dataclasses import replace
+
+from drake_leap.analysis.results import records
+from drake_leap.analysis.sweep import expand, run_sweep, summary_view
 from drake_leap.scenario import Scenario
-from drake_leap.trials import simulate
 from drake_leap.systems.spring_object import OBJECTS
+from drake_leap.trials import simulate
+
+BOOKKEEPING = ("trial", "key", "error", "worker", "scenario")
 
 
-def run_table(base: Scenario = None, with_logs=False):
-    """All six Table I objects with ``base``'s settings: a list of ``simulate`` summaries, each with
-    ``paper_estimate_n_per_mm`` (Table II, simulation column); with ``with_logs`` also {name: RunLog}."""
-    base = base or Scenario()
-    rows, logs = [], {}
-    for name, obj in OBJECTS.items():
-        scenario = replace(base, object=name, stiffness_n_per_mm=None, diameter_mm=None)
-        result, raw, station = simulate(scenario)
-        result["paper_estimate_n_per_mm"] = obj.paper_estimate_n_per_mm
-        rows.append(result)
-        logs[name] = as_run_log(raw, station.squeeze_axis, asdict(scenario))
-    return (rows, logs) if with_logs else rows
+def _rows(table):
+    """The table's rows as dicts of the scenario's fields and the summary's keys (as ``simulate`` gives
+    them); a failed trial raises its error (these tables need every trial)."""
+    rows = records(table)
+    for row in rows:
+        if row["error"] is not None:
+            raise ValueError(f"{row['object']}: {row['error']}")
+    return [{k: v for k, v in summary_view(row).items() if k not in BOOKKEEPING} for row in rows]
 
 
-def sweep(parameter, values, objects=("mango", "potato"), base: Scenario = None):
+def _named_objects(base: Scenario):
+    return replace(base or Scenario(), stiffness_n_per_mm=None, diameter_mm=None)
+
+
+def run_table(base: Scenario = None, with_logs=False, workers=0):
+    """All six Table I objects with ``base``'s settings: a list of summaries (the scenario's fields and
+    ``simulate``'s keys), each with ``paper_estimate_n_per_mm`` (Table II, simulation column); with
+    ``with_logs`` also {name: RunLog}. ``workers`` as in ``sweep.run_sweep`` (default in this process)."""
+    trials = expand({"grid": {"object": list(OBJECTS)}}, _named_objects(base))
+    table, logs = run_sweep(trials, workers=workers, keep_logs=True)
+    rows = _rows(table)
+    for row in rows:
+        row["paper_estimate_n_per_mm"] = OBJECTS[row["object"]].paper_estimate_n_per_mm
+    if not with_logs:
+        return rows
+    return rows, {row["object"]: logs[trial] for trial, row in zip(table["trial"], rows)}
+
+
+def studies(values, objects=("mango", "potato"), base: Scenario = None, workers=None, client=None):
+    """One-setting-at-a-time studies, all in one sweep: for each {Scenario field: values}, one summary
+    per (object, value) with the other settings ``base``'s.
+
+    Returns:
+        {field: list of summaries}, in the order given.
+    """
+    grids = [{"object": list(objects), name: list(vs)} for name, vs in values.items()]
+    trials = expand({"grid": grids}, _named_objects(base))
+    rows = _rows(run_sweep(trials, workers=workers, client=client))
+    out, start = {}, 0
+    for name, vs in values.items():
+        out[name], start = rows[start:start + len(objects) * len(vs)], start + len(objects) * len(vs)
+    return out
+
+
+def sweep(parameter, values, objects=("mango", "potato"), base: Scenario = None, workers=None):
     """One summary per (object, value) with ``parameter`` (a Scenario field) set to each value."""
-    base = base or Scenario()
-    rows = []
-    for name in objects:
-        for value in values:
-            result, _, _ = simulate(replace(base, object=name, stiffness_n_per_mm=None, **{parameter: value}))
-            result[parameter] = value
-            rows.append(result)
-    return rows
+    return studies({parameter: values}, objects, base, workers)[parameter]
 
 
 def record_log(scenario: Scenario, path):
