@@ -105,3 +105,60 @@ def hardware_loop(seconds=2.0, rate_hz=200.0, scenario=None):
     bus_time = statistics.median(bus)
     return {"loop_rate_hz": float(1.0 / tick), "tick_us": float(1e6 * tick), "bus_us": float(1e6 * bus_time),
             "compute_us": float(1e6 * (tick - bus_time)), "ticks": int(len(starts) - 1)}
+
+
+def idle_trial(scenario, keep_log=False):
+    """A trial that does nothing: through a sweep, it measures the engine's own cost per trial."""
+    return {}, None
+
+
+def _worker_rss_mb():
+    import psutil
+
+    return psutil.Process().memory_info().rss / 2**20
+
+
+def sweep_figures(trials=40, idle_trials=200, memory_trials=100, tmpdir=None):
+    """The sweep engine's figures on this machine (``drake-leap bench --sweep``).
+
+    Returns:
+        dict: wall time of the same ``trials`` paper-setting trials on a warm local cluster of 1 and of
+        2 workers and the speed-up; a local cluster's start-up (workers importing pydrake included);
+        the engine's cost per idle trial (1 worker, results written to Parquet); Table II in this
+        process and on 2 workers (start-up included); a worker's RSS over ``memory_trials`` trials.
+    """
+    import tempfile
+    from pathlib import Path
+
+    from drake_leap.analysis.experiments import run_table
+    from drake_leap.analysis.sweep import dask_client, expand, run_sweep
+
+    grid = {"object": ["lemon", "mango", "orange", "potato", "tomato"],
+            "forgetting": [0.3, 0.5, 0.7, 0.8, 0.9, 0.95, 0.99, 1.0]}
+    scenarios = (expand({"grid": grid}) * (trials // 40 + 1))[:trials]
+    out = {"trials": trials}
+    for workers in (1, 2):
+        start = time.perf_counter()
+        with dask_client(workers) as client:
+            run_sweep(scenarios[:workers], client=client)  # the workers import and build once
+            out[f"startup_{workers}_workers_s"] = time.perf_counter() - start
+            start = time.perf_counter()
+            run_sweep(scenarios, client=client)
+            out[f"wall_{workers}_workers_s"] = time.perf_counter() - start
+            if workers == 1:
+                with tempfile.TemporaryDirectory(dir=tmpdir) as d:
+                    start = time.perf_counter()
+                    run_sweep([Scenario()] * idle_trials, Path(d) / "idle.parquet", client=client, trial_fn=idle_trial)
+                    out["engine_ms_per_trial"] = 1e3 * (time.perf_counter() - start) / idle_trials
+                rss = []
+                for _ in range(10):
+                    run_sweep(scenarios[: memory_trials // 10], client=client)
+                    rss += list(client.run(_worker_rss_mb).values())
+                out["worker_rss_mb"] = {"after_first_tenth": rss[0], "after_all": rss[-1], "max": max(rss),
+                                        "trials": memory_trials}
+    out["speedup_2_workers"] = out["wall_1_workers_s"] / out["wall_2_workers_s"]
+    for workers in (0, 2):
+        start = time.perf_counter()
+        run_table(workers=workers)
+        out[f"table_{'in_process' if workers == 0 else '2_workers'}_s"] = time.perf_counter() - start
+    return out

@@ -3,7 +3,9 @@
     drake-leap simulate --object mango [--depth 5 --duration 4 --forgetting 0.5 --rate 50] [--json] [--log run.csv]
     drake-leap simulate --stiffness 0.05
     drake-leap table [--json]
-    drake-leap bench [--json]
+    drake-leap sweep SPEC.yaml -o results.parquet [--workers N | --scheduler tcp://HOST:PORT] [--resume]
+    drake-leap report results.parquet -o report/
+    drake-leap bench [--json] [--sweep]
 
 Shorten a run for tests with the scenario's own options (``--duration 0.5 --hold 0``), not a test mode.
 """
@@ -189,6 +191,8 @@ def cmd_plot(args):
 def cmd_bench(args):
     from drake_leap.bench import control_tick_cost, hardware_loop, trial_real_time_factor
 
+    if args.sweep:
+        return _bench_sweep(args)
     repeats = args.repeats
     rtf = trial_real_time_factor(repeats)
     walls = []
@@ -216,6 +220,59 @@ def cmd_bench(args):
     print("hardware path against the lock-step emulator (SDK sync read + sync write over a pty), unpaced: "
           "{loop_rate_hz:.0f} ticks/s; per tick {tick_us:.0f} us = bus {bus_us:.0f} us + project {compute_us:.0f} us "
           "(medians of {ticks})".format(**loop))
+
+
+def cmd_sweep(args):
+    from drake_leap.analysis.results import read_results
+    from drake_leap.analysis.sweep import load_spec, run_sweep
+
+    trials = load_spec(args.spec)
+    try:
+        table = run_sweep(trials, args.output, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+                          progress=not args.quiet)
+    except KeyboardInterrupt:
+        kept = len(read_results(args.output))
+        raise KeyboardInterrupt(f"{kept} of {len(trials)} trials kept in {args.output}; --resume runs the rest") from None
+    failed = int(table["error"].notna().sum())
+    print(f"{len(table)} of {len(trials)} trials in {args.output}, {failed} failed"
+          + (f" (first: trial {table.loc[table['error'].notna(), 'trial'].iloc[0]})" if failed else ""))
+
+
+def cmd_report(args):
+    from drake_leap.analysis.report import summary_text, write_report
+    from drake_leap.analysis.results import read_results
+
+    table = read_results(args.results)
+    if args.trial is not None:
+        rows = table[table["trial"] == args.trial]
+        if rows.empty:
+            raise ValueError(f"no trial {args.trial} in {args.results}")
+        print(rows["scenario"].iloc[0], end="")
+        return
+    if args.output is None:
+        raise ValueError("give -o DIRECTORY for the report (or --trial N for one trial's scenario)")
+    summary, paths = write_report(table, args.output, by=args.by.split(",") if args.by else None)
+    print(summary_text(summary))
+    print(f"wrote {', '.join(str(p) for p in paths)}")
+
+
+def _bench_sweep(args):
+    from drake_leap.bench import sweep_figures
+
+    r = sweep_figures()
+    if args.json:
+        print(json.dumps(r))
+        return
+    print(f"{r['trials']} paper-setting trials on a warm local cluster: 1 worker {r['wall_1_workers_s']:.2f} s, "
+          f"2 workers {r['wall_2_workers_s']:.2f} s: {r['speedup_2_workers']:.2f}x")
+    print(f"local cluster start-up (workers importing pydrake): 1 worker {r['startup_1_workers_s']:.2f} s, "
+          f"2 workers {r['startup_2_workers_s']:.2f} s")
+    print(f"engine cost per idle trial (1 worker, rows written to Parquet): {r['engine_ms_per_trial']:.1f} ms")
+    print(f"Table II: in this process {r['table_in_process_s']:.2f} s, on 2 workers {r['table_2_workers_s']:.2f} s "
+          "(start-up included)")
+    m = r["worker_rss_mb"]
+    print(f"worker RSS over {m['trials']} trials: {m['after_first_tenth']:.0f} MB after the first tenth, "
+          f"{m['after_all']:.0f} MB at the end (max {m['max']:.0f} MB)")
 
 
 def _make_parser():
@@ -255,9 +312,25 @@ def _make_parser():
     p.add_argument("log", help="a CSV run log")
     p.add_argument("-o", "--output", required=True, help="image file to write (.png, .pdf, .svg)")
     p.set_defaults(func=cmd_plot)
+    p = sub.add_parser("sweep", help="many trials from a spec (grid, random sample), in parallel on Dask")
+    p.add_argument("spec", help="sweep spec YAML: base, grid, sample (see README)")
+    p.add_argument("-o", "--output", required=True, help="results table, written as trials end (.parquet or .csv)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, help="local worker processes (default one per core; 0: in this process)")
+    where.add_argument("--scheduler", help="a running Dask scheduler to use instead (tcp://HOST:PORT)")
+    p.add_argument("--resume", action="store_true", help="keep the trials already in the results; run the rest")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_sweep)
+    p = sub.add_parser("report", help="summary tables and plots of a sweep's results")
+    p.add_argument("results", help="results table of drake-leap sweep")
+    p.add_argument("-o", "--output", help="directory to write the report to")
+    p.add_argument("--by", help="columns to group by, comma-separated (default: the swept fields with few values)")
+    p.add_argument("--trial", type=int, help="print this trial's scenario YAML (for simulate --scenario) instead")
+    p.set_defaults(func=cmd_report)
     p = sub.add_parser("bench", help="real-time factor, table wall time, cost per control tick")
     p.add_argument("--json", action="store_true")
     p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--sweep", action="store_true", help="the sweep engine instead: speed-up on 2 workers, cost per trial, memory")
     p.set_defaults(func=cmd_bench)
     return parser
 
@@ -274,8 +347,8 @@ def main(argv=None):
     except (ValueError, RuntimeError, OSError) as e:
         # RuntimeError: Drake's own failures (a solver that did not converge, a bad YAML key).
         return _fail(1, f"error: {str(e).splitlines()[0] if str(e) else type(e).__name__}")
-    except KeyboardInterrupt:
-        return _fail(130, "interrupted")
+    except KeyboardInterrupt as e:
+        return _fail(130, f"interrupted{': ' + str(e) if str(e) else ''}")
     return 0
 
 
