@@ -233,9 +233,9 @@ def cmd_sweep(args):
     except KeyboardInterrupt:
         kept = len(read_results(args.output))
         raise KeyboardInterrupt(f"{kept} of {len(trials)} trials kept in {args.output}; --resume runs the rest") from None
-    failed = int(table["error"].notna().sum())
-    print(f"{len(table)} of {len(trials)} trials in {args.output}, {failed} failed"
-          + (f" (first: trial {table.loc[table['error'].notna(), 'trial'].iloc[0]})" if failed else ""))
+    failed = table[table["error"].notna()]
+    print(f"{len(table)} of {len(trials)} trials in {args.output}, {len(failed)} failed"
+          + (f" (trial {failed['trial'].iloc[0]}: {failed['error'].iloc[0]})" if len(failed) else ""))
 
 
 def cmd_report(args):

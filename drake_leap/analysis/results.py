@@ -64,9 +64,15 @@ def _read_journal(path):
     return rows
 
 
+LAST_COLUMNS = ("error", "worker", "scenario")  # after the summary's keys, which a failed row lacks
+
+
 def _frame(rows):
     table = pd.DataFrame(rows)
-    return table.sort_values("trial", kind="stable").reset_index(drop=True) if "trial" in table else table
+    if "trial" not in table:
+        return table
+    table = table[[c for c in table if c not in LAST_COLUMNS] + [c for c in LAST_COLUMNS if c in table]]
+    return table.sort_values("trial", kind="stable").reset_index(drop=True)
 
 
 def read_results(path) -> pd.DataFrame:

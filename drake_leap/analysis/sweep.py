@@ -24,8 +24,10 @@ import itertools
 import logging
 import math
 import os
+import signal
 import socket
 import sys
+import threading
 from dataclasses import asdict, fields, replace
 
 import numpy as np
@@ -72,6 +74,8 @@ def _mapping(value, where, empty_ok=False):
 
 def _grid_values(name, value, where):
     """One grid axis: its values, each typed as the field."""
+    if name not in field_names():
+        _fail(where, f"unknown scenario field '{name}'")
     if isinstance(value, dict):
         if len(value) != 1 or next(iter(value)) not in ("linspace", "logspace", "range"):
             _fail(where, "expected a list, or one of {linspace: [a, b, n]}, {logspace: [a, b, n]}, {range: [a, b]}")
@@ -190,7 +194,9 @@ def load_spec(path, base: Scenario = None):
     except OSError as e:
         raise ValueError(f"sweep spec {path}: {e.strerror}") from None
     except Exception as e:  # PyYAML's parse errors, through Drake
-        raise ValueError(f"sweep spec {path}: {str(e).splitlines()[0]}") from None
+        mark = getattr(e, "problem_mark", None)
+        where = f", line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise ValueError(f"sweep spec {path}{where}: {getattr(e, 'problem', None) or str(e).splitlines()[0]}") from None
     return expand(spec, base)
 
 
@@ -259,9 +265,17 @@ def dask_client(workers=None, scheduler=None):
         return
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
-    # One thread per process: a trial holds the GIL; processes, since diagrams are built per trial.
-    with LocalCluster(n_workers=workers or os.cpu_count(), threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None, silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+    # One thread per process: a trial holds the GIL. The workers start with Ctrl-C ignored (inherited):
+    # it is the client's to handle, by keeping what finished and closing the cluster.
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        cluster = LocalCluster(n_workers=workers or os.cpu_count(), threads_per_worker=1, processes=True,
+                               host="127.0.0.1", dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, previous)
+    with cluster, Client(cluster) as client:
         yield client
 
 
@@ -318,7 +332,7 @@ def run_sweep(trials, output=None, *, workers=None, scheduler=None, client=None,
         scheduler: address of a running Dask scheduler (``tcp://host:port``) to run on instead.
         client: a Dask client to run on (kept open: several sweeps can share one cluster).
         resume: keep the rows already in ``output``; run only the trials missing from it.
-        progress: show a progress bar on stderr (trials done, failed, rate, ETA).
+        progress: show a progress bar on stderr if it is a terminal (trials done, failed, rate, ETA).
         trial_fn: the trial run in the worker, ``fn(scenario, keep_log) -> (summary, log)``; importable.
         keep_logs: also return each trial's RunLog.
 
@@ -333,7 +347,7 @@ def run_sweep(trials, output=None, *, workers=None, scheduler=None, client=None,
         results.close()
         raise
     logs, failed, bar = {}, sum(row.get("error") is not None for row in results.rows), None
-    if client is None and scheduler is None and (workers == 0 or (workers is None and len(todo) < IN_PROCESS_BELOW)):
+    if not todo or (client is None and scheduler is None and (workers == 0 or (workers is None and len(todo) < IN_PROCESS_BELOW))):
         engine = contextlib.nullcontext(None)
     else:
         engine = contextlib.nullcontext(client) if client is not None else dask_client(workers, scheduler)
@@ -357,7 +371,7 @@ def run_sweep(trials, output=None, *, workers=None, scheduler=None, client=None,
 def _progress_bar(total, done, failed, enabled):
     from tqdm import tqdm
 
-    bar = tqdm(total=total, initial=done, unit="trial", file=sys.stderr, disable=not enabled, dynamic_ncols=True,
+    bar = tqdm(total=total, initial=done, unit="trial", file=sys.stderr, disable=None if enabled else True, dynamic_ncols=True,
                smoothing=0.1)
     bar.set_postfix_str(f"{failed} failed", refresh=False)
     return bar
