@@ -118,15 +118,17 @@ def _worker_rss_mb():
     return psutil.Process().memory_info().rss / 2**20
 
 
-def sweep_figures(trials=40, idle_trials=200, memory_trials=100, tmpdir=None):
+def sweep_figures(trials=40, repeats=3, idle_trials=200, memory_trials=100):
     """The sweep engine's figures on this machine (``drake-leap bench --sweep``).
 
     Returns:
-        dict: wall time of the same ``trials`` paper-setting trials on a warm local cluster of 1 and of
-        2 workers and the speed-up; a local cluster's start-up (workers importing pydrake included);
-        the engine's cost per idle trial (1 worker, results written to Parquet); Table II in this
-        process and on 2 workers (start-up included); a worker's RSS over ``memory_trials`` trials.
+        dict: medians over ``repeats`` of the wall time of the same ``trials`` paper-setting trials on a
+        warm local cluster of 1 and of 2 workers (run in turn, so that a load from elsewhere touches
+        both), and their ratio; each cluster's start-up (workers importing pydrake included); the
+        engine's cost per idle trial (1 worker, rows written to Parquet); Table II in this process and
+        on 2 workers (start-up included); a fresh worker's RSS over ``memory_trials`` trials.
     """
+    import contextlib
     import tempfile
     from pathlib import Path
 
@@ -136,27 +138,33 @@ def sweep_figures(trials=40, idle_trials=200, memory_trials=100, tmpdir=None):
     grid = {"object": ["lemon", "mango", "orange", "potato", "tomato"],
             "forgetting": [0.3, 0.5, 0.7, 0.8, 0.9, 0.95, 0.99, 1.0]}
     scenarios = (expand({"grid": grid}) * (trials // 40 + 1))[:trials]
-    out = {"trials": trials}
-    for workers in (1, 2):
-        start = time.perf_counter()
-        with dask_client(workers) as client:
-            run_sweep(scenarios[:workers], client=client)  # the workers import and build once
-            out[f"startup_{workers}_workers_s"] = time.perf_counter() - start
+    out, clients, walls = {"trials": trials, "repeats": repeats}, {}, {1: [], 2: []}
+    with contextlib.ExitStack() as stack:
+        for n in (1, 2):
             start = time.perf_counter()
-            run_sweep(scenarios, client=client)
-            out[f"wall_{workers}_workers_s"] = time.perf_counter() - start
-            if workers == 1:
-                with tempfile.TemporaryDirectory(dir=tmpdir) as d:
-                    start = time.perf_counter()
-                    run_sweep([Scenario()] * idle_trials, Path(d) / "idle.parquet", client=client, trial_fn=idle_trial)
-                    out["engine_ms_per_trial"] = 1e3 * (time.perf_counter() - start) / idle_trials
-                rss = []
-                for _ in range(10):
-                    run_sweep(scenarios[: memory_trials // 10], client=client)
-                    rss += list(client.run(_worker_rss_mb).values())
-                out["worker_rss_mb"] = {"after_first_tenth": rss[0], "after_all": rss[-1], "max": max(rss),
-                                        "trials": memory_trials}
+            clients[n] = stack.enter_context(dask_client(n))
+            run_sweep(scenarios[:n], client=clients[n])  # each worker imports and builds once
+            out[f"startup_{n}_workers_s"] = time.perf_counter() - start
+        for _ in range(repeats):
+            for n in (1, 2):
+                start = time.perf_counter()
+                run_sweep(scenarios, client=clients[n])
+                walls[n].append(time.perf_counter() - start)
+        with tempfile.TemporaryDirectory() as d:
+            start = time.perf_counter()
+            run_sweep([Scenario()] * idle_trials, Path(d) / "idle.parquet", client=clients[1], trial_fn=idle_trial)
+            out["engine_ms_per_trial"] = 1e3 * (time.perf_counter() - start) / idle_trials
+    for n in (1, 2):
+        out[f"wall_{n}_workers_s"] = statistics.median(walls[n])
     out["speedup_2_workers"] = out["wall_1_workers_s"] / out["wall_2_workers_s"]
+    with dask_client(1) as client:
+        run_sweep(scenarios[:1], client=client)
+        rss = [next(iter(client.run(_worker_rss_mb).values()))]
+        for start in range(0, memory_trials, 10):
+            run_sweep(scenarios[start % trials:][:10], client=client)
+            rss.append(next(iter(client.run(_worker_rss_mb).values())))
+    out["worker_rss_mb"] = {"after_first": rss[0], "after_10": rss[1], "after_all": rss[-1], "trials": memory_trials,
+                            "per_trial_after_10": (rss[-1] - rss[1]) / (memory_trials - 10)}
     for workers in (0, 2):
         start = time.perf_counter()
         run_table(workers=workers)

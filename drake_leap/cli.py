@@ -12,6 +12,7 @@ Shorten a run for tests with the scenario's own options (``--duration 0.5 --hold
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -193,7 +194,7 @@ def cmd_bench(args):
 
     if args.sweep:
         return _bench_sweep(args)
-    repeats = args.repeats
+    repeats = args.repeats or 5
     rtf = trial_real_time_factor(repeats)
     walls = []
     for _ in range(repeats):
@@ -231,7 +232,7 @@ def cmd_sweep(args):
         table = run_sweep(trials, args.output, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
                           progress=not args.quiet)
     except KeyboardInterrupt:
-        kept = len(read_results(args.output))
+        kept = len(read_results(args.output)) if os.path.exists(args.output) else 0
         raise KeyboardInterrupt(f"{kept} of {len(trials)} trials kept in {args.output}; --resume runs the rest") from None
     failed = table[table["error"].notna()]
     print(f"{len(table)} of {len(trials)} trials in {args.output}, {len(failed)} failed"
@@ -259,20 +260,20 @@ def cmd_report(args):
 def _bench_sweep(args):
     from drake_leap.bench import sweep_figures
 
-    r = sweep_figures()
+    r = sweep_figures(repeats=args.repeats or 3)
     if args.json:
         print(json.dumps(r))
         return
     print(f"{r['trials']} paper-setting trials on a warm local cluster: 1 worker {r['wall_1_workers_s']:.2f} s, "
-          f"2 workers {r['wall_2_workers_s']:.2f} s: {r['speedup_2_workers']:.2f}x")
+          f"2 workers {r['wall_2_workers_s']:.2f} s: {r['speedup_2_workers']:.2f}x (medians of {r['repeats']})")
     print(f"local cluster start-up (workers importing pydrake): 1 worker {r['startup_1_workers_s']:.2f} s, "
           f"2 workers {r['startup_2_workers_s']:.2f} s")
     print(f"engine cost per idle trial (1 worker, rows written to Parquet): {r['engine_ms_per_trial']:.1f} ms")
     print(f"Table II: in this process {r['table_in_process_s']:.2f} s, on 2 workers {r['table_2_workers_s']:.2f} s "
           "(start-up included)")
     m = r["worker_rss_mb"]
-    print(f"worker RSS over {m['trials']} trials: {m['after_first_tenth']:.0f} MB after the first tenth, "
-          f"{m['after_all']:.0f} MB at the end (max {m['max']:.0f} MB)")
+    print(f"a worker's RSS: {m['after_first']:.0f} MB after its first trial, {m['after_10']:.0f} MB after 10, "
+          f"{m['after_all']:.0f} MB after {m['trials']} ({1024 * m['per_trial_after_10']:.0f} kB a trial after the 10th)")
 
 
 def _make_parser():
@@ -329,7 +330,7 @@ def _make_parser():
     p.set_defaults(func=cmd_report)
     p = sub.add_parser("bench", help="real-time factor, table wall time, cost per control tick")
     p.add_argument("--json", action="store_true")
-    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--repeats", type=int, help="medians of this many runs (default 5; 3 with --sweep)")
     p.add_argument("--sweep", action="store_true", help="the sweep engine instead: speed-up on 2 workers, cost per trial, memory")
     p.set_defaults(func=cmd_bench)
     return parser

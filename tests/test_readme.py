@@ -21,8 +21,18 @@ def test_readme_python_example_runs(capsys, tmp_path, monkeypatch):
 def test_readme_hardware_config_loads(tmp_path):
     from drake_leap.hardware import load_hardware_config
 
-    (block,) = re.findall(r"```yaml\n(.*?)```", README.read_text(), re.S)
+    (block,) = [b for b in re.findall(r"```yaml\n(.*?)```", README.read_text(), re.S) if "port:" in b]
     (tmp_path / "hand.yaml").write_text(block)
     config = load_hardware_config(tmp_path / "hand.yaml")
     config.validate()
     assert config.pressing_ids == [1, 2, 3] and config.current_limit_ma == 350
+
+
+def test_readme_sweep_spec_expands(tmp_path):
+    from drake_leap.analysis.sweep import load_spec
+
+    (block,) = [b for b in re.findall(r"```yaml\n(.*?)```", README.read_text(), re.S) if "grid:" in b]
+    (tmp_path / "spec.yaml").write_text(block)
+    trials = load_spec(tmp_path / "spec.yaml")
+    assert len(trials) == 3 * 2 * 20 and {t.object for t in trials} == {"lemon", "mango", "potato"}
+    assert all(3.0 <= t.depth_mm <= 6.0 and t.duration_s == 4.0 for t in trials)

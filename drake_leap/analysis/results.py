@@ -120,6 +120,9 @@ class Results:
             return table
         self._journal.close()
         self._journal = None
+        if not self.rows:  # nothing ran (a scheduler not found, Ctrl-C at once): leave no file behind
+            journal_path(self.path).unlink(missing_ok=True)
+            return table
         temporary = Path(f"{self.path}.tmp")
         if str(self.path).endswith(".csv"):
             table.to_csv(temporary, index=False)

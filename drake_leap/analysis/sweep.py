@@ -207,7 +207,11 @@ def scenario_yaml(scenario: Scenario):
 
 def scenario_key(scenario: Scenario):
     """A short hash of the scenario: a results file's rows are checked against their spec with it."""
-    return hashlib.sha1(scenario_yaml(scenario).encode()).hexdigest()[:16]
+    return _hash(scenario_yaml(scenario))
+
+
+def _hash(text):
+    return hashlib.sha1(text.encode()).hexdigest()[:16]
 
 
 def simulate_trial(scenario: Scenario, keep_log=False):
@@ -218,6 +222,12 @@ def simulate_trial(scenario: Scenario, keep_log=False):
     return summary, log
 
 
+def one_line(error: Exception):
+    """An exception as one line: its type and the first line of its message."""
+    lines = str(error).strip().splitlines()
+    return f"{type(error).__name__}: {lines[0]}" if lines else type(error).__name__
+
+
 def execute(trial_fn, scenario, keep_log=False):
     """Runs one trial where it is called (a worker): (summary, log, error line or None, worker name).
     A trial that raises is an outcome, recorded with its one-line error."""
@@ -226,19 +236,18 @@ def execute(trial_fn, scenario, keep_log=False):
         summary, log = trial_fn(scenario, keep_log)
         return summary, log, None, worker
     except Exception as e:
-        lines = str(e).strip().splitlines()
-        return {}, None, f"{type(e).__name__}: {lines[0] if lines else ''}".rstrip(": "), worker
+        return {}, None, one_line(e), worker
 
 
-def result_row(trial, scenario, outcome):
+def result_row(trial, scenario, outcome, text=None):
     """One row: trial number and key, the scenario's fields, the summary's keys (a key that is also a
     field, as ``max_deformation_mm``, the measured maximum, gets the prefix ``result_``), the error,
-    the worker and the scenario's YAML."""
+    the worker and the scenario's YAML (``text``, if already made)."""
     summary, _, error, worker = outcome
-    names = set(field_names())
+    names, text = set(field_names()), text or scenario_yaml(scenario)
     measured = {(f"{RESULT_PREFIX}{k}" if k in names else k): v for k, v in summary.items()}
-    return {"trial": trial, "key": scenario_key(scenario), **asdict(scenario), **measured, "error": error,
-            "worker": worker, "scenario": scenario_yaml(scenario)}
+    return {"trial": trial, "key": _hash(text), **asdict(scenario), **measured, "error": error,
+            "worker": worker, "scenario": text}
 
 
 def summary_view(row):
@@ -248,6 +257,7 @@ def summary_view(row):
         bare = key[len(RESULT_PREFIX):]
         out[bare if key.startswith(RESULT_PREFIX) and bare in names else key] = value
     return out
+
 
 @contextlib.contextmanager
 def dask_client(workers=None, scheduler=None):
@@ -280,8 +290,8 @@ def dask_client(workers=None, scheduler=None):
 
 
 def _in_process(todo, trial_fn, keep_log):
-    for trial, scenario in todo:
-        yield trial, scenario, execute(trial_fn, scenario, keep_log)
+    for trial, scenario, _ in todo:
+        yield trial, execute(trial_fn, scenario, keep_log)
 
 
 def _import(module):
@@ -293,30 +303,35 @@ def _on_dask(client, todo, trial_fn, keep_log):
     from dask.distributed import as_completed
 
     client.run(_import, trial_fn.__module__)  # each worker imports pydrake before the clock starts
-    futures = {client.submit(execute, trial_fn, scenario, keep_log, pure=False): (trial, scenario)
-               for trial, scenario in todo}
+    futures = {client.submit(execute, trial_fn, scenario, keep_log, pure=False): trial for trial, scenario, _ in todo}
     try:
         for future in as_completed(futures):
-            trial, scenario = futures[future]
             try:
                 outcome = future.result()
             except Exception as e:  # KilledWorker: the trial took down every worker it was tried on
-                outcome = ({}, None, f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}", None)
+                outcome = ({}, None, one_line(e), None)
             future.release()
-            yield trial, scenario, outcome
+            yield futures[future], outcome
     finally:
         client.cancel(list(futures))
 
 
 def _todo(trials, results):
-    """The (trial number, scenario) not yet in ``results``; a kept row of another spec is refused."""
-    keys = [scenario_key(s) for s in trials]
-    for trial, key in results.done().items():
-        if trial >= len(trials) or keys[trial] != key:
+    """The (trial number, scenario, its YAML) not yet in ``results``; a kept row of another spec is refused."""
+    texts, done = [scenario_yaml(s) for s in trials], results.done()
+    for trial, key in done.items():
+        if trial >= len(trials) or _hash(texts[trial]) != key:
             raise ValueError(f"{results.path} holds trial {trial} of another sweep (its scenario differs from "
                              "this spec's): give another file")
-    done = results.done()
-    return [(i, s) for i, s in enumerate(trials) if i not in done]
+    return [(i, s, text) for i, (s, text) in enumerate(zip(trials, texts)) if i not in done]
+
+
+def _engine(todo, workers, scheduler, client):
+    """Where to run: a context giving a Dask client, or None for this process."""
+    if client is not None:
+        return contextlib.nullcontext(client)
+    small = workers == 0 or (workers is None and scheduler is None and len(todo) < IN_PROCESS_BELOW)
+    return contextlib.nullcontext(None) if not todo or small else dask_client(workers, scheduler)
 
 
 def run_sweep(trials, output=None, *, workers=None, scheduler=None, client=None, resume=False, progress=False,
@@ -346,17 +361,14 @@ def run_sweep(trials, output=None, *, workers=None, scheduler=None, client=None,
     except ValueError:
         results.close()
         raise
+    todo_text = {trial: text for trial, _, text in todo}
     logs, failed, bar = {}, sum(row.get("error") is not None for row in results.rows), None
-    if not todo or (client is None and scheduler is None and (workers == 0 or (workers is None and len(todo) < IN_PROCESS_BELOW))):
-        engine = contextlib.nullcontext(None)
-    else:
-        engine = contextlib.nullcontext(client) if client is not None else dask_client(workers, scheduler)
     try:
-        with engine as dask:
+        with _engine(todo, workers, scheduler, client) as dask:
             bar = _progress_bar(len(trials), len(trials) - len(todo), failed, progress)
             outcomes = _in_process(todo, trial_fn, keep_logs) if dask is None else _on_dask(dask, todo, trial_fn, keep_logs)
-            for trial, scenario, outcome in outcomes:
-                results.add(result_row(trial, scenario, outcome))
+            for trial, outcome in outcomes:
+                results.add(result_row(trial, trials[trial], outcome, todo_text[trial]))
                 logs[trial] = outcome[1]
                 failed += outcome[2] is not None
                 bar.set_postfix_str(f"{failed} failed", refresh=False)
@@ -371,7 +383,7 @@ def run_sweep(trials, output=None, *, workers=None, scheduler=None, client=None,
 def _progress_bar(total, done, failed, enabled):
     from tqdm import tqdm
 
-    bar = tqdm(total=total, initial=done, unit="trial", file=sys.stderr, disable=None if enabled else True, dynamic_ncols=True,
-               smoothing=0.1)
+    bar = tqdm(total=total, initial=done, unit="trial", file=sys.stderr, disable=None if enabled else True,
+               dynamic_ncols=True, smoothing=0.1)  # disable=None: shown on a terminal only
     bar.set_postfix_str(f"{failed} failed", refresh=False)
     return bar

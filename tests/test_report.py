@@ -1,0 +1,73 @@
+"""The report of a results table: groups, figures, interval coverage, files written, the command."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from drake_leap.analysis.report import group_columns, summary_table, swept, write_report
+
+
+def results_table():
+    """A table as a sweep writes it: two objects × two λ, each over five sampled kp, one trial failed."""
+    rng = np.random.default_rng(0)
+    rows = []
+    for trial, (obj, lam, kp) in enumerate((o, lam, kp) for o in ("lemon", "mango") for lam in (0.5, 0.95)
+                                            for kp in rng.uniform(400, 900, 13)):
+        k = {"lemon": 0.079, "mango": 0.034}[obj]
+        error = (1 + 10 * (lam == 0.95)) * (trial % 13 + 1) * 0.01  # %: lemon and mango alike
+        rows.append({"trial": trial, "object": obj, "forgetting": lam, "kp": kp, "compensation": True,
+                     "true_stiffness_n_per_mm": k, "error_percent": -error if trial % 2 else error,
+                     "interval": [k * 0.9999, k * 1.0001], "error": None})
+    rows[3].update(error_percent=None, interval=None, error="ValueError: no")
+    return pd.DataFrame(rows)
+
+
+def test_groups_are_the_swept_fields_with_few_values():
+    table = results_table()
+    assert swept(table) == ["object", "forgetting", "kp"]
+    assert group_columns(table) == ["object", "forgetting"]
+    assert group_columns(table, ["object"]) == ["object"]
+    with pytest.raises(ValueError, match="no column 'method' in the results"):
+        group_columns(table, ["method"])
+
+
+def test_summary_figures_per_group():
+    summary = summary_table(results_table())
+    assert list(summary["object"]) == ["lemon", "lemon", "mango", "mango"]
+    first = summary.iloc[0]  # lemon, λ 0.5: |errors| 0.01 .. 0.13 %, trial 3 (0.04 %) failed
+    assert first["trials"] == 13 and first["failed"] == 1
+    errors = np.array([0.01 * (i + 1) for i in range(13) if i != 3])
+    assert first["median_abs_error_percent"] == pytest.approx(np.median(errors))
+    assert first["p95_abs_error_percent"] == pytest.approx(np.quantile(errors, 0.95))
+    assert first["worst_abs_error_percent"] == pytest.approx(0.13)
+    assert summary.iloc[1]["worst_abs_error_percent"] == pytest.approx(1.43)
+    assert (summary["interval_coverage"] == 1.0).all()
+    table = results_table()
+    table.loc[table["object"] == "mango", "interval"] = pd.Series([[0.0, 0.01]] * 26, index=table.index[26:])
+    by_object = summary_table(table, ["object"])
+    assert list(by_object["interval_coverage"]) == [1.0, 0.0]
+    assert summary_table(table.drop(columns=["interval"]), ["object"])["interval_coverage"].isna().all()
+
+
+def test_report_files_and_command(tmp_path):
+    table = results_table()
+    summary, paths = write_report(table, tmp_path / "report")
+    assert [p.name for p in paths] == ["summary.csv", "summary.txt", "errors.png", "error_vs_forgetting.png",
+                                       "error_vs_kp.png"]
+    assert all(p.stat().st_size > 0 for p in paths)
+    assert pd.read_csv(paths[0])["trials"].tolist() == [13, 13, 13, 13]
+    table.to_parquet(tmp_path / "r.parquet")
+    script = Path(sys.executable).parent / "drake-leap"
+    out = subprocess.run([str(script), "report", "r.parquet", "-o", "rep", "--by", "object"], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    assert lines[0].split()[:4] == ["object", "trials", "failed", "median_abs_error_percent"]
+    assert lines[1].split()[:3] == ["lemon", "26", "1"] and lines[-1].startswith("wrote rep/summary.csv")
+    out = subprocess.run([str(script), "report", "missing.parquet", "-o", "rep"], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 1 and out.stderr == "drake-leap: error: results missing.parquet: no such file\n"
