@@ -170,3 +170,65 @@ def sweep_figures(trials=40, repeats=3, idle_trials=200, memory_trials=100):
         run_table(workers=workers)
         out[f"table_{'in_process' if workers == 0 else '2_workers'}_s"] = time.perf_counter() - start
     return out
+
+
+def sweep_text(r):
+    """``sweep_figures`` as the lines ``drake-leap bench --sweep`` prints."""
+    m = r["worker_rss_mb"]
+    return "\n".join([
+        f"{r['trials']} paper-setting trials on a warm local cluster: 1 worker {r['wall_1_workers_s']:.2f} s, "
+        f"2 workers {r['wall_2_workers_s']:.2f} s: {r['speedup_2_workers']:.2f}x (medians of {r['repeats']})",
+        f"local cluster start-up (workers importing pydrake): 1 worker {r['startup_1_workers_s']:.2f} s, "
+        f"2 workers {r['startup_2_workers_s']:.2f} s",
+        f"engine cost per idle trial (1 worker, rows written to Parquet): {r['engine_ms_per_trial']:.1f} ms",
+        f"Table II: in this process {r['table_in_process_s']:.2f} s, on 2 workers {r['table_2_workers_s']:.2f} s "
+        "(start-up included)",
+        f"a worker's RSS: {m['after_first']:.0f} MB after its first trial, {m['after_10']:.0f} MB after 10, "
+        f"{m['after_all']:.0f} MB after {m['trials']} ({1024 * m['per_trial_after_10']:.0f} kB a trial after the 10th)",
+    ])
+
+def realtime_pairs(pairs=20, objects=("tomato", "lemon", "mango", "orange", "potato", "sponge_ball"), busy=True):
+    """``emulate`` (real time) + ``run`` pairs, as a user runs them, optionally while another process
+    keeps one core busy; each pair's outcome: its error, or the line it stopped with.
+
+    Returns:
+        dict: counts (within 2 %, beyond 2 %, stopped late, stopped at a safety limit, other) and per
+        pair the object, error % or stop line, late ticks and the largest lateness, ms.
+    """
+    import json
+    import subprocess
+    import sys
+
+    command = [sys.executable, "-m", "drake_leap"]
+    burner = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if busy else None
+    outcomes = []
+    try:
+        for k in range(pairs):
+            name = objects[k % len(objects)]
+            emulator = subprocess.Popen([*command, "emulate", "--object", name], stdout=subprocess.PIPE,
+                                        stderr=subprocess.DEVNULL, text=True)
+            try:
+                port = emulator.stdout.readline().strip()
+                out = subprocess.run([*command, "run", "--port", port, "--object", name, "--json"],
+                                     capture_output=True, text=True, timeout=120)
+            finally:
+                emulator.terminate()
+                emulator.wait(timeout=10)
+            summary = json.loads(out.stdout.splitlines()[0]) if out.stdout.strip() else {}
+            outcomes.append({"object": name, "error_percent": summary.get("error_percent"),
+                             "late_ticks": summary.get("late_ticks"), "max_lateness_ms": summary.get("max_lateness_ms"),
+                             "stopped": out.stderr.strip() or None})
+    finally:
+        if burner is not None:
+            burner.kill()
+            burner.wait()
+
+    def kind(o):
+        if o["stopped"] is None:
+            return "within_2_percent" if abs(o["error_percent"]) <= 2.0 else "beyond_2_percent"
+        return "late" if "late" in o["stopped"] else "safety_limit" if "limit" in o["stopped"] else "other"
+
+    counts = {key: 0 for key in ("within_2_percent", "beyond_2_percent", "late", "safety_limit", "other")}
+    for o in outcomes:
+        counts[kind(o)] += 1
+    return {"pairs": pairs, "busy_core": busy, "counts": counts, "outcomes": outcomes}

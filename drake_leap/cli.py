@@ -127,22 +127,27 @@ def _hardware_config(args):
 def cmd_emulate(args):
     import time as _time
 
-    from drake_leap.emulator.hand import FingerPhysics
     from drake_leap.emulator import MotorChainEmulator
+    from drake_leap.emulator.hand import FingerPhysics
 
     config = _hardware_config(args)
     scenario = _scenario(args)
-    physics = FingerPhysics(scenario, config, scenario.period)
+    # Lock-step: one control period per goal-current write. Real time: the motors' physics follows
+    # the wall clock at the plant's step, whatever the client's rate.
+    step = scenario.period if args.lockstep else scenario.plant_time_step_s
+    physics = FingerPhysics(scenario, config, step)
     emulator = MotorChainEmulator(list(config.pressing_ids) + list(config.held_ids), physics=physics,
-                                  lockstep=args.lockstep, period=scenario.period)
+                                  lockstep=args.lockstep, period=step)
     physics.initialize(emulator.motors)
     with emulator:
         print(emulator.port_path, flush=True)
+        timing = (f"lock-step, {scenario.rate_hz:g} Hz (run at the same --rate)" if args.lockstep
+                  else f"real time, physics every {step * 1e3:g} ms")
         print(f"emulating a LEAP hand holding {physics.target.name} ({physics.target.stiffness_n_per_mm:g} N/mm), "
-              f"{'lock-step' if args.lockstep else 'real time'}, {scenario.rate_hz:g} Hz (run at the same --rate); "
-              "Ctrl-C to stop", file=sys.stderr, flush=True)
-        while True:
-            _time.sleep(3600)
+              f"{timing}; Ctrl-C to stop", file=sys.stderr, flush=True)
+        while emulator.failure() is None:
+            _time.sleep(0.1)
+        raise RuntimeError(f"the emulator stopped: {emulator.failure()}")
 
 
 def cmd_run(args):
@@ -190,10 +195,21 @@ def cmd_plot(args):
 
 
 def cmd_bench(args):
-    from drake_leap.bench import control_tick_cost, hardware_loop, trial_real_time_factor
+    from drake_leap.bench import control_tick_cost, hardware_loop, realtime_pairs, trial_real_time_factor
 
     if args.sweep:
-        return _bench_sweep(args)
+        from drake_leap.bench import sweep_figures, sweep_text
+
+        r = sweep_figures(repeats=args.repeats or 3)
+        print(json.dumps(r) if args.json else sweep_text(r))
+        return
+    if args.realtime_pairs:
+        result = realtime_pairs(args.realtime_pairs, busy=not args.idle)
+        print(json.dumps(result) if args.json else
+              "{pairs} real-time emulate + run pairs{busy}: ".format(
+                  pairs=result["pairs"], busy=", one core kept busy" if result["busy_core"] else "")
+              + ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in result["counts"].items()))
+        return
     repeats = args.repeats or 5
     rtf = trial_real_time_factor(repeats)
     walls = []
@@ -230,25 +246,23 @@ def cmd_sweep(args):
     trials = load_spec(args.spec)
     try:
         table = run_sweep(trials, args.output, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
-                          progress=not args.quiet)
-    except KeyboardInterrupt:
+                          overwrite=args.overwrite, progress=not args.quiet)
+    except KeyboardInterrupt as e:  # Ctrl-C, SIGTERM, SIGHUP: the rows finished are in the file
         kept = len(read_results(args.output)) if os.path.exists(args.output) else 0
-        raise KeyboardInterrupt(f"{kept} of {len(trials)} trials kept in {args.output}; --resume runs the rest") from None
+        e.detail = f"{kept} of {len(trials)} trials kept in {args.output}; --resume runs the rest"
+        raise
     failed = table[table["error"].notna()]
     print(f"{len(table)} of {len(trials)} trials in {args.output}, {len(failed)} failed"
           + (f" (trial {failed['trial'].iloc[0]}: {failed['error'].iloc[0]})" if len(failed) else ""))
 
 
 def cmd_report(args):
-    from drake_leap.analysis.report import summary_text, write_report
+    from drake_leap.analysis.report import summary_text, trial_scenario, write_report
     from drake_leap.analysis.results import read_results
 
     table = read_results(args.results)
     if args.trial is not None:
-        rows = table[table["trial"] == args.trial]
-        if rows.empty:
-            raise ValueError(f"no trial {args.trial} in {args.results}")
-        print(rows["scenario"].iloc[0], end="")
+        print(trial_scenario(table, args.trial), end="")
         return
     if args.output is None:
         raise ValueError("give -o DIRECTORY for the report (or --trial N for one trial's scenario)")
@@ -257,23 +271,24 @@ def cmd_report(args):
     print(f"wrote {', '.join(str(p) for p in paths)}")
 
 
-def _bench_sweep(args):
-    from drake_leap.bench import sweep_figures
+def _add_overwrite(parser):
+    parser.add_argument("--overwrite", action="store_true", help="replace output files that exist")
 
-    r = sweep_figures(repeats=args.repeats or 3)
-    if args.json:
-        print(json.dumps(r))
-        return
-    print(f"{r['trials']} paper-setting trials on a warm local cluster: 1 worker {r['wall_1_workers_s']:.2f} s, "
-          f"2 workers {r['wall_2_workers_s']:.2f} s: {r['speedup_2_workers']:.2f}x (medians of {r['repeats']})")
-    print(f"local cluster start-up (workers importing pydrake): 1 worker {r['startup_1_workers_s']:.2f} s, "
-          f"2 workers {r['startup_2_workers_s']:.2f} s")
-    print(f"engine cost per idle trial (1 worker, rows written to Parquet): {r['engine_ms_per_trial']:.1f} ms")
-    print(f"Table II: in this process {r['table_in_process_s']:.2f} s, on 2 workers {r['table_2_workers_s']:.2f} s "
-          "(start-up included)")
-    m = r["worker_rss_mb"]
-    print(f"a worker's RSS: {m['after_first']:.0f} MB after its first trial, {m['after_10']:.0f} MB after 10, "
-          f"{m['after_all']:.0f} MB after {m['trials']} ({1024 * m['per_trial_after_10']:.0f} kB a trial after the 10th)")
+
+def check_outputs(args):
+    """Refuses, before any work, to replace an existing output without ``--overwrite``, or to write an
+    output over an input or over another output (``s.yaml`` as both scenario and log)."""
+    inputs = {key: getattr(args, key) for key in getattr(args, "inputs", ()) if getattr(args, key, None)}
+    outputs = {key: getattr(args, key) for key in getattr(args, "outputs", ()) if getattr(args, key, None)}
+    seen = {os.path.realpath(path): f"--{key}" for key, path in inputs.items()}
+    for key, path in outputs.items():
+        real, option = os.path.realpath(path), "-o" if key == "output" else f"--{key}"
+        if real in seen:
+            raise ValueError(f"{option} {path} is also {seen[real]}: refusing to write over it")
+        seen[real] = option
+        if os.path.exists(path) and not (args.overwrite or getattr(args, "resume", False)):
+            also = " (or --resume to complete it)" if hasattr(args, "resume") else ""
+            raise ValueError(f"{option} {path} exists: give --overwrite to replace it{also}")
 
 
 def _make_parser():
@@ -285,12 +300,13 @@ def _make_parser():
     p.add_argument("--log", help="write the time series to this CSV file")
     p.add_argument("--meshcat", action="store_true", help="show the run live in Meshcat (localhost), in real time")
     p.add_argument("--html", help="save a self-contained Meshcat replay of the run to this HTML file")
-    p.set_defaults(func=cmd_simulate)
+    _add_overwrite(p)
+    p.set_defaults(func=cmd_simulate, outputs=("log", "html"), inputs=("scenario",))
     p = sub.add_parser("emulate", help="an emulated hand (XL330 chain on a pseudo-terminal) holding an object")
     _add_scenario_options(p)
     p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig): IDs, signs, limits")
     p.add_argument("--lockstep", action="store_true", help="advance one control tick per goal-current write (deterministic)")
-    p.set_defaults(func=cmd_emulate)
+    p.set_defaults(func=cmd_emulate, inputs=("scenario", "config"))
     p = sub.add_parser("run", help="the squeeze and estimate on a LEAP hand through Dynamixel motors")
     _add_scenario_options(p)
     p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig)")
@@ -298,40 +314,48 @@ def _make_parser():
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--log", help="write the time series to this CSV file")
     p.add_argument("--no-realtime", action="store_true", help="do not pace at wall-clock speed (lock-step emulator only)")
-    p.set_defaults(func=cmd_run)
+    _add_overwrite(p)
+    p.set_defaults(func=cmd_run, outputs=("log",), inputs=("scenario", "config"))
     p = sub.add_parser("table", help="all six objects of the paper, beside its Table II simulation column")
     _add_scenario_options(p, with_object=False)
     p.add_argument("--json", action="store_true", help="print a JSON list")
-    p.set_defaults(func=cmd_table)
+    p.set_defaults(func=cmd_table, inputs=("scenario",))
     p = sub.add_parser("estimate", help="re-run the observer and RLS offline on a run log")
     p.add_argument("log", help="a CSV run log (simulate --log, run --log)")
     p.add_argument("--forgetting", type=float, help="RLS forgetting factor in (0, 1] (default: the log's)")
     p.add_argument("--observer-gain", type=float, help="observer gain K_O, 1/s (default: the log's)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=cmd_estimate)
+    p.set_defaults(func=cmd_estimate, inputs=("log",))
     p = sub.add_parser("plot", help="deformation, force and stiffness estimate against time, from a run log")
     p.add_argument("log", help="a CSV run log")
     p.add_argument("-o", "--output", required=True, help="image file to write (.png, .pdf, .svg)")
-    p.set_defaults(func=cmd_plot)
+    _add_overwrite(p)
+    p.set_defaults(func=cmd_plot, outputs=("output",), inputs=("log",))
     p = sub.add_parser("sweep", help="many trials from a spec (grid, random sample), in parallel on Dask")
     p.add_argument("spec", help="sweep spec YAML: base, grid, sample (see README)")
     p.add_argument("-o", "--output", required=True, help="results table, written as trials end (.parquet or .csv)")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, help="local worker processes (default one per core; 0: in this process)")
     where.add_argument("--scheduler", help="a running Dask scheduler to use instead (tcp://HOST:PORT)")
-    p.add_argument("--resume", action="store_true", help="keep the trials already in the results; run the rest")
+    again = p.add_mutually_exclusive_group()
+    again.add_argument("--resume", action="store_true", help="keep the trials already in the results; run the rest")
+    again.add_argument("--overwrite", action="store_true", help="replace the results if they exist")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=cmd_sweep)
+    p.set_defaults(func=cmd_sweep, outputs=("output",), inputs=("spec",))
     p = sub.add_parser("report", help="summary tables and plots of a sweep's results")
     p.add_argument("results", help="results table of drake-leap sweep")
     p.add_argument("-o", "--output", help="directory to write the report to")
     p.add_argument("--by", help="columns to group by, comma-separated (default: the swept fields with few values)")
     p.add_argument("--trial", type=int, help="print this trial's scenario YAML (for simulate --scenario) instead")
-    p.set_defaults(func=cmd_report)
+    _add_overwrite(p)
+    p.set_defaults(func=cmd_report, outputs=("output",), inputs=("results",))
     p = sub.add_parser("bench", help="real-time factor, table wall time, cost per control tick")
     p.add_argument("--json", action="store_true")
     p.add_argument("--repeats", type=int, help="medians of this many runs (default 5; 3 with --sweep)")
     p.add_argument("--sweep", action="store_true", help="the sweep engine instead: speed-up on 2 workers, cost per trial, memory")
+    p.add_argument("--realtime-pairs", type=int, metavar="N",
+                   help="instead: N real-time emulate + run pairs, one core kept busy; their outcomes")
+    p.add_argument("--idle", action="store_true", help="with --realtime-pairs: no busy core")
     p.set_defaults(func=cmd_bench)
     return parser
 
@@ -341,15 +365,31 @@ def _fail(status, message):
     return status
 
 
+def _detail(interrupt):
+    """What a command that was interrupted says it kept (``detail``, set on the way out), or nothing."""
+    return f": {interrupt.detail}" if getattr(interrupt, "detail", None) else ""
+
+
 def main(argv=None):
+    from drake_leap.signals import Terminated, stop_on_signals
+
+    args = None
     try:
-        args = _make_parser().parse_args(argv)
-        args.func(args)
+        with stop_on_signals():  # SIGTERM and SIGHUP end a run as Ctrl-C does: torque off, log kept
+            args = _make_parser().parse_args(argv)
+            check_outputs(args)
+            args.func(args)
     except (ValueError, RuntimeError, OSError) as e:
-        # RuntimeError: Drake's own failures (a solver that did not converge, a bad YAML key).
-        return _fail(1, f"error: {str(e).splitlines()[0] if str(e) else type(e).__name__}")
+        # RuntimeError: Drake's own failures (a solver that did not converge, a bad YAML key), and a
+        # run that stopped early (trials.RunStopped), whose summary of what it recorded comes first.
+        if getattr(e, "summary", None) is not None and args is not None:
+            print(json.dumps(e.summary) if getattr(args, "json", False) else _summary_line(e.summary), flush=True)
+        return _fail(1, f"{'stopped' if getattr(e, 'summary', None) is not None else 'error'}: "
+                        f"{str(e).splitlines()[0] if str(e) else type(e).__name__}")
+    except Terminated as e:
+        return _fail(e.exit_status, ("interrupted" if e.signum == 2 else f"terminated by {e}") + _detail(e))
     except KeyboardInterrupt as e:
-        return _fail(130, f"interrupted{': ' + str(e) if str(e) else ''}")
+        return _fail(130, "interrupted" + _detail(e))
     return 0
 
 

@@ -4,6 +4,7 @@ The finger block is the one swappable part: ``make_diagram(scenario)`` builds th
 ``make_diagram(scenario, finger=block)`` wires any block with the same ports (the swap contract).
 """
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,11 +16,15 @@ from drake_leap.scenario import Scenario
 from drake_leap.systems.controller import make_controller
 from drake_leap.systems.estimator import StiffnessEstimator
 from drake_leap.systems.finger_model import FingerGeometry, forward_kinematics, make_finger_plant, squeeze_axis
-from drake_leap.systems.lifetime import release
+from drake_leap.systems.lifetime import release_python_systems
 from drake_leap.systems.observer import MomentumObserver
 from drake_leap.systems.simulated_finger import make_simulated_finger, prime_hold
 from drake_leap.systems.spring_object import SpringObject
 from drake_leap.systems.trajectory import make_squeeze_trajectory
+
+# The contract's outputs, then simulation's cheat ports (truth, for tests and reports only) and the
+# hardware block's lateness of each tick.
+FINGER_OUTPUTS = ("state", "torque_measured", "true_contact_force", "true_deformation", "lateness")
 
 
 @dataclass
@@ -46,11 +51,6 @@ class Station:
     def prime_controller(self, context):
         """Latches the controller's first command into the simulated motors' hold (``finger.prime_hold``)."""
         prime_hold(self.finger, context)
-
-    def release(self):
-        """Lets the diagram be freed once done with (pydrake 1.51 would keep it: ``systems.lifetime``);
-        the station is unusable afterwards. A sweep's worker calls it after each trial."""
-        release(self.diagram)
 
     def logs(self, context):
         """Time series recorded so far: {"time": (N,), name: (N, size)}. A run stopped mid-tick (an
@@ -89,6 +89,7 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
         finger, _ = make_simulated_finger(
             X_WH=X_WH, contact_configuration=q0, stiffness=target.stiffness,
             diameter=target.diameter_mm * 1e-3, period=h, time_step=scenario.plant_time_step_s,
+            drawable=meshcat is not None,
         )
     finger = builder.AddSystem(finger)
     trajectory = builder.AddSystem(
@@ -106,12 +107,7 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
     )
 
     if meshcat is not None and finger.HasOutputPort("query_object"):
-        from drake_leap.visualization import add_visualization
-
-        tip_H = forward_kinematics(q0, geometry)
-        add_visualization(builder, finger, meshcat, diameter=target.diameter_mm * 1e-3,
-                          p_WContact=X_WH @ np.append(tip_H, 0.0),
-                          squeeze_axis_W=X_WH.rotation() @ np.append(squeeze_axis(q0), 0.0))
+        draw(builder, finger, meshcat, target, X_WH, q0, geometry)
     state, torque = finger.GetOutputPort("state"), finger.GetOutputPort("torque_measured")
     builder.Connect(trajectory.GetOutputPort("desired_state"), controller.GetInputPort("desired_state"))
     builder.Connect(trajectory.GetOutputPort("desired_acceleration"), controller.GetInputPort("desired_acceleration"))
@@ -123,21 +119,35 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
     builder.Connect(state, estimator.GetInputPort("state"))
     builder.Connect(observer.GetOutputPort("tip_force"), estimator.GetInputPort("tip_force"))
 
-    outputs = {"state": state, "torque_measured": torque}
-    for name in ("true_contact_force", "true_deformation"):
-        if finger.HasOutputPort(name):
-            outputs[name] = finger.GetOutputPort(name)
-    for name in ("external_torque", "tip_force"):
-        outputs[name] = observer.GetOutputPort(name)
-    for name in ("stiffness", "covariance", "deformation"):
-        outputs[name] = estimator.GetOutputPort(name)
+    loggers = export_and_log(builder, finger, observer, estimator, h)
+    diagram = builder.Build()
+    diagram.set_name("stiffness_perception")
+    station = Station(scenario, target, diagram, finger, loggers)
+    # The diagram lives as long as the station (or whoever holds the diagram itself), then is freed.
+    weakref.finalize(station, release_python_systems, diagram)
+    return station
+
+
+def draw(builder, finger, meshcat, target, X_WH, q0, geometry):
+    """Adds Meshcat drawing of the simulated finger and the squeezed object."""
+    from drake_leap.visualization import add_visualization
+
+    add_visualization(builder, finger, meshcat, diameter=target.diameter_mm * 1e-3,
+                      p_WContact=X_WH @ np.append(forward_kinematics(q0, geometry), 0.0),
+                      squeeze_axis_W=X_WH.rotation() @ np.append(squeeze_axis(q0), 0.0))
+
+
+def export_and_log(builder, finger, observer, estimator, period):
+    """Exports the finger's, observer's and estimator's outputs under their names and logs each at the
+    control rate; returns {name: VectorLogSink}."""
+    outputs = {name: finger.GetOutputPort(name) for name in FINGER_OUTPUTS if finger.HasOutputPort(name)}
+    outputs |= {name: observer.GetOutputPort(name) for name in ("external_torque", "tip_force")}
+    outputs |= {name: estimator.GetOutputPort(name) for name in ("stiffness", "covariance", "deformation")}
     loggers = {}
     for name, port in outputs.items():
         builder.ExportOutput(port, name)
-        loggers[name] = LogVectorOutput(port, builder, h)
-    diagram = builder.Build()
-    diagram.set_name("stiffness_perception")
-    return Station(scenario, target, diagram, finger, loggers)
+        loggers[name] = LogVectorOutput(port, builder, period)
+    return loggers
 
 
 def make_simulator(station: Station) -> Simulator:

@@ -129,6 +129,14 @@ def plot_error_against(table: pd.DataFrame, parameter, by):
     return fig
 
 
+def trial_scenario(table: pd.DataFrame, trial):
+    """The YAML of one trial's scenario (``drake-leap simulate --scenario`` runs it again)."""
+    found = table.loc[table["trial"] == trial, "scenario"]
+    if found.empty:
+        raise ValueError(f"no trial {trial} in the results")
+    return found.iloc[0]
+
+
 def write_report(table: pd.DataFrame, directory, by=None):
     """Writes ``summary.csv``, ``summary.txt``, ``errors.png`` and one ``error_vs_<field>.png`` per swept
     numeric field to ``directory`` (created); returns (summary table, paths written)."""

@@ -86,17 +86,20 @@ class Results:
 
     Args:
         path: the table to write (``.parquet``, or ``.csv``); None keeps the rows in memory.
-        resume: keep the rows already in ``path`` (and its journal); without it an existing file is
-            refused rather than overwritten.
+        resume: keep the rows already in ``path`` (and its journal).
+        overwrite: start afresh, removing them. Without either, an existing file is refused.
     """
 
-    def __init__(self, path=None, resume=False):
+    def __init__(self, path=None, resume=False, overwrite=False):
         self.path, self.rows, self._journal = path, [], None
         if path is None:
             return
+        if overwrite and not resume:
+            Path(path).unlink(missing_ok=True)
+            journal_path(path).unlink(missing_ok=True)
         exists = Path(path).exists() or journal_path(path).exists()
         if exists and not resume:
-            raise ValueError(f"{path} exists: --resume to complete it, or give another file")
+            raise ValueError(f"{path} exists: --resume to complete it, --overwrite to start again")
         if exists:
             self.rows = records(read_results(path))
         if not Path(path).parent.is_dir():

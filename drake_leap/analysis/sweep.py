@@ -217,9 +217,7 @@ def _hash(text):
 def simulate_trial(scenario: Scenario, keep_log=False):
     """The worker's trial: ``trials.simulate``; returns (summary, RunLog or None)."""
     summary, logs, station = simulate(scenario)
-    log = as_run_log(logs, station.squeeze_axis, asdict(scenario)) if keep_log else None
-    station.release()  # else each trial's diagram stays in the worker's memory (about 3 MB)
-    return summary, log
+    return summary, (as_run_log(logs, station.squeeze_axis, asdict(scenario)) if keep_log else None)
 
 
 def one_line(error: Exception):
@@ -334,8 +332,8 @@ def _engine(todo, workers, scheduler, client):
     return contextlib.nullcontext(None) if not todo or small else dask_client(workers, scheduler)
 
 
-def run_sweep(trials, output=None, *, workers=None, scheduler=None, client=None, resume=False, progress=False,
-              trial_fn=simulate_trial, keep_logs=False):
+def run_sweep(trials, output=None, *, workers=None, scheduler=None, client=None, resume=False, overwrite=False,
+              progress=False, trial_fn=simulate_trial, keep_logs=False):
     """Runs trials (Scenarios, e.g. from ``expand``), one results row each.
 
     Args:
@@ -347,6 +345,7 @@ def run_sweep(trials, output=None, *, workers=None, scheduler=None, client=None,
         scheduler: address of a running Dask scheduler (``tcp://host:port``) to run on instead.
         client: a Dask client to run on (kept open: several sweeps can share one cluster).
         resume: keep the rows already in ``output``; run only the trials missing from it.
+        overwrite: replace ``output`` (and its journal) if they exist; without it or ``resume`` they are refused.
         progress: show a progress bar on stderr if it is a terminal (trials done, failed, rate, ETA).
         trial_fn: the trial run in the worker, ``fn(scenario, keep_log) -> (summary, log)``; importable.
         keep_logs: also return each trial's RunLog.
@@ -355,7 +354,7 @@ def run_sweep(trials, output=None, *, workers=None, scheduler=None, client=None,
         the results table (pandas DataFrame, one row per trial, by trial number); with ``keep_logs``,
         (table, {trial number: RunLog}). Interrupted (Ctrl-C), the rows finished are written first.
     """
-    results = Results(output, resume)
+    results = Results(output, resume, overwrite)
     try:
         todo = _todo(trials, results)
     except ValueError:

@@ -26,7 +26,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from drake_leap.systems.finger_model import FingerGeometry, forward_kinematics, squeeze_axis
-from drake_leap.systems.lifetime import weak
+from drake_leap.systems.lifetime import weak_method
 
 
 def rls_update(theta, P, phi, y, forgetting):
@@ -114,7 +114,8 @@ class StiffnessEstimator(LeafSystem):
         self._started = self.DeclareDiscreteState(1)  # 0 until the first tick has been remembered
         self.DeclareStateOutputPort("stiffness", self._theta)
         self.DeclareStateOutputPort("covariance", self._P)
-        self.DeclareVectorOutputPort("deformation", 1, weak(self._calc_deformation), prerequisites_of_calc={self._state.ticket()})
+        self.DeclareVectorOutputPort("deformation", 1, weak_method(self._calc_deformation),
+                                     prerequisites_of_calc={self._state.ticket()})
         # Offset 0, in step with the observer; the first tick only remembers the deformation.
         self.DeclarePeriodicDiscreteUpdateEvent(settings.period, 0.0, self._update)
 

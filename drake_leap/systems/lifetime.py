@@ -1,39 +1,51 @@
-"""Python systems that can be freed: pydrake 1.51 keeps them, and the diagrams holding them, for good.
+"""Lifetimes of Python systems under pydrake 1.51: what keeps a run's memory flat.
 
-Two references Python's garbage collector cannot see do it (Drake issues 22515, 23161, 24162): an
-output port's calculation, stored in C++, holding a bound method of its system; and the C++ diagram
-owning its Python systems, which hold their builder and so the diagram. A trial leaked about 3 MB
-this way, which a worker running thousands of trials cannot afford. ``weak`` gives C++ callbacks
-that hold their system weakly (the system lives as long as its diagram, so as long as a callback can
-be called); ``release`` empties a finished diagram's Python systems, so that it is freed.
+A LeafSystem written in Python and added to a diagram is kept alive by its C++ half, which the
+diagram owns, and it keeps the diagram alive through pydrake's reference-cycle peers; a Python calc
+callback stored in C++ (a bound method or a closure over ``self``) does the same. Python's garbage
+collector sees neither link, so every diagram built would stay in memory for good (about 3 MB per
+``make_diagram``; drake issues #22515, #24162). Two remedies:
+
+- ``weak_method`` for output-port callbacks: C++ then holds no strong reference to the system;
+- ``release_python_systems`` when a diagram's owner is done with it (``station.Station`` does this
+  when it is collected): it drops the peers of the Python systems inside, so the diagram can go.
 """
 
 import weakref
 
-from pydrake.systems.framework import Diagram
+from pydrake.systems.framework import Diagram, InputPort, LeafSystem, OutputPort
+
+_PEERS = "_pydrake_internal_ref_cycle_peers"
 
 
-def weak(method):
-    """``method``, bound to a system, as a callback that holds the system by a weak reference."""
+def weak_method(method):
+    """A callback calling ``method`` (a bound method) through a weak reference to its object."""
     ref = weakref.WeakMethod(method)
 
-    def callback(*args):
+    def call(*args):
         return ref()(*args)
 
-    return callback
+    return call
 
 
-def python_systems(diagram: Diagram):
-    """The systems defined in Python anywhere in ``diagram`` (its subdiagrams' too)."""
+def release_python_systems(diagram: Diagram) -> None:
+    """Drops the reference-cycle peers of every Python-implemented LeafSystem in ``diagram`` (at any
+    depth), so that the diagram and its systems are freed once nothing else holds them. Call it only
+    when nothing will use a Python system of the diagram without holding the diagram itself."""
     for system in diagram.GetSystems():
         if isinstance(system, Diagram):
-            yield from python_systems(system)
-        elif not type(system).__module__.startswith("pydrake."):
-            yield system
+            release_python_systems(system)
+        elif isinstance(system, LeafSystem) and type(system).__module__ != LeafSystem.__module__:
+            _drop_peers(system)
 
 
-def release(diagram: Diagram):
-    """Lets a diagram that is done with be freed: empties its Python systems' attributes (their ports,
-    plants and the references that tie them to their builder). The diagram is unusable afterwards."""
-    for system in list(python_systems(diagram)):
-        vars(system).clear()
+def _drop_peers(system):
+    """Clears the peers of ``system`` and of its own ports (each port and its system are peers)."""
+    peers = system.__dict__.get(_PEERS)
+    if not peers:
+        return
+    linked = list(peers)
+    peers.clear()
+    for other in linked:
+        if isinstance(other, (InputPort, OutputPort)):
+            other.__dict__.get(_PEERS, set()).discard(system)

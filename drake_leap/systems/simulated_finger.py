@@ -12,12 +12,12 @@ each command for a control period and saturate at the effort limit::
     - torque_measured
     - true_contact_force
     - true_deformation
-    - query_object
+    - query_object (only when built ``drawable``, for Meshcat)
 """
 
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, DiscreteContactApproximation
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, DiscreteContactApproximation, MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Saturation, ZeroOrderHold
 
@@ -27,7 +27,7 @@ from drake_leap.systems.finger_model import (
 from drake_leap.systems.spring_object import SpringContact
 
 
-def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, period, time_step=2e-3):
+def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, period, time_step=2e-3, drawable=False):
     """The simulated finger block: plant of finger and frozen thumb, spring-contact object, motors.
 
     The motors sample the actuation once per control period and hold it (as a Dynamixel holds its last
@@ -40,13 +40,18 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
         diameter: object diameter, m: the thumb pad is welded this far along the squeeze axis.
         period: control period, s: how long the motors hold each command.
         time_step: the plant's discrete step, s.
+        drawable: add a SceneGraph and the ``query_object`` port, for drawing. Only when asked: the
+            physics needs no geometry, and pydrake 1.51 never frees about 0.2 MB of each SceneGraph.
 
     Returns:
-        (diagram, plant): the block (ports as in the module docstring; ``query_object`` is the scene
-        graph's, for visualisation) and its plant.
+        (diagram, plant): the block (ports as in the module docstring; ``query_object``, the scene
+        graph's, only if ``drawable``) and its plant.
     """
     builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=time_step)
+    if drawable:
+        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=time_step)
+    else:
+        plant = builder.AddNamedSystem("plant", MultibodyPlant(time_step))
     # No contact geometry touches here (the object is a force element), so the cheaper TAMSI solver
     # serves; it keeps joint limits as stiff penalties. Measured 4x faster per step than SAP.
     plant.set_discrete_contact_approximation(DiscreteContactApproximation.kTamsi)
@@ -57,14 +62,10 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
     plant.SetUseSampledOutputPorts(False)
     finger = add_finger(plant, X_WH)
     q0 = np.asarray(contact_configuration, float)
-    geometry_plant = make_finger_plant(X_WH)
-    geometry = FingerGeometry.from_plant(geometry_plant)
+    geometry = FingerGeometry.from_plant(make_finger_plant(X_WH))
     tip_H = forward_kinematics(q0, geometry)
     n_H = squeeze_axis(q0)
-    (thumb,) = make_parser(plant).AddModelsFromUrl(THUMB_URL)
-    R_HT = RotationMatrix(np.array([[n_H[0], -n_H[1], 0], [n_H[1], n_H[0], 0], [0, 0, 1.0]]))
-    X_HT = RigidTransform(R_HT, np.append(tip_H + diameter * n_H, 0.0))
-    plant.WeldFrames(plant.GetFrameByName("palm", finger), plant.GetFrameByName("thumb", thumb), X_HT)
+    weld_thumb(plant, finger, tip_H + diameter * n_H, n_H)
     plant.Finalize()
     plant.SetDefaultPositions(finger, q0)
 
@@ -74,8 +75,32 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
     builder.Connect(hold.get_output_port(), saturation.get_input_port())
     builder.Connect(saturation.get_output_port(), plant.get_actuation_input_port(finger))
 
-    tip = plant.GetFrameByName("fingertip", finger)
-    R_WH = X_WH.rotation()
+    spring = add_spring_object(builder, plant, X_WH, tip_H, n_H, stiffness)
+
+    builder.ExportInput(hold.get_input_port(), "actuation")
+    builder.ExportOutput(plant.get_state_output_port(finger), "state")
+    builder.ExportOutput(saturation.get_output_port(), "torque_measured")
+    builder.ExportOutput(spring.GetOutputPort("contact_force"), "true_contact_force")
+    builder.ExportOutput(spring.GetOutputPort("deformation"), "true_deformation")
+    if drawable:
+        builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
+    diagram = builder.Build()
+    diagram.set_name("simulated_finger")
+    return diagram, plant
+
+
+def weld_thumb(plant, finger, p_HPad, n_H):
+    """Welds the frozen thumb to the palm with its pad at ``p_HPad`` (hand frame, m), facing the
+    fingertip along the squeeze axis ``n_H``: the object's far side rests on it."""
+    (thumb,) = make_parser(plant).AddModelsFromUrl(THUMB_URL)
+    R_HT = RotationMatrix(np.array([[n_H[0], -n_H[1], 0], [n_H[1], n_H[0], 0], [0, 0, 1.0]]))
+    X_HT = RigidTransform(R_HT, np.append(p_HPad, 0.0))
+    plant.WeldFrames(plant.GetFrameByName("palm", finger), plant.GetFrameByName("thumb", thumb), X_HT)
+
+
+def add_spring_object(builder, plant, X_WH, tip_H, n_H, stiffness):
+    """Adds the object as a force element on the fingertip, wired to the plant; returns it."""
+    tip = plant.GetFrameByName("fingertip")
     spring = builder.AddNamedSystem(
         "spring_object",
         SpringContact(
@@ -83,21 +108,12 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
             body_index=tip.body().index(),
             p_BTip=tip.GetFixedPoseInBodyFrame().translation(),
             p_WContact=X_WH @ np.append(tip_H, 0.0),
-            squeeze_axis_W=R_WH @ np.append(n_H, 0.0),
+            squeeze_axis_W=X_WH.rotation() @ np.append(n_H, 0.0),
         ),
     )
     builder.Connect(plant.get_body_poses_output_port(), spring.get_input_port())
     builder.Connect(spring.GetOutputPort("spatial_force"), plant.get_applied_spatial_force_input_port())
-
-    builder.ExportInput(hold.get_input_port(), "actuation")
-    builder.ExportOutput(plant.get_state_output_port(finger), "state")
-    builder.ExportOutput(saturation.get_output_port(), "torque_measured")
-    builder.ExportOutput(spring.GetOutputPort("contact_force"), "true_contact_force")
-    builder.ExportOutput(spring.GetOutputPort("deformation"), "true_deformation")
-    builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
-    diagram = builder.Build()
-    diagram.set_name("simulated_finger")
-    return diagram, plant
+    return spring
 
 
 def prime_hold(finger, root_context):

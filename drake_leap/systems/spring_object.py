@@ -23,7 +23,7 @@ from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.framework import LeafSystem
 
-from drake_leap.systems.lifetime import weak
+from drake_leap.systems.lifetime import weak_method
 
 
 @dataclass(frozen=True)
@@ -89,10 +89,10 @@ class SpringContact(LeafSystem):
         self._force.p_BoBq_B = self._p_BTip
         self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
         self.DeclareAbstractOutputPort(
-            "spatial_force", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]), weak(self._calc_spatial_force)
+            "spatial_force", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]), weak_method(self._calc_spatial_force)
         )
-        self.DeclareVectorOutputPort("contact_force", 1, weak(self._calc_contact_force))
-        self.DeclareVectorOutputPort("deformation", 1, weak(self._calc_deformation))
+        self.DeclareVectorOutputPort("contact_force", 1, weak_method(self._calc_contact_force))
+        self.DeclareVectorOutputPort("deformation", 1, weak_method(self._calc_deformation))
 
     def _deformation(self, context):
         X_WB = self._poses.Eval(context)[self._body]
