@@ -3,8 +3,7 @@
     drake-leap simulate --object mango [--depth 5 --duration 4 --forgetting 0.5 --rate 50] [--json] [--log run.csv]
     drake-leap simulate --stiffness 0.05
     drake-leap table [--json]
-    drake-leap sweep SPEC.yaml -o results.parquet [--workers N | --scheduler tcp://HOST:PORT] [--resume]
-    drake-leap report results.parquet -o report/
+    drake-leap sweep SPEC.yaml -o results.parquet [--workers N | --scheduler tcp://HOST:PORT] [--resume]; report ...
     drake-leap bench [--json] [--sweep]
 
 Shorten a run for tests with the scenario's own options (``--duration 0.5 --hold 0``), not a test mode.
@@ -263,12 +262,11 @@ def cmd_report(args):
     table = read_results(args.results)
     if args.trial is not None:
         print(trial_scenario(table, args.trial), end="")
-        return
-    if args.output is None:
+    elif args.output is None:
         raise ValueError("give -o DIRECTORY for the report (or --trial N for one trial's scenario)")
-    summary, paths = write_report(table, args.output, by=args.by.split(",") if args.by else None)
-    print(summary_text(summary))
-    print(f"wrote {', '.join(str(p) for p in paths)}")
+    else:
+        summary, paths = write_report(table, args.output, by=args.by.split(",") if args.by else None)
+        print(f"{summary_text(summary)}\nwrote {', '.join(str(p) for p in paths)}")
 
 
 def _add_overwrite(parser):
@@ -289,6 +287,28 @@ def check_outputs(args):
         if os.path.exists(path) and not (args.overwrite or getattr(args, "resume", False)):
             also = " (or --resume to complete it)" if hasattr(args, "resume") else ""
             raise ValueError(f"{option} {path} exists: give --overwrite to replace it{also}")
+
+
+def _add_sweep_commands(sub):
+    """``sweep`` and ``report``: many trials, and what they add up to."""
+    p = sub.add_parser("sweep", help="many trials from a spec (grid, random sample), in parallel on Dask")
+    p.add_argument("spec", help="sweep spec YAML: base, grid, sample (see README)")
+    p.add_argument("-o", "--output", required=True, help="results table, written as trials end (.parquet or .csv)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, help="local worker processes (default one per core; 0: in this process)")
+    where.add_argument("--scheduler", help="a running Dask scheduler to use instead (tcp://HOST:PORT)")
+    again = p.add_mutually_exclusive_group()
+    again.add_argument("--resume", action="store_true", help="keep the trials already in the results; run the rest")
+    again.add_argument("--overwrite", action="store_true", help="replace the results if they exist")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_sweep, outputs=("output",), inputs=("spec",))
+    p = sub.add_parser("report", help="summary tables and plots of a sweep's results")
+    p.add_argument("results", help="results table of drake-leap sweep")
+    p.add_argument("-o", "--output", help="directory to write the report to")
+    p.add_argument("--by", help="columns to group by, comma-separated (default: the swept fields with few values)")
+    p.add_argument("--trial", type=int, help="print this trial's scenario YAML (for simulate --scenario) instead")
+    _add_overwrite(p)
+    p.set_defaults(func=cmd_report, outputs=("output",), inputs=("results",))
 
 
 def _make_parser():
@@ -331,24 +351,7 @@ def _make_parser():
     p.add_argument("-o", "--output", required=True, help="image file to write (.png, .pdf, .svg)")
     _add_overwrite(p)
     p.set_defaults(func=cmd_plot, outputs=("output",), inputs=("log",))
-    p = sub.add_parser("sweep", help="many trials from a spec (grid, random sample), in parallel on Dask")
-    p.add_argument("spec", help="sweep spec YAML: base, grid, sample (see README)")
-    p.add_argument("-o", "--output", required=True, help="results table, written as trials end (.parquet or .csv)")
-    where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, help="local worker processes (default one per core; 0: in this process)")
-    where.add_argument("--scheduler", help="a running Dask scheduler to use instead (tcp://HOST:PORT)")
-    again = p.add_mutually_exclusive_group()
-    again.add_argument("--resume", action="store_true", help="keep the trials already in the results; run the rest")
-    again.add_argument("--overwrite", action="store_true", help="replace the results if they exist")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=cmd_sweep, outputs=("output",), inputs=("spec",))
-    p = sub.add_parser("report", help="summary tables and plots of a sweep's results")
-    p.add_argument("results", help="results table of drake-leap sweep")
-    p.add_argument("-o", "--output", help="directory to write the report to")
-    p.add_argument("--by", help="columns to group by, comma-separated (default: the swept fields with few values)")
-    p.add_argument("--trial", type=int, help="print this trial's scenario YAML (for simulate --scenario) instead")
-    _add_overwrite(p)
-    p.set_defaults(func=cmd_report, outputs=("output",), inputs=("results",))
+    _add_sweep_commands(sub)
     p = sub.add_parser("bench", help="real-time factor, table wall time, cost per control tick")
     p.add_argument("--json", action="store_true")
     p.add_argument("--repeats", type=int, help="medians of this many runs (default 5; 3 with --sweep)")

@@ -131,6 +131,8 @@ def plot_error_against(table: pd.DataFrame, parameter, by):
 
 def trial_scenario(table: pd.DataFrame, trial):
     """The YAML of one trial's scenario (``drake-leap simulate --scenario`` runs it again)."""
+    if not {"trial", "scenario"} <= set(table):
+        raise ValueError("the results have no trial scenarios (not a drake-leap sweep's table)")
     found = table.loc[table["trial"] == trial, "scenario"]
     if found.empty:
         raise ValueError(f"no trial {trial} in the results")
@@ -144,9 +146,12 @@ def write_report(table: pd.DataFrame, directory, by=None):
     directory.mkdir(parents=True, exist_ok=True)
     by = group_columns(table, by)
     summary = summary_table(table, by)
-    paths = [directory / "summary.csv", directory / "summary.txt", directory / "errors.png"]
+    paths = [directory / "summary.csv", directory / "summary.txt"]
     summary.to_csv(paths[0], index=False)
     paths[1].write_text(summary_text(summary) + "\n")
+    if "error_percent" not in table:  # every trial failed, or none knew its true stiffness
+        return summary, paths
+    paths.append(directory / "errors.png")
     figures = [(paths[2], plot_error_distribution(table, [c for c in by if not _is_numeric(table[c])] or by))]
     for parameter in (p for p in swept(table) if _is_numeric(table[p])):
         paths.append(directory / f"error_vs_{parameter}.png")

@@ -1,12 +1,11 @@
 """The report of a results table: groups, figures, interval coverage, files written, the command."""
 
 import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import CLI
 
 from drake_leap.analysis.report import group_columns, summary_table, swept, write_report
 
@@ -21,7 +20,7 @@ def results_table():
         error = (1 + 10 * (lam == 0.95)) * (trial % 13 + 1) * 0.01  # %: lemon and mango alike
         rows.append({"trial": trial, "object": obj, "forgetting": lam, "kp": kp, "compensation": True,
                      "true_stiffness_n_per_mm": k, "error_percent": -error if trial % 2 else error,
-                     "interval": [k * 0.9999, k * 1.0001], "error": None})
+                     "interval": [k * 0.9999, k * 1.0001], "error": None, "scenario": f"object: {obj}\n"})
     rows[3].update(error_percent=None, interval=None, error="ValueError: no")
     return pd.DataFrame(rows)
 
@@ -61,13 +60,28 @@ def test_report_files_and_command(tmp_path):
     assert all(p.stat().st_size > 0 for p in paths)
     assert pd.read_csv(paths[0])["trials"].tolist() == [13, 13, 13, 13]
     table.to_parquet(tmp_path / "r.parquet")
-    script = Path(sys.executable).parent / "drake-leap"
-    out = subprocess.run([str(script), "report", "r.parquet", "-o", "rep", "--by", "object"], cwd=tmp_path,
+    out = subprocess.run([*CLI, "report", "r.parquet", "-o", "rep", "--by", "object"], cwd=tmp_path,
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
     assert lines[0].split()[:4] == ["object", "trials", "failed", "median_abs_error_percent"]
     assert lines[1].split()[:3] == ["lemon", "26", "1"] and lines[-1].startswith("wrote rep/summary.csv")
-    out = subprocess.run([str(script), "report", "missing.parquet", "-o", "rep"], cwd=tmp_path,
+    again = [*CLI, "report", "r.parquet", "-o", "rep"]
+    out = subprocess.run(again, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 1 and out.stderr == "drake-leap: error: -o rep exists: give --overwrite to replace it\n"
+    assert subprocess.run([*again, "--overwrite"], cwd=tmp_path, capture_output=True, timeout=120).returncode == 0
+    out = subprocess.run([*CLI, "report", "missing.parquet", "-o", "rep2"], cwd=tmp_path,
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 1 and out.stderr == "drake-leap: error: results missing.parquet: no such file\n"
+    trial = [*CLI, "report", "r.parquet", "--trial"]
+    out = subprocess.run([*trial, "30"], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout == "object: mango\n"
+    out = subprocess.run([*trial, "99"], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 1 and out.stderr == "drake-leap: error: no trial 99 in the results\n"
+
+
+def test_report_of_a_sweep_whose_trials_all_failed(tmp_path):
+    table = pd.DataFrame({"trial": [0, 1], "object": ["lemon", "mango"], "error": ["ValueError: a", "ValueError: b"]})
+    summary, paths = write_report(table, tmp_path)
+    assert [p.name for p in paths] == ["summary.csv", "summary.txt"]
+    assert list(summary["failed"]) == [1, 1] and summary["median_abs_error_percent"].isna().all()

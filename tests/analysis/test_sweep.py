@@ -9,22 +9,21 @@ import socket
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pandas as pd
 import pytest
+from conftest import CLI
 
 from drake_leap.analysis.results import Results, journal_path, read_results
 from drake_leap.analysis.sweep import expand, run_sweep, scenario_key
 from drake_leap.scenario import Scenario, load_scenario
 
-BIN = Path(sys.executable).parent
 SHORT = {"duration_s": 0.5, "hold_s": 0.1}
 VARYING = ("wall_time_s", "worker")  # what differs between two runs of the same trials
 
 
 def cli(*args, cwd, **kwargs):
-    return subprocess.run([str(BIN / "drake-leap"), *args], cwd=cwd, capture_output=True, text=True, timeout=300, **kwargs)
+    return subprocess.run([*CLI, *args], cwd=cwd, capture_output=True, text=True, timeout=300, **kwargs)
 
 
 def test_expand_grid_then_sample_draws():
@@ -134,7 +133,7 @@ def _wait_for_rows(path, count, process, timeout=120):
 
 def test_ctrl_c_keeps_what_finished_and_resume_runs_only_the_rest(tmp_path):
     (tmp_path / "spec.yaml").write_text("grid: {object: [lemon, mango, potato, tomato], forgetting: [0.5, 0.7, 0.9, 0.95]}\n")
-    args = [str(BIN / "drake-leap"), "sweep", "spec.yaml", "-o", "r.parquet", "--workers", "1"]
+    args = [*CLI, "sweep", "spec.yaml", "-o", "r.parquet", "--workers", "1"]
     sweep = subprocess.Popen(args, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                              start_new_session=True)
     _wait_for_rows(tmp_path / "r.parquet", 3, sweep)
@@ -174,7 +173,7 @@ def dask_cluster(tmp_path_factory):
     try:
         for i, command in enumerate(commands):
             with open(logs / f"{i}.log", "w") as log:
-                processes.append(subprocess.Popen([str(BIN / "dask"), *command], stdout=log, stderr=log,
+                processes.append(subprocess.Popen([sys.executable, "-m", "dask", *command], stdout=log, stderr=log,
                                                   start_new_session=True))
             if i == 0:
                 time.sleep(0.5)
@@ -201,7 +200,7 @@ def test_external_scheduler_gives_the_local_cluster_table(dask_cluster, tmp_path
 def test_a_worker_killed_mid_sweep_every_trial_once(dask_cluster, tmp_path):
     address, workers = dask_cluster
     (tmp_path / "spec.yaml").write_text("grid: {object: [lemon, mango, potato, tomato, orange], depth_mm: [4.0, 4.5, 5.0, 5.5]}\n")
-    sweep = subprocess.Popen([str(BIN / "drake-leap"), "sweep", "spec.yaml", "-o", "r.parquet", "--scheduler", address],
+    sweep = subprocess.Popen([*CLI, "sweep", "spec.yaml", "-o", "r.parquet", "--scheduler", address],
                              cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     _wait_for_rows(tmp_path / "r.parquet", 4, sweep)
     os.killpg(workers[1].pid, signal.SIGKILL)  # the worker and its nanny, lost without a word
