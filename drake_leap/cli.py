@@ -46,6 +46,8 @@ def _add_scenario_options(parser, with_object=True):
     parser.add_argument("--kp", type=float, help="controller position gain, 1/s^2 (default 900)")
     parser.add_argument("--kd", type=float, help="controller velocity gain, 1/s (default 60)")
     parser.add_argument("--no-compensation", action="store_true", help="do not feed the observed torque back (eq. 9)")
+    parser.add_argument("--precision", type=float,
+                        help="end the press as soon as the 95 %% interval's half-width is within this, %% of the estimate")
 
 
 def _scenario(args, object_name=None, hardware=False):
@@ -70,6 +72,8 @@ def _scenario(args, object_name=None, hardware=False):
             setattr(scenario, key, value)
     if args.no_compensation:
         scenario.compensation = False
+    if getattr(args, "precision", None) is not None:
+        scenario.precision_percent, scenario.stop_at_precision = args.precision, True
     scenario.validate(require_object=not hardware)
     return scenario
 
@@ -80,11 +84,30 @@ def _fmt(value, spec):
     return fmt(value, spec)
 
 
+def _estimate_words(r):
+    """The estimate as its status allows: a number with its interval only when converged."""
+    low, high = r["stiffness_interval_n_per_mm"]
+    k, interval = r["estimated_stiffness_n_per_mm"], f"95 % interval [{low:.5f}, {high:.5f}]"
+    status = r["status"]
+    if status == "converged":
+        return f"K = {k:.5f} N/mm ({interval}, converged within {r['precision_percent']:g} %)"
+    if status == "stiffer_than_measurable":
+        return (f"stiffer than measurable: K ≥ {r['stiffness_lower_bound_n_per_mm']:.5f} N/mm "
+                f"(the press force came first, at {r['known_at_deformation_mm']:.3f} mm)")
+    if status == "stopped":
+        return f"STOPPED ({r['stop_reason']}); last estimate {k:.5f} N/mm, not converged"
+    return f"not converged: K ≈ {k:.5f} N/mm, {interval}, wider than {r['precision_percent']:g} %"
+
+
 def _summary_line(r, wall=True):
-    """One line: the estimate, against the truth where it is known."""
-    parts = [f"K = {r['estimated_stiffness_n_per_mm']:.5f} N/mm"]
+    """One line: the estimate in the words of its status, against the truth where it is known."""
+    parts = [_estimate_words(r)]
+    if r["press_end"] != "depth":
+        parts.append(f"press ended at the {r['press_end'].replace('_', ' ')}: {r['known_at_deformation_mm']:.2f} mm, "
+                     f"{r['known_at_force_n']:.3f} N")
     if r["true_stiffness_n_per_mm"] is not None:
-        parts[0] += f" (true {r['true_stiffness_n_per_mm']:g}, error {r['error_percent']:+.3f} %)"
+        numbered = r["status"] in ("converged", "not_converged")
+        parts.append(f"true {r['true_stiffness_n_per_mm']:g}" + (f", error {r['error_percent']:+.3f} %" if numbered else ""))
         parts.append(f"settled within 2 % {_fmt(r['settle_time_s'], '.2f')} s after contact, at "
                      f"{_fmt(r['settle_deformation_mm'], '.2f')} mm" if r["settle_time_s"] is not None
                      else "never settled within 2 %")
@@ -182,7 +205,8 @@ def cmd_estimate(args):
           f"(intercept {_fmt(result['offline_fit_intercept_n'], '+.4f')} N)"
           + ("" if result["true_force_fit_n_per_mm"] is None else f"; of the true force: {result['true_force_fit_n_per_mm']:.5f} N/mm"))
     print(f"online estimate in the log: {result['logged_estimate_n_per_mm']:.5f} N/mm "
-          f"(largest relative difference from this replay {result['max_relative_difference_from_logged']:.1e})")
+          f"(largest relative difference from this replay {result['max_relative_difference_from_logged']:.1e}, "
+          f"of its interval {result['max_interval_difference_from_logged']:.1e})")
 
 
 def cmd_plot(args):

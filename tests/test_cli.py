@@ -34,7 +34,7 @@ def test_simulate_json_and_log(tmp_path):
     assert result["object"] == "tomato" and result["true_stiffness_n_per_mm"] == 0.036
     assert abs(result["error_percent"]) < 0.1
     lines = (tmp_path / "run.csv").read_text().splitlines()
-    assert lines[0] == "# drake_leap run log v1" and lines[1].startswith("# scenario: ")
+    assert lines[0] == "# drake_leap run log v2" and lines[1].startswith("# scenario: ")
     assert json.loads(lines[1].split("scenario: ", 1)[1])["object"] == "tomato"
     assert lines[2].split(",") == COLUMNS
     data = np.loadtxt(tmp_path / "run.csv", delimiter=",", skiprows=3)
@@ -92,6 +92,9 @@ def test_bench_json(tmp_path):
     (["simulate", "--depth", "35"], "beyond the finger's reach"),
     (["simulate", "--rate", "-50"], "rate must be positive"),
     (["simulate", "--duration", "0"], "duration must be positive"),
+    (["simulate", "--precision", "0"], "precision must be a percentage in (0, 100)"),
+    (["simulate", "--precision", "-2"], "precision must be a percentage in (0, 100)"),
+    (["simulate", "--precision", "nan"], "precision must be a percentage in (0, 100)"),
     (["simulate", "--scenario", "missing.yaml"], "missing.yaml"),
     (["simulate", "--object", "mango", "--stiffness", "0.1"], "not allowed with argument"),
     (["fly"], "invalid choice: 'fly'"),
@@ -134,4 +137,4 @@ def test_overwrite_replaces_a_log(tmp_path):
     (tmp_path / "old.csv").write_text("a log\n")
     out = run("simulate", "--duration", "0.5", "--hold", "0", "--log", "old.csv", "--overwrite", cwd=tmp_path)
     assert out.returncode == 0, out.stderr
-    assert (tmp_path / "old.csv").read_text().startswith("# drake_leap run log v1")
+    assert (tmp_path / "old.csv").read_text().startswith("# drake_leap run log v2")
