@@ -27,11 +27,11 @@ LIMITS = {"module": 400, "class": 200, "function": 60}
 
 
 def layer(module):
-    """'systems', 'hardware', 'emulator', 'analysis', 'cli' (cli, bench, __main__) or 'top'."""
+    """'systems', 'hardware', 'emulator', 'analysis', 'cli' (cli, cli_sweep, bench, __main__) or 'top'."""
     parts = module.split(".")[1:]
     if parts[0] in ("systems", "hardware", "emulator", "analysis"):
         return parts[0]
-    return "cli" if parts[0] in ("cli", "bench", "__main__") else "top"
+    return "cli" if parts[0] in ("cli", "cli_sweep", "bench", "__main__") else "top"
 
 
 def modules():

@@ -2,9 +2,9 @@
 
 Groups are the swept scenario fields with few values (the grid's: object, forgetting, ...), or any
 columns given; a field sampled over many values is plotted against, not grouped by. Each group's
-figures: trials, failed, median, 95th percentile and worst |error| (%), and, where the rows carry a
-stiffness interval (``interval`` as [low, high] N/mm, or ``interval_low_n_per_mm`` and
-``interval_high_n_per_mm``), the fraction of intervals that hold the true stiffness.
+figures: trials, failed, median, 95th percentile and worst |error| (%), the fraction of stiffness
+intervals (the summary's ``stiffness_interval_n_per_mm``) that hold the true stiffness, and how many
+trials ended in each status.
 """
 
 from dataclasses import fields
@@ -17,6 +17,7 @@ import pandas as pd
 from drake_leap.scenario import Scenario
 
 MAX_GROUP_VALUES = 12  # a swept field with more distinct values is a continuous parameter
+INTERVAL = "stiffness_interval_n_per_mm"  # the summary's [low, high]
 
 
 def _key(value):
@@ -46,17 +47,21 @@ def group_columns(table: pd.DataFrame, by=None):
 
 def coverage(rows: pd.DataFrame):
     """Fraction of the rows' stiffness intervals that hold the true stiffness (None without intervals)."""
-    if "interval" in rows:
-        pairs = rows["interval"].map(lambda v: (np.nan, np.nan) if v is None or np.isscalar(v) else tuple(v))
-        low, high = np.array(pairs.tolist(), float).reshape(-1, 2).T
-    elif {"interval_low_n_per_mm", "interval_high_n_per_mm"} <= set(rows):
-        low, high = rows["interval_low_n_per_mm"].to_numpy(float), rows["interval_high_n_per_mm"].to_numpy(float)
-    else:
+    if INTERVAL not in rows:
         return None
+    pairs = rows[INTERVAL].map(lambda v: (np.nan, np.nan) if v is None or np.isscalar(v) else tuple(v))
+    low, high = np.array(pairs.tolist(), float).reshape(-1, 2).T
     truth = rows["true_stiffness_n_per_mm"].to_numpy(float)
     known = np.isfinite(low) & np.isfinite(high) & np.isfinite(truth)
     held = (low <= truth) & (truth <= high)
     return float(held[known].mean()) if known.any() else None
+
+
+def _statuses(rows: pd.DataFrame):
+    """How many trials ended in each status, as text ("converged 18, unconverged 2"); None without."""
+    if "status" not in rows or rows["status"].isna().all():
+        return None
+    return ", ".join(f"{status} {n}" for status, n in rows["status"].value_counts().sort_index().items())
 
 
 def _figures(rows: pd.DataFrame):
@@ -68,6 +73,7 @@ def _figures(rows: pd.DataFrame):
         "p95_abs_error_percent": float(error.quantile(0.95)) if len(error) else None,
         "worst_abs_error_percent": float(error.max()) if len(error) else None,
         "interval_coverage": coverage(rows),
+        "status": _statuses(rows),
     }
 
 

@@ -69,6 +69,9 @@ LAST_COLUMNS = ("error", "worker", "scenario")  # after the summary's keys, whic
 
 def _frame(rows):
     table = pd.DataFrame(rows)
+    for column in table:  # a column with no value (stop_reason of trials that all ran out) is NaN, however read
+        if table[column].isna().all():
+            table[column] = table[column].astype(float)
     if "trial" not in table:
         return table
     table = table[[c for c in table if c not in LAST_COLUMNS] + [c for c in LAST_COLUMNS if c in table]]

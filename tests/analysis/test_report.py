@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 from conftest import CLI
 
-from drake_leap.analysis.report import group_columns, summary_table, swept, write_report
+from drake_leap.analysis.report import INTERVAL, group_columns, summary_table, swept, write_report
 
 
 def results_table():
@@ -20,8 +20,9 @@ def results_table():
         error = (1 + 10 * (lam == 0.95)) * (trial % 13 + 1) * 0.01  # %: lemon and mango alike
         rows.append({"trial": trial, "object": obj, "forgetting": lam, "kp": kp, "compensation": True,
                      "true_stiffness_n_per_mm": k, "error_percent": -error if trial % 2 else error,
-                     "interval": [k * 0.9999, k * 1.0001], "error": None, "scenario": f"object: {obj}\n"})
-    rows[3].update(error_percent=None, interval=None, error="ValueError: no")
+                     "stiffness_interval_n_per_mm": [k * 0.9999, k * 1.0001], "error": None,
+                     "status": "converged" if trial % 13 else "unconverged", "scenario": f"object: {obj}\n"})
+    rows[3].update(error_percent=None, stiffness_interval_n_per_mm=None, status=None, error="ValueError: no")
     return pd.DataFrame(rows)
 
 
@@ -45,11 +46,12 @@ def test_summary_figures_per_group():
     assert first["worst_abs_error_percent"] == pytest.approx(0.13)
     assert summary.iloc[1]["worst_abs_error_percent"] == pytest.approx(1.43)
     assert (summary["interval_coverage"] == 1.0).all()
+    assert list(summary["status"]) == ["converged 11, unconverged 1"] + ["converged 12, unconverged 1"] * 3
     table = results_table()
-    table.loc[table["object"] == "mango", "interval"] = pd.Series([[0.0, 0.01]] * 26, index=table.index[26:])
+    table.loc[table["object"] == "mango", INTERVAL] = pd.Series([[0.0, 0.01]] * 26, index=table.index[26:])
     by_object = summary_table(table, ["object"])
     assert list(by_object["interval_coverage"]) == [1.0, 0.0]
-    assert summary_table(table.drop(columns=["interval"]), ["object"])["interval_coverage"].isna().all()
+    assert summary_table(table.drop(columns=[INTERVAL]), ["object"])["interval_coverage"].isna().all()
 
 
 def test_report_files_and_command(tmp_path):

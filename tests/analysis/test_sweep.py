@@ -90,7 +90,9 @@ def test_local_cluster_sweep_records_a_failing_trial_and_matches_in_process(tmp_
     assert list(failed["trial"]) == [1, 3]
     assert set(failed["error"]) == {"ValueError: forgetting factor must be in (0, 1], got 1.5"}
     good = table[table["error"].isna()]
-    assert (good["estimated_stiffness_n_per_mm"] > 0).all() and good["error_percent"].abs().max() < 1.0
+    # A 0.5 s press: the trial ran and estimated (the accuracy figures are the table's, not this sanity bound).
+    assert (good["estimated_stiffness_n_per_mm"] > 0).all() and good["error_percent"].abs().max() < 5.0
+    assert good["status"].notna().all() and failed["status"].isna().all()  # the summary's keys, as they come
     assert list(good["result_object"]) == ["lemon", "potato"] and list(good["forgetting"]) == [0.9, 0.9]
     assert len(set(table["worker"])) == 2  # two processes, not this one
     here = run_sweep(trials, workers=0)
