@@ -1,5 +1,6 @@
 """Measurements for ``drake-leap bench``: medians, since these machines are shared and noisy."""
 
+import os
 import statistics
 import time
 from dataclasses import replace
@@ -139,6 +140,7 @@ def sweep_figures(trials=40, repeats=3, idle_trials=200, memory_trials=100):
             "forgetting": [0.3, 0.5, 0.7, 0.8, 0.9, 0.95, 0.99, 1.0]}
     scenarios = (expand({"grid": grid}) * (trials // 40 + 1))[:trials]
     out, clients, walls = {"trials": trials, "repeats": repeats}, {}, {1: [], 2: []}
+    out["load_average_before"] = os.getloadavg()[0]  # the machine is shared: what else was running
     with contextlib.ExitStack() as stack:
         for n in (1, 2):
             start = time.perf_counter()
@@ -157,6 +159,7 @@ def sweep_figures(trials=40, repeats=3, idle_trials=200, memory_trials=100):
     for n in (1, 2):
         out[f"wall_{n}_workers_s"] = statistics.median(walls[n])
     out["speedup_2_workers"] = out["wall_1_workers_s"] / out["wall_2_workers_s"]
+    out["load_average_after"] = os.getloadavg()[0]
     with dask_client(1) as client:
         run_sweep(scenarios[:1], client=client)
         rss = [next(iter(client.run(_worker_rss_mb).values()))]
@@ -177,7 +180,8 @@ def sweep_text(r):
     m = r["worker_rss_mb"]
     return "\n".join([
         f"{r['trials']} paper-setting trials on a warm local cluster: 1 worker {r['wall_1_workers_s']:.2f} s, "
-        f"2 workers {r['wall_2_workers_s']:.2f} s: {r['speedup_2_workers']:.2f}x (medians of {r['repeats']})",
+        f"2 workers {r['wall_2_workers_s']:.2f} s: {r['speedup_2_workers']:.2f}x (medians of {r['repeats']}; "
+        f"load average {r['load_average_before']:.1f} before, {r['load_average_after']:.1f} after)",
         f"local cluster start-up (workers importing pydrake): 1 worker {r['startup_1_workers_s']:.2f} s, "
         f"2 workers {r['startup_2_workers_s']:.2f} s",
         f"engine cost per idle trial (1 worker, rows written to Parquet): {r['engine_ms_per_trial']:.1f} ms",
