@@ -119,13 +119,21 @@ def _worker_rss_mb():
     return psutil.Process().memory_info().rss / 2**20
 
 
+def _worker_cpu_s():
+    import psutil
+
+    times = psutil.Process().cpu_times()
+    return times.user + times.system
+
+
 def sweep_figures(trials=40, repeats=3, idle_trials=200, memory_trials=100):
     """The sweep engine's figures on this machine (``drake-leap bench --sweep``).
 
     Returns:
         dict: medians over ``repeats`` of the wall time of the same ``trials`` paper-setting trials on a
         warm local cluster of 1 and of 2 workers (run in turn, so that a load from elsewhere touches
-        both), and their ratio; each cluster's start-up (workers importing pydrake included); the
+        both), and their ratio, with the cores' worth of CPU the workers got (a shared machine may give
+        2 workers less than 2 cores); the load average before and after; each cluster's start-up (workers importing pydrake included); the
         engine's cost per idle trial (1 worker, rows written to Parquet); Table II in this process and
         on 2 workers (start-up included); a fresh worker's RSS over ``memory_trials`` trials.
     """
@@ -139,7 +147,7 @@ def sweep_figures(trials=40, repeats=3, idle_trials=200, memory_trials=100):
     grid = {"object": ["lemon", "mango", "orange", "potato", "tomato"],
             "forgetting": [0.3, 0.5, 0.7, 0.8, 0.9, 0.95, 0.99, 1.0]}
     scenarios = (expand({"grid": grid}) * (trials // 40 + 1))[:trials]
-    out, clients, walls = {"trials": trials, "repeats": repeats}, {}, {1: [], 2: []}
+    out, clients, walls, cores = {"trials": trials, "repeats": repeats}, {}, {1: [], 2: []}, {1: [], 2: []}
     out["load_average_before"] = os.getloadavg()[0]  # the machine is shared: what else was running
     with contextlib.ExitStack() as stack:
         for n in (1, 2):
@@ -149,15 +157,16 @@ def sweep_figures(trials=40, repeats=3, idle_trials=200, memory_trials=100):
             out[f"startup_{n}_workers_s"] = time.perf_counter() - start
         for _ in range(repeats):
             for n in (1, 2):
-                start = time.perf_counter()
+                cpu, start = sum(clients[n].run(_worker_cpu_s).values()), time.perf_counter()
                 run_sweep(scenarios, client=clients[n])
                 walls[n].append(time.perf_counter() - start)
+                cores[n].append((sum(clients[n].run(_worker_cpu_s).values()) - cpu) / walls[n][-1])
         with tempfile.TemporaryDirectory() as d:
             start = time.perf_counter()
             run_sweep([Scenario()] * idle_trials, Path(d) / "idle.parquet", client=clients[1], trial_fn=idle_trial)
             out["engine_ms_per_trial"] = 1e3 * (time.perf_counter() - start) / idle_trials
-    for n in (1, 2):
-        out[f"wall_{n}_workers_s"] = statistics.median(walls[n])
+    for n in (1, 2):  # cores: the workers' CPU time over the wall time, what they were given of the machine
+        out[f"wall_{n}_workers_s"], out[f"cores_{n}_workers"] = statistics.median(walls[n]), statistics.median(cores[n])
     out["speedup_2_workers"] = out["wall_1_workers_s"] / out["wall_2_workers_s"]
     out["load_average_after"] = os.getloadavg()[0]
     with dask_client(1) as client:
@@ -181,7 +190,8 @@ def sweep_text(r):
     return "\n".join([
         f"{r['trials']} paper-setting trials on a warm local cluster: 1 worker {r['wall_1_workers_s']:.2f} s, "
         f"2 workers {r['wall_2_workers_s']:.2f} s: {r['speedup_2_workers']:.2f}x (medians of {r['repeats']}; "
-        f"load average {r['load_average_before']:.1f} before, {r['load_average_after']:.1f} after)",
+        f"load average {r['load_average_before']:.1f} before, {r['load_average_after']:.1f} after; the workers "
+        f"had {r['cores_1_workers']:.2f} and {r['cores_2_workers']:.2f} cores' worth of CPU)",
         f"local cluster start-up (workers importing pydrake): 1 worker {r['startup_1_workers_s']:.2f} s, "
         f"2 workers {r['startup_2_workers_s']:.2f} s",
         f"engine cost per idle trial (1 worker, rows written to Parquet): {r['engine_ms_per_trial']:.1f} ms",
