@@ -126,7 +126,7 @@ def _worker_cpu_s():
     return times.user + times.system
 
 
-def sweep_figures(trials=40, repeats=3, idle_trials=200, memory_trials=100):
+def sweep_figures(repeats=3, trials=40, idle_trials=200, memory_trials=100):
     """The sweep engine's figures on this machine (``drake-leap bench --sweep``).
 
     Returns:
@@ -200,6 +200,50 @@ def sweep_text(r):
         f"a worker's RSS: {m['after_first']:.0f} MB after its first trial, {m['after_10']:.0f} MB after 10, "
         f"{m['after_all']:.0f} MB after {m['trials']} ({1024 * m['per_trial_after_10']:.0f} kB a trial after the 10th)",
     ])
+
+
+def measure_all(repeats):
+    """Everything ``drake-leap bench`` reports, as a JSON-ready dict (medians of ``repeats``)."""
+    import subprocess
+    import sys
+
+    rtf = trial_real_time_factor(repeats)
+    walls = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "drake_leap", "table", "--json"], check=True, stdout=subprocess.DEVNULL)
+        walls.append(time.perf_counter() - start)
+    return {
+        "trial_real_time_factor": rtf["median"],
+        "trial_wall_time_s": rtf["wall_median_s"],
+        "table_wall_time_s": statistics.median(walls),
+        "control_tick_cost_us": control_tick_cost(),
+        "hardware_loop": hardware_loop(seconds=2.0, rate_hz=200.0),
+        "repeats": repeats,
+    }
+
+
+def report_text(result):
+    """``measure_all``'s result as the four lines ``drake-leap bench`` prints (``realtime_pairs``'s
+    as one, ``sweep_figures``'s as five)."""
+    if "speedup_2_workers" in result:
+        return sweep_text(result)
+    if "counts" in result:
+        return ("{pairs} real-time emulate + run pairs{busy}: ".format(
+            pairs=result["pairs"], busy=", one core kept busy" if result["busy_core"] else "")
+            + ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in result["counts"].items()))
+    r, tick, loop = result, result["control_tick_cost_us"], result["hardware_loop"]
+    return "\n".join([
+        f"one 5 s trial (mango): {r['trial_real_time_factor']:.1f}x real time "
+        f"(median wall {r['trial_wall_time_s']:.3f} s of {r['repeats']})",
+        f"whole table, imports included: {r['table_wall_time_s']:.2f} s (median of {r['repeats']})",
+        "per control tick: controller {controller:.0f} us + observer {observer:.0f} us + RLS {estimator:.0f} us "
+        "= {total:.0f} us (medians)".format(**tick),
+        "hardware path against the lock-step emulator (SDK sync read + sync write over a pty), unpaced: "
+        "{loop_rate_hz:.0f} ticks/s; per tick {tick_us:.0f} us = bus {bus_us:.0f} us + project {compute_us:.0f} us "
+        "(medians of {ticks})".format(**loop),
+    ])
+
 
 def realtime_pairs(pairs=20, objects=("tomato", "lemon", "mango", "orange", "potato", "sponge_ball"), busy=True):
     """``emulate`` (real time) + ``run`` pairs, as a user runs them, optionally while another process

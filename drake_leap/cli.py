@@ -3,7 +3,7 @@
     drake-leap simulate --object mango [--depth 5 --duration 4 --forgetting 0.5 --rate 50] [--json] [--log run.csv]
     drake-leap simulate --stiffness 0.05
     drake-leap table [--json]
-    drake-leap sweep SPEC.yaml -o results.parquet [--workers N | --scheduler tcp://HOST:PORT] [--resume]; report ...
+    drake-leap sweep SPEC.yaml -o results.parquet [--workers N | --scheduler tcp://HOST:PORT]; report ...
     drake-leap bench [--json] [--sweep]
 
 Shorten a run for tests with the scenario's own options (``--duration 0.5 --hold 0``), not a test mode.
@@ -12,65 +12,111 @@ Shorten a run for tests with the scenario's own options (``--duration 0.5 --hold
 import argparse
 import json
 import os
-import statistics
-import subprocess
 import sys
 import time
+from pathlib import Path
 
 # The package (and pydrake) is imported inside main(), so that even a Ctrl-C during start-up ends in
 # one line rather than a traceback.
 
+MAX_REPEATS = 1000
+IMAGE_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg", ".tif", ".tiff", ".webp", ".eps", ".ps", ".svgz", ".pgf")
+
 
 class _Parser(argparse.ArgumentParser):
-    """Bad arguments end in one line on stderr and exit status 2, not a usage dump."""
+    """Bad arguments end in one line on stderr and exit status 2, not a usage dump; options are never
+    abbreviated (``--dep 3`` is not ``--depth 3``)."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
 
     def error(self, message):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def _add_scenario_options(parser, with_object=True):
+def _repeats(text):
+    """argparse type: a whole number of repeats, 1 to MAX_REPEATS."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, got '{text}'") from None
+    if not 1 <= value <= MAX_REPEATS:
+        raise argparse.ArgumentTypeError(f"must be from 1 to {MAX_REPEATS}, got {value}")
+    return value
+
+
+def _add_object_options(parser):
     from drake_leap.systems.spring_object import OBJECTS
 
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--object", help=f"Table I object: {', '.join(OBJECTS)}")
+    group.add_argument("--stiffness", type=float, help="a custom object's stiffness, N/mm")
+    parser.add_argument("--diameter", type=float, help="a custom object's diameter, mm (default 50)")
+
+
+def _add_scenario_options(parser, defaults, with_object=True):
+    """The scenario's options, their help showing this command's defaults."""
     if with_object:
-        group = parser.add_mutually_exclusive_group()
-        group.add_argument("--object", help=f"Table I object: {', '.join(OBJECTS)} (default mango)")
-        group.add_argument("--stiffness", type=float, help="a custom object's stiffness, N/mm")
-        parser.add_argument("--diameter", type=float, help="a custom object's diameter, mm (default 50)")
+        _add_object_options(parser)
+    d = defaults
     parser.add_argument("--scenario", help="scenario YAML (keys of drake_leap.scenario.Scenario); options override it")
-    parser.add_argument("--depth", type=float, help="commanded deformation, mm (default 5)")
-    parser.add_argument("--duration", type=float, help="time of the cubic press, s (default 4)")
-    parser.add_argument("--hold", type=float, help="hold after the press, s (default 1)")
-    parser.add_argument("--forgetting", type=float, help="RLS forgetting factor in (0, 1] (default 0.5)")
-    parser.add_argument("--rate", type=float, help="control and estimation rate, Hz (default 50)")
-    parser.add_argument("--observer-gain", type=float, help="momentum observer gain K_O, 1/s (default half the rate: 25 at 50 Hz)")
-    parser.add_argument("--kp", type=float, help="controller position gain, 1/s^2 (default 900)")
-    parser.add_argument("--kd", type=float, help="controller velocity gain, 1/s (default 60)")
+    parser.add_argument("--depth", type=float, help=f"commanded deformation, mm (default {d.depth_mm:g})")
+    parser.add_argument("--duration", type=float, help=f"time of the cubic press, s (default {d.duration_s:g})")
+    parser.add_argument("--hold", type=float, help=f"hold after the press, s (default {d.hold_s:g})")
+    parser.add_argument("--forgetting", type=float, help=f"RLS forgetting factor in (0, 1] (default {d.forgetting:g})")
+    parser.add_argument("--rate", type=float, help=f"control and estimation rate, Hz (default {d.rate_hz:g})")
+    parser.add_argument("--observer-gain", type=float,
+                        help=f"momentum observer gain K_O, 1/s, at most the rate (default half the rate: {d.observer_gain_per_s:g} at {d.rate_hz:g} Hz)")
+    parser.add_argument("--kp", type=float, help=f"controller position gain, 1/s^2 (default {d.kp:g})")
+    parser.add_argument("--kd", type=float, help=f"controller velocity gain, 1/s (default {d.kd:g})")
     parser.add_argument("--no-compensation", action="store_true", help="do not feed the observed torque back (eq. 9)")
     parser.add_argument("--precision", type=float,
                         help="end the press as soon as the 95 %% interval's half-width is within this, %% of the estimate")
+
+
+def _check_output(path, option, suffixes=None):
+    """Refuses, before any work, an output file that could not be written: an empty name, a folder, a
+    missing or read-only folder, or (with ``suffixes``) a name without one of them."""
+    if path is None:
+        return
+    if not path.strip():
+        raise ValueError(f"{option}: the file name is empty")
+    target = Path(path)
+    if target.is_dir():
+        raise ValueError(f"{option} {path}: is a folder; give a file name")
+    folder = target.parent
+    if not folder.is_dir():
+        raise ValueError(f"{option} {path}: there is no folder {folder}")
+    if not os.access(folder, os.W_OK):
+        raise ValueError(f"{option} {path}: the folder {folder} is not writable")
+    if suffixes and target.suffix.lower() not in suffixes:
+        raise ValueError(f"{option} {path}: give a file name ending in {', '.join(suffixes[:3])}, ... (the image format)")
 
 
 def _scenario(args, object_name=None, hardware=False):
     from drake_leap.scenario import Scenario, hardware_scenario, load_scenario
 
     defaults = hardware_scenario() if hardware else Scenario()
-    scenario = load_scenario(args.scenario, defaults) if getattr(args, "scenario", None) else defaults
+    scenario = load_scenario(args.scenario, defaults) if getattr(args, "scenario", None) is not None else defaults
+    option = {name: getattr(args, name, None) for name in (
+        "depth", "duration", "hold", "forgetting", "rate", "observer_gain", "kp", "kd", "stiffness", "object", "diameter")}
     options = {
-        "depth_mm": args.depth, "duration_s": args.duration, "hold_s": args.hold, "forgetting": args.forgetting,
-        "rate_hz": args.rate, "observer_gain": args.observer_gain, "kp": args.kp, "kd": args.kd,
+        "depth_mm": option["depth"], "duration_s": option["duration"], "hold_s": option["hold"],
+        "forgetting": option["forgetting"], "rate_hz": option["rate"], "observer_gain": option["observer_gain"],
+        "kp": option["kp"], "kd": option["kd"], "diameter_mm": option["diameter"],
     }
     if object_name is not None:
         options["object"], scenario.stiffness_n_per_mm, scenario.diameter_mm = object_name, None, None
-    elif getattr(args, "stiffness", None) is not None:
-        options["stiffness_n_per_mm"] = args.stiffness
-    elif getattr(args, "object", None) is not None:
-        options["object"], scenario.stiffness_n_per_mm = args.object, None
-    if getattr(args, "diameter", None) is not None:
-        options["diameter_mm"] = args.diameter
+    elif option["stiffness"] is not None:
+        # A custom object is no Table I object: the log's scenario must not name one.
+        options["stiffness_n_per_mm"], scenario.object = option["stiffness"], None
+    elif option["object"] is not None:
+        options["object"], scenario.stiffness_n_per_mm = option["object"], None
     for key, value in options.items():
         if value is not None:
             setattr(scenario, key, value)
-    if args.no_compensation:
+    if getattr(args, "no_compensation", False):
         scenario.compensation = False
     if getattr(args, "precision", None) is not None:
         scenario.precision_percent, scenario.stop_at_precision = args.precision, True
@@ -78,43 +124,11 @@ def _scenario(args, object_name=None, hardware=False):
     return scenario
 
 
-def _fmt(value, spec):
-    from drake_leap.analysis.experiments import fmt
+def _report(result, as_json, wall=True):
+    """Prints a trial's result: one JSON object, or one line."""
+    from drake_leap.analysis.experiments import summary_line
 
-    return fmt(value, spec)
-
-
-def _estimate_words(r):
-    """The estimate as its status allows: a number with its interval only when converged."""
-    low, high = r["stiffness_interval_n_per_mm"]
-    k, interval = r["estimated_stiffness_n_per_mm"], f"95 % interval [{low:.5f}, {high:.5f}]"
-    status = r["status"]
-    if status == "converged":
-        return f"K = {k:.5f} N/mm ({interval}, converged within {r['precision_percent']:g} %)"
-    if status == "stiffer_than_measurable":
-        return (f"stiffer than measurable: K ≥ {r['stiffness_lower_bound_n_per_mm']:.5f} N/mm "
-                f"(the press force came first, at {r['known_at_deformation_mm']:.3f} mm)")
-    if status == "stopped":
-        return f"STOPPED ({r['stop_reason']}); last estimate {k:.5f} N/mm, not converged"
-    return f"not converged: K ≈ {k:.5f} N/mm, {interval}, wider than {r['precision_percent']:g} %"
-
-
-def _summary_line(r, wall=True):
-    """One line: the estimate in the words of its status, against the truth where it is known."""
-    parts = [_estimate_words(r)]
-    if r["press_end"] != "depth":
-        parts.append(f"press ended at the {r['press_end'].replace('_', ' ')}: {r['known_at_deformation_mm']:.2f} mm, "
-                     f"{r['known_at_force_n']:.3f} N")
-    if r["true_stiffness_n_per_mm"] is not None:
-        numbered = r["status"] in ("converged", "not_converged")
-        parts.append(f"true {r['true_stiffness_n_per_mm']:g}" + (f", error {r['error_percent']:+.3f} %" if numbered else ""))
-        parts.append(f"settled within 2 % {_fmt(r['settle_time_s'], '.2f')} s after contact, at "
-                     f"{_fmt(r['settle_deformation_mm'], '.2f')} mm" if r["settle_time_s"] is not None
-                     else "never settled within 2 %")
-    parts.append(f"max deformation {r['max_deformation_mm']:.2f} mm")
-    if wall:
-        parts.append(f"{r['wall_time_s']:.2f} s wall")
-    return f"{r['object'] or 'unknown object'}: " + "; ".join(parts)
+    print(json.dumps(result) if as_json else summary_line(result, wall), flush=True)
 
 
 def cmd_simulate(args):
@@ -129,47 +143,55 @@ def cmd_simulate(args):
         if args.meshcat:
             print(f"Meshcat: {meshcat.web_url()}", file=sys.stderr, flush=True)
     result, _, _ = simulate(scenario, log_path=args.log, meshcat=meshcat, html_path=args.html, realtime=args.meshcat)
-    print(json.dumps(result) if args.json else _summary_line(result), flush=True)
+    status = _report(result, args.json)
     if args.html:
         print(f"replay saved to {args.html}", file=sys.stderr)
     if args.meshcat and sys.stdin.isatty():
         input(f"the replay stays at {meshcat.web_url()}; press Enter to quit ")
+    return status
 
 
 def _hardware_config(args):
     from drake_leap.hardware import HardwareConfig, load_hardware_config
 
-    config = load_hardware_config(args.config) if args.config else HardwareConfig()
-    if getattr(args, "port", None):
-        config.port = args.port
+    config = load_hardware_config(args.config) if args.config is not None else HardwareConfig()
+    port = getattr(args, "port", None)
+    if port is not None:
+        if not port.strip():
+            raise ValueError("--port: the port name is empty")
+        config.port = port
     config.validate()
     return config
 
 
 def cmd_emulate(args):
-    import time as _time
+    from drake_leap.emulator.hand import make_emulated_hand
 
-    from drake_leap.emulator import MotorChainEmulator
-    from drake_leap.emulator.hand import FingerPhysics
-
-    config = _hardware_config(args)
+    faults = args.fault or []
     scenario = _scenario(args)
-    # Lock-step: one control period per goal-current write. Real time: the motors' physics follows
-    # the wall clock at the plant's step, whatever the client's rate.
-    step = scenario.period if args.lockstep else scenario.plant_time_step_s
-    physics = FingerPhysics(scenario, config, step)
-    emulator = MotorChainEmulator(list(config.pressing_ids) + list(config.held_ids), physics=physics,
-                                  lockstep=args.lockstep, period=step)
-    physics.initialize(emulator.motors)
+    emulator, physics, schedule = make_emulated_hand(scenario, _hardware_config(args), args.lockstep, faults)
     with emulator:
         print(emulator.port_path, flush=True)
         timing = (f"lock-step, {scenario.rate_hz:g} Hz (run at the same --rate)" if args.lockstep
-                  else f"real time, physics every {step * 1e3:g} ms")
+                  else f"real time, physics every {emulator.period * 1e3:g} ms")
         print(f"emulating a LEAP hand holding {physics.target.name} ({physics.target.stiffness_n_per_mm:g} N/mm), "
-              f"{timing}; Ctrl-C to stop", file=sys.stderr, flush=True)
-        while emulator.failure() is None:
-            _time.sleep(0.1)
-        raise RuntimeError(f"the emulator stopped: {emulator.failure()}")
+              f"{timing}" + "".join(f"; fault {f}" for f in faults) + "; Ctrl-C to stop", file=sys.stderr, flush=True)
+        while emulator.failure() is None and not schedule.vanish_requested.wait(0.1):
+            pass
+        if not schedule.vanish_requested.is_set():
+            raise RuntimeError(f"the emulator stopped: {emulator.failure()}")
+        emulator.vanish()
+        print("the port vanished (the fault injected): the emulator ends", file=sys.stderr, flush=True)
+
+
+def _fault(text):
+    """argparse type: an emulator fault, ``KIND[:ARG]@SECONDS`` (``emulator.fault_schedule``)."""
+    from drake_leap.emulator.fault_schedule import parse_fault
+
+    try:
+        return parse_fault(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def cmd_run(args):
@@ -178,7 +200,7 @@ def cmd_run(args):
     config = _hardware_config(args)
     scenario = _scenario(args, hardware=True)
     result, _, _ = run_on_hand(scenario, config, log_path=args.log, realtime=not args.no_realtime)
-    print(json.dumps(result) if args.json else _summary_line(result), flush=True)
+    return _report(result, args.json)
 
 
 def cmd_table(args):
@@ -192,75 +214,48 @@ def cmd_table(args):
 
 
 def cmd_estimate(args):
-    from drake_leap.analysis.offline import estimate
     from drake_leap.runlog import read_log
 
-    result, _ = estimate(read_log(args.log), forgetting=args.forgetting, observer_gain=args.observer_gain)
-    if args.json:
-        print(json.dumps(result))
-        return
-    print(_summary_line(result, wall=False))
-    fit = result["offline_fit_n_per_mm"]
-    print(f"offline linear fit of observed force on deformation: {_fmt(fit, '.5f')} N/mm "
-          f"(intercept {_fmt(result['offline_fit_intercept_n'], '+.4f')} N)"
-          + ("" if result["true_force_fit_n_per_mm"] is None else f"; of the true force: {result['true_force_fit_n_per_mm']:.5f} N/mm"))
-    print(f"online estimate in the log: {result['logged_estimate_n_per_mm']:.5f} N/mm "
-          f"(largest relative difference from this replay {result['max_relative_difference_from_logged']:.1e}, "
-          f"of its interval {result['max_interval_difference_from_logged']:.1e})")
+    log = read_log(args.log)  # first, and before pydrake is imported: a wrong file is refused at once
+    from drake_leap.analysis.experiments import estimate_text
+    from drake_leap.analysis.offline import estimate
+
+    result, _ = estimate(log, forgetting=args.forgetting, observer_gain=args.observer_gain)
+    print(json.dumps(result) if args.json else estimate_text(result))
 
 
 def cmd_plot(args):
-    from drake_leap.analysis.plots import plot_run
     from drake_leap.runlog import read_log
 
-    plot_run(read_log(args.log)).savefig(args.output, dpi=120)
+    log = read_log(args.log)
+    import matplotlib
+
+    matplotlib.use("Agg")  # a file, never a window
+    from drake_leap.analysis.plots import plot_run
+
+    plot_run(log).savefig(args.output, dpi=120)
     print(f"wrote {args.output}")
 
 
 def cmd_bench(args):
-    from drake_leap.bench import control_tick_cost, hardware_loop, realtime_pairs, trial_real_time_factor
+    from drake_leap.bench import measure_all, realtime_pairs, report_text, sweep_figures
 
-    if args.sweep:
-        from drake_leap.bench import sweep_figures, sweep_text
-
-        r = sweep_figures(repeats=args.repeats or 3)
-        print(json.dumps(r) if args.json else sweep_text(r))
-        return
     if args.realtime_pairs:
         result = realtime_pairs(args.realtime_pairs, busy=not args.idle)
-        print(json.dumps(result) if args.json else
-              "{pairs} real-time emulate + run pairs{busy}: ".format(
-                  pairs=result["pairs"], busy=", one core kept busy" if result["busy_core"] else "")
-              + ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in result["counts"].items()))
-        return
-    repeats = args.repeats or 5
-    rtf = trial_real_time_factor(repeats)
-    walls = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "drake_leap", "table", "--json"], check=True, stdout=subprocess.DEVNULL)
-        walls.append(time.perf_counter() - start)
-    tick = control_tick_cost()
-    loop = hardware_loop(seconds=2.0, rate_hz=200.0)
-    result = {
-        "trial_real_time_factor": rtf["median"],
-        "trial_wall_time_s": rtf["wall_median_s"],
-        "table_wall_time_s": statistics.median(walls),
-        "control_tick_cost_us": tick,
-        "hardware_loop": loop,
-        "repeats": repeats,
-    }
-    if args.json:
-        print(json.dumps(result))
-        return
-    print(f"one 5 s trial (mango): {rtf['median']:.1f}x real time (median wall {rtf['wall_median_s']:.3f} s of {repeats})")
-    print(f"whole table, imports included: {statistics.median(walls):.2f} s (median of {repeats})")
-    print("per control tick: controller {controller:.0f} us + observer {observer:.0f} us + RLS {estimator:.0f} us "
-          "= {total:.0f} us (medians)".format(**tick))
-    print("hardware path against the lock-step emulator (SDK sync read + sync write over a pty), unpaced: "
-          "{loop_rate_hz:.0f} ticks/s; per tick {tick_us:.0f} us = bus {bus_us:.0f} us + project {compute_us:.0f} us "
-          "(medians of {ticks})".format(**loop))
+    elif args.sweep:
+        result = sweep_figures(args.repeats)
+    else:
+        result = measure_all(args.repeats)
+    print(json.dumps(result) if args.json else report_text(result))
 
+
+def _version():
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return f"drake-leap {version('drake_leap')} (drake {version('drake')}, Python {sys.version.split()[0]})"
+    except PackageNotFoundError:
+        return "drake-leap (not installed)"
 
 
 def _add_overwrite(parser):
@@ -268,28 +263,32 @@ def _add_overwrite(parser):
 
 
 def check_outputs(args):
-    """Refuses, before any work, to replace an existing output without ``--overwrite``, or to write an
-    output over an input or over another output (``s.yaml`` as both scenario and log)."""
+    """Refuses, before any work, an output that could not be written (``_check_output``), to replace an
+    existing one without ``--overwrite``, or to write an output over an input or over another output
+    (``s.yaml`` as both scenario and log)."""
     inputs = {key: getattr(args, key) for key in getattr(args, "inputs", ()) if getattr(args, key, None)}
-    outputs = {key: getattr(args, key) for key in getattr(args, "outputs", ()) if getattr(args, key, None)}
+    outputs = {key: getattr(args, key) for key in getattr(args, "outputs", ()) if getattr(args, key, None) is not None}
     seen = {os.path.realpath(path): f"--{key}" for key, path in inputs.items()}
     for key, path in outputs.items():
-        real, option = os.path.realpath(path), "-o" if key == "output" else f"--{key}"
-        if real in seen:
+        option = "-o" if key == "output" else f"--{key}"
+        real = os.path.realpath(path)
+        if path and real in seen:
             raise ValueError(f"{option} {path} is also {seen[real]}: refusing to write over it")
         seen[real] = option
-        if os.path.exists(path) and not (args.overwrite or getattr(args, "resume", False)):
-            also = " (or --resume to complete it)" if hasattr(args, "resume") else ""
-            raise ValueError(f"{option} {path} exists: give --overwrite to replace it{also}")
+        _check_output(path, option, IMAGE_SUFFIXES if key == "output" else None)
+        if os.path.exists(path) and not args.overwrite:
+            raise ValueError(f"{option} {path} exists: give --overwrite to replace it")
 
 
 def _make_parser():
     from drake_leap.cli_sweep import add_sweep_commands
+    from drake_leap.scenario import Scenario, hardware_scenario
 
     parser = _Parser(prog="drake-leap", description="Sensorless stiffness perception on a LEAP finger (Drake).")
+    parser.add_argument("--version", action="version", version=_version())
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     p = sub.add_parser("simulate", help="one simulated squeeze and estimate")
-    _add_scenario_options(p)
+    _add_scenario_options(p, Scenario())
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--log", help="write the time series to this CSV file")
     p.add_argument("--meshcat", action="store_true", help="show the run live in Meshcat (localhost), in real time")
@@ -297,12 +296,17 @@ def _make_parser():
     _add_overwrite(p)
     p.set_defaults(func=cmd_simulate, outputs=("log", "html"), inputs=("scenario",))
     p = sub.add_parser("emulate", help="an emulated hand (XL330 chain on a pseudo-terminal) holding an object")
-    _add_scenario_options(p)
+    _add_object_options(p)
+    p.add_argument("--scenario", help="scenario YAML: the object, contact pose, hand orientation, plant step")
+    p.add_argument("--rate", type=float, help=f"the emulated hand's tick rate, Hz: give run the same (default {Scenario().rate_hz:g})")
     p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig): IDs, signs, limits")
     p.add_argument("--lockstep", action="store_true", help="advance one control tick per goal-current write (deterministic)")
+    p.add_argument("--fault", type=_fault, action="append", metavar="KIND[:ARG]@SECONDS",
+                   help="inject a fault that many seconds into a run (repeatable): drop:N, corrupt:N (the next N "
+                        "replies lost or with a bad CRC), silent:ID, overload:ID (a motor), vanish (the port)")
     p.set_defaults(func=cmd_emulate, inputs=("scenario", "config"))
     p = sub.add_parser("run", help="the squeeze and estimate on a LEAP hand through Dynamixel motors")
-    _add_scenario_options(p)
+    _add_scenario_options(p, hardware_scenario())
     p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig)")
     p.add_argument("--port", help="serial port of the Dynamixel bus (overrides the config's)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -311,7 +315,7 @@ def _make_parser():
     _add_overwrite(p)
     p.set_defaults(func=cmd_run, outputs=("log",), inputs=("scenario", "config"))
     p = sub.add_parser("table", help="all six objects of the paper, beside its Table II simulation column")
-    _add_scenario_options(p, with_object=False)
+    _add_scenario_options(p, Scenario(), with_object=False)
     p.add_argument("--json", action="store_true", help="print a JSON list")
     p.set_defaults(func=cmd_table, inputs=("scenario",))
     p = sub.add_parser("estimate", help="re-run the observer and RLS offline on a run log")
@@ -328,11 +332,11 @@ def _make_parser():
     add_sweep_commands(sub, _add_overwrite)
     p = sub.add_parser("bench", help="real-time factor, table wall time, cost per control tick")
     p.add_argument("--json", action="store_true")
-    p.add_argument("--repeats", type=int, help="medians of this many runs (default 5; 3 with --sweep)")
-    p.add_argument("--sweep", action="store_true", help="the sweep engine instead: speed-up on 2 workers, cost per trial, memory")
-    p.add_argument("--realtime-pairs", type=int, metavar="N",
+    p.add_argument("--repeats", type=_repeats, default=5, help=f"trials and tables to time, 1 to {MAX_REPEATS} (default 5)")
+    p.add_argument("--realtime-pairs", type=_repeats, metavar="N",
                    help="instead: N real-time emulate + run pairs, one core kept busy; their outcomes")
     p.add_argument("--idle", action="store_true", help="with --realtime-pairs: no busy core")
+    p.add_argument("--sweep", action="store_true", help="instead: the sweep engine (2 workers against 1, cost per trial, memory)")
     p.set_defaults(func=cmd_bench)
     return parser
 
@@ -342,12 +346,8 @@ def _fail(status, message):
     return status
 
 
-def _detail(interrupt):
-    """What a command that was interrupted says it kept (``detail``, set on the way out), or nothing."""
-    return f": {interrupt.detail}" if getattr(interrupt, "detail", None) else ""
-
-
 def main(argv=None):
+    """The command; returns its exit status. Every failure is one line on stderr, never a traceback."""
     from drake_leap.signals import Terminated, stop_on_signals
 
     args = None
@@ -355,19 +355,45 @@ def main(argv=None):
         with stop_on_signals():  # SIGTERM and SIGHUP end a run as Ctrl-C does: torque off, log kept
             args = _make_parser().parse_args(argv)
             check_outputs(args)
-            args.func(args)
+            status = args.func(args) or 0
+            sys.stdout.flush()
+            return status
+    except SystemExit as e:  # argparse: --help, --version, bad arguments (already said in one line)
+        return e.code if isinstance(e.code, int) else 1
+    except BrokenPipeError:
+        # The reader went away (``| head``): say nothing more and exit as a tool killed by SIGPIPE.
+        _silence_stdout()
+        return 141
     except (ValueError, RuntimeError, OSError) as e:
-        # RuntimeError: Drake's own failures (a solver that did not converge, a bad YAML key), and a
-        # run that stopped early (trials.RunStopped), whose summary of what it recorded comes first.
-        if getattr(e, "summary", None) is not None and args is not None:
-            print(json.dumps(e.summary) if getattr(args, "json", False) else _summary_line(e.summary), flush=True)
-        return _fail(1, f"{'stopped' if getattr(e, 'summary', None) is not None else 'error'}: "
-                        f"{str(e).splitlines()[0] if str(e) else type(e).__name__}")
+        # ValueError: the checks of the input. RuntimeError: Drake's own failures, and a run that
+        # stopped early (trials.RunStopped), whose summary of what it recorded comes first.
+        # OSError: files and ports.
+        summary = getattr(e, "summary", None)
+        if summary is not None and args is not None:
+            from drake_leap.analysis.experiments import summary_line
+
+            print(json.dumps(summary) if getattr(args, "json", False) else summary_line(summary), flush=True)
+        return _fail(1, f"{'stopped' if summary is not None else 'error'}: {_first_line(e)}")
     except Terminated as e:
-        return _fail(e.exit_status, ("interrupted" if e.signum == 2 else f"terminated by {e}") + _detail(e))
-    except KeyboardInterrupt as e:
-        return _fail(130, "interrupted" + _detail(e))
-    return 0
+        return _fail(e.exit_status, "interrupted" if e.signum == 2 else f"terminated by {e}")
+    except KeyboardInterrupt:
+        return _fail(130, "interrupted")
+    except Exception as e:  # the net under every specific message: still one line, never a traceback
+        return _fail(1, f"error: unexpected {type(e).__name__}: {_first_line(e)} (a bug; please report it)")
+
+
+def _first_line(error):
+    text = str(error).strip()
+    return text.splitlines()[0] if text else type(error).__name__
+
+
+def _silence_stdout():
+    """Points stdout at /dev/null, so that Python's flush at exit does not fail on the closed pipe."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):
+        pass
 
 
 if __name__ == "__main__":

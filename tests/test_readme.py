@@ -21,7 +21,7 @@ def test_readme_python_example_runs(capsys, tmp_path, monkeypatch):
 def test_readme_hardware_config_loads(tmp_path):
     from drake_leap.hardware import load_hardware_config
 
-    (block,) = [b for b in re.findall(r"```yaml\n(.*?)```", README.read_text(), re.S) if "port:" in b]
+    (block,) = [b for b in re.findall(r"```yaml\n(.*?)```", README.read_text(), re.S) if "pressing_ids" in b]
     (tmp_path / "hand.yaml").write_text(block)
     config = load_hardware_config(tmp_path / "hand.yaml")
     config.validate()
@@ -35,4 +35,18 @@ def test_readme_sweep_spec_expands(tmp_path):
     (tmp_path / "spec.yaml").write_text(block)
     trials = load_spec(tmp_path / "spec.yaml")
     assert len(trials) == 3 * 2 * 20 and {t.object for t in trials} == {"lemon", "mango", "potato"}
-    assert all(3.0 <= t.depth_mm <= 6.0 and t.duration_s == 4.0 for t in trials)
+    assert all(400.0 <= t.kp <= 1600.0 and t.duration_s == 4.0 for t in trials)
+
+
+def test_readme_scenario_yaml_has_every_key_and_the_defaults(tmp_path):
+    from dataclasses import fields
+
+    from drake_leap.scenario import Scenario, load_scenario
+
+    (block,) = [b for b in re.findall(r"```yaml\n(.*?)```", README.read_text(), re.S) if "depth_mm" in b]
+    keys = [line.split(":")[0] for line in block.splitlines() if line and not line.startswith("#")]
+    assert keys == [f.name for f in fields(Scenario)]
+    (tmp_path / "scenario.yaml").write_text(block)
+    scenario = load_scenario(tmp_path / "scenario.yaml", Scenario(object="lemon", depth_mm=3.0))
+    assert scenario == Scenario()
+    scenario.validate()
