@@ -1,5 +1,6 @@
 """Measurements for ``drake-leap bench``: medians, since these machines are shared and noisy."""
 
+import os
 import statistics
 import time
 from dataclasses import replace
@@ -107,6 +108,100 @@ def hardware_loop(seconds=2.0, rate_hz=200.0, scenario=None):
             "compute_us": float(1e6 * (tick - bus_time)), "ticks": int(len(starts) - 1)}
 
 
+def idle_trial(scenario, keep_log=False):
+    """A trial that does nothing: through a sweep, it measures the engine's own cost per trial."""
+    return {}, None
+
+
+def _worker_rss_mb():
+    import psutil
+
+    return psutil.Process().memory_info().rss / 2**20
+
+
+def _worker_cpu_s():
+    import psutil
+
+    times = psutil.Process().cpu_times()
+    return times.user + times.system
+
+
+def sweep_figures(repeats=3, trials=40, idle_trials=200, memory_trials=100):
+    """The sweep engine's figures on this machine (``drake-leap bench --sweep``).
+
+    Returns:
+        dict: medians over ``repeats`` of the wall time of the same ``trials`` paper-setting trials on a
+        warm local cluster of 1 and of 2 workers (run in turn, so that a load from elsewhere touches
+        both), and their ratio, with the cores' worth of CPU the workers got (a shared machine may give
+        2 workers less than 2 cores); the load average before and after; each cluster's start-up (workers importing pydrake included); the
+        engine's cost per idle trial (1 worker, rows written to Parquet); Table II in this process and
+        on 2 workers (start-up included); a fresh worker's RSS over ``memory_trials`` trials.
+    """
+    import contextlib
+    import tempfile
+    from pathlib import Path
+
+    from drake_leap.analysis.experiments import run_table
+    from drake_leap.analysis.sweep import dask_client, expand, run_sweep
+
+    grid = {"object": ["lemon", "mango", "orange", "potato", "tomato"],
+            "forgetting": [0.3, 0.5, 0.7, 0.8, 0.9, 0.95, 0.99, 1.0]}
+    scenarios = (expand({"grid": grid}) * (trials // 40 + 1))[:trials]
+    out, clients, walls, cores = {"trials": trials, "repeats": repeats}, {}, {1: [], 2: []}, {1: [], 2: []}
+    out["load_average_before"] = os.getloadavg()[0]  # the machine is shared: what else was running
+    with contextlib.ExitStack() as stack:
+        for n in (1, 2):
+            start = time.perf_counter()
+            clients[n] = stack.enter_context(dask_client(n))
+            run_sweep(scenarios[:n], client=clients[n])  # each worker imports and builds once
+            out[f"startup_{n}_workers_s"] = time.perf_counter() - start
+        for _ in range(repeats):
+            for n in (1, 2):
+                cpu, start = sum(clients[n].run(_worker_cpu_s).values()), time.perf_counter()
+                run_sweep(scenarios, client=clients[n])
+                walls[n].append(time.perf_counter() - start)
+                cores[n].append((sum(clients[n].run(_worker_cpu_s).values()) - cpu) / walls[n][-1])
+        with tempfile.TemporaryDirectory() as d:
+            start = time.perf_counter()
+            run_sweep([Scenario()] * idle_trials, Path(d) / "idle.parquet", client=clients[1], trial_fn=idle_trial)
+            out["engine_ms_per_trial"] = 1e3 * (time.perf_counter() - start) / idle_trials
+    for n in (1, 2):  # cores: the workers' CPU time over the wall time, what they were given of the machine
+        out[f"wall_{n}_workers_s"], out[f"cores_{n}_workers"] = statistics.median(walls[n]), statistics.median(cores[n])
+    out["speedup_2_workers"] = out["wall_1_workers_s"] / out["wall_2_workers_s"]
+    out["load_average_after"] = os.getloadavg()[0]
+    with dask_client(1) as client:
+        run_sweep(scenarios[:1], client=client)
+        rss = [next(iter(client.run(_worker_rss_mb).values()))]
+        for start in range(0, memory_trials, 10):
+            run_sweep(scenarios[start % trials:][:10], client=client)
+            rss.append(next(iter(client.run(_worker_rss_mb).values())))
+    out["worker_rss_mb"] = {"after_first": rss[0], "after_10": rss[1], "after_all": rss[-1], "trials": memory_trials,
+                            "per_trial_after_10": (rss[-1] - rss[1]) / (memory_trials - 10)}
+    for workers in (0, 2):
+        start = time.perf_counter()
+        run_table(workers=workers)
+        out[f"table_{'in_process' if workers == 0 else '2_workers'}_s"] = time.perf_counter() - start
+    return out
+
+
+def sweep_text(r):
+    """``sweep_figures`` as the lines ``drake-leap bench --sweep`` prints."""
+    m = r["worker_rss_mb"]
+    return "\n".join([
+        f"{r['trials']} paper-setting trials on a warm local cluster: 1 worker {r['wall_1_workers_s']:.2f} s, "
+        f"2 workers {r['wall_2_workers_s']:.2f} s: {r['speedup_2_workers']:.2f}x (medians of {r['repeats']}; "
+        f"load average {r['load_average_before']:.1f} before, {r['load_average_after']:.1f} after; the workers "
+        f"had {r['cores_1_workers']:.2f} and {r['cores_2_workers']:.2f} cores' worth of CPU)",
+        f"local cluster start-up (workers importing pydrake): 1 worker {r['startup_1_workers_s']:.2f} s, "
+        f"2 workers {r['startup_2_workers_s']:.2f} s",
+        f"engine cost per idle trial (1 worker, rows written to Parquet): {r['engine_ms_per_trial']:.1f} ms",
+        f"Table II: in this process {r['table_in_process_s']:.2f} s, on 2 workers {r['table_2_workers_s']:.2f} s "
+        "(start-up included)",
+        f"a worker's RSS: {m['after_first']:.0f} MB after its first trial, {m['after_10']:.0f} MB after 10, "
+        f"{m['after_all']:.0f} MB after {m['trials']} ({1024 * m['per_trial_after_10']:.0f} kB a trial after the 10th)",
+    ])
+
+
 def measure_all(repeats):
     """Everything ``drake-leap bench`` reports, as a JSON-ready dict (medians of ``repeats``)."""
     import subprocess
@@ -130,7 +225,9 @@ def measure_all(repeats):
 
 def report_text(result):
     """``measure_all``'s result as the four lines ``drake-leap bench`` prints (``realtime_pairs``'s
-    as one)."""
+    as one, ``sweep_figures``'s as five)."""
+    if "speedup_2_workers" in result:
+        return sweep_text(result)
     if "counts" in result:
         return ("{pairs} real-time emulate + run pairs{busy}: ".format(
             pairs=result["pairs"], busy=", one core kept busy" if result["busy_core"] else "")

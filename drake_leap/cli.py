@@ -3,7 +3,8 @@
     drake-leap simulate --object mango [--depth 5 --duration 4 --forgetting 0.5 --rate 50] [--json] [--log run.csv]
     drake-leap simulate --stiffness 0.05
     drake-leap table [--json]
-    drake-leap bench [--json]
+    drake-leap sweep SPEC.yaml -o results.parquet [--workers N | --scheduler tcp://HOST:PORT]; report ...
+    drake-leap bench [--json] [--sweep]
 
 Shorten a run for tests with the scenario's own options (``--duration 0.5 --hold 0``), not a test mode.
 """
@@ -12,9 +13,9 @@ import argparse
 import json
 import os
 import sys
-import time
 from pathlib import Path
 
+from drake_leap.cli_bench import add_bench_parser
 from drake_leap.cli_models import add_model_options, add_models_parser, apply_model_options
 
 # The package (and pydrake) is imported inside main(), so that even a Ctrl-C during start-up ends in
@@ -240,16 +241,6 @@ def cmd_plot(args):
     print(f"wrote {args.output}")
 
 
-def cmd_bench(args):
-    from drake_leap.bench import measure_all, realtime_pairs, report_text
-
-    if args.realtime_pairs:
-        result = realtime_pairs(args.realtime_pairs, busy=not args.idle)
-    else:
-        result = measure_all(args.repeats)
-    print(json.dumps(result) if args.json else report_text(result))
-
-
 def _version():
     from importlib.metadata import PackageNotFoundError, version
 
@@ -282,6 +273,7 @@ def check_outputs(args):
 
 
 def _make_parser():
+    from drake_leap.cli_sweep import add_sweep_commands
     from drake_leap.scenario import Scenario, hardware_scenario
 
     parser = _Parser(prog="drake-leap", description="Sensorless stiffness perception on a LEAP finger (Drake).")
@@ -331,13 +323,8 @@ def _make_parser():
     p.add_argument("-o", "--output", required=True, help="image file to write (.png, .pdf, .svg)")
     _add_overwrite(p)
     p.set_defaults(func=cmd_plot, outputs=("output",), inputs=("log",))
-    p = sub.add_parser("bench", help="real-time factor, table wall time, cost per control tick")
-    p.add_argument("--json", action="store_true")
-    p.add_argument("--repeats", type=_repeats, default=5, help=f"trials and tables to time, 1 to {MAX_REPEATS} (default 5)")
-    p.add_argument("--realtime-pairs", type=_repeats, metavar="N",
-                   help="instead: N real-time emulate + run pairs, one core kept busy; their outcomes")
-    p.add_argument("--idle", action="store_true", help="with --realtime-pairs: no busy core")
-    p.set_defaults(func=cmd_bench)
+    add_sweep_commands(sub, _add_overwrite)
+    add_bench_parser(sub, _repeats, MAX_REPEATS)
     return parser
 
 
