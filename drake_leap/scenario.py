@@ -10,12 +10,14 @@ from pydrake.common.yaml import yaml_load_typed
 
 from drake_leap.systems.controller import check_gains
 from drake_leap.systems.estimator import EstimatorSettings, check_forgetting
+from drake_leap.systems.hands import HANDS, MOTOR_TYPES, make_hand
 from drake_leap.systems.finger_model import FingerGeometry, hand_pose, make_finger_plant, squeeze_axis
 from drake_leap.systems.observer import check_observer_gain
 from drake_leap.systems.spring_object import SpringObject, lookup_object
-from drake_leap.systems.trajectory import check_reachable
+from drake_leap.systems.trajectory import PROTOCOLS, check_reachable, protocol_end_time
 
 DEFAULT_DIAMETER_MM = 50.0
+METHODS = ("project", "paper")
 
 
 @dataclass
@@ -38,6 +40,16 @@ class Scenario:
         plant_time_step_s: the simulated plant's discrete step, s.
         max_force_n: on a real hand, the run stops if the observed pressing force exceeds this, N.
         max_deformation_mm: ... or the measured deformation exceeds this (None: depth + 2 mm), mm.
+        hand: the simulated hand, "ideal" (the model itself) or "realistic" (real motors, drawn from
+            ``seed``); its true parameters stay inside the simulated finger block.
+        seed: which realistic hand (each seed a different draw of motors and links).
+        motor: "xl330" (LEAP Hand Lite, XL330-M288-T) or "xc330" (full LEAP Hand, XC330-M288-T).
+        protocol: "press" (press to depth, hold) or "press_release" (press, hold, release part way,
+            hold); None is the method's default (press for the paper's method and the ideal hand).
+        method: "project" (this package's estimate: calibrated friction and torque map, and on the
+            press-and-release protocol the cycle estimate) or "paper" (press only, λ = 0.5, linear
+            torque constant, no friction model: the paper's method as published).
+        calibration: a calibration YAML (``drake-leap calibrate``) for the observer, or None.
     """
 
     object: Optional[str] = "mango"
@@ -57,6 +69,12 @@ class Scenario:
     plant_time_step_s: float = 2e-3
     max_force_n: float = 2.0
     max_deformation_mm: Optional[float] = None
+    hand: str = "ideal"
+    seed: int = 0
+    motor: str = "xl330"
+    protocol: Optional[str] = None
+    method: str = "project"
+    calibration: Optional[str] = None
 
     @property
     def period(self):
@@ -71,8 +89,22 @@ class Scenario:
         return self.depth_mm + 2.0 if self.max_deformation_mm is None else self.max_deformation_mm
 
     @property
+    def press_protocol(self):
+        """The protocol run: the given one, else press_release on a realistic hand with the project's
+        method and press otherwise."""
+        if self.method == "paper":
+            return "press"
+        if self.protocol is not None:
+            return self.protocol
+        return "press_release" if self.hand == "realistic" else "press"
+
+    @property
     def end_time(self):
-        return self.duration_s + self.hold_s
+        return protocol_end_time(self.press_protocol, self.duration_s, self.hold_s)
+
+    def hand_parameters(self):
+        """The simulated hand's truth (for the simulated finger block and the emulator only)."""
+        return make_hand(self.hand, self.seed, self.motor)
 
     def target(self) -> Optional[SpringObject]:
         """The object pressed (its name, true stiffness and diameter); None if neither is given (on a
@@ -115,7 +147,20 @@ class Scenario:
         if len(self.contact_configuration_rad) != 3:
             raise ValueError("contact configuration needs 3 joint angles")
         check_reachable(self.contact_configuration_rad, self.depth_mm * 1e-3, self.geometry())
+        self.validate_hand()
         return target
+
+    def validate_hand(self):
+        if self.hand not in HANDS:
+            raise ValueError(f"unknown hand '{self.hand}' (known: {', '.join(HANDS)})")
+        if self.motor not in MOTOR_TYPES:
+            raise ValueError(f"unknown motor '{self.motor}' (known: {', '.join(MOTOR_TYPES)})")
+        if not (isinstance(self.seed, int) and self.seed >= 0):
+            raise ValueError(f"seed must be a whole number >= 0, got {self.seed}")
+        if self.protocol is not None and self.protocol not in PROTOCOLS:
+            raise ValueError(f"unknown protocol '{self.protocol}' (known: {', '.join(PROTOCOLS)})")
+        if self.method not in METHODS:
+            raise ValueError(f"unknown method '{self.method}' (known: {', '.join(METHODS)})")
 
     def estimator_settings(self):
         return EstimatorSettings(self.forgetting, self.observer_gain_per_s, self.period)

@@ -86,11 +86,12 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
         finger, _ = make_simulated_finger(
             X_WH=X_WH, contact_configuration=q0, stiffness=target.stiffness,
             diameter=target.diameter_mm * 1e-3, period=h, time_step=scenario.plant_time_step_s,
+            hand=scenario.hand_parameters(),
         )
     finger = builder.AddSystem(finger)
     trajectory = builder.AddSystem(
         make_squeeze_trajectory(contact_configuration=q0, depth=scenario.depth_mm * 1e-3, duration=scenario.duration_s,
-                                hold=scenario.hold_s, geometry=geometry, knot_period=h)
+                                hold=scenario.hold_s, geometry=geometry, knot_period=h, protocol=scenario.press_protocol)
     )
     controller = builder.AddSystem(
         make_controller(plant, kp=scenario.kp, kd=scenario.kd, compensation=scenario.compensation,

@@ -129,7 +129,7 @@
     <type>transmission_interface/SimpleTransmission</type>
     <joint name="mcp_flexion"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>
     <actuator name="mcp_flexion_motor">
-      <drake:rotor_inertia value="4e-9"/>
+      <drake:rotor_inertia value="2.1641e-8"/>
       <drake:gear_ratio value="288.4"/>
     </actuator>
   </transmission>
@@ -137,7 +137,7 @@
     <type>transmission_interface/SimpleTransmission</type>
     <joint name="pip"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>
     <actuator name="pip_motor">
-      <drake:rotor_inertia value="4e-9"/>
+      <drake:rotor_inertia value="2.1641e-8"/>
       <drake:gear_ratio value="288.4"/>
     </actuator>
   </transmission>
@@ -145,7 +145,7 @@
     <type>transmission_interface/SimpleTransmission</type>
     <joint name="dip"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>
     <actuator name="dip_motor">
-      <drake:rotor_inertia value="4e-9"/>
+      <drake:rotor_inertia value="2.1641e-8"/>
       <drake:gear_ratio value="288.4"/>
     </actuator>
   </transmission>

@@ -9,6 +9,7 @@ controller, the observer and the simulated finger block share it, so no dynamics
 from dataclasses import dataclass
 from importlib.resources import files
 from pathlib import Path
+from xml.etree import ElementTree
 
 import numpy as np
 from pydrake.autodiffutils import InitializeAutoDiff
@@ -18,6 +19,8 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 
 JOINTS = ("mcp_flexion", "pip", "dip")
+# The bodies that move with each joint (a "segment"): its links' masses scale together.
+SEGMENTS = (("mcp_bracket", "proximal"), ("middle",), ("distal",))
 FINGER_URL = "package://drake_leap/leap_finger.urdf"
 THUMB_URL = "package://drake_leap/leap_thumb.urdf"
 
@@ -54,17 +57,50 @@ def hand_pose(squeeze_axis_H, rpy_deg=None) -> RigidTransform:
     return RigidTransform(RotationMatrix(basis_W @ basis_H.T), np.zeros(3))
 
 
-def add_finger(plant: MultibodyPlant, X_WH: RigidTransform):
-    """Adds the finger URDF to ``plant``, palm welded to the world at ``X_WH``."""
-    (finger,) = make_parser(plant).AddModelsFromUrl(FINGER_URL)
+def finger_urdf(mass_scales=None) -> str:
+    """The finger URDF's text, with each segment's mass and inertia scaled by ``mass_scales`` (3,:
+    the bodies moving with MCP, PIP, DIP; None: as written)."""
+    text = (models_folder() / "leap_finger.urdf").read_text()
+    if mass_scales is None:
+        return text
+    root = ElementTree.fromstring(text)
+    for link in root.iter("link"):
+        scale = next((s for s, names in zip(mass_scales, SEGMENTS) if link.get("name") in names), None)
+        inertial = link.find("inertial")
+        if scale is None or inertial is None:
+            continue
+        mass = inertial.find("mass")
+        mass.set("value", repr(float(mass.get("value")) * scale))
+        inertia = inertial.find("inertia")
+        for key, value in inertia.attrib.items():
+            inertia.set(key, repr(float(value) * scale))
+    return ElementTree.tostring(root, encoding="unicode")
+
+
+def add_finger(plant: MultibodyPlant, X_WH: RigidTransform, mass_scales=None, armature=None):
+    """Adds the finger URDF to ``plant``, palm welded to the world at ``X_WH``.
+
+    Args:
+        mass_scales: true segment masses over the URDF's (3,); None: the URDF's.
+        armature: reflected rotor inertia of each joint's motor, kg·m² (3,); None: the URDF's.
+    """
+    if mass_scales is None:
+        (finger,) = make_parser(plant).AddModelsFromUrl(FINGER_URL)
+    else:
+        (finger,) = make_parser(plant).AddModelsFromString(finger_urdf(mass_scales), "urdf")
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("palm", finger), X_WH)
+    if armature is not None:
+        for joint, value in zip(JOINTS, armature):
+            actuator = plant.GetJointActuatorByName(joint + "_motor", finger)
+            actuator.set_default_rotor_inertia(float(value) / actuator.default_gear_ratio() ** 2)
     return finger
 
 
-def make_finger_plant(X_WH: RigidTransform) -> MultibodyPlant:
-    """The robot-only plant (finger welded to the world), finalized: the controller's and observer's model."""
+def make_finger_plant(X_WH: RigidTransform, mass_scales=None) -> MultibodyPlant:
+    """The robot-only plant (finger welded to the world), finalized: the controller's and observer's
+    model (``mass_scales``: the segment masses a calibration identified, over the URDF's)."""
     plant = MultibodyPlant(time_step=0.0)
-    add_finger(plant, X_WH)
+    add_finger(plant, X_WH, mass_scales=None if mass_scales is None else list(mass_scales))
     plant.Finalize()
     return plant
 

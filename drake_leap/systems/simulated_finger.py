@@ -1,7 +1,9 @@
 """The simulated finger block: the sim half of the swap contract (docs/architecture.md).
 
-A MultibodyPlant of the finger and the frozen thumb, the spring-contact object, and motors that hold
-each command for a control period and saturate at the effort limit::
+A MultibodyPlant of the finger and the frozen thumb, the spring-contact object, and the motors
+(``motor.Motors``: each command held for a control period, the torque constant, the gearbox's friction,
+the reported current) of a named hand (``hands``); a realistic hand also reads its joints through the
+motors' encoders::
 
     @system
     name: simulated_finger
@@ -19,27 +21,32 @@ import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, DiscreteContactApproximation
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import Saturation, ZeroOrderHold
 
 from drake_leap.systems.finger_model import (
     THUMB_URL, FingerGeometry, add_finger, forward_kinematics, make_finger_plant, make_parser, squeeze_axis,
 )
+from drake_leap.systems.hands import HandParameters, ideal_hand
+from drake_leap.systems.motor import Encoders, Motors
 from drake_leap.systems.spring_object import SpringContact
 
 
-def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, period, time_step=2e-3):
+def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, period, time_step=2e-3,
+                          hand: HandParameters = None):
     """The simulated finger block: plant of finger and frozen thumb, spring-contact object, motors.
 
     The motors sample the actuation once per control period and hold it (as a Dynamixel holds its last
-    goal current), then saturate at the effort limit; ``torque_measured`` is the torque they apply.
+    goal current); ``torque_measured`` is the torque they report (ideal hand: the torque they apply,
+    saturated at the effort limit). A ``stiffness`` of 0 is free space (calibration).
 
     Args:
         X_WH: hand pose in the world.
         contact_configuration: joint angles at which the fingertip just touches the object, rad.
         stiffness: object stiffness K, N/m.
-        diameter: object diameter, m: the thumb pad is welded this far along the squeeze axis.
+        diameter: object diameter, m: the thumb pad is welded this far along the squeeze axis (None:
+            no thumb, for free-space motion).
         period: control period, s: how long the motors hold each command.
         time_step: the plant's discrete step, s.
+        hand: the hand's physics (``hands.make_hand``); None is the ideal hand.
 
     Returns:
         (diagram, plant): the block (ports as in the module docstring; ``query_object`` is the scene
@@ -55,26 +62,31 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
     # (Sampled ports step the plant in the earlier unrestricted phase: the estimation chain would see
     # the state one plant step later than the log records it.)
     plant.SetUseSampledOutputPorts(False)
-    finger = add_finger(plant, X_WH)
+    hand = hand or ideal_hand()
+    finger = add_finger(plant, X_WH, mass_scales=hand.link_mass_scales, armature=hand.armature)
     q0 = np.asarray(contact_configuration, float)
     geometry = FingerGeometry.from_plant(make_finger_plant(X_WH))
     tip_H = forward_kinematics(q0, geometry)
     n_H = squeeze_axis(q0)
-    weld_thumb(plant, finger, tip_H + diameter * n_H, n_H)
+    if diameter is not None:  # None: free space, the thumb out of the way
+        weld_thumb(plant, finger, tip_H + diameter * n_H, n_H)
     plant.Finalize()
     plant.SetDefaultPositions(finger, q0)
 
-    effort = geometry.effort
-    hold = builder.AddNamedSystem("motor_hold", ZeroOrderHold(period, 3))
-    saturation = builder.AddNamedSystem("actuator_saturation", Saturation(-effort, effort))
-    builder.Connect(hold.get_output_port(), saturation.get_input_port())
-    builder.Connect(saturation.get_output_port(), plant.get_actuation_input_port(finger))
-
+    motors = builder.AddNamedSystem("motors", Motors(plant, hand.motors, period=period, time_step=time_step, seed=hand.seed))
     spring = add_spring_object(builder, plant, X_WH, tip_H, n_H, stiffness)
+    builder.Connect(motors.GetOutputPort("joint_torque"), plant.get_actuation_input_port(finger))
+    builder.Connect(plant.get_state_output_port(finger), motors.GetInputPort("plant_state"))
+    builder.Connect(spring.GetOutputPort("spatial_force"), motors.GetInputPort("applied_spatial_force"))
+    state = plant.get_state_output_port(finger)
+    if hand.sensor_resolution:
+        encoders = builder.AddNamedSystem("encoders", Encoders())
+        builder.Connect(state, encoders.get_input_port())
+        state = encoders.get_output_port()
 
-    builder.ExportInput(hold.get_input_port(), "actuation")
-    builder.ExportOutput(plant.get_state_output_port(finger), "state")
-    builder.ExportOutput(saturation.get_output_port(), "torque_measured")
+    builder.ExportInput(motors.GetInputPort("actuation"), "actuation")
+    builder.ExportOutput(state, "state")
+    builder.ExportOutput(motors.GetOutputPort("torque_measured"), "torque_measured")
     builder.ExportOutput(spring.GetOutputPort("contact_force"), "true_contact_force")
     builder.ExportOutput(spring.GetOutputPort("deformation"), "true_deformation")
     builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
@@ -112,10 +124,9 @@ def add_spring_object(builder, plant, X_WH, tip_H, n_H, stiffness):
 
 def prime_hold(finger, root_context):
     """Latches the actuation the simulated finger receives in ``root_context`` into its motors' hold:
-    Drake's ZeroOrderHold starts at zero, which would leave the finger torque-free for the first plant
-    step. A block without a ``motor_hold`` (hardware) is left alone."""
-    if not (hasattr(finger, "HasSubsystemNamed") and finger.HasSubsystemNamed("motor_hold")):
+    the hold starts at zero, which would leave the finger torque-free for the first plant step. A
+    block without ``motors`` (hardware) is left alone."""
+    if not (hasattr(finger, "HasSubsystemNamed") and finger.HasSubsystemNamed("motors")):
         return
-    hold = finger.GetSubsystemByName("motor_hold")
-    hold_context = hold.GetMyMutableContextFromRoot(root_context)
-    hold_context.SetDiscreteState(hold.get_input_port().Eval(hold_context))
+    motors = finger.GetSubsystemByName("motors")
+    motors.latch(motors.GetMyMutableContextFromRoot(root_context))

@@ -1,10 +1,16 @@
-"""The squeeze: a cubic task-space press along the squeeze axis, then a hold, in joint space by closed-form IK.
+"""The squeeze: cubic task-space moves along the squeeze axis and holds, in joint space by closed-form IK.
+
+Protocols: ``press`` (press to depth over the duration, then hold) and ``press_release`` (press, hold,
+release to ``RELEASE_FRACTION`` of the depth over half the duration, hold again). On a real gearbox
+the friction stuck in a hold is unknown but takes opposite signs after pressing and after releasing;
+the cycle estimator uses both branches.
 
     @system
     name: squeeze_trajectory
     output_ports:
     - desired_state
     - desired_acceleration
+    - desired_squeeze_speed
 """
 
 import numpy as np
@@ -15,6 +21,23 @@ from pydrake.trajectories import PiecewisePolynomial
 from drake_leap.systems.finger_model import (
     FingerGeometry, forward_kinematics, inverse_kinematics, link_angles, planar_jacobian, squeeze_axis,
 )
+
+
+PROTOCOLS = ("press", "press_release")
+RELEASE_FRACTION = 0.5
+
+
+def protocol_end_time(protocol, duration, hold):
+    """Length of the protocol, s."""
+    return duration + hold + (0.5 * duration + hold if protocol == "press_release" else 0.0)
+
+
+def squeeze_profile(t, protocol, depth, duration, hold):
+    """Desired displacement along the squeeze axis for the protocol: (s, ṡ, s̈), m, m/s, m/s²."""
+    if protocol == "press" or t < duration + hold:
+        return cubic(t, depth, duration)
+    s, sd, sdd = cubic(t - duration - hold, (1.0 - RELEASE_FRACTION) * depth, 0.5 * duration)
+    return depth - s, -sd, -sdd
 
 
 def cubic(t, depth, duration):
@@ -51,17 +74,22 @@ def check_reachable(contact_configuration, depth, geometry: FingerGeometry, samp
             raise ValueError(f"depth {depth * 1e3:g} mm is beyond the finger's reach: {e}") from None
 
 
-def squeeze_trajectory(*, contact_configuration, depth, duration, hold, geometry: FingerGeometry, knot_period):
+def squeeze_trajectory(*, contact_configuration, depth, duration, hold, geometry: FingerGeometry, knot_period,
+                       protocol="press"):
     """Joint-space squeeze as Drake trajectories: (q(t) as a cubic Hermite through exact IK knots,
-    q̈_d(t) as a first-order hold through the exact accelerations). Knots fall on the control ticks."""
+    q̈_d(t) as a first-order hold through the exact accelerations, ṡ(t) the desired speed along the
+    squeeze axis, m/s, as a first-order hold). Knots fall on the control ticks."""
     q0 = np.asarray(contact_configuration, float)
     check_reachable(q0, depth, geometry)
     tip0, n, pitch = forward_kinematics(q0, geometry), squeeze_axis(q0), float(np.sum(q0))
-    times = np.arange(0.0, duration + hold + knot_period, knot_period)
+    times = np.arange(0.0, protocol_end_time(protocol, duration, hold) + knot_period, knot_period)
+    profile = [squeeze_profile(t, protocol, depth, duration, hold) for t in times]
     q, v, a = np.array(
-        [joint_reference(tip0 + s * n, sd * n, sdd * n, pitch, geometry) for s, sd, sdd in (cubic(t, depth, duration) for t in times)]
+        [joint_reference(tip0 + s * n, sd * n, sdd * n, pitch, geometry) for s, sd, sdd in profile]
     ).transpose(1, 2, 0)
-    return PiecewisePolynomial.CubicHermite(times, q, v), PiecewisePolynomial.FirstOrderHold(times, a)
+    speed = np.array([[sd for _, sd, _ in profile]])
+    return (PiecewisePolynomial.CubicHermite(times, q, v), PiecewisePolynomial.FirstOrderHold(times, a),
+            PiecewisePolynomial.FirstOrderHold(times, speed))
 
 
 def make_squeeze_trajectory(**kwargs):
@@ -72,13 +100,17 @@ def make_squeeze_trajectory(**kwargs):
     Ports:
         desired_state (output): [q_d, v_d], rad and rad/s (6).
         desired_acceleration (output): q̈_d, rad/s² (3).
+        desired_squeeze_speed (output): ṡ_d, the desired speed along the squeeze axis, m/s (1):
+            positive pressing, negative releasing, zero holding.
     """
-    positions, accelerations = squeeze_trajectory(**kwargs)
+    positions, accelerations, speed = squeeze_trajectory(**kwargs)
     builder = DiagramBuilder()
     state = builder.AddNamedSystem("desired_state", TrajectorySource(positions, output_derivative_order=1))
     acceleration = builder.AddNamedSystem("desired_acceleration", TrajectorySource(accelerations))
     builder.ExportOutput(state.get_output_port(), "desired_state")
     builder.ExportOutput(acceleration.get_output_port(), "desired_acceleration")
+    speed = builder.AddNamedSystem("desired_squeeze_speed", TrajectorySource(speed))
+    builder.ExportOutput(speed.get_output_port(), "desired_squeeze_speed")
     diagram = builder.Build()
     diagram.set_name("squeeze_trajectory")
     return diagram

@@ -1,0 +1,264 @@
+"""The motors between the command and the plant: torque constant, current sensing, gearbox friction.
+
+Each pressing joint is driven by a Dynamixel (XL330-M288-T or XC330-M288-T) in current control. The
+host commands a torque τ_cmd; the motor receives the current i = τ_cmd / k_t,nom (1 mA steps, clamped
+at its Current Limit) and holds it for a control period. At the output shaft it produces
+τ_m = k_t · i with its own, unknown torque constant, and its 288:1 gearbox loses
+
+    τ_f ∈ (F(v) + μ·|τ_m|) · Sgn(v) + b·v,    F(v) = F_c + (F_s − F_c) exp(−(v/v_s)²),
+
+Coulomb friction with true stiction (Sgn is set-valued at v = 0: the joint stays stuck while the torque
+on it is below the breakaway level F_s + μ|τ_m|), a Stribeck dip, viscous friction, and a
+load-dependent part proportional to the motor torque, with μ different when the motor drives the
+joint (τ_m·v > 0) and when it is back-driven. The motor reports Present Current: i plus a standby
+offset plus noise, in 1 mA steps; ``torque_measured`` is that times k_t,nom, as on the real hand.
+
+Friction is solved implicitly at the plant step (an explicit τ_f(v) at 2 ms is unstable at these
+levels): with A = M + h·B, the next velocity is v⁺ = W − G τ_c where W = A⁻¹(M v + h τ_other) and
+G = h A⁻¹, and the set-valued law is exactly the box-constrained QP min ½τᵀGτ − Wᵀτ, |τ_i| ≤ level_i
+(its KKT conditions are "stuck inside the box, sliding on its faces"), solved by projected
+Gauss–Seidel. M, the bias and gravity terms and the applied forces are the plant's own, at the step.
+
+    @system
+    name: Motors
+    input_ports:
+    - actuation
+    - plant_state
+    - applied_spatial_force
+    output_ports:
+    - joint_torque
+    - torque_measured
+"""
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+from pydrake.multibody.tree import MultibodyForces
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+
+@dataclass(frozen=True)
+class MotorParameters:
+    """One motor at its output shaft (the joint). Torques N·m, velocities rad/s, currents mA.
+
+    Attributes:
+        torque_constant: true k_t, N·m/A.
+        nominal_torque_constant: the k_t the host converts with (its config's), N·m/A.
+        current_limit_ma: Current Limit, mA.
+        coulomb, stiction: kinetic level F_c and breakaway level F_s ≥ F_c, N·m.
+        stribeck_velocity: v_s, rad/s.
+        viscous: b, N·m·s/rad.
+        load_drive, load_backdrive: μ, friction per N·m of motor torque, driving and back-driven.
+        current_noise_ma: σ of the reported current's noise, mA.
+        current_offset_ma: offset of the reported current (standby), mA.
+        current_step_ma: resolution of Goal and Present Current, mA (0: exact).
+        armature: reflected rotor inertia, kg·m² (applied on the plant's joint actuator).
+    """
+
+    torque_constant: float
+    nominal_torque_constant: float
+    current_limit_ma: float
+    coulomb: float = 0.0
+    stiction: float = 0.0
+    stribeck_velocity: float = 0.05
+    viscous: float = 0.0
+    load_drive: float = 0.0
+    load_backdrive: float = 0.0
+    current_noise_ma: float = 0.0
+    current_offset_ma: float = 0.0
+    current_step_ma: float = 0.0
+    armature: float = 1.8e-3
+
+    @property
+    def has_friction(self):
+        return max(self.coulomb, self.stiction, self.viscous, self.load_drive, self.load_backdrive) > 0
+
+
+def quantize(value, step):
+    """``value`` rounded to a multiple of ``step`` (``step`` 0: unchanged)."""
+    return value if step <= 0 else np.round(np.asarray(value) / step) * step
+
+
+def goal_current(torque_command, motor: MotorParameters):
+    """The current the motor is asked for, mA: τ_cmd / k_t,nom, in its steps, clamped at the limit."""
+    i = quantize(1e3 * torque_command / motor.nominal_torque_constant, motor.current_step_ma)
+    return float(np.clip(i, -motor.current_limit_ma, motor.current_limit_ma))
+
+
+def reported_current(current_ma, motor: MotorParameters, noise):
+    """Present Current, mA: the current plus the standby offset plus ``noise``·σ, in the motor's steps."""
+    return float(quantize(current_ma + motor.current_offset_ma + motor.current_noise_ma * noise, motor.current_step_ma))
+
+
+def friction_levels(v, motor_torque, free_velocity, motors):
+    """Coulomb magnitude per joint at velocity v, N·m: the Stribeck curve plus the load-dependent part.
+
+    Whether the motor drives or is back-driven is read from the velocity, or, for a joint at rest,
+    from the velocity it would take without friction (``free_velocity``).
+    """
+    levels = []
+    for vi, tau, free, m in zip(v, motor_torque, free_velocity, motors):
+        direction = vi if vi != 0.0 else free
+        mu = m.load_drive if tau * direction >= 0 else m.load_backdrive
+        levels.append(m.coulomb + (m.stiction - m.coulomb) * math.exp(-(vi / m.stribeck_velocity) ** 2) + mu * abs(tau))
+    return levels
+
+
+def box_qp(G, W, upper, iterations=100, tolerance=1e-15):
+    """argmin ½τᵀGτ − Wᵀτ subject to |τ_i| ≤ upper_i, by projected Gauss–Seidel (G symmetric
+    positive definite, as nested lists or an array): the Coulomb torques of the implicit friction step.
+    Plain floats: the problem is 3×3 and solved at every plant step."""
+    G = G.tolist() if isinstance(G, np.ndarray) else G
+    W = W.tolist() if isinstance(W, np.ndarray) else list(W)
+    n = len(W)
+    tau = [0.0] * n
+    scale = tolerance * (1.0 + max(upper))
+    for _ in range(iterations):
+        change = 0.0
+        for i in range(n):
+            row = G[i]
+            rest = sum(row[j] * tau[j] for j in range(n) if j != i)
+            new = min(max((W[i] - rest) / row[i], -upper[i]), upper[i])
+            change = max(change, abs(new - tau[i]))
+            tau[i] = new
+        if change <= scale:
+            break
+    return np.array(tau)
+
+
+def implicit_friction(M, v, tau_other, motor_torque, motors, h):
+    """Friction torque of one backward-Euler step, N·m (what the gearbox takes from τ_m).
+
+    Args:
+        M: mass matrix at the step (armature included), kg·m².
+        v: velocity at the step, rad/s.
+        tau_other: every other generalized force at the step (motor, gravity, bias, applied), N·m.
+        motor_torque: τ_m, N·m (for the load-dependent part).
+        motors: a MotorParameters per joint.
+        h: the plant's time step, s.
+
+    Returns:
+        (τ_f, v⁺): the friction torque and the velocity the step then reaches.
+    """
+    b = _viscous(motors)
+    A = M.copy()
+    A.flat[:: len(b) + 1] += h * b
+    A_inv = np.linalg.inv(A)
+    W = A_inv @ (M @ v + h * tau_other)
+    G = h * A_inv
+    tau_c = box_qp(G, W, friction_levels(v.tolist(), motor_torque.tolist(), W.tolist(), motors))
+    v_next = W - G @ tau_c
+    return tau_c + b * v_next, v_next
+
+
+@functools.lru_cache(maxsize=64)
+def _viscous(motors):
+    return np.array([m.viscous for m in motors])
+
+
+class Motors(LeafSystem):
+    """The pressing joints' motors: hold each command for a control period, apply τ_m minus friction.
+
+    Ports:
+        actuation (input): commanded joint torques, N·m (3).
+        plant_state (input): the plant's [q, v], rad, rad/s (6).
+        applied_spatial_force (input): the spatial forces the plant receives (the object's).
+        joint_torque (output): τ_m − τ_f, the torque on the joints, N·m (3): the plant's actuation.
+        torque_measured (output): Present Current × k_t,nom, N·m (3).
+
+    State: the held current and the reported current of each motor, mA.
+    """
+
+    def __init__(self, plant, motors, *, period, time_step, seed=0):
+        super().__init__()
+        self._plant, self._motors, self._h, self._seed = plant, tuple(motors), float(time_step), int(seed)
+        self._period = float(period)
+        self._context = plant.CreateDefaultContext()
+        self._forces = MultibodyForces(plant)
+        self._zero_acceleration = np.zeros(plant.num_velocities())
+        self._friction = any(m.has_friction for m in self._motors)
+        n = len(self._motors)
+        self._command = self.DeclareVectorInputPort("actuation", n)
+        self._plant_state = self.DeclareVectorInputPort("plant_state", 2 * n)
+        self._applied = self.DeclareAbstractInputPort("applied_spatial_force", AbstractValue.Make([ExternallyAppliedSpatialForce()]))
+        self._held = self.DeclareDiscreteState(n)
+        self._reported = self.DeclareDiscreteState(n)
+        self.DeclareVectorOutputPort("joint_torque", BasicVector(n), self._calc_joint_torque,
+                                     prerequisites_of_calc={self.all_sources_ticket()})
+        self.DeclareVectorOutputPort("torque_measured", BasicVector(n), self._calc_measured,
+                                     prerequisites_of_calc={self.discrete_state_ticket(self._reported)})
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+
+    def motor_torque(self, context):
+        """τ_m = k_t · i of the held currents, N·m."""
+        held = context.get_discrete_state(self._held).value()
+        return np.array([m.torque_constant * 1e-3 * i for m, i in zip(self._motors, held)])
+
+    def latch(self, context, state=None, time=None):
+        """Takes the command now on the input: the held currents and the currents then reported."""
+        command = self._command.Eval(context)
+        held = [goal_current(c, m) for c, m in zip(command, self._motors)]
+        tick = int(round((context.get_time() if time is None else time) / self._period))
+        noise = np.random.default_rng([self._seed, tick]).standard_normal(len(held))
+        reported = [reported_current(i, m, e) for i, m, e in zip(held, self._motors, noise)]
+        target = state if state is not None else context.get_mutable_discrete_state()
+        target.get_mutable_vector(self._held).SetFromVector(held)
+        target.get_mutable_vector(self._reported).SetFromVector(reported)
+
+    def _update(self, context, state):
+        self.latch(context, state)
+
+    def _calc_measured(self, context, output):
+        reported = context.get_discrete_state(self._reported).value()
+        output.SetFromVector([m.nominal_torque_constant * 1e-3 * i for m, i in zip(self._motors, reported)])
+
+    def _calc_joint_torque(self, context, output):
+        tau_m = self.motor_torque(context)
+        if not self._friction:
+            output.SetFromVector(tau_m)
+            return
+        x = self._plant_state.Eval(context)
+        n = len(self._motors)
+        plant, pc = self._plant, self._context
+        plant.SetPositionsAndVelocities(pc, x)
+        M = plant.CalcMassMatrix(pc)
+        # Inverse dynamics at zero acceleration, given gravity (the plant's force elements) and the
+        # applied forces, is C v − τ_g − Jᵀ F: every generalized force but the motors', in one call.
+        forces = self._forces
+        plant.CalcForceElementsContribution(pc, forces)
+        for force in self._applied.Eval(context):
+            plant.get_body(force.body_index).AddInForce(pc, force.p_BoBq_B, force.F_Bq_W, plant.world_frame(), forces)
+        tau_other = tau_m - plant.CalcInverseDynamics(pc, self._zero_acceleration, forces)
+        tau_f, _ = implicit_friction(M, x[n:], tau_other, tau_m, self._motors, self._h)
+        output.SetFromVector(tau_m - tau_f)
+
+
+# The XL330/XC330 sensors: Present Position 4096 counts a turn, Present Velocity in 0.229 rpm steps.
+RAD_PER_COUNT = 2.0 * np.pi / 4096
+VELOCITY_STEP = 0.229 * 2.0 * np.pi / 60.0
+
+
+def read_encoders(x, n=3):
+    """[q, v] as the motors report them: q to whole counts, v to whole velocity steps. (The model's
+    zero is motor angle π, a whole count, so the grid is the motor's.)"""
+    x = np.asarray(x, float)
+    return np.concatenate([quantize(x[:n], RAD_PER_COUNT), quantize(x[n:], VELOCITY_STEP)])
+
+
+class Encoders(LeafSystem):
+    """The joints as the motors read them.
+
+    Ports:
+        plant_state (input): [q, v], rad, rad/s (6).
+        state (output): the same at the encoders' resolution (6).
+    """
+
+    def __init__(self, n=3):
+        super().__init__()
+        self._n = n
+        self._x = self.DeclareVectorInputPort("plant_state", 2 * n)
+        self.DeclareVectorOutputPort("state", 2 * n, lambda c, out: out.SetFromVector(read_encoders(self._x.Eval(c), self._n)))
