@@ -63,6 +63,7 @@ def finger_urdf(mass_scales=None) -> str:
     text = (models_folder() / "leap_finger.urdf").read_text()
     if mass_scales is None:
         return text
+    ElementTree.register_namespace("drake", "http://drake.mit.edu")
     root = ElementTree.fromstring(text)
     for link in root.iter("link"):
         scale = next((s for s, names in zip(mass_scales, SEGMENTS) if link.get("name") in names), None)

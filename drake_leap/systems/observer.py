@@ -24,6 +24,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from drake_leap.systems.finger_model import FingerDynamics
+from drake_leap.systems.torque_model import TorqueModel, joint_torque
 
 
 def observer_step(r, momentum, momentum_prev, torque, beta, beta_prev, gain, period):
@@ -47,15 +48,18 @@ class MomentumObserver(LeafSystem):
 
     Ports:
         state (input): [q, v], rad, rad/s (6).
-        torque_measured (input): motor torques applied, N·m (3).
+        torque_measured (input): motor torques applied (as measured), N·m (3); with a
+            ``torque_model`` (a calibration) turned into the torque on the joints
+            (``torque_model.joint_torque``).
         external_torque (output): τ̂_ext, N·m (3).
         tip_force (output): force of the environment on the fingertip, in the finger plane (x, y of the
             hand frame), N (2).
     """
 
-    def __init__(self, plant, *, gain, period):
+    def __init__(self, plant, *, gain, period, torque_model: TorqueModel = None):
         super().__init__()
         check_observer_gain(gain, period)
+        self._torque_model = None if torque_model is None or torque_model.is_identity else torque_model
         self._dynamics = FingerDynamics(plant)
         self._gain, self._period = float(gain), float(period)
         self._state = self.DeclareVectorInputPort("state", 6)
@@ -78,8 +82,11 @@ class MomentumObserver(LeafSystem):
         if not context.get_discrete_state(self._started).GetAtIndex(0):
             return
         memory = context.get_discrete_state(self._memory).value()
+        torque = self._torque.Eval(context)
+        if self._torque_model is not None:
+            torque = joint_torque(torque, x[3:], self._torque_model)
         r = observer_step(
-            context.get_discrete_state(self._r).value(), p, memory[:3], self._torque.Eval(context),
+            context.get_discrete_state(self._r).value(), p, memory[:3], torque,
             beta, memory[3:], self._gain, self._period,
         )
         state.get_mutable_vector(self._r).SetFromVector(r)

@@ -104,13 +104,22 @@ def make_squeeze_trajectory(**kwargs):
             positive pressing, negative releasing, zero holding.
     """
     positions, accelerations, speed = squeeze_trajectory(**kwargs)
+    return make_joint_trajectory(positions, accelerations, "squeeze_trajectory", {"desired_squeeze_speed": speed})
+
+
+def make_joint_trajectory(positions, accelerations, name, extra=None):
+    """A trajectory block from joint-space trajectories (``extra``: more outputs by name).
+
+    Ports:
+        desired_state (output): [q_d, v_d], rad and rad/s (6).
+        desired_acceleration (output): q̈_d, rad/s² (3).
+    """
     builder = DiagramBuilder()
-    state = builder.AddNamedSystem("desired_state", TrajectorySource(positions, output_derivative_order=1))
-    acceleration = builder.AddNamedSystem("desired_acceleration", TrajectorySource(accelerations))
-    builder.ExportOutput(state.get_output_port(), "desired_state")
-    builder.ExportOutput(acceleration.get_output_port(), "desired_acceleration")
-    speed = builder.AddNamedSystem("desired_squeeze_speed", TrajectorySource(speed))
-    builder.ExportOutput(speed.get_output_port(), "desired_squeeze_speed")
+    sources = {"desired_state": TrajectorySource(positions, output_derivative_order=1),
+               "desired_acceleration": TrajectorySource(accelerations)} | dict(
+                   (key, TrajectorySource(value)) for key, value in (extra or {}).items())
+    for key, source in sources.items():
+        builder.ExportOutput(builder.AddNamedSystem(key, source).get_output_port(), key)
     diagram = builder.Build()
-    diagram.set_name("squeeze_trajectory")
+    diagram.set_name(name)
     return diagram

@@ -1,0 +1,257 @@
+"""Self-calibration: the finger identifies its own torque reading and gearbox friction in free space.
+
+The finger (no object, the thumb out of the way) sweeps each joint up and down at constant speed
+through several poses, under the project's controller without compensation. Gravity on its own links
+is the known load. On the constant-speed parts, per joint i,
+
+    τ_measured,i = Σ_l P_il γ_il(q) + sgn(v)(c_i + μ_i |Σ_l γ_il(q)|) + b_i v + o_i,
+
+with γ_il the torque that holds segment l against gravity (URDF masses), P_il = s_i ρ_l the reading's
+scale s_i (nominal over true torque constant) times segment l's mass scale, and μ_i one
+load-dependent coefficient for both directions (under gravity alone the two are not separable: see
+``fit_joint``). Linear least squares gives each joint's coefficients and their covariance;
+log P_il = log s_i + log ρ_l then gives the s and ρ up to one common factor, which gravity cannot see
+(torque constant and masses are confounded): free space alone takes the torque constants as nominal
+on average; a reference press on an object of known stiffness fixes the absolute scale. Nothing here
+reads a simulated hand's true parameters: only the finger block's contract ports.
+"""
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
+from pydrake.trajectories import PiecewisePolynomial
+
+from drake_leap.calibration_file import MAX_RESIDUAL_OVER_NOISE, Calibration
+from drake_leap.scenario import Scenario
+from drake_leap.systems.controller import make_controller
+from drake_leap.systems.finger_model import JOINTS, make_finger_plant
+from drake_leap.systems.simulated_finger import make_simulated_finger, prime_hold
+from drake_leap.systems.trajectory import make_joint_trajectory
+
+
+@dataclass(frozen=True)
+class SweepSettings:
+    """The free-space sweeps: per joint (low, high) in rad and a speed in rad/s; total time, s;
+    the blend at each turn, s; how long after a turn the samples are still skipped, s."""
+
+    ranges: tuple = ((0.1, 1.1), (0.1, 1.3), (0.0, 1.0))
+    speeds: tuple = (0.25, 0.3, 0.35)
+    duration: float = 24.0
+    blend: float = 0.2
+    settle: float = 0.3
+
+
+def triangle(t, start, low, high, speed):
+    """A joint going up and down between low and high at ``speed``, starting at ``start`` going up
+    (piecewise linear: its corners are blended by ``sweep_reference``)."""
+    span = high - low
+    phase = (np.clip(start, low, high) - low) + speed * np.asarray(t)
+    u = np.mod(phase, 2 * span)
+    return low + np.where(u <= span, u, 2 * span - u)
+
+
+def sweep_reference(q_start, settings: SweepSettings, period):
+    """The sweeps at the control ticks: times (N,), q, v, a (3, N), and the mask (3, N) of samples at
+    constant speed away from the turns. Corners are blended by a moving average of ``blend`` s (so
+    the blends are parabolas and the rest exactly constant speed); the start ramps in from q_start."""
+    fine = 1e-3
+    t = np.arange(-settings.blend, settings.duration + settings.blend + fine, fine)
+    raw = np.array([triangle(np.maximum(t, 0.0), q, lo, hi, w)
+                    for q, (lo, hi), w in zip(q_start, settings.ranges, settings.speeds)])
+    width = int(round(settings.blend / fine))
+    kernel = np.ones(width) / width
+    q = np.array([np.convolve(row, kernel, mode="same") for row in raw])
+    v = np.gradient(q, fine, axis=1)
+    a = np.gradient(v, fine, axis=1)
+    ticks = np.arange(0.0, settings.duration + period / 2, period)
+    index = np.clip(np.round((ticks - t[0]) / fine).astype(int), 0, len(t) - 1)
+    steady = np.abs(np.abs(v) - np.array(settings.speeds)[:, None]) < 1e-6
+    # Skip what follows a turn by ``settle`` s, and the first blend.
+    skip = int(round(settings.settle / fine))
+    ok = steady.copy()
+    for lag in range(1, skip + 1):
+        ok[:, lag:] &= steady[:, :-lag]
+    ok &= t[None, :] > settings.blend + settings.settle
+    return ticks, q[:, index], v[:, index], a[:, index], ok[:, index]
+
+
+def run_sweeps(scenario: Scenario, finger=None, settings=SweepSettings(), realtime=False):
+    """Drives a finger block (default: the scenario's simulated hand in free space) through the sweeps.
+
+    Returns:
+        dict: time (N,), state (N, 6), torque (N, 3), desired velocity (N, 3), mask (N, 3).
+    """
+    h = scenario.period
+    X_WH = scenario.hand_pose()
+    q0 = np.asarray(scenario.contact_configuration_rad, float)
+    if finger is None:
+        finger, _ = make_simulated_finger(X_WH=X_WH, contact_configuration=q0, stiffness=0.0, diameter=None, period=h,
+                                          time_step=scenario.plant_time_step_s, hand=scenario.hand_parameters())
+    times, q, v, a, mask = sweep_reference(q0, settings, h)
+    plant = make_finger_plant(X_WH)
+    builder = DiagramBuilder()
+    finger = builder.AddSystem(finger)
+    trajectory = builder.AddSystem(make_joint_trajectory(
+        PiecewisePolynomial.CubicHermite(times, q, v), PiecewisePolynomial.FirstOrderHold(times, a), "sweeps"))
+    controller = builder.AddSystem(make_controller(plant, kp=scenario.kp, kd=scenario.kd, compensation=False,
+                                                   effort=finger_effort(plant), period=h))
+    zero = builder.AddSystem(ConstantVectorSource(np.zeros(3)))
+    builder.Connect(trajectory.GetOutputPort("desired_state"), controller.GetInputPort("desired_state"))
+    builder.Connect(trajectory.GetOutputPort("desired_acceleration"), controller.GetInputPort("desired_acceleration"))
+    builder.Connect(finger.GetOutputPort("state"), controller.GetInputPort("state"))
+    builder.Connect(zero.get_output_port(), controller.GetInputPort("external_torque"))
+    builder.Connect(controller.GetOutputPort("actuation"), finger.GetInputPort("actuation"))
+    logs = {name: LogVectorOutput(finger.GetOutputPort(name), builder, h) for name in ("state", "torque_measured")}
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    prime_hold(finger, simulator.get_mutable_context())
+    if realtime:
+        simulator.set_target_realtime_rate(1.0)
+    simulator.AdvanceTo(settings.duration)
+    context = simulator.get_context()
+    found = {k: log.FindLog(context) for k, log in logs.items()}
+    lag = getattr(finger, "sensor_lag_ticks", 0)
+    n = min(f.num_samples() for f in found.values()) - lag
+    return {"time": found["state"].sample_times()[:n], "state": found["state"].data().T[lag:lag + n],
+            "torque": found["torque_measured"].data().T[lag:lag + n], "desired_velocity": v.T[:n], "mask": mask.T[:n]}
+
+
+def finger_effort(plant):
+    return np.array([plant.GetJointActuatorByName(j + "_motor").effort_limit() for j in JOINTS])
+
+
+def gravity_regressors(scenario: Scenario, q):
+    """γ (N, 3 joints, 3 segments): the torque holding each segment alone against gravity, URDF masses."""
+    plants = [make_finger_plant(scenario.hand_pose(), mass_scales=[1.0 if l == k else 1e-9 for l in range(3)])
+              for k in range(3)]
+    contexts = [p.CreateDefaultContext() for p in plants]
+    out = np.zeros((len(q), 3, 3))
+    for k, (plant, context) in enumerate(zip(plants, contexts)):
+        for n, qn in enumerate(q):
+            plant.SetPositions(context, qn)
+            out[n, :, k] = -plant.CalcGravityGeneralizedForces(context)
+    return out
+
+
+def fit_joint(i, tau, v, gamma, mask):
+    """Least squares of joint i's reading on its regressors (module docstring).
+
+    Returns:
+        dict of coefficients, their standard deviations, residual RMS, noise, sample count.
+    """
+    use = mask[:, i]
+    y, vi, g = tau[use, i], v[use, i], gamma[use, i, i:]
+    sign = np.sign(vi)
+    # The motor torque is about the holding torque of the URDF's masses: its size carries the
+    # load-dependent friction, its sign against the motion tells driving from back-driven. (The
+    # reading itself cannot serve: it is the left-hand side.)
+    # Driving and back-driven friction cannot be told apart under gravity alone: with the load always
+    # on one side, "driving" is "moving up", and a different μ per direction is a different gain per
+    # direction, confounded with the masses. One μ (their mean) is identifiable: the column below
+    # changes sign between the branches, the gravity columns do not.
+    hold = g.sum(axis=1)
+    A = np.column_stack([g, sign, sign * np.abs(hold), vi, np.ones_like(y)])
+    theta, *_ = np.linalg.lstsq(A, y, rcond=None)
+    residual = y - A @ theta
+    dof = max(len(y) - A.shape[1], 1)
+    sigma2 = residual @ residual / dof
+    cov = sigma2 * np.linalg.pinv(A.T @ A)
+    # The reading's own noise: tick-to-tick differences on the steady parts (the load changes slowly).
+    steps = np.diff(tau[:, i])[use[1:] & use[:-1]]
+    noise = float(np.std(steps) / np.sqrt(2)) if steps.size > 2 else float("nan")
+    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    m = g.shape[1]
+    return {"P": theta[:m], "P_sd": sd[:m], "coulomb": theta[m], "coulomb_sd": sd[m], "load_drive": theta[m + 1],
+            "load_drive_sd": sd[m + 1], "load_backdrive": theta[m + 1], "load_backdrive_sd": sd[m + 1],
+            "viscous": theta[m + 2], "viscous_sd": sd[m + 2], "offset": theta[m + 3], "offset_sd": sd[m + 3],
+            "residual": float(np.sqrt(np.mean(residual**2))), "noise": noise, "samples": int(use.sum())}
+
+
+def split_scales(fits):
+    """s_i (reading scale) and ρ_l (mass scale) from P_il = s_i ρ_l, with Σ log s = 0 (torque constants
+    nominal on average), weighted by the P's uncertainties; returns (s, s_sd, ρ, ρ_sd)."""
+    rows, rhs, weights = [], [], []
+    for i, fit in enumerate(fits):
+        for k, (p, sd) in enumerate(zip(fit["P"], fit["P_sd"])):
+            if p <= 0:
+                raise ValueError(f"joint {JOINTS[i]}: gravity on segment {i + k + 1} fitted as {p:.3g} (not positive)")
+            row = np.zeros(6)
+            row[i], row[3 + i + k] = 1.0, 1.0
+            rows.append(row), rhs.append(np.log(p)), weights.append(p / max(sd, 1e-9 * p))
+    rows.append(np.array([1.0, 1.0, 1.0, 0, 0, 0])), rhs.append(0.0), weights.append(1e6)
+    A, b, w = np.array(rows), np.array(rhs), np.array(weights)
+    u, *_ = np.linalg.lstsq(A * w[:, None], b * w, rcond=None)
+    cov = np.linalg.pinv((A * w[:, None]).T @ (A * w[:, None]))
+    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    s, rho = np.exp(u[:3]), np.exp(u[3:])
+    return s, s * sd[:3], rho, rho * sd[3:]
+
+
+def check_moved(data):
+    """Refuses a joint that never broke away: on its steady samples it must move as commanded."""
+    v, vd, mask = data["state"][:, 3:], data["desired_velocity"], data["mask"]
+    for i, name in enumerate(JOINTS):
+        use = mask[:, i]
+        moving = np.mean(np.sign(v[use, i]) == np.sign(vd[use, i])) if use.any() else 0.0
+        if moving < 0.8:
+            raise ValueError(f"joint {name} never broke away (it moved as commanded in {100 * moving:.0f} % of the sweep)")
+
+
+def fit_calibration(data, scenario: Scenario, hand_label) -> Calibration:
+    """The calibration from recorded sweeps (``run_sweeps``); ValueError if it does not fit."""
+    check_moved(data)
+    gamma = gravity_regressors(scenario, data["state"][:, :3])
+    fits = [fit_joint(i, data["torque"], data["desired_velocity"], gamma, data["mask"]) for i in range(3)]
+    for name, fit in zip(JOINTS, fits):
+        if not all(np.isfinite([fit["residual"], fit["noise"], *fit["P"]])):
+            raise ValueError(f"joint {name}: the fit gave no number (too few moving samples?)")
+    s, s_sd, rho, rho_sd = split_scales(fits)
+    calibration = Calibration(
+        hand=hand_label, motor=scenario.motor, gain=list(1.0 / s), gain_sd=list(s_sd / s**2),
+        offset_nm=[f["offset"] for f in fits], offset_sd=[f["offset_sd"] for f in fits],
+        coulomb_nm=[f["coulomb"] / si for f, si in zip(fits, s)], coulomb_sd=[f["coulomb_sd"] / si for f, si in zip(fits, s)],
+        viscous_nm_s_per_rad=[f["viscous"] / si for f, si in zip(fits, s)], viscous_sd=[f["viscous_sd"] / si for f, si in zip(fits, s)],
+        load_drive=[f["load_drive"] for f in fits], load_drive_sd=[f["load_drive_sd"] for f in fits],
+        load_backdrive=[f["load_backdrive"] for f in fits], load_backdrive_sd=[f["load_backdrive_sd"] for f in fits],
+        mass_scale=list(rho), mass_scale_sd=list(rho_sd), residual_rms_nm=[f["residual"] for f in fits],
+        noise_nm=[f["noise"] for f in fits], samples=[f["samples"] for f in fits],
+    )
+    calibration.validate()
+    return calibration
+
+
+def with_reference(calibration: Calibration, known_n_per_mm, estimated_n_per_mm) -> Calibration:
+    """The calibration with its absolute scale fixed by a press on an object of known stiffness: every
+    true torque (gains, friction levels) and the masses scaled by known/estimated."""
+    if not (np.isfinite(estimated_n_per_mm) and estimated_n_per_mm > 0):
+        raise ValueError(f"the reference press gave no usable estimate ({estimated_n_per_mm})")
+    f = known_n_per_mm / estimated_n_per_mm * calibration.reference_scale
+    g = f / calibration.reference_scale
+    scaled = calibration.torque_model().scaled(g)
+    out = replace(calibration, gain=list(scaled.gain), gain_sd=[g * x for x in calibration.gain_sd],
+                  coulomb_nm=list(scaled.coulomb), coulomb_sd=[g * x for x in calibration.coulomb_sd],
+                  viscous_nm_s_per_rad=list(scaled.viscous), viscous_sd=[g * x for x in calibration.viscous_sd],
+                  mass_scale=[g * m for m in calibration.mass_scale], mass_scale_sd=[g * m for m in calibration.mass_scale_sd],
+                  reference_scale=f, reference_stiffness_n_per_mm=float(known_n_per_mm))
+    out.validate()
+    return out
+
+
+def report(calibration: Calibration):
+    """A short text report of a calibration."""
+    lines = [f"calibration of {calibration.hand or 'a hand'} ({calibration.motor})"
+             + ("" if calibration.reference_stiffness_n_per_mm is None else
+                f", absolute scale from a {calibration.reference_stiffness_n_per_mm:g} N/mm reference press "
+                f"(x{calibration.reference_scale:.4f})"),
+             f"{'joint':<12} {'gain':>13} {'offset mN·m':>13} {'Coulomb mN·m':>14} {'viscous':>8} {'μ drive':>8} "
+             f"{'μ back':>8} {'mass':>7} {'resid/noise':>11}"]
+    c = calibration
+    for i, name in enumerate(JOINTS):
+        lines.append(f"{name:<12} {c.gain[i]:>6.4f}±{c.gain_sd[i]:.4f} {1e3 * c.offset_nm[i]:>7.2f}±{1e3 * c.offset_sd[i]:.2f} "
+                     f"{1e3 * c.coulomb_nm[i]:>8.2f}±{1e3 * c.coulomb_sd[i]:.2f} {c.viscous_nm_s_per_rad[i]:>8.4f} "
+                     f"{c.load_drive[i]:>8.3f} {c.load_backdrive[i]:>8.3f} {c.mass_scale[i]:>7.4f} "
+                     f"{c.residual_rms_nm[i] / max(c.noise_nm[i], 1e-12):>6.2f} (max {MAX_RESIDUAL_OVER_NOISE:g})")
+    return "\n".join(lines)

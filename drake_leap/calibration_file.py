@@ -1,0 +1,131 @@
+"""The calibration file: what ``drake-leap calibrate`` identified, as a typed YAML (Drake's loader).
+
+Per joint (MCP, PIP, DIP): the gain and offset of the torque reading, the gearbox's Coulomb, viscous
+and load-dependent friction (driving and back-driven), each with its standard deviation; the segment
+masses relative to the URDF; the fit's residual and the reading's noise. The observer gets them as a
+plain ``TorqueModel`` and a model plant with those masses.
+"""
+
+import math
+import os
+from dataclasses import asdict, dataclass, field
+from typing import List, Optional
+
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+
+from drake_leap.systems.finger_model import JOINTS
+from drake_leap.systems.torque_model import TorqueModel
+
+PER_JOINT = ("gain", "gain_sd", "offset_nm", "offset_sd", "coulomb_nm", "coulomb_sd", "viscous_nm_s_per_rad",
+             "viscous_sd", "load_drive", "load_drive_sd", "load_backdrive", "load_backdrive_sd",
+             "mass_scale", "mass_scale_sd", "residual_rms_nm", "noise_nm")
+# A fit whose residual is this many times the reading's noise does not describe the joint.
+MAX_RESIDUAL_OVER_NOISE = 4.0
+
+
+def _three():
+    return field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+
+@dataclass
+class Calibration:
+    """A calibration of one hand's pressing finger (keys as written by ``drake-leap calibrate``).
+
+    Attributes:
+        hand: what was calibrated ("simulated realistic hand, seed 3", or the port).
+        motor: the motors' type ("xl330" or "xc330").
+        joints: the joints, in order (must be the model's).
+        gain: true torque per measured torque (torque constant relative to nominal, inverted).
+        offset_nm: offset of the reading, N·m.
+        coulomb_nm, viscous_nm_s_per_rad, load_drive, load_backdrive: the gearbox's friction.
+        mass_scale: segment masses over the URDF's.
+        residual_rms_nm, noise_nm: the fit's residual and the reading's noise, N·m.
+        *_sd: standard deviations.
+        reference_scale: factor a reference press applied to every true torque (1: none).
+        reference_stiffness_n_per_mm: the reference object's stiffness, if pressed.
+        samples: samples used per joint.
+    """
+
+    hand: str = ""
+    motor: str = "xl330"
+    joints: List[str] = field(default_factory=lambda: list(JOINTS))
+    gain: List[float] = field(default_factory=lambda: [1.0, 1.0, 1.0])
+    gain_sd: List[float] = _three()
+    offset_nm: List[float] = _three()
+    offset_sd: List[float] = _three()
+    coulomb_nm: List[float] = _three()
+    coulomb_sd: List[float] = _three()
+    viscous_nm_s_per_rad: List[float] = _three()
+    viscous_sd: List[float] = _three()
+    load_drive: List[float] = _three()
+    load_drive_sd: List[float] = _three()
+    load_backdrive: List[float] = _three()
+    load_backdrive_sd: List[float] = _three()
+    mass_scale: List[float] = field(default_factory=lambda: [1.0, 1.0, 1.0])
+    mass_scale_sd: List[float] = _three()
+    residual_rms_nm: List[float] = _three()
+    noise_nm: List[float] = _three()
+    samples: List[int] = field(default_factory=lambda: [0, 0, 0])
+    reference_scale: float = 1.0
+    reference_stiffness_n_per_mm: Optional[float] = None
+
+    def validate(self):
+        """Raises ValueError naming the first problem (one line)."""
+        if list(self.joints) != list(JOINTS):
+            missing = [j for j in JOINTS if j not in self.joints]
+            raise ValueError(f"joints {list(self.joints)} are not the finger's {list(JOINTS)}"
+                             + (f" (missing {', '.join(missing)})" if missing else ""))
+        for key in PER_JOINT:
+            values = getattr(self, key)
+            if len(values) != 3:
+                raise ValueError(f"{key}: need 3 values (one per joint), got {len(values)}")
+            bad = [j for j, v in zip(JOINTS, values) if not math.isfinite(v)]
+            if bad:
+                raise ValueError(f"{key}: not a number for joint {bad[0]}")
+        for j, g, m in zip(JOINTS, self.gain, self.mass_scale):
+            if not (0.5 < g < 2.0 and 0.5 < m < 2.0):
+                raise ValueError(f"joint {j}: gain {g:.3f} or mass scale {m:.3f} is implausible (outside 0.5..2)")
+        for j, r, n in zip(JOINTS, self.residual_rms_nm, self.noise_nm):
+            if r > MAX_RESIDUAL_OVER_NOISE * max(n, 1e-4):
+                raise ValueError(f"joint {j}: the fit does not describe it (residual {1e3 * r:.2f} mN·m, "
+                                 f"{r / max(n, 1e-4):.1f}x the reading's noise {1e3 * n:.2f} mN·m)")
+        if not (math.isfinite(self.reference_scale) and 0.5 < self.reference_scale < 2.0):
+            raise ValueError(f"reference_scale {self.reference_scale} is implausible (outside 0.5..2)")
+
+    def torque_model(self) -> TorqueModel:
+        return TorqueModel(tuple(self.gain), tuple(self.offset_nm), tuple(self.coulomb_nm),
+                           tuple(self.viscous_nm_s_per_rad), tuple(self.load_drive), tuple(self.load_backdrive))
+
+    def check_for(self, hand_label, motor):
+        """Refuses a calibration of another hand or motor type."""
+        if motor != self.motor:
+            raise ValueError(f"calibration is for {self.motor} motors, not {motor}")
+        if hand_label is not None and self.hand and hand_label != self.hand:
+            raise ValueError(f"calibration is of another hand ({self.hand}), not {hand_label}")
+
+
+def load_calibration(path) -> Calibration:
+    """A calibration from YAML, validated; ValueError "calibration PATH: ..." on any problem."""
+    path = os.fspath(path)
+    try:
+        calibration = yaml_load_typed(schema=Calibration, filename=path, defaults=Calibration(),
+                                      allow_schema_with_no_yaml=False)
+    except (RuntimeError, ValueError, TypeError, OSError) as e:
+        raise ValueError(f"calibration {path}: {(str(e) or type(e).__name__).splitlines()[0]}") from None
+    try:
+        calibration.validate()
+    except ValueError as e:
+        raise ValueError(f"calibration {path}: {e}") from None
+    return calibration
+
+
+def save_calibration(calibration: Calibration, path):
+    """Writes the calibration YAML (Drake's typed dumper)."""
+    calibration.validate()
+    with open(os.fspath(path), "w") as f:
+        f.write("# drake_leap calibration (drake-leap calibrate); N·m, N·m·s/rad; *_sd: standard deviations\n")
+        f.write(yaml_dump_typed(calibration))
+
+
+def as_dict(calibration: Calibration):
+    return asdict(calibration)
