@@ -3,6 +3,7 @@
 sweeps send it to workers."""
 
 import math
+import os
 from dataclasses import dataclass, field, replace
 from typing import Optional
 
@@ -102,6 +103,11 @@ class Scenario:
     def end_time(self):
         return protocol_end_time(self.press_protocol, self.duration_s, self.hold_s)
 
+    @property
+    def hand_label(self):
+        """What a calibration of this simulated hand is labelled with."""
+        return f"simulated {self.hand} hand, seed {self.seed}" if self.hand == "realistic" else f"simulated {self.hand} hand"
+
     def hand_parameters(self):
         """The simulated hand's truth (for the simulated finger block and the emulator only)."""
         return make_hand(self.hand, self.seed, self.motor)
@@ -161,9 +167,13 @@ class Scenario:
             raise ValueError(f"unknown protocol '{self.protocol}' (known: {', '.join(PROTOCOLS)})")
         if self.method not in METHODS:
             raise ValueError(f"unknown method '{self.method}' (known: {', '.join(METHODS)})")
+        if self.calibration is not None and not os.path.isfile(self.calibration):
+            raise ValueError(f"calibration {self.calibration}: no such file")
 
     def estimator_settings(self):
-        return EstimatorSettings(self.forgetting, self.observer_gain_per_s, self.period)
+        """The RLS's settings (the paper's method: λ = 0.5 as published)."""
+        forgetting = 0.5 if self.method == "paper" else self.forgetting
+        return EstimatorSettings(forgetting, self.observer_gain_per_s, self.period)
 
     def hand_pose(self):
         return hand_pose(squeeze_axis(self.contact_configuration_rad), self.hand_rpy_deg)

@@ -11,7 +11,9 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
+from drake_leap.calibration_file import load_calibration
 from drake_leap.scenario import Scenario
+from drake_leap.systems.cycle_estimator import CycleEstimator
 from drake_leap.systems.controller import make_controller
 from drake_leap.systems.estimator import StiffnessEstimator
 from drake_leap.systems.finger_model import FingerGeometry, forward_kinematics, make_finger_plant, squeeze_axis
@@ -22,6 +24,9 @@ from drake_leap.systems.trajectory import make_squeeze_trajectory
 
 # The contract's outputs, then simulation's cheat ports (truth, for tests and reports only).
 FINGER_OUTPUTS = ("state", "torque_measured", "true_contact_force", "true_deformation")
+# The cycle estimator learns where the protocol's speed is above this fraction of the press's peak
+# (1.5 depth / duration): the joints slide there; near the ends of a move they stick.
+CYCLE_GATE = 0.5
 
 
 @dataclass
@@ -76,7 +81,11 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
     """
     target = scenario.validate(require_object=finger is None)
     X_WH = scenario.hand_pose()
-    plant = make_finger_plant(X_WH)
+    calibration = None
+    if scenario.calibration is not None and scenario.method == "project":
+        calibration = load_calibration(scenario.calibration)
+        calibration.check_for(scenario.hand_label if finger is None else None, scenario.motor)
+    plant = make_finger_plant(X_WH, mass_scales=None if calibration is None else calibration.mass_scale)
     geometry = FingerGeometry.from_plant(plant)
     q0 = np.asarray(scenario.contact_configuration_rad, float)
     h = scenario.period
@@ -97,7 +106,9 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
         make_controller(plant, kp=scenario.kp, kd=scenario.kd, compensation=scenario.compensation,
                         effort=geometry.effort if torque_limit is None else np.minimum(geometry.effort, torque_limit), period=h)
     )
-    observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(plant, gain=scenario.observer_gain_per_s, period=h))
+    observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
+        plant, gain=scenario.observer_gain_per_s, period=h,
+        torque_model=None if calibration is None else calibration.torque_model()))
     estimator = builder.AddNamedSystem(
         "stiffness_estimator",
         StiffnessEstimator(contact_configuration=q0, geometry=geometry, settings=scenario.estimator_settings()),
@@ -121,18 +132,28 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
     builder.Connect(state, estimator.GetInputPort("state"))
     builder.Connect(observer.GetOutputPort("tip_force"), estimator.GetInputPort("tip_force"))
 
-    loggers = export_and_log(builder, finger, observer, estimator, h)
+    extra = {}
+    if scenario.press_protocol == "press_release" and scenario.method == "project":
+        cycle = builder.AddNamedSystem("cycle_estimator", CycleEstimator(
+            contact_configuration=q0, geometry=geometry, settings=scenario.estimator_settings(),
+            min_speed=CYCLE_GATE * 1.5 * scenario.depth_mm * 1e-3 / scenario.duration_s))
+        builder.Connect(state, cycle.GetInputPort("state"))
+        builder.Connect(observer.GetOutputPort("tip_force"), cycle.GetInputPort("tip_force"))
+        builder.Connect(trajectory.GetOutputPort("desired_squeeze_speed"), cycle.GetInputPort("desired_squeeze_speed"))
+        extra["cycle_stiffness"] = cycle.GetOutputPort("stiffness")
+    loggers = export_and_log(builder, finger, observer, estimator, h, extra)
     diagram = builder.Build()
     diagram.set_name("stiffness_perception")
     return Station(scenario, target, diagram, finger, loggers)
 
 
-def export_and_log(builder, finger, observer, estimator, period):
-    """Exports the finger's, observer's and estimator's outputs under their names and logs each at the
-    control rate; returns {name: VectorLogSink}."""
+def export_and_log(builder, finger, observer, estimator, period, extra=None):
+    """Exports the finger's, observer's and estimator's outputs (and ``extra``: {name: port}) under
+    their names and logs each at the control rate; returns {name: VectorLogSink}."""
     outputs = {name: finger.GetOutputPort(name) for name in FINGER_OUTPUTS if finger.HasOutputPort(name)}
     outputs |= {name: observer.GetOutputPort(name) for name in ("external_torque", "tip_force")}
     outputs |= {name: estimator.GetOutputPort(name) for name in ("stiffness", "covariance", "deformation")}
+    outputs |= extra or {}
     loggers = {}
     for name, port in outputs.items():
         builder.ExportOutput(port, name)

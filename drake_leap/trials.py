@@ -37,11 +37,13 @@ def summarize(station: Station, logs, wall_time):
     """The result of a trial as a JSON-ready dict (stiffness in N/mm, lengths in mm)."""
     target = station.target
     k_true = None if target is None else target.stiffness_n_per_mm
-    k_est = float(logs["stiffness"][-1, 0]) * 1e-3  # the estimate in the log's last row
+    # The estimate: the cycle estimator's on the press-and-release protocol, else the RLS's; the log's last row.
+    series = logs["cycle_stiffness" if "cycle_stiffness" in logs else "stiffness"][:, 0] * 1e-3
+    k_est = float(series[-1])
     x = logs["deformation"][:, 0]
     t_settle = x_settle = None
     if k_true is not None:
-        t_settle, x_settle = settle(logs["time"], logs["stiffness"][:, 0] * 1e-3, x, k_true)
+        t_settle, x_settle = settle(logs["time"], series, x, k_true)
     s = station.scenario
     return {
         "object": None if target is None else target.name,
@@ -58,6 +60,12 @@ def summarize(station: Station, logs, wall_time):
         "forgetting": s.forgetting,
         "observer_gain": s.observer_gain_per_s,
         "compensation": s.compensation,
+        "hand": s.hand,
+        "seed": s.seed,
+        "method": s.method,
+        "protocol": s.press_protocol,
+        "calibration": s.calibration,
+        "rls_estimate_n_per_mm": float(logs["stiffness"][-1, 0]) * 1e-3,
     }
 
 

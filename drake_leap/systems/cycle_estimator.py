@@ -1,0 +1,83 @@
+"""The press-and-release estimate: stiffness from both branches of the cycle, cancelling friction.
+
+A gearbox's friction adds to the observed force with the sign of the motion: F_obs ≈ K x + f sgn(ẋ).
+On a press only, f cannot be told from K; on a press and a release over the same deformations it can.
+The estimator fits F_obs on [x, sgn ẋ] by least squares over the ticks of the cycle where the
+protocol moves (|ṡ_d| above a fraction of its peak), so that friction is sliding, not set-valued:
+in the holds and at the ends of each move the joints stick and the stuck friction is unknown, so
+nothing is learnt there. Before the release has been seen it fits [x] alone. x is the deformation
+passed through the observer's lag (as the RLS does), paired with the force observed a tick later.
+
+    @system
+    name: CycleEstimator
+    input_ports:
+    - state
+    - tip_force
+    - desired_squeeze_speed
+    output_ports:
+    - stiffness
+"""
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from drake_leap.systems.estimator import EstimatorSettings, deformation, lag_step
+from drake_leap.systems.finger_model import FingerGeometry, squeeze_axis
+
+
+def accumulate(normal, phi, direction, force):
+    """Adds one sample to the normal equations of F = K x + f σ: ``normal`` is the 6-vector
+    [Σx², Σxσ, Σσ², Σxy, Σσy, n]."""
+    return normal + np.array([phi * phi, phi * direction, direction * direction, phi * force, direction * force, 1.0])
+
+
+def cycle_stiffness(normal, min_samples=5):
+    """K from the normal equations, N/m: [x, σ] once both directions have samples, else [x] alone;
+    NaN before anything was learnt."""
+    sxx, sxs, sss, sxy, ssy, n = normal
+    if n < min_samples or sxx <= 0:
+        return float("nan")
+    det = sxx * sss - sxs * sxs
+    both = sss > 0 and abs(sxs) < np.sqrt(sxx * sss) * (1 - 1e-6)
+    if both and det > 1e-12 * sxx * sss:
+        return float((sxy * sss - ssy * sxs) / det)
+    return float(sxy / sxx)
+
+
+class CycleEstimator(LeafSystem):
+    """Least squares of the observed force on [x, sgn ẋ] over the moving parts of the cycle.
+
+    Ports:
+        state (input): [q, v], rad, rad/s (6); q gives the deformation.
+        tip_force (input): observer's force on the fingertip, finger plane of H, N (2).
+        desired_squeeze_speed (input): the protocol's speed along the squeeze axis, m/s (1).
+        stiffness (output): K̂, N/m (1); NaN until samples have been learnt.
+    """
+
+    def __init__(self, *, contact_configuration, geometry: FingerGeometry, settings: EstimatorSettings, min_speed):
+        super().__init__()
+        self._q0 = np.asarray(contact_configuration, float)
+        self._geometry, self._n, self._settings = geometry, squeeze_axis(self._q0), settings
+        self._min_speed = float(min_speed)
+        self._state = self.DeclareVectorInputPort("state", 6)
+        self._force = self.DeclareVectorInputPort("tip_force", 2)
+        self._speed = self.DeclareVectorInputPort("desired_squeeze_speed", 1)
+        self._normal = self.DeclareDiscreteState(6)
+        self._memory = self.DeclareDiscreteState(4)  # x, φ, direction of the previous tick, started
+        self.DeclareVectorOutputPort("stiffness", 1, lambda c, out: out.SetAtIndex(0, cycle_stiffness(c.get_discrete_state(self._normal).value())),
+                                     prerequisites_of_calc={self.discrete_state_ticket(self._normal)})
+        self.DeclarePeriodicDiscreteUpdateEvent(settings.period, 0.0, self._update)
+
+    def _update(self, context, state):
+        x = deformation(self._state.Eval(context)[:3], self._q0, self._geometry)
+        speed = float(self._speed.Eval(context)[0])
+        x_prev, phi, direction, started = context.get_discrete_state(self._memory).value()
+        normal = context.get_discrete_state(self._normal).value()
+        force = -float(self._n @ self._force.Eval(context))
+        if started and direction != 0 and phi >= self._settings.min_deformation and np.isfinite(force):
+            normal = accumulate(normal, phi, direction, force)
+        s = self._settings
+        new_phi = lag_step(phi, x, x_prev, s.observer_gain, s.period) if started else 0.0
+        new_direction = float(np.sign(speed)) if abs(speed) >= self._min_speed else 0.0
+        state.get_mutable_vector(self._normal).SetFromVector(normal)
+        state.get_mutable_vector(self._memory).SetFromVector([x, new_phi, new_direction, 1.0])
