@@ -39,7 +39,7 @@ class SweepSettings:
 
     ranges: tuple = ((0.1, 1.1), (0.1, 1.3), (0.0, 1.0))
     speeds: tuple = (0.25, 0.3, 0.35)
-    duration: float = 24.0
+    duration: float = 20.0
     blend: float = 0.2
     settle: float = 0.3
 
@@ -255,3 +255,78 @@ def report(calibration: Calibration):
                      f"{c.load_drive[i]:>8.3f} {c.load_backdrive[i]:>8.3f} {c.mass_scale[i]:>7.4f} "
                      f"{c.residual_rms_nm[i] / max(c.noise_nm[i], 1e-12):>6.2f} (max {MAX_RESIDUAL_OVER_NOISE:g})")
     return "\n".join(lines)
+
+
+def calibrate(scenario: Scenario, config=None, reference_stiffness_n_per_mm=None, reference_object=None,
+              settings=SweepSettings()):
+    """Runs the sweeps and fits them; then, if a reference is given, presses it to fix the scale.
+
+    Args:
+        scenario: the settings (simulation: its hand; hardware: rate and gains).
+        config: a ``hardware.HardwareConfig`` to calibrate the hand on its bus; None simulates.
+        reference_stiffness_n_per_mm: the known stiffness of a reference object to press (simulation:
+            a custom object of it unless ``reference_object`` names a Table I object).
+        reference_object: simulation only: the Table I object pressed as the reference.
+
+    Returns:
+        (Calibration, sweep data, hand time in s).
+    """
+    if config is None:
+        data = run_sweeps(scenario, settings=settings)
+        label = scenario.hand_label
+    else:
+        data, scenario = _sweeps_on_hand(scenario, config, settings)
+        label = f"the hand on {config.port}"
+    calibration = fit_calibration(data, scenario, label)
+    hand_time = settings.duration
+    if reference_object is not None and reference_stiffness_n_per_mm is None and config is None:
+        reference_stiffness_n_per_mm = scenario.__class__(object=reference_object).target().stiffness_n_per_mm
+    if reference_stiffness_n_per_mm is not None:
+        if not (np.isfinite(reference_stiffness_n_per_mm) and reference_stiffness_n_per_mm > 0):
+            raise ValueError(f"reference stiffness must be a positive number of N/mm, got {reference_stiffness_n_per_mm}")
+        estimated, seconds = _reference_press(scenario, config, calibration, reference_stiffness_n_per_mm, reference_object)
+        calibration = with_reference(calibration, reference_stiffness_n_per_mm, estimated)
+        hand_time += seconds
+    return calibration, data, hand_time
+
+
+def _sweeps_on_hand(scenario, config, settings):
+    from drake_leap.hardware import DynamixelBus, HardwareFinger
+
+    realtime = not str(config.port).startswith("/dev/pts/")  # the lock-step emulator runs unpaced
+    with DynamixelBus(config) as bus:
+        state, _ = bus.read_state()
+        scenario = replace(scenario, contact_configuration_rad=[float(q) for q in state[:3]], motor=config.motor)
+        data = run_sweeps(scenario, finger=HardwareFinger(bus, scenario.period), settings=settings, realtime=realtime)
+    return data, scenario
+
+
+def _reference_press(scenario, config, calibration, known, reference_object):
+    """The estimate of the reference object with the free-space calibration, N/mm, and its hand time."""
+    import os
+    import tempfile
+
+    from drake_leap.calibration_file import save_calibration
+    from drake_leap.trials import run_on_hand, simulate
+
+    with tempfile.TemporaryDirectory() as folder:
+        path = os.path.join(folder, "free_space.yaml")
+        save_calibration(calibration, path)
+        if config is None:
+            press = replace(scenario, object=reference_object, stiffness_n_per_mm=None if reference_object else known,
+                            diameter_mm=None, calibration=path, method="project")
+            result = simulate(press)[0]
+        else:
+            press = replace(scenario, object=None, stiffness_n_per_mm=None, calibration=path, method="project")
+            result = run_on_hand(press, config, realtime=not str(config.port).startswith("/dev/pts/"))[0]
+    return result["estimated_stiffness_n_per_mm"], press.end_time
+
+
+def predicted_torque(data, calibration: Calibration, scenario: Scenario):
+    """What the calibration says the reading should have been on the sweeps, N·m (N, 3)."""
+    gamma = gravity_regressors(scenario, data["state"][:, :3])
+    hold = np.einsum("nil,l->ni", gamma, np.asarray(calibration.mass_scale))
+    v = data["desired_velocity"]
+    mu = np.asarray(calibration.load_drive)
+    friction = np.sign(v) * (np.asarray(calibration.coulomb_nm) + mu * np.abs(hold)) + np.asarray(calibration.viscous_nm_s_per_rad) * v
+    return (hold + friction) / np.asarray(calibration.gain) + np.asarray(calibration.offset_nm)

@@ -44,6 +44,21 @@ def _add_scenario_options(parser, with_object=True):
     parser.add_argument("--kp", type=float, help="controller position gain, 1/s^2 (default 900)")
     parser.add_argument("--kd", type=float, help="controller velocity gain, 1/s (default 60)")
     parser.add_argument("--no-compensation", action="store_true", help="do not feed the observed torque back (eq. 9)")
+    _add_hand_options(parser)
+    parser.add_argument("--protocol", choices=("press", "press_release"),
+                        help="press (and hold), or press, hold, release half way, hold (default: press_release on a "
+                             "realistic hand, press otherwise)")
+    parser.add_argument("--method", choices=("project", "paper"),
+                        help="project (calibrated, press-and-release cycle estimate; default) or paper (press only, "
+                             "λ 0.5, nominal torque constant, no friction model)")
+    parser.add_argument("--calibration", help="calibration YAML (drake-leap calibrate) for the observer")
+
+
+def _add_hand_options(parser):
+    parser.add_argument("--hand", choices=("ideal", "realistic"),
+                        help="simulated hand: ideal (the model itself; default) or realistic (real motors drawn from --seed)")
+    parser.add_argument("--seed", type=int, help="which realistic hand (default 0)")
+    parser.add_argument("--motor", choices=("xl330", "xc330"), help="motor type: xl330 (LEAP Lite; default) or xc330 (full LEAP)")
 
 
 def _scenario(args, object_name=None, hardware=False):
@@ -54,6 +69,8 @@ def _scenario(args, object_name=None, hardware=False):
     options = {
         "depth_mm": args.depth, "duration_s": args.duration, "hold_s": args.hold, "forgetting": args.forgetting,
         "rate_hz": args.rate, "observer_gain": args.observer_gain, "kp": args.kp, "kd": args.kd,
+        "hand": args.hand, "seed": args.seed, "motor": args.motor, "protocol": args.protocol, "method": args.method,
+        "calibration": args.calibration,
     }
     if object_name is not None:
         options["object"], scenario.stiffness_n_per_mm, scenario.diameter_mm = object_name, None, None
@@ -121,6 +138,26 @@ def _hardware_config(args):
     return config
 
 
+def cmd_calibrate(args):
+    from drake_leap.calibration import calibrate
+    from drake_leap.calibration_file import save_calibration
+
+    config = _hardware_config(args) if args.port or args.config else None
+    scenario = _scenario(args, hardware=config is not None)
+    calibration, data, hand_seconds = calibrate(scenario, config=config, reference_stiffness_n_per_mm=args.reference_stiffness,
+                                                reference_object=args.reference_object)
+    save_calibration(calibration, args.output)
+    from drake_leap.calibration import report
+
+    print(report(calibration))
+    print(f"{hand_seconds:.1f} s of hand time; written to {args.output}")
+    if args.plot:
+        from drake_leap.analysis.plots import plot_calibration
+
+        plot_calibration(data, calibration, scenario).savefig(args.plot, dpi=120)
+        print(f"wrote {args.plot}")
+
+
 def cmd_emulate(args):
     import time as _time
 
@@ -165,7 +202,8 @@ def cmd_estimate(args):
     from drake_leap.analysis.offline import estimate
     from drake_leap.runlog import read_log
 
-    result, _ = estimate(read_log(args.log), forgetting=args.forgetting, observer_gain=args.observer_gain)
+    result, _ = estimate(read_log(args.log), forgetting=args.forgetting, observer_gain=args.observer_gain,
+                         calibration=args.calibration)
     if args.json:
         print(json.dumps(result))
         return
@@ -187,6 +225,12 @@ def cmd_plot(args):
 
 
 def cmd_bench(args):
+    if args.realistic:
+        from drake_leap.analysis.experiments import realistic_grid, realistic_grid_text
+
+        result = realistic_grid(seeds=range(1, args.seeds + 1), progress=sys.stderr)
+        print(json.dumps(result) if args.json else realistic_grid_text(result))
+        return
     from drake_leap.bench import control_tick_cost, hardware_loop, trial_real_time_factor
 
     repeats = args.repeats
@@ -241,6 +285,17 @@ def _make_parser():
     p.add_argument("--log", help="write the time series to this CSV file")
     p.add_argument("--no-realtime", action="store_true", help="do not pace at wall-clock speed (lock-step emulator only)")
     p.set_defaults(func=cmd_run)
+    p = sub.add_parser("calibrate", help="identify the finger's friction and torque reading in free space")
+    _add_scenario_options(p, with_object=False)
+    p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig)")
+    p.add_argument("--port", help="calibrate the hand on this serial port (default: the simulated --hand)")
+    p.add_argument("-o", "--output", required=True, help="calibration YAML to write")
+    p.add_argument("--reference-stiffness", type=float, help="then press an object of this known stiffness, N/mm, "
+                   "to fix the absolute force scale")
+    p.add_argument("--reference-object", help="simulation: the reference is this Table I object (default: a custom "
+                   "object of --reference-stiffness)")
+    p.add_argument("--plot", help="draw measured torque against the fitted model to this image")
+    p.set_defaults(func=cmd_calibrate)
     p = sub.add_parser("table", help="all six objects of the paper, beside its Table II simulation column")
     _add_scenario_options(p, with_object=False)
     p.add_argument("--json", action="store_true", help="print a JSON list")
@@ -249,6 +304,7 @@ def _make_parser():
     p.add_argument("log", help="a CSV run log (simulate --log, run --log)")
     p.add_argument("--forgetting", type=float, help="RLS forgetting factor in (0, 1] (default: the log's)")
     p.add_argument("--observer-gain", type=float, help="observer gain K_O, 1/s (default: the log's)")
+    p.add_argument("--calibration", help="calibration YAML for the observer (default: the log's)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_estimate)
     p = sub.add_parser("plot", help="deformation, force and stiffness estimate against time, from a run log")
@@ -258,6 +314,9 @@ def _make_parser():
     p = sub.add_parser("bench", help="real-time factor, table wall time, cost per control tick")
     p.add_argument("--json", action="store_true")
     p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--realistic", action="store_true", help="instead: the realistic-hand grid (objects x seeds), "
+                   "calibrated, free-space only and the paper's method")
+    p.add_argument("--seeds", type=int, default=20, help="with --realistic: seeds 1..N (default 20)")
     p.set_defaults(func=cmd_bench)
     return parser
 

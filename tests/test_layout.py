@@ -14,7 +14,7 @@ PACKAGE = PACKAGE_ROOT / "drake_leap"
 
 # What each layer may import of drake_leap (besides itself). The top modules sit in one layer above
 # systems and hardware; emulator and analysis above them; cli and bench on top.
-TOP = {"scenario", "station", "trials", "runlog", "visualization"}
+TOP = {"scenario", "station", "trials", "runlog", "visualization", "calibration", "calibration_file"}
 ALLOWED = {
     "systems": set(),
     "hardware": set(),

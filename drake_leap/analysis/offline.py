@@ -12,7 +12,9 @@ import numpy as np
 from drake_leap.systems.estimator import deformation, estimator_step, initial_estimate
 from drake_leap.systems.finger_model import FingerDynamics, FingerGeometry, make_finger_plant, squeeze_axis
 from drake_leap.systems.observer import check_observer_gain, observer_step, tip_force
+from drake_leap.calibration_file import load_calibration
 from drake_leap.runlog import RunLog
+from drake_leap.systems.torque_model import joint_torque
 from drake_leap.scenario import Scenario
 from drake_leap.trials import settle
 
@@ -38,8 +40,14 @@ def replay(log: RunLog, scenario: Scenario):
     q = np.column_stack([log[f"q{i}_rad"] for i in (1, 2, 3)])
     v = np.column_stack([log[f"v{i}_rad_per_s"] for i in (1, 2, 3)])
     tau = np.column_stack([log[f"tau{i}_nm"] for i in (1, 2, 3)])
-    plant = make_finger_plant(scenario.hand_pose())
+    calibration = None
+    if scenario.calibration is not None and scenario.method == "project":
+        calibration = load_calibration(scenario.calibration)
+    plant = make_finger_plant(scenario.hand_pose(), mass_scales=None if calibration is None else calibration.mass_scale)
     dynamics, geometry = FingerDynamics(plant), FingerGeometry.from_plant(plant)
+    if calibration is not None:
+        model = calibration.torque_model()
+        tau = np.array([joint_torque(t, vk, model) for t, vk in zip(tau, v)])
     settings = scenario.estimator_settings()
     check_observer_gain(settings.observer_gain, settings.period)
     q0 = np.asarray(scenario.contact_configuration_rad, float)
@@ -79,13 +87,13 @@ def linear_fit(deformation_m, force_n, min_deformation):
     return float(slope * 1e-3), float(intercept)
 
 
-def estimate(log: RunLog, forgetting=None, observer_gain=None):
+def estimate(log: RunLog, forgetting=None, observer_gain=None, calibration=None):
     """The offline result of a log, in the keys of ``simulate --json`` plus the fits.
 
     Returns:
         (result dict, replayed series).
     """
-    scenario = scenario_of(log, forgetting=forgetting, observer_gain=observer_gain)
+    scenario = scenario_of(log, forgetting=forgetting, observer_gain=observer_gain, calibration=calibration)
     series = replay(log, scenario)
     truth = None
     if log.scenario.get("stiffness_n_per_mm") is not None or log.scenario.get("object"):

@@ -121,3 +121,28 @@ def draw_diagram(diagram, max_depth=1):
     ax.axis("off")
     fig.tight_layout()
     return fig
+
+
+def plot_calibration(data, calibration, scenario):
+    """Measured torque against the calibrated model on the free-space sweeps, per joint, both
+    directions (up: moving in +q, down: −q), against the joint angle."""
+    from drake_leap.calibration import predicted_torque
+    from drake_leap.systems.finger_model import JOINTS
+
+    predicted = predicted_torque(data, calibration, scenario)
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4), constrained_layout=True)
+    for i, (ax, name) in enumerate(zip(axes, JOINTS)):
+        use = data["mask"][:, i]
+        q, tau, v = data["state"][use, i], data["torque"][use, i], data["desired_velocity"][use, i]
+        for sign, colour, label in ((1, "tab:red", "up"), (-1, "tab:blue", "down")):
+            pick = np.sign(v) == sign
+            ax.plot(q[pick], 1e3 * tau[pick], ".", ms=2, color=colour, alpha=0.4, label=f"measured, {label}")
+            order = np.argsort(q[pick])
+            ax.plot(q[pick][order], 1e3 * predicted[use, i][pick][order], "-", lw=1, color=colour, label=f"fit, {label}")
+        ax.set_title(name)
+        ax.set_xlabel("joint angle (rad)")
+        ax.set_ylabel("torque reading (mN·m)")
+        ax.legend(fontsize=7)
+    fig.suptitle(f"calibration of {calibration.hand}: residual "
+                 + ", ".join(f"{1e3 * r:.2f}" for r in calibration.residual_rms_nm) + " mN·m")
+    return fig

@@ -1,9 +1,12 @@
 """The emulated hand's physics: the project's own Drake finger-and-object simulation behind the
 emulator's motors, so that the hardware path can be run end to end on a laptop with no hand.
 
-The pressing motors' Goal Current (torque on, current control) times the torque constant is the joint
-torque; held motors follow their Goal Position (an ideal position loop). Present registers are written
-at the real motors' resolution: 4096 counts/rev, 0.229 rpm, 1 mA.
+The pressing motors' Goal Current (torque on, current control) times the config's torque constant is
+the command the simulated finger block's motors receive (the block converts it back to the same
+current: its motor model, ideal or realistic, is the emulated motors' physics); Present Current is
+what those motors report. Held motors follow their Goal Position (an ideal position loop). Present
+registers are written at the real motors' resolution: 4096 counts/rev, 0.229 rpm, 1 mA. The motors
+report the model number of the scenario's motor type (XL330-M288-T 1200, XC330-M288-T 1240).
 """
 
 import numpy as np
@@ -13,6 +16,7 @@ from drake_leap.systems.simulated_finger import make_simulated_finger, prime_hol
 from drake_leap.hardware import (
     MODE_CURRENT, HardwareConfig, current_to_torque, model_to_counts, model_to_velocity,
 )
+from drake_leap.hardware.units import ADDR_CURRENT_LIMIT, MOTOR_MODELS
 from drake_leap.scenario import Scenario
 
 
@@ -28,9 +32,14 @@ class FingerPhysics:
         self.target = scenario.validate()
         self._config = config
         q0 = np.asarray(scenario.contact_configuration_rad, float)
+        hand = scenario.hand_parameters()
+        if hand.motors[0].nominal_torque_constant != config.torque_constant_nm_per_a:
+            raise ValueError(f"the emulated {scenario.motor} motors' nominal torque constant is "
+                             f"{hand.motors[0].nominal_torque_constant:g} N·m/A; the config says {config.torque_constant_nm_per_a:g}")
+        self._motor_type = MOTOR_MODELS[scenario.motor]
         self.finger, self.plant = make_simulated_finger(
             X_WH=scenario.hand_pose(), contact_configuration=q0, stiffness=self.target.stiffness,
-            diameter=self.target.diameter_mm * 1e-3, period=period, time_step=scenario.plant_time_step_s)
+            diameter=self.target.diameter_mm * 1e-3, period=period, time_step=scenario.plant_time_step_s, hand=hand)
         self._actuation = self.finger.GetInputPort("actuation")
         self._q0 = q0
         self._reset()
@@ -42,7 +51,12 @@ class FingerPhysics:
         self._ticks = 0
 
     def initialize(self, motors):
-        """Writes the present registers of the contact configuration (call before the bus opens)."""
+        """Writes the model number, Current Limit and the present registers of the contact
+        configuration (call before the bus opens)."""
+        model_number, _, limit = self._motor_type
+        for motor in motors.values():
+            motor.set(0, 2, model_number)
+            motor.set(ADDR_CURRENT_LIMIT, 2, limit)
         self._write_present(motors, np.concatenate([self._q0, np.zeros(3)]), np.zeros(3, int))
 
     def _write_present(self, motors, x, currents_ma):
@@ -77,7 +91,8 @@ class FingerPhysics:
         self._ticks += 1
         self.simulator.AdvanceTo(self._ticks * dt)
         x = self.finger.GetOutputPort("state").Eval(self._context)
-        self._write_present(motors, x, currents)
+        reported = self.finger.GetOutputPort("torque_measured").Eval(self._context)
+        self._write_present(motors, x, [round(1e3 * t / (s * c.torque_constant_nm_per_a)) for t, s in zip(reported, c.signs)])
         for motor_id in c.held_ids:
             motor = motors[motor_id]
             if motor.torque_enabled:

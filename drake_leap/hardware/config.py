@@ -9,7 +9,7 @@ from typing import List, Optional
 from pydrake.common.yaml import yaml_load_typed
 
 from drake_leap.hardware.units import (
-    EXTENDED_POSITION_RANGE, MAX_ID, RAD_PER_COUNT, XL330_BAUD_RATES, XL330_CURRENT_LIMIT_MA,
+    EXTENDED_POSITION_RANGE, MAX_ID, MOTOR_MODELS, RAD_PER_COUNT, XL330_BAUD_RATES,
 )
 
 
@@ -32,6 +32,8 @@ class HardwareConfig:
         current_limit_ma: clamp of the pressing joints' Goal Current, mA (lite hand: 350).
         held_current_limit_ma: Goal Current of the held joints (their current cap), mA.
         retries: extra attempts of one transfer after a transient fault (lost or corrupt reply).
+        motor: the motors' type, "xl330" (LEAP Hand Lite) or "xc330" (full LEAP Hand): start-up
+            checks the model number each motor reports against it.
     """
 
     port: str = "/dev/ttyUSB0"
@@ -47,6 +49,15 @@ class HardwareConfig:
     current_limit_ma: float = 350.0
     held_current_limit_ma: float = 350.0
     retries: int = 2
+    motor: str = "xl330"
+
+    @property
+    def model_number(self) -> int:
+        return MOTOR_MODELS[self.motor][0]
+
+    @property
+    def motor_name(self) -> str:
+        return MOTOR_MODELS[self.motor][1]
 
     @property
     def all_ids(self) -> List[int]:
@@ -84,13 +95,16 @@ class HardwareConfig:
             raise ValueError(f"signs: need 3 values, each +1 or -1, got {list(self.signs)}")
         if len(self.zero_offsets_rad) != 3 or not all(math.isfinite(o) for o in self.zero_offsets_rad):
             raise ValueError(f"zero_offsets_rad: need 3 finite angles, got {list(self.zero_offsets_rad)}")
+        if self.motor not in MOTOR_MODELS:
+            raise ValueError(f"motor: unknown type {self.motor!r} (known: {', '.join(MOTOR_MODELS)})")
+        max_limit = MOTOR_MODELS[self.motor][2]
         kt = self.torque_constant_nm_per_a
         if not (math.isfinite(kt) and kt > 0):
             raise ValueError(f"torque_constant_nm_per_a: must be positive, got {kt}")
         for key in ("current_limit_ma", "held_current_limit_ma"):
             value = getattr(self, key)
-            if not (math.isfinite(value) and 1 <= value <= XL330_CURRENT_LIMIT_MA):
-                raise ValueError(f"{key}: must be in 1..{XL330_CURRENT_LIMIT_MA} mA (XL330 Current Limit), got {value}")
+            if not (math.isfinite(value) and 1 <= value <= max_limit):
+                raise ValueError(f"{key}: must be in 1..{max_limit} mA ({self.motor_name} Current Limit), got {value}")
         if not (isinstance(self.retries, int) and 0 <= self.retries <= 10):
             raise ValueError(f"retries: must be an integer in 0..10, got {self.retries}")
 

@@ -9,7 +9,7 @@ from drake_leap.hardware.config import HardwareConfig
 from drake_leap.hardware.transport import HardwareFault, Transport
 from drake_leap.hardware.units import (
     ADDR_CURRENT_LIMIT, ADDR_GOAL_CURRENT, ADDR_GOAL_POSITION, ADDR_OPERATING_MODE, ADDR_PRESENT_POSITION,
-    ADDR_TORQUE_ENABLE, MODE_CURRENT, MODE_CURRENT_BASED_POSITION, MODEL_NUMBER_XL330_M288, RAD_PER_COUNT,
+    ADDR_TORQUE_ENABLE, MODE_CURRENT, MODE_CURRENT_BASED_POSITION, RAD_PER_COUNT,
     decode_signed,
 )
 
@@ -38,9 +38,9 @@ def ping_all(transport: Transport, config: HardwareConfig, answered: list) -> No
             answered.append(i)
         if model is None:
             raise HardwareFault(f"motor {i}: no reply to ping (not connected, wrong ID or wrong baud rate)")
-        if model != MODEL_NUMBER_XL330_M288:
+        if model != config.model_number:
             raise HardwareFault(f"motor {i}: model number {model}, expected "
-                                f"{MODEL_NUMBER_XL330_M288} (XL330-M288-T)")
+                                f"{config.model_number} ({config.motor_name})")
 
 
 def check_current_limits(config: HardwareConfig, limits: dict) -> None:

@@ -17,6 +17,9 @@ RAD_PER_COUNT = 2.0 * math.pi / COUNTS_PER_REV
 VELOCITY_UNIT_RAD_S = 0.229 * 2.0 * math.pi / 60.0  # one Present Velocity unit (0.229 rpm), rad/s
 MODEL_NUMBER_XL330_M288 = 1200
 XL330_CURRENT_LIMIT_MA = 1750  # the Current Limit register's maximum
+# The LEAP hands' motors: the Lite's XL330-M288-T and the full hand's XC330-M288-T (same control
+# table items used here): key -> (model number, name, Current Limit maximum in mA).
+MOTOR_MODELS = {"xl330": (1200, "XL330-M288-T", 1750), "xc330": (1240, "XC330-M288-T", 2352)}
 XL330_BAUD_RATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)
 EXTENDED_POSITION_RANGE = 1_048_575  # Goal Position limit in current-based position mode, counts
 MAX_ID = 252
