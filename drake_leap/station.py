@@ -81,23 +81,14 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
     """
     target = scenario.validate(require_object=finger is None)
     X_WH = scenario.hand_pose()
-    calibration = None
-    if scenario.calibration is not None and scenario.method == "project":
-        calibration = load_calibration(scenario.calibration)
-        calibration.check_for(scenario.hand_label if finger is None else None, scenario.motor)
+    calibration = scenario_calibration(scenario, simulated=finger is None)
     plant = make_finger_plant(X_WH, mass_scales=None if calibration is None else calibration.mass_scale)
     geometry = FingerGeometry.from_plant(plant)
     q0 = np.asarray(scenario.contact_configuration_rad, float)
     h = scenario.period
 
     builder = DiagramBuilder()
-    if finger is None:
-        finger, _ = make_simulated_finger(
-            X_WH=X_WH, contact_configuration=q0, stiffness=target.stiffness,
-            diameter=target.diameter_mm * 1e-3, period=h, time_step=scenario.plant_time_step_s,
-            hand=scenario.hand_parameters(),
-        )
-    finger = builder.AddSystem(finger)
+    finger = builder.AddSystem(finger or simulated_finger(scenario, target))
     trajectory = builder.AddSystem(
         make_squeeze_trajectory(contact_configuration=q0, depth=scenario.depth_mm * 1e-3, duration=scenario.duration_s,
                                 hold=scenario.hold_s, geometry=geometry, knot_period=h, protocol=scenario.press_protocol)
@@ -134,17 +125,41 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
 
     extra = {}
     if scenario.press_protocol == "press_release" and scenario.method == "project":
-        cycle = builder.AddNamedSystem("cycle_estimator", CycleEstimator(
-            contact_configuration=q0, geometry=geometry, settings=scenario.estimator_settings(),
-            min_speed=CYCLE_GATE * 1.5 * scenario.depth_mm * 1e-3 / scenario.duration_s))
-        builder.Connect(state, cycle.GetInputPort("state"))
-        builder.Connect(observer.GetOutputPort("tip_force"), cycle.GetInputPort("tip_force"))
-        builder.Connect(trajectory.GetOutputPort("desired_squeeze_speed"), cycle.GetInputPort("desired_squeeze_speed"))
-        extra["cycle_stiffness"] = cycle.GetOutputPort("stiffness")
+        extra["cycle_stiffness"] = add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory)
     loggers = export_and_log(builder, finger, observer, estimator, h, extra)
     diagram = builder.Build()
     diagram.set_name("stiffness_perception")
     return Station(scenario, target, diagram, finger, loggers)
+
+
+def simulated_finger(scenario: Scenario, target: SpringObject):
+    """The scenario's simulated finger block: its hand holding its object."""
+    finger, _ = make_simulated_finger(
+        X_WH=scenario.hand_pose(), contact_configuration=scenario.contact_configuration_rad, stiffness=target.stiffness,
+        diameter=target.diameter_mm * 1e-3, period=scenario.period, time_step=scenario.plant_time_step_s,
+        hand=scenario.hand_parameters())
+    return finger
+
+
+def scenario_calibration(scenario: Scenario, simulated):
+    """The scenario's calibration (None without one, or for the paper's method), checked against the
+    simulated hand's label (a real hand has no label to check) and the motor type."""
+    if scenario.calibration is None or scenario.method != "project":
+        return None
+    calibration = load_calibration(scenario.calibration)
+    calibration.check_for(scenario.hand_label if simulated else None, scenario.motor)
+    return calibration
+
+
+def add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory):
+    """The press-and-release estimator, wired; returns its stiffness port."""
+    cycle = builder.AddNamedSystem("cycle_estimator", CycleEstimator(
+        contact_configuration=scenario.contact_configuration_rad, geometry=geometry, settings=scenario.estimator_settings(),
+        min_speed=CYCLE_GATE * 1.5 * scenario.depth_mm * 1e-3 / scenario.duration_s))
+    builder.Connect(state, cycle.GetInputPort("state"))
+    builder.Connect(observer.GetOutputPort("tip_force"), cycle.GetInputPort("tip_force"))
+    builder.Connect(trajectory.GetOutputPort("desired_squeeze_speed"), cycle.GetInputPort("desired_squeeze_speed"))
+    return cycle.GetOutputPort("stiffness")
 
 
 def export_and_log(builder, finger, observer, estimator, period, extra=None):

@@ -73,16 +73,8 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
     plant.Finalize()
     plant.SetDefaultPositions(finger, q0)
 
-    motors = builder.AddNamedSystem("motors", Motors(plant, hand.motors, period=period, time_step=time_step, seed=hand.seed))
     spring = add_spring_object(builder, plant, X_WH, tip_H, n_H, stiffness)
-    builder.Connect(motors.GetOutputPort("joint_torque"), plant.get_actuation_input_port(finger))
-    builder.Connect(plant.get_state_output_port(finger), motors.GetInputPort("plant_state"))
-    builder.Connect(spring.GetOutputPort("spatial_force"), motors.GetInputPort("applied_spatial_force"))
-    state = plant.get_state_output_port(finger)
-    if hand.sensor_resolution:
-        encoders = builder.AddNamedSystem("encoders", Encoders())
-        builder.Connect(state, encoders.get_input_port())
-        state = encoders.get_output_port()
+    motors, state = add_motors(builder, plant, finger, hand, spring, period, time_step)
 
     builder.ExportInput(motors.GetInputPort("actuation"), "actuation")
     builder.ExportOutput(state, "state")
@@ -93,6 +85,21 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
     diagram = builder.Build()
     diagram.set_name("simulated_finger")
     return diagram, plant
+
+
+def add_motors(builder, plant, finger, hand: HandParameters, spring, period, time_step):
+    """The hand's motors between the command and the plant (and its encoders, at real resolution);
+    returns (motors, the port of the joint state as the block reports it)."""
+    motors = builder.AddNamedSystem("motors", Motors(plant, hand.motors, period=period, time_step=time_step, seed=hand.seed))
+    builder.Connect(motors.GetOutputPort("joint_torque"), plant.get_actuation_input_port(finger))
+    builder.Connect(plant.get_state_output_port(finger), motors.GetInputPort("plant_state"))
+    builder.Connect(spring.GetOutputPort("spatial_force"), motors.GetInputPort("applied_spatial_force"))
+    state = plant.get_state_output_port(finger)
+    if hand.sensor_resolution:
+        encoders = builder.AddNamedSystem("encoders", Encoders())
+        builder.Connect(state, encoders.get_input_port())
+        state = encoders.get_output_port()
+    return motors, state
 
 
 def weld_thumb(plant, finger, p_HPad, n_H):

@@ -63,7 +63,7 @@ def test_spring_contact_is_unilateral():
 def test_trajectory_ports(geometry):
     trajectory = make_squeeze_trajectory(contact_configuration=Q0, depth=0.005, duration=4.0, hold=1.0,
                                          geometry=geometry, knot_period=0.02)
-    assert ports(trajectory) == ({}, {"desired_state": 6, "desired_acceleration": 3})
+    assert ports(trajectory) == ({}, {"desired_state": 6, "desired_acceleration": 3, "desired_squeeze_speed": 1})
     context = trajectory.CreateDefaultContext()
     np.testing.assert_allclose(trajectory.GetOutputPort("desired_state").Eval(context), np.concatenate([Q0, np.zeros(3)]), atol=1e-12)
 

@@ -7,7 +7,7 @@ from drake_leap.systems.finger_model import (
     JOINTS, FingerDynamics, FingerGeometry, forward_kinematics, hand_pose, inverse_kinematics, make_finger_plant, planar_jacobian, squeeze_axis,
 )
 from drake_leap.scenario import Scenario
-from drake_leap.systems.trajectory import check_reachable, cubic, joint_reference, squeeze_trajectory
+from drake_leap.systems.trajectory import check_reachable, cubic, joint_reference, protocol_end_time, squeeze_trajectory
 
 Q0 = np.array(Scenario().contact_configuration_rad)
 
@@ -99,7 +99,7 @@ def test_joint_reference_derivatives_match_finite_differences(geometry):
 
 
 def test_squeeze_trajectory_is_cubic_then_hold(geometry):
-    positions, accelerations = squeeze_trajectory(
+    positions, accelerations, speed = squeeze_trajectory(
         contact_configuration=Q0, depth=0.005, duration=4.0, hold=1.0, geometry=geometry, knot_period=0.02)
     tip0, n = forward_kinematics(Q0, geometry), squeeze_axis(Q0)
     depth_at = lambda t: (forward_kinematics(positions.value(t)[:, 0], geometry) - tip0) @ n
@@ -108,7 +108,18 @@ def test_squeeze_trajectory_is_cubic_then_hold(geometry):
     assert depth_at(4.5) == pytest.approx(0.005, abs=1e-9)
     np.testing.assert_allclose(positions.EvalDerivative(0.0, 1)[:, 0], 0, atol=1e-12)
     np.testing.assert_allclose(positions.EvalDerivative(4.0, 1)[:, 0], 0, atol=1e-12)
+    assert speed.value(2.0)[0, 0] == pytest.approx(1.5 * 0.005 / 4.0) and speed.value(4.5)[0, 0] == 0.0
 
+
+def test_press_release_presses_holds_releases_half_way_and_holds(geometry):
+    positions, _, speed = squeeze_trajectory(contact_configuration=Q0, depth=0.005, duration=4.0, hold=1.0,
+                                             geometry=geometry, knot_period=0.02, protocol="press_release")
+    tip0, n = forward_kinematics(Q0, geometry), squeeze_axis(Q0)
+    depth_at = lambda t: (forward_kinematics(positions.value(t)[:, 0], geometry) - tip0) @ n
+    assert positions.end_time() == pytest.approx(protocol_end_time("press_release", 4.0, 1.0)) and positions.end_time() == 8.0
+    for t, d in ((4.5, 0.005), (6.0, 0.00375), (7.0, 0.0025), (8.0, 0.0025)):
+        assert depth_at(t) == pytest.approx(d, abs=1e-9)
+    assert speed.value(6.0)[0, 0] == pytest.approx(-1.5 * 0.0025 / 2.0) and speed.value(7.5)[0, 0] == 0.0
 
 def test_dynamics_terms(plant):
     """p = M v; β = Cᵀv + τ_g, with Cᵀv = Ṁv − Cv checked by finite differences of M."""

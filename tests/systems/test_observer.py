@@ -40,7 +40,7 @@ def run_observer(tau_ext=None, tip_force_H=None, t_end=0.31, gain=50.0):
     if tip_force_H is not None:
         from drake_leap.systems.finger_model import FingerDynamics
         expected = expected + FingerDynamics(model).terms(Q0, np.zeros(3))[2].T @ tip_force_H
-    motor = -model.CalcGravityGeneralizedForces(context) - expected + np.array([0.0006, -0.0004, 0.0002])
+    motor = -model.CalcGravityGeneralizedForces(context) - expected + np.array([0.0036, -0.0024, 0.0012])  # (the armature is 1.8e-3 kg·m² a joint)
     torque = builder.AddSystem(ConstantVectorSource(motor))
     builder.Connect(torque.get_output_port(), plant.get_actuation_input_port())
     if tau_ext is not None:
