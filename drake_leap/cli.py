@@ -131,9 +131,15 @@ def cmd_simulate(args):
 def _hardware_config(args):
     from drake_leap.hardware import HardwareConfig, load_hardware_config
 
+    from drake_leap.systems.hands import MOTOR_TYPES
+
     config = load_hardware_config(args.config) if args.config else HardwareConfig()
     if getattr(args, "port", None):
         config.port = args.port
+    if getattr(args, "motor", None):
+        config.motor = args.motor
+        if not args.config:  # the motor type's nominal constant, unless a config gives one
+            config.torque_constant_nm_per_a = MOTOR_TYPES[args.motor].torque_constant
     config.validate()
     return config
 
@@ -166,13 +172,16 @@ def cmd_emulate(args):
 
     config = _hardware_config(args)
     scenario = _scenario(args)
-    physics = FingerPhysics(scenario, config, scenario.period)
+    scenario.motor = config.motor
+    physics = FingerPhysics(scenario, config, scenario.period, free_space=args.free_space)
     emulator = MotorChainEmulator(list(config.pressing_ids) + list(config.held_ids), physics=physics,
                                   lockstep=args.lockstep, period=scenario.period)
     physics.initialize(emulator.motors)
     with emulator:
         print(emulator.port_path, flush=True)
-        print(f"emulating a LEAP hand holding {physics.target.name} ({physics.target.stiffness_n_per_mm:g} N/mm), "
+        holding = "nothing (free space)" if args.free_space else \
+            f"{physics.target.name} ({physics.target.stiffness_n_per_mm:g} N/mm)"
+        print(f"emulating a {scenario.hand} LEAP hand of {config.motor_name} motors holding {holding}, "
               f"{'lock-step' if args.lockstep else 'real time'}, {scenario.rate_hz:g} Hz (run at the same --rate); "
               "Ctrl-C to stop", file=sys.stderr, flush=True)
         while True:
@@ -276,6 +285,7 @@ def _make_parser():
     _add_scenario_options(p)
     p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig): IDs, signs, limits")
     p.add_argument("--lockstep", action="store_true", help="advance one control tick per goal-current write (deterministic)")
+    p.add_argument("--free-space", action="store_true", help="the hand holds nothing, the thumb out of the way (to calibrate)")
     p.set_defaults(func=cmd_emulate)
     p = sub.add_parser("run", help="the squeeze and estimate on a LEAP hand through Dynamixel motors")
     _add_scenario_options(p)

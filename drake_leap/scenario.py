@@ -91,13 +91,13 @@ class Scenario:
 
     @property
     def press_protocol(self):
-        """The protocol run: the given one, else press_release on a realistic hand with the project's
-        method and press otherwise."""
+        """The protocol run: the given one, else press_release on real motors (a realistic hand, or a
+        calibrated one) with the project's method, and press otherwise."""
         if self.method == "paper":
             return "press"
         if self.protocol is not None:
             return self.protocol
-        return "press_release" if self.hand == "realistic" else "press"
+        return "press_release" if self.hand == "realistic" or self.calibration is not None else "press"
 
     @property
     def end_time(self):

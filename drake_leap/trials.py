@@ -182,7 +182,7 @@ def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_cl
     start = time.perf_counter()
     with (bus_class or DynamixelBus)(config) as bus:
         state, _ = bus.read_state()
-        scenario = replace(scenario, contact_configuration_rad=[float(q) for q in state[:3]])
+        scenario = replace(scenario, contact_configuration_rad=[float(q) for q in state[:3]], motor=config.motor)
         # The controller knows the motors' real limit: the current limit, not the URDF's stall torque.
         limit = config.current_limit_ma * 1e-3 * config.torque_constant_nm_per_a
         finger = HardwareFinger(bus, scenario.period, guard=deformation_guard(scenario))

@@ -28,7 +28,8 @@ class FingerPhysics:
         finger, simulator: the simulated finger block and its simulator (truth ports for tests).
     """
 
-    def __init__(self, scenario: Scenario, config: HardwareConfig, period):
+    def __init__(self, scenario: Scenario, config: HardwareConfig, period, free_space=False):
+        """``free_space``: the hand holds nothing and the thumb is out of the way (for calibration)."""
         self.target = scenario.validate()
         self._config = config
         q0 = np.asarray(scenario.contact_configuration_rad, float)
@@ -38,8 +39,9 @@ class FingerPhysics:
                              f"{hand.motors[0].nominal_torque_constant:g} N·m/A; the config says {config.torque_constant_nm_per_a:g}")
         self._motor_type = MOTOR_MODELS[scenario.motor]
         self.finger, self.plant = make_simulated_finger(
-            X_WH=scenario.hand_pose(), contact_configuration=q0, stiffness=self.target.stiffness,
-            diameter=self.target.diameter_mm * 1e-3, period=period, time_step=scenario.plant_time_step_s, hand=hand)
+            X_WH=scenario.hand_pose(), contact_configuration=q0, stiffness=0.0 if free_space else self.target.stiffness,
+            diameter=None if free_space else self.target.diameter_mm * 1e-3, period=period,
+            time_step=scenario.plant_time_step_s, hand=hand)
         self._actuation = self.finger.GetInputPort("actuation")
         self._q0 = q0
         self._reset()
