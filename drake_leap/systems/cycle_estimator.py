@@ -26,19 +26,19 @@ from drake_leap.systems.finger_model import FingerGeometry, squeeze_axis
 
 
 def accumulate(normal, phi, direction, force):
-    """Adds one sample to the normal equations of F = K x + f σ: ``normal`` is the 6-vector
-    [Σx², Σxσ, Σσ², Σxy, Σσy, n]."""
-    return normal + np.array([phi * phi, phi * direction, direction * direction, phi * force, direction * force, 1.0])
+    """Adds one sample to the normal equations of F = K x + f σ: ``normal`` is the 7-vector
+    [Σx², Σxσ, Σσ², Σxy, Σσy, n, Σσ]."""
+    return normal + np.array([phi * phi, phi * direction, direction * direction, phi * force, direction * force, 1.0, direction])
 
 
 def cycle_stiffness(normal, min_samples=5):
     """K from the normal equations, N/m: [x, σ] once both directions have samples, else [x] alone;
     NaN before anything was learnt."""
-    sxx, sxs, sss, sxy, ssy, n = normal
+    sxx, sxs, sss, sxy, ssy, n, ss = normal
     if n < min_samples or sxx <= 0:
         return float("nan")
     det = sxx * sss - sxs * sxs
-    both = sss > 0 and abs(sxs) < np.sqrt(sxx * sss) * (1 - 1e-6)
+    both = abs(ss) < n - 0.5  # samples of both signs (on one branch σ would be an intercept)
     if both and det > 1e-12 * sxx * sss:
         return float((sxy * sss - ssy * sxs) / det)
     return float(sxy / sxx)
@@ -62,7 +62,7 @@ class CycleEstimator(LeafSystem):
         self._state = self.DeclareVectorInputPort("state", 6)
         self._force = self.DeclareVectorInputPort("tip_force", 2)
         self._speed = self.DeclareVectorInputPort("desired_squeeze_speed", 1)
-        self._normal = self.DeclareDiscreteState(6)
+        self._normal = self.DeclareDiscreteState(7)
         self._memory = self.DeclareDiscreteState(4)  # x, φ, direction of the previous tick, started
         self.DeclareVectorOutputPort("stiffness", 1, lambda c, out: out.SetAtIndex(0, cycle_stiffness(c.get_discrete_state(self._normal).value())),
                                      prerequisites_of_calc={self.discrete_state_ticket(self._normal)})

@@ -71,6 +71,14 @@ def test_a_wrong_model_is_refused_by_id(emu):
     refused(emu, r"^motor 2: model number 1190, expected 1200 \(XL330-M288-T\)$")
 
 
+def test_the_model_number_is_checked_against_the_configured_motor_type(emu):
+    for motor in emu.motors.values():
+        motor.set(0, 2, 1240)  # the full LEAP hand's XC330-M288-T
+    refused(emu, r"^motor 1: model number 1240, expected 1200 \(XL330-M288-T\)$")
+    with DynamixelBus(config_for(emu, motor="xc330")) as bus:
+        assert bus.is_open
+
+
 def test_a_motor_with_a_hardware_error_is_refused(emu):
     emu.set_hardware_error(14, HW_ERROR_OVERLOAD)
     refused(emu, r"^motor 14: hardware error: overload \(reboot the motor to clear it\)$")

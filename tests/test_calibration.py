@@ -1,0 +1,83 @@
+"""Self-calibration on a simulated realistic hand: what it identifies, what it refuses, and the
+realistic-hand pipeline on a reduced grid (the full 6 x 20 figures: ``drake-leap bench --realistic``)."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import subprocess
+
+from conftest import CLI
+from drake_leap.calibration import SweepSettings, fit_calibration, run_sweeps
+from drake_leap.calibration_file import load_calibration, save_calibration
+from drake_leap.scenario import Scenario
+from drake_leap.systems.hands import realistic_hand
+from drake_leap.systems.motor import MotorParameters
+from drake_leap.systems.simulated_finger import make_simulated_finger
+
+
+@pytest.fixture(scope="module")
+def calibrated(tmp_path_factory):
+    scenario = Scenario(hand="realistic", seed=1)
+    calibration = fit_calibration(run_sweeps(scenario), scenario, scenario.hand_label)
+    path = tmp_path_factory.mktemp("cal") / "cal.yaml"
+    save_calibration(calibration, path)
+    return scenario, calibration, path
+
+
+def test_free_space_calibration_identifies_the_reading_and_the_friction(calibrated):
+    scenario, calibration, path = calibrated
+    truth = realistic_hand(1)  # the test may look: it checks what calibration found
+    for i, motor in enumerate(truth.motors):
+        # the residual is the reading's noise: the model describes the joint
+        assert calibration.residual_rms_nm[i] < 1.2 * calibration.noise_nm[i]
+        assert calibration.gain[i] == pytest.approx(motor.torque_constant / motor.nominal_torque_constant, rel=0.15)
+        assert calibration.coulomb_nm[i] == pytest.approx(motor.coulomb, rel=0.35)
+    assert load_calibration(path) == calibration
+
+
+def test_a_joint_that_never_breaks_away_is_refused():
+    scenario = Scenario(hand="realistic", seed=1)
+    stuck = MotorParameters(torque_constant=0.354, nominal_torque_constant=0.354, current_limit_ma=1750,
+                            coulomb=0.6, stiction=0.6, current_step_ma=1.0)  # beyond the stall torque
+    hand = replace(realistic_hand(1), motors=(realistic_hand(1).motors[0], stuck, realistic_hand(1).motors[2]))
+    finger, _ = make_simulated_finger(X_WH=scenario.hand_pose(), contact_configuration=scenario.contact_configuration_rad,
+                                      stiffness=0.0, diameter=None, period=scenario.period, hand=hand)
+    data = run_sweeps(scenario, finger=finger, settings=SweepSettings(duration=6.0))
+    with pytest.raises(ValueError, match="^joint pip never broke away"):
+        fit_calibration(data, scenario, scenario.hand_label)
+
+
+def run_cli(*args):
+    return subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=300)
+
+
+def test_bad_calibration_files_get_one_line(calibrated, tmp_path):
+    _, calibration, path = calibrated
+    text = path.read_text()
+    cases = {
+        "nan.yaml": (text.replace("coulomb_nm: [", "coulomb_nm: [.nan, ", 1).replace(", .nan, ", ", ", 0), "coulomb_nm"),
+        "joints.yaml": (text.replace("joints: [mcp_flexion, pip, dip]", "joints: [mcp_flexion, pip]"), "missing dip"),
+    }
+    nan_text = text.split("coulomb_nm: [")
+    cases["nan.yaml"] = ("coulomb_nm: [.nan, ".join([nan_text[0], nan_text[1].split(",", 1)[1].lstrip()]), "coulomb_nm: not a number")
+    for name, (content, message) in cases.items():
+        bad = tmp_path / name
+        bad.write_text(content)
+        result = run_cli("simulate", "--hand", "realistic", "--seed", "1", "--calibration", str(bad), "--duration", "0.5", "--hold", "0")
+        assert result.returncode == 1 and result.stderr.count("\n") == 1 and message in result.stderr, result.stderr
+    other = run_cli("simulate", "--hand", "realistic", "--seed", "2", "--calibration", str(path), "--duration", "0.5", "--hold", "0")
+    assert other.returncode == 1 and "another hand" in other.stderr and other.stderr.count("\n") == 1
+
+
+def test_reduced_realistic_grid_calibrated_beats_the_paper():
+    """One hand, two objects: with calibration and a reference press the estimate is within 5 %;
+    the paper's method on the same hand is off by far more. (Measured: -0.9/-0.6 % against +192/+8 %.)"""
+    from drake_leap.analysis.experiments import realistic_grid
+
+    result = realistic_grid(seeds=[2], objects=("mango", "potato"))
+    assert result["summary"]["calibrated"]["worst_percent"] < 5.0
+    assert result["summary"]["paper"]["worst_percent"] > 5 * result["summary"]["calibrated"]["worst_percent"]
+    # deterministic: the same hand and objects give the same figures
+    again = realistic_grid(seeds=[2], objects=("mango",))
+    assert again["rows"][0]["calibrated"] == result["rows"][0]["calibrated"]
