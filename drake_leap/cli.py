@@ -167,25 +167,30 @@ def cmd_calibrate(args):
 def cmd_emulate(args):
     import time as _time
 
-    from drake_leap.emulator.hand import FingerPhysics
     from drake_leap.emulator import MotorChainEmulator
+    from drake_leap.emulator.hand import FingerPhysics
 
     config = _hardware_config(args)
     scenario = _scenario(args)
     scenario.motor = config.motor
-    physics = FingerPhysics(scenario, config, scenario.period, free_space=args.free_space)
+    # Lock-step: one control period per goal-current write. Real time: the motors' physics follows
+    # the wall clock at the plant's step, whatever the client's rate.
+    step = scenario.period if args.lockstep else scenario.plant_time_step_s
+    physics = FingerPhysics(scenario, config, step, free_space=args.free_space)
     emulator = MotorChainEmulator(list(config.pressing_ids) + list(config.held_ids), physics=physics,
-                                  lockstep=args.lockstep, period=scenario.period)
+                                  lockstep=args.lockstep, period=step)
     physics.initialize(emulator.motors)
     with emulator:
         print(emulator.port_path, flush=True)
+        timing = (f"lock-step, {scenario.rate_hz:g} Hz (run at the same --rate)" if args.lockstep
+                  else f"real time, physics every {step * 1e3:g} ms")
         holding = "nothing (free space)" if args.free_space else \
             f"{physics.target.name} ({physics.target.stiffness_n_per_mm:g} N/mm)"
         print(f"emulating a {scenario.hand} LEAP hand of {config.motor_name} motors holding {holding}, "
-              f"{'lock-step' if args.lockstep else 'real time'}, {scenario.rate_hz:g} Hz (run at the same --rate); "
-              "Ctrl-C to stop", file=sys.stderr, flush=True)
-        while True:
-            _time.sleep(3600)
+              f"{timing}; Ctrl-C to stop", file=sys.stderr, flush=True)
+        while emulator.failure() is None:
+            _time.sleep(0.1)
+        raise RuntimeError(f"the emulator stopped: {emulator.failure()}")
 
 
 def cmd_run(args):
@@ -240,8 +245,15 @@ def cmd_bench(args):
         result = realistic_grid(seeds=range(1, args.seeds + 1), progress=sys.stderr)
         print(json.dumps(result) if args.json else realistic_grid_text(result))
         return
-    from drake_leap.bench import control_tick_cost, hardware_loop, trial_real_time_factor
+    from drake_leap.bench import control_tick_cost, hardware_loop, realtime_pairs, trial_real_time_factor
 
+    if args.realtime_pairs:
+        result = realtime_pairs(args.realtime_pairs, busy=not args.idle)
+        print(json.dumps(result) if args.json else
+              "{pairs} real-time emulate + run pairs{busy}: ".format(
+                  pairs=result["pairs"], busy=", one core kept busy" if result["busy_core"] else "")
+              + ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in result["counts"].items()))
+        return
     repeats = args.repeats
     rtf = trial_real_time_factor(repeats)
     walls = []
@@ -271,6 +283,27 @@ def cmd_bench(args):
           "(medians of {ticks})".format(**loop))
 
 
+def _add_overwrite(parser):
+    parser.add_argument("--overwrite", action="store_true", help="replace output files that exist")
+
+
+def check_outputs(args):
+    """Refuses, before any work, to replace an existing output without ``--overwrite``, or to write an
+    output over an input or over another output (``s.yaml`` as both scenario and log)."""
+    import os
+
+    inputs = {key: getattr(args, key) for key in getattr(args, "inputs", ()) if getattr(args, key, None)}
+    outputs = {key: getattr(args, key) for key in getattr(args, "outputs", ()) if getattr(args, key, None)}
+    seen = {os.path.realpath(path): f"--{key}" for key, path in inputs.items()}
+    for key, path in outputs.items():
+        real, option = os.path.realpath(path), "-o" if key == "output" else f"--{key}"
+        if real in seen:
+            raise ValueError(f"{option} {path} is also {seen[real]}: refusing to write over it")
+        seen[real] = option
+        if os.path.exists(path) and not args.overwrite:
+            raise ValueError(f"{option} {path} exists: give --overwrite to replace it")
+
+
 def _make_parser():
     parser = _Parser(prog="drake-leap", description="Sensorless stiffness perception on a LEAP finger (Drake).")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -280,13 +313,14 @@ def _make_parser():
     p.add_argument("--log", help="write the time series to this CSV file")
     p.add_argument("--meshcat", action="store_true", help="show the run live in Meshcat (localhost), in real time")
     p.add_argument("--html", help="save a self-contained Meshcat replay of the run to this HTML file")
-    p.set_defaults(func=cmd_simulate)
+    _add_overwrite(p)
+    p.set_defaults(func=cmd_simulate, outputs=("log", "html"), inputs=("scenario",))
     p = sub.add_parser("emulate", help="an emulated hand (XL330 chain on a pseudo-terminal) holding an object")
     _add_scenario_options(p)
     p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig): IDs, signs, limits")
     p.add_argument("--lockstep", action="store_true", help="advance one control tick per goal-current write (deterministic)")
     p.add_argument("--free-space", action="store_true", help="the hand holds nothing, the thumb out of the way (to calibrate)")
-    p.set_defaults(func=cmd_emulate)
+    p.set_defaults(func=cmd_emulate, inputs=("scenario", "config"))
     p = sub.add_parser("run", help="the squeeze and estimate on a LEAP hand through Dynamixel motors")
     _add_scenario_options(p)
     p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig)")
@@ -294,7 +328,8 @@ def _make_parser():
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--log", help="write the time series to this CSV file")
     p.add_argument("--no-realtime", action="store_true", help="do not pace at wall-clock speed (lock-step emulator only)")
-    p.set_defaults(func=cmd_run)
+    _add_overwrite(p)
+    p.set_defaults(func=cmd_run, outputs=("log",), inputs=("scenario", "config", "calibration"))
     p = sub.add_parser("calibrate", help="identify the finger's friction and torque reading in free space")
     _add_scenario_options(p, with_object=False)
     p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig)")
@@ -305,28 +340,33 @@ def _make_parser():
     p.add_argument("--reference-object", help="simulation: the reference is this Table I object (default: a custom "
                    "object of --reference-stiffness)")
     p.add_argument("--plot", help="draw measured torque against the fitted model to this image")
-    p.set_defaults(func=cmd_calibrate)
+    _add_overwrite(p)
+    p.set_defaults(func=cmd_calibrate, outputs=("output", "plot"), inputs=("scenario", "config"))
     p = sub.add_parser("table", help="all six objects of the paper, beside its Table II simulation column")
     _add_scenario_options(p, with_object=False)
     p.add_argument("--json", action="store_true", help="print a JSON list")
-    p.set_defaults(func=cmd_table)
+    p.set_defaults(func=cmd_table, inputs=("scenario",))
     p = sub.add_parser("estimate", help="re-run the observer and RLS offline on a run log")
     p.add_argument("log", help="a CSV run log (simulate --log, run --log)")
     p.add_argument("--forgetting", type=float, help="RLS forgetting factor in (0, 1] (default: the log's)")
     p.add_argument("--observer-gain", type=float, help="observer gain K_O, 1/s (default: the log's)")
     p.add_argument("--calibration", help="calibration YAML for the observer (default: the log's)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=cmd_estimate)
+    p.set_defaults(func=cmd_estimate, inputs=("log",))
     p = sub.add_parser("plot", help="deformation, force and stiffness estimate against time, from a run log")
     p.add_argument("log", help="a CSV run log")
     p.add_argument("-o", "--output", required=True, help="image file to write (.png, .pdf, .svg)")
-    p.set_defaults(func=cmd_plot)
+    _add_overwrite(p)
+    p.set_defaults(func=cmd_plot, outputs=("output",), inputs=("log",))
     p = sub.add_parser("bench", help="real-time factor, table wall time, cost per control tick")
     p.add_argument("--json", action="store_true")
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--realistic", action="store_true", help="instead: the realistic-hand grid (objects x seeds), "
                    "calibrated, free-space only and the paper's method")
     p.add_argument("--seeds", type=int, default=20, help="with --realistic: seeds 1..N (default 20)")
+    p.add_argument("--realtime-pairs", type=int, metavar="N",
+                   help="instead: N real-time emulate + run pairs, one core kept busy; their outcomes")
+    p.add_argument("--idle", action="store_true", help="with --realtime-pairs: no busy core")
     p.set_defaults(func=cmd_bench)
     return parser
 
@@ -337,12 +377,23 @@ def _fail(status, message):
 
 
 def main(argv=None):
+    from drake_leap.signals import Terminated, stop_on_signals
+
+    args = None
     try:
-        args = _make_parser().parse_args(argv)
-        args.func(args)
+        with stop_on_signals():  # SIGTERM and SIGHUP end a run as Ctrl-C does: torque off, log kept
+            args = _make_parser().parse_args(argv)
+            check_outputs(args)
+            args.func(args)
     except (ValueError, RuntimeError, OSError) as e:
-        # RuntimeError: Drake's own failures (a solver that did not converge, a bad YAML key).
-        return _fail(1, f"error: {str(e).splitlines()[0] if str(e) else type(e).__name__}")
+        # RuntimeError: Drake's own failures (a solver that did not converge, a bad YAML key), and a
+        # run that stopped early (trials.RunStopped), whose summary of what it recorded comes first.
+        if getattr(e, "summary", None) is not None and args is not None:
+            print(json.dumps(e.summary) if getattr(args, "json", False) else _summary_line(e.summary), flush=True)
+        return _fail(1, f"{'stopped' if getattr(e, 'summary', None) is not None else 'error'}: "
+                        f"{str(e).splitlines()[0] if str(e) else type(e).__name__}")
+    except Terminated as e:
+        return _fail(e.exit_status, "interrupted" if e.signum == 2 else f"terminated by {e}")
     except KeyboardInterrupt:
         return _fail(130, "interrupted")
     return 0

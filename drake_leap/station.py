@@ -4,6 +4,7 @@ The finger block is the one swappable part: ``make_diagram(scenario)`` builds th
 ``make_diagram(scenario, finger=block)`` wires any block with the same ports (the swap contract).
 """
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,13 +18,15 @@ from drake_leap.systems.cycle_estimator import CycleEstimator
 from drake_leap.systems.controller import make_controller
 from drake_leap.systems.estimator import StiffnessEstimator
 from drake_leap.systems.finger_model import FingerGeometry, forward_kinematics, make_finger_plant, squeeze_axis
+from drake_leap.systems.lifetime import release_python_systems
 from drake_leap.systems.observer import MomentumObserver
 from drake_leap.systems.simulated_finger import make_simulated_finger, prime_hold
 from drake_leap.systems.spring_object import SpringObject
 from drake_leap.systems.trajectory import make_squeeze_trajectory
 
-# The contract's outputs, then simulation's cheat ports (truth, for tests and reports only).
-FINGER_OUTPUTS = ("state", "torque_measured", "true_contact_force", "true_deformation")
+# The contract's outputs, then simulation's cheat ports (truth, for tests and reports only) and the
+# hardware block's lateness of each tick.
+FINGER_OUTPUTS = ("state", "torque_measured", "true_contact_force", "true_deformation", "lateness")
 # The cycle estimator learns where the protocol's speed is above this fraction of the press's peak
 # (1.5 depth / duration): the joints slide there; near the ends of a move they stick.
 CYCLE_GATE = 0.5
@@ -88,7 +91,7 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
     h = scenario.period
 
     builder = DiagramBuilder()
-    finger = builder.AddSystem(finger or simulated_finger(scenario, target))
+    finger = builder.AddSystem(finger or simulated_finger(scenario, target, drawable=meshcat is not None))
     trajectory = builder.AddSystem(
         make_squeeze_trajectory(contact_configuration=q0, depth=scenario.depth_mm * 1e-3, duration=scenario.duration_s,
                                 hold=scenario.hold_s, geometry=geometry, knot_period=h, protocol=scenario.press_protocol)
@@ -106,12 +109,7 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
     )
 
     if meshcat is not None and finger.HasOutputPort("query_object"):
-        from drake_leap.visualization import add_visualization
-
-        tip_H = forward_kinematics(q0, geometry)
-        add_visualization(builder, finger, meshcat, diameter=target.diameter_mm * 1e-3,
-                          p_WContact=X_WH @ np.append(tip_H, 0.0),
-                          squeeze_axis_W=X_WH.rotation() @ np.append(squeeze_axis(q0), 0.0))
+        draw(builder, finger, meshcat, target, X_WH, q0, geometry)
     state, torque = finger.GetOutputPort("state"), finger.GetOutputPort("torque_measured")
     builder.Connect(trajectory.GetOutputPort("desired_state"), controller.GetInputPort("desired_state"))
     builder.Connect(trajectory.GetOutputPort("desired_acceleration"), controller.GetInputPort("desired_acceleration"))
@@ -129,15 +127,27 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
     loggers = export_and_log(builder, finger, observer, estimator, h, extra)
     diagram = builder.Build()
     diagram.set_name("stiffness_perception")
-    return Station(scenario, target, diagram, finger, loggers)
+    station = Station(scenario, target, diagram, finger, loggers)
+    # The diagram lives as long as the station (or whoever holds the diagram itself), then is freed.
+    weakref.finalize(station, release_python_systems, diagram)
+    return station
 
 
-def simulated_finger(scenario: Scenario, target: SpringObject):
-    """The scenario's simulated finger block: its hand holding its object."""
+def draw(builder, finger, meshcat, target, X_WH, q0, geometry):
+    """Adds Meshcat drawing of the simulated finger and the squeezed object."""
+    from drake_leap.visualization import add_visualization
+
+    add_visualization(builder, finger, meshcat, diameter=target.diameter_mm * 1e-3,
+                      p_WContact=X_WH @ np.append(forward_kinematics(q0, geometry), 0.0),
+                      squeeze_axis_W=X_WH.rotation() @ np.append(squeeze_axis(q0), 0.0))
+
+
+def simulated_finger(scenario: Scenario, target: SpringObject, drawable=False):
+    """The scenario's simulated finger block: its hand holding its object (``drawable``: for Meshcat)."""
     finger, _ = make_simulated_finger(
         X_WH=scenario.hand_pose(), contact_configuration=scenario.contact_configuration_rad, stiffness=target.stiffness,
         diameter=target.diameter_mm * 1e-3, period=scenario.period, time_step=scenario.plant_time_step_s,
-        hand=scenario.hand_parameters())
+        hand=scenario.hand_parameters(), drawable=drawable)
     return finger
 
 

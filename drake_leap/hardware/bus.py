@@ -13,6 +13,9 @@ still turns torque off::
         simulator.AdvanceTo(scenario.end_time)  # a HardwareFault propagates out of here
 """
 
+import contextlib
+import fcntl
+
 import dynamixel_sdk as dxl
 import numpy as np
 
@@ -20,8 +23,9 @@ from drake_leap.hardware.config import HardwareConfig
 from drake_leap.hardware.startup import configure, ping_all
 from drake_leap.hardware.transport import HardwareFault, Transport, open_error_reason, sync_read_group
 from drake_leap.hardware.units import (
-    ADDR_GOAL_CURRENT, ADDR_HARDWARE_ERROR_STATUS, ADDR_PRESENT_CURRENT, ADDR_TORQUE_ENABLE, BROADCAST_ID,
+    ADDR_BUS_WATCHDOG, ADDR_GOAL_CURRENT, ADDR_HARDWARE_ERROR_STATUS, ADDR_PRESENT_CURRENT, ADDR_TORQUE_ENABLE,
     STATE_READ_LENGTH, counts_to_model, current_to_torque, decode_state, torque_to_current, velocity_to_model,
+    watchdog_units,
 )
 
 __all__ = ["DynamixelBus", "HardwareFault"]
@@ -33,6 +37,27 @@ def _goal_current_write(transport: Transport, ids) -> dxl.GroupSyncWrite:
     for i in ids:
         group.addParam(i, [0, 0])
     return group
+
+
+def _sync_write(transport: Transport, address, ids, value) -> dxl.GroupSyncWrite:
+    """A sync write of one byte, the same ``value`` to each of ``ids``."""
+    group = dxl.GroupSyncWrite(transport.port, transport.packet, address, 1)
+    for i in ids:
+        group.addParam(i, [value])
+    return group
+
+
+def lock_port(port: dxl.PortHandler, path) -> None:
+    """Takes an exclusive lock on the open port, so that a second process cannot drive the same
+    motors mid-run; it goes with the port's file when the port closes (or the process dies).
+
+    Raises:
+        HardwareFault: another process holds the port.
+    """
+    try:
+        fcntl.flock(port.ser.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        raise HardwareFault(f"port {path}: in use by another process (locked)") from None
 
 
 def _goal_current_bytes(ma: int) -> list:
@@ -68,6 +93,8 @@ class DynamixelBus:
         self._state_read = sync_read_group(self._io, ADDR_PRESENT_CURRENT, STATE_READ_LENGTH, config.pressing_ids)
         self._error_read = sync_read_group(self._io, ADDR_HARDWARE_ERROR_STATUS, 1, config.all_ids)
         self._goal_write = _goal_current_write(self._io, config.pressing_ids)
+        self._torque_off_write = _sync_write(self._io, ADDR_TORQUE_ENABLE, config.all_ids, 0)
+        self._watchdog_write = _sync_write(self._io, ADDR_BUS_WATCHDOG, config.all_ids, watchdog_units(config.bus_watchdog_ms))
         self._signs = np.asarray(config.signs, float)
         self._offsets = np.asarray(config.zero_offsets_rad, float)
 
@@ -109,6 +136,15 @@ class DynamixelBus:
         try:
             if not self._io.call(self._port.setBaudRate, self.config.baud_rate):
                 raise HardwareFault(f"port {path}: baud rate {self.config.baud_rate} refused")
+            lock_port(self._port, path)  # after setBaudRate, which reopens the port
+        except BaseException:
+            # Nothing has been sent yet, and on a port locked by another process not a byte may be
+            # (not even torque off: its motors are live): close it as it is.
+            with contextlib.suppress(Exception):
+                self._port.closePort()
+            self._port.is_using, self._open = False, False
+            raise
+        try:
             ping_all(self._io, self.config, self._answered)
             configure(self._io, self.config, self._error_read)
             self._pressing_torque_on = False
@@ -122,7 +158,9 @@ class DynamixelBus:
         if not self._open:
             return
         try:
-            self.torque_off()
+            off = self.torque_off()
+            # The watchdog is not needed any more (and a tripped one is cleared).
+            self._io.best_effort_write(off, ADDR_BUS_WATCHDOG, 0)
         finally:
             try:
                 self._port.closePort()
@@ -140,10 +178,10 @@ class DynamixelBus:
         return False
 
     def torque_off(self) -> list[int]:
-        """Best effort Torque Enable = 0 on every motor, both groups. Never raises.
+        """Best effort Torque Enable = 0 on every configured motor, both groups. Never raises.
 
-        First one broadcast write: every motor on the bus stops at once, answering or not, including
-        motors not in the config (e.g. the other fingers of a full hand); then one confirmed write
+        First one sync write to all of them: they stop at once, answering or not (motors not in the
+        config, such as the other fingers of a full hand, are left alone); then one confirmed write
         (with retries) per motor that answered the start-up ping, to learn which still answer.
 
         Returns:
@@ -153,22 +191,10 @@ class DynamixelBus:
             return []
         io = self._io
         try:
-            io.call(io.packet.write1ByteTxOnly, self._port, BROADCAST_ID, ADDR_TORQUE_ENABLE, 0)
+            io.call(self._torque_off_write.txPacket)
         except Exception:  # noqa: BLE001 - best effort: the confirmed writes follow
             pass
-        off = []
-        for i in self._answered:
-            for _ in range(1 + self.config.retries):
-                try:
-                    result, _ = io.call(io.packet.write1ByteTxRx, self._port, i, ADDR_TORQUE_ENABLE, 0)
-                except HardwareFault:
-                    return off  # the port is gone: nothing else will answer
-                except Exception:  # noqa: BLE001 - best effort
-                    break
-                if result == dxl.COMM_SUCCESS:
-                    off.append(i)
-                    break
-        return off
+        return io.best_effort_write(self._answered, ADDR_TORQUE_ENABLE, 0)
 
     # The control loop's two calls
 
@@ -219,6 +245,8 @@ class DynamixelBus:
         if not self._pressing_torque_on:
             for i in cfg.pressing_ids:
                 self._io.write(i, ADDR_TORQUE_ENABLE, 1, 1)
+            # The control loop runs from now on: the watchdog at its own value, in one packet.
+            self._io.sync_write(self._watchdog_write, "Bus Watchdog write")
             self._pressing_torque_on = True
         for i, m in zip(cfg.pressing_ids, ma):
             self._goal_write.changeParam(i, _goal_current_bytes(m))

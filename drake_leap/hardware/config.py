@@ -9,7 +9,8 @@ from typing import List, Optional
 from pydrake.common.yaml import yaml_load_typed
 
 from drake_leap.hardware.units import (
-    EXTENDED_POSITION_RANGE, MAX_ID, MOTOR_MODELS, RAD_PER_COUNT, XL330_BAUD_RATES,
+    EXTENDED_POSITION_RANGE, MAX_ID, MOTOR_MODELS, RAD_PER_COUNT, RETURN_DELAY_MAX, RETURN_DELAY_UNIT_US,
+    WATCHDOG_MAX, WATCHDOG_UNIT_MS, XL330_BAUD_RATES,
 )
 
 
@@ -34,6 +35,12 @@ class HardwareConfig:
         retries: extra attempts of one transfer after a transient fault (lost or corrupt reply).
         motor: the motors' type, "xl330" (LEAP Hand Lite) or "xc330" (full LEAP Hand): start-up
             checks the model number each motor reports against it.
+        bus_watchdog_ms: the motors stop driving by themselves when no packet reaches them for this
+            long (Bus Watchdog, 20 ms steps up to 2540; 0 switches it off): after a crash, a SIGKILL
+            or a pulled cable. Set at the first control tick (2.54 s while the run is set up);
+            cleared at the end. Several control periods, so that one late tick does not trip it.
+        return_delay_time_us: written to each motor's Return Delay Time at start-up if given (0..508
+            µs, 2 µs steps). The factory 500 µs per reply caps the loop near 180 Hz: 0 is advised.
     """
 
     port: str = "/dev/ttyUSB0"
@@ -58,6 +65,8 @@ class HardwareConfig:
     @property
     def motor_name(self) -> str:
         return MOTOR_MODELS[self.motor][1]
+    bus_watchdog_ms: float = 100.0
+    return_delay_time_us: Optional[float] = None
 
     @property
     def all_ids(self) -> List[int]:
@@ -107,6 +116,12 @@ class HardwareConfig:
                 raise ValueError(f"{key}: must be in 1..{max_limit} mA ({self.motor_name} Current Limit), got {value}")
         if not (isinstance(self.retries, int) and 0 <= self.retries <= 10):
             raise ValueError(f"retries: must be an integer in 0..10, got {self.retries}")
+        most = WATCHDOG_MAX * WATCHDOG_UNIT_MS
+        if not (math.isfinite(self.bus_watchdog_ms) and 0 <= self.bus_watchdog_ms <= most):
+            raise ValueError(f"bus_watchdog_ms: must be in 0..{most} ms (0: off), got {self.bus_watchdog_ms}")
+        delay = self.return_delay_time_us
+        if delay is not None and not (math.isfinite(delay) and 0 <= delay <= RETURN_DELAY_MAX * RETURN_DELAY_UNIT_US):
+            raise ValueError(f"return_delay_time_us: must be in 0..{RETURN_DELAY_MAX * RETURN_DELAY_UNIT_US} µs, got {delay}")
 
 
 def load_hardware_config(path) -> HardwareConfig:
