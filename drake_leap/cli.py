@@ -45,18 +45,14 @@ def _add_scenario_options(parser, with_object=True):
     parser.add_argument("--kd", type=float, help="controller velocity gain, 1/s (default 60)")
     parser.add_argument("--no-compensation", action="store_true", help="do not feed the observed torque back (eq. 9)")
     _add_hand_options(parser)
-    parser.add_argument("--protocol", choices=("press", "press_release"),
-                        help="press (and hold), or press, hold, release half way, hold (default: press_release on a "
-                             "realistic hand, press otherwise)")
-    parser.add_argument("--method", choices=("project", "paper"),
-                        help="project (calibrated, press-and-release cycle estimate; default) or paper (press only, "
-                             "λ 0.5, nominal torque constant, no friction model)")
+    parser.add_argument("--protocol", choices=("press", "press_release"), help="press_release (default on real motors): "
+                        "press, hold, release half way, hold")
+    parser.add_argument("--method", choices=("project", "paper"), help="paper: press only, λ 0.5, no calibration")
     parser.add_argument("--calibration", help="calibration YAML (drake-leap calibrate) for the observer")
 
 
 def _add_hand_options(parser):
-    parser.add_argument("--hand", choices=("ideal", "realistic"),
-                        help="simulated hand: ideal (the model itself; default) or realistic (real motors drawn from --seed)")
+    parser.add_argument("--hand", choices=("ideal", "realistic"), help="simulated hand (default ideal)")
     parser.add_argument("--seed", type=int, help="which realistic hand (default 0)")
     parser.add_argument("--motor", choices=("xl330", "xc330"), help="motor type: xl330 (LEAP Lite; default) or xc330 (full LEAP)")
 
@@ -145,7 +141,7 @@ def _hardware_config(args):
 
 
 def cmd_calibrate(args):
-    from drake_leap.calibration import calibrate
+    from drake_leap.calibration import calibrate, report
     from drake_leap.calibration_file import save_calibration
 
     config = _hardware_config(args) if args.port or args.config else None
@@ -153,8 +149,6 @@ def cmd_calibrate(args):
     calibration, data, hand_seconds = calibrate(scenario, config=config, reference_stiffness_n_per_mm=args.reference_stiffness,
                                                 reference_object=args.reference_object)
     save_calibration(calibration, args.output)
-    from drake_leap.calibration import report
-
     print(report(calibration))
     print(f"{hand_seconds:.1f} s of hand time; written to {args.output}")
     if args.plot:
@@ -304,6 +298,19 @@ def check_outputs(args):
             raise ValueError(f"{option} {path} exists: give --overwrite to replace it")
 
 
+def _add_calibrate_parser(sub):
+    p = sub.add_parser("calibrate", help="identify the finger's friction and torque reading in free space")
+    _add_scenario_options(p, with_object=False)
+    p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig)")
+    p.add_argument("--port", help="calibrate the hand on this serial port (default: the simulated --hand)")
+    p.add_argument("-o", "--output", required=True, help="calibration YAML to write")
+    p.add_argument("--reference-stiffness", type=float, help="then press an object of this known stiffness, N/mm")
+    p.add_argument("--reference-object", help="simulation: press this Table I object as the reference")
+    p.add_argument("--plot", help="draw measured torque against the fitted model to this image")
+    _add_overwrite(p)
+    p.set_defaults(func=cmd_calibrate, outputs=("output", "plot"), inputs=("scenario", "config"))
+
+
 def _make_parser():
     parser = _Parser(prog="drake-leap", description="Sensorless stiffness perception on a LEAP finger (Drake).")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -330,18 +337,7 @@ def _make_parser():
     p.add_argument("--no-realtime", action="store_true", help="do not pace at wall-clock speed (lock-step emulator only)")
     _add_overwrite(p)
     p.set_defaults(func=cmd_run, outputs=("log",), inputs=("scenario", "config", "calibration"))
-    p = sub.add_parser("calibrate", help="identify the finger's friction and torque reading in free space")
-    _add_scenario_options(p, with_object=False)
-    p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig)")
-    p.add_argument("--port", help="calibrate the hand on this serial port (default: the simulated --hand)")
-    p.add_argument("-o", "--output", required=True, help="calibration YAML to write")
-    p.add_argument("--reference-stiffness", type=float, help="then press an object of this known stiffness, N/mm, "
-                   "to fix the absolute force scale")
-    p.add_argument("--reference-object", help="simulation: the reference is this Table I object (default: a custom "
-                   "object of --reference-stiffness)")
-    p.add_argument("--plot", help="draw measured torque against the fitted model to this image")
-    _add_overwrite(p)
-    p.set_defaults(func=cmd_calibrate, outputs=("output", "plot"), inputs=("scenario", "config"))
+    _add_calibrate_parser(sub)
     p = sub.add_parser("table", help="all six objects of the paper, beside its Table II simulation column")
     _add_scenario_options(p, with_object=False)
     p.add_argument("--json", action="store_true", help="print a JSON list")

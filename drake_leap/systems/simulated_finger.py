@@ -42,8 +42,7 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
         X_WH: hand pose in the world.
         contact_configuration: joint angles at which the fingertip just touches the object, rad.
         stiffness: object stiffness K, N/m.
-        diameter: object diameter, m: the thumb pad is welded this far along the squeeze axis (None:
-            no thumb, for free-space motion).
+        diameter: object diameter, m: the thumb pad is welded this far along the squeeze axis (None: no thumb).
         period: control period, s: how long the motors hold each command.
         time_step: the plant's discrete step, s.
         hand: the hand's physics (``hands.make_hand``); None is the ideal hand.
