@@ -35,7 +35,7 @@ def test_finger_reaches_the_commanded_depth(table, name):
 
 def test_without_compensation_the_finger_presses_less_but_estimates_alike():
     r, _, _ = simulate(Scenario(object="potato", compensation=False))
-    assert r["max_deformation_mm"] < 2.0  # the light finger's joint stiffness M·kp is soft against 119 N/m
+    assert r["max_deformation_mm"] < 2.5  # joint stiffness M·kp (armature included) is soft against 119 N/m: 2.15 mm of 5
     assert abs(r["error_percent"]) < 0.1
 
 
