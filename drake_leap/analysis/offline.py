@@ -16,7 +16,7 @@ from drake_leap.calibration_file import load_calibration
 from drake_leap.runlog import RunLog
 from drake_leap.systems.torque_model import joint_torque
 from drake_leap.scenario import Scenario
-from drake_leap.trials import settle
+from drake_leap.trials import interval_summary, settle
 
 
 def scenario_of(log: RunLog, **overrides) -> Scenario:
@@ -35,7 +35,8 @@ def replay(log: RunLog, scenario: Scenario):
     Returns:
         dict of series with the log's own timing (each row the values before that tick's update, as the
         online ports show them): ``tip_force`` (N, 2), ``observed_force`` (N), ``deformation`` (m),
-        ``lagged_deformation`` (m), ``stiffness`` (N/m), ``covariance``.
+        ``lagged_deformation`` (m), ``stiffness`` (N/m), ``covariance``, ``standard_error`` (N/m),
+        ``interval`` (N, 2: the 95 % interval of the stiffness, N/m).
     """
     q = np.column_stack([log[f"q{i}_rad"] for i in (1, 2, 3)])
     v = np.column_stack([log[f"v{i}_rad_per_s"] for i in (1, 2, 3)])
@@ -55,20 +56,22 @@ def replay(log: RunLog, scenario: Scenario):
 
     N = len(q)
     out = {"tip_force": np.zeros((N, 2)), "deformation": np.zeros(N), "lagged_deformation": np.zeros(N),
-           "stiffness": np.zeros(N), "covariance": np.zeros(N)}
+           "stiffness": np.zeros(N), "covariance": np.zeros(N), "standard_error": np.zeros(N),
+           "interval": np.zeros((N, 2))}
     p_prev, beta_prev, _ = dynamics.terms(q[0], v[0])
     r, F = np.zeros(3), np.zeros(2)
-    theta, P, phi = initial_estimate(settings)
+    theta, P, phi, stats, interval = initial_estimate(settings)
     x_prev = deformation(q[0], q0, geometry)
     for k in range(N):
         out["tip_force"][k], out["stiffness"][k], out["covariance"][k] = F, theta[0], P[0, 0]
+        out["standard_error"][k], out["interval"][k] = interval[0], interval[1:]
         out["lagged_deformation"][k] = phi[0]
         x = deformation(q[k], q0, geometry)
         out["deformation"][k] = x
         if k == 0:
             continue
         # The same order as online: the estimator pairs the observer's previous force with its φ.
-        theta, P, phi = estimator_step(theta, P, phi, x_prev, x, -float(n @ F), settings)
+        theta, P, phi, stats, interval = estimator_step(theta, P, phi, stats, interval, x_prev, x, -float(n @ F), settings)
         x_prev = x
         p, beta, J = dynamics.terms(q[k], v[k])
         r = observer_step(r, p, p_prev, tau[k], beta, beta_prev, settings.observer_gain, settings.period)
@@ -87,6 +90,16 @@ def linear_fit(deformation_m, force_n, min_deformation):
     return float(slope * 1e-3), float(intercept)
 
 
+def interval_difference(interval, log: RunLog):
+    """Largest difference of the replayed interval from the logged one, relative to the logged stiffness
+    (0 where both are infinite, before anything was learnt)."""
+    logged = np.column_stack([log["stiffness_low_n_per_m"], log["stiffness_high_n_per_m"]])
+    both_inf = np.isinf(logged) & np.isinf(interval) & (np.sign(logged) == np.sign(interval))
+    with np.errstate(invalid="ignore"):
+        diff = np.where(both_inf, 0.0, np.abs(interval - logged))
+    return float(np.max(diff / np.maximum(np.abs(log["stiffness_n_per_m"]), 1e-12)[:, None]))
+
+
 def estimate(log: RunLog, forgetting=None, observer_gain=None, calibration=None):
     """The offline result of a log, in the keys of ``simulate --json`` plus the fits.
 
@@ -98,8 +111,10 @@ def estimate(log: RunLog, forgetting=None, observer_gain=None, calibration=None)
     truth = None
     if log.scenario.get("stiffness_n_per_mm") is not None or log.scenario.get("object"):
         truth = scenario.target()
-    k_est = series["stiffness"][-1] * 1e-3
     x = log["deformation_m"]
+    summary = interval_summary(log["time_s"], series["stiffness"], series["interval"], log["press_phase"],
+                               series["observed_force"], x, scenario)
+    k_est = summary["estimated_stiffness_n_per_mm"]
     gate = scenario.estimator_settings().min_deformation
     fit_k, fit_b = linear_fit(series["lagged_deformation"], series["observed_force"], gate)
     true_force = log["true_force_n"]
@@ -113,7 +128,7 @@ def estimate(log: RunLog, forgetting=None, observer_gain=None, calibration=None)
         "log": log.path,
         "object": None if truth is None else truth.name,
         "true_stiffness_n_per_mm": None if truth is None else truth.stiffness_n_per_mm,
-        "estimated_stiffness_n_per_mm": k_est,
+        **summary,
         "error_percent": None if truth is None else 100.0 * (k_est - truth.stiffness_n_per_mm) / truth.stiffness_n_per_mm,
         "max_deformation_mm": float(np.max(x) * 1e3),
         "settle_time_s": t_settle,
@@ -125,5 +140,6 @@ def estimate(log: RunLog, forgetting=None, observer_gain=None, calibration=None)
         "true_force_fit_n_per_mm": true_fit,
         "logged_estimate_n_per_mm": float(logged[-1] * 1e-3),
         "max_relative_difference_from_logged": float(np.max(np.abs(series["stiffness"] - logged) / scale)),
+        "max_interval_difference_from_logged": interval_difference(series["interval"], log),
     }
     return result, series
