@@ -163,24 +163,6 @@ def _hardware_config(args):
     return config
 
 
-def cmd_calibrate(args):
-    from drake_leap.calibration import calibrate, report
-    from drake_leap.calibration_file import save_calibration
-
-    config = _hardware_config(args) if args.port or args.config else None
-    scenario = _scenario(args, hardware=config is not None)
-    calibration, data, hand_seconds = calibrate(scenario, config=config, reference_stiffness_n_per_mm=args.reference_stiffness,
-                                                reference_object=args.reference_object)
-    save_calibration(calibration, args.output)
-    print(report(calibration))
-    print(f"{hand_seconds:.1f} s of hand time; written to {args.output}")
-    if args.plot:
-        from drake_leap.analysis.plots import plot_calibration
-
-        plot_calibration(data, calibration, scenario).savefig(args.plot, dpi=120)
-        print(f"wrote {args.plot}")
-
-
 def cmd_emulate(args):
     import time as _time
 
@@ -322,19 +304,6 @@ def check_outputs(args):
             raise ValueError(f"{option} {path} exists: give --overwrite to replace it")
 
 
-def _add_calibrate_parser(sub):
-    p = sub.add_parser("calibrate", help="identify the finger's friction and torque reading in free space")
-    _add_scenario_options(p, with_object=False)
-    p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig)")
-    p.add_argument("--port", help="calibrate the hand on this serial port (default: the simulated --hand)")
-    p.add_argument("-o", "--output", required=True, help="calibration YAML to write")
-    p.add_argument("--reference-stiffness", type=float, help="then press an object of this known stiffness, N/mm")
-    p.add_argument("--reference-object", help="simulation: press this Table I object as the reference")
-    p.add_argument("--plot", help="draw measured torque against the fitted model to this image")
-    _add_overwrite(p)
-    p.set_defaults(func=cmd_calibrate, outputs=("output", "plot"), inputs=("scenario", "config"))
-
-
 def _make_parser():
     parser = _Parser(prog="drake-leap", description="Sensorless stiffness perception on a LEAP finger (Drake).")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -361,7 +330,9 @@ def _make_parser():
     p.add_argument("--no-realtime", action="store_true", help="do not pace at wall-clock speed (lock-step emulator only)")
     _add_overwrite(p)
     p.set_defaults(func=cmd_run, outputs=("log",), inputs=("scenario", "config", "calibration"))
-    _add_calibrate_parser(sub)
+    from drake_leap.cli_calibrate import add_calibrate_parser
+
+    add_calibrate_parser(sub, _add_scenario_options, _add_overwrite)
     p = sub.add_parser("table", help="all six objects of the paper, beside its Table II simulation column")
     _add_scenario_options(p, with_object=False)
     p.add_argument("--json", action="store_true", help="print a JSON list")

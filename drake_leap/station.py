@@ -122,7 +122,9 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
 
     extra = {}
     if scenario.press_protocol == "press_release" and scenario.method == "project":
-        extra["cycle_stiffness"] = add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory)
+        cycle = add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory)
+        extra["cycle_stiffness"], extra["cycle_standard_error"] = cycle.GetOutputPort("stiffness"), cycle.GetOutputPort(
+            "stiffness_standard_error")
     loggers = export_and_log(builder, finger, observer, estimator, governor, h, extra)
     diagram = builder.Build()
     diagram.set_name("stiffness_perception")
@@ -161,14 +163,14 @@ def scenario_calibration(scenario: Scenario, simulated):
 
 
 def add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory):
-    """The press-and-release estimator, wired; returns its stiffness port."""
+    """The press-and-release estimator, wired; returns it."""
     cycle = builder.AddNamedSystem("cycle_estimator", CycleEstimator(
         contact_configuration=scenario.contact_configuration_rad, geometry=geometry, settings=scenario.estimator_settings(),
         min_speed=CYCLE_GATE * 1.5 * scenario.depth_mm * 1e-3 / scenario.duration_s))
     builder.Connect(state, cycle.GetInputPort("state"))
     builder.Connect(observer.GetOutputPort("tip_force"), cycle.GetInputPort("tip_force"))
     builder.Connect(trajectory.GetOutputPort("desired_squeeze_speed"), cycle.GetInputPort("desired_squeeze_speed"))
-    return cycle.GetOutputPort("stiffness")
+    return cycle
 
 
 def connect_governor(builder, governor, trajectory, controller, state, observer, estimator):

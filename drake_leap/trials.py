@@ -82,6 +82,14 @@ def interval_summary(times, stiffness, interval, phase, force, x, scenario: Scen
     }
 
 
+def cycle_summary(k, standard_error, scenario: Scenario):
+    """The cycle estimate's part of a summary (N/mm): its 95 % interval and status."""
+    half = 1.96 * standard_error
+    converged = np.isfinite(k) and half <= scenario.precision_percent / 100.0 * abs(k)
+    return {"estimated_stiffness_n_per_mm": k, "stiffness_interval_n_per_mm": [k - half, k + half],
+            "status": "converged" if converged else "not_converged"}
+
+
 def summarize(station: Station, logs, wall_time, stop_reason=None):
     """The result of a trial as a JSON-ready dict (stiffness in N/mm, lengths in mm)."""
     target = station.target
@@ -95,7 +103,7 @@ def summarize(station: Station, logs, wall_time, stop_reason=None):
     series = logs["stiffness"][:, 0] * 1e-3
     if "cycle_stiffness" in logs:  # press and release: the cycle estimate, the log's last row
         series = logs["cycle_stiffness"][:, 0] * 1e-3
-        estimate["estimated_stiffness_n_per_mm"] = float(series[-1])
+        estimate |= cycle_summary(float(series[-1]), float(logs["cycle_standard_error"][-1, 0]) * 1e-3, s)
     k_est = estimate["estimated_stiffness_n_per_mm"]
     t_settle = x_settle = None
     if k_true is not None:

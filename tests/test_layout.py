@@ -31,7 +31,7 @@ def layer(module):
     parts = module.split(".")[1:]
     if parts[0] in ("systems", "hardware", "emulator", "analysis"):
         return parts[0]
-    return "cli" if parts[0] in ("cli", "bench", "__main__") else "top"
+    return "cli" if parts[0] in ("cli", "cli_calibrate", "bench", "__main__") else "top"
 
 
 def modules():

@@ -16,6 +16,7 @@ passed through the observer's lag (as the RLS does), paired with the force obser
     - desired_squeeze_speed
     output_ports:
     - stiffness
+    - stiffness_standard_error
 """
 
 import numpy as np
@@ -26,22 +27,32 @@ from drake_leap.systems.finger_model import FingerGeometry, squeeze_axis
 
 
 def accumulate(normal, phi, direction, force):
-    """Adds one sample to the normal equations of F = K x + f σ: ``normal`` is the 7-vector
-    [Σx², Σxσ, Σσ², Σxy, Σσy, n, Σσ]."""
-    return normal + np.array([phi * phi, phi * direction, direction * direction, phi * force, direction * force, 1.0, direction])
+    """Adds one sample to the normal equations of F = K x + f σ: ``normal`` is the 8-vector
+    [Σx², Σxσ, Σσ², Σxy, Σσy, n, Σσ, Σy²]."""
+    return normal + np.array([phi * phi, phi * direction, direction * direction, phi * force, direction * force, 1.0,
+                              direction, force * force])
 
 
-def cycle_stiffness(normal, min_samples=5):
-    """K from the normal equations, N/m: [x, σ] once both directions have samples, else [x] alone;
-    NaN before anything was learnt."""
-    sxx, sxs, sss, sxy, ssy, n, ss = normal
+def cycle_fit(normal, min_samples=5):
+    """(K, its standard error), N/m, from the normal equations: [x, σ] once both directions have
+    samples, else [x] alone; NaNs before anything was learnt. The error takes the residuals as
+    independent (they are not quite: it is a lower bound)."""
+    sxx, sxs, sss, sxy, ssy, n, ss, syy = normal
     if n < min_samples or sxx <= 0:
-        return float("nan")
+        return float("nan"), float("nan")
     det = sxx * sss - sxs * sxs
     both = abs(ss) < n - 0.5  # samples of both signs (on one branch σ would be an intercept)
     if both and det > 1e-12 * sxx * sss:
-        return float((sxy * sss - ssy * sxs) / det)
-    return float(sxy / sxx)
+        k, f = (sxy * sss - ssy * sxs) / det, (sxx * ssy - sxs * sxy) / det
+        residual, dof, inverse_xx = syy - k * sxy - f * ssy, n - 2, sss / det
+    else:
+        k, residual, dof, inverse_xx = sxy / sxx, syy - sxy * sxy / sxx, n - 1, 1.0 / sxx
+    return float(k), float(np.sqrt(max(residual, 0.0) / dof * inverse_xx))
+
+
+def cycle_stiffness(normal, min_samples=5):
+    """K from the normal equations, N/m (``cycle_fit``)."""
+    return cycle_fit(normal, min_samples)[0]
 
 
 class CycleEstimator(LeafSystem):
@@ -52,6 +63,7 @@ class CycleEstimator(LeafSystem):
         tip_force (input): observer's force on the fingertip, finger plane of H, N (2).
         desired_squeeze_speed (input): the protocol's speed along the squeeze axis, m/s (1).
         stiffness (output): K̂, N/m (1); NaN until samples have been learnt.
+        stiffness_standard_error (output): its standard error from the fit's residuals, N/m (1).
     """
 
     def __init__(self, *, contact_configuration, geometry: FingerGeometry, settings: EstimatorSettings, min_speed):
@@ -62,10 +74,13 @@ class CycleEstimator(LeafSystem):
         self._state = self.DeclareVectorInputPort("state", 6)
         self._force = self.DeclareVectorInputPort("tip_force", 2)
         self._speed = self.DeclareVectorInputPort("desired_squeeze_speed", 1)
-        self._normal = self.DeclareDiscreteState(7)
+        self._normal = self.DeclareDiscreteState(8)
         self._memory = self.DeclareDiscreteState(4)  # x, φ, direction of the previous tick, started
+        ticket = {self.discrete_state_ticket(self._normal)}
         self.DeclareVectorOutputPort("stiffness", 1, lambda c, out: out.SetAtIndex(0, cycle_stiffness(c.get_discrete_state(self._normal).value())),
-                                     prerequisites_of_calc={self.discrete_state_ticket(self._normal)})
+                                     prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("stiffness_standard_error", 1, lambda c, out: out.SetAtIndex(
+            0, cycle_fit(c.get_discrete_state(self._normal).value())[1]), prerequisites_of_calc=ticket)
         self.DeclarePeriodicDiscreteUpdateEvent(settings.period, 0.0, self._update)
 
     def _update(self, context, state):

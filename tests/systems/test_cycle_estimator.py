@@ -9,7 +9,7 @@ from drake_leap.systems.cycle_estimator import accumulate, cycle_stiffness
 
 def test_both_branches_separate_stiffness_from_sliding_friction():
     K, f = 34.0, 0.05  # N/m, N: friction of the size of the force itself
-    normal = np.zeros(7)
+    normal = np.zeros(8)
     for x in np.linspace(1e-3, 5e-3, 40):  # press: friction adds
         normal = accumulate(normal, x, 1.0, K * x + f)
     press_only = cycle_stiffness(normal)
@@ -20,4 +20,4 @@ def test_both_branches_separate_stiffness_from_sliding_friction():
 
 
 def test_nothing_learnt_is_nan():
-    assert math.isnan(cycle_stiffness(np.zeros(7)))
+    assert math.isnan(cycle_stiffness(np.zeros(8)))
