@@ -132,6 +132,8 @@ def weld_thumb(plant, finger, p_HPad, n_H):
 def contact_physics(finger_plant, q0, n_H, stiffness, retardation_time, period, max_step):
     """(damping b, N·s/m; plant step, s) of the object: b = K·τ, but at most critical on the fingertip's
     effective mass (a stiffer contact would only need a finer step), and the step that integrates it."""
+    if stiffness == 0:  # free space: no object, the plant's own step
+        return 0.0, max_step
     mass = tip_mass(finger_plant, q0, n_H)
     damping = min(stiffness * retardation_time, 2.0 * np.sqrt(stiffness * mass))
     return damping, stable_plant_step(stiffness, damping, mass, period, max_step)
