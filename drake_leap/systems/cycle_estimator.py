@@ -24,6 +24,7 @@ from pydrake.systems.framework import LeafSystem
 
 from drake_leap.systems.estimator import EstimatorSettings, deformation, lag_step
 from drake_leap.systems.finger_model import FingerGeometry, squeeze_axis
+from drake_leap.systems.lifetime import weak_method
 
 
 def accumulate(normal, phi, direction, force):
@@ -77,11 +78,16 @@ class CycleEstimator(LeafSystem):
         self._normal = self.DeclareDiscreteState(8)
         self._memory = self.DeclareDiscreteState(4)  # x, φ, direction of the previous tick, started
         ticket = {self.discrete_state_ticket(self._normal)}
-        self.DeclareVectorOutputPort("stiffness", 1, lambda c, out: out.SetAtIndex(0, cycle_stiffness(c.get_discrete_state(self._normal).value())),
+        self.DeclareVectorOutputPort("stiffness", 1, weak_method(self._calc_stiffness), prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("stiffness_standard_error", 1, weak_method(self._calc_standard_error),
                                      prerequisites_of_calc=ticket)
-        self.DeclareVectorOutputPort("stiffness_standard_error", 1, lambda c, out: out.SetAtIndex(
-            0, cycle_fit(c.get_discrete_state(self._normal).value())[1]), prerequisites_of_calc=ticket)
         self.DeclarePeriodicDiscreteUpdateEvent(settings.period, 0.0, self._update)
+
+    def _calc_stiffness(self, context, output):
+        output.SetAtIndex(0, cycle_fit(context.get_discrete_state(self._normal).value())[0])
+
+    def _calc_standard_error(self, context, output):
+        output.SetAtIndex(0, cycle_fit(context.get_discrete_state(self._normal).value())[1])
 
     def _update(self, context, state):
         x = deformation(self._state.Eval(context)[:3], self._q0, self._geometry)

@@ -40,6 +40,8 @@ from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.multibody.tree import MultibodyForces
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from drake_leap.systems.lifetime import weak_method
+
 
 @dataclass(frozen=True)
 class MotorParameters:
@@ -187,9 +189,9 @@ class Motors(LeafSystem):
         self._applied = self.DeclareAbstractInputPort("applied_spatial_force", AbstractValue.Make([ExternallyAppliedSpatialForce()]))
         self._held = self.DeclareDiscreteState(n)
         self._reported = self.DeclareDiscreteState(n)
-        self.DeclareVectorOutputPort("joint_torque", BasicVector(n), self._calc_joint_torque,
+        self.DeclareVectorOutputPort("joint_torque", BasicVector(n), weak_method(self._calc_joint_torque),
                                      prerequisites_of_calc={self.all_sources_ticket()})
-        self.DeclareVectorOutputPort("torque_measured", BasicVector(n), self._calc_measured,
+        self.DeclareVectorOutputPort("torque_measured", BasicVector(n), weak_method(self._calc_measured),
                                      prerequisites_of_calc={self.discrete_state_ticket(self._reported)})
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
 
@@ -261,4 +263,7 @@ class Encoders(LeafSystem):
         super().__init__()
         self._n = n
         self._x = self.DeclareVectorInputPort("plant_state", 2 * n)
-        self.DeclareVectorOutputPort("state", 2 * n, lambda c, out: out.SetFromVector(read_encoders(self._x.Eval(c), self._n)))
+        self.DeclareVectorOutputPort("state", 2 * n, weak_method(self._calc_state))
+
+    def _calc_state(self, context, output):
+        output.SetFromVector(read_encoders(self._x.Eval(context), self._n))
