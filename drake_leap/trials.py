@@ -104,6 +104,7 @@ def summarize(station: Station, logs, wall_time, stop_reason=None):
     if "cycle_stiffness" in logs:  # press and release: the cycle estimate, the log's last row
         series = logs["cycle_stiffness"][:, 0] * 1e-3
         estimate |= cycle_summary(float(series[-1]), float(logs["cycle_standard_error"][-1, 0]) * 1e-3, s)
+        estimate["status"] = "stopped" if stop_reason is not None else estimate["status"]
     k_est = estimate["estimated_stiffness_n_per_mm"]
     t_settle = x_settle = None
     if k_true is not None:

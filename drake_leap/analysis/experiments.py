@@ -98,8 +98,10 @@ def realistic_grid(seeds=range(1, 21), objects=tuple(OBJECTS), base: Scenario = 
                 row = {"seed": seed, "object": name}
                 for key, options in (("calibrated", {"calibration": paths["reference"]}),
                                      ("free_space", {"calibration": paths["free_space"]}), ("paper", {"method": "paper"})):
-                    result = simulate(replace(hand, object=name, stiffness_n_per_mm=None, diameter_mm=None, **options))[0]
+                    result = stopped_or_not(replace(hand, object=name, stiffness_n_per_mm=None, diameter_mm=None, **options))
                     row[key] = result["error_percent"]
+                    if result["stop_reason"] is not None:
+                        row[key + "_stopped"] = result["stop_reason"]
                     if key == "calibrated":
                         walls["realistic"].append(result["wall_time_s"] / replace(hand, object=name).end_time)
                 rows.append(row)
@@ -114,11 +116,23 @@ def realistic_grid(seeds=range(1, 21), objects=tuple(OBJECTS), base: Scenario = 
     summary = {}
     for key in ("calibrated", "free_space", "paper"):
         errors = np.abs([r[key] for r in rows])
-        summary[key] = {"worst_percent": float(np.max(errors)), "median_percent": float(np.median(errors))}
+        summary[key] = {"worst_percent": float(np.max(errors)), "median_percent": float(np.median(errors)),
+                        "stopped": sum(key + "_stopped" in r for r in rows)}
     wall_real, wall_ideal = float(np.median(walls["realistic"])), float(np.median(walls["ideal"]))
     return {"rows": rows, "summary": summary, "calibration_hand_time_s": float(np.max(hand_times)),
             "realistic_real_time_factor": 1.0 / wall_real, "ideal_real_time_factor": 1.0 / wall_ideal,
             "realistic_over_ideal_wall": wall_real / wall_ideal, "seeds": seeds, "objects": list(objects)}
+
+
+def stopped_or_not(scenario: Scenario):
+    """``simulate``'s summary; for a run stopped at a safety limit, the summary of what it recorded
+    (its ``stop_reason`` says why): a stopped trial counts with the estimate it had."""
+    from drake_leap.trials import RunStopped
+
+    try:
+        return simulate(scenario)[0]
+    except RunStopped as e:
+        return e.summary
 
 
 def realistic_grid_text(result):
@@ -128,7 +142,8 @@ def realistic_grid_text(result):
              "paper": "the paper's method"}
     for key, name in names.items():
         s = result["summary"][key]
-        lines.append(f"  {name:<44} worst {s['worst_percent']:7.2f}   median {s['median_percent']:6.2f}")
+        lines.append(f"  {name:<44} worst {s['worst_percent']:7.2f}   median {s['median_percent']:6.2f}"
+                     f"   ({s['stopped']} stopped at a safety limit)")
     lines.append(f"  trial: {result['realistic_real_time_factor']:.1f}x real time (ideal {result['ideal_real_time_factor']:.1f}x, "
                  f"wall ratio {result['realistic_over_ideal_wall']:.2f}); calibration {result['calibration_hand_time_s']:.1f} s of hand time")
     return "\n".join(lines)
