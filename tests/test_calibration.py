@@ -78,6 +78,3 @@ def test_reduced_realistic_grid_calibrated_beats_the_paper():
     result = realistic_grid(seeds=[2], objects=("mango", "potato"))
     assert result["summary"]["calibrated"]["worst_percent"] < 5.0
     assert result["summary"]["paper"]["worst_percent"] > 5 * result["summary"]["calibrated"]["worst_percent"]
-    # deterministic: the same hand and objects give the same figures
-    again = realistic_grid(seeds=[2], objects=("mango",))
-    assert again["rows"][0]["calibrated"] == result["rows"][0]["calibrated"]

@@ -129,3 +129,13 @@ def test_realistic_hands_are_drawn_in_their_ranges_and_repeat_by_seed():
     assert xc.motors[0].nominal_torque_constant == MOTOR_TYPES["xc330"].torque_constant
     with pytest.raises(ValueError, match="unknown hand"):
         make_hand("wooden")
+
+
+def test_a_realistic_trial_is_deterministic():
+    from drake_leap.scenario import Scenario
+    from drake_leap.trials import simulate
+
+    scenario = Scenario(object="mango", hand="realistic", seed=4, duration_s=1.0, hold_s=0.2)
+    first, second = (simulate(scenario)[1] for _ in range(2))
+    np.testing.assert_array_equal(first["torque_measured"], second["torque_measured"])
+    np.testing.assert_array_equal(first["state"], second["state"])
