@@ -15,6 +15,10 @@ import sys
 import time
 from pathlib import Path
 
+from drake_leap.cli_motors import (
+    add_bench_options, add_calibrate_parser, add_motor_options, bench_realistic, emulated_hand_words, hardware_config,
+)
+
 # The package (and pydrake) is imported inside main(), so that even a Ctrl-C during start-up ends in
 # one line rather than a traceback.
 
@@ -72,17 +76,7 @@ def _add_scenario_options(parser, defaults, with_object=True):
     parser.add_argument("--no-compensation", action="store_true", help="do not feed the observed torque back (eq. 9)")
     parser.add_argument("--precision", type=float,
                         help="end the press as soon as the 95 %% interval's half-width is within this, %% of the estimate")
-    _add_hand_options(parser)
-    parser.add_argument("--protocol", choices=("press", "press_release"), help="press_release (default on real motors): "
-                        "press, hold, release half way, hold")
-    parser.add_argument("--method", choices=("project", "paper"), help="paper: press only, λ 0.5, no calibration")
-    parser.add_argument("--calibration", help="calibration YAML (drake-leap calibrate) for the observer")
-
-
-def _add_hand_options(parser):
-    parser.add_argument("--hand", choices=("ideal", "realistic"), help="simulated hand (default ideal)")
-    parser.add_argument("--seed", type=int, help="which realistic hand (default 0)")
-    parser.add_argument("--motor", choices=("xl330", "xc330"), help="motor type: xl330 (LEAP Lite; default) or xc330 (full LEAP)")
+    add_motor_options(parser)
 
 
 def _check_output(path, option, suffixes=None):
@@ -115,9 +109,7 @@ def _scenario(args, object_name=None, hardware=False):
         "depth_mm": option["depth"], "duration_s": option["duration"], "hold_s": option["hold"],
         "forgetting": option["forgetting"], "rate_hz": option["rate"], "observer_gain": option["observer_gain"],
         "kp": option["kp"], "kd": option["kd"], "diameter_mm": option["diameter"],
-        "hand": getattr(args, "hand", None), "seed": getattr(args, "seed", None), "motor": getattr(args, "motor", None),
-        "protocol": getattr(args, "protocol", None), "method": getattr(args, "method", None),
-        "calibration": getattr(args, "calibration", None),
+        **{key: getattr(args, key, None) for key in ("hand", "seed", "motor", "protocol", "method", "calibration")},
     }
     if object_name is not None:
         options["object"], scenario.stiffness_n_per_mm, scenario.diameter_mm = object_name, None, None
@@ -164,41 +156,19 @@ def cmd_simulate(args):
     return status
 
 
-def _hardware_config(args):
-    from drake_leap.hardware import HardwareConfig, load_hardware_config
-
-    config = load_hardware_config(args.config) if args.config is not None else HardwareConfig()
-    port = getattr(args, "port", None)
-    if port is not None:
-        if not port.strip():
-            raise ValueError("--port: the port name is empty")
-        config.port = port
-    motor = getattr(args, "motor", None)
-    if motor is not None:
-        from drake_leap.systems.hands import MOTOR_TYPES
-
-        config.motor = motor
-        if args.config is None:  # the motor type's nominal constant, unless a config gives one
-            config.torque_constant_nm_per_a = MOTOR_TYPES[motor].torque_constant
-    config.validate()
-    return config
-
-
 def cmd_emulate(args):
     from drake_leap.emulator.hand import make_emulated_hand
 
     faults = args.fault or []
     scenario = _scenario(args)
-    config = _hardware_config(args)
+    config = hardware_config(args)
     scenario.motor = config.motor
     emulator, physics, schedule = make_emulated_hand(scenario, config, args.lockstep, faults, free_space=args.free_space)
     with emulator:
         print(emulator.port_path, flush=True)
         timing = (f"lock-step, {scenario.rate_hz:g} Hz (run at the same --rate)" if args.lockstep
                   else f"real time, physics every {emulator.period * 1e3:g} ms")
-        holding = "nothing (free space)" if args.free_space else \
-            f"{physics.target.name} ({physics.target.stiffness_n_per_mm:g} N/mm)"
-        print(f"emulating a {scenario.hand} LEAP hand of {config.motor_name} motors holding {holding}, "
+        print(f"emulating {emulated_hand_words(scenario, config, physics.target, args.free_space)}, "
               f"{timing}" + "".join(f"; fault {f}" for f in faults) + "; Ctrl-C to stop", file=sys.stderr, flush=True)
         while emulator.failure() is None and not schedule.vanish_requested.wait(0.1):
             pass
@@ -221,7 +191,7 @@ def _fault(text):
 def cmd_run(args):
     from drake_leap.trials import run_on_hand
 
-    config = _hardware_config(args)
+    config = hardware_config(args)
     scenario = _scenario(args, hardware=True)
     result, _, _ = run_on_hand(scenario, config, log_path=args.log, realtime=not args.no_realtime)
     return _report(result, args.json)
@@ -244,8 +214,7 @@ def cmd_estimate(args):
     from drake_leap.analysis.experiments import estimate_text
     from drake_leap.analysis.offline import estimate
 
-    result, _ = estimate(log, forgetting=args.forgetting, observer_gain=args.observer_gain,
-                         calibration=args.calibration)
+    result, _ = estimate(log, forgetting=args.forgetting, observer_gain=args.observer_gain, calibration=args.calibration)
     print(json.dumps(result) if args.json else estimate_text(result))
 
 
@@ -264,11 +233,7 @@ def cmd_plot(args):
 
 def cmd_bench(args):
     if args.realistic:
-        from drake_leap.analysis.experiments import realistic_grid, realistic_grid_text
-
-        result = realistic_grid(seeds=range(1, args.seeds + 1), progress=sys.stderr)
-        print(json.dumps(result) if args.json else realistic_grid_text(result))
-        return
+        return bench_realistic(args)
     from drake_leap.bench import measure_all, realtime_pairs, report_text
 
     if args.realtime_pairs:
@@ -343,8 +308,6 @@ def _make_parser():
     p.add_argument("--no-realtime", action="store_true", help="do not pace at wall-clock speed (lock-step emulator only)")
     _add_overwrite(p)
     p.set_defaults(func=cmd_run, outputs=("log",), inputs=("scenario", "config", "calibration"))
-    from drake_leap.cli_calibrate import add_calibrate_parser
-
     add_calibrate_parser(sub, _add_scenario_options, _add_overwrite)
     p = sub.add_parser("table", help="all six objects of the paper, beside its Table II simulation column")
     _add_scenario_options(p, Scenario(), with_object=False)
@@ -365,9 +328,7 @@ def _make_parser():
     p = sub.add_parser("bench", help="real-time factor, table wall time, cost per control tick")
     p.add_argument("--json", action="store_true")
     p.add_argument("--repeats", type=_repeats, default=5, help=f"trials and tables to time, 1 to {MAX_REPEATS} (default 5)")
-    p.add_argument("--realistic", action="store_true", help="instead: the realistic-hand grid (objects x seeds), "
-                   "calibrated, free-space only and the paper's method")
-    p.add_argument("--seeds", type=int, default=20, help="with --realistic: seeds 1..N (default 20)")
+    add_bench_options(p)
     p.add_argument("--realtime-pairs", type=_repeats, metavar="N",
                    help="instead: N real-time emulate + run pairs, one core kept busy; their outcomes")
     p.add_argument("--idle", action="store_true", help="with --realtime-pairs: no busy core")

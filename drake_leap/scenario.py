@@ -259,6 +259,8 @@ def _check_types(scenario: Scenario):
             ok, wanted = isinstance(value, bool), "true or false"
         elif kind is str:
             ok, wanted = isinstance(value, str), "a name"
+        elif kind is int:
+            ok, wanted = isinstance(value, numbers.Integral) and not isinstance(value, bool), "a whole number"
         else:  # list[float]
             ok, wanted = isinstance(value, (list, tuple)) and all(map(_is_number, value)), "a list of numbers"
         if not ok:
