@@ -203,18 +203,15 @@ class Scenario:
         return target
 
     def validate_hand(self):
-        if self.hand not in HANDS:
-            raise ValueError(f"unknown hand '{self.hand}' (known: {', '.join(HANDS)})")
-        if self.motor not in MOTOR_TYPES:
-            raise ValueError(f"unknown motor '{self.motor}' (known: {', '.join(MOTOR_TYPES)})")
-        if not (isinstance(self.seed, int) and self.seed >= 0):
+        """The hand, motor, protocol, method and calibration (each by name: "hand must be ...")."""
+        for name, value, known in (("hand", self.hand, HANDS), ("motor", self.motor, tuple(MOTOR_TYPES)),
+                                   ("protocol", self.protocol, (None,) + PROTOCOLS), ("method", self.method, METHODS)):
+            if value not in known:
+                raise ValueError(f"{name} must be one of {', '.join(k for k in known if k)}, got {_short(value)}")
+        if self.seed < 0:
             raise ValueError(f"seed must be a whole number >= 0, got {self.seed}")
-        if self.protocol is not None and self.protocol not in PROTOCOLS:
-            raise ValueError(f"unknown protocol '{self.protocol}' (known: {', '.join(PROTOCOLS)})")
-        if self.method not in METHODS:
-            raise ValueError(f"unknown method '{self.method}' (known: {', '.join(METHODS)})")
         if self.calibration is not None and not os.path.isfile(self.calibration):
-            raise ValueError(f"calibration {self.calibration}: no such file")
+            raise ValueError(f"calibration must be a calibration file (drake-leap calibrate): no such file {self.calibration}")
 
     def estimator_settings(self):
         """The RLS's settings (the paper's method: λ = 0.5 as published)."""

@@ -119,7 +119,7 @@ CASES = [
     (["run", "--rate", "1e6", "--port", "/dev/pts/999"], "the trial is 5e+06 control ticks"),
     (["simulate", "--duration", "1e6"], "the trial is 5e+07 control ticks (1e+06 s at 50 Hz), more than the 50,000"),
     (["simulate", "--hold", "1e6"], "control ticks"),
-    (["simulate", "--object", "rigid", "--duration", "900"], "the trial is 6.35e+06 plant steps (901 s of 142 µs)"),
+    (["simulate", "--object", "rigid", "--duration", "900"], "the trial is 3.6e+06 plant steps (901 s of 250 µs)"),
     (["run", "--duration", "1e6", "--port", "/dev/pts/999"], "control ticks (1e+06 s at 50 Hz), more than the 50,000"),
     (["run", "--hold", "1e6", "--port", "/dev/pts/999"], "control ticks"),
     (["simulate", "--stiffness", "1e4"], "stiffness 10000 N/mm is beyond the 100 N/mm this simulator calls rigid"),
@@ -262,7 +262,7 @@ def test_help_shows_each_commands_own_defaults(capsys):
 
 def test_legitimate_inputs_get_the_right_answer(tmp_path, monkeypatch, capsys):
     """The diameter given is the diameter used; a custom object is not logged as mango; its plot says so;
-    a plant step longer than the control period is taken as the period (a right answer, not a refusal)."""
+    a plant step longer than the control period is shortened to a stable one (a right answer, not a refusal)."""
     import matplotlib
 
     matplotlib.use("Agg")
