@@ -183,6 +183,7 @@ class Motors(LeafSystem):
         self._forces = MultibodyForces(plant)
         self._zero_acceleration = np.zeros(plant.num_velocities())
         self._friction = any(m.has_friction for m in self._motors)
+        self._noisy = any(m.current_noise_ma > 0 for m in self._motors)
         n = len(self._motors)
         self._command = self.DeclareVectorInputPort("actuation", n)
         self._plant_state = self.DeclareVectorInputPort("plant_state", 2 * n)
@@ -204,8 +205,10 @@ class Motors(LeafSystem):
         """Takes the command now on the input: the held currents and the currents then reported."""
         command = self._command.Eval(context)
         held = [goal_current(c, m) for c, m in zip(command, self._motors)]
-        tick = int(round((context.get_time() if time is None else time) / self._period))
-        noise = np.random.default_rng([self._seed, tick]).standard_normal(len(held))
+        noise = np.zeros(len(held))
+        if self._noisy:  # drawn from (seed, tick): the same hand gives the same readings, run after run
+            tick = int(round((context.get_time() if time is None else time) / self._period))
+            noise = np.random.default_rng([self._seed, tick]).standard_normal(len(held))
         reported = [reported_current(i, m, e) for i, m, e in zip(held, self._motors, noise)]
         target = state if state is not None else context.get_mutable_discrete_state()
         target.get_mutable_vector(self._held).SetFromVector(held)

@@ -31,7 +31,7 @@ from drake_leap.systems.motor import Encoders, Motors
 from drake_leap.systems.spring_object import RETARDATION_TIME_S, SpringContact, stable_plant_step
 
 
-MIN_STEPS_PER_PERIOD = 4
+MAX_PLANT_STEP_S = 5e-3
 
 
 def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, period, time_step=2e-3,
@@ -135,9 +135,9 @@ def weld_thumb(plant, finger, p_HPad, n_H):
 def contact_physics(finger_plant, q0, n_H, stiffness, retardation_time, period, max_step):
     """(damping b, N·s/m; plant step, s) of the object: b = K·τ, but at most critical on the fingertip's
     effective mass (a stiffer contact would only need a finer step), and the step that integrates it."""
-    # At most a quarter period: each command reaches the plant one plant step late, and with the
-    # measured armature a 10 or 20 ms step (at 50 Hz) lets the closed loop diverge; 5 ms is stable.
-    max_step = min(max_step, period / MIN_STEPS_PER_PERIOD)
+    # Each command reaches the plant one plant step late: with the measured armature a 10 or 20 ms
+    # step (the 50 Hz defaults) lets the closed loop diverge; 5 ms is stable.
+    max_step = min(max_step, MAX_PLANT_STEP_S)
     if stiffness == 0:  # free space: no object, the plant's own step
         return 0.0, period / int(np.ceil(period / max_step - 1e-9))
     mass = tip_mass(finger_plant, q0, n_H)
