@@ -3,7 +3,8 @@
     drake-leap simulate --object mango [--depth 5 --duration 4 --forgetting 0.5 --rate 50] [--json] [--log run.csv]
     drake-leap simulate --stiffness 0.05
     drake-leap table [--json]
-    drake-leap bench [--json]
+    drake-leap sweep SPEC.yaml -o results.parquet [--workers N | --scheduler tcp://HOST:PORT]; report ...
+    drake-leap bench [--json] [--sweep]
 
 Shorten a run for tests with the scenario's own options (``--duration 0.5 --hold 0``), not a test mode.
 """
@@ -12,12 +13,11 @@ import argparse
 import json
 import os
 import sys
-import time
 from pathlib import Path
 
-from drake_leap.cli_motors import (
-    add_bench_options, add_calibrate_parser, add_motor_options, bench_realistic, emulated_hand_words, hardware_config,
-)
+from drake_leap.cli_bench import add_bench_parser
+from drake_leap.cli_models import add_model_options, add_models_parser, apply_model_options
+from drake_leap.cli_motors import add_calibrate_parser, add_motor_options, emulated_hand_words, hardware_config
 
 # The package (and pydrake) is imported inside main(), so that even a Ctrl-C during start-up ends in
 # one line rather than a traceback.
@@ -77,6 +77,7 @@ def _add_scenario_options(parser, defaults, with_object=True):
     parser.add_argument("--precision", type=float,
                         help="end the press as soon as the 95 %% interval's half-width is within this, %% of the estimate")
     add_motor_options(parser)
+    add_model_options(parser)
 
 
 def _check_output(path, option, suffixes=None):
@@ -125,6 +126,7 @@ def _scenario(args, object_name=None, hardware=False):
         scenario.compensation = False
     if getattr(args, "precision", None) is not None:
         scenario.precision_percent, scenario.stop_at_precision = args.precision, True
+    apply_model_options(scenario, args)
     scenario.validate(require_object=not hardware)
     return scenario
 
@@ -214,7 +216,8 @@ def cmd_estimate(args):
     from drake_leap.analysis.experiments import estimate_text
     from drake_leap.analysis.offline import estimate
 
-    result, _ = estimate(log, forgetting=args.forgetting, observer_gain=args.observer_gain, calibration=args.calibration)
+    result, _ = estimate(log, forgetting=args.forgetting, observer_gain=args.observer_gain, calibration=args.calibration,
+                         estimate_model=args.estimate_model)
     print(json.dumps(result) if args.json else estimate_text(result))
 
 
@@ -229,18 +232,6 @@ def cmd_plot(args):
 
     plot_run(log).savefig(args.output, dpi=120)
     print(f"wrote {args.output}")
-
-
-def cmd_bench(args):
-    if args.realistic:
-        return bench_realistic(args)
-    from drake_leap.bench import measure_all, realtime_pairs, report_text
-
-    if args.realtime_pairs:
-        result = realtime_pairs(args.realtime_pairs, busy=not args.idle)
-    else:
-        result = measure_all(args.repeats)
-    print(json.dumps(result) if args.json else report_text(result))
 
 
 def _version():
@@ -275,6 +266,7 @@ def check_outputs(args):
 
 
 def _make_parser():
+    from drake_leap.cli_sweep import add_sweep_commands
     from drake_leap.scenario import Scenario, hardware_scenario
 
     parser = _Parser(prog="drake-leap", description="Sensorless stiffness perception on a LEAP finger (Drake).")
@@ -313,11 +305,13 @@ def _make_parser():
     _add_scenario_options(p, Scenario(), with_object=False)
     p.add_argument("--json", action="store_true", help="print a JSON list")
     p.set_defaults(func=cmd_table, inputs=("scenario",))
+    add_models_parser(sub, lambda p, **kw: _add_scenario_options(p, Scenario(), **kw), lambda args: _scenario(args, object_name="mango"))
     p = sub.add_parser("estimate", help="re-run the observer and RLS offline on a run log")
     p.add_argument("log", help="a CSV run log (simulate --log, run --log)")
     p.add_argument("--forgetting", type=float, help="RLS forgetting factor in (0, 1] (default: the log's)")
     p.add_argument("--observer-gain", type=float, help="observer gain K_O, 1/s (default: the log's)")
     p.add_argument("--calibration", help="calibration YAML for the observer (default: the log's)")
+    add_model_options(p, simulated=False)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_estimate, inputs=("log",))
     p = sub.add_parser("plot", help="deformation, force and stiffness estimate against time, from a run log")
@@ -325,14 +319,8 @@ def _make_parser():
     p.add_argument("-o", "--output", required=True, help="image file to write (.png, .pdf, .svg)")
     _add_overwrite(p)
     p.set_defaults(func=cmd_plot, outputs=("output",), inputs=("log",))
-    p = sub.add_parser("bench", help="real-time factor, table wall time, cost per control tick")
-    p.add_argument("--json", action="store_true")
-    p.add_argument("--repeats", type=_repeats, default=5, help=f"trials and tables to time, 1 to {MAX_REPEATS} (default 5)")
-    add_bench_options(p)
-    p.add_argument("--realtime-pairs", type=_repeats, metavar="N",
-                   help="instead: N real-time emulate + run pairs, one core kept busy; their outcomes")
-    p.add_argument("--idle", action="store_true", help="with --realtime-pairs: no busy core")
-    p.set_defaults(func=cmd_bench)
+    add_sweep_commands(sub, _add_overwrite)
+    add_bench_parser(sub, _repeats, MAX_REPEATS)
     return parser
 
 

@@ -1,9 +1,7 @@
 """The command line's parts for real motors (beside cli.py, which stays readable): the hand and
-method options, ``drake-leap calibrate`` and ``drake-leap bench --realistic``. Nothing of the
+method options and ``drake-leap calibrate`` (``bench --realistic`` is in cli_bench). Nothing of the
 package or pydrake is imported at module level: cli.py imports this before anything heavy."""
 
-import json
-import sys
 
 
 def add_motor_options(parser):
@@ -43,25 +41,10 @@ def apply_motor(config, args):
             config.torque_constant_nm_per_a = MOTOR_TYPES[motor].torque_constant
 
 
-def add_bench_options(parser):
-    parser.add_argument("--realistic", action="store_true", help="instead: the realistic-hand grid (6 objects x seeds)")
-    parser.add_argument("--seeds", type=int, default=20, help="with --realistic: seeds 1..N (default 20)")
-
-
 def emulated_hand_words(scenario, config, target, free_space):
     """What ``emulate`` says it emulates."""
     holding = "nothing (free space)" if free_space else f"{target.name} ({target.stiffness_n_per_mm:g} N/mm)"
     return f"a {scenario.hand} LEAP hand of {config.motor_name} motors holding {holding}"
-
-
-def bench_realistic(args):
-    """``bench --realistic``: the grid of ``analysis.experiments.realistic_grid``, progress on stderr."""
-    from drake_leap.analysis.experiments import realistic_grid, realistic_grid_text
-
-    if args.seeds < 1:
-        raise ValueError(f"--seeds must be at least 1, got {args.seeds}")
-    result = realistic_grid(seeds=range(1, args.seeds + 1), progress=sys.stderr)
-    print(json.dumps(result) if args.json else realistic_grid_text(result))
 
 
 def cmd_calibrate(args):

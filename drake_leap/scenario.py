@@ -3,9 +3,7 @@
 sweeps send it to workers."""
 
 import math
-import numbers
 import os
-import typing
 from dataclasses import dataclass, field, fields, replace
 from typing import Optional
 
@@ -15,13 +13,15 @@ from pydrake.common.yaml import yaml_load_typed
 from drake_leap.systems.controller import check_gains
 from drake_leap.systems.estimator import EstimatorSettings, check_forgetting
 from drake_leap.systems.hands import HANDS, MOTOR_TYPES, make_hand
+from drake_leap.systems.model_selection import check_estimate_model
+from drake_leap.systems.object_models import ObjectModel, make_model
 from drake_leap.systems.finger_model import FingerGeometry, hand_pose, make_finger_plant, squeeze_axis
 from drake_leap.systems.observer import check_observer_gain
 from drake_leap.systems.press_governor import GovernorSettings
 from drake_leap.systems.simulated_finger import contact_physics
 from drake_leap.systems.spring_object import RETARDATION_TIME_S, RIGID, SpringObject, lookup_object
 from drake_leap.systems.trajectory import PROTOCOLS, check_reachable, protocol_end_time
-from drake_leap.typed_yaml import read_yaml_mapping
+from drake_leap.typed_yaml import check_field_types, read_yaml_mapping, short_repr
 
 DEFAULT_DIAMETER_MM = 50.0
 PRESS_FORCE_SHARE = 0.75
@@ -84,6 +84,12 @@ class Scenario:
             press-and-release protocol the cycle estimate) or "paper" (press only, λ = 0.5, linear
             torque constant, no friction model: the paper's method as published).
         calibration: a calibration YAML (``drake-leap calibrate``) for the observer, or None.
+        object_model: the simulated object's model (``object_models.MODELS``: spring, kelvin_voigt,
+            hunt_crossley, standard_linear_solid, burgers), its parameters from the catalogue for the
+            object's stiffness, except those given in ``object_parameters`` (name → value, SI units
+            in the name, as ``object_models.PARAMETERS``).
+        estimate_model: the model the estimate is for (a model name, or ``auto``: fit them all and
+            choose by the information criterion); ``spring`` is the paper's online RLS.
     """
 
     object: Optional[str] = "mango"
@@ -114,6 +120,9 @@ class Scenario:
     protocol: Optional[str] = None
     method: str = "project"
     calibration: Optional[str] = None
+    object_model: str = "spring"
+    object_parameters: dict[str, float] = field(default_factory=dict)
+    estimate_model: str = "spring"
 
     @property
     def period(self):
@@ -178,6 +187,13 @@ class Scenario:
         diameter = obj.diameter_mm if self.diameter_mm is None else self.diameter_mm
         return SpringObject(obj.name, obj.stiffness_n_per_mm, diameter, obj.paper_estimate_n_per_mm, self.retardation_time_s)
 
+    def true_model(self) -> Optional[ObjectModel]:
+        """The simulated object's model (catalogue for its stiffness, with ``object_parameters``), or None."""
+        target = self.target()
+        if target is None:
+            return None
+        return make_model(self.object_model, target.stiffness, self.object_parameters, soft_foam=target.name == "sponge_ball")
+
     def validate(self, require_object=True):
         """Checks every value before anything is built; raises ValueError naming the first bad one.
 
@@ -188,11 +204,12 @@ class Scenario:
         Returns:
             the target (None if not required and not given).
         """
-        _check_types(self)
+        check_field_types(self)
         target = self.target()
         if target is None and require_object:
             raise ValueError("give an object or a stiffness")
         _check_numbers(self, target)
+        _check_models(self, target)
         _check_ticks(self)
         plant = make_finger_plant(self.hand_pose())
         geometry = FingerGeometry.from_plant(plant)
@@ -207,7 +224,7 @@ class Scenario:
         for name, value, known in (("hand", self.hand, HANDS), ("motor", self.motor, tuple(MOTOR_TYPES)),
                                    ("protocol", self.protocol, (None,) + PROTOCOLS), ("method", self.method, METHODS)):
             if value not in known:
-                raise ValueError(f"{name} must be one of {', '.join(k for k in known if k)}, got {_short(value)}")
+                raise ValueError(f"{name} must be one of {', '.join(k for k in known if k)}, got {short_repr(value)}")
         if self.seed < 0:
             raise ValueError(f"seed must be a whole number >= 0, got {self.seed}")
         if self.calibration is not None and not os.path.isfile(self.calibration):
@@ -238,39 +255,18 @@ def hardware_scenario(**overrides) -> Scenario:
     return replace(Scenario(object=None, depth_mm=8.0, forgetting=0.95), **overrides)
 
 
-def _is_number(value):
-    return isinstance(value, numbers.Real) and not isinstance(value, bool)
-
-
-def _check_types(scenario: Scenario):
-    """Each field holds its declared type (from Python or a log's JSON, nothing has checked it yet)."""
-    for f in fields(scenario):
-        value, kind = getattr(scenario, f.name), f.type
-        if typing.get_origin(kind) is typing.Union:  # Optional[...]
-            if value is None:
-                continue
-            kind = next(k for k in typing.get_args(kind) if k is not type(None))
-        if kind is float:
-            ok, wanted = _is_number(value), "a number"
-        elif kind is bool:
-            ok, wanted = isinstance(value, bool), "true or false"
-        elif kind is str:
-            ok, wanted = isinstance(value, str), "a name"
-        elif kind is int:
-            ok, wanted = isinstance(value, numbers.Integral) and not isinstance(value, bool), "a whole number"
-        else:  # list[float]
-            ok, wanted = isinstance(value, (list, tuple)) and all(map(_is_number, value)), "a list of numbers"
-        if not ok:
-            raise ValueError(f"{f.name} must be {wanted}, got {_short(value)}")
-
-
-def _short(value, limit=40):
-    text = repr(value)
-    return text if len(text) <= limit else text[:limit] + "..."
+def _check_models(s: Scenario, target):
+    """The object model and its parameters (the catalogue's for the object, or for any stiffness when
+    no object is named), and the estimate model's name."""
+    check_estimate_model(s.estimate_model)
+    if target is not None:
+        s.true_model()
+    elif s.object_model != "spring" or s.object_parameters:
+        make_model(s.object_model, 1.0, s.object_parameters)
 
 
 def _check_numbers(s: Scenario, target):
-    """Signs, ranges and the list lengths; the values here are numbers (``_check_types``)."""
+    """Signs, ranges and the list lengths; the values here are numbers (``check_field_types``)."""
     def positive(name, value, unit=""):
         if not (math.isfinite(value) and value > 0):
             raise ValueError(f"{name} must be positive, got {value:g}{unit}")
@@ -317,7 +313,7 @@ def _check_numbers(s: Scenario, target):
             raise ValueError(f"depth {s.depth_mm:g} mm is not less than the object's diameter {target.diameter_mm:g} mm")
     for name, values in (("contact_configuration_rad", s.contact_configuration_rad), ("hand_rpy_deg", s.hand_rpy_deg)):
         if values is not None and (len(values) != 3 or not all(map(math.isfinite, values))):
-            raise ValueError(f"{name} needs 3 finite numbers, got {_short(list(values))}")
+            raise ValueError(f"{name} needs 3 finite numbers, got {short_repr(list(values))}")
 
 
 def _check_ticks(s: Scenario):
@@ -336,7 +332,7 @@ def _check_plant_steps(s: Scenario, target, plant):
         raise ValueError(f"the plant step {s.plant_time_step_s:g} s is below the {MIN_PLANT_STEP_S:g} s floor")
     q0 = np.asarray(s.contact_configuration_rad, float)
     _, step = contact_physics(plant, q0, squeeze_axis(q0), target.stiffness, s.retardation_time_s, s.period,
-                              s.plant_time_step_s)
+                              s.plant_time_step_s, s.true_model())
     if s.end_time / step > MAX_PLANT_STEPS:
         raise ValueError(f"the trial is {s.end_time / step:.3g} plant steps ({s.end_time:g} s of {step * 1e6:.3g} µs), "
                          f"more than the {MAX_PLANT_STEPS:,} a trial may have")
@@ -355,7 +351,7 @@ def load_scenario(filename, defaults: Scenario = None) -> Scenario:
     if not document:
         return replace(defaults)
     try:
-        _check_types(replace(defaults, **_as_loaded(document)))  # names the key; Drake's message would not
+        check_field_types(replace(defaults, **_as_loaded(document)))  # names the key; Drake's message would not
         return yaml_load_typed(schema=Scenario, data=text, defaults=defaults)
     except (RuntimeError, ValueError, TypeError) as e:
         raise ValueError(f"scenario file {filename}: {str(e).splitlines()[0]}") from None
@@ -375,6 +371,9 @@ def _as_loaded(document: dict):
         if f.name in document:
             value = document[f.name]
             if f.type not in (str, Optional[str]):
-                value = [number(v) for v in value] if isinstance(value, list) else number(value)
+                if isinstance(value, dict):
+                    value = {k: number(v) for k, v in value.items()}
+                else:
+                    value = [number(v) for v in value] if isinstance(value, list) else number(value)
             out[f.name] = value
     return out

@@ -28,6 +28,16 @@ def test_readme_hardware_config_loads(tmp_path):
     assert config.pressing_ids == [1, 2, 3] and config.current_limit_ma == 350
 
 
+def test_readme_sweep_spec_expands(tmp_path):
+    from drake_leap.analysis.sweep import load_spec
+
+    (block,) = [b for b in re.findall(r"```yaml\n(.*?)```", README.read_text(), re.S) if "grid:" in b]
+    (tmp_path / "spec.yaml").write_text(block)
+    trials = load_spec(tmp_path / "spec.yaml")
+    assert len(trials) == 3 * 2 * 20 and {t.object for t in trials} == {"lemon", "mango", "potato"}
+    assert all(400.0 <= t.kp <= 1600.0 and t.duration_s == 4.0 for t in trials)
+
+
 def test_readme_scenario_yaml_has_every_key_and_the_defaults(tmp_path):
     from dataclasses import fields
 

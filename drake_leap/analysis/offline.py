@@ -16,7 +16,7 @@ from drake_leap.calibration_file import load_calibration
 from drake_leap.runlog import RunLog
 from drake_leap.systems.torque_model import joint_torque
 from drake_leap.scenario import Scenario
-from drake_leap.trials import interval_summary, settle
+from drake_leap.trials import interval_summary, model_summary, settle, true_stiffness_n_per_mm
 
 
 def scenario_of(log: RunLog, **overrides) -> Scenario:
@@ -125,13 +125,16 @@ def interval_difference(interval, log: RunLog):
     return float(np.max(diff / np.maximum(np.abs(log["stiffness_n_per_m"]), 1e-12)[:, None]))
 
 
-def estimate(log: RunLog, forgetting=None, observer_gain=None, calibration=None):
-    """The offline result of a log, in the keys of ``simulate --json`` plus the fits.
+def estimate(log: RunLog, forgetting=None, observer_gain=None, calibration=None, estimate_model=None):
+    """The offline result of a log, in the keys of ``simulate --json`` plus the fits (``calibration``:
+    a calibration YAML for the observer instead of the log's; ``estimate_model``: the object model to
+    estimate instead of the log's).
 
     Returns:
         (result dict, replayed series).
     """
-    scenario = scenario_of(log, forgetting=forgetting, observer_gain=observer_gain, calibration=calibration)
+    scenario = scenario_of(log, forgetting=forgetting, observer_gain=observer_gain, calibration=calibration,
+                           estimate_model=estimate_model)
     check_rows(log, scenario)
     series = replay(log, scenario)
     truth = None
@@ -140,6 +143,7 @@ def estimate(log: RunLog, forgetting=None, observer_gain=None, calibration=None)
     x = log["deformation_m"]
     summary = interval_summary(log["time_s"], series["stiffness"], series["interval"], log["press_phase"],
                                series["observed_force"], x, scenario)
+    summary = model_summary(scenario, x, series["observed_force"], summary)
     k_est = summary["estimated_stiffness_n_per_mm"]
     gate = scenario.estimator_settings().min_deformation
     fit_k, fit_b = linear_fit(series["lagged_deformation"], series["observed_force"], gate)
@@ -148,14 +152,15 @@ def estimate(log: RunLog, forgetting=None, observer_gain=None, calibration=None)
     logged = log["stiffness_n_per_m"]
     scale = np.maximum(np.abs(logged), 1e-12)
     t_settle = x_settle = None
+    k_true = None if truth is None else true_stiffness_n_per_mm(scenario, x)
     if truth is not None:
-        t_settle, x_settle = settle(log["time_s"], series["stiffness"] * 1e-3, x, truth.stiffness_n_per_mm)
+        t_settle, x_settle = settle(log["time_s"], series["stiffness"] * 1e-3, x, k_true)
     result = {
         "log": log.path,
         "object": None if truth is None else truth.name,
-        "true_stiffness_n_per_mm": None if truth is None else truth.stiffness_n_per_mm,
+        "true_stiffness_n_per_mm": k_true,
         **summary,
-        "error_percent": None if truth is None else 100.0 * (k_est - truth.stiffness_n_per_mm) / truth.stiffness_n_per_mm,
+        "error_percent": None if truth is None else 100.0 * (k_est - k_true) / k_true,
         "max_deformation_mm": float(np.max(x) * 1e3),
         "settle_time_s": t_settle,
         "settle_deformation_mm": None if x_settle is None else x_settle * 1e3,

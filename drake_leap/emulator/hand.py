@@ -44,7 +44,8 @@ class FingerPhysics:
         self.finger, self.plant = make_simulated_finger(
             X_WH=scenario.hand_pose(), contact_configuration=q0, stiffness=0.0 if free_space else self.target.stiffness,
             diameter=None if free_space else self.target.diameter_mm * 1e-3, period=period,
-            time_step=scenario.plant_time_step_s, retardation_time=self.target.retardation_time_s, hand=hand)
+            time_step=scenario.plant_time_step_s, retardation_time=self.target.retardation_time_s,
+            object_model=None if free_space else scenario.true_model(), hand=hand)
         self._actuation = self.finger.GetInputPort("actuation")
         self._q0 = q0
         self._reset()

@@ -28,6 +28,8 @@ from drake_leap.systems.finger_model import (
 )
 from drake_leap.systems.hands import HandParameters, ideal_hand
 from drake_leap.systems.motor import Encoders, Motors
+from drake_leap.systems.object_contact import ObjectContact
+from drake_leap.systems.object_models import stiffness_envelope
 from drake_leap.systems.spring_object import RETARDATION_TIME_S, SpringContact, stable_plant_step
 
 
@@ -35,7 +37,8 @@ MAX_PLANT_STEP_S = 5e-3
 
 
 def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, period, time_step=2e-3,
-                          retardation_time=RETARDATION_TIME_S, hand: HandParameters = None, drawable=False):
+                          retardation_time=RETARDATION_TIME_S, object_model=None, hand: HandParameters = None,
+                          drawable=False):
     """The simulated finger block: plant of finger and frozen thumb, spring-contact object, motors.
 
     The motors sample the actuation once per control period and hold it (as a Dynamixel holds its last
@@ -52,6 +55,8 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
             the period (``stable_plant_step``).
         retardation_time: the object's damping over its stiffness, s (Kelvin–Voigt, see spring_object),
             at most critical damping of the fingertip's effective mass.
+        object_model: an ``object_models.ObjectModel`` other than the spring (None or ``spring``: the
+            spring of ``stiffness`` and ``retardation_time``), applied by ``object_contact.ObjectContact``.
         hand: the hand's physics (``hands.make_hand``); None is the ideal hand.
         drawable: add a SceneGraph and the ``query_object`` port, for drawing. Only when asked: the
             physics needs no geometry, and pydrake 1.51 never frees about 0.2 MB of each SceneGraph.
@@ -64,7 +69,9 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
     finger_plant = make_finger_plant(X_WH)
     geometry = FingerGeometry.from_plant(finger_plant)
     n_H = squeeze_axis(q0)
-    damping, time_step = contact_physics(finger_plant, q0, n_H, stiffness, retardation_time, period, time_step)
+    if object_model is not None and object_model.name == "spring":
+        object_model = None  # the spring of stiffness and retardation_time
+    damping, time_step = contact_physics(finger_plant, q0, n_H, stiffness, retardation_time, period, time_step, object_model)
     hand = hand or ideal_hand()
     builder = DiagramBuilder()
     plant, scene_graph = add_plant(builder, time_step, drawable)
@@ -75,7 +82,7 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
     plant.Finalize()
     plant.SetDefaultPositions(finger, q0)
 
-    spring = add_spring_object(builder, plant, X_WH, tip_H, n_H, stiffness, damping)
+    spring = add_spring_object(builder, plant, X_WH, tip_H, n_H, stiffness, damping, object_model, time_step)
     motors, state = add_motors(builder, plant, finger, hand, spring, period, time_step)
 
     builder.ExportInput(motors.GetInputPort("actuation"), "actuation")
@@ -132,17 +139,22 @@ def weld_thumb(plant, finger, p_HPad, n_H):
     plant.WeldFrames(plant.GetFrameByName("palm", finger), plant.GetFrameByName("thumb", thumb), X_HT)
 
 
-def contact_physics(finger_plant, q0, n_H, stiffness, retardation_time, period, max_step):
+def contact_physics(finger_plant, q0, n_H, stiffness, retardation_time, period, max_step, object_model=None):
     """(damping b, N·s/m; plant step, s) of the object: b = K·τ, but at most critical on the fingertip's
-    effective mass (a stiffer contact would only need a finer step), and the step that integrates it."""
+    effective mass (a stiffer contact would only need a finer step), and the step that integrates it;
+    for an ``object_model`` (None: the spring), the step that integrates its stiffest and most damped
+    contact (``object_models.stiffness_envelope``)."""
     # Each command reaches the plant one plant step late: with the measured armature a 10 or 20 ms
     # step (the 50 Hz defaults) lets the closed loop diverge; 5 ms is stable.
     max_step = min(max_step, MAX_PLANT_STEP_S)
-    if stiffness == 0:  # free space: no object, the plant's own step
+    if stiffness == 0 and object_model is None:  # free space: no object, the plant's own step
         return 0.0, period / int(np.ceil(period / max_step - 1e-9))
     mass = tip_mass(finger_plant, q0, n_H)
     damping = min(stiffness * retardation_time, 2.0 * np.sqrt(stiffness * mass))
-    return damping, stable_plant_step(stiffness, damping, mass, period, max_step)
+    step = stable_plant_step(stiffness, damping, mass, period, max_step)
+    if object_model is not None:
+        step = stable_plant_step(*stiffness_envelope(object_model), mass, period, step)
+    return damping, step
 
 
 def tip_mass(plant, q, n_H):
@@ -155,20 +167,17 @@ def tip_mass(plant, q, n_H):
     return 1.0 / float(Jn @ np.linalg.solve(plant.CalcMassMatrix(context), Jn))
 
 
-def add_spring_object(builder, plant, X_WH, tip_H, n_H, stiffness, damping=0.0):
-    """Adds the object as a force element on the fingertip, wired to the plant; returns it."""
+def add_spring_object(builder, plant, X_WH, tip_H, n_H, stiffness, damping=0.0, model=None, time_step=None):
+    """Adds the object as a force element on the fingertip, wired to the plant; returns it (the spring,
+    or ``model`` applied at the plant's ``time_step``)."""
     tip = plant.GetFrameByName("fingertip")
-    spring = builder.AddNamedSystem(
-        "spring_object",
-        SpringContact(
-            stiffness=stiffness,
-            body_index=tip.body().index(),
-            p_BTip=tip.GetFixedPoseInBodyFrame().translation(),
-            p_WContact=X_WH @ np.append(tip_H, 0.0),
-            squeeze_axis_W=X_WH.rotation() @ np.append(n_H, 0.0),
-            damping=damping,
-        ),
-    )
+    where = dict(body_index=tip.body().index(), p_BTip=tip.GetFixedPoseInBodyFrame().translation(),
+                 p_WContact=X_WH @ np.append(tip_H, 0.0), squeeze_axis_W=X_WH.rotation() @ np.append(n_H, 0.0))
+    if model is None:
+        contact = SpringContact(stiffness=stiffness, damping=damping, **where)
+    else:
+        contact = ObjectContact(model=model, time_step=time_step, **where)
+    spring = builder.AddNamedSystem("spring_object", contact)
     builder.Connect(plant.get_body_poses_output_port(), spring.GetInputPort("body_poses"))
     builder.Connect(plant.get_body_spatial_velocities_output_port(), spring.GetInputPort("body_spatial_velocities"))
     builder.Connect(spring.GetOutputPort("spatial_force"), plant.get_applied_spatial_force_input_port())

@@ -150,8 +150,8 @@ def test_the_watchdog_is_long_while_the_run_is_set_up_then_the_configured_value_
     bus = DynamixelBus(config_for(emu, bus_watchdog_ms=100.0))
     with bus:
         assert {emu.motors[i].bus_watchdog for i in ALL_IDS} == {127}  # 2.54 s until the first tick
-        bus.write_torques([0.0, 0.0, 0.0])
-        assert {emu.motors[i].bus_watchdog for i in ALL_IDS} == {5}  # 100 ms from the first tick on
+        bus.write_torques([0.0, 0.0, 0.0])  # a sync write: applied a moment after it returns
+        assert eventually(lambda: {emu.motors[i].bus_watchdog for i in ALL_IDS} == {5})  # 100 ms from then on
     assert {emu.motors[i].bus_watchdog for i in ALL_IDS} == {0}
 
 
