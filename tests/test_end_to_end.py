@@ -78,7 +78,13 @@ def test_scenario_errors_are_value_errors():
     assert lookup_object("Sponge Ball").name == "sponge_ball"
 
 
-def test_repeated_trials_free_their_diagrams():
+@pytest.mark.parametrize("kwargs", [
+    {},
+    # Real motors, their encoders and the press-and-release estimator; an object model and the bank.
+    {"hand": "realistic", "seed": 1, "depth_mm": 2.0},
+    {"object_model": "hunt_crossley", "estimate_model": "hunt_crossley"},
+], ids=["ideal", "realistic", "hunt_crossley"])
+def test_repeated_trials_free_their_diagrams(kwargs):
     """A station's diagram and every Python system in it go when the station goes (pydrake 1.51 would
     keep every one of them: see systems/lifetime.py)."""
     import gc
@@ -93,9 +99,12 @@ def test_repeated_trials_free_their_diagrams():
             elif not type(system).__module__.startswith("pydrake"):
                 yield system
 
-    _, _, station = simulate(Scenario(object="lemon", duration_s=0.2, hold_s=0.0))
+    _, _, station = simulate(Scenario(object="lemon", duration_s=0.2, hold_s=0.0, **kwargs))
+    names = {s.get_name() for s in python_systems(station.diagram)}
     alive = [weakref.ref(station.diagram)] + [weakref.ref(s) for s in python_systems(station.diagram)]
     assert len(alive) >= 5  # observer, estimator, governor, object, ...
+    expected = {"realistic": {"motors", "encoders", "cycle_estimator"}, "hunt_crossley": {"hunt_crossley_estimator"}}
+    assert expected.get(kwargs.get("hand") or kwargs.get("estimate_model"), set()) <= names
     del station
     gc.collect()
     assert [ref() for ref in alive if ref() is not None] == []
