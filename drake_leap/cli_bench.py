@@ -1,7 +1,6 @@
 """``drake-leap bench``: its options and what it prints (the measurements are in ``bench``)."""
 
 import json
-import sys
 
 
 def add_bench_parser(sub, repeats, max_repeats):
@@ -33,10 +32,11 @@ def cmd_bench(args):
 
 
 def bench_realistic(args):
-    """``bench --realistic``: the grid of ``analysis.experiments.realistic_grid``, progress on stderr."""
-    from drake_leap.analysis.experiments import realistic_grid, realistic_grid_text
+    """``bench --realistic``: the grid of ``analysis.realistic.realistic_grid``, through the sweep engine
+    (its progress bar on stderr)."""
+    from drake_leap.analysis.realistic import realistic_grid, realistic_grid_text
 
     if args.seeds < 1:
         raise ValueError(f"--seeds must be at least 1, got {args.seeds}")
-    result = realistic_grid(seeds=range(1, args.seeds + 1), progress=sys.stderr)
+    result = realistic_grid(seeds=range(1, args.seeds + 1), progress=True)
     print(json.dumps(result) if args.json else realistic_grid_text(result))

@@ -7,8 +7,6 @@ saves); the studies use a local Dask cluster once they have enough trials (``swe
 
 from dataclasses import replace
 
-import numpy as np
-
 from drake_leap.analysis.results import records
 from drake_leap.analysis.sweep import expand, run_sweep, summary_view
 from drake_leap.scenario import Scenario
@@ -101,92 +99,6 @@ def table_text(rows):
             f"{r['object']:<12} {k:>8.3f} {paper:>8.3f} {100 * (paper - k) / k:>+9.2f} "
             f"{r['estimated_stiffness_n_per_mm']:>9.5f} {r['error_percent']:>+9.4f} "
             f"{fmt(r['settle_deformation_mm'], '>8.3f')} {fmt(r['settle_time_s'], '>7.2f')}")
-    return "\n".join(lines)
-
-
-REFERENCE_N_PER_MM = 0.05  # the reference press's object: a custom 0.05 N/mm spring, none of the six
-
-
-def realistic_grid(seeds=range(1, 21), objects=tuple(OBJECTS), base: Scenario = None, progress=None):
-    """The realistic-hand figures: for each seed, a free-space calibration and one with a reference
-    press (a 0.05 N/mm object), then each object with (a) both, (b) free space only, (c) the paper's
-    method. Lock-step simulation, deterministic.
-
-    Returns:
-        dict: rows (one per seed and object, errors in %), per-method worst and median |error|, the
-        calibrations' hand time, and the wall time of realistic trials over ideal ones.
-    """
-    import os
-    import tempfile
-    import time
-
-    from drake_leap.calibration import calibrate
-    from drake_leap.calibration_file import save_calibration
-
-    base = base or Scenario()
-    rows, hand_times, walls = [], [], {"realistic": [], "ideal": []}
-    seeds = list(seeds)
-    with tempfile.TemporaryDirectory() as folder:
-        for n, seed in enumerate(seeds):
-            hand = replace(base, hand="realistic", seed=seed)
-            paths = {}
-            for key, reference in (("free_space", None), ("reference", REFERENCE_N_PER_MM)):
-                calibration, _, hand_time = calibrate(hand, reference_stiffness_n_per_mm=reference)
-                paths[key] = os.path.join(folder, f"{key}_{seed}.yaml")
-                save_calibration(calibration, paths[key])
-                hand_times.append(hand_time)
-            for name in objects:
-                row = {"seed": seed, "object": name}
-                for key, options in (("calibrated", {"calibration": paths["reference"]}),
-                                     ("free_space", {"calibration": paths["free_space"]}), ("paper", {"method": "paper"})):
-                    result = stopped_or_not(replace(hand, object=name, stiffness_n_per_mm=None, diameter_mm=None, **options))
-                    row[key] = result["error_percent"]
-                    if result["stop_reason"] is not None:
-                        row[key + "_stopped"] = result["stop_reason"]
-                    if key == "calibrated":
-                        walls["realistic"].append(result["wall_time_s"] / replace(hand, object=name).end_time)
-                rows.append(row)
-                start = time.perf_counter()
-                ideal = replace(base, object=name, stiffness_n_per_mm=None, diameter_mm=None)
-                simulate(ideal)
-                walls["ideal"].append((time.perf_counter() - start) / ideal.end_time)
-            if progress is not None:
-                progress.write(f"seed {seed} ({n + 1}/{len(seeds)}): " + ", ".join(
-                    f"{r['object']} {r['calibrated']:+.1f}/{r['free_space']:+.1f}/{r['paper']:+.1f} %" for r in rows[-len(objects):]) + "\n")
-                progress.flush()
-    summary = {}
-    for key in ("calibrated", "free_space", "paper"):
-        errors = np.abs([r[key] for r in rows])
-        summary[key] = {"worst_percent": float(np.max(errors)), "median_percent": float(np.median(errors)),
-                        "stopped": sum(key + "_stopped" in r for r in rows)}
-    wall_real, wall_ideal = float(np.median(walls["realistic"])), float(np.median(walls["ideal"]))
-    return {"rows": rows, "summary": summary, "calibration_hand_time_s": float(np.max(hand_times)),
-            "realistic_real_time_factor": 1.0 / wall_real, "ideal_real_time_factor": 1.0 / wall_ideal,
-            "realistic_over_ideal_wall": wall_real / wall_ideal, "seeds": seeds, "objects": list(objects)}
-
-
-def stopped_or_not(scenario: Scenario):
-    """``simulate``'s summary; for a run stopped at a safety limit, the summary of what it recorded
-    (its ``stop_reason`` says why): a stopped trial counts with the estimate it had."""
-    from drake_leap.trials import RunStopped
-
-    try:
-        return simulate(scenario)[0]
-    except RunStopped as e:
-        return e.summary
-
-
-def realistic_grid_text(result):
-    """The realistic-hand figures as text."""
-    lines = [f"realistic hand, {len(result['objects'])} objects x seeds {result['seeds'][0]}..{result['seeds'][-1]}: |error| %"]
-    names = {"calibrated": "calibrated (free space + reference press)", "free_space": "free-space calibration only",
-             "paper": "the paper's method"}
-    for key, name in names.items():
-        s = result["summary"][key]
-        lines.append(f"  {name:<44} worst {s['worst_percent']:7.2f}   median {s['median_percent']:6.2f}"
-                     f"   ({s['stopped']} stopped at a safety limit)")
-    lines.append(f"  trial: {result['realistic_real_time_factor']:.1f}x real time (ideal {result['ideal_real_time_factor']:.1f}x, "
-                 f"wall ratio {result['realistic_over_ideal_wall']:.2f}); calibration {result['calibration_hand_time_s']:.1f} s of hand time")
     return "\n".join(lines)
 
 

@@ -1,0 +1,143 @@
+"""The realistic-hand figures (``drake-leap bench --realistic``): for each seeded hand, a free-space
+calibration and one with a reference press, then each Table I object estimated three ways, beside
+the ideal hand's trial for the wall-time ratio.
+
+Two sweeps through the engine (``analysis.sweep``), on one Dask cluster when they are large enough:
+the calibrations (each YAML written by the parent), then every trial. Lock-step simulation,
+deterministic.
+"""
+
+import contextlib
+import os
+import tempfile
+from dataclasses import replace
+
+import numpy as np
+
+from drake_leap.analysis.results import records
+from drake_leap.analysis.sweep import IN_PROCESS_BELOW, dask_client, run_sweep, summary_view
+from drake_leap.scenario import Scenario
+from drake_leap.systems.spring_object import OBJECTS
+from drake_leap.trials import RunStopped, simulate
+
+REFERENCE_N_PER_MM = 0.05  # the reference press's object: a custom 0.05 N/mm spring, none of the six
+CALIBRATIONS = (("free_space", None), ("reference", REFERENCE_N_PER_MM))
+METHODS = ("calibrated", "free_space", "paper")
+
+
+def calibration_trial(scenario: Scenario, keep_log=False):
+    """The engine's trial for a calibration: ``scenario``'s hand calibrated in free space, then with a
+    reference press on ``stiffness_n_per_mm`` if given; (summary: the calibration's YAML text and its
+    hand time, no log)."""
+    from drake_leap.calibration import calibrate
+    from drake_leap.calibration_file import save_calibration
+
+    calibration, _, hand_time = calibrate(replace(scenario, stiffness_n_per_mm=None),
+                                          reference_stiffness_n_per_mm=scenario.stiffness_n_per_mm)
+    with tempfile.TemporaryDirectory() as folder:
+        path = os.path.join(folder, "calibration.yaml")
+        save_calibration(calibration, path)
+        with open(path) as f:
+            text = f.read()
+    return {"calibration_yaml": text, "hand_time_s": hand_time}, None
+
+
+def stopped_or_not(scenario: Scenario, keep_log=False):
+    """The engine's trial: (``simulate``'s summary, no log); for a run stopped at a safety limit, the
+    summary of what it recorded (its ``stop_reason`` says why): a stopped trial counts with the
+    estimate it had."""
+    try:
+        return simulate(scenario)[0], None
+    except RunStopped as e:
+        return e.summary, None
+
+
+def _rows(table):
+    """The table's summaries in trial order; a failed trial raises its error (the figures need all)."""
+    rows = [summary_view(row) for row in records(table)]
+    for row in rows:
+        if row["error"] is not None:
+            raise ValueError(f"trial {row['trial']} (seed {row['seed']}, {row['object'] or 'reference'}): {row['error']}")
+    return rows
+
+
+def _grid(base, seeds, objects, paths):
+    """The trials: per seed and object the three methods, then the ideal hand; with their keys."""
+    trials, keys = [], []
+    for seed in seeds:
+        hand = replace(base, hand="realistic", seed=seed)
+        for name in objects:
+            obj = dict(object=name, stiffness_n_per_mm=None, diameter_mm=None)
+            options = {"calibrated": {"calibration": paths[seed, "reference"]},
+                       "free_space": {"calibration": paths[seed, "free_space"]}, "paper": {"method": "paper"}}
+            trials += [replace(hand, **obj, **options[key]) for key in METHODS] + [replace(base, **obj)]
+            keys += [(seed, name, key) for key in METHODS] + [(seed, name, "ideal")]
+    return trials, keys
+
+
+def realistic_grid(seeds=range(1, 21), objects=tuple(OBJECTS), base: Scenario = None, progress=False, workers=None):
+    """The realistic-hand figures: for each seed, a free-space calibration and one with a reference
+    press (a 0.05 N/mm object), then each object with (a) both, (b) free space only, (c) the paper's
+    method, and the ideal hand's trial. ``progress``: the engine's progress bar (a terminal's stderr);
+    ``workers`` as ``sweep.run_sweep``'s.
+
+    Returns:
+        dict: rows (one per seed and object, errors in %), per-method worst and median |error|, the
+        calibrations' hand time, and the wall time of realistic trials over ideal ones.
+    """
+    base, seeds = base or Scenario(), list(seeds)
+    hands = [replace(base, hand="realistic", seed=seed, object=None, stiffness_n_per_mm=k) for seed in seeds
+             for _, k in CALIBRATIONS]
+    large = workers != 0 and (workers is not None or len(seeds) * len(objects) * 4 >= IN_PROCESS_BELOW)
+    with (dask_client(workers) if large else contextlib.nullcontext()) as client, tempfile.TemporaryDirectory() as folder:
+        engine = {"client": client, "workers": None if large else 0, "progress": progress}
+        calibrations, paths = _rows(run_sweep(hands, trial_fn=calibration_trial, **engine)), {}
+        for n, row in enumerate(calibrations):
+            seed, (key, _) = seeds[n // 2], CALIBRATIONS[n % 2]
+            paths[seed, key] = os.path.join(folder, f"{key}_{seed}.yaml")
+            with open(paths[seed, key], "w") as f:
+                f.write(row["calibration_yaml"])
+        trials, keys = _grid(base, seeds, objects, paths)
+        results = dict(zip(keys, _rows(run_sweep(trials, trial_fn=stopped_or_not, **engine))))
+    return _figures(results, seeds, objects, base, [row["hand_time_s"] for row in calibrations])
+
+
+def _figures(results, seeds, objects, base, hand_times):
+    """The rows and summary of ``realistic_grid`` from its trials' summaries {(seed, object, method): summary}."""
+    rows, walls = [], {"realistic": [], "ideal": []}
+    for seed in seeds:
+        for name in objects:
+            row = {"seed": seed, "object": name}
+            for key in METHODS:
+                result = results[seed, name, key]
+                row[key] = result["error_percent"]
+                if result["stop_reason"] is not None:
+                    row[key + "_stopped"] = result["stop_reason"]
+            rows.append(row)
+            end_time = replace(base, object=name).end_time
+            walls["realistic"].append(results[seed, name, "calibrated"]["wall_time_s"] / replace(
+                base, hand="realistic", seed=seed, object=name).end_time)
+            walls["ideal"].append(results[seed, name, "ideal"]["wall_time_s"] / end_time)
+    summary = {}
+    for key in METHODS:
+        errors = np.abs([r[key] for r in rows])
+        summary[key] = {"worst_percent": float(np.max(errors)), "median_percent": float(np.median(errors)),
+                        "stopped": sum(key + "_stopped" in r for r in rows)}
+    wall_real, wall_ideal = float(np.median(walls["realistic"])), float(np.median(walls["ideal"]))
+    return {"rows": rows, "summary": summary, "calibration_hand_time_s": float(np.max(hand_times)),
+            "realistic_real_time_factor": 1.0 / wall_real, "ideal_real_time_factor": 1.0 / wall_ideal,
+            "realistic_over_ideal_wall": wall_real / wall_ideal, "seeds": seeds, "objects": list(objects)}
+
+
+def realistic_grid_text(result):
+    """The realistic-hand figures as text."""
+    lines = [f"realistic hand, {len(result['objects'])} objects x seeds {result['seeds'][0]}..{result['seeds'][-1]}: |error| %"]
+    names = {"calibrated": "calibrated (free space + reference press)", "free_space": "free-space calibration only",
+             "paper": "the paper's method"}
+    for key, name in names.items():
+        s = result["summary"][key]
+        lines.append(f"  {name:<44} worst {s['worst_percent']:7.2f}   median {s['median_percent']:6.2f}"
+                     f"   ({s['stopped']} stopped at a safety limit)")
+    lines.append(f"  trial: {result['realistic_real_time_factor']:.1f}x real time (ideal {result['ideal_real_time_factor']:.1f}x, "
+                 f"wall ratio {result['realistic_over_ideal_wall']:.2f}); calibration {result['calibration_hand_time_s']:.1f} s of hand time")
+    return "\n".join(lines)
