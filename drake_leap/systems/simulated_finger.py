@@ -70,7 +70,7 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
     geometry = FingerGeometry.from_plant(finger_plant)
     n_H = squeeze_axis(q0)
     if object_model is not None and object_model.name == "spring":
-        object_model = None  # the spring of stiffness and retardation_time
+        object_model = None  # the spring of stiffness and retardation_time: SpringContact
     damping, time_step = contact_physics(finger_plant, q0, n_H, stiffness, retardation_time, period, time_step, object_model)
     hand = hand or ideal_hand()
     builder = DiagramBuilder()
@@ -142,11 +142,13 @@ def weld_thumb(plant, finger, p_HPad, n_H):
 def contact_physics(finger_plant, q0, n_H, stiffness, retardation_time, period, max_step, object_model=None):
     """(damping b, N·s/m; plant step, s) of the object: b = K·τ, but at most critical on the fingertip's
     effective mass (a stiffer contact would only need a finer step), and the step that integrates it;
-    for an ``object_model`` (None: the spring), the step that integrates its stiffest and most damped
+    for an ``object_model`` beyond the spring (None or ``spring``: the spring), the step that integrates its stiffest and most damped
     contact (``object_models.stiffness_envelope``)."""
     # Each command reaches the plant one plant step late: with the measured armature a 10 or 20 ms
     # step (the 50 Hz defaults) lets the closed loop diverge; 5 ms is stable.
     max_step = min(max_step, MAX_PLANT_STEP_S)
+    if object_model is not None and object_model.name == "spring":
+        object_model = None
     if stiffness == 0 and object_model is None:  # free space: no object, the plant's own step
         return 0.0, period / int(np.ceil(period / max_step - 1e-9))
     mass = tip_mass(finger_plant, q0, n_H)
