@@ -17,6 +17,7 @@ from pathlib import Path
 
 from drake_leap.cli_bench import add_bench_parser
 from drake_leap.cli_models import add_model_options, add_models_parser, apply_model_options
+from drake_leap.cli_motors import add_calibrate_parser, add_motor_options, emulated_hand_words, hardware_config
 
 # The package (and pydrake) is imported inside main(), so that even a Ctrl-C during start-up ends in
 # one line rather than a traceback.
@@ -75,6 +76,7 @@ def _add_scenario_options(parser, defaults, with_object=True):
     parser.add_argument("--no-compensation", action="store_true", help="do not feed the observed torque back (eq. 9)")
     parser.add_argument("--precision", type=float,
                         help="end the press as soon as the 95 %% interval's half-width is within this, %% of the estimate")
+    add_motor_options(parser)
     add_model_options(parser)
 
 
@@ -108,6 +110,7 @@ def _scenario(args, object_name=None, hardware=False):
         "depth_mm": option["depth"], "duration_s": option["duration"], "hold_s": option["hold"],
         "forgetting": option["forgetting"], "rate_hz": option["rate"], "observer_gain": option["observer_gain"],
         "kp": option["kp"], "kd": option["kd"], "diameter_mm": option["diameter"],
+        **{key: getattr(args, key, None) for key in ("hand", "seed", "motor", "protocol", "method", "calibration")},
     }
     if object_name is not None:
         options["object"], scenario.stiffness_n_per_mm, scenario.diameter_mm = object_name, None, None
@@ -155,30 +158,19 @@ def cmd_simulate(args):
     return status
 
 
-def _hardware_config(args):
-    from drake_leap.hardware import HardwareConfig, load_hardware_config
-
-    config = load_hardware_config(args.config) if args.config is not None else HardwareConfig()
-    port = getattr(args, "port", None)
-    if port is not None:
-        if not port.strip():
-            raise ValueError("--port: the port name is empty")
-        config.port = port
-    config.validate()
-    return config
-
-
 def cmd_emulate(args):
     from drake_leap.emulator.hand import make_emulated_hand
 
     faults = args.fault or []
     scenario = _scenario(args)
-    emulator, physics, schedule = make_emulated_hand(scenario, _hardware_config(args), args.lockstep, faults)
+    config = hardware_config(args)
+    scenario.motor = config.motor
+    emulator, physics, schedule = make_emulated_hand(scenario, config, args.lockstep, faults, free_space=args.free_space)
     with emulator:
         print(emulator.port_path, flush=True)
         timing = (f"lock-step, {scenario.rate_hz:g} Hz (run at the same --rate)" if args.lockstep
                   else f"real time, physics every {emulator.period * 1e3:g} ms")
-        print(f"emulating a LEAP hand holding {physics.target.name} ({physics.target.stiffness_n_per_mm:g} N/mm), "
+        print(f"emulating {emulated_hand_words(scenario, config, physics.target, args.free_space)}, "
               f"{timing}" + "".join(f"; fault {f}" for f in faults) + "; Ctrl-C to stop", file=sys.stderr, flush=True)
         while emulator.failure() is None and not schedule.vanish_requested.wait(0.1):
             pass
@@ -201,7 +193,7 @@ def _fault(text):
 def cmd_run(args):
     from drake_leap.trials import run_on_hand
 
-    config = _hardware_config(args)
+    config = hardware_config(args)
     scenario = _scenario(args, hardware=True)
     result, _, _ = run_on_hand(scenario, config, log_path=args.log, realtime=not args.no_realtime)
     return _report(result, args.json)
@@ -224,7 +216,8 @@ def cmd_estimate(args):
     from drake_leap.analysis.experiments import estimate_text
     from drake_leap.analysis.offline import estimate
 
-    result, _ = estimate(log, forgetting=args.forgetting, observer_gain=args.observer_gain, estimate_model=args.estimate_model)
+    result, _ = estimate(log, forgetting=args.forgetting, observer_gain=args.observer_gain, calibration=args.calibration,
+                         estimate_model=args.estimate_model)
     print(json.dumps(result) if args.json else estimate_text(result))
 
 
@@ -293,6 +286,7 @@ def _make_parser():
     p.add_argument("--rate", type=float, help=f"the emulated hand's tick rate, Hz: give run the same (default {Scenario().rate_hz:g})")
     p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig): IDs, signs, limits")
     p.add_argument("--lockstep", action="store_true", help="advance one control tick per goal-current write (deterministic)")
+    p.add_argument("--free-space", action="store_true", help="the hand holds nothing, the thumb out of the way (to calibrate)")
     p.add_argument("--fault", type=_fault, action="append", metavar="KIND[:ARG]@SECONDS",
                    help="inject a fault that many seconds into a run (repeatable): drop:N, corrupt:N (the next N "
                         "replies lost or with a bad CRC), silent:ID, overload:ID (a motor), vanish (the port)")
@@ -305,7 +299,8 @@ def _make_parser():
     p.add_argument("--log", help="write the time series to this CSV file")
     p.add_argument("--no-realtime", action="store_true", help="do not pace at wall-clock speed (lock-step emulator only)")
     _add_overwrite(p)
-    p.set_defaults(func=cmd_run, outputs=("log",), inputs=("scenario", "config"))
+    p.set_defaults(func=cmd_run, outputs=("log",), inputs=("scenario", "config", "calibration"))
+    add_calibrate_parser(sub, _add_scenario_options, _add_overwrite)
     p = sub.add_parser("table", help="all six objects of the paper, beside its Table II simulation column")
     _add_scenario_options(p, Scenario(), with_object=False)
     p.add_argument("--json", action="store_true", help="print a JSON list")
@@ -315,6 +310,7 @@ def _make_parser():
     p.add_argument("log", help="a CSV run log (simulate --log, run --log)")
     p.add_argument("--forgetting", type=float, help="RLS forgetting factor in (0, 1] (default: the log's)")
     p.add_argument("--observer-gain", type=float, help="observer gain K_O, 1/s (default: the log's)")
+    p.add_argument("--calibration", help="calibration YAML for the observer (default: the log's)")
     add_model_options(p, simulated=False)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_estimate, inputs=("log",))

@@ -3,8 +3,7 @@
 sweeps send it to workers."""
 
 import math
-import numbers
-import typing
+import os
 from dataclasses import dataclass, field, fields, replace
 from typing import Optional
 
@@ -13,6 +12,7 @@ from pydrake.common.yaml import yaml_load_typed
 
 from drake_leap.systems.controller import check_gains
 from drake_leap.systems.estimator import EstimatorSettings, check_forgetting
+from drake_leap.systems.hands import HANDS, MOTOR_TYPES, make_hand
 from drake_leap.systems.model_selection import check_estimate_model
 from drake_leap.systems.object_models import ObjectModel, make_model
 from drake_leap.systems.finger_model import FingerGeometry, hand_pose, make_finger_plant, squeeze_axis
@@ -20,11 +20,12 @@ from drake_leap.systems.observer import check_observer_gain
 from drake_leap.systems.press_governor import GovernorSettings
 from drake_leap.systems.simulated_finger import contact_physics
 from drake_leap.systems.spring_object import RETARDATION_TIME_S, RIGID, SpringObject, lookup_object
-from drake_leap.systems.trajectory import check_reachable
-from drake_leap.typed_yaml import read_yaml_mapping
+from drake_leap.systems.trajectory import PROTOCOLS, check_reachable, protocol_end_time
+from drake_leap.typed_yaml import check_field_types, read_yaml_mapping, short_repr
 
 DEFAULT_DIAMETER_MM = 50.0
 PRESS_FORCE_SHARE = 0.75
+METHODS = ("project", "paper")
 
 # Bounds of a trial, checked by Scenario.validate before anything is built (README, "Limits").
 MAX_TICKS = 50_000  # control ticks in a trial: 1000 s at 50 Hz (a squeeze is 5 s), 100 s at 500 Hz
@@ -73,6 +74,16 @@ class Scenario:
         deformation_resolution_mm: how well the deformation's origin is known, mm, for the interval (0 in
             simulation; on a hand, half an encoder count through the fingertip's Jacobian).
         max_deformation_mm: ... or the measured deformation exceeds this (None: depth + 2 mm), mm.
+        hand: the simulated hand, "ideal" (the model itself) or "realistic" (real motors, drawn from
+            ``seed``); its true parameters stay inside the simulated finger block.
+        seed: which realistic hand (each seed a different draw of motors and links).
+        motor: "xl330" (LEAP Hand Lite, XL330-M288-T) or "xc330" (full LEAP Hand, XC330-M288-T).
+        protocol: "press" (press to depth, hold) or "press_release" (press, hold, release part way,
+            hold); None is the method's default (press for the paper's method and the ideal hand).
+        method: "project" (this package's estimate: calibrated friction and torque map, and on the
+            press-and-release protocol the cycle estimate) or "paper" (press only, λ = 0.5, linear
+            torque constant, no friction model: the paper's method as published).
+        calibration: a calibration YAML (``drake-leap calibrate``) for the observer, or None.
         object_model: the simulated object's model (``object_models.MODELS``: spring, kelvin_voigt,
             hunt_crossley, standard_linear_solid, burgers), its parameters from the catalogue for the
             object's stiffness, except those given in ``object_parameters`` (name → value, SI units
@@ -103,6 +114,12 @@ class Scenario:
     stop_at_precision: bool = False
     deformation_resolution_mm: float = 0.0
     max_deformation_mm: Optional[float] = None
+    hand: str = "ideal"
+    seed: int = 0
+    motor: str = "xl330"
+    protocol: Optional[str] = None
+    method: str = "project"
+    calibration: Optional[str] = None
     object_model: str = "spring"
     object_parameters: dict[str, float] = field(default_factory=dict)
     estimate_model: str = "spring"
@@ -120,6 +137,16 @@ class Scenario:
         return self.depth_mm + 2.0 if self.max_deformation_mm is None else self.max_deformation_mm
 
     @property
+    def press_protocol(self):
+        """The protocol run: the given one, else press_release on real motors (a realistic hand, or a
+        calibrated one) with the project's method, and press otherwise."""
+        if self.method == "paper":
+            return "press"
+        if self.protocol is not None:
+            return self.protocol
+        return "press_release" if self.hand == "realistic" or self.calibration is not None else "press"
+
+    @property
     def press_force_limit_n(self):
         return PRESS_FORCE_SHARE * self.max_force_n if self.press_force_n is None else self.press_force_n
 
@@ -128,7 +155,16 @@ class Scenario:
 
     @property
     def end_time(self):
-        return self.duration_s + self.hold_s
+        return protocol_end_time(self.press_protocol, self.duration_s, self.hold_s)
+
+    @property
+    def hand_label(self):
+        """What a calibration of this simulated hand is labelled with."""
+        return f"simulated {self.hand} hand, seed {self.seed}" if self.hand == "realistic" else f"simulated {self.hand} hand"
+
+    def hand_parameters(self):
+        """The simulated hand's truth (for the simulated finger block and the emulator only)."""
+        return make_hand(self.hand, self.seed, self.motor)
 
     def target(self) -> Optional[SpringObject]:
         """The object pressed (its name, true stiffness and diameter); None if neither is given (on a
@@ -168,7 +204,7 @@ class Scenario:
         Returns:
             the target (None if not required and not given).
         """
-        _check_types(self)
+        check_field_types(self)
         target = self.target()
         if target is None and require_object:
             raise ValueError("give an object or a stiffness")
@@ -180,10 +216,24 @@ class Scenario:
         check_reachable(self.contact_configuration_rad, self.depth_mm * 1e-3, geometry)
         if require_object:
             _check_plant_steps(self, target, plant)
+        self.validate_hand()
         return target
 
+    def validate_hand(self):
+        """The hand, motor, protocol, method and calibration (each by name: "hand must be ...")."""
+        for name, value, known in (("hand", self.hand, HANDS), ("motor", self.motor, tuple(MOTOR_TYPES)),
+                                   ("protocol", self.protocol, (None,) + PROTOCOLS), ("method", self.method, METHODS)):
+            if value not in known:
+                raise ValueError(f"{name} must be one of {', '.join(k for k in known if k)}, got {short_repr(value)}")
+        if self.seed < 0:
+            raise ValueError(f"seed must be a whole number >= 0, got {self.seed}")
+        if self.calibration is not None and not os.path.isfile(self.calibration):
+            raise ValueError(f"calibration must be a calibration file (drake-leap calibrate): no such file {self.calibration}")
+
     def estimator_settings(self):
-        return EstimatorSettings(self.forgetting, self.observer_gain_per_s, self.period,
+        """The RLS's settings (the paper's method: λ = 0.5 as published)."""
+        forgetting = 0.5 if self.method == "paper" else self.forgetting
+        return EstimatorSettings(forgetting, self.observer_gain_per_s, self.period,
                                  deformation_resolution=self.deformation_resolution_mm * 1e-3)
 
     def hand_pose(self):
@@ -205,33 +255,6 @@ def hardware_scenario(**overrides) -> Scenario:
     return replace(Scenario(object=None, depth_mm=8.0, forgetting=0.95), **overrides)
 
 
-def _is_number(value):
-    return isinstance(value, numbers.Real) and not isinstance(value, bool)
-
-
-def _check_types(scenario: Scenario):
-    """Each field holds its declared type (from Python or a log's JSON, nothing has checked it yet)."""
-    for f in fields(scenario):
-        value, kind = getattr(scenario, f.name), f.type
-        if typing.get_origin(kind) is typing.Union:  # Optional[...]
-            if value is None:
-                continue
-            kind = next(k for k in typing.get_args(kind) if k is not type(None))
-        if kind is float:
-            ok, wanted = _is_number(value), "a number"
-        elif kind is bool:
-            ok, wanted = isinstance(value, bool), "true or false"
-        elif kind is str:
-            ok, wanted = isinstance(value, str), "a name"
-        elif typing.get_origin(kind) is dict:
-            ok = isinstance(value, dict) and all(isinstance(k, str) and _is_number(v) for k, v in value.items())
-            wanted = "a mapping of names to numbers"
-        else:  # list[float]
-            ok, wanted = isinstance(value, (list, tuple)) and all(map(_is_number, value)), "a list of numbers"
-        if not ok:
-            raise ValueError(f"{f.name} must be {wanted}, got {_short(value)}")
-
-
 def _check_models(s: Scenario, target):
     """The object model and its parameters (the catalogue's for the object, or for any stiffness when
     no object is named), and the estimate model's name."""
@@ -242,13 +265,8 @@ def _check_models(s: Scenario, target):
         make_model(s.object_model, 1.0, s.object_parameters)
 
 
-def _short(value, limit=40):
-    text = repr(value)
-    return text if len(text) <= limit else text[:limit] + "..."
-
-
 def _check_numbers(s: Scenario, target):
-    """Signs, ranges and the list lengths; the values here are numbers (``_check_types``)."""
+    """Signs, ranges and the list lengths; the values here are numbers (``check_field_types``)."""
     def positive(name, value, unit=""):
         if not (math.isfinite(value) and value > 0):
             raise ValueError(f"{name} must be positive, got {value:g}{unit}")
@@ -295,7 +313,7 @@ def _check_numbers(s: Scenario, target):
             raise ValueError(f"depth {s.depth_mm:g} mm is not less than the object's diameter {target.diameter_mm:g} mm")
     for name, values in (("contact_configuration_rad", s.contact_configuration_rad), ("hand_rpy_deg", s.hand_rpy_deg)):
         if values is not None and (len(values) != 3 or not all(map(math.isfinite, values))):
-            raise ValueError(f"{name} needs 3 finite numbers, got {_short(list(values))}")
+            raise ValueError(f"{name} needs 3 finite numbers, got {short_repr(list(values))}")
 
 
 def _check_ticks(s: Scenario):
@@ -333,7 +351,7 @@ def load_scenario(filename, defaults: Scenario = None) -> Scenario:
     if not document:
         return replace(defaults)
     try:
-        _check_types(replace(defaults, **_as_loaded(document)))  # names the key; Drake's message would not
+        check_field_types(replace(defaults, **_as_loaded(document)))  # names the key; Drake's message would not
         return yaml_load_typed(schema=Scenario, data=text, defaults=defaults)
     except (RuntimeError, ValueError, TypeError) as e:
         raise ValueError(f"scenario file {filename}: {str(e).splitlines()[0]}") from None

@@ -12,7 +12,9 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
+from drake_leap.calibration_file import load_calibration
 from drake_leap.scenario import Scenario
+from drake_leap.systems.cycle_estimator import CycleEstimator
 from drake_leap.systems.controller import make_controller
 from drake_leap.systems.estimator import StiffnessEstimator
 from drake_leap.systems.hunt_crossley_estimator import HuntCrossleyEstimator
@@ -28,6 +30,9 @@ from drake_leap.systems.trajectory import make_squeeze_trajectory
 # hardware block's lateness of each tick.
 FINGER_OUTPUTS = ("state", "torque_measured", "true_contact_force", "true_deformation", "lateness")
 ESTIMATOR_OUTPUTS = ("stiffness", "covariance", "deformation", "stiffness_standard_error", "stiffness_interval")
+# The cycle estimator learns where the protocol's speed is above this fraction of the press's peak
+# (1.5 depth / duration): the joints slide there; near the ends of a move they stick.
+CYCLE_GATE = 0.5
 
 
 @dataclass
@@ -81,30 +86,24 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
         torque_limit: the controller's saturation, N·m (default the URDF's effort limits).
     """
     target, X_WH = scenario.validate(require_object=finger is None), scenario.hand_pose()
-    plant = make_finger_plant(X_WH)
+    calibration = scenario_calibration(scenario, simulated=finger is None)
+    plant = make_finger_plant(X_WH, mass_scales=None if calibration is None else calibration.mass_scale)
     geometry = FingerGeometry.from_plant(plant)
     q0 = np.asarray(scenario.contact_configuration_rad, float)
     h = scenario.period
 
     builder = DiagramBuilder()
-    if finger is None:
-        model = scenario.true_model()
-        finger, _ = make_simulated_finger(
-            X_WH=X_WH, contact_configuration=q0,
-            stiffness=model["stiffness_n_per_m"] if model.name == "spring" else target.stiffness,
-            diameter=target.diameter_mm * 1e-3, period=h, time_step=scenario.plant_time_step_s,
-            retardation_time=target.retardation_time_s, object_model=model,
-            drawable=meshcat is not None,
-        )
-    finger = builder.AddSystem(finger)
+    finger = builder.AddSystem(finger or simulated_finger(scenario, target, drawable=meshcat is not None))
     trajectory = builder.AddSystem(make_squeeze_trajectory(
         contact_configuration=q0, depth=scenario.depth_mm * 1e-3, duration=scenario.duration_s, hold=scenario.hold_s,
-        geometry=geometry, knot_period=h))
+        geometry=geometry, knot_period=h, protocol=scenario.press_protocol))
     controller = builder.AddSystem(
         make_controller(plant, kp=scenario.kp, kd=scenario.kd, compensation=scenario.compensation,
                         effort=geometry.effort if torque_limit is None else np.minimum(geometry.effort, torque_limit), period=h)
     )
-    observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(plant, gain=scenario.observer_gain_per_s, period=h))
+    observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
+        plant, gain=scenario.observer_gain_per_s, period=h,
+        torque_model=None if calibration is None else calibration.torque_model()))
     estimator = builder.AddNamedSystem("stiffness_estimator", StiffnessEstimator(
         contact_configuration=q0, geometry=geometry, settings=scenario.estimator_settings()))
     governor = builder.AddNamedSystem("press_governor", PressGovernor(
@@ -122,7 +121,12 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
     builder.Connect(state, estimator.GetInputPort("state"))
     builder.Connect(observer.GetOutputPort("tip_force"), estimator.GetInputPort("tip_force"))
 
-    loggers = export_and_log(builder, finger, observer, estimator, governor, h)
+    extra = {}
+    if scenario.press_protocol == "press_release" and scenario.method == "project":
+        cycle = add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory)
+        extra["cycle_stiffness"], extra["cycle_standard_error"] = cycle.GetOutputPort("stiffness"), cycle.GetOutputPort(
+            "stiffness_standard_error")
+    loggers = export_and_log(builder, finger, observer, estimator, governor, h, extra)
     if scenario.estimate_model in ("hunt_crossley", "auto"):
         loggers |= add_hunt_crossley_estimator(builder, scenario, geometry, state, observer)
     diagram = builder.Build()
@@ -140,6 +144,39 @@ def draw(builder, finger, meshcat, target, X_WH, q0, geometry):
     add_visualization(builder, finger, meshcat, diameter=target.diameter_mm * 1e-3,
                       p_WContact=X_WH @ np.append(forward_kinematics(q0, geometry), 0.0),
                       squeeze_axis_W=X_WH.rotation() @ np.append(squeeze_axis(q0), 0.0))
+
+
+def simulated_finger(scenario: Scenario, target: SpringObject, drawable=False):
+    """The scenario's simulated finger block: its hand holding its object (``drawable``: for Meshcat)."""
+    model = scenario.true_model()
+    finger, _ = make_simulated_finger(
+        X_WH=scenario.hand_pose(), contact_configuration=scenario.contact_configuration_rad,
+        stiffness=model["stiffness_n_per_m"] if model.name == "spring" else target.stiffness,
+        diameter=target.diameter_mm * 1e-3, period=scenario.period, time_step=scenario.plant_time_step_s,
+        retardation_time=target.retardation_time_s, object_model=model, hand=scenario.hand_parameters(),
+        drawable=drawable)
+    return finger
+
+
+def scenario_calibration(scenario: Scenario, simulated):
+    """The scenario's calibration (None without one, or for the paper's method), checked against the
+    simulated hand's label (a real hand has no label to check) and the motor type."""
+    if scenario.calibration is None or scenario.method != "project":
+        return None
+    calibration = load_calibration(scenario.calibration)
+    calibration.check_for(scenario.hand_label if simulated else None, scenario.motor)
+    return calibration
+
+
+def add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory):
+    """The press-and-release estimator, wired; returns it."""
+    cycle = builder.AddNamedSystem("cycle_estimator", CycleEstimator(
+        contact_configuration=scenario.contact_configuration_rad, geometry=geometry, settings=scenario.estimator_settings(),
+        min_speed=CYCLE_GATE * 1.5 * scenario.depth_mm * 1e-3 / scenario.duration_s))
+    builder.Connect(state, cycle.GetInputPort("state"))
+    builder.Connect(observer.GetOutputPort("tip_force"), cycle.GetInputPort("tip_force"))
+    builder.Connect(trajectory.GetOutputPort("desired_squeeze_speed"), cycle.GetInputPort("desired_squeeze_speed"))
+    return cycle
 
 
 def connect_governor(builder, governor, trajectory, controller, state, observer, estimator):
@@ -166,13 +203,14 @@ def add_hunt_crossley_estimator(builder, scenario, geometry, state, observer):
     return {"hunt_crossley_parameters": LogVectorOutput(port, builder, scenario.period)}
 
 
-def export_and_log(builder, finger, observer, estimator, governor, period):
-    """Exports the finger's, observer's, estimator's and governor's outputs under their names and logs
-    each at the control rate; returns {name: VectorLogSink}."""
+def export_and_log(builder, finger, observer, estimator, governor, period, extra=None):
+    """Exports the finger's, observer's, estimator's and governor's outputs (and ``extra``: {name:
+    port}) under their names and logs each at the control rate; returns {name: VectorLogSink}."""
     outputs = {name: finger.GetOutputPort(name) for name in FINGER_OUTPUTS if finger.HasOutputPort(name)}
     outputs |= {name: observer.GetOutputPort(name) for name in ("external_torque", "tip_force")}
     outputs |= {name: estimator.GetOutputPort(name) for name in ESTIMATOR_OUTPUTS}
     outputs["press_phase"] = governor.GetOutputPort("press_phase")
+    outputs |= extra or {}
     loggers = {}
     for name, port in outputs.items():
         builder.ExportOutput(port, name)

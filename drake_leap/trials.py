@@ -84,20 +84,40 @@ def interval_summary(times, stiffness, interval, phase, force, x, scenario: Scen
     }
 
 
+def cycle_summary(k, standard_error, scenario: Scenario):
+    """The cycle estimate's part of a summary (N/mm): its 95 % interval and status."""
+    half = 1.96 * standard_error
+    converged = np.isfinite(k) and half <= scenario.precision_percent / 100.0 * abs(k)
+    return {"estimated_stiffness_n_per_mm": k, "stiffness_interval_n_per_mm": [k - half, k + half],
+            "status": "converged" if converged else "not_converged"}
+
+
+def with_cycle_estimate(estimate, logs, scenario: Scenario, stop_reason):
+    """(the estimate, its per-tick stiffness series in N/mm): on press and release the cycle estimate
+    (the log's last row) in place of the RLS's ``estimate``, else the RLS's own."""
+    if "cycle_stiffness" not in logs:
+        return estimate, logs["stiffness"][:, 0] * 1e-3
+    series = logs["cycle_stiffness"][:, 0] * 1e-3
+    estimate = estimate | cycle_summary(float(series[-1]), float(logs["cycle_standard_error"][-1, 0]) * 1e-3, scenario)
+    estimate["status"] = "stopped" if stop_reason is not None else estimate["status"]
+    return estimate, series
+
+
 def summarize(station: Station, logs, wall_time, stop_reason=None):
     """The result of a trial as a JSON-ready dict (stiffness in N/mm, lengths in mm)."""
     target = station.target
-    k_true = None if target is None else target.stiffness_n_per_mm
     x = logs["deformation"][:, 0]
     force = -(logs["tip_force"] @ station.squeeze_axis)
     s = station.scenario
     estimate = interval_summary(logs["time"], logs["stiffness"][:, 0], logs["stiffness_interval"], logs["press_phase"][:, 0],
                                 force, x, s, stop_reason)
+    rls_estimate = estimate["estimated_stiffness_n_per_mm"]
+    estimate, series = with_cycle_estimate(estimate, logs, s, stop_reason)
     true_model = s.true_model()
     k_true = true_stiffness_n_per_mm(s, x)
     t_settle = x_settle = None
     if k_true is not None:
-        t_settle, x_settle = settle(logs["time"], logs["stiffness"][:, 0] * 1e-3, x, k_true)
+        t_settle, x_settle = settle(logs["time"], series, x, k_true)
     estimate = model_summary(s, x, force, estimate) | {
         "true_parameters": None if true_model is None else dict(true_model.parameters)}
     if "hunt_crossley_parameters" in logs:  # the online bank's last estimate, beside the fit at the end
@@ -121,6 +141,13 @@ def summarize(station: Station, logs, wall_time, stop_reason=None):
         "max_force_n": s.max_force_n,
         "observer_gain": s.observer_gain_per_s,
         "compensation": s.compensation,
+        "hand": s.hand,
+        "seed": s.seed,
+        "method": s.method,
+        "protocol": s.press_protocol,
+        "calibration": s.calibration,
+        "estimator": "cycle" if "cycle_stiffness" in logs else "rls",
+        "rls_estimate_n_per_mm": rls_estimate,
         **lateness_summary(logs, s.period),
     }
 
@@ -348,7 +375,7 @@ def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_cl
     start = time.perf_counter()
     with (bus_class or DynamixelBus)(config, rate_hz=scenario.rate_hz) as bus:
         state, _ = bus.read_state()
-        scenario = replace(scenario, contact_configuration_rad=[float(q) for q in state[:3]])
+        scenario = replace(scenario, contact_configuration_rad=[float(q) for q in state[:3]], motor=config.motor)
         if scenario.deformation_resolution_mm == 0.0:
             scenario = replace(scenario, deformation_resolution_mm=encoder_resolution_mm(scenario))
         # The controller knows the motors' real limit: the current limit, not the URDF's stall torque.

@@ -2,8 +2,12 @@
 bounded read, text only, no tags, a mapping at the top, and every problem in one line naming the file.
 
 A leaf module (it imports nothing of drake_leap), so that both ``scenario`` and ``hardware.config``
-use it. Values are then typed by Drake's ``yaml_load_typed``.
+use it. Values are then typed by Drake's ``yaml_load_typed`` and checked field by field (``check_field_types``).
 """
+
+import numbers
+import typing
+from dataclasses import fields
 
 import yaml
 from pydrake.common.yaml import yaml_load_data
@@ -61,3 +65,39 @@ def yaml_problem(error: yaml.YAMLError):
     mark = getattr(error, "problem_mark", None)
     problem = getattr(error, "problem", None) or str(error).splitlines()[0]
     return problem if mark is None else f"{problem} (line {mark.line + 1}, column {mark.column + 1})"
+
+
+def is_number(value):
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+def check_field_types(record):
+    """Each field of the dataclass ``record`` (a Scenario) holds its declared type: float, bool, str,
+    int, dict[str, float], list[float] or Optional of one (from Python or a log's JSON, nothing has
+    checked it yet); raises ValueError naming the first that does not."""
+    for f in fields(record):
+        value, kind = getattr(record, f.name), f.type
+        if typing.get_origin(kind) is typing.Union:  # Optional[...]
+            if value is None:
+                continue
+            kind = next(k for k in typing.get_args(kind) if k is not type(None))
+        if kind is float:
+            ok, wanted = is_number(value), "a number"
+        elif kind is bool:
+            ok, wanted = isinstance(value, bool), "true or false"
+        elif kind is str:
+            ok, wanted = isinstance(value, str), "a name"
+        elif kind is int:
+            ok, wanted = isinstance(value, numbers.Integral) and not isinstance(value, bool), "a whole number"
+        elif typing.get_origin(kind) is dict:
+            ok = isinstance(value, dict) and all(isinstance(k, str) and is_number(v) for k, v in value.items())
+            wanted = "a mapping of names to numbers"
+        else:  # list[float]
+            ok, wanted = isinstance(value, (list, tuple)) and all(map(is_number, value)), "a list of numbers"
+        if not ok:
+            raise ValueError(f"{f.name} must be {wanted}, got {short_repr(value)}")
+
+
+def short_repr(value, limit=40):
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit] + "..."

@@ -14,7 +14,7 @@ PACKAGE = PACKAGE_ROOT / "drake_leap"
 
 # What each layer may import of drake_leap (besides itself). The top modules sit in one layer above
 # systems and hardware; emulator and analysis above them; cli and bench on top.
-TOP = {"scenario", "station", "trials", "runlog", "visualization", "signals"}
+TOP = {"scenario", "station", "trials", "runlog", "visualization", "signals", "calibration", "calibration_file"}
 # Leaf modules under everything (they import nothing of drake_leap): reading YAML files safely.
 BASE = {"typed_yaml"}
 ALLOWED = {
@@ -36,7 +36,7 @@ def layer(module):
         return "base"
     if parts[0] in ("systems", "hardware", "emulator", "analysis"):
         return parts[0]
-    return "cli" if parts[0] in ("cli", "cli_bench", "cli_models", "cli_sweep", "bench", "__main__") else "top"
+    return "cli" if parts[0] in ("cli", "cli_bench", "cli_models", "cli_motors", "cli_sweep", "bench", "__main__") else "top"
 
 
 def modules():

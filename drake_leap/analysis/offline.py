@@ -12,7 +12,9 @@ import numpy as np
 from drake_leap.systems.estimator import deformation, estimator_step, initial_estimate
 from drake_leap.systems.finger_model import FingerDynamics, FingerGeometry, make_finger_plant, squeeze_axis
 from drake_leap.systems.observer import check_observer_gain, observer_step, tip_force
+from drake_leap.calibration_file import load_calibration
 from drake_leap.runlog import RunLog
+from drake_leap.systems.torque_model import joint_torque
 from drake_leap.scenario import Scenario
 from drake_leap.trials import interval_summary, model_summary, settle, true_stiffness_n_per_mm
 
@@ -64,8 +66,14 @@ def replay(log: RunLog, scenario: Scenario):
     q = np.column_stack([log[f"q{i}_rad"] for i in (1, 2, 3)])
     v = np.column_stack([log[f"v{i}_rad_per_s"] for i in (1, 2, 3)])
     tau = np.column_stack([log[f"tau{i}_nm"] for i in (1, 2, 3)])
-    plant = make_finger_plant(scenario.hand_pose())
+    calibration = None
+    if scenario.calibration is not None and scenario.method == "project":
+        calibration = load_calibration(scenario.calibration)
+    plant = make_finger_plant(scenario.hand_pose(), mass_scales=None if calibration is None else calibration.mass_scale)
     dynamics, geometry = FingerDynamics(plant), FingerGeometry.from_plant(plant)
+    if calibration is not None:
+        model = calibration.torque_model()
+        tau = np.array([joint_torque(t, vk, model) for t, vk in zip(tau, v)])
     settings = scenario.estimator_settings()
     check_observer_gain(settings.observer_gain, settings.period)
     q0 = np.asarray(scenario.contact_configuration_rad, float)
@@ -117,14 +125,16 @@ def interval_difference(interval, log: RunLog):
     return float(np.max(diff / np.maximum(np.abs(log["stiffness_n_per_m"]), 1e-12)[:, None]))
 
 
-def estimate(log: RunLog, forgetting=None, observer_gain=None, estimate_model=None):
-    """The offline result of a log, in the keys of ``simulate --json`` plus the fits (``estimate_model``:
-    the object model to estimate instead of the log's).
+def estimate(log: RunLog, forgetting=None, observer_gain=None, calibration=None, estimate_model=None):
+    """The offline result of a log, in the keys of ``simulate --json`` plus the fits (``calibration``:
+    a calibration YAML for the observer instead of the log's; ``estimate_model``: the object model to
+    estimate instead of the log's).
 
     Returns:
         (result dict, replayed series).
     """
-    scenario = scenario_of(log, forgetting=forgetting, observer_gain=observer_gain, estimate_model=estimate_model)
+    scenario = scenario_of(log, forgetting=forgetting, observer_gain=observer_gain, calibration=calibration,
+                           estimate_model=estimate_model)
     check_rows(log, scenario)
     series = replay(log, scenario)
     truth = None

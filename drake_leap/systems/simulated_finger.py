@@ -1,7 +1,9 @@
 """The simulated finger block: the sim half of the swap contract (docs/architecture.md).
 
-A MultibodyPlant of the finger and the frozen thumb, the spring-contact object, and motors that hold
-each command for a control period and saturate at the effort limit::
+A MultibodyPlant of the finger and the frozen thumb, the spring-contact object, and the motors
+(``motor.Motors``: each command held for a control period, the torque constant, the gearbox's friction,
+the reported current) of a named hand (``hands``); a realistic hand also reads its joints through the
+motors' encoders::
 
     @system
     name: simulated_finger
@@ -20,28 +22,34 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, DiscreteContactApproximation, MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import Saturation, ZeroOrderHold
 
 from drake_leap.systems.finger_model import (
     THUMB_URL, FingerGeometry, add_finger, forward_kinematics, make_finger_plant, make_parser, squeeze_axis,
 )
+from drake_leap.systems.hands import HandParameters, ideal_hand
+from drake_leap.systems.motor import Encoders, Motors
 from drake_leap.systems.object_contact import ObjectContact
 from drake_leap.systems.object_models import stiffness_envelope
 from drake_leap.systems.spring_object import RETARDATION_TIME_S, SpringContact, stable_plant_step
 
 
+MAX_PLANT_STEP_S = 5e-3
+
+
 def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, period, time_step=2e-3,
-                          retardation_time=RETARDATION_TIME_S, object_model=None, drawable=False):
+                          retardation_time=RETARDATION_TIME_S, object_model=None, hand: HandParameters = None,
+                          drawable=False):
     """The simulated finger block: plant of finger and frozen thumb, spring-contact object, motors.
 
     The motors sample the actuation once per control period and hold it (as a Dynamixel holds its last
-    goal current), then saturate at the effort limit; ``torque_measured`` is the torque they apply.
+    goal current); ``torque_measured`` is the torque they report (ideal hand: the torque they apply,
+    saturated at the effort limit). A ``stiffness`` of 0 is free space (calibration).
 
     Args:
         X_WH: hand pose in the world.
         contact_configuration: joint angles at which the fingertip just touches the object, rad.
         stiffness: object stiffness K, N/m.
-        diameter: object diameter, m: the thumb pad is welded this far along the squeeze axis.
+        diameter: object diameter, m: the thumb pad is welded this far along the squeeze axis (None: no thumb).
         period: control period, s: how long the motors hold each command.
         time_step: the plant's largest discrete step, s; stiff objects get a shorter one that divides
             the period (``stable_plant_step``).
@@ -49,6 +57,7 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
             at most critical damping of the fingertip's effective mass.
         object_model: an ``object_models.ObjectModel`` other than the spring (None or ``spring``: the
             spring of ``stiffness`` and ``retardation_time``), applied by ``object_contact.ObjectContact``.
+        hand: the hand's physics (``hands.make_hand``); None is the ideal hand.
         drawable: add a SceneGraph and the ``query_object`` port, for drawing. Only when asked: the
             physics needs no geometry, and pydrake 1.51 never frees about 0.2 MB of each SceneGraph.
 
@@ -60,27 +69,25 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
     finger_plant = make_finger_plant(X_WH)
     geometry = FingerGeometry.from_plant(finger_plant)
     n_H = squeeze_axis(q0)
+    if object_model is not None and object_model.name == "spring":
+        object_model = None  # the spring of stiffness and retardation_time: SpringContact
     damping, time_step = contact_physics(finger_plant, q0, n_H, stiffness, retardation_time, period, time_step, object_model)
+    hand = hand or ideal_hand()
     builder = DiagramBuilder()
     plant, scene_graph = add_plant(builder, time_step, drawable)
-    finger = add_finger(plant, X_WH)
+    finger = add_finger(plant, X_WH, mass_scales=hand.link_mass_scales, armature=hand.armature)
     tip_H = forward_kinematics(q0, geometry)
-    weld_thumb(plant, finger, tip_H + diameter * n_H, n_H)
+    if diameter is not None:  # None: free space, the thumb out of the way
+        weld_thumb(plant, finger, tip_H + diameter * n_H, n_H)
     plant.Finalize()
     plant.SetDefaultPositions(finger, q0)
 
-    effort = geometry.effort
-    hold = builder.AddNamedSystem("motor_hold", ZeroOrderHold(period, 3))
-    saturation = builder.AddNamedSystem("actuator_saturation", Saturation(-effort, effort))
-    builder.Connect(hold.get_output_port(), saturation.get_input_port())
-    builder.Connect(saturation.get_output_port(), plant.get_actuation_input_port(finger))
+    spring = add_spring_object(builder, plant, X_WH, tip_H, n_H, stiffness, damping, object_model, time_step)
+    motors, state = add_motors(builder, plant, finger, hand, spring, period, time_step)
 
-    spring = add_spring_object(builder, plant, X_WH, tip_H, n_H, stiffness, damping,
-                               None if object_model is None or object_model.name == "spring" else object_model, time_step)
-
-    builder.ExportInput(hold.get_input_port(), "actuation")
-    builder.ExportOutput(plant.get_state_output_port(finger), "state")
-    builder.ExportOutput(saturation.get_output_port(), "torque_measured")
+    builder.ExportInput(motors.GetInputPort("actuation"), "actuation")
+    builder.ExportOutput(state, "state")
+    builder.ExportOutput(motors.GetOutputPort("torque_measured"), "torque_measured")
     builder.ExportOutput(spring.GetOutputPort("contact_force"), "true_contact_force")
     builder.ExportOutput(spring.GetOutputPort("deformation"), "true_deformation")
     if drawable:
@@ -88,6 +95,21 @@ def make_simulated_finger(*, X_WH, contact_configuration, stiffness, diameter, p
     diagram = builder.Build()
     diagram.set_name("simulated_finger")
     return diagram, plant
+
+
+def add_motors(builder, plant, finger, hand: HandParameters, spring, period, time_step):
+    """The hand's motors between the command and the plant (and its encoders, at real resolution);
+    returns (motors, the port of the joint state as the block reports it)."""
+    motors = builder.AddNamedSystem("motors", Motors(plant, hand.motors, period=period, time_step=time_step, seed=hand.seed))
+    builder.Connect(motors.GetOutputPort("joint_torque"), plant.get_actuation_input_port(finger))
+    builder.Connect(plant.get_state_output_port(finger), motors.GetInputPort("plant_state"))
+    builder.Connect(spring.GetOutputPort("spatial_force"), motors.GetInputPort("applied_spatial_force"))
+    state = plant.get_state_output_port(finger)
+    if hand.sensor_resolution:
+        encoders = builder.AddNamedSystem("encoders", Encoders())
+        builder.Connect(state, encoders.get_input_port())
+        state = encoders.get_output_port()
+    return motors, state
 
 
 def add_plant(builder, time_step, drawable):
@@ -120,12 +142,19 @@ def weld_thumb(plant, finger, p_HPad, n_H):
 def contact_physics(finger_plant, q0, n_H, stiffness, retardation_time, period, max_step, object_model=None):
     """(damping b, N·s/m; plant step, s) of the object: b = K·τ, but at most critical on the fingertip's
     effective mass (a stiffer contact would only need a finer step), and the step that integrates it;
-    for an ``object_model`` beyond the spring, the step that integrates its stiffest and most damped
+    for an ``object_model`` beyond the spring (None or ``spring``: the spring), the step that integrates its stiffest and most damped
     contact (``object_models.stiffness_envelope``)."""
+    # Each command reaches the plant one plant step late: with the measured armature a 10 or 20 ms
+    # step (the 50 Hz defaults) lets the closed loop diverge; 5 ms is stable.
+    max_step = min(max_step, MAX_PLANT_STEP_S)
+    if object_model is not None and object_model.name == "spring":
+        object_model = None
+    if stiffness == 0 and object_model is None:  # free space: no object, the plant's own step
+        return 0.0, period / int(np.ceil(period / max_step - 1e-9))
     mass = tip_mass(finger_plant, q0, n_H)
     damping = min(stiffness * retardation_time, 2.0 * np.sqrt(stiffness * mass))
     step = stable_plant_step(stiffness, damping, mass, period, max_step)
-    if object_model is not None and object_model.name != "spring":
+    if object_model is not None:
         step = stable_plant_step(*stiffness_envelope(object_model), mass, period, step)
     return damping, step
 
@@ -159,10 +188,9 @@ def add_spring_object(builder, plant, X_WH, tip_H, n_H, stiffness, damping=0.0, 
 
 def prime_hold(finger, root_context):
     """Latches the actuation the simulated finger receives in ``root_context`` into its motors' hold:
-    Drake's ZeroOrderHold starts at zero, which would leave the finger torque-free for the first plant
-    step. A block without a ``motor_hold`` (hardware) is left alone."""
-    if not (hasattr(finger, "HasSubsystemNamed") and finger.HasSubsystemNamed("motor_hold")):
+    the hold starts at zero, which would leave the finger torque-free for the first plant step. A
+    block without ``motors`` (hardware) is left alone."""
+    if not (hasattr(finger, "HasSubsystemNamed") and finger.HasSubsystemNamed("motors")):
         return
-    hold = finger.GetSubsystemByName("motor_hold")
-    hold_context = hold.GetMyMutableContextFromRoot(root_context)
-    hold_context.SetDiscreteState(hold.get_input_port().Eval(hold_context))
+    motors = finger.GetSubsystemByName("motors")
+    motors.latch(motors.GetMyMutableContextFromRoot(root_context))
