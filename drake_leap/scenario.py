@@ -15,7 +15,7 @@ from drake_leap.systems.estimator import EstimatorSettings, check_forgetting
 from drake_leap.systems.hands import HANDS, MOTOR_TYPES, make_hand
 from drake_leap.systems.model_selection import check_estimate_model
 from drake_leap.systems.object_models import ObjectModel, make_model
-from drake_leap.systems.finger_model import FingerGeometry, hand_pose, make_finger_plant, squeeze_axis
+from drake_leap.systems.finger_model import FingerGeometry, hand_pose, make_finger_plant, planar_jacobian, squeeze_axis
 from drake_leap.systems.observer import check_observer_gain
 from drake_leap.systems.press_governor import GovernorSettings
 from drake_leap.systems.simulated_finger import contact_physics
@@ -24,6 +24,9 @@ from drake_leap.systems.trajectory import PROTOCOLS, check_reachable, protocol_e
 from drake_leap.typed_yaml import check_field_types, read_yaml_mapping, short_repr
 
 DEFAULT_DIAMETER_MM = 50.0
+# The XL330's Coulomb gearbox friction at its published upper end (BAM's identification: 0.013-0.021
+# N·m; the realistic hand draws 0.005-0.025): what a press-only estimate cannot tell from the object.
+XL330_COULOMB_FRICTION_NM = 0.025
 PRESS_FORCE_SHARE = 0.75
 METHODS = ("project", "paper")
 
@@ -73,6 +76,8 @@ class Scenario:
         stop_at_precision: end the press (hold briefly, release) as soon as that precision is reached.
         deformation_resolution_mm: how well the deformation's origin is known, mm, for the interval (0 in
             simulation; on a hand, half an encoder count through the fingertip's Jacobian).
+        joint_friction_bound_nm: stuck gearbox friction per joint the interval allows for, N·m. None: 0
+            on the ideal hand; on a realistic hand or real motors the XL330's published 0.025 N·m.
         max_deformation_mm: ... or the measured deformation exceeds this (None: depth + 2 mm), mm.
         hand: the simulated hand, "ideal" (the model itself) or "realistic" (real motors, drawn from
             ``seed``); its true parameters stay inside the simulated finger block.
@@ -113,6 +118,7 @@ class Scenario:
     precision_percent: float = 2.0
     stop_at_precision: bool = False
     deformation_resolution_mm: float = 0.0
+    joint_friction_bound_nm: Optional[float] = None
     max_deformation_mm: Optional[float] = None
     hand: str = "ideal"
     seed: int = 0
@@ -234,13 +240,26 @@ class Scenario:
         """The RLS's settings (the paper's method: λ = 0.5 as published)."""
         forgetting = 0.5 if self.method == "paper" else self.forgetting
         return EstimatorSettings(forgetting, self.observer_gain_per_s, self.period,
-                                 deformation_resolution=self.deformation_resolution_mm * 1e-3)
+                                 deformation_resolution=self.deformation_resolution_mm * 1e-3,
+                                 unmodelled_force=friction_force_bound_n(self))
 
     def hand_pose(self):
         return hand_pose(squeeze_axis(self.contact_configuration_rad), self.hand_rpy_deg)
 
     def geometry(self):
         return FingerGeometry.from_plant(make_finger_plant(self.hand_pose()))
+
+
+def friction_force_bound_n(s: Scenario):
+    """The pressing force that joint friction of ``joint_friction_bound_nm`` each can fake at the
+    contact configuration, N: the bound times Σ|n·pinv(Jᵀ)| (the observer's own mapping)."""
+    bound = s.joint_friction_bound_nm
+    if bound is None:
+        bound = 0.0 if s.hand == "ideal" else XL330_COULOMB_FRICTION_NM
+    if bound == 0.0:
+        return 0.0
+    q0 = np.asarray(s.contact_configuration_rad, float)
+    return bound * float(np.sum(np.abs(squeeze_axis(q0) @ np.linalg.pinv(planar_jacobian(q0, s.geometry()).T))))
 
 
 def hardware_scenario(**overrides) -> Scenario:
@@ -295,7 +314,8 @@ def _check_numbers(s: Scenario, target):
         raise ValueError(f"press force {s.press_force_limit_n:g} N is above the force limit {s.max_force_n:g} N")
     if not (math.isfinite(s.precision_percent) and 0 < s.precision_percent < 100):
         raise ValueError(f"precision must be a percentage in (0, 100), got {s.precision_percent:g}")
-    for name, value in (("deformation resolution", s.deformation_resolution_mm), ("retardation time", s.retardation_time_s)):
+    for name, value in (("deformation resolution", s.deformation_resolution_mm), ("retardation time", s.retardation_time_s),
+                        ("joint friction bound", 0.0 if s.joint_friction_bound_nm is None else s.joint_friction_bound_nm)):
         if not (math.isfinite(value) and value >= 0):
             raise ValueError(f"{name} must be zero or positive, got {value:g}")
     if s.max_force_n > MAX_FORCE_LIMIT_N:

@@ -3,7 +3,8 @@
 import pytest
 
 from drake_leap.scenario import Scenario
-from drake_leap.trials import settle, simulate
+from drake_leap.summary import settle
+from drake_leap.trials import simulate
 from drake_leap.systems.spring_object import OBJECTS, lookup_object
 
 import numpy as np
@@ -108,3 +109,14 @@ def test_repeated_trials_free_their_diagrams(kwargs):
     del station
     gc.collect()
     assert [ref() for ref in alive if ref() is not None] == []
+
+
+@pytest.mark.parametrize("name, seed", [("mango", 1), ("potato", 2)])
+def test_on_real_gearboxes_no_estimate_is_sure_and_wrong(name, seed):
+    """The realistic hand's stuck friction is no model's: without calibration the interval allows for
+    the published friction and the torque constant's spread, so it holds the truth, and a number that
+    is off is never called converged (issue 9, item 4; the full 120-trial figure is in the README)."""
+    summary = simulate(Scenario(object=name, hand="realistic", seed=seed))[0]
+    low, high = summary["stiffness_interval_n_per_mm"]
+    assert low <= summary["true_stiffness_n_per_mm"] <= high
+    assert summary["status"] != "converged" or abs(summary["error_percent"]) < 150 * (high - low) / (high + low)

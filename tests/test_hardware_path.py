@@ -153,11 +153,13 @@ def test_emulate_and_run_commands(tmp_path):
         out = subprocess.run([*CLI, "run", "--port", port, "--no-realtime"],
                              cwd=tmp_path, capture_output=True, text=True, timeout=120)
         assert out.returncode == 0, out.stderr
-        assert out.stdout.startswith("unknown object: K = 0.07") and len(out.stdout.splitlines()) == 1
+        # real gearboxes' stuck friction (the published bound) keeps a press-only estimate wide: it is
+        # printed as not converged, never as a sure number
+        assert out.stdout.startswith("unknown object: not converged: K ≈ 0.07") and len(out.stdout.splitlines()) == 1
         # the offline tools take a hand's log with no object named
         out = subprocess.run([*CLI, "estimate", "unknown.csv"], cwd=tmp_path, capture_output=True, text=True)
         assert out.returncode == 0, out.stderr
-        assert out.stdout.startswith("unknown object: K = 0.07")
+        assert out.stdout.startswith("unknown object: not converged: K ≈ 0.07")
     finally:
         emulator.terminate()
         emulator.wait(timeout=10)

@@ -16,7 +16,7 @@ from drake_leap.calibration_file import load_calibration
 from drake_leap.runlog import RunLog
 from drake_leap.systems.torque_model import joint_torque
 from drake_leap.scenario import Scenario
-from drake_leap.trials import interval_summary, model_summary, settle, true_stiffness_n_per_mm
+from drake_leap.summary import interval_summary, model_summary, settle, true_stiffness_n_per_mm
 
 
 def scenario_of(log: RunLog, **overrides) -> Scenario:

@@ -18,7 +18,9 @@ bounds (and as uniform errors, bound/√3, to the standard error): the deformati
 encoder count at the tip on a hand, 0 in the ideal simulation: the contact origin is known to ±δx,
 which biases K̂ by up to K̂·δx/φ), and a rate-dependent force the spring model leaves out (the object's
 viscosity, the observer's residual lag), up to K̂·τ_m·|φ̇|/φ with τ_m = ``model_time``: while pressing
-it is of the order of the estimate's own drift; in a hold it vanishes.
+it is of the order of the estimate's own drift; in a hold it vanishes. A third bound is force the
+observer sees that is not the object's, up to F_u (``unmodelled_force``): on real motors, gearbox
+friction stuck at zero velocity, which no model predicts; it biases K̂ by up to F_u/φ.
 
     @system
     name: StiffnessEstimator
@@ -74,7 +76,7 @@ def statistics_update(stats, phi, residual, P_prior, forgetting):
     return np.array([lam2 * stats[0] + phi * phi, lam * stats[1] + scaled2, lam * stats[2] + 1.0, lam2 * stats[3] + 1.0])
 
 
-def stiffness_interval(theta, P, phi, rate, stats, resolution=0.0, model_time=0.0):
+def stiffness_interval(theta, P, phi, rate, stats, resolution=0.0, model_time=0.0, unmodelled_force=0.0):
     """(standard error, low, high) of K̂, N/m, 95 %: from the residual noise (forgetting least squares'
     variance σ² P² Σλ²ʲφ², t with n_eff − 1 dof), plus the bounds of the resolution and rate biases
     (φ̇ = ``rate``, m/s). Infinite until two samples have been learnt."""
@@ -83,7 +85,7 @@ def stiffness_interval(theta, P, phi, rate, stats, resolution=0.0, model_time=0.
         return np.inf, -np.inf, np.inf
     noise2 = stats[1] / stats[2] * n_eff / (n_eff - 1.0)
     statistical = np.sqrt(noise2 * P * P * stats[0])
-    bias = abs(theta) * (resolution + model_time * abs(rate)) / phi
+    bias = (abs(theta) * (resolution + model_time * abs(rate)) + unmodelled_force) / phi
     half = t975(n_eff - 1.0) * statistical + bias
     return float(np.hypot(statistical, bias / np.sqrt(3.0))), theta - half, theta + half
 
@@ -108,7 +110,8 @@ def check_forgetting(forgetting):
 class EstimatorSettings:
     """forgetting λ; observer_gain K_O, 1/s, and period h, s, of the lag matched to the observer;
     min_deformation, m, below which nothing is learnt; initial_covariance P₀, also P's upper bound;
-    deformation_resolution δx, m, and model_time τ_m, s, of the interval's bias bounds."""
+    deformation_resolution δx, m, model_time τ_m, s, and unmodelled_force F_u, N, of the interval's
+    bias bounds."""
 
     forgetting: float
     observer_gain: float
@@ -117,6 +120,7 @@ class EstimatorSettings:
     initial_covariance: float = 1e12
     deformation_resolution: float = 0.0
     model_time: float = 0.01
+    unmodelled_force: float = 0.0
 
 
 def initial_estimate(settings: EstimatorSettings):
@@ -147,7 +151,7 @@ def estimator_step(theta, P, phi, stats, interval, x_prev, x, force, settings: E
         stats = statistics_update(stats, float(phi[0]), residual, P_prior, settings.forgetting)
         rate = float(phi_next[0] - phi[0]) / settings.period
         interval = stiffness_interval(float(theta[0]), float(P[0, 0]), float(phi[0]), rate, stats,
-                                      settings.deformation_resolution, settings.model_time)
+                                      settings.deformation_resolution, settings.model_time, settings.unmodelled_force)
     return theta, P, phi_next, stats, interval
 
 

@@ -1,0 +1,206 @@
+"""The summary of a trial: its estimate with the interval and the status (the RLS's, the cycle
+estimate's on press and release, or an object model's), against the truth where there is one, and the
+hardware's lateness; as a JSON-ready dict (stiffness in N/mm, lengths in mm)."""
+
+import numpy as np
+
+from drake_leap.scenario import Scenario, friction_force_bound_n
+from drake_leap.station import Station
+from drake_leap.systems.estimator import relative_half_width
+from drake_leap.systems.model_selection import make_series, model_estimate
+from drake_leap.systems.object_models import PARAMETERS, quasi_static_stiffness
+from drake_leap.systems.press_governor import PHASES, PRESSING
+
+SETTLE_TOLERANCE = 0.02
+TORQUE_CONSTANT_SPREAD = 0.10  # the XL330's torque constant about its nominal (BAM: 0.30-0.39 N·m/A)
+
+
+def settle(times, estimates, deformation, true_stiffness, tolerance=SETTLE_TOLERANCE):
+    """First moment after contact from which the estimate stays within ``tolerance`` of the truth.
+
+    Returns:
+        (seconds after contact, deformation then) or (None, None) if it never settles.
+    """
+    in_contact = np.flatnonzero(deformation > 0)
+    if in_contact.size == 0:
+        return None, None
+    contact = in_contact[0]
+    bad = np.flatnonzero(np.abs(estimates[contact:] - true_stiffness) > tolerance * true_stiffness)
+    first_good = contact + (bad[-1] + 1 if bad.size else 0)
+    if first_good >= len(times):
+        return None, None
+    return float(times[first_good] - times[contact]), float(deformation[first_good])
+
+
+def decisive_row(phase):
+    """The row whose estimate ended the press (the governor latched on it: the next row shows the new
+    phase), or the last row if the press ran as planned. Returns (row, press end: depth, force_limit or
+    precision)."""
+    latched = np.flatnonzero(phase != PRESSING)
+    if latched.size == 0:
+        return len(phase) - 1, "depth"
+    return max(latched[0] - 1, 0), PHASES[phase[latched[0]]]
+
+
+def trial_status(k, low, high, press_end, force, x, scenario: Scenario, stop_reason=None):
+    """(status, lower bound N/m or None) of an estimate k with interval [low, high], N/m: ``stopped`` at
+    a safety limit; ``converged`` if the half-width is within the precision; ``stiffer_than_measurable``
+    if the press force came first (the lower bound it proves: the force held over the largest
+    deformation it can hide, resolution included); else ``not_converged``."""
+    if stop_reason is not None:
+        return "stopped", None
+    if relative_half_width(k, low, high) <= scenario.precision_percent / 100.0:
+        return "converged", None
+    if press_end == "force_limit":
+        settings = scenario.estimator_settings()
+        return "stiffer_than_measurable", force / (max(x, settings.min_deformation) + settings.deformation_resolution)
+    return "not_converged", None
+
+
+def interval_summary(times, stiffness, interval, phase, force, x, scenario: Scenario, stop_reason=None):
+    """The estimate's part of a summary (N/mm, mm, N) from the per-tick series (N/m, m, N)."""
+    row, press_end = decisive_row(phase)
+    k, (low, high) = float(stiffness[row]), interval[row]
+    if stop_reason is None:
+        # After a hold at the press force, the hold's last row: the finger at rest, the force seen whole.
+        row = len(phase) - 1 if press_end == "force_limit" else row
+        k, (low, high) = float(stiffness[row]), interval[row]
+    status, bound = trial_status(k, low, high, press_end, float(force[row]), float(x[row]), scenario, stop_reason)
+    return {
+        "estimated_stiffness_n_per_mm": k * 1e-3,
+        "stiffness_interval_n_per_mm": [float(low) * 1e-3, float(high) * 1e-3],
+        "status": status,
+        "stop_reason": stop_reason,
+        "stiffness_lower_bound_n_per_mm": None if bound is None else bound * 1e-3,
+        "precision_percent": scenario.precision_percent,
+        "press_end": press_end,
+        "known_at_time_s": float(times[row]),
+        "known_at_deformation_mm": float(x[row]) * 1e3,
+        "known_at_force_n": float(force[row]),
+    }
+
+
+def cycle_summary(k, standard_error, depth, scenario: Scenario):
+    """The cycle estimate's part of a summary (N/mm): its 95 % interval and status. The interval is 1.96
+    standard errors (residuals taken as independent) plus what the [x, sgn ẋ] fit cannot see: on real
+    motors, friction that is not one level times the sign of the motion (stiction, the load-dependent
+    part), up to the scenario's friction force bound over the deepest deformation ``depth`` (m); and,
+    uncalibrated, the torque constant's spread (±10 % of the nominal on the XL330)."""
+    friction = friction_force_bound_n(scenario)
+    bias = friction / max(depth, 1e-4) * 1e-3
+    if friction > 0 and scenario.calibration is None:
+        bias += TORQUE_CONSTANT_SPREAD * abs(k)
+    half = 1.96 * standard_error + bias
+    converged = np.isfinite(k) and half <= scenario.precision_percent / 100.0 * abs(k)
+    return {"estimated_stiffness_n_per_mm": k, "stiffness_interval_n_per_mm": [k - half, k + half],
+            "status": "converged" if converged else "not_converged"}
+
+
+def with_cycle_estimate(estimate, logs, scenario: Scenario, stop_reason):
+    """(the estimate, its per-tick stiffness series in N/mm): on press and release the cycle estimate
+    (the log's last row) in place of the RLS's ``estimate``, else the RLS's own."""
+    if "cycle_stiffness" not in logs:
+        return estimate, logs["stiffness"][:, 0] * 1e-3
+    series = logs["cycle_stiffness"][:, 0] * 1e-3
+    estimate = estimate | cycle_summary(float(series[-1]), float(logs["cycle_standard_error"][-1, 0]) * 1e-3,
+                                        float(np.max(logs["deformation"][:, 0])), scenario)
+    estimate["status"] = "stopped" if stop_reason is not None else estimate["status"]
+    return estimate, series
+
+
+def summarize(station: Station, logs, wall_time, stop_reason=None):
+    """The result of a trial as a JSON-ready dict (stiffness in N/mm, lengths in mm)."""
+    target = station.target
+    x = logs["deformation"][:, 0]
+    force = -(logs["tip_force"] @ station.squeeze_axis)
+    s = station.scenario
+    estimate = interval_summary(logs["time"], logs["stiffness"][:, 0], logs["stiffness_interval"], logs["press_phase"][:, 0],
+                                force, x, s, stop_reason)
+    rls_estimate = estimate["estimated_stiffness_n_per_mm"]
+    estimate, series = with_cycle_estimate(estimate, logs, s, stop_reason)
+    true_model = s.true_model()
+    k_true = true_stiffness_n_per_mm(s, x)
+    t_settle = x_settle = None
+    if k_true is not None:
+        t_settle, x_settle = settle(logs["time"], series, x, k_true)
+    estimate = model_summary(s, x, force, estimate) | {
+        "true_parameters": None if true_model is None else dict(true_model.parameters)}
+    if "hunt_crossley_parameters" in logs:  # the online bank's last estimate, beside the fit at the end
+        estimate["online_hunt_crossley_parameters"] = dict(zip(PARAMETERS["hunt_crossley"], logs["hunt_crossley_parameters"][-1].tolist()))
+    k_est = estimate["estimated_stiffness_n_per_mm"]
+    true_force = logs.get("true_contact_force")
+    return {
+        "object": None if target is None else target.name,
+        "true_stiffness_n_per_mm": k_true,
+        **estimate,
+        "error_percent": None if k_true is None else 100.0 * (k_est - k_true) / k_true,
+        "max_deformation_mm": float(np.max(x) * 1e3),
+        "peak_true_force_n": None if true_force is None else float(np.max(true_force)),
+        "settle_time_s": t_settle,
+        "settle_deformation_mm": None if x_settle is None else x_settle * 1e3,
+        "wall_time_s": wall_time,
+        "depth_mm": s.depth_mm,
+        "duration_s": s.duration_s,
+        "rate_hz": s.rate_hz,
+        "forgetting": s.forgetting,
+        "max_force_n": s.max_force_n,
+        "observer_gain": s.observer_gain_per_s,
+        "compensation": s.compensation,
+        "hand": s.hand,
+        "seed": s.seed,
+        "method": s.method,
+        "protocol": s.press_protocol,
+        "calibration": s.calibration,
+        "estimator": "cycle" if "cycle_stiffness" in logs else "rls",
+        "rls_estimate_n_per_mm": rls_estimate,
+        **lateness_summary(logs, s.period),
+    }
+
+
+def true_stiffness_n_per_mm(scenario: Scenario, x):
+    """The simulated object's quasi-static stiffness at the largest deformation of ``x`` (m), N/mm: the
+    Table I (or given) K for the spring; None if no object is known."""
+    target, model = scenario.target(), scenario.true_model()
+    if target is None:
+        return None
+    if model.name == "spring":
+        return target.stiffness_n_per_mm if not scenario.object_parameters else model["stiffness_n_per_m"] * 1e-3
+    return quasi_static_stiffness(model, float(np.max(x))) * 1e-3
+
+
+def model_summary(scenario: Scenario, x, force, estimate):
+    """The estimate in the object model's words, added to (and, beyond the spring, replacing the
+    stiffness of) ``estimate`` (``interval_summary``'s): ``object_model``, ``estimate_model`` (the one
+    used or chosen), ``parameters`` and ``parameter_intervals`` (SI, units in the keys), and with
+    ``auto`` every candidate's fit in ``model_fits``. ``estimated_stiffness_n_per_mm`` is the
+    quasi-static stiffness at the largest deformation reached; its status is ``converged`` when its
+    interval is within the precision (a stop or a press ended by the force keeps its status)."""
+    low, high = estimate["stiffness_interval_n_per_mm"]
+    out = dict(estimate, object_model=scenario.object_model, estimate_model="spring",
+               parameters={"stiffness_n_per_m": estimate["estimated_stiffness_n_per_mm"] * 1e3},
+               parameter_intervals={"stiffness_n_per_m": [low * 1e3, high * 1e3]}, model_fits=None)
+    settings = scenario.estimator_settings()
+    series = make_series(x, force, settings.period, settings.observer_gain, settings.min_deformation,
+                         fit_offset=settings.deformation_resolution > 0)
+    depth = float(np.max(x))
+    if scenario.estimate_model == "spring" or not np.any(series.rows):
+        return out
+    chosen, report, reports = model_estimate(series, scenario.estimate_model, depth)
+    k, (low, high) = report["quasi_static_stiffness_n_per_mm"], report["quasi_static_interval_n_per_mm"]
+    status = estimate["status"]
+    if status in ("converged", "not_converged"):
+        status = "converged" if relative_half_width(k, low, high) <= scenario.precision_percent / 100.0 else "not_converged"
+    out.update(estimated_stiffness_n_per_mm=k, stiffness_interval_n_per_mm=[low, high], status=status,
+               estimate_model=chosen, parameters=report["parameters"], parameter_intervals=report["parameter_intervals"],
+               known_at_deformation_mm=depth * 1e3,
+               model_fits=reports if scenario.estimate_model == "auto" else None)
+    return out
+
+
+def lateness_summary(logs, period):
+    """On hardware: ticks that ran more than half a period late, and the largest lateness, ms."""
+    if "lateness" not in logs:
+        return {}
+    late = logs["lateness"][:, 0]
+    return {"late_ticks": int(np.sum(late > 0.5 * period)),
+            "max_lateness_ms": float(np.max(late, initial=0.0) * 1e3)}
