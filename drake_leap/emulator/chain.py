@@ -126,6 +126,7 @@ class MotorChainEmulator(Faults):
             raise RuntimeError("emulator already started")
         if self._port.closed:
             raise RuntimeError("emulator stopped or vanished; create a new one")
+        self._t0 = time.monotonic()  # real time: physics time 0, before the first packet can come
         self._threads.append(threading.Thread(target=self._guarded, args=(self._serve,),
                                               name="dxl-emulator", daemon=True))
         if not self.lockstep:
@@ -209,7 +210,6 @@ class MotorChainEmulator(Faults):
     def _keep_time(self) -> None:
         """Real-time clock thread: every 10 ms (or ``period`` if shorter) the physics steps that are
         due and the motors' watchdogs."""
-        self._t0 = time.monotonic()
         while not self._stop.wait(min(0.010, self.period)):
             with self._lock:
                 self._advance_to_now()
