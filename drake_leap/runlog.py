@@ -70,12 +70,6 @@ def start_log(path, scenario: dict):
         f.write(",".join(COLUMNS) + "\n")
 
 
-def append_rows(path, rows):
-    """Appends rows at full double precision (so that offline replays reproduce the online numbers)."""
-    with open(path, "a") as f:
-        np.savetxt(f, rows, delimiter=",", fmt="%.17g")
-
-
 class LogError(OSError):
     """Writing the run log failed (full disk, removed folder, ...): the message names the file."""
 

@@ -42,6 +42,11 @@ def decisive_row(phase):
     return max(latched[0] - 1, 0), PHASES[phase[latched[0]]]
 
 
+def within_precision(k, low, high, scenario: Scenario):
+    """Whether the interval [low, high] of a positive estimate k is within the scenario's precision."""
+    return relative_half_width(k, low, high) <= scenario.precision_percent / 100.0
+
+
 def trial_status(k, low, high, press_end, force, x, scenario: Scenario, stop_reason=None):
     """(status, lower bound N/m or None) of an estimate k with interval [low, high], N/m: ``stopped`` at
     a safety limit; ``converged`` if the half-width is within the precision; ``stiffer_than_measurable``
@@ -49,7 +54,7 @@ def trial_status(k, low, high, press_end, force, x, scenario: Scenario, stop_rea
     deformation it can hide, resolution included); else ``not_converged``."""
     if stop_reason is not None:
         return "stopped", None
-    if relative_half_width(k, low, high) <= scenario.precision_percent / 100.0:
+    if within_precision(k, low, high, scenario):
         return "converged", None
     if press_end == "force_limit":
         settings = scenario.estimator_settings()
@@ -91,9 +96,8 @@ def cycle_summary(k, standard_error, depth, scenario: Scenario):
     if friction > 0 and scenario.calibration is None:
         bias += TORQUE_CONSTANT_SPREAD * abs(k)
     half = 1.96 * standard_error + bias
-    converged = np.isfinite(k) and half <= scenario.precision_percent / 100.0 * abs(k)
     return {"estimated_stiffness_n_per_mm": k, "stiffness_interval_n_per_mm": [k - half, k + half],
-            "status": "converged" if converged else "not_converged"}
+            "status": "converged" if within_precision(k, k - half, k + half, scenario) else "not_converged"}
 
 
 def with_cycle_estimate(estimate, logs, scenario: Scenario, stop_reason):
@@ -189,7 +193,7 @@ def model_summary(scenario: Scenario, x, force, estimate):
     k, (low, high) = report["quasi_static_stiffness_n_per_mm"], report["quasi_static_interval_n_per_mm"]
     status = estimate["status"]
     if status in ("converged", "not_converged"):
-        status = "converged" if relative_half_width(k, low, high) <= scenario.precision_percent / 100.0 else "not_converged"
+        status = "converged" if within_precision(k, low, high, scenario) else "not_converged"
     out.update(estimated_stiffness_n_per_mm=k, stiffness_interval_n_per_mm=[low, high], status=status,
                estimate_model=chosen, parameters=report["parameters"], parameter_intervals=report["parameter_intervals"],
                known_at_deformation_mm=depth * 1e3,

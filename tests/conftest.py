@@ -2,6 +2,8 @@
 
 import contextlib
 import os
+import random
+import select
 import sys
 from pathlib import Path
 
@@ -45,3 +47,18 @@ def ports(system):
     outputs = {system.get_output_port(i).get_name(): system.get_output_port(i).size()
                for i in range(system.num_output_ports())}
     return inputs, outputs
+
+
+def flood(port, seed, megabytes=20, first=b""):
+    """Writes ``first`` then ``megabytes`` of random bytes (``seed``) into an SDK port, as fast as the
+    emulator behind it takes them, dropping whatever it answers."""
+    fd, rng = port.ser.fileno(), random.Random(seed)
+    chunks = [first] + [rng.randbytes(65536) for _ in range(megabytes * 1_000_000 // 65536)]
+    for chunk in chunks:
+        view = memoryview(chunk)
+        while view:
+            try:
+                view = view[os.write(fd, view):]
+            except BlockingIOError:
+                select.select([], [fd], [], 0.1)
+                port.clearPort()

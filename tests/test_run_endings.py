@@ -3,9 +3,6 @@ torque off on every configured motor and the log kept; SIGKILL leaves the log st
 motors stop driving by themselves within their watchdog time; a second `run` on the port is refused;
 and the emulator survives absurd bytes before a normal run."""
 
-import os
-import random
-import select
 import signal
 import subprocess
 import time
@@ -14,7 +11,7 @@ from contextlib import contextmanager
 import dynamixel_sdk as dxl
 import pytest
 
-from conftest import CLI
+from conftest import CLI, flood
 from drake_leap.emulator import MotorChainEmulator
 from drake_leap.emulator.hand import FingerPhysics
 from drake_leap.emulator.protocol import INST_FAST_SYNC_READ, build_packet
@@ -114,17 +111,7 @@ def test_after_absurd_bytes_a_normal_run_succeeds():
     with emulator:
         port = dxl.PortHandler(emulator.port_path)
         assert port.openPort()
-        fd, rng = port.ser.fileno(), random.Random(2)
-        garbage = [build_packet(0xFE, INST_FAST_SYNC_READ, bytes([0, 0, 0xFF, 0xFF, 1, 2, 3]))]
-        garbage += [rng.randbytes(65536) for _ in range(20_000_000 // 65536)]
-        for chunk in garbage:
-            view = memoryview(chunk)
-            while view:
-                try:
-                    view = view[os.write(fd, view):]
-                except BlockingIOError:
-                    select.select([], [fd], [], 0.1)
-                    port.clearPort()
+        flood(port, seed=2, first=build_packet(0xFE, INST_FAST_SYNC_READ, bytes([0, 0, 0xFF, 0xFF, 1, 2, 3])))
         time.sleep(0.5)  # the stream's last incomplete packet goes stale
         port.closePort()
         config.port = emulator.port_path

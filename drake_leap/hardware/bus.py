@@ -31,19 +31,12 @@ from drake_leap.hardware.units import (
 __all__ = ["DynamixelBus", "HardwareFault"]
 
 
-def _goal_current_write(transport: Transport, ids) -> dxl.GroupSyncWrite:
-    """The control loop's sync write of Goal Current (102, 2 bytes) of ``ids``, zero until changed."""
-    group = dxl.GroupSyncWrite(transport.port, transport.packet, ADDR_GOAL_CURRENT, 2)
+def _sync_write(transport: Transport, address, ids, data: list) -> dxl.GroupSyncWrite:
+    """A sync write of ``len(data)`` bytes at ``address``, the same ``data`` to each of ``ids`` (until
+    changed with ``changeParam``)."""
+    group = dxl.GroupSyncWrite(transport.port, transport.packet, address, len(data))
     for i in ids:
-        group.addParam(i, [0, 0])
-    return group
-
-
-def _sync_write(transport: Transport, address, ids, value) -> dxl.GroupSyncWrite:
-    """A sync write of one byte, the same ``value`` to each of ``ids``."""
-    group = dxl.GroupSyncWrite(transport.port, transport.packet, address, 1)
-    for i in ids:
-        group.addParam(i, [value])
+        group.addParam(i, list(data))
     return group
 
 
@@ -98,9 +91,9 @@ class DynamixelBus:
         # The control loop's groups are built once: a tick only refreshes their data.
         self._state_read = sync_read_group(self._io, ADDR_PRESENT_CURRENT, STATE_READ_LENGTH, config.pressing_ids)
         self._error_read = sync_read_group(self._io, ADDR_HARDWARE_ERROR_STATUS, 1, config.all_ids)
-        self._goal_write = _goal_current_write(self._io, config.pressing_ids)
-        self._torque_off_write = _sync_write(self._io, ADDR_TORQUE_ENABLE, config.all_ids, 0)
-        self._watchdog_write = _sync_write(self._io, ADDR_BUS_WATCHDOG, config.all_ids, watchdog_units(config.bus_watchdog_ms))
+        self._goal_write = _sync_write(self._io, ADDR_GOAL_CURRENT, config.pressing_ids, _goal_current_bytes(0))
+        self._torque_off_write = _sync_write(self._io, ADDR_TORQUE_ENABLE, config.all_ids, [0])
+        self._watchdog_write = _sync_write(self._io, ADDR_BUS_WATCHDOG, config.all_ids, [watchdog_units(config.bus_watchdog_ms)])
         self._signs = np.asarray(config.signs, float)
         self._offsets = np.asarray(config.zero_offsets_rad, float)
 

@@ -3,8 +3,6 @@ host has gone quiet on, absurd packets and random bytes are survived, and the re
 follows the wall clock, not the client's writes."""
 
 import os
-import random
-import select
 import time
 
 import pytest
@@ -12,6 +10,7 @@ import pytest
 from drake_leap.emulator import MotorChainEmulator
 from drake_leap.emulator.control_table import ADDR_BUS_WATCHDOG, ADDR_GOAL_CURRENT, ADDR_TORQUE_ENABLE
 from drake_leap.emulator.protocol import INST_FAST_SYNC_READ, build_packet
+from conftest import flood
 from emulator_bus import IDS, OK, bus, make_bus, signed  # noqa: F401 (bus: a fixture)
 
 pytestmark = pytest.mark.usefixtures("patient_sdk")
@@ -76,16 +75,7 @@ def test_random_bytes_never_stop_the_emulator():
     emu = MotorChainEmulator(IDS)
     b = make_bus(emu)
     try:
-        rng = random.Random(1)
-        fd = b.port.ser.fileno()
-        for _ in range(20_000_000 // 65536):
-            view = memoryview(rng.randbytes(65536))
-            while view:  # as fast as the emulator takes them
-                try:
-                    view = view[os.write(fd, view):]
-                except BlockingIOError:
-                    select.select([], [fd], [], 0.1)
-                    b.port.clearPort()  # whatever it answered
+        flood(b.port, seed=1)
         time.sleep(0.5)  # the last incomplete packet goes stale and is dropped
         b.port.clearPort()
         assert emu.failure() is None
