@@ -5,6 +5,7 @@ each. Table II's six trials run in this process (a local cluster's start-up woul
 saves); the studies use a local Dask cluster once they have enough trials (``sweep.IN_PROCESS_BELOW``).
 """
 
+import re
 from dataclasses import replace
 
 from drake_leap.analysis.results import records
@@ -82,15 +83,19 @@ def record_log(scenario: Scenario, path):
 
 
 def fmt(value, spec):
-    """``format(value, spec)``, or a dash for None (a value not measured)."""
-    return "—" if value is None else format(value, spec)
+    """``format(value, spec)``, or a dash for None (a value not measured), as wide as the spec asks."""
+    if value is None:
+        align, width = re.match(r"([<>^]?)(\d*)", spec).groups()
+        return format("—", f"{align or '>'}{width}")
+    return format(value, spec)
 
 
 def table_text(rows):
     """Table II's simulation column beside ours, as text (rows from ``run_table``)."""
     lines = [
         "Table II, simulation column: the paper's MATLAB simulation and this one",
-        f"{'object':<12} {'true K':>8} {'paper K':>8} {'paper err':>9} {'our K':>9} {'our err':>9} {'settle':>8} {'settle':>7}",
+        f"{'object':<12} {'true K':>8} {'paper K':>8} {'paper err':>9} {'our K':>9} {'our err':>9} {'settle':>8} {'settle':>7}"
+        "  status",
         f"{'':<12} {'N/mm':>8} {'N/mm':>8} {'%':>9} {'N/mm':>9} {'%':>9} {'mm':>8} {'s':>7}",
     ]
     for r in rows:
@@ -98,8 +103,17 @@ def table_text(rows):
         lines.append(
             f"{r['object']:<12} {k:>8.3f} {paper:>8.3f} {100 * (paper - k) / k:>+9.2f} "
             f"{r['estimated_stiffness_n_per_mm']:>9.5f} {r['error_percent']:>+9.4f} "
-            f"{fmt(r['settle_deformation_mm'], '>8.3f')} {fmt(r['settle_time_s'], '>7.2f')}")
+            f"{fmt(r['settle_deformation_mm'], '>8.3f')} {fmt(r['settle_time_s'], '>7.2f')}  {status_words(r)}")
     return "\n".join(lines)
+
+
+def status_words(r):
+    """The status of a row's estimate, with its 95 % interval unless it converged: a number in a table
+    is never shown as sure when it is not."""
+    if r["status"] == "converged":
+        return "converged"
+    low, high = r["stiffness_interval_n_per_mm"]
+    return f"{r['status'].replace('_', ' ')}, 95 % [{low:.4f}, {high:.4f}]"
 
 
 STIFFNESS_RANGE_N_PER_MM = (0.002, 0.005, 0.023, 0.119, 0.3, 0.5, 1.0, 2.0, 5.0)
