@@ -2,18 +2,21 @@
 
 The finger (no object, the thumb out of the way) sweeps each joint up and down at constant speed
 through several poses, under the project's controller without compensation. Gravity on its own links
-is the known load. On the constant-speed parts, per joint i,
+is the known load. The torque model (``systems.torque_model``) solved for the reading gives, on the
+constant-speed parts, per joint i,
 
-    τ_measured,i = Σ_l P_il γ_il(q) + sgn(v)(c_i + μ_i |Σ_l γ_il(q)|) + b_i v + o_i,
+    τ_measured,i = w (Σ_l P_il γ_il(q) + sgn(v) c_i + b_i v) + o_i,    w = 1 driving, κ_i back-driven,
 
-with γ_il the torque that holds segment l against gravity (URDF masses), P_il = s_i ρ_l the reading's
-scale s_i (nominal over true torque constant) times segment l's mass scale, and μ_i one
-load-dependent coefficient for both directions (under gravity alone the two are not separable: see
-``fit_joint``). Linear least squares gives each joint's coefficients and their covariance;
-log P_il = log s_i + log ρ_l then gives the s and ρ up to one common factor, which gravity cannot see
-(torque constant and masses are confounded): free space alone takes the torque constants as nominal
-on average; a reference press on an object of known stiffness fixes the absolute scale. Nothing here
-reads a simulated hand's true parameters: only the finger block's contract ports.
+with γ_il the torque that holds segment l against gravity (URDF masses), P_il = ρ_l / G_drive,i
+(segment l's mass scale over the driving gain), c and b the friction in reading units and
+κ_i = G_drive,i / G_back,i. That is exact for the motor model, and linear for a given κ: each joint's
+fit is a least squares per κ on a grid, the best κ refined (``fit_joint``). Under gravity alone the
+two gains are what can be seen: the torque constant and the drive and back-drive friction one by one
+are not (with the load always on one side, "driving" is "moving up"). Then
+log P_il = log ρ_l − log G_drive,i gives the gains and the ρ up to one common factor, which gravity
+cannot see (torque constant and masses are confounded): free space alone takes the mean gains as
+nominal on average; a reference press on an object of known stiffness fixes the absolute scale.
+Nothing here reads a simulated hand's true parameters: only the finger block's contract ports.
 """
 
 from dataclasses import dataclass, replace
@@ -29,6 +32,7 @@ from drake_leap.scenario import Scenario
 from drake_leap.systems.controller import make_controller
 from drake_leap.systems.finger_model import JOINTS, make_finger_plant
 from drake_leap.systems.simulated_finger import make_simulated_finger, prime_hold
+from drake_leap.systems.torque_model import drives
 from drake_leap.systems.trajectory import make_joint_trajectory
 
 
@@ -136,43 +140,58 @@ def gravity_regressors(scenario: Scenario, q):
     return out
 
 
-def fit_joint(i, tau, v, gamma, mask):
-    """Least squares of joint i's reading on its regressors (module docstring).
+def joint_regressors(y, g, v, kappa):
+    """The columns of ``fit_joint``'s model for one ratio κ of the gains: w·[γ, sgn v, v], 1, with
+    w = 1 where the motor drives the joint (the URDF's holding torque and the motion the same way) and
+    κ where it is back-driven."""
+    w = np.where(drives(g.sum(axis=1), v), 1.0, kappa)[:, None]
+    return np.column_stack([w * g, w[:, 0] * np.sign(v), w[:, 0] * v, np.ones_like(y)])
+
+
+def fit_joint(i, tau, v, gamma, mask, kappas=np.linspace(0.3, 1.5, 241)):
+    """Least squares of joint i's reading on its regressors, per ratio κ of the two gains (module
+    docstring); the best κ, refined by a parabola through the grid's three best.
 
     Returns:
-        dict of coefficients, their standard deviations, residual RMS, noise, sample count.
+        dict: P (reading per URDF gravity torque of each segment ≥ i, driving), κ, Coulomb and viscous
+        friction in reading units (driving), the offset, each with its standard deviation (from the
+        Jacobian at the optimum, κ included); residual RMS, the reading's noise, sample count.
     """
     use = mask[:, i]
     y, vi, g = tau[use, i], v[use, i], gamma[use, i, i:]
-    sign = np.sign(vi)
-    # The motor torque is about the holding torque of the URDF's masses: its size carries the
-    # load-dependent friction, its sign against the motion tells driving from back-driven. (The
-    # reading itself cannot serve: it is the left-hand side.)
-    # Driving and back-driven friction cannot be told apart under gravity alone: with the load always
-    # on one side, "driving" is "moving up", and a different μ per direction is a different gain per
-    # direction, confounded with the masses. One μ (their mean) is identifiable: the column below
-    # changes sign between the branches, the gravity columns do not.
-    hold = g.sum(axis=1)
-    A = np.column_stack([g, sign, sign * np.abs(hold), vi, np.ones_like(y)])
-    theta, *_ = np.linalg.lstsq(A, y, rcond=None)
-    residual = y - A @ theta
-    dof = max(len(y) - A.shape[1], 1)
-    sigma2 = residual @ residual / dof
-    cov = sigma2 * np.linalg.pinv(A.T @ A)
+
+    def residual(kappa):
+        A = joint_regressors(y, g, vi, kappa)
+        theta, *_ = np.linalg.lstsq(A, y, rcond=None)
+        return y - A @ theta, theta, A
+
+    cost = np.array([residual(k)[0] @ residual(k)[0] for k in kappas])
+    j = int(np.clip(np.argmin(cost), 1, len(kappas) - 2))
+    c0, c1, c2 = cost[j - 1:j + 2]
+    step = kappas[1] - kappas[0]
+    curvature = c0 - 2 * c1 + c2
+    kappa = kappas[j] + (0.5 * step * (c0 - c2) / curvature if curvature > 0 else 0.0)
+    r, theta, A = residual(kappa)
+    m = g.shape[1]
+    # ∂ reading / ∂κ: the driving model, on the back-driven samples.
+    back = ~drives(g.sum(axis=1), vi)
+    dkappa = np.where(back, np.column_stack([g, np.sign(vi), vi]) @ theta[:m + 2], 0.0)
+    J = np.column_stack([A, dkappa])
+    dof = max(len(y) - J.shape[1], 1)
+    cov = (r @ r / dof) * np.linalg.pinv(J.T @ J)
+    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
     # The reading's own noise: tick-to-tick differences on the steady parts (the load changes slowly).
     steps = np.diff(tau[:, i])[use[1:] & use[:-1]]
     noise = float(np.std(steps) / np.sqrt(2)) if steps.size > 2 else float("nan")
-    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    m = g.shape[1]
-    return {"P": theta[:m], "P_sd": sd[:m], "coulomb": theta[m], "coulomb_sd": sd[m], "load_drive": theta[m + 1],
-            "load_drive_sd": sd[m + 1], "load_backdrive": theta[m + 1], "load_backdrive_sd": sd[m + 1],
-            "viscous": theta[m + 2], "viscous_sd": sd[m + 2], "offset": theta[m + 3], "offset_sd": sd[m + 3],
-            "residual": float(np.sqrt(np.mean(residual**2))), "noise": noise, "samples": int(use.sum())}
+    return {"P": theta[:m], "P_sd": sd[:m], "kappa": float(kappa), "kappa_sd": sd[m + 3], "coulomb": theta[m],
+            "coulomb_sd": sd[m], "viscous": theta[m + 1], "viscous_sd": sd[m + 1], "offset": theta[m + 2],
+            "offset_sd": sd[m + 2], "residual": float(np.sqrt(np.mean(r**2))), "noise": noise, "samples": int(use.sum())}
 
 
 def split_scales(fits):
-    """s_i (reading scale) and ρ_l (mass scale) from P_il = s_i ρ_l, with Σ log s = 0 (torque constants
-    nominal on average), weighted by the P's uncertainties; returns (s, s_sd, ρ, ρ_sd)."""
+    """1/G_drive,i and ρ_l from P_il = ρ_l / G_drive,i, weighted by the P's uncertainties, with the
+    mean gain (G_drive + G_back)/2 = G_drive (1 + 1/κ)/2 nominal on average (Σ log = 0: the torque
+    constants nominal on average, friction even); returns (s, s_sd, ρ, ρ_sd) with s_i = 1/G_drive,i."""
     rows, rhs, weights = [], [], []
     for i, fit in enumerate(fits):
         for k, (p, sd) in enumerate(zip(fit["P"], fit["P_sd"])):
@@ -181,7 +200,8 @@ def split_scales(fits):
             row = np.zeros(6)
             row[i], row[3 + i + k] = 1.0, 1.0
             rows.append(row), rhs.append(np.log(p)), weights.append(p / max(sd, 1e-9 * p))
-    rows.append(np.array([1.0, 1.0, 1.0, 0, 0, 0])), rhs.append(0.0), weights.append(1e6)
+    mean_gain = sum(np.log(0.5 * (1.0 + 1.0 / f["kappa"])) for f in fits)
+    rows.append(np.array([1.0, 1.0, 1.0, 0, 0, 0])), rhs.append(mean_gain), weights.append(1e6)
     A, b, w = np.array(rows), np.array(rhs), np.array(weights)
     u, *_ = np.linalg.lstsq(A * w[:, None], b * w, rcond=None)
     cov = np.linalg.pinv((A * w[:, None]).T @ (A * w[:, None]))
@@ -209,13 +229,14 @@ def fit_calibration(data, scenario: Scenario, hand_label) -> Calibration:
         if not all(np.isfinite([fit["residual"], fit["noise"], *fit["P"]])):
             raise ValueError(f"joint {name}: the fit gave no number (too few moving samples?)")
     s, s_sd, rho, rho_sd = split_scales(fits)
+    kappa = np.array([f["kappa"] for f in fits])
+    kappa_rel = np.array([f["kappa_sd"] for f in fits]) / kappa
     calibration = Calibration(
-        hand=hand_label, motor=scenario.motor, gain=list(1.0 / s), gain_sd=list(s_sd / s**2),
+        hand=hand_label, motor=scenario.motor, gain_drive=list(1.0 / s), gain_drive_sd=list(s_sd / s**2),
+        gain_backdrive=list(1.0 / (s * kappa)), gain_backdrive_sd=list(np.hypot(s_sd / s, kappa_rel) / (s * kappa)),
         offset_nm=[f["offset"] for f in fits], offset_sd=[f["offset_sd"] for f in fits],
         coulomb_nm=[f["coulomb"] / si for f, si in zip(fits, s)], coulomb_sd=[f["coulomb_sd"] / si for f, si in zip(fits, s)],
         viscous_nm_s_per_rad=[f["viscous"] / si for f, si in zip(fits, s)], viscous_sd=[f["viscous_sd"] / si for f, si in zip(fits, s)],
-        load_drive=[f["load_drive"] for f in fits], load_drive_sd=[f["load_drive_sd"] for f in fits],
-        load_backdrive=[f["load_backdrive"] for f in fits], load_backdrive_sd=[f["load_backdrive_sd"] for f in fits],
         mass_scale=list(rho), mass_scale_sd=list(rho_sd), residual_rms_nm=[f["residual"] for f in fits],
         noise_nm=[f["noise"] for f in fits], samples=[f["samples"] for f in fits],
     )
@@ -231,7 +252,8 @@ def with_reference(calibration: Calibration, known_n_per_mm, estimated_n_per_mm)
     f = known_n_per_mm / estimated_n_per_mm * calibration.reference_scale
     g = f / calibration.reference_scale
     scaled = calibration.torque_model().scaled(g)
-    out = replace(calibration, gain=list(scaled.gain), gain_sd=[g * x for x in calibration.gain_sd],
+    out = replace(calibration, gain_drive=list(scaled.gain_drive), gain_drive_sd=[g * x for x in calibration.gain_drive_sd],
+                  gain_backdrive=list(scaled.gain_backdrive), gain_backdrive_sd=[g * x for x in calibration.gain_backdrive_sd],
                   coulomb_nm=list(scaled.coulomb), coulomb_sd=[g * x for x in calibration.coulomb_sd],
                   viscous_nm_s_per_rad=list(scaled.viscous), viscous_sd=[g * x for x in calibration.viscous_sd],
                   mass_scale=[g * m for m in calibration.mass_scale], mass_scale_sd=[g * m for m in calibration.mass_scale_sd],
@@ -246,13 +268,14 @@ def report(calibration: Calibration):
              + ("" if calibration.reference_stiffness_n_per_mm is None else
                 f", absolute scale from a {calibration.reference_stiffness_n_per_mm:g} N/mm reference press "
                 f"(x{calibration.reference_scale:.4f})"),
-             f"{'joint':<12} {'gain':>13} {'offset mN·m':>13} {'Coulomb mN·m':>14} {'viscous':>8} {'μ drive':>8} "
-             f"{'μ back':>8} {'mass':>7} {'resid/noise':>11}"]
+             f"{'joint':<12} {'gain driving':>13} {'back-driven':>13} {'offset mN·m':>13} {'Coulomb mN·m':>14} "
+             f"{'viscous':>8} {'mass':>7} {'resid/noise':>11}"]
     c = calibration
     for i, name in enumerate(JOINTS):
-        lines.append(f"{name:<12} {c.gain[i]:>6.4f}±{c.gain_sd[i]:.4f} {1e3 * c.offset_nm[i]:>7.2f}±{1e3 * c.offset_sd[i]:.2f} "
+        lines.append(f"{name:<12} {c.gain_drive[i]:>6.4f}±{c.gain_drive_sd[i]:.4f} {c.gain_backdrive[i]:>6.4f}±{c.gain_backdrive_sd[i]:.4f} "
+                     f"{1e3 * c.offset_nm[i]:>7.2f}±{1e3 * c.offset_sd[i]:.2f} "
                      f"{1e3 * c.coulomb_nm[i]:>8.2f}±{1e3 * c.coulomb_sd[i]:.2f} {c.viscous_nm_s_per_rad[i]:>8.4f} "
-                     f"{c.load_drive[i]:>8.3f} {c.load_backdrive[i]:>8.3f} {c.mass_scale[i]:>7.4f} "
+                     f"{c.mass_scale[i]:>7.4f} "
                      f"{c.residual_rms_nm[i] / max(c.noise_nm[i], 1e-12):>6.2f} (max {MAX_RESIDUAL_OVER_NOISE:g})")
     return "\n".join(lines)
 
@@ -323,10 +346,11 @@ def _reference_press(scenario, config, calibration, known, reference_object):
 
 
 def predicted_torque(data, calibration: Calibration, scenario: Scenario):
-    """What the calibration says the reading should have been on the sweeps, N·m (N, 3)."""
+    """What the calibration says the reading should have been on the sweeps, N·m (N, 3): the
+    torque model (``systems.torque_model``) solved for the reading, at the commanded velocity."""
     gamma = gravity_regressors(scenario, data["state"][:, :3])
     hold = np.einsum("nil,l->ni", gamma, np.asarray(calibration.mass_scale))
     v = data["desired_velocity"]
-    mu = np.asarray(calibration.load_drive)
-    friction = np.sign(v) * (np.asarray(calibration.coulomb_nm) + mu * np.abs(hold)) + np.asarray(calibration.viscous_nm_s_per_rad) * v
-    return (hold + friction) / np.asarray(calibration.gain) + np.asarray(calibration.offset_nm)
+    gain = np.where(drives(hold, v), calibration.gain_drive, calibration.gain_backdrive)
+    friction = np.sign(v) * np.asarray(calibration.coulomb_nm) + np.asarray(calibration.viscous_nm_s_per_rad) * v
+    return (hold + friction) / gain + np.asarray(calibration.offset_nm)

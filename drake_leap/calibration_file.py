@@ -1,7 +1,8 @@
 """The calibration file: what ``drake-leap calibrate`` identified, as a typed YAML (Drake's loader).
 
-Per joint (MCP, PIP, DIP): the gain and offset of the torque reading, the gearbox's Coulomb, viscous
-and load-dependent friction (driving and back-driven), each with its standard deviation; the segment
+Per joint (MCP, PIP, DIP): the gains of the torque reading while the motor drives its joint and while
+it is back-driven (they differ by the gearbox's load-dependent friction), the reading's offset, the
+gearbox's Coulomb and viscous friction, each with its standard deviation; the segment
 masses relative to the URDF; the fit's residual and the reading's noise. The observer gets them as a
 plain ``TorqueModel`` and a model plant with those masses.
 """
@@ -16,9 +17,9 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from drake_leap.systems.finger_model import JOINTS
 from drake_leap.systems.torque_model import TorqueModel
 
-PER_JOINT = ("gain", "gain_sd", "offset_nm", "offset_sd", "coulomb_nm", "coulomb_sd", "viscous_nm_s_per_rad",
-             "viscous_sd", "load_drive", "load_drive_sd", "load_backdrive", "load_backdrive_sd",
-             "mass_scale", "mass_scale_sd", "residual_rms_nm", "noise_nm")
+PER_JOINT = ("gain_drive", "gain_drive_sd", "gain_backdrive", "gain_backdrive_sd", "offset_nm", "offset_sd",
+             "coulomb_nm", "coulomb_sd", "viscous_nm_s_per_rad", "viscous_sd", "mass_scale", "mass_scale_sd",
+             "residual_rms_nm", "noise_nm")
 # A fit whose residual is this many times the reading's noise does not describe the joint.
 MAX_RESIDUAL_OVER_NOISE = 4.0
 
@@ -35,9 +36,10 @@ class Calibration:
         hand: what was calibrated ("simulated realistic hand, seed 3", or the port).
         motor: the motors' type ("xl330" or "xc330").
         joints: the joints, in order (must be the model's).
-        gain: true torque per measured torque (torque constant relative to nominal, inverted).
+        gain_drive, gain_backdrive: torque on the joint per measured torque, sliding, while the motor
+            drives the joint and while it is back-driven (``torque_model``).
         offset_nm: offset of the reading, N·m.
-        coulomb_nm, viscous_nm_s_per_rad, load_drive, load_backdrive: the gearbox's friction.
+        coulomb_nm, viscous_nm_s_per_rad: the gearbox's kinetic friction.
         mass_scale: segment masses over the URDF's.
         residual_rms_nm, noise_nm: the fit's residual and the reading's noise, N·m.
         *_sd: standard deviations.
@@ -49,18 +51,16 @@ class Calibration:
     hand: str = ""
     motor: str = "xl330"
     joints: List[str] = field(default_factory=lambda: list(JOINTS))
-    gain: List[float] = field(default_factory=lambda: [1.0, 1.0, 1.0])
-    gain_sd: List[float] = _three()
+    gain_drive: List[float] = field(default_factory=lambda: [1.0, 1.0, 1.0])
+    gain_drive_sd: List[float] = _three()
+    gain_backdrive: List[float] = field(default_factory=lambda: [1.0, 1.0, 1.0])
+    gain_backdrive_sd: List[float] = _three()
     offset_nm: List[float] = _three()
     offset_sd: List[float] = _three()
     coulomb_nm: List[float] = _three()
     coulomb_sd: List[float] = _three()
     viscous_nm_s_per_rad: List[float] = _three()
     viscous_sd: List[float] = _three()
-    load_drive: List[float] = _three()
-    load_drive_sd: List[float] = _three()
-    load_backdrive: List[float] = _three()
-    load_backdrive_sd: List[float] = _three()
     mass_scale: List[float] = field(default_factory=lambda: [1.0, 1.0, 1.0])
     mass_scale_sd: List[float] = _three()
     residual_rms_nm: List[float] = _three()
@@ -82,9 +82,10 @@ class Calibration:
             bad = [j for j, v in zip(JOINTS, values) if not math.isfinite(v)]
             if bad:
                 raise ValueError(f"{key}: not a number for joint {bad[0]}")
-        for j, g, m in zip(JOINTS, self.gain, self.mass_scale):
-            if not (0.5 < g < 2.0 and 0.5 < m < 2.0):
-                raise ValueError(f"joint {j}: gain {g:.3f} or mass scale {m:.3f} is implausible (outside 0.5..2)")
+        for j, gd, gb, m in zip(JOINTS, self.gain_drive, self.gain_backdrive, self.mass_scale):
+            if not all(0.5 < x < 2.0 for x in (gd, gb, m)):
+                raise ValueError(f"joint {j}: gains {gd:.3f}/{gb:.3f} (drive/back-driven) or mass scale {m:.3f} "
+                                 "is implausible (outside 0.5..2)")
         for j, r, n in zip(JOINTS, self.residual_rms_nm, self.noise_nm):
             if r > MAX_RESIDUAL_OVER_NOISE * max(n, 1e-4):
                 raise ValueError(f"joint {j}: the fit does not describe it (residual {1e3 * r:.2f} mN·m, "
@@ -93,8 +94,8 @@ class Calibration:
             raise ValueError(f"reference_scale {self.reference_scale} is implausible (outside 0.5..2)")
 
     def torque_model(self) -> TorqueModel:
-        return TorqueModel(tuple(self.gain), tuple(self.offset_nm), tuple(self.coulomb_nm),
-                           tuple(self.viscous_nm_s_per_rad), tuple(self.load_drive), tuple(self.load_backdrive))
+        return TorqueModel(tuple(self.gain_drive), tuple(self.gain_backdrive), tuple(self.offset_nm),
+                           tuple(self.coulomb_nm), tuple(self.viscous_nm_s_per_rad))
 
     def check_for(self, hand_label, motor):
         """Refuses a calibration of another hand or motor type."""

@@ -8,7 +8,7 @@ import pytest
 import subprocess
 
 from conftest import CLI
-from drake_leap.calibration import SweepSettings, fit_calibration, run_sweeps
+from drake_leap.calibration import SweepSettings, fit_calibration, fit_joint, run_sweeps
 from drake_leap.calibration_file import load_calibration, save_calibration
 from drake_leap.scenario import Scenario
 from drake_leap.systems.hands import realistic_hand
@@ -31,9 +31,33 @@ def test_free_space_calibration_identifies_the_reading_and_the_friction(calibrat
     for i, motor in enumerate(truth.motors):
         # the residual is the reading's noise: the model describes the joint
         assert calibration.residual_rms_nm[i] < 1.2 * calibration.noise_nm[i]
-        assert calibration.gain[i] == pytest.approx(motor.torque_constant / motor.nominal_torque_constant, rel=0.15)
+        s = motor.nominal_torque_constant / motor.torque_constant
+        true_mean_gain = (2 - motor.load_drive + motor.load_backdrive) / (2 * s)
+        assert calibration.torque_model().gain_at_rest[i] == pytest.approx(true_mean_gain, rel=0.15)
+        assert calibration.gain_backdrive[i] > calibration.gain_drive[i]  # the gearbox takes, never gives
         assert calibration.coulomb_nm[i] == pytest.approx(motor.coulomb, rel=0.35)
     assert load_calibration(path) == calibration
+
+
+def test_the_joint_fit_recovers_both_gains_of_the_exact_model():
+    """Readings made by the model itself (two segments, driving up, back-driven down, a little noise):
+    the ratio of the gains, the gravity coefficients and the offset come back."""
+    rng = np.random.default_rng(0)
+    n = 2000
+    gamma = np.zeros((n, 3, 3))
+    phase = np.linspace(0, 6 * np.pi, n)
+    gamma[:, 1, 1], gamma[:, 1, 2] = 0.02 + 0.012 * np.sin(phase), 0.01 + 0.008 * np.cos(0.7 * phase)
+    v = np.zeros((n, 3))
+    v[:, 1] = np.where(np.sin(2.3 * phase) > 0, 0.3, -0.3)
+    P, kappa, c, b, o = np.array([1.1, 0.9]), 0.7, 0.009, 0.004, 0.003
+    w = np.where(gamma[:, 1, 1:].sum(axis=1) * v[:, 1] > 0, 1.0, kappa)
+    tau = np.zeros((n, 3))
+    tau[:, 1] = w * (gamma[:, 1, 1:] @ P + np.sign(v[:, 1]) * c + b * v[:, 1]) + o + 1e-5 * rng.standard_normal(n)
+    fit = fit_joint(1, tau, v, gamma, np.ones((n, 3), bool))
+    assert fit["kappa"] == pytest.approx(kappa, abs=2e-3)
+    assert fit["P"] == pytest.approx(P, rel=5e-3)
+    assert fit["offset"] == pytest.approx(o, abs=1e-4)
+    assert fit["kappa_sd"] < 2e-3 and fit["residual"] < 2e-5
 
 
 def test_a_joint_that_never_breaks_away_is_refused():

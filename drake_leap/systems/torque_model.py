@@ -2,15 +2,18 @@
 
 The motors report Present Current × k_t,nom (``torque_measured``). On a real hand that is neither the
 torque the motor makes (its k_t differs, the reading has an offset) nor the torque on the joint (the
-gearbox takes friction). A calibration (``drake-leap calibrate``) identifies, per joint, a gain g and
-an offset o of the reading and the gearbox's friction; the joint torque the observer uses is then
+gearbox takes friction). With load-dependent friction μ|τ_m| the torque reaching the joint of a
+sliding motor is (1 − μ_drive) τ_m when the motor drives the joint (τ_m v > 0) and (1 + μ_back) τ_m
+when the joint back-drives it, less Coulomb and viscous friction. So per joint
 
-    τ_m = g (τ_measured − o),    τ = τ_m − sgn(v) (F_c + μ |τ_m|) − b v,
+    τ = G(τ_measured − o) − sgn(v) F_c − b v,    G = G_drive if (τ_measured − o) v > 0, else G_back,
 
-with μ the load-dependent coefficient when the motor drives the joint (τ_m v > 0) or is back-driven.
-At v = 0 friction is set-valued (stuck: anything up to breakaway), so nothing is subtracted there:
-that part is what the press-and-release protocol cancels. Plain values, so the observer, the offline
-replay and the calibration fit share this arithmetic.
+exactly, with G_drive = (1 − μ_drive)/s, G_back = (1 + μ_back)/s and s the reading's scale (nominal
+over true torque constant). These two gains are what a calibration can identify (``drake-leap
+calibrate``): s and the μ's one by one are not (under any load, only their two combinations appear).
+At v = 0 the friction is set-valued (stuck: anything up to breakaway): the torque taken is the middle
+of that band, the mean gain and no Coulomb term; what is stuck is what the press-and-release protocol
+cancels. Plain values, so the observer, the offline replay and the calibration fit share this arithmetic.
 """
 
 from dataclasses import dataclass
@@ -23,45 +26,46 @@ class TorqueModel:
     """Per-joint calibration of the torque reading (3 values each; N·m, N·m·s/rad).
 
     Attributes:
-        gain: true torque per measured torque (1 = the nominal torque constant).
+        gain_drive: torque on the joint per measured torque while the motor drives it and slides.
+        gain_backdrive: the same while the joint back-drives the motor (≥ gain_drive on real gears).
         offset: offset of the reading, N·m (measured units).
         coulomb: kinetic gearbox friction, N·m.
         viscous: N·m·s/rad.
-        load_drive, load_backdrive: friction per N·m of motor torque, driving and back-driven.
     """
 
-    gain: tuple = (1.0, 1.0, 1.0)
+    gain_drive: tuple = (1.0, 1.0, 1.0)
+    gain_backdrive: tuple = (1.0, 1.0, 1.0)
     offset: tuple = (0.0, 0.0, 0.0)
     coulomb: tuple = (0.0, 0.0, 0.0)
     viscous: tuple = (0.0, 0.0, 0.0)
-    load_drive: tuple = (0.0, 0.0, 0.0)
-    load_backdrive: tuple = (0.0, 0.0, 0.0)
 
     @property
     def is_identity(self):
         return self == TorqueModel()
 
+    @property
+    def gain_at_rest(self):
+        """The mean of the two gains: the middle of a stuck joint's band."""
+        return 0.5 * (np.asarray(self.gain_drive) + np.asarray(self.gain_backdrive))
+
     def scaled(self, factor):
         """The same calibration with every true torque ``factor`` times larger (an absolute reference)."""
         f = float(factor)
-        return TorqueModel(tuple(f * g for g in self.gain), self.offset, tuple(f * c for c in self.coulomb),
-                           tuple(f * b for b in self.viscous), self.load_drive, self.load_backdrive)
+        return TorqueModel(tuple(f * g for g in self.gain_drive), tuple(f * g for g in self.gain_backdrive),
+                           self.offset, tuple(f * c for c in self.coulomb), tuple(f * b for b in self.viscous))
 
 
-def motor_torque(torque_measured, model: TorqueModel):
-    """τ_m = g (τ_measured − o), N·m."""
-    return np.asarray(model.gain) * (np.asarray(torque_measured, float) - np.asarray(model.offset))
-
-
-def friction_torque(motor_torque_nm, v, model: TorqueModel):
-    """Predicted gearbox friction of sliding joints, N·m (0 for a joint at rest: set-valued there)."""
-    tau, v = np.asarray(motor_torque_nm, float), np.asarray(v, float)
-    sign = np.sign(v)
-    mu = np.where(tau * v > 0, model.load_drive, model.load_backdrive)
-    return sign * (np.asarray(model.coulomb) + mu * np.abs(tau)) + np.asarray(model.viscous) * v
+def drives(torque, v):
+    """Whether each motor drives its joint (torque and motion the same way); False at rest."""
+    return np.asarray(torque, float) * np.asarray(v, float) > 0
 
 
 def joint_torque(torque_measured, v, model: TorqueModel):
-    """The torque on each joint from the motors, N·m: calibrated reading minus predicted friction."""
-    tau_m = motor_torque(torque_measured, model)
-    return tau_m - friction_torque(tau_m, v, model)
+    """The torque on each joint from the motors, N·m: the calibrated reading, less predicted friction
+    on sliding joints (module docstring)."""
+    reading = np.asarray(torque_measured, float) - np.asarray(model.offset)
+    v = np.asarray(v, float)
+    gain = np.where(v == 0, model.gain_at_rest,
+                    np.where(drives(reading, v), model.gain_drive, model.gain_backdrive))
+    return gain * reading - np.sign(v) * np.asarray(model.coulomb) - np.asarray(model.viscous) * v
+

@@ -1,0 +1,35 @@
+"""The torque model: exact for the motor model while sliding; a stuck joint takes the middle of its band."""
+
+import numpy as np
+import pytest
+
+from drake_leap.systems.motor import MotorParameters, friction_levels
+from drake_leap.systems.torque_model import TorqueModel, joint_torque
+
+MOTOR = MotorParameters(torque_constant=0.38, nominal_torque_constant=0.354, current_limit_ma=1750, coulomb=0.012,
+                        stiction=0.015, viscous=0.006, load_drive=0.25, load_backdrive=0.15)
+OFFSET = 0.004  # N·m of reading
+
+
+def calibrated(motor=MOTOR):
+    """The torque model a perfect calibration of ``motor`` gives (the test may look at the truth)."""
+    s = motor.nominal_torque_constant / motor.torque_constant
+    return TorqueModel(gain_drive=((1 - motor.load_drive) / s,) * 3, gain_backdrive=((1 + motor.load_backdrive) / s,) * 3,
+                       offset=(OFFSET,) * 3, coulomb=(motor.coulomb,) * 3, viscous=(motor.viscous,) * 3)
+
+
+@pytest.mark.parametrize("tau_m, v", [(0.2, 0.3), (0.2, -0.3), (-0.1, 0.5), (-0.1, -0.5)])
+def test_joint_torque_is_exact_for_a_sliding_motor(tau_m, v):
+    # the gearbox of motor.py, sliding fast (past the Stribeck dip): τ = τ_m − sgn(v)(F_c + μ|τ_m|) − b v
+    level = friction_levels([v], [tau_m], [v], [MOTOR])[0]
+    truth = tau_m - np.sign(v) * level - MOTOR.viscous * v
+    reading = MOTOR.nominal_torque_constant / MOTOR.torque_constant * tau_m + OFFSET
+    assert joint_torque([reading] * 3, [v] * 3, calibrated())[0] == pytest.approx(truth, rel=1e-9)
+
+
+def test_a_stuck_joint_takes_the_middle_of_the_band_and_no_coulomb():
+    model = calibrated()
+    mean = 0.5 * (model.gain_drive[0] + model.gain_backdrive[0])
+    assert joint_torque([0.1 + OFFSET] * 3, [0.0] * 3, model)[0] == pytest.approx(mean * 0.1)
+    assert TorqueModel().is_identity and not model.is_identity
+    assert model.scaled(2.0).gain_backdrive[0] == pytest.approx(2 * model.gain_backdrive[0])
