@@ -59,7 +59,10 @@ def _add_object_options(parser):
 
 
 def _add_scenario_options(parser, defaults, with_object=True):
-    """The scenario's options, their help showing this command's defaults."""
+    """The scenario's options, their help showing this command's defaults (the simulated ones also
+    the real-motor loop's, ``scenario.REAL_MOTOR_SETTINGS``)."""
+    from drake_leap.scenario import REAL_MOTOR_SETTINGS
+
     if with_object:
         _add_object_options(parser)
     d = defaults
@@ -68,11 +71,14 @@ def _add_scenario_options(parser, defaults, with_object=True):
     parser.add_argument("--duration", type=float, help=f"time of the cubic press, s (default {d.duration_s:g})")
     parser.add_argument("--hold", type=float, help=f"hold after the press, s (default {d.hold_s:g})")
     parser.add_argument("--forgetting", type=float, help=f"RLS forgetting factor in (0, 1] (default {d.forgetting:g})")
-    parser.add_argument("--rate", type=float, help=f"control and estimation rate, Hz (default {d.rate_hz:g})")
+    real = "" if d.object is None else f"; {REAL_MOTOR_SETTINGS['rate_hz']:g} on a realistic or calibrated hand unless --kp or --kd is given"
+    parser.add_argument("--rate", type=float, help=f"control and estimation rate, Hz (default {d.rate_hz:g}{real})")
     parser.add_argument("--observer-gain", type=float,
                         help=f"momentum observer gain K_O, 1/s, at most the rate (default half the rate: {d.observer_gain_per_s:g} at {d.rate_hz:g} Hz)")
-    parser.add_argument("--kp", type=float, help=f"controller position gain, 1/s^2 (default {d.kp:g})")
-    parser.add_argument("--kd", type=float, help=f"controller velocity gain, 1/s (default {d.kd:g})")
+    real_kp = real and f"; {REAL_MOTOR_SETTINGS['kp']:g} on real motors unless --rate or --kd is given"
+    real_kd = real and f"; {REAL_MOTOR_SETTINGS['kd']:g} on real motors unless --rate or --kp is given"
+    parser.add_argument("--kp", type=float, help=f"controller position gain, 1/s^2 (default {d.kp:g}{real_kp})")
+    parser.add_argument("--kd", type=float, help=f"controller velocity gain, 1/s (default {d.kd:g}{real_kd})")
     parser.add_argument("--no-compensation", action="store_true", help="do not feed the observed torque back (eq. 9)")
     parser.add_argument("--precision", type=float,
                         help="end the press as soon as the 95 %% interval's half-width is within this, %% of the estimate")
@@ -100,7 +106,7 @@ def _check_output(path, option, suffixes=None):
 
 
 def _scenario(args, object_name=None, hardware=False):
-    from drake_leap.scenario import Scenario, hardware_scenario, load_scenario
+    from drake_leap.scenario import REAL_MOTOR_SETTINGS, Scenario, hardware_scenario, load_scenario
 
     defaults = hardware_scenario() if hardware else Scenario()
     scenario = load_scenario(args.scenario, defaults) if getattr(args, "scenario", None) is not None else defaults
@@ -122,6 +128,11 @@ def _scenario(args, object_name=None, hardware=False):
     for key, value in options.items():
         if value is not None:
             setattr(scenario, key, value)
+    if not hardware and getattr(args, "scenario", None) is None and scenario.method != "paper" and (
+            scenario.hand == "realistic" or scenario.calibration):
+        if all(options[key] is None for key in REAL_MOTOR_SETTINGS):  # the real-motor loop, unless one is given
+            for key, value in REAL_MOTOR_SETTINGS.items():
+                setattr(scenario, key, value)
     if getattr(args, "no_compensation", False):
         scenario.compensation = False
     if getattr(args, "precision", None) is not None:

@@ -24,26 +24,26 @@ from drake_leap.systems.trajectory import PROTOCOLS, check_reachable, protocol_e
 from drake_leap.typed_yaml import check_field_types, read_yaml_mapping, short_repr
 
 DEFAULT_DIAMETER_MM = 50.0
-# The XL330's Coulomb gearbox friction at its published upper end (BAM's identification: 0.013-0.021
-# N·m; the realistic hand draws 0.005-0.025): what a press-only estimate cannot tell from the object.
+# The XL330's Coulomb friction at its published upper end (BAM: 0.013-0.021 N·m; the realistic hand
+# draws 0.005-0.025): what a press-only estimate cannot tell from the object.
 XL330_COULOMB_FRICTION_NM = 0.025
 PRESS_FORCE_SHARE = 0.75
 METHODS = ("project", "paper")
+# The loop on real motors (a realistic or calibrated simulated hand): at the paper's 50 Hz the gearboxes
+# stick and slip through the press, which the observer sees as force; at 100 Hz far less (README).
+REAL_MOTOR_SETTINGS = {"rate_hz": 100.0, "kp": 3000.0, "kd": 150.0}
 
 # Bounds of a trial, checked by Scenario.validate before anything is built (README, "Limits").
 MAX_TICKS = 50_000  # control ticks in a trial: 1000 s at 50 Hz (a squeeze is 5 s), 100 s at 500 Hz
 MAX_PLANT_STEPS = 500_000  # simulated plant steps: 1000 s at 2 ms, 71 s on the rigid object; about 2 min of wall time
 MIN_PLANT_STEP_S = 1e-5  # 10 µs: finer than any object allowed needs (rigid: 142 µs at 50 Hz); only costs time
 MIN_DEPTH_MM = 0.5  # ten times the estimator's 0.05 mm gate, above the encoders' ~0.1 mm at the fingertip
-# Softer than this, a 5 mm press pushes back with under 5 mN: about one 1 mA current step of the
-# XL330s at the fingertip. Nothing this finger can feel (the ideal simulation goes down to 1e-6).
+# Softer, a 5 mm press pushes back with under 5 mN (one 1 mA step of the XL330s at the fingertip).
 MIN_STIFFNESS_N_PER_MM = 1e-3
 MAX_DIAMETER_MM = 150.0  # the hand is 0.15 m across: nothing larger fits between thumb and index
-# The XL330-M288's stall torque (0.52 N·m) on the three pressing joints holds at most 4.55 N along the
-# squeeze axis at the default contact pose: a force limit above this could never trip.
+# The XL330's stall torque (0.52 N·m) holds at most 4.55 N along the squeeze axis: a higher limit never trips.
 MAX_FORCE_LIMIT_N = 4.5
-# From the default contact pose the fingertip reaches 27 mm along the squeeze axis: a deformation
-# limit beyond 30 mm could never trip.
+# The fingertip reaches 27 mm along the squeeze axis from the default contact pose: beyond 30 mm never trips.
 MAX_DEFORMATION_LIMIT_MM = 30.0
 
 
@@ -262,15 +262,16 @@ def friction_force_bound_n(s: Scenario):
     return bound * float(np.sum(np.abs(squeeze_axis(q0) @ np.linalg.pinv(planar_jacobian(q0, s.geometry()).T))))
 
 
-def hardware_scenario(**overrides) -> Scenario:
-    """The hardware path's defaults: an 8 mm press and λ = 0.95, with the object unknown.
+def real_motor_scenario(**overrides) -> Scenario:
+    """A realistic hand's trial with the control loop for real motors (``REAL_MOTOR_SETTINGS``)."""
+    return replace(Scenario(hand="realistic", **REAL_MOTOR_SETTINGS), **overrides)
 
-    Why: the start pose, read through 4096-count encoders, puts the contact origin up to ~0.1 mm off,
-    which biases K by about that over the deformation; velocity and current resolution add noise. On
-    the emulated hand (real resolution), at the paper's 5 mm and λ = 0.5 the six objects came within
-    0.86-1.73 %; at 8 mm and λ = 0.95 within 0.70 % (worst lemon). 8 mm is within the paper's own
-    experiment (10 mm). The paper's settings stay one option away (--depth 5 --forgetting 0.5).
-    """
+
+def hardware_scenario(**overrides) -> Scenario:
+    """The hardware path's defaults: an 8 mm press and λ = 0.95, the object unknown. The start pose,
+    read through 4096-count encoders, puts the contact origin up to ~0.1 mm off: on the emulated hand
+    the six objects came within 0.86-1.73 % at the paper's 5 mm and λ = 0.5, within 0.70 % at 8 mm and
+    0.95 (the paper's own experiment pressed 10 mm). The paper's settings stay one option away."""
     return replace(Scenario(object=None, depth_mm=8.0, forgetting=0.95), **overrides)
 
 

@@ -138,3 +138,20 @@ def test_overwrite_replaces_a_log(tmp_path):
     out = run("simulate", "--duration", "0.5", "--hold", "0", "--log", "old.csv", "--overwrite", cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     assert (tmp_path / "old.csv").read_text().startswith("# drake_leap run log v2")
+
+
+def test_real_motors_get_the_real_motor_loop_unless_told_otherwise():
+    """On a realistic or calibrated hand the loop runs at REAL_MOTOR_SETTINGS; any of rate and gains
+    given, a scenario file, the paper's method and the ideal hand keep the scenario's."""
+    from drake_leap.cli import _make_parser, _scenario
+    from drake_leap.scenario import REAL_MOTOR_SETTINGS, Scenario
+
+    def scenario(*argv):
+        return _scenario(_make_parser().parse_args(["simulate", *argv]))
+
+    real = scenario("--hand", "realistic", "--seed", "2")
+    assert {key: getattr(real, key) for key in REAL_MOTOR_SETTINGS} == REAL_MOTOR_SETTINGS
+    assert scenario("--hand", "realistic", "--rate", "50").rate_hz == 50.0
+    assert scenario("--hand", "realistic", "--kd", "80").rate_hz == Scenario().rate_hz  # all three, or none
+    assert scenario("--hand", "realistic", "--method", "paper").rate_hz == Scenario().rate_hz
+    assert scenario().rate_hz == Scenario().rate_hz

@@ -16,13 +16,15 @@ import numpy as np
 
 from drake_leap.analysis.results import records
 from drake_leap.analysis.sweep import IN_PROCESS_BELOW, dask_client, run_sweep, summary_view
-from drake_leap.scenario import Scenario
+from drake_leap.scenario import REAL_MOTOR_SETTINGS, Scenario, real_motor_scenario
 from drake_leap.systems.spring_object import OBJECTS
 from drake_leap.trials import RunStopped, simulate
 
 REFERENCE_N_PER_MM = 0.05  # the reference press's object: a custom 0.05 N/mm spring, none of the six
 CALIBRATIONS = (("free_space", None), ("reference", REFERENCE_N_PER_MM))
 METHODS = ("calibrated", "free_space", "paper")
+# The paper's method as published: its own loop too (50 Hz and its gains), not the real-motor one.
+PAPER = {"method": "paper", **{key: getattr(Scenario(), key) for key in REAL_MOTOR_SETTINGS}}
 
 
 def calibration_trial(scenario: Scenario, keep_log=False):
@@ -69,7 +71,7 @@ def _grid(base, seeds, objects, paths):
         for name in objects:
             obj = dict(object=name, stiffness_n_per_mm=None, diameter_mm=None)
             options = {"calibrated": {"calibration": paths[seed, "reference"]},
-                       "free_space": {"calibration": paths[seed, "free_space"]}, "paper": {"method": "paper"}}
+                       "free_space": {"calibration": paths[seed, "free_space"]}, "paper": PAPER}
             trials += [replace(hand, **obj, **options[key]) for key in METHODS] + [replace(base, **obj)]
             keys += [(seed, name, key) for key in METHODS] + [(seed, name, "ideal")]
     return trials, keys
@@ -85,7 +87,7 @@ def realistic_grid(seeds=range(1, 21), objects=tuple(OBJECTS), base: Scenario = 
         dict: rows (one per seed and object, errors in %), per-method worst and median |error|, the
         calibrations' hand time, and the wall time of realistic trials over ideal ones.
     """
-    base, seeds = base or Scenario(), list(seeds)
+    base, seeds = base or real_motor_scenario(hand="ideal"), list(seeds)
     hands = [replace(base, hand="realistic", seed=seed, object=None, stiffness_n_per_mm=k) for seed in seeds
              for _, k in CALIBRATIONS]
     large = workers != 0 and (workers is not None or len(seeds) * len(objects) * 4 >= IN_PROCESS_BELOW)
