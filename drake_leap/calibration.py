@@ -36,6 +36,15 @@ from drake_leap.systems.torque_model import drives
 from drake_leap.systems.trajectory import make_joint_trajectory
 
 
+# Below this share of back-driven samples a joint's back-driven gain is not seen (its friction exceeds
+# the gravity on it, so its motor drives it both ways): κ is then the XL330's published figure, BAM's
+# load-dependent friction of about 0.28 × |motor torque| driving and 0.14 back-driven (1 − 0.28)/(1 + 0.14),
+# with a standard deviation spanning 0.5-0.8.
+MIN_BACK_DRIVEN_SHARE = 0.1
+PUBLISHED_GAIN_RATIO = (1 - 0.28) / (1 + 0.14)
+PUBLISHED_GAIN_RATIO_SD = 0.08
+
+
 @dataclass(frozen=True)
 class SweepSettings:
     """The free-space sweeps: per joint (low, high) in rad and a speed in rad/s; total time, s;
@@ -140,17 +149,35 @@ def gravity_regressors(scenario: Scenario, q):
     return out
 
 
-def joint_regressors(y, g, v, kappa):
+def joint_regressors(y, g, v, drive, kappa):
     """The columns of ``fit_joint``'s model for one ratio κ of the gains: w·[γ, sgn v, v], 1, with
-    w = 1 where the motor drives the joint (the URDF's holding torque and the motion the same way) and
-    κ where it is back-driven."""
-    w = np.where(drives(g.sum(axis=1), v), 1.0, kappa)[:, None]
+    w = 1 where the motor drives the joint (``drive``) and κ where it is back-driven."""
+    w = np.where(drive, 1.0, kappa)[:, None]
     return np.column_stack([w * g, w[:, 0] * np.sign(v), w[:, 0] * v, np.ones_like(y)])
 
 
+def best_ratio(y, g, v, drive, kappas):
+    """The least squares per κ on the grid, the best κ refined by a parabola through the grid's three
+    best: (κ, coefficients, columns, residual)."""
+    def fit(kappa):
+        A = joint_regressors(y, g, v, drive, kappa)
+        theta, *_ = np.linalg.lstsq(A, y, rcond=None)
+        return theta, A, y - A @ theta
+
+    cost = np.array([r @ r for r in (fit(k)[2] for k in kappas)])
+    j = int(np.clip(np.argmin(cost), 1, len(kappas) - 2))
+    c0, c1, c2 = cost[j - 1:j + 2]
+    curvature = c0 - 2 * c1 + c2
+    kappa = kappas[j] + (0.5 * (kappas[1] - kappas[0]) * (c0 - c2) / curvature if curvature > 0 else 0.0)
+    return (kappa, *fit(kappa))
+
+
 def fit_joint(i, tau, v, gamma, mask, kappas=np.linspace(0.3, 1.5, 241)):
-    """Least squares of joint i's reading on its regressors, per ratio κ of the two gains (module
-    docstring); the best κ, refined by a parabola through the grid's three best.
+    """Least squares of joint i's reading on its regressors (module docstring), per ratio κ of the two
+    gains. Whether the motor drives is the sign of its torque against the motion, and its torque is
+    not the holding torque: moving down, a joint whose friction exceeds the gravity on it is driven
+    down by its motor. So the samples are classified by the fitted model's motor torque, refitted
+    until the classification holds (from the holding torque's at first).
 
     Returns:
         dict: P (reading per URDF gravity torque of each segment ≥ i, driving), κ, Coulomb and viscous
@@ -159,33 +186,29 @@ def fit_joint(i, tau, v, gamma, mask, kappas=np.linspace(0.3, 1.5, 241)):
     """
     use = mask[:, i]
     y, vi, g = tau[use, i], v[use, i], gamma[use, i, i:]
-
-    def residual(kappa):
-        A = joint_regressors(y, g, vi, kappa)
-        theta, *_ = np.linalg.lstsq(A, y, rcond=None)
-        return y - A @ theta, theta, A
-
-    cost = np.array([residual(k)[0] @ residual(k)[0] for k in kappas])
-    j = int(np.clip(np.argmin(cost), 1, len(kappas) - 2))
-    c0, c1, c2 = cost[j - 1:j + 2]
-    step = kappas[1] - kappas[0]
-    curvature = c0 - 2 * c1 + c2
-    kappa = kappas[j] + (0.5 * step * (c0 - c2) / curvature if curvature > 0 else 0.0)
-    r, theta, A = residual(kappa)
     m = g.shape[1]
-    # ∂ reading / ∂κ: the driving model, on the back-driven samples.
-    back = ~drives(g.sum(axis=1), vi)
-    dkappa = np.where(back, np.column_stack([g, np.sign(vi), vi]) @ theta[:m + 2], 0.0)
-    J = np.column_stack([A, dkappa])
+    drive = drives(g.sum(axis=1), vi)
+    for _ in range(10):
+        kappa, theta, A, r = best_ratio(y, g, vi, drive, kappas)
+        driving_model = np.column_stack([g, np.sign(vi), vi]) @ theta[:m + 2]  # the motor torque, driving units
+        if np.array_equal(drives(driving_model, vi), drive):
+            break
+        drive = drives(driving_model, vi)
+    back_driven = int(np.count_nonzero(~drive))
+    if back_driven < MIN_BACK_DRIVEN_SHARE * len(y):  # never back-driven: κ unseen, the published one
+        kappa, (theta, A, r) = PUBLISHED_GAIN_RATIO, best_ratio(y, g, vi, drive, np.array([PUBLISHED_GAIN_RATIO] * 3))[1:]
+    J = np.column_stack([A, np.where(drive, 0.0, driving_model)])  # ∂ reading / ∂κ on the back-driven samples
     dof = max(len(y) - J.shape[1], 1)
-    cov = (r @ r / dof) * np.linalg.pinv(J.T @ J)
-    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    sd = np.sqrt(np.maximum(np.diag((r @ r / dof) * np.linalg.pinv(J.T @ J)), 0.0))
+    if back_driven < MIN_BACK_DRIVEN_SHARE * len(y):
+        sd[m + 3] = PUBLISHED_GAIN_RATIO_SD
     # The reading's own noise: tick-to-tick differences on the steady parts (the load changes slowly).
     steps = np.diff(tau[:, i])[use[1:] & use[:-1]]
     noise = float(np.std(steps) / np.sqrt(2)) if steps.size > 2 else float("nan")
     return {"P": theta[:m], "P_sd": sd[:m], "kappa": float(kappa), "kappa_sd": sd[m + 3], "coulomb": theta[m],
             "coulomb_sd": sd[m], "viscous": theta[m + 1], "viscous_sd": sd[m + 1], "offset": theta[m + 2],
-            "offset_sd": sd[m + 2], "residual": float(np.sqrt(np.mean(r**2))), "noise": noise, "samples": int(use.sum())}
+            "offset_sd": sd[m + 2], "residual": float(np.sqrt(np.mean(r**2))), "noise": noise, "samples": int(use.sum()),
+            "back_driven": back_driven}
 
 
 def split_scales(fits):
@@ -239,6 +262,7 @@ def fit_calibration(data, scenario: Scenario, hand_label) -> Calibration:
         viscous_nm_s_per_rad=[f["viscous"] / si for f, si in zip(fits, s)], viscous_sd=[f["viscous_sd"] / si for f, si in zip(fits, s)],
         mass_scale=list(rho), mass_scale_sd=list(rho_sd), residual_rms_nm=[f["residual"] for f in fits],
         noise_nm=[f["noise"] for f in fits], samples=[f["samples"] for f in fits],
+        back_driven_samples=[f["back_driven"] for f in fits],
     )
     calibration.validate()
     return calibration

@@ -45,7 +45,8 @@ class Calibration:
         *_sd: standard deviations.
         reference_scale: factor a reference press applied to every true torque (1: none).
         reference_stiffness_n_per_mm: the reference object's stiffness, if pressed.
-        samples: samples used per joint.
+        samples: samples used per joint; back_driven_samples: of them, those where the joint drove its
+            motor (too few: the back-driven gain is the published ratio, not identified).
     """
 
     hand: str = ""
@@ -66,6 +67,7 @@ class Calibration:
     residual_rms_nm: List[float] = _three()
     noise_nm: List[float] = _three()
     samples: List[int] = field(default_factory=lambda: [0, 0, 0])
+    back_driven_samples: List[int] = field(default_factory=lambda: [0, 0, 0])
     reference_scale: float = 1.0
     reference_stiffness_n_per_mm: Optional[float] = None
 

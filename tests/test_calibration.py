@@ -8,7 +8,9 @@ import pytest
 import subprocess
 
 from conftest import CLI
-from drake_leap.calibration import SweepSettings, fit_calibration, fit_joint, run_sweeps
+from drake_leap.calibration import (
+    PUBLISHED_GAIN_RATIO, PUBLISHED_GAIN_RATIO_SD, SweepSettings, fit_calibration, fit_joint, run_sweeps,
+)
 from drake_leap.calibration_file import load_calibration, save_calibration
 from drake_leap.scenario import Scenario
 from drake_leap.systems.hands import realistic_hand
@@ -58,6 +60,14 @@ def test_the_joint_fit_recovers_both_gains_of_the_exact_model():
     assert fit["P"] == pytest.approx(P, rel=5e-3)
     assert fit["offset"] == pytest.approx(o, abs=1e-4)
     assert fit["kappa_sd"] < 2e-3 and fit["residual"] < 2e-5
+    # Friction above the gravity on the joint: its motor drives it both ways, the back-driven gain is
+    # never seen, and the fit says so (the published ratio, its spread as the deviation).
+    c = 0.05
+    tau[:, 1] = gamma[:, 1, 1:] @ P + np.sign(v[:, 1]) * c + b * v[:, 1] + o + 1e-5 * rng.standard_normal(n)
+    fit = fit_joint(1, tau, v, gamma, np.ones((n, 3), bool))
+    assert fit["back_driven"] == 0 and fit["kappa"] == PUBLISHED_GAIN_RATIO and fit["kappa_sd"] == PUBLISHED_GAIN_RATIO_SD
+    # (at one speed Coulomb and viscous friction are one number: their sum at that speed)
+    assert fit["P"] == pytest.approx(P, rel=5e-3) and fit["coulomb"] + 0.3 * fit["viscous"] == pytest.approx(c + 0.3 * b, rel=1e-3)
 
 
 def test_a_joint_that_never_breaks_away_is_refused():
