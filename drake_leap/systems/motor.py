@@ -16,8 +16,8 @@ offset plus noise, in 1 mA steps; ``torque_measured`` is that times k_t,nom, as 
 Friction is solved implicitly at the plant step (an explicit τ_f(v) at 2 ms is unstable at these
 levels): with A = M + h·B, the next velocity is v⁺ = W − G τ_c where W = A⁻¹(M v + h τ_other) and
 G = h A⁻¹, and the set-valued law is exactly the box-constrained QP min ½τᵀGτ − Wᵀτ, |τ_i| ≤ level_i
-(its KKT conditions are "stuck inside the box, sliding on its faces"), solved by projected
-Gauss–Seidel. M, the bias and gravity terms and the applied forces are the plant's own, at the step.
+(its KKT conditions are "stuck inside the box, sliding on its faces"), solved exactly by trying
+its active sets. M, the bias and gravity terms and the applied forces are the plant's own, at the step.
 
     @system
     name: Motors
@@ -30,14 +30,14 @@ Gauss–Seidel. M, the bias and gravity terms and the applied forces are the pla
     - torque_measured
 """
 
-import functools
+import itertools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
-from pydrake.multibody.tree import MultibodyForces
+from pydrake.multibody.tree import BodyIndex, MultibodyForces
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from drake_leap.systems.lifetime import weak_method
@@ -110,26 +110,59 @@ def friction_levels(v, motor_torque, free_velocity, motors):
     return levels
 
 
-def box_qp(G, W, upper, iterations=100, tolerance=1e-15):
-    """argmin ½τᵀGτ − Wᵀτ subject to |τ_i| ≤ upper_i, by projected Gauss–Seidel (G symmetric
-    positive definite, as nested lists or an array): the Coulomb torques of the implicit friction step.
-    Plain floats: the problem is 3×3 and solved at every plant step."""
-    G = G.tolist() if isinstance(G, np.ndarray) else G
-    W = W.tolist() if isinstance(W, np.ndarray) else list(W)
-    n = len(W)
-    tau = [0.0] * n
-    scale = tolerance * (1.0 + max(upper))
-    for _ in range(iterations):
-        change = 0.0
-        for i in range(n):
-            row = G[i]
-            rest = sum(row[j] * tau[j] for j in range(n) if j != i)
-            new = min(max((W[i] - rest) / row[i], -upper[i]), upper[i])
-            change = max(change, abs(new - tau[i]))
-            tau[i] = new
-        if change <= scale:
-            break
-    return np.array(tau)
+def solve_small(A, b):
+    """x with A x = b (A square, nested lists) as a list: 3×3 by Cramer's rule in plain floats (for the
+    systems of every plant step numpy's call overhead costs more than the arithmetic), else numpy."""
+    if len(b) != 3:
+        return np.linalg.solve(np.array(A, float).reshape(len(b), len(b)), np.array(b, float)).tolist()
+    (a, b_, c), (d, e, f), (g, h, i) = A
+    co = (e * i - f * h, f * g - d * i, d * h - e * g)  # cofactors of the first row
+    det = a * co[0] + b_ * co[1] + c * co[2]
+    x, y, z = b
+    return [(x * co[0] + y * (c * h - b_ * i) + z * (b_ * f - c * e)) / det,
+            (x * co[1] + y * (a * i - c * g) + z * (c * d - a * f)) / det,
+            (x * co[2] + y * (b_ * g - a * h) + z * (a * e - b_ * d)) / det]
+
+
+def coulomb_step(A, r, h, upper):
+    """The Coulomb torques τ and the next velocity v⁺ of A v⁺ = r − h τ under the set-valued law: a
+    joint stuck (v⁺_i = 0, |τ_i| ≤ upper_i) or sliding (τ_i = upper_i sgn v⁺_i). These are the KKT
+    conditions of the box QP of the module docstring, whose solution is unique, so they are solved
+    exactly by trying the active sets (each joint stuck, sliding forwards or backwards): first the one
+    that the torque holding every joint, r/h, suggests (right at about 19 plant steps in 20), then
+    those differing from it in one joint, then all 3ⁿ. ``A``, ``r`` as nested lists.
+
+    Returns:
+        (τ, v⁺) as lists; if rounding leaves no active set within 1e-12 N·m of the law, the closest.
+    """
+    n = len(r)
+    guess = tuple(0 if abs(ri) <= h * u else (1 if ri > 0 else -1) for ri, u in zip(r, upper))
+    tolerance, best = 1e-12 * (1.0 + max(upper)), None
+    neighbours = (guess[:j] + (value,) + guess[j + 1:] for j in range(n) for value in (0, 1, -1) if value != guess[j])
+    for case in itertools.chain([guess], neighbours, itertools.product((0, 1, -1), repeat=n)):
+        if any(case):
+            matrix = [[A[i][j] if case[j] else (h if i == j else 0.0) for j in range(n)] for i in range(n)]
+            y = solve_small(matrix, [r[i] - h * case[i] * upper[i] for i in range(n)])
+        else:  # all stuck: the holding torques
+            y = [ri / h for ri in r]
+        tau = [y[j] if case[j] == 0 else case[j] * upper[j] for j in range(n)]
+        v_next = [y[j] if case[j] else 0.0 for j in range(n)]
+        # How far the law is broken, N·m: torque beyond the box, or velocity against the friction
+        # (as the torque that would stop it in one step).
+        violation = max(abs(y[j]) - upper[j] if case[j] == 0 else -case[j] * y[j] * A[j][j] / h for j in range(n))
+        if violation <= tolerance:
+            return tau, v_next
+        if best is None or violation < best[0]:
+            best = (violation, tau, v_next)
+    return best[1], best[2]
+
+
+def box_qp(G, W, upper):
+    """argmin ½τᵀGτ − Wᵀτ subject to |τ_i| ≤ upper_i (G symmetric positive definite): the Coulomb
+    torques of the implicit friction step with W − Gτ the next velocity, solved as ``coulomb_step``
+    with A = G⁻¹, r = G⁻¹W, h = 1."""
+    A = np.linalg.inv(np.asarray(G, float))
+    return np.array(coulomb_step(A.tolist(), (A @ np.asarray(W, float)).tolist(), 1.0, list(upper))[0])
 
 
 def implicit_friction(M, v, tau_other, motor_torque, motors, h):
@@ -146,20 +179,17 @@ def implicit_friction(M, v, tau_other, motor_torque, motors, h):
     Returns:
         (τ_f, v⁺): the friction torque and the velocity the step then reaches.
     """
-    b = _viscous(motors)
-    A = M.copy()
-    A.flat[:: len(b) + 1] += h * b
-    A_inv = np.linalg.inv(A)
-    W = A_inv @ (M @ v + h * tau_other)
-    G = h * A_inv
-    tau_c = box_qp(G, W, friction_levels(v.tolist(), motor_torque.tolist(), W.tolist(), motors))
-    v_next = W - G @ tau_c
-    return tau_c + b * v_next, v_next
-
-
-@functools.lru_cache(maxsize=64)
-def _viscous(motors):
-    return np.array([m.viscous for m in motors])
+    b = [m.viscous for m in motors]
+    A = M.tolist()
+    for i, bi in enumerate(b):
+        A[i][i] += h * bi
+    r = (M @ v + h * tau_other).tolist()
+    v_now = v.tolist()
+    # The velocity without friction, A⁻¹r, is read only for a joint exactly at rest.
+    free = solve_small(A, r) if 0.0 in v_now else v_now
+    tau_c, v_next = coulomb_step(A, r, h, friction_levels(v_now, motor_torque.tolist(), free, motors))
+    v_next = np.array(v_next)
+    return np.array(tau_c) + np.array(b) * v_next, v_next
 
 
 class Motors(LeafSystem):
@@ -183,6 +213,8 @@ class Motors(LeafSystem):
         self._forces = MultibodyForces(plant)
         self._zero_acceleration = np.zeros(plant.num_velocities())
         self._friction = any(m.has_friction for m in self._motors)
+        self._torque_constants = np.array([m.torque_constant * 1e-3 for m in self._motors])  # N·m/mA
+        self._bodies = [plant.get_body(BodyIndex(i)) for i in range(plant.num_bodies())]  # by index, for the applied forces
         self._noisy = any(m.current_noise_ma > 0 for m in self._motors)
         n = len(self._motors)
         self._command = self.DeclareVectorInputPort("actuation", n)
@@ -198,8 +230,7 @@ class Motors(LeafSystem):
 
     def motor_torque(self, context):
         """τ_m = k_t · i of the held currents, N·m."""
-        held = context.get_discrete_state(self._held).value()
-        return np.array([m.torque_constant * 1e-3 * i for m, i in zip(self._motors, held)])
+        return self._torque_constants * context.get_discrete_state(self._held).value()
 
     def latch(self, context, state=None, time=None):
         """Takes the command now on the input: the held currents and the currents then reported."""
@@ -235,8 +266,9 @@ class Motors(LeafSystem):
         # applied forces, is C v − τ_g − Jᵀ F: every generalized force but the motors', in one call.
         forces = self._forces
         plant.CalcForceElementsContribution(pc, forces)
+        world = plant.world_frame()
         for force in self._applied.Eval(context):
-            plant.get_body(force.body_index).AddInForce(pc, force.p_BoBq_B, force.F_Bq_W, plant.world_frame(), forces)
+            self._bodies[force.body_index].AddInForce(pc, force.p_BoBq_B, force.F_Bq_W, world, forces)
         tau_other = tau_m - plant.CalcInverseDynamics(pc, self._zero_acceleration, forces)
         tau_f, _ = implicit_friction(M, x[n:], tau_other, tau_m, self._motors, self._h)
         output.SetFromVector(tau_m - tau_f)
