@@ -135,26 +135,36 @@ def coulomb_step(A, r, h, upper):
     Returns:
         (τ, v⁺) as lists; if rounding leaves no active set within 1e-12 N·m of the law, the closest.
     """
-    n = len(r)
-    guess = tuple(0 if abs(ri) <= h * u else (1 if ri > 0 else -1) for ri, u in zip(r, upper))
+    n, hold = len(r), [ri / h for ri in r]  # the torques holding every joint
+    guess = tuple(0 if abs(t) <= u else (1 if t > 0 else -1) for t, u in zip(hold, upper))
     tolerance, best = 1e-12 * (1.0 + max(upper)), None
-    neighbours = (guess[:j] + (value,) + guess[j + 1:] for j in range(n) for value in (0, 1, -1) if value != guess[j])
-    for case in itertools.chain([guess], neighbours, itertools.product((0, 1, -1), repeat=n)):
-        if any(case):
-            matrix = [[A[i][j] if case[j] else (h if i == j else 0.0) for j in range(n)] for i in range(n)]
-            y = solve_small(matrix, [r[i] - h * case[i] * upper[i] for i in range(n)])
-        else:  # all stuck: the holding torques
-            y = [ri / h for ri in r]
-        tau = [y[j] if case[j] == 0 else case[j] * upper[j] for j in range(n)]
-        v_next = [y[j] if case[j] else 0.0 for j in range(n)]
+    for case in _active_sets(guess):
+        if any(case):  # unknowns: τ_i of the stuck joints, v⁺_i of the sliding ones
+            y = solve_small([[A[i][j] if case[j] else (h if i == j else 0.0) for j in range(n)] for i in range(n)],
+                            [r[i] - h * case[i] * upper[i] for i in range(n)])
+        else:
+            y = hold
         # How far the law is broken, N·m: torque beyond the box, or velocity against the friction
         # (as the torque that would stop it in one step).
-        violation = max(abs(y[j]) - upper[j] if case[j] == 0 else -case[j] * y[j] * A[j][j] / h for j in range(n))
+        violation = max(-c * yj * A[j][j] / h if c else abs(yj) - u for j, (c, yj, u) in enumerate(zip(case, y, upper)))
         if violation <= tolerance:
-            return tau, v_next
+            break
         if best is None or violation < best[0]:
-            best = (violation, tau, v_next)
-    return best[1], best[2]
+            best = (violation, case, y)
+    else:
+        _, case, y = best
+    return [c * u if c else yj for c, yj, u in zip(case, y, upper)], [yj if c else 0.0 for c, yj in zip(case, y)]
+
+
+def _active_sets(guess):
+    """The active sets to try (0 stuck, ±1 sliding that way): ``guess``, those differing from it in one
+    joint, then all."""
+    yield guess
+    for j, g in enumerate(guess):
+        for value in (0, 1, -1):
+            if value != g:
+                yield guess[:j] + (value,) + guess[j + 1:]
+    yield from itertools.product((0, 1, -1), repeat=len(guess))
 
 
 def box_qp(G, W, upper):
@@ -179,17 +189,15 @@ def implicit_friction(M, v, tau_other, motor_torque, motors, h):
     Returns:
         (τ_f, v⁺): the friction torque and the velocity the step then reaches.
     """
+    # Plain floats: numpy's call overhead would cost more than this 3×3 arithmetic, at every plant step.
+    M, v, tau_other, n = M.tolist(), v.tolist(), tau_other.tolist(), len(motors)
     b = [m.viscous for m in motors]
-    A = M.tolist()
-    for i, bi in enumerate(b):
-        A[i][i] += h * bi
-    r = (M @ v + h * tau_other).tolist()
-    v_now = v.tolist()
+    A = [[M[i][j] + h * b[i] if i == j else M[i][j] for j in range(n)] for i in range(n)]
+    r = [sum(M[i][j] * v[j] for j in range(n)) + h * tau_other[i] for i in range(n)]
     # The velocity without friction, A⁻¹r, is read only for a joint exactly at rest.
-    free = solve_small(A, r) if 0.0 in v_now else v_now
-    tau_c, v_next = coulomb_step(A, r, h, friction_levels(v_now, motor_torque.tolist(), free, motors))
-    v_next = np.array(v_next)
-    return np.array(tau_c) + np.array(b) * v_next, v_next
+    free = solve_small(A, r) if 0.0 in v else v
+    tau_c, v_next = coulomb_step(A, r, h, friction_levels(v, motor_torque.tolist(), free, motors))
+    return np.array([t + bi * vn for t, bi, vn in zip(tau_c, b, v_next)]), np.array(v_next)
 
 
 class Motors(LeafSystem):
