@@ -27,6 +27,7 @@ from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.framework import LeafSystem
 
 from drake_leap.systems.lifetime import weak_method
+from drake_leap.systems.spring_object import along_axis
 from drake_leap.systems.object_models import (
     ObjectModel, hold_discretization, hunt_crossley_force, linear_force, state_space,
 )
@@ -51,6 +52,7 @@ class ObjectContact(LeafSystem):
         self._body = int(body_index)
         self._p_BTip = np.asarray(p_BTip, float)
         self._n_W = np.asarray(squeeze_axis_W, float)
+        self._p, self._n = self._p_BTip.tolist(), self._n_W.tolist()
         self._n_dot_contact = float(self._n_W @ np.asarray(p_WContact, float))
         self._force = ExternallyAppliedSpatialForce()
         self._force.body_index = body_index
@@ -70,10 +72,9 @@ class ObjectContact(LeafSystem):
         self.DeclareVectorOutputPort("deformation", 1, weak_method(self._calc_deformation))
 
     def _kinematics(self, context):
-        X_WB = self._poses.Eval(context)[self._body]
-        x = float(self._n_W @ X_WB.multiply(self._p_BTip)) - self._n_dot_contact
-        V_WB = self._velocities.Eval(context)[self._body]
-        return x, float(self._n_W @ V_WB.Shift(X_WB.rotation() @ self._p_BTip).translational())
+        x, rate = along_axis(self._poses.Eval(context)[self._body], self._p, self._n,
+                             self._velocities.Eval(context)[self._body])
+        return x - self._n_dot_contact, rate
 
     def _state_now(self, context, x):
         memory = context.get_discrete_state(self._memory).value()

@@ -92,6 +92,22 @@ def spring_force(stiffness, deformation, damping=0.0, rate=0.0):
     return max(0.0, stiffness * deformation + damping * rate)
 
 
+def along_axis(X_WB, p_B, n_W, V_WB=None):
+    """Where the body-fixed point ``p_B`` (body frame, m) of a body at pose ``X_WB`` is along the unit
+    axis ``n_W`` (world, as a list), m, and, given the body's spatial velocity ``V_WB``, how fast it
+    moves along it, m/s (else None). Plain floats: it runs at every plant step, where Drake's
+    RigidTransform and SpatialVelocity arithmetic from Python costs five times more."""
+    (a, b, c, t0), (d, e, f, t1), (g, h, i, t2) = X_WB.GetAsMatrix34().tolist()
+    p0, p1, p2 = p_B
+    r0, r1, r2 = a * p0 + b * p1 + c * p2, d * p0 + e * p1 + f * p2, g * p0 + h * p1 + i * p2  # R_WB p_B
+    n0, n1, n2 = n_W
+    position = n0 * (r0 + t0) + n1 * (r1 + t1) + n2 * (r2 + t2)
+    if V_WB is None:
+        return position, None
+    w0, w1, w2, v0, v1, v2 = V_WB.get_coeffs().tolist()  # the point's velocity is v + ω × r
+    return position, n0 * (v0 + w1 * r2 - w2 * r1) + n1 * (v1 + w2 * r0 - w0 * r2) + n2 * (v2 + w0 * r1 - w1 * r0)
+
+
 def stable_plant_step(stiffness, damping, mass, period, max_step):
     """The largest plant step, s, that divides ``period`` into whole sub-steps, is at most ``max_step``
     and integrates the contact (stiffness K, N/m, damping b, N·s/m, on the fingertip's effective mass
@@ -117,6 +133,7 @@ class SpringContact(LeafSystem):
         self._body = int(body_index)
         self._p_BTip = np.asarray(p_BTip, float)
         self._n_W = np.asarray(squeeze_axis_W, float)
+        self._p, self._n = self._p_BTip.tolist(), self._n_W.tolist()
         self._n_dot_contact = float(self._n_W @ np.asarray(p_WContact, float))
         self._force = ExternallyAppliedSpatialForce()  # reused: only its force changes per step
         self._force.body_index = body_index
@@ -130,16 +147,14 @@ class SpringContact(LeafSystem):
         self.DeclareVectorOutputPort("deformation", 1, weak_method(self._calc_deformation))
 
     def _deformation(self, context):
-        X_WB = self._poses.Eval(context)[self._body]
-        return float(self._n_W @ X_WB.multiply(self._p_BTip)) - self._n_dot_contact
+        return along_axis(self._poses.Eval(context)[self._body], self._p, self._n)[0] - self._n_dot_contact
 
     def _contact_force(self, context):
-        x = self._deformation(context)
+        X_WB = self._poses.Eval(context)[self._body]
+        x = along_axis(X_WB, self._p, self._n)[0] - self._n_dot_contact
         if x <= 0.0 or self._b == 0.0:
             return spring_force(self._K, x)
-        X_WB = self._poses.Eval(context)[self._body]
-        V_WB = self._velocities.Eval(context)[self._body]
-        rate = float(self._n_W @ V_WB.Shift(X_WB.rotation() @ self._p_BTip).translational())
+        _, rate = along_axis(X_WB, self._p, self._n, self._velocities.Eval(context)[self._body])
         return spring_force(self._K, x, self._b, rate)
 
     def _calc_contact_force(self, context, output):
