@@ -110,18 +110,20 @@ def friction_levels(v, motor_torque, free_velocity, motors):
     return levels
 
 
-def solve_small(A, b):
-    """x with A x = b (A square, nested lists) as a list: 3×3 by Cramer's rule in plain floats (for the
-    systems of every plant step numpy's call overhead costs more than the arithmetic), else numpy."""
+def solve_columns(columns, b):
+    """x with K x = b where K has the given ``columns`` (sequences of floats), as a list: 3×3 by
+    Cramer's rule in plain floats (for the systems of every plant step numpy's call overhead costs more
+    than the arithmetic), else numpy."""
     if len(b) != 3:
-        return np.linalg.solve(np.array(A, float).reshape(len(b), len(b)), np.array(b, float)).tolist()
-    (a, b_, c), (d, e, f), (g, h, i) = A
-    co = (e * i - f * h, f * g - d * i, d * h - e * g)  # cofactors of the first row
-    det = a * co[0] + b_ * co[1] + c * co[2]
+        return np.linalg.solve(np.array(columns, float).reshape(len(b), len(b)).T, np.array(b, float)).tolist()
+    (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = columns
+    bc = (b1 * c2 - b2 * c1, b2 * c0 - b0 * c2, b0 * c1 - b1 * c0)  # col1 × col2, and so on
+    ca = (c1 * a2 - c2 * a1, c2 * a0 - c0 * a2, c0 * a1 - c1 * a0)
+    ab = (a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0)
     x, y, z = b
-    return [(x * co[0] + y * (c * h - b_ * i) + z * (b_ * f - c * e)) / det,
-            (x * co[1] + y * (a * i - c * g) + z * (c * d - a * f)) / det,
-            (x * co[2] + y * (b_ * g - a * h) + z * (a * e - b_ * d)) / det]
+    det = a0 * bc[0] + a1 * bc[1] + a2 * bc[2]
+    return [(x * bc[0] + y * bc[1] + z * bc[2]) / det, (x * ca[0] + y * ca[1] + z * ca[2]) / det,
+            (x * ab[0] + y * ab[1] + z * ab[2]) / det]
 
 
 def coulomb_step(A, r, h, upper):
@@ -136,17 +138,19 @@ def coulomb_step(A, r, h, upper):
         (τ, v⁺) as lists; if rounding leaves no active set within 1e-12 N·m of the law, the closest.
     """
     n, hold = len(r), [ri / h for ri in r]  # the torques holding every joint
-    guess = tuple(0 if abs(t) <= u else (1 if t > 0 else -1) for t, u in zip(hold, upper))
+    guess = tuple([0 if -u <= t <= u else (1 if t > 0 else -1) for t, u in zip(hold, upper)])
+    if not any(guess):  # every joint holds: that is the law's solution
+        return hold, [0.0] * n
+    columns = list(zip(*A))
+    unit = [[h if i == j else 0.0 for i in range(n)] for j in range(n)]  # the column of a stuck τ_j
+    scale = [a / h for a in (columns[j][j] for j in range(n))]  # a velocity as the torque stopping it in a step
     tolerance, best = 1e-12 * (1.0 + max(upper)), None
     for case in _active_sets(guess):
-        if any(case):  # unknowns: τ_i of the stuck joints, v⁺_i of the sliding ones
-            y = solve_small([[A[i][j] if case[j] else (h if i == j else 0.0) for j in range(n)] for i in range(n)],
-                            [r[i] - h * case[i] * upper[i] for i in range(n)])
-        else:
-            y = hold
-        # How far the law is broken, N·m: torque beyond the box, or velocity against the friction
-        # (as the torque that would stop it in one step).
-        violation = max(-c * yj * A[j][j] / h if c else abs(yj) - u for j, (c, yj, u) in enumerate(zip(case, y, upper)))
+        # Unknowns: τ_j of the stuck joints, v⁺_j of the sliding ones.
+        y = solve_columns([columns[j] if c else unit[j] for j, c in enumerate(case)],
+                          [ri - h * c * u for ri, c, u in zip(r, case, upper)])
+        # How far the law is broken, N·m: torque beyond the box, or velocity against the friction.
+        violation = max([-c * yj * k if c else abs(yj) - u for c, yj, u, k in zip(case, y, upper, scale)])
         if violation <= tolerance:
             break
         if best is None or violation < best[0]:
@@ -190,12 +194,14 @@ def implicit_friction(M, v, tau_other, motor_torque, motors, h):
         (τ_f, v⁺): the friction torque and the velocity the step then reaches.
     """
     # Plain floats: numpy's call overhead would cost more than this 3×3 arithmetic, at every plant step.
-    M, v, tau_other, n = M.tolist(), v.tolist(), tau_other.tolist(), len(motors)
+    M, v = M.tolist(), v.tolist()
     b = [m.viscous for m in motors]
-    A = [[M[i][j] + h * b[i] if i == j else M[i][j] for j in range(n)] for i in range(n)]
-    r = [sum(M[i][j] * v[j] for j in range(n)) + h * tau_other[i] for i in range(n)]
+    A = [row[:] for row in M]
+    for i, bi in enumerate(b):
+        A[i][i] += h * bi
+    r = [sum([m * vj for m, vj in zip(row, v)]) + h * t for row, t in zip(M, tau_other.tolist())]
     # The velocity without friction, A⁻¹r, is read only for a joint exactly at rest.
-    free = solve_small(A, r) if 0.0 in v else v
+    free = solve_columns(list(zip(*A)), r) if 0.0 in v else v
     tau_c, v_next = coulomb_step(A, r, h, friction_levels(v, motor_torque.tolist(), free, motors))
     return np.array([t + bi * vn for t, bi, vn in zip(tau_c, b, v_next)]), np.array(v_next)
 
