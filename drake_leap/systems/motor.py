@@ -81,14 +81,18 @@ class MotorParameters:
 
 
 def quantize(value, step):
-    """``value`` rounded to a multiple of ``step`` (``step`` 0: unchanged)."""
-    return value if step <= 0 else np.round(np.asarray(value) / step) * step
+    """``value`` rounded to a multiple of ``step`` (``step`` 0: unchanged), half to even as numpy rounds."""
+    if step <= 0:
+        return value
+    if isinstance(value, float):  # a plain float at every tick: Python's round costs a tenth of numpy's
+        return float(round(value / step) * step)
+    return np.round(np.asarray(value) / step) * step
 
 
 def goal_current(torque_command, motor: MotorParameters):
     """The current the motor is asked for, mA: τ_cmd / k_t,nom, in its steps, clamped at the limit."""
     i = quantize(1e3 * torque_command / motor.nominal_torque_constant, motor.current_step_ma)
-    return float(np.clip(i, -motor.current_limit_ma, motor.current_limit_ma))
+    return float(min(max(i, -motor.current_limit_ma), motor.current_limit_ma))
 
 
 def reported_current(current_ma, motor: MotorParameters, noise):
