@@ -30,6 +30,7 @@ its active sets. M, the bias and gravity terms and the applied forces are the pl
     - torque_measured
 """
 
+import functools
 import itertools
 import math
 from dataclasses import dataclass
@@ -145,9 +146,8 @@ def coulomb_step(A, r, h, upper):
     guess = tuple([0 if -u <= t <= u else (1 if t > 0 else -1) for t, u in zip(hold, upper)])
     if not any(guess):  # every joint holds: that is the law's solution
         return hold, [0.0] * n
-    columns = list(zip(*A))
-    unit = [[h if i == j else 0.0 for i in range(n)] for j in range(n)]  # the column of a stuck τ_j
-    scale = [a / h for a in (columns[j][j] for j in range(n))]  # a velocity as the torque stopping it in a step
+    columns, unit = list(zip(*A)), _unit_columns(n, h)
+    scale = [columns[j][j] / h for j in range(n)]  # a velocity as the torque stopping it in a step
     tolerance, best = 1e-12 * (1.0 + max(upper)), None
     for case in _active_sets(guess):
         # Unknowns: τ_j of the stuck joints, v⁺_j of the sliding ones.
@@ -162,6 +162,12 @@ def coulomb_step(A, r, h, upper):
     else:
         _, case, y = best
     return [c * u if c else yj for c, yj, u in zip(case, y, upper)], [yj if c else 0.0 for c, yj in zip(case, y)]
+
+
+@functools.lru_cache(maxsize=8)
+def _unit_columns(n, h):
+    """h·e_j, the column of a stuck joint's torque τ_j."""
+    return tuple(tuple(h if i == j else 0.0 for i in range(n)) for j in range(n))
 
 
 def _active_sets(guess):
