@@ -2,6 +2,7 @@
 
 import os
 import statistics
+import tempfile
 import time
 from dataclasses import replace
 
@@ -18,6 +19,30 @@ def trial_real_time_factor(repeats, scenario=None):
     walls = [simulate(scenario)[0]["wall_time_s"] for _ in range(repeats)]
     wall = statistics.median(walls)
     return {"median": scenario.end_time / wall, "wall_median_s": wall}
+
+
+def realistic_trial_cost(repeats, seed=1, objects=("mango", "potato", "sponge_ball")):
+    """Wall time of a realistic-hand trial (hand ``seed``, calibrated in free space, the project's press
+    and release) against the ideal hand's trial (the paper's press) of the same object, the two
+    interleaved in this process, ``repeats`` of each through ``objects``: real-time factors and the
+    wall ratio per simulated second (medians), with the load average. The machine is shared, so the
+    ratio is the figure that carries over; ``bench --realistic`` measures the same over its grid."""
+    from drake_leap.calibration import calibrate
+    from drake_leap.calibration_file import save_calibration
+
+    hand = Scenario(hand="realistic", seed=seed)
+    calibration, _, _ = calibrate(replace(hand, object=None))
+    walls = {"realistic": [], "ideal": []}
+    with tempfile.TemporaryDirectory() as folder:
+        path = os.path.join(folder, "calibration.yaml")
+        save_calibration(calibration, path)
+        for k in range(repeats):
+            name = objects[k % len(objects)]
+            for key, scenario in (("realistic", replace(hand, object=name, calibration=path)), ("ideal", Scenario(object=name))):
+                walls[key].append(simulate(scenario)[0]["wall_time_s"] / scenario.end_time)
+    real, ideal = statistics.median(walls["realistic"]), statistics.median(walls["ideal"])
+    return {"realistic_real_time_factor": 1.0 / real, "ideal_real_time_factor": 1.0 / ideal,
+            "realistic_over_ideal_wall": real / ideal, "trials": repeats, "load_average": os.getloadavg()[0]}
 
 
 def control_tick_cost(ticks=300, scenario=None):
@@ -218,13 +243,14 @@ def measure_all(repeats):
         "trial_wall_time_s": rtf["wall_median_s"],
         "table_wall_time_s": statistics.median(walls),
         "control_tick_cost_us": control_tick_cost(),
+        "realistic_trial": realistic_trial_cost(repeats),
         "hardware_loop": hardware_loop(seconds=2.0, rate_hz=200.0),
         "repeats": repeats,
     }
 
 
 def report_text(result):
-    """``measure_all``'s result as the four lines ``drake-leap bench`` prints (``realtime_pairs``'s
+    """``measure_all``'s result as the five lines ``drake-leap bench`` prints (``realtime_pairs``'s
     as one, ``sweep_figures``'s as five)."""
     if "speedup_2_workers" in result:
         return sweep_text(result)
@@ -232,7 +258,7 @@ def report_text(result):
         return ("{pairs} real-time emulate + run pairs{busy}: ".format(
             pairs=result["pairs"], busy=", one core kept busy" if result["busy_core"] else "")
             + ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in result["counts"].items()))
-    r, tick, loop = result, result["control_tick_cost_us"], result["hardware_loop"]
+    r, tick, loop, real = result, result["control_tick_cost_us"], result["hardware_loop"], result["realistic_trial"]
     return "\n".join([
         f"one 5 s trial (mango): {r['trial_real_time_factor']:.1f}x real time "
         f"(median wall {r['trial_wall_time_s']:.3f} s of {r['repeats']})",
@@ -242,6 +268,9 @@ def report_text(result):
         "hardware path against the lock-step emulator (SDK sync read + sync write over a pty), unpaced: "
         "{loop_rate_hz:.0f} ticks/s; per tick {tick_us:.0f} us = bus {bus_us:.0f} us + project {compute_us:.0f} us "
         "(medians of {ticks})".format(**loop),
+        "realistic-hand trial (seed 1, calibrated, press and release): {realistic_real_time_factor:.1f}x real time, "
+        "ideal hand's {ideal_real_time_factor:.1f}x, wall ratio {realistic_over_ideal_wall:.2f} "
+        "(medians of {trials} interleaved; load average {load_average:.1f})".format(**real),
     ])
 
 

@@ -78,6 +78,9 @@ def test_bench_json(tmp_path):
     assert result["trial_real_time_factor"] > 0 and result["table_wall_time_s"] > 0
     assert set(result["control_tick_cost_us"]) == {"controller", "observer", "estimator", "total"}
     assert result["hardware_loop"]["loop_rate_hz"] > 0 and result["hardware_loop"]["ticks"] > 100
+    real = result["realistic_trial"]
+    assert real["trials"] == 1 and real["realistic_over_ideal_wall"] == pytest.approx(
+        real["ideal_real_time_factor"] / real["realistic_real_time_factor"])
 
 
 @pytest.mark.parametrize("args, message", [
