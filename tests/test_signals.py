@@ -54,9 +54,12 @@ def test_sigkill_keeps_the_rows_already_streamed(tmp_path):
 
 
 def _small_files():
-    """In the child: files may not grow past 40 kB (and the kernel's SIGXFSZ is an ordinary error)."""
+    """In the child: files may not grow past 400 kB, about 15 s of rows (and the kernel's SIGXFSZ is an
+    ordinary error). The log is written in batches of 0.1 s of wall time and a batch that does not fit
+    is cut back to whole batches, so the limit must hold more than one: 40 kB (1.5 s of rows) left none
+    once a trial ran faster than 15x real time."""
     signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-    resource.setrlimit(resource.RLIMIT_FSIZE, (40_000, 40_000))
+    resource.setrlimit(resource.RLIMIT_FSIZE, (400_000, 400_000))
 
 
 def test_a_log_that_cannot_be_written_stops_the_run_after_the_summary(tmp_path):
