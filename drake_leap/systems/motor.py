@@ -239,6 +239,7 @@ class Motors(LeafSystem):
         self._friction = any(m.has_friction for m in self._motors)
         self._torque_constants = np.array([m.torque_constant * 1e-3 for m in self._motors])  # N·m/mA
         self._bodies = [plant.get_body(BodyIndex(i)) for i in range(plant.num_bodies())]  # by index, for the applied forces
+        self._world = plant.world_frame()
         self._noisy = any(m.current_noise_ma > 0 for m in self._motors)
         n = len(self._motors)
         self._command = self.DeclareVectorInputPort("actuation", n)
@@ -290,9 +291,8 @@ class Motors(LeafSystem):
         # applied forces, is C v − τ_g − Jᵀ F: every generalized force but the motors', in one call.
         forces = self._forces
         plant.CalcForceElementsContribution(pc, forces)
-        world = plant.world_frame()
         for force in self._applied.Eval(context):
-            self._bodies[force.body_index].AddInForce(pc, force.p_BoBq_B, force.F_Bq_W, world, forces)
+            self._bodies[force.body_index].AddInForce(pc, force.p_BoBq_B, force.F_Bq_W, self._world, forces)
         tau_other = tau_m - plant.CalcInverseDynamics(pc, self._zero_acceleration, forces)
         tau_f, _ = implicit_friction(M, x[n:], tau_other, tau_m, self._motors, self._h)
         output.SetFromVector(tau_m - tau_f)
