@@ -8,7 +8,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from drake_leap.scenario import Scenario
+from drake_leap.scenario import Scenario, real_motor_scenario
 from drake_leap.station import make_diagram, make_simulator
 from drake_leap.trials import simulate
 
@@ -23,14 +23,15 @@ def trial_real_time_factor(repeats, scenario=None):
 
 def realistic_trial_cost(repeats, seed=1, objects=("mango", "potato", "sponge_ball")):
     """Wall time of a realistic-hand trial (hand ``seed``, calibrated in free space, the project's press
-    and release) against the ideal hand's trial (the paper's press) of the same object, the two
-    interleaved in this process, ``repeats`` of each through ``objects``: real-time factors and the
-    wall ratio per simulated second (medians), with the load average. The machine is shared, so the
-    ratio is the figure that carries over; ``bench --realistic`` measures the same over its grid."""
+    and release) against the ideal hand's trial (press only) of the same object, both with the
+    real-motor loop as in ``bench --realistic``, interleaved in this process, ``repeats`` of each
+    through ``objects``: real-time factors and the wall ratio per simulated second (medians), with the
+    load average. The machine is shared, so the ratio is the figure that carries over."""
     from drake_leap.calibration import calibrate
     from drake_leap.calibration_file import save_calibration
 
-    hand = Scenario(hand="realistic", seed=seed)
+    base = real_motor_scenario(hand="ideal")
+    hand = replace(base, hand="realistic", seed=seed)
     calibration, _, _ = calibrate(replace(hand, object=None))
     walls = {"realistic": [], "ideal": []}
     with tempfile.TemporaryDirectory() as folder:
@@ -38,7 +39,7 @@ def realistic_trial_cost(repeats, seed=1, objects=("mango", "potato", "sponge_ba
         save_calibration(calibration, path)
         for k in range(repeats):
             name = objects[k % len(objects)]
-            for key, scenario in (("realistic", replace(hand, object=name, calibration=path)), ("ideal", Scenario(object=name))):
+            for key, scenario in (("realistic", replace(hand, object=name, calibration=path)), ("ideal", replace(base, object=name))):
                 walls[key].append(simulate(scenario)[0]["wall_time_s"] / scenario.end_time)
     real, ideal = statistics.median(walls["realistic"]), statistics.median(walls["ideal"])
     return {"realistic_real_time_factor": 1.0 / real, "ideal_real_time_factor": 1.0 / ideal,
@@ -268,7 +269,7 @@ def report_text(result):
         "hardware path against the lock-step emulator (SDK sync read + sync write over a pty), unpaced: "
         "{loop_rate_hz:.0f} ticks/s; per tick {tick_us:.0f} us = bus {bus_us:.0f} us + project {compute_us:.0f} us "
         "(medians of {ticks})".format(**loop),
-        "realistic-hand trial (seed 1, calibrated, press and release): {realistic_real_time_factor:.1f}x real time, "
+        "realistic-hand trial (seed 1, calibrated, press and release, the real-motor loop): {realistic_real_time_factor:.1f}x real time, "
         "ideal hand's {ideal_real_time_factor:.1f}x, wall ratio {realistic_over_ideal_wall:.2f} "
         "(medians of {trials} interleaved; load average {load_average:.1f})".format(**real),
     ])
