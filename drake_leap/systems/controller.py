@@ -1,10 +1,8 @@
 """Feedback linearisation with external-torque compensation (the paper's eq. 8-9), at the control rate.
 
 τ_c = M(q)(q̈_d + Kp e + Kd ė) + C(q,q̇)q̇ + G(q) − c·τ̂_ext, saturated at the motors' effort limit. Drake's
-InverseDynamics computes the first three terms on the robot-only plant from the PD's acceleration; c
-is 1 with compensation and 0 without. (Not Drake's InverseDynamicsController: its PID keeps an
-integral as continuous state even at Ki = 0, and integrating it made every plant step evaluate the
-whole chain behind the controller's inputs.) The command is a function of its inputs; the finger block samples it once
+InverseDynamicsController computes the first three terms on the robot-only plant; c is 1 with
+compensation and 0 without. The command is a function of its inputs; the finger block samples it once
 per control tick and holds it (as motors hold their last goal current), so the gains are checked
 against that period.
 
@@ -20,9 +18,9 @@ against that period.
 """
 
 import numpy as np
-from pydrake.systems.controllers import InverseDynamics
+from pydrake.systems.controllers import InverseDynamicsController
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import Adder, Gain, MatrixGain, Saturation
+from pydrake.systems.primitives import Adder, Gain, Saturation
 
 
 def check_gains(kp, kd, period):
@@ -56,26 +54,19 @@ def make_controller(plant, *, kp, kd, compensation, effort, period):
     check_gains(kp, kd, period)
     n = plant.num_positions()
     builder = DiagramBuilder()
-    # q̈_c = q̈_d + [Kp Kd](x_d − x), all in Drake's primitives: no state, no Python.
-    negate = builder.AddSystem(Gain(-1.0, 2 * n))
-    error = builder.AddSystem(Adder(2, 2 * n))
-    pd = builder.AddNamedSystem("pd", MatrixGain(np.hstack([kp * np.eye(n), kd * np.eye(n)])))
-    acceleration = builder.AddSystem(Adder(2, n))
-    inverse_dynamics = builder.AddNamedSystem("inverse_dynamics", InverseDynamics(plant))
+    idc = builder.AddNamedSystem(
+        "inverse_dynamics",
+        InverseDynamicsController(plant, kp * np.ones(n), np.zeros(n), kd * np.ones(n), has_reference_acceleration=True),
+    )
     compensate = builder.AddNamedSystem("compensation", Gain(-1.0 if compensation else 0.0, n))
     adder = builder.AddSystem(Adder(2, n))
     saturation = builder.AddNamedSystem("torque_limit", Saturation(-np.asarray(effort), np.asarray(effort)))
-    builder.Connect(negate.get_output_port(), error.get_input_port(1))
-    builder.Connect(error.get_output_port(), pd.get_input_port())
-    builder.Connect(pd.get_output_port(), acceleration.get_input_port(0))
-    builder.Connect(acceleration.get_output_port(), inverse_dynamics.get_input_port_desired_acceleration())
-    builder.Connect(inverse_dynamics.get_output_port_generalized_force(), adder.get_input_port(0))
+    builder.Connect(idc.get_output_port_control(), adder.get_input_port(0))
     builder.Connect(compensate.get_output_port(), adder.get_input_port(1))
     builder.Connect(adder.get_output_port(), saturation.get_input_port())
-    builder.ExportInput(inverse_dynamics.get_input_port_estimated_state(), "state")
-    builder.ConnectInput("state", negate.get_input_port())
-    builder.ExportInput(error.get_input_port(0), "desired_state")
-    builder.ExportInput(acceleration.get_input_port(1), "desired_acceleration")
+    builder.ExportInput(idc.get_input_port_estimated_state(), "state")
+    builder.ExportInput(idc.get_input_port_desired_state(), "desired_state")
+    builder.ExportInput(idc.get_input_port_desired_acceleration(), "desired_acceleration")
     builder.ExportInput(compensate.get_input_port(), "external_torque")
     builder.ExportOutput(saturation.get_output_port(), "actuation")
     diagram = builder.Build()

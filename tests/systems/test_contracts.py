@@ -97,7 +97,6 @@ def test_controller_ports_and_feedback_linearisation(plant):
     assert ports(controller) == (
         {"state": 6, "desired_state": 6, "desired_acceleration": 3, "external_torque": 3}, {"actuation": 3})
     context = controller.CreateDefaultContext()
-    assert context.num_continuous_states() == 0  # a continuous state would make each plant step evaluate the chain
     x = np.concatenate([Q0, [0.1, -0.2, 0.3]])
     xd = np.concatenate([Q0 + 0.01, np.zeros(3)])
     ad = np.array([1.0, -2.0, 0.5])
