@@ -68,7 +68,8 @@ def _add_scenario_options(parser, defaults, with_object=True):
     d = defaults
     parser.add_argument("--scenario", help="scenario YAML (keys of drake_leap.scenario.Scenario); options override it")
     parser.add_argument("--depth", type=float, help=f"commanded deformation, mm (default {d.depth_mm:g})")
-    parser.add_argument("--duration", type=float, help=f"time of the cubic press, s (default {d.duration_s:g})")
+    real_duration = "" if d.object is None else f"; {REAL_MOTOR_SETTINGS['duration_s']:g} on real motors"
+    parser.add_argument("--duration", type=float, help=f"time of the cubic press, s (default {d.duration_s:g}{real_duration})")
     parser.add_argument("--hold", type=float, help=f"hold after the press, s (default {d.hold_s:g})")
     parser.add_argument("--forgetting", type=float, help=f"RLS forgetting factor in (0, 1] (default {d.forgetting:g})")
     real = "" if d.object is None else f"; {REAL_MOTOR_SETTINGS['rate_hz']:g} on a realistic or calibrated hand unless --kp or --kd is given"
@@ -106,7 +107,7 @@ def _check_output(path, option, suffixes=None):
 
 
 def _scenario(args, object_name=None, hardware=False):
-    from drake_leap.scenario import REAL_MOTOR_SETTINGS, Scenario, hardware_scenario, load_scenario
+    from drake_leap.scenario import REAL_MOTOR_LOOP, REAL_MOTOR_PRESS, Scenario, hardware_scenario, load_scenario
 
     defaults = hardware_scenario() if hardware else Scenario()
     scenario = load_scenario(args.scenario, defaults) if getattr(args, "scenario", None) is not None else defaults
@@ -130,8 +131,9 @@ def _scenario(args, object_name=None, hardware=False):
             setattr(scenario, key, value)
     if not hardware and getattr(args, "scenario", None) is None and scenario.method != "paper" and (
             scenario.hand == "realistic" or scenario.calibration):
-        if all(options[key] is None for key in REAL_MOTOR_SETTINGS):  # the real-motor loop, unless one is given
-            for key, value in REAL_MOTOR_SETTINGS.items():
+        loop = REAL_MOTOR_LOOP if all(options[key] is None for key in REAL_MOTOR_LOOP) else {}  # all or none
+        for key, value in {**loop, **REAL_MOTOR_PRESS}.items():
+            if options[key] is None:
                 setattr(scenario, key, value)
     if getattr(args, "no_compensation", False):
         scenario.compensation = False

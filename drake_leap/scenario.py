@@ -29,9 +29,9 @@ DEFAULT_DIAMETER_MM = 50.0
 XL330_COULOMB_FRICTION_NM = 0.025
 PRESS_FORCE_SHARE = 0.75
 METHODS = ("project", "paper")
-# The loop on real motors (a realistic or calibrated simulated hand): at the paper's 50 Hz the gearboxes
-# stick and slip through the press, which the observer sees as force; at 100 Hz far less (README).
-REAL_MOTOR_SETTINGS = {"rate_hz": 100.0, "kp": 3000.0, "kd": 150.0}
+# Real motors stick and slip at low joint speeds, seen as force: a 100 Hz loop and a 2 s press keep them sliding.
+REAL_MOTOR_LOOP, REAL_MOTOR_PRESS = {"rate_hz": 100.0, "kp": 3000.0, "kd": 150.0}, {"duration_s": 2.0}
+REAL_MOTOR_SETTINGS = {**REAL_MOTOR_LOOP, **REAL_MOTOR_PRESS}
 
 # Bounds of a trial, checked by Scenario.validate before anything is built (README, "Limits").
 MAX_TICKS = 50_000  # control ticks in a trial: 1000 s at 50 Hz (a squeeze is 5 s), 100 s at 500 Hz

@@ -155,6 +155,8 @@ def test_real_motors_get_the_real_motor_loop_unless_told_otherwise():
     real = scenario("--hand", "realistic", "--seed", "2")
     assert {key: getattr(real, key) for key in REAL_MOTOR_SETTINGS} == REAL_MOTOR_SETTINGS
     assert scenario("--hand", "realistic", "--rate", "50").rate_hz == 50.0
-    assert scenario("--hand", "realistic", "--kd", "80").rate_hz == Scenario().rate_hz  # all three, or none
+    assert scenario("--hand", "realistic", "--kd", "80").rate_hz == Scenario().rate_hz  # the loop: all, or none
+    assert scenario("--hand", "realistic", "--kd", "80").duration_s == REAL_MOTOR_SETTINGS["duration_s"]
+    assert scenario("--hand", "realistic", "--duration", "3").rate_hz == REAL_MOTOR_SETTINGS["rate_hz"]
     assert scenario("--hand", "realistic", "--method", "paper").rate_hz == Scenario().rate_hz
     assert scenario().rate_hz == Scenario().rate_hz
