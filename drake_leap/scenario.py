@@ -16,7 +16,7 @@ from drake_leap.systems.hands import HANDS, MOTOR_TYPES, make_hand
 from drake_leap.systems.model_selection import check_estimate_model
 from drake_leap.systems.object_models import ObjectModel, make_model
 from drake_leap.systems.finger_model import FingerGeometry, hand_pose, make_finger_plant, planar_jacobian, squeeze_axis
-from drake_leap.systems.observer import check_observer_gain
+from drake_leap.systems.observer import check_actuation_delay, check_observer_gain
 from drake_leap.systems.press_governor import GovernorSettings
 from drake_leap.systems.simulated_finger import contact_physics
 from drake_leap.systems.spring_object import RETARDATION_TIME_S, RIGID, SpringObject, lookup_object
@@ -68,6 +68,8 @@ class Scenario:
         contact_configuration_rad: joint angles at first contact; their sum is held during the press.
         hand_rpy_deg: palm orientation in the world; None presses straight down along gravity.
         plant_time_step_s: the simulated plant's discrete step, s.
+        actuation_delay_ms: how long after a tick the motors act on its command, for the observer, ms; None:
+            the finger block's own (simulated: one plant step; hardware: its ``actuation_delay_s``, else 0).
         max_force_n: the run stops (status ``stopped``) if the observed pressing force exceeds this, N.
         press_force_n: the press ends (held) once the observed pressing force reaches this, N (None:
             ``PRESS_FORCE_SHARE`` of max_force_n, leaving room for the force the observer has not yet seen).
@@ -113,6 +115,7 @@ class Scenario:
     contact_configuration_rad: list[float] = field(default_factory=lambda: [0.4, 0.5, 0.4])
     hand_rpy_deg: Optional[list[float]] = None  # (Drake 1.51 cannot fill Optional[List[float]])
     plant_time_step_s: float = 2e-3
+    actuation_delay_ms: Optional[float] = None
     max_force_n: float = 2.0
     press_force_n: Optional[float] = None
     precision_percent: float = 2.0
@@ -180,11 +183,9 @@ class Scenario:
             if not (isinstance(k, (int, float)) and math.isfinite(k) and k > 0):
                 raise ValueError(f"stiffness must be a positive number of N/mm, got {k}")
             if k < MIN_STIFFNESS_N_PER_MM:
-                raise ValueError(f"stiffness {k:g} N/mm is below {MIN_STIFFNESS_N_PER_MM:g} N/mm: too soft for the "
-                                 "finger to feel")
+                raise ValueError(f"stiffness {k:g} N/mm is below {MIN_STIFFNESS_N_PER_MM:g} N/mm: too soft for the finger to feel")
             if k > RIGID.stiffness_n_per_mm:
-                raise ValueError(f"stiffness {k:g} N/mm is beyond the {RIGID.stiffness_n_per_mm:g} N/mm this simulator "
-                                 "calls rigid (--object rigid)")
+                raise ValueError(f"stiffness {k:g} N/mm is beyond the {RIGID.stiffness_n_per_mm:g} N/mm this simulator calls rigid (--object rigid)")
             diameter = DEFAULT_DIAMETER_MM if self.diameter_mm is None else self.diameter_mm
             return SpringObject("custom", float(k), diameter, retardation_time_s=self.retardation_time_s)
         if self.object is None:
@@ -304,6 +305,8 @@ def _check_numbers(s: Scenario, target):
                          "from (the estimator learns above 0.05 mm)")
     check_forgetting(s.forgetting)
     check_observer_gain(s.observer_gain_per_s, s.period)
+    if s.actuation_delay_ms is not None:
+        check_actuation_delay(s.actuation_delay_ms * 1e-3, s.period)
     if s.observer_gain_per_s * s.duration_s < 1.0:  # the observer's lag (1/K_O) longer than the press
         raise ValueError(f"observer gain {s.observer_gain_per_s:g} 1/s is too slow for a {s.duration_s:g} s press "
                          f"(at least {1 / s.duration_s:g} 1/s: its time constant within the press)")
@@ -340,8 +343,7 @@ def _check_ticks(s: Scenario):
     """The trial's control ticks are bounded (checked before anything is built)."""
     ticks = s.end_time * s.rate_hz
     if ticks > MAX_TICKS:
-        raise ValueError(f"the trial is {ticks:.3g} control ticks ({s.end_time:g} s at {s.rate_hz:g} Hz), "
-                         f"more than the {MAX_TICKS:,} a trial may have")
+        raise ValueError(f"the trial is {ticks:.3g} control ticks ({s.end_time:g} s at {s.rate_hz:g} Hz), more than the {MAX_TICKS:,} a trial may have")
 
 
 def _check_plant_steps(s: Scenario, target, plant):
@@ -354,8 +356,7 @@ def _check_plant_steps(s: Scenario, target, plant):
     _, step = contact_physics(plant, q0, squeeze_axis(q0), target.stiffness, s.retardation_time_s, s.period,
                               s.plant_time_step_s, s.true_model())
     if s.end_time / step > MAX_PLANT_STEPS:
-        raise ValueError(f"the trial is {s.end_time / step:.3g} plant steps ({s.end_time:g} s of {step * 1e6:.3g} µs), "
-                         f"more than the {MAX_PLANT_STEPS:,} a trial may have")
+        raise ValueError(f"the trial is {s.end_time / step:.3g} plant steps ({s.end_time:g} s of {step * 1e6:.3g} µs), more than the {MAX_PLANT_STEPS:,} a trial may have")
 
 
 def load_scenario(filename, defaults: Scenario = None) -> Scenario:

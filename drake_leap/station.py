@@ -5,7 +5,7 @@ The finger block is the one swappable part: ``make_diagram(scenario)`` builds th
 """
 
 import weakref
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
@@ -22,7 +22,7 @@ from drake_leap.systems.finger_model import FingerGeometry, forward_kinematics, 
 from drake_leap.systems.lifetime import release_python_systems
 from drake_leap.systems.observer import MomentumObserver
 from drake_leap.systems.press_governor import PressGovernor
-from drake_leap.systems.simulated_finger import make_simulated_finger, prime_hold
+from drake_leap.systems.simulated_finger import actuation_delay, make_simulated_finger, prime_hold
 from drake_leap.systems.spring_object import SpringObject
 from drake_leap.systems.trajectory import make_squeeze_trajectory
 
@@ -94,6 +94,9 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
 
     builder = DiagramBuilder()
     finger = builder.AddSystem(finger or simulated_finger(scenario, target, drawable=meshcat is not None))
+    # The delay the log records (offline replay uses it): the block's own unless the scenario gives one.
+    if scenario.actuation_delay_ms is None:
+        scenario = replace(scenario, actuation_delay_ms=1e3 * actuation_delay(finger))
     trajectory = builder.AddSystem(make_squeeze_trajectory(
         contact_configuration=q0, depth=scenario.depth_mm * 1e-3, duration=scenario.duration_s, hold=scenario.hold_s,
         geometry=geometry, knot_period=h, protocol=scenario.press_protocol))
@@ -103,7 +106,7 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
     )
     observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
         plant, gain=scenario.observer_gain_per_s, period=h,
-        torque_model=None if calibration is None else calibration.torque_model()))
+        torque_model=None if calibration is None else calibration.torque_model(), actuation_delay=1e-3 * scenario.actuation_delay_ms))
     estimator = builder.AddNamedSystem("stiffness_estimator", StiffnessEstimator(
         contact_configuration=q0, geometry=geometry, settings=scenario.estimator_settings()))
     governor = builder.AddNamedSystem("press_governor", PressGovernor(

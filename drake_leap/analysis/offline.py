@@ -11,7 +11,7 @@ import numpy as np
 
 from drake_leap.systems.estimator import deformation, estimator_step, initial_estimate
 from drake_leap.systems.finger_model import FingerDynamics, FingerGeometry, make_finger_plant, squeeze_axis
-from drake_leap.systems.observer import check_observer_gain, observer_step, tip_force
+from drake_leap.systems.observer import check_observer_gain, force_step, held_torque, observer_step
 from drake_leap.calibration_file import load_calibration
 from drake_leap.runlog import RunLog
 from drake_leap.systems.torque_model import joint_torque
@@ -71,10 +71,12 @@ def replay(log: RunLog, scenario: Scenario):
         calibration = load_calibration(scenario.calibration)
     plant = make_finger_plant(scenario.hand_pose(), mass_scales=None if calibration is None else calibration.mass_scale)
     dynamics, geometry = FingerDynamics(plant), FingerGeometry.from_plant(plant)
+    settings = scenario.estimator_settings()
+    delay = 1e-3 * (scenario.actuation_delay_ms or 0.0)  # a log from before the delay was recorded: none
+    tau = np.vstack([tau[:1], held_torque(tau[1:], tau[:-1], delay, settings.period)])
     if calibration is not None:
         model = calibration.torque_model()
         tau = np.array([joint_torque(t, vk, model) for t, vk in zip(tau, v)])
-    settings = scenario.estimator_settings()
     check_observer_gain(settings.observer_gain, settings.period)
     q0 = np.asarray(scenario.contact_configuration_rad, float)
     n = squeeze_axis(q0)
@@ -83,7 +85,7 @@ def replay(log: RunLog, scenario: Scenario):
     out = {"tip_force": np.zeros((N, 2)), "deformation": np.zeros(N), "lagged_deformation": np.zeros(N),
            "stiffness": np.zeros(N), "covariance": np.zeros(N), "standard_error": np.zeros(N),
            "interval": np.zeros((N, 2))}
-    p_prev, beta_prev, _ = dynamics.terms(q[0], v[0])
+    p_prev, beta_prev, J_prev = dynamics.terms(q[0], v[0])
     r, F = np.zeros(3), np.zeros(2)
     theta, P, phi, stats, interval = initial_estimate(settings)
     x_prev = deformation(q[0], q0, geometry)
@@ -99,9 +101,9 @@ def replay(log: RunLog, scenario: Scenario):
         theta, P, phi, stats, interval = estimator_step(theta, P, phi, stats, interval, x_prev, x, -float(n @ F), settings)
         x_prev = x
         p, beta, J = dynamics.terms(q[k], v[k])
-        r = observer_step(r, p, p_prev, tau[k], beta, beta_prev, settings.observer_gain, settings.period)
-        F = tip_force(r, J)
-        p_prev, beta_prev = p, beta
+        r, r_prev = observer_step(r, p, p_prev, tau[k], beta, beta_prev, settings.observer_gain, settings.period), r
+        F = force_step(F, r, r_prev, J, J_prev, settings.observer_gain, settings.period)
+        p_prev, beta_prev, J_prev = p, beta, J
     out["observed_force"] = -(out["tip_force"] @ n)
     return out
 

@@ -38,10 +38,10 @@ from drake_leap.systems.object_models import (
 NOISE_FLOOR_N = 1e-3
 CRITERION = "BIC"
 # How well the observed force's timing against the deformation is known, s: the interval allows for a
-# shift of this much, a bias no residual shows (the rate parameters take it up). The simulated hand
-# applies each command one 2 ms plant step after the observer assumes (so its observed force leads by
-# about that: refitting with the force delayed 2 ms brings Burgers' parameters within 0.3 %), and a
-# hand's bus adds as much; 3 ms leaves room for the bias's linearisation.
+# shift of this much, a bias no residual shows (the rate parameters take it up). The observer models the
+# motors' actuation delay (one plant step in simulation), but a hand's is known only as well as its
+# bus timing (a few ms, varying tick to tick), and an unmodelled 2 ms shifts Kelvin–Voigt's c by
+# about K·2 ms (8 % on c = K·20 ms); 3 ms leaves room for the bias's linearisation.
 TIMING_UNCERTAINTY_S = 3e-3
 
 

@@ -7,7 +7,22 @@ measured at a tick, is the torque held over the tick just ended):
 
     r_k = (1 − K_O h) r_{k−1} + K_O [p_k − p_{k−1} − h τ_k − h (β_k + β_{k−1})/2],   β = Cᵀv − g.
 
-The fingertip force is F = pinv(Jᵀ) r. The seed paper's eq. (12) writes C q̇ and eq. (14) J⁻¹; these
+The motors act on a command some time δ after the tick whose state it was computed from (``actuation_delay``:
+the simulated motors one plant step, a real Dynamixel when the Goal Current packet arrives, after the
+sensors were read), so over the tick just ended the torque was the one measured a tick earlier for δ
+and τ_k for the rest: h τ_k above is then δ τ_{k−1} + (h − δ) τ_k, exactly. (Taking h τ_k makes the
+residual lead the external torque by about δ, a bias the rate terms of an object model take up.)
+
+The fingertip force is the same first-order lag, in force space, of the tick's mean external torque
+mapped through the tick's mean Jacobian J̄ = (J_k + J_{k−1})/2:
+
+    F_k = (1 − K_O h) F_{k−1} + pinv(J̄ᵀ) (r_k − (1 − K_O h) r_{k−1}),
+
+so that it is the lag of the force averaged over each tick that the object models' fits predict
+(``model_fits``). Converting the lagged torque with the tick's J, pinv(J_kᵀ) r_k, mixes J at the
+tick with torques of the lag's past ticks: as the finger turns over the press that biases the
+force by about the observer's time constant times J's rate (c −1.4 % → −0.2 % on a Kelvin–Voigt
+object; the two agree when J stands still, as in the hold). The seed paper's eq. (12) writes C q̇ and eq. (14) J⁻¹; these
 are the correct forms.
 
     @system
@@ -19,6 +34,8 @@ are the correct forms.
     - external_torque
     - tip_force
 """
+
+import math
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem
@@ -38,6 +55,26 @@ def tip_force(external_torque, jacobian):
     return np.linalg.solve(jacobian @ jacobian.T, jacobian @ external_torque)
 
 
+def force_step(force, r, r_prev, jacobian, jacobian_prev, gain, period):
+    """One update of the fingertip force F (see the module docstring), N: the residual's innovation
+    r − (1 − K_O h) r_prev through the tick's mean Jacobian, lagged as r is."""
+    lag = 1.0 - gain * period
+    return lag * np.asarray(force) + tip_force(r - lag * np.asarray(r_prev), 0.5 * (jacobian + jacobian_prev))
+
+
+def held_torque(torque, torque_prev, delay, period):
+    """The torque that acted on average over the tick just ended, N·m: ``torque_prev`` (measured a tick
+    earlier) for the first ``delay`` of it, ``torque`` for the rest."""
+    return torque + (delay / period) * (np.asarray(torque_prev) - torque)
+
+
+def check_actuation_delay(delay, period):
+    """Refuses an actuation delay outside [0, h]: a command acts by the next tick (the observer's
+    model; h itself: a whole tick late, as the simulated motors at a plant step of the period)."""
+    if not (math.isfinite(delay) and 0.0 <= delay <= period * (1 + 1e-9)):
+        raise ValueError(f"actuation delay must be in [0, {period * 1e3:g}] ms at this rate, got {delay * 1e3:g} ms")
+
+
 def check_observer_gain(gain, period):
     """Refuses K_O outside (0, 1/h]: the residual's lag 1 − K_O·h must not be negative. (The filter
     alone is stable up to K_O·h < 2, but beyond 1 it alternates sign every tick, and with the
@@ -54,15 +91,18 @@ class MomentumObserver(LeafSystem):
         state (input): [q, v], rad, rad/s (6).
         torque_measured (input): motor torques applied (as measured), N·m (3); with a
             ``torque_model`` (a calibration) turned into the torque on the joints
-            (``torque_model.joint_torque``).
+            (``torque_model.joint_torque``); each taken to act ``actuation_delay`` s after its tick
+            (``held_torque``).
         external_torque (output): τ̂_ext, N·m (3).
         tip_force (output): force of the environment on the fingertip, in the finger plane (x, y of the
             hand frame), N (2).
     """
 
-    def __init__(self, plant, *, gain, period, torque_model: TorqueModel = None):
+    def __init__(self, plant, *, gain, period, torque_model: TorqueModel = None, actuation_delay=0.0):
         super().__init__()
         check_observer_gain(gain, period)
+        check_actuation_delay(actuation_delay, period)
+        self._delay = float(actuation_delay)
         self._torque_model = None if torque_model is None or torque_model.is_identity else torque_model
         self._dynamics = FingerDynamics(plant)
         self._gain, self._period = float(gain), float(period)
@@ -70,28 +110,29 @@ class MomentumObserver(LeafSystem):
         self._torque = self.DeclareVectorInputPort("torque_measured", 3)
         self._r = self.DeclareDiscreteState(3)
         self._force = self.DeclareDiscreteState(2)
-        self._memory = self.DeclareDiscreteState(6)  # momentum and β at the previous tick
+        self._memory = self.DeclareDiscreteState(15)  # momentum, β, the measured torque and J at the previous tick
         self._started = self.DeclareDiscreteState(1)  # 0 until the first tick has been remembered
         self.DeclareStateOutputPort("external_torque", self._r)
         self.DeclareStateOutputPort("tip_force", self._force)
         # Offset 0 like every other periodic event of the diagram (hold, loggers), so that all fire at
-        # bit-identical times and see the same context; the first tick only remembers p and β.
+        # bit-identical times and see the same context; the first tick only remembers p, β, τ and J.
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
 
     def _update(self, context, state):
         x = self._state.Eval(context)
         p, beta, J = self._dynamics.terms(x[:3], x[3:])
-        state.get_mutable_vector(self._memory).SetFromVector(np.concatenate([p, beta]))
+        measured = self._torque.Eval(context)
+        state.get_mutable_vector(self._memory).SetFromVector(np.concatenate([p, beta, measured, J.ravel()]))
         state.get_mutable_vector(self._started).SetAtIndex(0, 1.0)
         if not context.get_discrete_state(self._started).GetAtIndex(0):
             return
         memory = context.get_discrete_state(self._memory).value()
-        torque = self._torque.Eval(context)
+        torque = held_torque(measured, memory[6:9], self._delay, self._period) if self._delay else measured
         if self._torque_model is not None:
             torque = joint_torque(torque, x[3:], self._torque_model)
-        r = observer_step(
-            context.get_discrete_state(self._r).value(), p, memory[:3], torque,
-            beta, memory[3:], self._gain, self._period,
-        )
+        r_prev = context.get_discrete_state(self._r).value()
+        r = observer_step(r_prev, p, memory[:3], torque, beta, memory[3:6], self._gain, self._period)
         state.get_mutable_vector(self._r).SetFromVector(r)
-        state.get_mutable_vector(self._force).SetFromVector(tip_force(r, J))
+        force = force_step(context.get_discrete_state(self._force).value(), r, r_prev, J, memory[9:].reshape(J.shape),
+                           self._gain, self._period)
+        state.get_mutable_vector(self._force).SetFromVector(force)

@@ -186,6 +186,16 @@ def add_spring_object(builder, plant, X_WH, tip_H, n_H, stiffness, damping=0.0, 
     return spring
 
 
+def actuation_delay(finger):
+    """How long after a tick the finger block's motors act on the command computed at it, s: for the
+    simulated block one plant step (the plant's step at the tick still takes the command held before:
+    Drake updates the motors' hold and the plant at the tick together); for another block (hardware)
+    its ``actuation_delay_s``, 0 if it tells none."""
+    if hasattr(finger, "HasSubsystemNamed") and finger.HasSubsystemNamed("plant"):
+        return float(finger.GetSubsystemByName("plant").time_step())
+    return float(getattr(finger, "actuation_delay_s", 0.0))
+
+
 def prime_hold(finger, root_context):
     """Latches the actuation the simulated finger receives in ``root_context`` into its motors' hold:
     the hold starts at zero, which would leave the finger torque-free for the first plant step. A
