@@ -172,6 +172,12 @@ def true_stiffness_n_per_mm(scenario: Scenario, x):
     return quasi_static_stiffness(model, float(np.max(x))) * 1e-3
 
 
+def reads_encoders(scenario: Scenario):
+    """Whether the joints were read through real encoders: a hand (its deformation resolution is
+    set) or a simulated hand other than the ideal one."""
+    return scenario.deformation_resolution_mm > 0 or scenario.hand != "ideal"
+
+
 def model_summary(scenario: Scenario, x, force, estimate):
     """The estimate in the object model's words, added to (and, beyond the spring, replacing the
     stiffness of) ``estimate`` (``interval_summary``'s): ``object_model``, ``estimate_model`` (the one
@@ -185,7 +191,7 @@ def model_summary(scenario: Scenario, x, force, estimate):
                parameter_intervals={"stiffness_n_per_m": [low * 1e3, high * 1e3]}, model_fits=None)
     settings = scenario.estimator_settings()
     series = make_series(x, force, settings.period, settings.observer_gain, settings.min_deformation,
-                         fit_offset=settings.deformation_resolution > 0)
+                         fit_offset=settings.deformation_resolution > 0, smooth=reads_encoders(scenario))
     depth = float(np.max(x))
     if scenario.estimate_model == "spring" or not np.any(series.rows):
         return out

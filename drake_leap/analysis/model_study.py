@@ -133,6 +133,7 @@ def model_demo(base: Scenario = None, models=MODELS):
     ``observed_force_n``, ``fitted_force_n`` (the fitted model's prediction of the observed force) and
     ``rls_n_per_mm`` (the paper's RLS estimate)}, for the notebook's loops."""
     from drake_leap.systems.model_fits import predict
+    from drake_leap.summary import reads_encoders
     from drake_leap.systems.model_selection import make_series
     from drake_leap.systems.object_models import ObjectModel
 
@@ -143,7 +144,8 @@ def model_demo(base: Scenario = None, models=MODELS):
         summary, logs, station = simulate(scenario)
         settings = scenario.estimator_settings()
         x, force = logs["deformation"][:, 0], -(logs["tip_force"] @ station.squeeze_axis)
-        series = make_series(x, force, settings.period, settings.observer_gain, settings.min_deformation)
+        series = make_series(x, force, settings.period, settings.observer_gain, settings.min_deformation,
+                             smooth=reads_encoders(scenario))
         fitted = predict(ObjectModel(summary["estimate_model"], summary["parameters"]), series)
         out[model] = {"summary": summary, "deformation_mm": x * 1e3, "true_deformation_mm": logs["true_deformation"][:, 0] * 1e3,
                       "true_force_n": logs["true_contact_force"][:, 0], "observed_force_n": force, "fitted_force_n": fitted,

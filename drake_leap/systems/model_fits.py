@@ -64,6 +64,31 @@ class Series:
         return Series(self.x + offset, self.force, self.period, self.observer_gain, self.rows, False)
 
 
+# Half the window of ``smooth_deformation``, ticks: 11 ticks (0.22 s at 50 Hz), far shorter than a press
+# (4 s) or a relaxation (0.5 s), long enough to average a few encoder counts.
+SMOOTHING_HALF_WINDOW = 5
+
+
+def smooth_deformation(x, half=SMOOTHING_HALF_WINDOW, order=2):
+    """x (m) read through encoders, smoothed: at each row the value at its centre of the least-squares
+    polynomial of ``order`` over the 2·``half`` + 1 rows around it (Savitzky–Golay; the end rows
+    from the first and last window's polynomial). Why: a count of the joints' encoders is tens of µm
+    at the fingertip, so its steps over a tick are as large as the press's motion over it; the rate
+    terms' regressor Δx/h is then mostly noise, and least squares shrinks the rate parameters towards
+    zero (errors in the regressor: Kelvin–Voigt's c −53 % on the ideal hand read through encoders,
+    +0.8 % smoothed)."""
+    x = np.asarray(x, float)
+    n, width = len(x), 2 * half + 1
+    if n < width:
+        return x
+    t = np.arange(width) - half
+    fit_matrix = np.linalg.pinv(np.vander(t, order + 1, increasing=True))  # window → coefficients
+    out = np.convolve(x, fit_matrix[0][::-1], mode="valid")  # the polynomial's value at the centre
+    ends = [np.vander(t[:half], order + 1, increasing=True) @ fit_matrix @ x[:width],
+            np.vander(t[half + 1:], order + 1, increasing=True) @ fit_matrix @ x[-width:]]
+    return np.concatenate([ends[0], out, ends[1]])
+
+
 def tick_mean_force(model: ObjectModel, x, h):
     """The model's force averaged over each tick (row m: from row m − 1 to m; row 0: 0), N."""
     x = np.maximum(np.asarray(x, float), 0.0)

@@ -9,7 +9,7 @@ quasi-static stiffness every model answers "how stiff is it?" with).
 import numpy as np
 
 from drake_leap.systems.estimator import t975
-from drake_leap.systems.model_fits import CRITERION, Fit, Series, fit
+from drake_leap.systems.model_fits import CRITERION, Fit, Series, fit, smooth_deformation
 from drake_leap.systems.object_models import MODELS, quasi_static_stiffness
 
 ESTIMATE_MODELS = MODELS + ("auto",)
@@ -20,10 +20,13 @@ def check_estimate_model(name):
         raise ValueError(f"unknown estimate model '{name}' (known: {', '.join(ESTIMATE_MODELS)})")
 
 
-def make_series(x, force, period, observer_gain, min_deformation, fit_offset=False):
+def make_series(x, force, period, observer_gain, min_deformation, fit_offset=False, smooth=False):
     """The fits' Series from per-row deformation (m) and observed force (N): rows past the gate
-    (``fit_offset``: fit the contact origin's offset too, on a hand)."""
+    (``fit_offset``: fit the contact origin's offset too, on a hand; ``smooth``: x read through
+    encoders, smoothed first, ``smooth_deformation``)."""
     x, force = np.asarray(x, float), np.asarray(force, float)
+    if smooth:
+        x = smooth_deformation(x)
     rows = (x >= min_deformation) & np.isfinite(force)
     rows[0] = False
     return Series(x, np.where(np.isfinite(force), force, 0.0), period, observer_gain, rows, fit_offset)
