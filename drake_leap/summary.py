@@ -7,8 +7,10 @@ import numpy as np
 from drake_leap.scenario import Scenario, friction_force_bound_n
 from drake_leap.station import Station
 from drake_leap.systems.estimator import relative_half_width
+from drake_leap.systems.finger_model import planar_jacobian
 from drake_leap.systems.model_selection import make_series, model_estimate
 from drake_leap.systems.object_models import PARAMETERS, quasi_static_stiffness
+from drake_leap.systems.observer import lagged_tip_force
 from drake_leap.systems.press_governor import PHASES, PRESSING
 
 SETTLE_TOLERANCE = 0.02
@@ -127,7 +129,7 @@ def summarize(station: Station, logs, wall_time, stop_reason=None):
     t_settle = x_settle = None
     if k_true is not None:
         t_settle, x_settle = settle(logs["time"], series, x, k_true)
-    estimate = model_summary(s, x, force, estimate) | {
+    estimate = model_summary(s, x, fit_force(logs, s, station.squeeze_axis), estimate) | {
         "true_parameters": None if true_model is None else dict(true_model.parameters)}
     if "hunt_crossley_parameters" in logs:  # the online bank's last estimate, beside the fit at the end
         estimate["online_hunt_crossley_parameters"] = dict(zip(PARAMETERS["hunt_crossley"], logs["hunt_crossley_parameters"][-1].tolist()))
@@ -170,6 +172,16 @@ def true_stiffness_n_per_mm(scenario: Scenario, x):
     if model.name == "spring":
         return target.stiffness_n_per_mm if not scenario.object_parameters else model["stiffness_n_per_m"] * 1e-3
     return quasi_static_stiffness(model, float(np.max(x))) * 1e-3
+
+
+def fit_force(logs, scenario: Scenario, squeeze_axis_H):
+    """The pressing force the object-model fits compare with, N per row: each tick's residual (logged
+    a row later) lagged in force space through the tick's mean Jacobian (``observer.lagged_tip_force``)."""
+    geometry = scenario.geometry()
+    jacobians = np.array([planar_jacobian(q, geometry) for q in logs["state"][:-1, :3]])
+    settings = scenario.estimator_settings()
+    force = lagged_tip_force(logs["external_torque"][1:], jacobians, settings.observer_gain, settings.period)
+    return np.concatenate([[0.0], -(force @ squeeze_axis_H)])
 
 
 def reads_encoders(scenario: Scenario):

@@ -22,13 +22,25 @@ def test_auto_chooses_the_simulated_model_and_recovers_its_quasi_static_stiffnes
     assert set(summary["model_fits"]) == set(MODELS)
     assert summary["estimated_stiffness_n_per_mm"] == pytest.approx(summary["true_stiffness_n_per_mm"], rel=0.01)
     for key, value in summary["true_parameters"].items():
-        tolerance = 0.02 if key == "exponent" else 0.05 * value  # rate parameters carry the hand's 2 ms latency
+        tolerance = 0.02 if key == "exponent" else 0.01 * value  # the issue's 1 % (measured: 0.54 % at most)
         assert summary["parameters"][key] == pytest.approx(value, abs=tolerance), key
     low, high = summary["stiffness_interval_n_per_mm"]
     assert low <= summary["true_stiffness_n_per_mm"] <= high
     online = summary["online_hunt_crossley_parameters"]  # the bank ran beside the linear estimator
     if model == "hunt_crossley":
         assert online["exponent"] == pytest.approx(1.5, abs=0.02)
+
+
+@pytest.mark.parametrize("label, model", [("firm_custom", "kelvin_voigt"), ("soft_custom", "burgers")])
+def test_rate_parameters_within_one_percent_on_the_ideal_hand(label, model):
+    """The study's two worst cases before the observer modelled the motors' delay (c = K·20 ms: 8.3 %;
+    Burgers k_M 7.3 %), at the paper's settings: every parameter within 1 % (measured 0.20 %, 0.63 %)."""
+    from drake_leap.analysis.model_study import parameter_errors, study_scenarios
+
+    (scenario,) = [s for name, s in study_scenarios(models=(model,), objects=()) if name == label]
+    summary, _, _ = simulate(scenario)
+    errors = parameter_errors(summary["true_parameters"], summary["model_fits"][model]["parameters"])
+    assert summary["estimate_model"] == model and max(abs(e) for e in errors.values()) < 1.0, errors
 
 
 def test_the_spring_is_still_the_papers_and_other_models_mislead_it():

@@ -133,7 +133,7 @@ def model_demo(base: Scenario = None, models=MODELS):
     ``observed_force_n``, ``fitted_force_n`` (the fitted model's prediction of the observed force) and
     ``rls_n_per_mm`` (the paper's RLS estimate)}, for the notebook's loops."""
     from drake_leap.systems.model_fits import predict
-    from drake_leap.summary import reads_encoders
+    from drake_leap.summary import fit_force, reads_encoders
     from drake_leap.systems.model_selection import make_series
     from drake_leap.systems.object_models import ObjectModel
 
@@ -143,7 +143,7 @@ def model_demo(base: Scenario = None, models=MODELS):
         scenario = replace(base, object_model=model, estimate_model=model)
         summary, logs, station = simulate(scenario)
         settings = scenario.estimator_settings()
-        x, force = logs["deformation"][:, 0], -(logs["tip_force"] @ station.squeeze_axis)
+        x, force = logs["deformation"][:, 0], fit_force(logs, station.scenario, station.squeeze_axis)
         series = make_series(x, force, settings.period, settings.observer_gain, settings.min_deformation,
                              smooth=reads_encoders(scenario))
         fitted = predict(ObjectModel(summary["estimate_model"], summary["parameters"]), series)

@@ -11,7 +11,7 @@ import numpy as np
 
 from drake_leap.systems.estimator import deformation, estimator_step, initial_estimate
 from drake_leap.systems.finger_model import FingerDynamics, FingerGeometry, make_finger_plant, squeeze_axis
-from drake_leap.systems.observer import check_observer_gain, force_step, held_torque, observer_step
+from drake_leap.systems.observer import check_observer_gain, force_step, held_torque, observer_step, tip_force
 from drake_leap.calibration_file import load_calibration
 from drake_leap.runlog import RunLog
 from drake_leap.systems.torque_model import joint_torque
@@ -86,11 +86,12 @@ def replay(log: RunLog, scenario: Scenario):
            "stiffness": np.zeros(N), "covariance": np.zeros(N), "standard_error": np.zeros(N),
            "interval": np.zeros((N, 2))}
     p_prev, beta_prev, J_prev = dynamics.terms(q[0], v[0])
-    r, F = np.zeros(3), np.zeros(2)
+    r, F, F_fit = np.zeros(3), np.zeros(2), np.zeros(2)
+    out["fit_force"] = np.zeros((N, 2))
     theta, P, phi, stats, interval = initial_estimate(settings)
     x_prev = deformation(q[0], q0, geometry)
     for k in range(N):
-        out["tip_force"][k], out["stiffness"][k], out["covariance"][k] = F, theta[0], P[0, 0]
+        out["tip_force"][k], out["fit_force"][k], out["stiffness"][k], out["covariance"][k] = F, F_fit, theta[0], P[0, 0]
         out["standard_error"][k], out["interval"][k] = interval[0], interval[1:]
         out["lagged_deformation"][k] = phi[0]
         x = deformation(q[k], q0, geometry)
@@ -102,9 +103,10 @@ def replay(log: RunLog, scenario: Scenario):
         x_prev = x
         p, beta, J = dynamics.terms(q[k], v[k])
         r, r_prev = observer_step(r, p, p_prev, tau[k], beta, beta_prev, settings.observer_gain, settings.period), r
-        F = force_step(F, r, r_prev, J, J_prev, settings.observer_gain, settings.period)
+        F = tip_force(r, J)
+        F_fit = force_step(F_fit, r, r_prev, J, J_prev, settings.observer_gain, settings.period)
         p_prev, beta_prev, J_prev = p, beta, J
-    out["observed_force"] = -(out["tip_force"] @ n)
+    out["observed_force"], out["fit_force"] = -(out["tip_force"] @ n), -(out["fit_force"] @ n)
     return out
 
 
@@ -145,7 +147,7 @@ def estimate(log: RunLog, forgetting=None, observer_gain=None, calibration=None,
     x = log["deformation_m"]
     summary = interval_summary(log["time_s"], series["stiffness"], series["interval"], log["press_phase"],
                                series["observed_force"], x, scenario)
-    summary = model_summary(scenario, x, series["observed_force"], summary)
+    summary = model_summary(scenario, x, series["fit_force"], summary)
     k_est = summary["estimated_stiffness_n_per_mm"]
     gate = scenario.estimator_settings().min_deformation
     fit_k, fit_b = linear_fit(series["lagged_deformation"], series["observed_force"], gate)

@@ -13,16 +13,17 @@ sensors were read), so over the tick just ended the torque was the one measured 
 and τ_k for the rest: h τ_k above is then δ τ_{k−1} + (h − δ) τ_k, exactly. (Taking h τ_k makes the
 residual lead the external torque by about δ, a bias the rate terms of an object model take up.)
 
-The fingertip force is the same first-order lag, in force space, of the tick's mean external torque
-mapped through the tick's mean Jacobian J̄ = (J_k + J_{k−1})/2:
+The fingertip force is F = pinv(Jᵀ) r. For the object models' fits (``model_fits``), which predict
+the lag of the force averaged over each tick, ``force_step`` lags in force space instead: the tick's
+innovation of r through the tick's mean Jacobian J̄ = (J_k + J_{k−1})/2,
 
-    F_k = (1 − K_O h) F_{k−1} + pinv(J̄ᵀ) (r_k − (1 − K_O h) r_{k−1}),
+    F_k = (1 − K_O h) F_{k−1} + pinv(J̄ᵀ) (r_k − (1 − K_O h) r_{k−1}).
 
-so that it is the lag of the force averaged over each tick that the object models' fits predict
-(``model_fits``). Converting the lagged torque with the tick's J, pinv(J_kᵀ) r_k, mixes J at the
-tick with torques of the lag's past ticks: as the finger turns over the press that biases the
-force by about the observer's time constant times J's rate (c −1.4 % → −0.2 % on a Kelvin–Voigt
-object; the two agree when J stands still, as in the hold). The seed paper's eq. (12) writes C q̇ and eq. (14) J⁻¹; these
+pinv(J_kᵀ) r_k mixes J at the tick with torques of the lag's past ticks: as the finger turns over the
+press that biases the force by about the observer's time constant times J's rate (a Kelvin–Voigt
+c −1.4 % → −0.2 %; the two agree when J stands still, as in the hold). The port keeps pinv(J_kᵀ) r_k
+(what the governor and the online estimators read), the fits take ``lagged_tip_force`` of the log.
+The seed paper's eq. (12) writes C q̇ and eq. (14) J⁻¹; these
 are the correct forms.
 
     @system
@@ -56,10 +57,20 @@ def tip_force(external_torque, jacobian):
 
 
 def force_step(force, r, r_prev, jacobian, jacobian_prev, gain, period):
-    """One update of the fingertip force F (see the module docstring), N: the residual's innovation
+    """One update of the fits' fingertip force (see the module docstring), N: the residual's innovation
     r − (1 − K_O h) r_prev through the tick's mean Jacobian, lagged as r is."""
     lag = 1.0 - gain * period
     return lag * np.asarray(force) + tip_force(r - lag * np.asarray(r_prev), 0.5 * (jacobian + jacobian_prev))
+
+
+def lagged_tip_force(external_torque, jacobians, gain, period):
+    """The fits' fingertip force at each tick, N (N, 2), from the residual r (N, 3) each tick's update
+    computed and the Jacobian (N, 2, 3) it used (``force_step`` from rest)."""
+    force, out = np.zeros(2), np.zeros((len(external_torque), 2))
+    for k in range(1, len(external_torque)):
+        force = force_step(force, external_torque[k], external_torque[k - 1], jacobians[k], jacobians[k - 1], gain, period)
+        out[k] = force
+    return out
 
 
 def held_torque(torque, torque_prev, delay, period):
@@ -110,29 +121,27 @@ class MomentumObserver(LeafSystem):
         self._torque = self.DeclareVectorInputPort("torque_measured", 3)
         self._r = self.DeclareDiscreteState(3)
         self._force = self.DeclareDiscreteState(2)
-        self._memory = self.DeclareDiscreteState(15)  # momentum, β, the measured torque and J at the previous tick
+        self._memory = self.DeclareDiscreteState(9)  # momentum, β and the measured torque at the previous tick
         self._started = self.DeclareDiscreteState(1)  # 0 until the first tick has been remembered
         self.DeclareStateOutputPort("external_torque", self._r)
         self.DeclareStateOutputPort("tip_force", self._force)
         # Offset 0 like every other periodic event of the diagram (hold, loggers), so that all fire at
-        # bit-identical times and see the same context; the first tick only remembers p, β, τ and J.
+        # bit-identical times and see the same context; the first tick only remembers p, β and τ.
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
 
     def _update(self, context, state):
         x = self._state.Eval(context)
         p, beta, J = self._dynamics.terms(x[:3], x[3:])
         measured = self._torque.Eval(context)
-        state.get_mutable_vector(self._memory).SetFromVector(np.concatenate([p, beta, measured, J.ravel()]))
+        state.get_mutable_vector(self._memory).SetFromVector(np.concatenate([p, beta, measured]))
         state.get_mutable_vector(self._started).SetAtIndex(0, 1.0)
         if not context.get_discrete_state(self._started).GetAtIndex(0):
             return
         memory = context.get_discrete_state(self._memory).value()
-        torque = held_torque(measured, memory[6:9], self._delay, self._period) if self._delay else measured
+        torque = held_torque(measured, memory[6:], self._delay, self._period) if self._delay else measured
         if self._torque_model is not None:
             torque = joint_torque(torque, x[3:], self._torque_model)
-        r_prev = context.get_discrete_state(self._r).value()
-        r = observer_step(r_prev, p, memory[:3], torque, beta, memory[3:6], self._gain, self._period)
+        r = observer_step(context.get_discrete_state(self._r).value(), p, memory[:3], torque, beta, memory[3:6],
+                          self._gain, self._period)
         state.get_mutable_vector(self._r).SetFromVector(r)
-        force = force_step(context.get_discrete_state(self._force).value(), r, r_prev, J, memory[9:].reshape(J.shape),
-                           self._gain, self._period)
-        state.get_mutable_vector(self._force).SetFromVector(force)
+        state.get_mutable_vector(self._force).SetFromVector(tip_force(r, J))

@@ -119,9 +119,43 @@ def test_observed_force_follows_true_force_in_the_squeeze():
     for k in range(1, len(true)):
         lagged[k] = lag_step(lagged[k - 1], true[k], true[k - 1], 25.0, PERIOD)
     # The log at tick k shows the observer's update of tick k−1.
-    # Within 0.5 %: each tick's new torque reaches the plant one plant step (2 ms of 20) late, which the
-    # observer cannot know; measured 0.17 % at most once the force is a tenth of its peak.
+    # Within 0.5 %: the reference lags the true force sampled at the ticks (the force over the plant
+    # step after each), not its mean over the tick; measured 0.25 % at most once the force is a tenth
+    # of its peak.
     pressed = true[:-1] > 0.1 * true.max()
     np.testing.assert_allclose(observed[1:][pressed], lagged[:-1][pressed], rtol=0.005)
     hold = logs["time"] > 4.5
     np.testing.assert_allclose(observed[hold], true[hold], rtol=1e-3)
+
+
+def test_the_observer_models_the_motors_actuation_delay():
+    """The simulated motors act one plant step after the tick; the observer takes that (the scenario
+    records it for offline replay); the torque over a tick is the previous one for that long."""
+    from drake_leap.station import make_diagram
+    from drake_leap.systems.observer import held_torque
+
+    station = make_diagram(Scenario(object="orange"))
+    assert station.scenario.actuation_delay_ms == pytest.approx(2.0)
+    np.testing.assert_allclose(held_torque(np.array([1.0, 2.0, 3.0]), np.array([0.0, 0.0, 1.0]), 0.005, 0.02),
+                               [0.75, 1.5, 2.5])
+    with pytest.raises(ValueError, match="actuation delay must be in"):
+        Scenario(object="orange", actuation_delay_ms=25.0).validate()
+
+
+def test_the_fits_force_is_the_lag_of_the_tick_mean_force_while_the_finger_turns():
+    """lagged_tip_force, on a force that J maps into torques which change tick by tick, is exactly the
+    first-order lag of that force (pinv(J_kᵀ) r_k, mixing the ticks' Jacobians, is not)."""
+    from drake_leap.systems.finger_model import planar_jacobian
+    from drake_leap.systems.observer import lagged_tip_force
+
+    gain, n = 25.0, 60
+    q = np.column_stack([np.linspace(0.4, 0.9, n), np.linspace(0.5, 0.2, n), np.full(n, 0.4)])
+    geometry = Scenario().geometry()
+    J = np.array([planar_jacobian(qk, geometry) for qk in q])
+    F = np.column_stack([np.linspace(0.0, 1.0, n), np.linspace(0.0, -0.5, n)])
+    a, residuals, lagged = gain * PERIOD, np.zeros((n, 3)), np.zeros((n, 2))
+    for k in range(1, n):  # the residual of the tick's mean external torque, and the force's own lag
+        residuals[k] = (1 - a) * residuals[k - 1] + a * 0.5 * (J[k] + J[k - 1]).T @ (0.5 * (F[k] + F[k - 1]))
+        lagged[k] = (1 - a) * lagged[k - 1] + a * 0.5 * (F[k] + F[k - 1])
+    np.testing.assert_allclose(lagged_tip_force(residuals, J, gain, PERIOD), lagged, atol=1e-12)
+    assert np.max(np.abs(np.array([tip_force(r, j) for r, j in zip(residuals, J)]) - lagged)) > 1e-3
