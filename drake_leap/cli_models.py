@@ -1,6 +1,7 @@
 """The command line's object-model parts: the options ``--object-model``, ``--object-parameter``,
 ``--estimate-model``, the words of a model estimate, and ``drake-leap models`` (the study)."""
 
+import contextlib
 import json
 def add_model_options(parser, simulated=True):
     from drake_leap.systems.model_selection import ESTIMATE_MODELS
@@ -52,15 +53,43 @@ def models_cost(args):
 
 def cmd_models(args, scenario):
     """``drake-leap models``: the object-model study (analysis.model_study) on the scenario's settings."""
-    from drake_leap.analysis.model_study import confusion, run_model_study, study_text, worst_errors
+    from drake_leap.analysis.model_study import calibrated, confusion, run_model_study, study_text, worst_errors
 
     if args.cost:
         return models_cost(args)
-    rows = run_model_study(scenario, extra=not args.catalogue_only)
+    if args.calibrate and scenario.hand == "ideal":
+        raise ValueError("--calibrate is for a simulated hand with real motors: add --hand realistic")
+    if args.calibrate and args.emulated:
+        raise ValueError("--calibrate and --emulated: calibrate the emulated hand with drake-leap calibrate, then --calibration")
+    runner = emulated_trial if args.emulated else None
+    with calibrated(scenario) if args.calibrate else contextlib.nullcontext((scenario, None)) as (scenario, _):
+        rows = run_model_study(scenario, extra=not args.catalogue_only, **({"runner": runner} if runner else {}))
     if args.json:
         print(json.dumps({"rows": rows, "worst_errors": worst_errors(rows), "confusion": confusion(rows)}))
         return
     print(study_text(rows))
+
+
+def emulated_trial(scenario):
+    """One trial of the study through the hardware path: the real SDK to the lock-step emulated hand
+    (``emulator.make_emulated_hand``) holding the scenario's object; (summary, logs, station)."""
+    from drake_leap.emulator.hand import make_emulated_hand
+    from drake_leap.hardware import HardwareConfig
+    from drake_leap.trials import run_on_hand
+
+    import dynamixel_sdk.port_handler as port_handler
+
+    config = HardwareConfig()
+    emulator, _, _ = make_emulated_hand(scenario, config)
+    # The SDK gives up on a reply after 2 x LATENCY_TIMER + 2 ms (34 ms); the emulator's thread on a
+    # loaded machine can miss that, and this unpaced study has no deadline to keep.
+    saved, port_handler.LATENCY_TIMER = port_handler.LATENCY_TIMER, 250
+    try:
+        with emulator:
+            config.port = emulator.port_path
+            return run_on_hand(scenario, config, realtime=False)
+    finally:
+        port_handler.LATENCY_TIMER = saved
 
 
 def add_models_parser(sub, add_scenario_options, make_scenario):
@@ -68,6 +97,10 @@ def add_models_parser(sub, add_scenario_options, make_scenario):
     p = sub.add_parser("models", help="every object model on every object, estimated with auto: errors and confusion table")
     add_scenario_options(p, with_object=False)
     p.add_argument("--catalogue-only", action="store_true", help="the six Table I objects only (not the two others)")
+    p.add_argument("--calibrate", action="store_true",
+                   help="with --hand realistic: calibrate the hand first (free space and a reference press) and use it")
+    p.add_argument("--emulated", action="store_true",
+                   help="each trial through the hardware path to the lock-step emulated hand (real motor resolution)")
     p.add_argument("--cost", action="store_true", help="instead: the cost of one trial with each object model")
     p.add_argument("--repeats", type=int, default=5, help="with --cost: trials per model (medians)")
     p.add_argument("--json", action="store_true", help="print one JSON object (rows, worst errors, confusion)")

@@ -3,6 +3,9 @@ objects of other parameters, each estimated with ``auto`` (so that one trial giv
 candidate, the true model's among them, and the one the criterion chose); the errors of the true
 model's fit and the confusion table of the choice."""
 
+import contextlib
+import os
+import tempfile
 from dataclasses import replace
 
 import numpy as np
@@ -73,16 +76,32 @@ def study_row(label, summary):
     }
 
 
-def run_model_study(base: Scenario = None, **kwargs):
-    """Rows of ``study_row`` for ``study_scenarios(base, **kwargs)`` (serially)."""
+def run_model_study(base: Scenario = None, runner=simulate, **kwargs):
+    """Rows of ``study_row`` for ``study_scenarios(base, **kwargs)`` (serially), each trial run by
+    ``runner`` (scenario → (summary, logs, station): ``simulate``, or a hand's run)."""
     rows = []
     for label, scenario in study_scenarios(base, **kwargs):
-        summary, logs, _ = simulate(scenario)
+        summary, logs, _ = runner(scenario)
         row = study_row(label, summary)
         k_rls = float(logs["stiffness"][-1, 0]) * 1e-3
         row["paper_rls_error_percent"] = 100.0 * (k_rls - row["true_stiffness_n_per_mm"]) / row["true_stiffness_n_per_mm"]
         rows.append(row)
     return rows
+
+
+@contextlib.contextmanager
+def calibrated(base: Scenario):
+    """``base`` with a calibration of its simulated hand (free space, then a reference press on a
+    ``realistic.REFERENCE_N_PER_MM`` object, as ``drake-leap bench --realistic``), its YAML in a
+    folder that lives as long as the context; also the calibration's hand time, s."""
+    from drake_leap.analysis.realistic import REFERENCE_N_PER_MM, calibration_trial
+
+    result, _ = calibration_trial(replace(base, object=None, stiffness_n_per_mm=REFERENCE_N_PER_MM))
+    with tempfile.TemporaryDirectory() as folder:
+        path = os.path.join(folder, "calibration.yaml")
+        with open(path, "w") as f:
+            f.write(result["calibration_yaml"])
+        yield replace(base, calibration=path), result["hand_time_s"]
 
 
 def confusion(rows, models=MODELS):
