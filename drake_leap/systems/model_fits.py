@@ -89,8 +89,10 @@ def smooth_deformation(x, half=SMOOTHING_HALF_WINDOW, order=2):
     return np.concatenate([ends[0], out, ends[1]])
 
 
-def tick_mean_force(model: ObjectModel, x, h):
-    """The model's force averaged over each tick (row m: from row m − 1 to m; row 0: 0), N."""
+def tick_mean_force(model: ObjectModel, x, h, clamp=True):
+    """The model's force averaged over each tick (row m: from row m − 1 to m; row 0: 0), N; at least 0
+    (the object never pulls) unless not ``clamp`` (a part of a model, such as one Maxwell arm, may pull
+    while the whole pushes)."""
     x = np.maximum(np.asarray(x, float), 0.0)
     dx = np.diff(x)
     if model.name == "hunt_crossley":
@@ -108,7 +110,7 @@ def tick_mean_force(model: ObjectModel, x, h):
             internal[m] = c @ s
         elastic = elastic + internal
     mean = 0.5 * (elastic[1:] + elastic[:-1]) + e * dx / h
-    return np.concatenate([[0.0], np.maximum(mean, 0.0)])
+    return np.concatenate([[0.0], np.maximum(mean, 0.0) if clamp else mean])
 
 
 def observed(mean_force, h, gain):
@@ -306,7 +308,7 @@ def initial_guesses(name, series: Series):
     if name in ("standard_linear_solid", "burgers"):
         for tau in np.logspace(-2, 1.5, 15):
             arm = tick_mean_force(ObjectModel("standard_linear_solid", {
-                "relaxed_stiffness_n_per_m": 1e-12, "instantaneous_stiffness_n_per_m": 1.0 + 1e-12, "relaxation_time_s": tau}), x, h)
+                "relaxed_stiffness_n_per_m": 1e-12, "instantaneous_stiffness_n_per_m": 1.0 + 1e-12, "relaxation_time_s": tau}), x, h, clamp=False)
             (k_r, k1), sse = linear_solve([np.concatenate([[0.0], 0.5 * (x[1:] + x[:-1])]), arm], series)
             if k_r > 0 and k1 > 0 and sse < best[0]:
                 best = (sse, (k_r, k_r + k1, tau))
@@ -327,7 +329,7 @@ def maxwell_arm(tau, series: Series):
     """The tick-mean force of a unit Maxwell arm (stiffness 1 N/m, relaxation time ``tau``) on the series."""
     unit = ObjectModel("standard_linear_solid", {"relaxed_stiffness_n_per_m": 1e-12,
                                                  "instantaneous_stiffness_n_per_m": 1.0 + 1e-12, "relaxation_time_s": tau})
-    return tick_mean_force(unit, np.maximum(series.x, 0.0), series.period)
+    return tick_mean_force(unit, np.maximum(series.x, 0.0), series.period, clamp=False)
 
 
 def burgers_from_maxwell_pair(A1, tau1, A2, tau2):
