@@ -83,3 +83,5 @@ def test_object_models_notebook_runs():
     (spring, *_), (sls, k_true, k_rls, k_model, errors, inside) = namespace["rows"]
     assert spring == "spring" and sls == "standard_linear_solid"
     assert k_model == pytest.approx(k_true, rel=0.01) and abs(k_rls - k_true) > 0.02 * k_true
+    x = namespace["demo"]["standard_linear_solid"]["deformation_mm"]  # pressed, held, then released part way
+    assert x[-1] < 0.8 * x.max() and x[-1] > 0.2 * x.max()

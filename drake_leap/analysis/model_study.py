@@ -149,8 +149,8 @@ def study_text(rows):
 def model_demo(base: Scenario = None, models=MODELS):
     """One trial per model on ``base``'s object, each estimated with its own model: {model: dict of
     ``summary`` and the series (per tick) ``deformation_mm``, ``true_deformation_mm``, ``true_force_n``,
-    ``observed_force_n``, ``fitted_force_n`` (the fitted model's prediction of the observed force) and
-    ``rls_n_per_mm`` (the paper's RLS estimate)}, for the notebook's loops."""
+    ``observed_force_n``, ``fitted_force_n`` (the fitted model's prediction of the observed force),
+    ``rls_n_per_mm`` (the paper's RLS estimate) and ``time_s``}, for the notebook's loops."""
     from drake_leap.systems.model_fits import predict
     from drake_leap.summary import fit_force, reads_encoders
     from drake_leap.systems.model_selection import make_series
@@ -168,7 +168,7 @@ def model_demo(base: Scenario = None, models=MODELS):
         fitted = predict(ObjectModel(summary["estimate_model"], summary["parameters"]), series)
         out[model] = {"summary": summary, "deformation_mm": x * 1e3, "true_deformation_mm": logs["true_deformation"][:, 0] * 1e3,
                       "true_force_n": logs["true_contact_force"][:, 0], "observed_force_n": force, "fitted_force_n": fitted,
-                      "rls_n_per_mm": logs["stiffness"][:, 0] * 1e-3}
+                      "rls_n_per_mm": logs["stiffness"][:, 0] * 1e-3, "time_s": logs["time"]}
     return out
 
 
@@ -184,3 +184,26 @@ def model_words(r):
     chosen = (f", chosen by BIC from {', '.join(r['model_fits'])}" if r.get("model_fits") else "")
     return (f"estimated as {r['estimate_model']}{chosen}: {values}; K is the quasi-static stiffness at "
             f"{r['known_at_deformation_mm']:.2f} mm (object {r['object_model']})")
+
+
+def demo_rows(demo):
+    """Per model of ``model_demo``: (model, the true quasi-static stiffness, the paper's RLS's last
+    estimate and the model's, N/mm; each parameter's error, %, the exponent's as a difference;
+    whether the truth is inside every 95 % interval)."""
+    rows = []
+    for model, run in demo.items():
+        s = run["summary"]
+        inside = all(low <= s["true_parameters"][key] <= high for key, (low, high) in s["parameter_intervals"].items())
+        rows.append((model, s["true_stiffness_n_per_mm"], float(run["rls_n_per_mm"][-1]), s["estimated_stiffness_n_per_mm"],
+                     parameter_errors(s["true_parameters"], s["parameters"]), inside))
+    return rows
+
+
+def demo_text(rows):
+    """``demo_rows`` as text: two lines per model."""
+    lines = []
+    for model, k_true, k_rls, k_model, errors, inside in rows:
+        lines.append(f"{model:<22} quasi-static {k_true:.5f} N/mm; paper's RLS {k_rls:.5f} ({100 * (k_rls - k_true) / k_true:+.2f} %); "
+                     f"model {k_model:.5f} ({100 * (k_model - k_true) / k_true:+.3f} %)")
+        lines.append("    " + ", ".join(f"{key} {err:+.3f}" for key, err in errors.items()) + f"; truth inside the intervals: {inside}")
+    return "\n".join(lines)

@@ -198,22 +198,30 @@ def plot_calibration(data, calibration, scenario):
 
 
 def plot_model_loops(demo):
-    """Force against deformation for each object model (``model_study.model_demo``): the true force,
-    the observed one, the fitted model's prediction, and the lines of the paper's RLS estimate (its
-    last) and of the true quasi-static stiffness."""
-    fig, axes = plt.subplots(1, len(demo), figsize=(3.6 * len(demo), 3.6), squeeze=False)
-    for ax, (model, run) in zip(axes[0], demo.items()):
-        summary, x = run["summary"], run["deformation_mm"]
-        ax.plot(run["true_deformation_mm"], run["true_force_n"], label="true force")
-        ax.plot(x, run["observed_force_n"], ".", ms=2, label="observed")
-        ax.plot(x, run["fitted_force_n"], "--", label=f"fitted {summary['estimate_model'].replace('_', ' ')}")
+    """For each object model (``model_study.model_demo``), above: force against deformation (the true
+    force, the observed one, the fitted model's prediction, and the lines of the paper's RLS estimate,
+    its last, and of the true quasi-static stiffness); below: the same forces against time, where the
+    press, the holds and the release show."""
+    fig, axes = plt.subplots(2, len(demo), figsize=(3.6 * len(demo), 6.4), squeeze=False)
+    for column, (model, run) in enumerate(demo.items()):
+        summary, x, t = run["summary"], run["deformation_mm"], run["time_s"]
+        fitted = f"fitted {summary['estimate_model'].replace('_', ' ')}"
+        loop, history = axes[0][column], axes[1][column]
+        loop.plot(run["true_deformation_mm"], run["true_force_n"], label="true force")
+        loop.plot(x, run["observed_force_n"], ".", ms=2, label="observed")
+        loop.plot(x, run["fitted_force_n"], "--", label=fitted)
         depth = np.linspace(0.0, np.max(x), 2)
         k_rls, k_true = run["rls_n_per_mm"][-1], summary["true_stiffness_n_per_mm"]
-        ax.plot(depth, k_rls * depth, ":", label=f"paper's RLS K {k_rls:.4f} N/mm")
-        ax.plot(depth, k_true * depth, "k:", lw=0.8, label=f"quasi-static K {k_true:.4f} N/mm")
-        ax.set_title(model.replace("_", " "))
-        ax.set_xlabel("deformation (mm)")
-        ax.legend(fontsize=6)
+        loop.plot(depth, k_rls * depth, ":", label=f"paper's RLS K {k_rls:.4f} N/mm")
+        loop.plot(depth, k_true * depth, "k:", lw=0.8, label=f"quasi-static K {k_true:.4f} N/mm")
+        loop.set_title(model.replace("_", " "))
+        loop.set_xlabel("deformation (mm)")
+        loop.legend(fontsize=6)
+        history.plot(t, run["true_force_n"], label="true force")
+        history.plot(t, run["observed_force_n"], ".", ms=2, label="observed")
+        history.plot(t, run["fitted_force_n"], "--", label=fitted)
+        history.set_xlabel("time (s)")
     axes[0][0].set_ylabel("pressing force (N)")
+    axes[1][0].set_ylabel("pressing force (N)")
     fig.tight_layout()
     return fig
