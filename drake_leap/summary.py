@@ -129,7 +129,8 @@ def summarize(station: Station, logs, wall_time, stop_reason=None):
     t_settle = x_settle = None
     if k_true is not None:
         t_settle, x_settle = settle(logs["time"], series, x, k_true)
-    estimate = model_summary(s, x, fit_force(logs, s, station.squeeze_axis), estimate) | {
+    fits_force = force if s.estimate_model == "spring" else fit_force(logs, s, station.squeeze_axis)  # spring: no fit
+    estimate = model_summary(s, x, fits_force, estimate) | {
         "true_parameters": None if true_model is None else dict(true_model.parameters)}
     if "hunt_crossley_parameters" in logs:  # the online bank's last estimate, beside the fit at the end
         estimate["online_hunt_crossley_parameters"] = dict(zip(PARAMETERS["hunt_crossley"], logs["hunt_crossley_parameters"][-1].tolist()))
