@@ -18,6 +18,7 @@ from drake_leap.systems.cycle_estimator import CycleEstimator
 from drake_leap.systems.controller import make_controller
 from drake_leap.systems.estimator import StiffnessEstimator
 from drake_leap.systems.hunt_crossley_estimator import HuntCrossleyEstimator
+from drake_leap.systems.kelvin_voigt_estimator import KelvinVoigtEstimator
 from drake_leap.systems.finger_model import FingerGeometry, forward_kinematics, make_finger_plant, squeeze_axis
 from drake_leap.systems.lifetime import release_python_systems
 from drake_leap.systems.observer import MomentumObserver
@@ -94,9 +95,7 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
 
     builder = DiagramBuilder()
     finger = builder.AddSystem(finger or simulated_finger(scenario, target, drawable=meshcat is not None))
-    # The delay the log records (offline replay uses it): the block's own unless the scenario gives one.
-    if scenario.actuation_delay_ms is None:
-        scenario = replace(scenario, actuation_delay_ms=1e3 * actuation_delay(finger))
+    scenario = with_actuation_delay(scenario, finger)
     trajectory = builder.AddSystem(make_squeeze_trajectory(
         contact_configuration=q0, depth=scenario.depth_mm * 1e-3, duration=scenario.duration_s, hold=scenario.hold_s,
         geometry=geometry, knot_period=h, protocol=scenario.press_protocol))
@@ -130,14 +129,23 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
         extra["cycle_stiffness"], extra["cycle_standard_error"] = cycle.GetOutputPort("stiffness"), cycle.GetOutputPort(
             "stiffness_standard_error")
     loggers = export_and_log(builder, finger, observer, estimator, governor, h, extra)
-    if scenario.estimate_model in ("hunt_crossley", "auto"):
-        loggers |= add_hunt_crossley_estimator(builder, scenario, geometry, state, observer)
+    for model, estimator_class in (("hunt_crossley", HuntCrossleyEstimator), ("kelvin_voigt", KelvinVoigtEstimator)):
+        if scenario.estimate_model in (model, "auto"):
+            loggers |= add_online_estimator(builder, estimator_class, f"{model}_parameters", scenario, geometry, state, observer)
     diagram = builder.Build()
     diagram.set_name("stiffness_perception")
     station = Station(scenario, target, diagram, finger, loggers)
     # The diagram lives as long as the station (or whoever holds the diagram itself), then is freed.
     weakref.finalize(station, release_python_systems, diagram)
     return station
+
+
+def with_actuation_delay(scenario: Scenario, finger):
+    """The scenario with its actuation delay resolved: the finger block's own unless it gives one (so
+    that the log records the delay the observer took, for offline replay)."""
+    if scenario.actuation_delay_ms is not None:
+        return scenario
+    return replace(scenario, actuation_delay_ms=1e3 * actuation_delay(finger))
 
 
 def draw(builder, finger, meshcat, target, X_WH, q0, geometry):
@@ -194,16 +202,16 @@ def connect_governor(builder, governor, trajectory, controller, state, observer,
     builder.Connect(governor.GetOutputPort("desired_acceleration"), controller.GetInputPort("desired_acceleration"))
 
 
-def add_hunt_crossley_estimator(builder, scenario, geometry, state, observer):
-    """The online Hunt–Crossley bank beside the linear estimator, its output exported and logged as
-    ``hunt_crossley_parameters``; returns {that name: VectorLogSink}."""
-    hc = builder.AddNamedSystem("hunt_crossley_estimator", HuntCrossleyEstimator(
+def add_online_estimator(builder, estimator_class, name, scenario, geometry, state, observer):
+    """An online object-model estimator (the Hunt–Crossley bank, the Kelvin–Voigt RLS) beside the
+    linear one, its output ``name`` exported and logged; returns {name: VectorLogSink}."""
+    estimator = builder.AddNamedSystem(name.replace("_parameters", "_estimator"), estimator_class(
         contact_configuration=scenario.contact_configuration_rad, geometry=geometry, settings=scenario.estimator_settings()))
-    builder.Connect(state, hc.GetInputPort("state"))
-    builder.Connect(observer.GetOutputPort("tip_force"), hc.GetInputPort("tip_force"))
-    port = hc.GetOutputPort("hunt_crossley_parameters")
-    builder.ExportOutput(port, "hunt_crossley_parameters")
-    return {"hunt_crossley_parameters": LogVectorOutput(port, builder, scenario.period)}
+    builder.Connect(state, estimator.GetInputPort("state"))
+    builder.Connect(observer.GetOutputPort("tip_force"), estimator.GetInputPort("tip_force"))
+    port = estimator.GetOutputPort(name)
+    builder.ExportOutput(port, name)
+    return {name: LogVectorOutput(port, builder, scenario.period)}
 
 
 def export_and_log(builder, finger, observer, estimator, governor, period, extra=None):

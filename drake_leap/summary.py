@@ -132,8 +132,9 @@ def summarize(station: Station, logs, wall_time, stop_reason=None):
     fits_force = force if s.estimate_model == "spring" else fit_force(logs, s, station.squeeze_axis)  # spring: no fit
     estimate = model_summary(s, x, fits_force, estimate) | {
         "true_parameters": None if true_model is None else dict(true_model.parameters)}
-    if "hunt_crossley_parameters" in logs:  # the online bank's last estimate, beside the fit at the end
-        estimate["online_hunt_crossley_parameters"] = dict(zip(PARAMETERS["hunt_crossley"], logs["hunt_crossley_parameters"][-1].tolist()))
+    for model in ("hunt_crossley", "kelvin_voigt"):  # the online estimators' last estimates, beside the fits at the end
+        if f"{model}_parameters" in logs:
+            estimate[f"online_{model}_parameters"] = dict(zip(PARAMETERS[model], logs[f"{model}_parameters"][-1].tolist()))
     k_est = estimate["estimated_stiffness_n_per_mm"]
     true_force = logs.get("true_contact_force")
     return {
