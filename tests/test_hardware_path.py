@@ -126,6 +126,16 @@ def test_paper_settings_on_the_hardware_path_are_reported():
     assert result["forgetting"] == 0.5 and abs(result["error_percent"]) < 2.5 and not any(torque_on)
 
 
+def test_kelvin_voigt_damping_survives_the_hardware_path():
+    """Behind the emulator the encoders' counts made Δx/h mostly noise and shrank c by 66-87 %; with
+    the deformation smoothed for the fits, auto finds Kelvin–Voigt and c within 10 % (measured +4.3 %)."""
+    result, _, physics, _ = run_object("mango", hardware_scenario(object_model="kelvin_voigt", estimate_model="auto"))
+    fit, truth = result["model_fits"]["kelvin_voigt"], result["true_parameters"]
+    assert result["estimate_model"] == "kelvin_voigt"
+    assert fit["parameters"]["damping_n_s_per_m"] == pytest.approx(truth["damping_n_s_per_m"], rel=0.10)
+    assert fit["quasi_static_stiffness_n_per_mm"] == pytest.approx(physics.target.stiffness_n_per_mm, rel=0.01)
+
+
 def test_emulate_and_run_commands(tmp_path):
     emulator = subprocess.Popen([*CLI, "emulate", "--object", "lemon", "--lockstep"],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

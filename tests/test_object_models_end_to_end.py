@@ -5,6 +5,7 @@ parameters end in one line."""
 import json
 import subprocess
 
+import numpy as np
 import pytest
 
 from conftest import CLI
@@ -41,6 +42,26 @@ def test_rate_parameters_within_one_percent_on_the_ideal_hand(label, model):
     summary, _, _ = simulate(scenario)
     errors = parameter_errors(summary["true_parameters"], summary["model_fits"][model]["parameters"])
     assert summary["estimate_model"] == model and max(abs(e) for e in errors.values()) < 1.0, errors
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--calibrate"], "--calibrate is for a simulated hand with real motors: add --hand realistic"),
+    (["--calibrate", "--emulated", "--hand", "realistic"], "--calibrate and --emulated"),
+])
+def test_models_study_options_refused_in_one_line(args, message):
+    out = subprocess.run([*CLI, "models", *args], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 1 and out.stderr.count("\n") == 1 and message in out.stderr, out.stderr
+
+
+def test_smoothing_keeps_a_quadratic_and_averages_counts():
+    from drake_leap.systems.model_fits import smooth_deformation
+
+    t = np.linspace(0.0, 1.0, 80)
+    smooth = 1e-3 * (1 + 2 * t - 3 * t ** 2)
+    np.testing.assert_allclose(smooth_deformation(smooth), smooth, atol=1e-15)
+    counts = np.round(smooth / 4e-5) * 4e-5  # read in 40 µm steps: Δx over a tick is mostly the steps'
+    rate_error = np.std(np.diff(counts) - np.diff(smooth))
+    assert np.std(np.diff(smooth_deformation(counts)) - np.diff(smooth)) < 0.25 * rate_error  # measured 0.19
 
 
 def test_the_spring_is_still_the_papers_and_other_models_mislead_it():
