@@ -54,6 +54,7 @@ def models_cost(args):
 def cmd_models(args, scenario):
     """``drake-leap models``: the object-model study (analysis.model_study) on the scenario's settings."""
     from drake_leap.analysis.model_study import calibrated, confusion, run_model_study, study_text, worst_errors
+    from drake_leap.trials import simulate
 
     if args.cost:
         return models_cost(args)
@@ -61,9 +62,9 @@ def cmd_models(args, scenario):
         raise ValueError("--calibrate is for a simulated hand with real motors: add --hand realistic")
     if args.calibrate and args.emulated:
         raise ValueError("--calibrate and --emulated: calibrate the emulated hand with drake-leap calibrate, then --calibration")
-    runner = emulated_trial if args.emulated else None
+    runner = emulated_trial if args.emulated else simulate
     with calibrated(scenario) if args.calibrate else contextlib.nullcontext((scenario, None)) as (scenario, _):
-        rows = run_model_study(scenario, extra=not args.catalogue_only, **({"runner": runner} if runner else {}))
+        rows = run_model_study(scenario, runner=runner, extra=not args.catalogue_only)
     if args.json:
         print(json.dumps({"rows": rows, "worst_errors": worst_errors(rows), "confusion": confusion(rows)}))
         return
