@@ -16,8 +16,8 @@ offset plus noise, in 1 mA steps; ``torque_measured`` is that times k_t,nom, as 
 Friction is solved implicitly at the plant step (an explicit τ_f(v) at 2 ms is unstable at these
 levels): with A = M + h·B, the next velocity is v⁺ = W − G τ_c where W = A⁻¹(M v + h τ_other) and
 G = h A⁻¹, and the set-valued law is exactly the box-constrained QP min ½τᵀGτ − Wᵀτ, |τ_i| ≤ level_i
-(its KKT conditions are "stuck inside the box, sliding on its faces"), solved by projected
-Gauss–Seidel. M, the bias and gravity terms and the applied forces are the plant's own, at the step.
+(its KKT conditions are "stuck inside the box, sliding on its faces"), solved exactly by trying
+its active sets. M, the bias and gravity terms and the applied forces are the plant's own, at the step.
 
     @system
     name: Motors
@@ -31,13 +31,14 @@ Gauss–Seidel. M, the bias and gravity terms and the applied forces are the pla
 """
 
 import functools
+import itertools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
-from pydrake.multibody.tree import MultibodyForces
+from pydrake.multibody.tree import BodyIndex, MultibodyForces
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from drake_leap.systems.lifetime import weak_method
@@ -81,14 +82,18 @@ class MotorParameters:
 
 
 def quantize(value, step):
-    """``value`` rounded to a multiple of ``step`` (``step`` 0: unchanged)."""
-    return value if step <= 0 else np.round(np.asarray(value) / step) * step
+    """``value`` rounded to a multiple of ``step`` (``step`` 0: unchanged), half to even as numpy rounds."""
+    if step <= 0:
+        return value
+    if isinstance(value, float):  # a plain float at every tick: Python's round costs a tenth of numpy's
+        return float(round(value / step) * step)
+    return np.round(np.asarray(value) / step) * step
 
 
 def goal_current(torque_command, motor: MotorParameters):
     """The current the motor is asked for, mA: τ_cmd / k_t,nom, in its steps, clamped at the limit."""
     i = quantize(1e3 * torque_command / motor.nominal_torque_constant, motor.current_step_ma)
-    return float(np.clip(i, -motor.current_limit_ma, motor.current_limit_ma))
+    return float(min(max(i, -motor.current_limit_ma), motor.current_limit_ma))
 
 
 def reported_current(current_ma, motor: MotorParameters, noise):
@@ -110,26 +115,78 @@ def friction_levels(v, motor_torque, free_velocity, motors):
     return levels
 
 
-def box_qp(G, W, upper, iterations=100, tolerance=1e-15):
-    """argmin ½τᵀGτ − Wᵀτ subject to |τ_i| ≤ upper_i, by projected Gauss–Seidel (G symmetric
-    positive definite, as nested lists or an array): the Coulomb torques of the implicit friction step.
-    Plain floats: the problem is 3×3 and solved at every plant step."""
-    G = G.tolist() if isinstance(G, np.ndarray) else G
-    W = W.tolist() if isinstance(W, np.ndarray) else list(W)
-    n = len(W)
-    tau = [0.0] * n
-    scale = tolerance * (1.0 + max(upper))
-    for _ in range(iterations):
-        change = 0.0
-        for i in range(n):
-            row = G[i]
-            rest = sum(row[j] * tau[j] for j in range(n) if j != i)
-            new = min(max((W[i] - rest) / row[i], -upper[i]), upper[i])
-            change = max(change, abs(new - tau[i]))
-            tau[i] = new
-        if change <= scale:
+def solve_columns(columns, b):
+    """x with K x = b where K has the given ``columns`` (sequences of floats), as a list: 3×3 by
+    Cramer's rule in plain floats (for the systems of every plant step numpy's call overhead costs more
+    than the arithmetic), else numpy."""
+    if len(b) != 3:
+        return np.linalg.solve(np.array(columns, float).reshape(len(b), len(b)).T, np.array(b, float)).tolist()
+    (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = columns
+    bc = (b1 * c2 - b2 * c1, b2 * c0 - b0 * c2, b0 * c1 - b1 * c0)  # col1 × col2, and so on
+    ca = (c1 * a2 - c2 * a1, c2 * a0 - c0 * a2, c0 * a1 - c1 * a0)
+    ab = (a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0)
+    x, y, z = b
+    det = a0 * bc[0] + a1 * bc[1] + a2 * bc[2]
+    return [(x * bc[0] + y * bc[1] + z * bc[2]) / det, (x * ca[0] + y * ca[1] + z * ca[2]) / det,
+            (x * ab[0] + y * ab[1] + z * ab[2]) / det]
+
+
+def coulomb_step(A, r, h, upper):
+    """The Coulomb torques τ and the next velocity v⁺ of A v⁺ = r − h τ under the set-valued law: a
+    joint stuck (v⁺_i = 0, |τ_i| ≤ upper_i) or sliding (τ_i = upper_i sgn v⁺_i). These are the KKT
+    conditions of the box QP of the module docstring, whose solution is unique, so they are solved
+    exactly by trying the active sets (each joint stuck, sliding forwards or backwards): first the one
+    that the torque holding every joint, r/h, suggests (right at about 19 plant steps in 20), then
+    those differing from it in one joint, then all 3ⁿ. ``A``, ``r`` as nested lists.
+
+    Returns:
+        (τ, v⁺) as lists; if rounding leaves no active set within 1e-12 N·m of the law, the closest.
+    """
+    n, hold = len(r), [ri / h for ri in r]  # the torques holding every joint
+    guess = tuple([0 if -u <= t <= u else (1 if t > 0 else -1) for t, u in zip(hold, upper)])
+    if not any(guess):  # every joint holds: that is the law's solution
+        return hold, [0.0] * n
+    columns, unit = list(zip(*A)), _unit_columns(n, h)
+    scale = [columns[j][j] / h for j in range(n)]  # a velocity as the torque stopping it in a step
+    tolerance, best = 1e-12 * (1.0 + max(upper)), None
+    for case in _active_sets(guess):
+        # Unknowns: τ_j of the stuck joints, v⁺_j of the sliding ones.
+        y = solve_columns([columns[j] if c else unit[j] for j, c in enumerate(case)],
+                          [ri - h * c * u for ri, c, u in zip(r, case, upper)])
+        # How far the law is broken, N·m: torque beyond the box, or velocity against the friction.
+        violation = max([-c * yj * k if c else abs(yj) - u for c, yj, u, k in zip(case, y, upper, scale)])
+        if violation <= tolerance:
             break
-    return np.array(tau)
+        if best is None or violation < best[0]:
+            best = (violation, case, y)
+    else:
+        _, case, y = best
+    return [c * u if c else yj for c, yj, u in zip(case, y, upper)], [yj if c else 0.0 for c, yj in zip(case, y)]
+
+
+@functools.lru_cache(maxsize=8)
+def _unit_columns(n, h):
+    """h·e_j, the column of a stuck joint's torque τ_j."""
+    return tuple(tuple(h if i == j else 0.0 for i in range(n)) for j in range(n))
+
+
+def _active_sets(guess):
+    """The active sets to try (0 stuck, ±1 sliding that way): ``guess``, those differing from it in one
+    joint, then all."""
+    yield guess
+    for j, g in enumerate(guess):
+        for value in (0, 1, -1):
+            if value != g:
+                yield guess[:j] + (value,) + guess[j + 1:]
+    yield from itertools.product((0, 1, -1), repeat=len(guess))
+
+
+def box_qp(G, W, upper):
+    """argmin ½τᵀGτ − Wᵀτ subject to |τ_i| ≤ upper_i (G symmetric positive definite): the Coulomb
+    torques of the implicit friction step with W − Gτ the next velocity, solved as ``coulomb_step``
+    with A = G⁻¹, r = G⁻¹W, h = 1."""
+    A = np.linalg.inv(np.asarray(G, float))
+    return np.array(coulomb_step(A.tolist(), (A @ np.asarray(W, float)).tolist(), 1.0, list(upper))[0])
 
 
 def implicit_friction(M, v, tau_other, motor_torque, motors, h):
@@ -146,20 +203,17 @@ def implicit_friction(M, v, tau_other, motor_torque, motors, h):
     Returns:
         (τ_f, v⁺): the friction torque and the velocity the step then reaches.
     """
-    b = _viscous(motors)
-    A = M.copy()
-    A.flat[:: len(b) + 1] += h * b
-    A_inv = np.linalg.inv(A)
-    W = A_inv @ (M @ v + h * tau_other)
-    G = h * A_inv
-    tau_c = box_qp(G, W, friction_levels(v.tolist(), motor_torque.tolist(), W.tolist(), motors))
-    v_next = W - G @ tau_c
-    return tau_c + b * v_next, v_next
-
-
-@functools.lru_cache(maxsize=64)
-def _viscous(motors):
-    return np.array([m.viscous for m in motors])
+    # Plain floats: numpy's call overhead would cost more than this 3×3 arithmetic, at every plant step.
+    M, v = M.tolist(), v.tolist()
+    b = [m.viscous for m in motors]
+    A = [row[:] for row in M]
+    for i, bi in enumerate(b):
+        A[i][i] += h * bi
+    r = [sum([m * vj for m, vj in zip(row, v)]) + h * t for row, t in zip(M, tau_other.tolist())]
+    # The velocity without friction, A⁻¹r, is read only for a joint exactly at rest.
+    free = solve_columns(list(zip(*A)), r) if 0.0 in v else v
+    tau_c, v_next = coulomb_step(A, r, h, friction_levels(v, motor_torque.tolist(), free, motors))
+    return np.array([t + bi * vn for t, bi, vn in zip(tau_c, b, v_next)]), np.array(v_next)
 
 
 class Motors(LeafSystem):
@@ -183,6 +237,9 @@ class Motors(LeafSystem):
         self._forces = MultibodyForces(plant)
         self._zero_acceleration = np.zeros(plant.num_velocities())
         self._friction = any(m.has_friction for m in self._motors)
+        self._torque_constants = np.array([m.torque_constant * 1e-3 for m in self._motors])  # N·m/mA
+        self._bodies = [plant.get_body(BodyIndex(i)) for i in range(plant.num_bodies())]  # by index, for the applied forces
+        self._world = plant.world_frame()
         self._noisy = any(m.current_noise_ma > 0 for m in self._motors)
         n = len(self._motors)
         self._command = self.DeclareVectorInputPort("actuation", n)
@@ -198,8 +255,7 @@ class Motors(LeafSystem):
 
     def motor_torque(self, context):
         """τ_m = k_t · i of the held currents, N·m."""
-        held = context.get_discrete_state(self._held).value()
-        return np.array([m.torque_constant * 1e-3 * i for m, i in zip(self._motors, held)])
+        return self._torque_constants * context.get_discrete_state(self._held).value()
 
     def latch(self, context, state=None, time=None):
         """Takes the command now on the input: the held currents and the currents then reported."""
@@ -236,7 +292,7 @@ class Motors(LeafSystem):
         forces = self._forces
         plant.CalcForceElementsContribution(pc, forces)
         for force in self._applied.Eval(context):
-            plant.get_body(force.body_index).AddInForce(pc, force.p_BoBq_B, force.F_Bq_W, plant.world_frame(), forces)
+            self._bodies[force.body_index].AddInForce(pc, force.p_BoBq_B, force.F_Bq_W, self._world, forces)
         tau_other = tau_m - plant.CalcInverseDynamics(pc, self._zero_acceleration, forces)
         tau_f, _ = implicit_friction(M, x[n:], tau_other, tau_m, self._motors, self._h)
         output.SetFromVector(tau_m - tau_f)
