@@ -7,8 +7,10 @@ import numpy as np
 from drake_leap.scenario import Scenario, friction_force_bound_n
 from drake_leap.station import Station
 from drake_leap.systems.estimator import relative_half_width
+from drake_leap.systems.finger_model import planar_jacobian
 from drake_leap.systems.model_selection import make_series, model_estimate
 from drake_leap.systems.object_models import PARAMETERS, quasi_static_stiffness
+from drake_leap.systems.observer import lagged_tip_force
 from drake_leap.systems.press_governor import PHASES, PRESSING
 
 SETTLE_TOLERANCE = 0.02
@@ -127,10 +129,12 @@ def summarize(station: Station, logs, wall_time, stop_reason=None):
     t_settle = x_settle = None
     if k_true is not None:
         t_settle, x_settle = settle(logs["time"], series, x, k_true)
-    estimate = model_summary(s, x, force, estimate) | {
+    fits_force = force if s.estimate_model == "spring" else fit_force(logs, s, station.squeeze_axis)  # spring: no fit
+    estimate = model_summary(s, x, fits_force, estimate) | {
         "true_parameters": None if true_model is None else dict(true_model.parameters)}
-    if "hunt_crossley_parameters" in logs:  # the online bank's last estimate, beside the fit at the end
-        estimate["online_hunt_crossley_parameters"] = dict(zip(PARAMETERS["hunt_crossley"], logs["hunt_crossley_parameters"][-1].tolist()))
+    for model in ("hunt_crossley", "kelvin_voigt"):  # the online estimators' last estimates, beside the fits at the end
+        if f"{model}_parameters" in logs:
+            estimate[f"online_{model}_parameters"] = dict(zip(PARAMETERS[model], logs[f"{model}_parameters"][-1].tolist()))
     k_est = estimate["estimated_stiffness_n_per_mm"]
     true_force = logs.get("true_contact_force")
     return {
@@ -172,6 +176,22 @@ def true_stiffness_n_per_mm(scenario: Scenario, x):
     return quasi_static_stiffness(model, float(np.max(x))) * 1e-3
 
 
+def fit_force(logs, scenario: Scenario, squeeze_axis_H):
+    """The pressing force the object-model fits compare with, N per row: each tick's residual (logged
+    a row later) lagged in force space through the tick's mean Jacobian (``observer.lagged_tip_force``)."""
+    geometry = scenario.geometry()
+    jacobians = np.array([planar_jacobian(q, geometry) for q in logs["state"][:-1, :3]])
+    settings = scenario.estimator_settings()
+    force = lagged_tip_force(logs["external_torque"][1:], jacobians, settings.observer_gain, settings.period)
+    return np.concatenate([[0.0], -(force @ squeeze_axis_H)])
+
+
+def reads_encoders(scenario: Scenario):
+    """Whether the joints were read through real encoders: a hand (its deformation resolution is
+    set) or a simulated hand other than the ideal one."""
+    return scenario.deformation_resolution_mm > 0 or scenario.hand != "ideal"
+
+
 def model_summary(scenario: Scenario, x, force, estimate):
     """The estimate in the object model's words, added to (and, beyond the spring, replacing the
     stiffness of) ``estimate`` (``interval_summary``'s): ``object_model``, ``estimate_model`` (the one
@@ -185,7 +205,7 @@ def model_summary(scenario: Scenario, x, force, estimate):
                parameter_intervals={"stiffness_n_per_m": [low * 1e3, high * 1e3]}, model_fits=None)
     settings = scenario.estimator_settings()
     series = make_series(x, force, settings.period, settings.observer_gain, settings.min_deformation,
-                         fit_offset=settings.deformation_resolution > 0)
+                         fit_offset=settings.deformation_resolution > 0, smooth=reads_encoders(scenario))
     depth = float(np.max(x))
     if scenario.estimate_model == "spring" or not np.any(series.rows):
         return out

@@ -3,6 +3,9 @@ objects of other parameters, each estimated with ``auto`` (so that one trial giv
 candidate, the true model's among them, and the one the criterion chose); the errors of the true
 model's fit and the confusion table of the choice."""
 
+import contextlib
+import os
+import tempfile
 from dataclasses import replace
 
 import numpy as np
@@ -73,16 +76,32 @@ def study_row(label, summary):
     }
 
 
-def run_model_study(base: Scenario = None, **kwargs):
-    """Rows of ``study_row`` for ``study_scenarios(base, **kwargs)`` (serially)."""
+def run_model_study(base: Scenario = None, runner=simulate, **kwargs):
+    """Rows of ``study_row`` for ``study_scenarios(base, **kwargs)`` (serially), each trial run by
+    ``runner`` (scenario → (summary, logs, station): ``simulate``, or a hand's run)."""
     rows = []
     for label, scenario in study_scenarios(base, **kwargs):
-        summary, logs, _ = simulate(scenario)
+        summary, logs, _ = runner(scenario)
         row = study_row(label, summary)
         k_rls = float(logs["stiffness"][-1, 0]) * 1e-3
         row["paper_rls_error_percent"] = 100.0 * (k_rls - row["true_stiffness_n_per_mm"]) / row["true_stiffness_n_per_mm"]
         rows.append(row)
     return rows
+
+
+@contextlib.contextmanager
+def calibrated(base: Scenario):
+    """``base`` with a calibration of its simulated hand (free space, then a reference press on a
+    ``realistic.REFERENCE_N_PER_MM`` object, as ``drake-leap bench --realistic``), its YAML in a
+    folder that lives as long as the context; also the calibration's hand time, s."""
+    from drake_leap.analysis.realistic import REFERENCE_N_PER_MM, calibration_trial
+
+    result, _ = calibration_trial(replace(base, object=None, stiffness_n_per_mm=REFERENCE_N_PER_MM))
+    with tempfile.TemporaryDirectory() as folder:
+        path = os.path.join(folder, "calibration.yaml")
+        with open(path, "w") as f:
+            f.write(result["calibration_yaml"])
+        yield replace(base, calibration=path), result["hand_time_s"]
 
 
 def confusion(rows, models=MODELS):
@@ -130,9 +149,10 @@ def study_text(rows):
 def model_demo(base: Scenario = None, models=MODELS):
     """One trial per model on ``base``'s object, each estimated with its own model: {model: dict of
     ``summary`` and the series (per tick) ``deformation_mm``, ``true_deformation_mm``, ``true_force_n``,
-    ``observed_force_n``, ``fitted_force_n`` (the fitted model's prediction of the observed force) and
-    ``rls_n_per_mm`` (the paper's RLS estimate)}, for the notebook's loops."""
+    ``observed_force_n``, ``fitted_force_n`` (the fitted model's prediction of the observed force),
+    ``rls_n_per_mm`` (the paper's RLS estimate) and ``time_s``}, for the notebook's loops."""
     from drake_leap.systems.model_fits import predict
+    from drake_leap.summary import fit_force, reads_encoders
     from drake_leap.systems.model_selection import make_series
     from drake_leap.systems.object_models import ObjectModel
 
@@ -142,12 +162,13 @@ def model_demo(base: Scenario = None, models=MODELS):
         scenario = replace(base, object_model=model, estimate_model=model)
         summary, logs, station = simulate(scenario)
         settings = scenario.estimator_settings()
-        x, force = logs["deformation"][:, 0], -(logs["tip_force"] @ station.squeeze_axis)
-        series = make_series(x, force, settings.period, settings.observer_gain, settings.min_deformation)
+        x, force = logs["deformation"][:, 0], fit_force(logs, station.scenario, station.squeeze_axis)
+        series = make_series(x, force, settings.period, settings.observer_gain, settings.min_deformation,
+                             smooth=reads_encoders(scenario))
         fitted = predict(ObjectModel(summary["estimate_model"], summary["parameters"]), series)
         out[model] = {"summary": summary, "deformation_mm": x * 1e3, "true_deformation_mm": logs["true_deformation"][:, 0] * 1e3,
                       "true_force_n": logs["true_contact_force"][:, 0], "observed_force_n": force, "fitted_force_n": fitted,
-                      "rls_n_per_mm": logs["stiffness"][:, 0] * 1e-3}
+                      "rls_n_per_mm": logs["stiffness"][:, 0] * 1e-3, "time_s": logs["time"]}
     return out
 
 
@@ -163,3 +184,26 @@ def model_words(r):
     chosen = (f", chosen by BIC from {', '.join(r['model_fits'])}" if r.get("model_fits") else "")
     return (f"estimated as {r['estimate_model']}{chosen}: {values}; K is the quasi-static stiffness at "
             f"{r['known_at_deformation_mm']:.2f} mm (object {r['object_model']})")
+
+
+def demo_rows(demo):
+    """Per model of ``model_demo``: (model, the true quasi-static stiffness, the paper's RLS's last
+    estimate and the model's, N/mm; each parameter's error, %, the exponent's as a difference;
+    whether the truth is inside every 95 % interval)."""
+    rows = []
+    for model, run in demo.items():
+        s = run["summary"]
+        inside = all(low <= s["true_parameters"][key] <= high for key, (low, high) in s["parameter_intervals"].items())
+        rows.append((model, s["true_stiffness_n_per_mm"], float(run["rls_n_per_mm"][-1]), s["estimated_stiffness_n_per_mm"],
+                     parameter_errors(s["true_parameters"], s["parameters"]), inside))
+    return rows
+
+
+def demo_text(rows):
+    """``demo_rows`` as text: two lines per model."""
+    lines = []
+    for model, k_true, k_rls, k_model, errors, inside in rows:
+        lines.append(f"{model:<22} quasi-static {k_true:.5f} N/mm; paper's RLS {k_rls:.5f} ({100 * (k_rls - k_true) / k_true:+.2f} %); "
+                     f"model {k_model:.5f} ({100 * (k_model - k_true) / k_true:+.3f} %)")
+        lines.append("    " + ", ".join(f"{key} {err:+.3f}" for key, err in errors.items()) + f"; truth inside the intervals: {inside}")
+    return "\n".join(lines)

@@ -38,10 +38,10 @@ from drake_leap.systems.object_models import (
 NOISE_FLOOR_N = 1e-3
 CRITERION = "BIC"
 # How well the observed force's timing against the deformation is known, s: the interval allows for a
-# shift of this much, a bias no residual shows (the rate parameters take it up). The simulated hand
-# applies each command one 2 ms plant step after the observer assumes (so its observed force leads by
-# about that: refitting with the force delayed 2 ms brings Burgers' parameters within 0.3 %), and a
-# hand's bus adds as much; 3 ms leaves room for the bias's linearisation.
+# shift of this much, a bias no residual shows (the rate parameters take it up). The observer models the
+# motors' actuation delay (one plant step in simulation), but a hand's is known only as well as its
+# bus timing (a few ms, varying tick to tick), and an unmodelled 2 ms shifts Kelvin–Voigt's c by
+# about K·2 ms (8 % on c = K·20 ms); 3 ms leaves room for the bias's linearisation.
 TIMING_UNCERTAINTY_S = 3e-3
 
 
@@ -64,8 +64,35 @@ class Series:
         return Series(self.x + offset, self.force, self.period, self.observer_gain, self.rows, False)
 
 
-def tick_mean_force(model: ObjectModel, x, h):
-    """The model's force averaged over each tick (row m: from row m − 1 to m; row 0: 0), N."""
+# Half the window of ``smooth_deformation``, ticks: 11 ticks (0.22 s at 50 Hz), far shorter than a press
+# (4 s) or a relaxation (0.5 s), long enough to average a few encoder counts.
+SMOOTHING_HALF_WINDOW = 5
+
+
+def smooth_deformation(x, half=SMOOTHING_HALF_WINDOW, order=2):
+    """x (m) read through encoders, smoothed: at each row the value at its centre of the least-squares
+    polynomial of ``order`` over the 2·``half`` + 1 rows around it (Savitzky–Golay; the end rows
+    from the first and last window's polynomial). Why: a count of the joints' encoders is tens of µm
+    at the fingertip, so its steps over a tick are as large as the press's motion over it; the rate
+    terms' regressor Δx/h is then mostly noise, and least squares shrinks the rate parameters towards
+    zero (errors in the regressor: Kelvin–Voigt's c −53 % on the ideal hand read through encoders,
+    +0.8 % smoothed)."""
+    x = np.asarray(x, float)
+    n, width = len(x), 2 * half + 1
+    if n < width:
+        return x
+    t = np.arange(width) - half
+    fit_matrix = np.linalg.pinv(np.vander(t, order + 1, increasing=True))  # window → coefficients
+    out = np.convolve(x, fit_matrix[0][::-1], mode="valid")  # the polynomial's value at the centre
+    ends = [np.vander(t[:half], order + 1, increasing=True) @ fit_matrix @ x[:width],
+            np.vander(t[half + 1:], order + 1, increasing=True) @ fit_matrix @ x[-width:]]
+    return np.concatenate([ends[0], out, ends[1]])
+
+
+def tick_mean_force(model: ObjectModel, x, h, clamp=True):
+    """The model's force averaged over each tick (row m: from row m − 1 to m; row 0: 0), N; at least 0
+    (the object never pulls) unless not ``clamp`` (a part of a model, such as one Maxwell arm, may pull
+    while the whole pushes)."""
     x = np.maximum(np.asarray(x, float), 0.0)
     dx = np.diff(x)
     if model.name == "hunt_crossley":
@@ -83,7 +110,7 @@ def tick_mean_force(model: ObjectModel, x, h):
             internal[m] = c @ s
         elastic = elastic + internal
     mean = 0.5 * (elastic[1:] + elastic[:-1]) + e * dx / h
-    return np.concatenate([[0.0], np.maximum(mean, 0.0)])
+    return np.concatenate([[0.0], np.maximum(mean, 0.0) if clamp else mean])
 
 
 def observed(mean_force, h, gain):
@@ -281,7 +308,7 @@ def initial_guesses(name, series: Series):
     if name in ("standard_linear_solid", "burgers"):
         for tau in np.logspace(-2, 1.5, 15):
             arm = tick_mean_force(ObjectModel("standard_linear_solid", {
-                "relaxed_stiffness_n_per_m": 1e-12, "instantaneous_stiffness_n_per_m": 1.0 + 1e-12, "relaxation_time_s": tau}), x, h)
+                "relaxed_stiffness_n_per_m": 1e-12, "instantaneous_stiffness_n_per_m": 1.0 + 1e-12, "relaxation_time_s": tau}), x, h, clamp=False)
             (k_r, k1), sse = linear_solve([np.concatenate([[0.0], 0.5 * (x[1:] + x[:-1])]), arm], series)
             if k_r > 0 and k1 > 0 and sse < best[0]:
                 best = (sse, (k_r, k_r + k1, tau))
@@ -302,7 +329,7 @@ def maxwell_arm(tau, series: Series):
     """The tick-mean force of a unit Maxwell arm (stiffness 1 N/m, relaxation time ``tau``) on the series."""
     unit = ObjectModel("standard_linear_solid", {"relaxed_stiffness_n_per_m": 1e-12,
                                                  "instantaneous_stiffness_n_per_m": 1.0 + 1e-12, "relaxation_time_s": tau})
-    return tick_mean_force(unit, np.maximum(series.x, 0.0), series.period)
+    return tick_mean_force(unit, np.maximum(series.x, 0.0), series.period, clamp=False)
 
 
 def burgers_from_maxwell_pair(A1, tau1, A2, tau2):
