@@ -28,7 +28,7 @@ from drake_leap.calibration_file import MAX_RESIDUAL_OVER_NOISE, Calibration
 from drake_leap.scenario import Scenario
 from drake_leap.systems.controller import make_controller
 from drake_leap.systems.finger_model import JOINTS, make_finger_plant
-from drake_leap.systems.simulated_finger import make_simulated_finger, prime_hold
+from drake_leap.systems.simulated_finger import make_simulated_finger, prime_hold, start_pose
 from drake_leap.systems.trajectory import make_joint_trajectory
 
 
@@ -85,13 +85,15 @@ def run_sweeps(scenario: Scenario, finger=None, settings=SweepSettings(), realti
         dict: time (N,), state (N, 6), torque (N, 3), desired velocity (N, 3), mask (N, 3).
     """
     h = scenario.period
-    X_WH = scenario.hand_pose()
-    q0 = np.asarray(scenario.contact_configuration_rad, float)
     if finger is None:
-        finger, _ = make_simulated_finger(X_WH=X_WH, contact_configuration=q0, stiffness=0.0, diameter=None, period=h,
-                                          time_step=scenario.plant_time_step_s, hand=scenario.hand_parameters())
+        finger, _ = make_simulated_finger(X_WH=scenario.hand_pose(), contact_configuration=scenario.contact_configuration_rad,
+                                          stiffness=0.0, diameter=None, period=h, time_step=scenario.plant_time_step_s,
+                                          hand=scenario.hand_parameters())
+        # The sweeps start from the pose as read (through a realistic hand's encoders), as on a hand.
+        scenario = replace(scenario, contact_configuration_rad=start_pose(finger))
+    q0 = np.asarray(scenario.contact_configuration_rad, float)
     times, q, v, a, mask = sweep_reference(q0, settings, h)
-    plant = make_finger_plant(X_WH)
+    plant = make_finger_plant(scenario.hand_pose())
     builder = DiagramBuilder()
     finger = builder.AddSystem(finger)
     trajectory = builder.AddSystem(make_joint_trajectory(
@@ -114,9 +116,11 @@ def run_sweeps(scenario: Scenario, finger=None, settings=SweepSettings(), realti
     context = simulator.get_context()
     found = {k: log.FindLog(context) for k, log in logs.items()}
     lag = getattr(finger, "sensor_lag_ticks", 0)
-    n = min(f.num_samples() for f in found.values()) - lag
+    # The ticks before the end: a hand's block never reads the last one (it would come a tick later).
+    n = min(min(f.num_samples() for f in found.values()) - lag, int(round(settings.duration / h)))
     return {"time": found["state"].sample_times()[:n], "state": found["state"].data().T[lag:lag + n],
-            "torque": found["torque_measured"].data().T[lag:lag + n], "desired_velocity": v.T[:n], "mask": mask.T[:n]}
+            "torque": found["torque_measured"].data().T[lag:lag + n], "desired_velocity": v.T[:n], "mask": mask.T[:n],
+            "start_pose": [float(x) for x in q0]}
 
 
 def finger_effort(plant):
@@ -273,11 +277,11 @@ def calibrate(scenario: Scenario, config=None, reference_stiffness_n_per_mm=None
     """
     if config is None:
         data = run_sweeps(scenario, settings=settings)
-        label = scenario.hand_label
+        fitted, label = replace(scenario, contact_configuration_rad=data["start_pose"]), scenario.hand_label
     else:
         data, scenario = _sweeps_on_hand(scenario, config, settings)
-        label = f"the hand on {config.port}"
-    calibration = fit_calibration(data, scenario, label)
+        fitted, label = scenario, f"the hand on {config.port}"
+    calibration = fit_calibration(data, fitted, label)  # at the pose as read, as the hand knows it
     hand_time = settings.duration
     if reference_object is not None and reference_stiffness_n_per_mm is None and config is None:
         reference_stiffness_n_per_mm = scenario.__class__(object=reference_object).target().stiffness_n_per_mm

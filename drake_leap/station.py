@@ -5,7 +5,7 @@ The finger block is the one swappable part: ``make_diagram(scenario)`` builds th
 """
 
 import weakref
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
@@ -22,7 +22,7 @@ from drake_leap.systems.finger_model import FingerGeometry, forward_kinematics, 
 from drake_leap.systems.lifetime import release_python_systems
 from drake_leap.systems.observer import MomentumObserver
 from drake_leap.systems.press_governor import PressGovernor
-from drake_leap.systems.simulated_finger import make_simulated_finger, prime_hold
+from drake_leap.systems.simulated_finger import make_simulated_finger, prime_hold, start_pose
 from drake_leap.systems.spring_object import SpringObject
 from drake_leap.systems.trajectory import make_squeeze_trajectory
 
@@ -85,15 +85,17 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
         meshcat: draw the simulated finger and the object there (pydrake Meshcat).
         torque_limit: the controller's saturation, N·m (default the URDF's effort limits).
     """
-    target, X_WH = scenario.validate(require_object=finger is None), scenario.hand_pose()
-    calibration = scenario_calibration(scenario, simulated=finger is None)
+    simulated, truth = finger is None, scenario
+    target = scenario.validate(require_object=simulated)
+    finger, scenario = simulated_block(scenario, target, meshcat is not None) if simulated else (finger, scenario)
+    X_WH, calibration = scenario.hand_pose(), scenario_calibration(scenario, simulated=simulated)
     plant = make_finger_plant(X_WH, mass_scales=None if calibration is None else calibration.mass_scale)
     geometry = FingerGeometry.from_plant(plant)
     q0 = np.asarray(scenario.contact_configuration_rad, float)
     h = scenario.period
 
     builder = DiagramBuilder()
-    finger = builder.AddSystem(finger or simulated_finger(scenario, target, drawable=meshcat is not None))
+    finger = builder.AddSystem(finger)
     trajectory = builder.AddSystem(make_squeeze_trajectory(
         contact_configuration=q0, depth=scenario.depth_mm * 1e-3, duration=scenario.duration_s, hold=scenario.hold_s,
         geometry=geometry, knot_period=h, protocol=scenario.press_protocol))
@@ -110,7 +112,7 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
         contact_configuration=q0, squeeze_axis=squeeze_axis(q0), settings=scenario.governor_settings(), period=h))
 
     if meshcat is not None and finger.HasOutputPort("query_object"):
-        draw(builder, finger, meshcat, target, X_WH, q0, geometry)
+        draw(builder, finger, meshcat, target, truth.hand_pose(), truth.contact_configuration_rad, geometry)
     state, torque = finger.GetOutputPort("state"), finger.GetOutputPort("torque_measured")
     connect_governor(builder, governor, trajectory, controller, state, observer, estimator)
     builder.Connect(state, controller.GetInputPort("state"))
@@ -156,6 +158,14 @@ def simulated_finger(scenario: Scenario, target: SpringObject, drawable=False):
         retardation_time=target.retardation_time_s, object_model=model, hand=scenario.hand_parameters(),
         drawable=drawable)
     return finger
+
+
+def simulated_block(scenario: Scenario, target: SpringObject, drawable=False):
+    """The simulated finger block, and the scenario as the estimation chain knows it: with the contact
+    pose read from the block at start-up (through a realistic hand's encoders), as
+    ``trials.run_on_hand`` reads a hand's. The block itself holds the object where the scenario says."""
+    finger = simulated_finger(scenario, target, drawable=drawable)
+    return finger, replace(scenario, contact_configuration_rad=start_pose(finger))
 
 
 def scenario_calibration(scenario: Scenario, simulated):

@@ -194,3 +194,9 @@ def prime_hold(finger, root_context):
         return
     motors = finger.GetSubsystemByName("motors")
     motors.latch(motors.GetMyMutableContextFromRoot(root_context))
+
+
+def start_pose(finger):
+    """The joint angles a finger block reports before anything moves, rad (3): on a realistic hand,
+    the start pose through its encoders, as a host reads it at start-up."""
+    return [float(q) for q in finger.GetOutputPort("state").Eval(finger.CreateDefaultContext())[:3]]
