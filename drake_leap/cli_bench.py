@@ -13,13 +13,20 @@ def add_bench_parser(sub, repeats, max_repeats):
     p.add_argument("--idle", action="store_true", help="with --realtime-pairs: no busy core")
     p.add_argument("--sweep", action="store_true", help="instead: the sweep engine (2 workers against 1, cost per trial, memory)")
     p.add_argument("--realistic", action="store_true", help="instead: the realistic-hand grid (6 objects x seeds)")
-    p.add_argument("--seeds", type=int, default=20, help="with --realistic: seeds 1..N (default 20)")
+    p.add_argument("--seeds", type=int, help="with --realistic (default 20) or --emulator-parity (default 2): seeds 1..N")
+    p.add_argument("--emulator-parity", action="store_true", help="instead: the calibrated pipeline on seeded realistic "
+                   "hands, simulated and through the lock-step emulator, side by side")
+    p.add_argument("--objects", nargs="+", metavar="NAME", help="with --emulator-parity: the objects (default mango potato)")
+    p.add_argument("--hardware-defaults", action="store_true",
+                   help="with --emulator-parity: both sides at the hardware path's defaults (8 mm, λ 0.95)")
     p.set_defaults(func=cmd_bench)
 
 
 def cmd_bench(args):
     if args.realistic:
         return bench_realistic(args)
+    if args.emulator_parity:
+        return bench_parity(args)
     from drake_leap.bench import measure_all, realtime_pairs, report_text, sweep_figures
 
     if args.realtime_pairs:
@@ -36,7 +43,22 @@ def bench_realistic(args):
     (its progress bar on stderr)."""
     from drake_leap.analysis.realistic import realistic_grid, realistic_grid_text
 
-    if args.seeds < 1:
-        raise ValueError(f"--seeds must be at least 1, got {args.seeds}")
-    result = realistic_grid(seeds=range(1, args.seeds + 1), progress=True)
+    result = realistic_grid(seeds=range(1, _seeds(args, 20) + 1), progress=True)
     print(json.dumps(result) if args.json else realistic_grid_text(result))
+
+
+def bench_parity(args):
+    """``bench --emulator-parity``: ``bench_parity.parity_grid`` on seeds 1..N."""
+    from drake_leap.bench_parity import OBJECTS_DEFAULT, parity_grid, parity_text
+    from drake_leap.scenario import Scenario, hardware_scenario
+
+    base = hardware_scenario(object="mango") if args.hardware_defaults else Scenario()
+    result = parity_grid(seeds=range(1, _seeds(args, 2) + 1), objects=args.objects or OBJECTS_DEFAULT, base=base)
+    print(json.dumps(result) if args.json else parity_text(result))
+
+
+def _seeds(args, default):
+    seeds = default if args.seeds is None else args.seeds
+    if seeds < 1:
+        raise ValueError(f"--seeds must be at least 1, got {seeds}")
+    return seeds

@@ -9,6 +9,8 @@ registers are written at the real motors' resolution: 4096 counts/rev, 0.229 rpm
 report the model number of the scenario's motor type (XL330-M288-T 1200, XC330-M288-T 1240).
 """
 
+from dataclasses import replace
+
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
@@ -115,7 +117,33 @@ class FingerPhysics:
         return float(self.finger.GetOutputPort("true_deformation").Eval(self._context)[0])
 
 
-def make_emulated_hand(scenario: Scenario, config: HardwareConfig, lockstep=True, faults=(), free_space=False):
+class ReferencePlaced:
+    """Physics for a calibration through the bus: the hand in free space for its first run (the
+    sweeps), then holding the reference object for every later run (the press), as when the object
+    is put between the fingers once the sweeps are done. ``target``: the reference object."""
+
+    def __init__(self, free: FingerPhysics, held: FingerPhysics, pressing_ids):
+        self._free, self._held, self._now, self._ids = free, held, free, list(pressing_ids)
+        self.target = held.target
+
+    @property
+    def run_ticks(self):
+        return self._now.run_ticks
+
+    def initialize(self, motors):
+        self._now.initialize(motors)
+
+    def __call__(self, motors, dt):
+        ended = self._free.run_ticks and not all(motors[i].torque_enabled for i in self._ids)
+        if self._now is self._free and ended:
+            self._now = self._held  # the sweeps' run is over: the reference is placed
+            self._held.initialize(motors)
+            return
+        self._now(motors, dt)
+
+
+def make_emulated_hand(scenario: Scenario, config: HardwareConfig, lockstep=True, faults=(), free_space=False,
+                       then_reference_n_per_mm=None):
     """The emulated hand ``drake-leap emulate`` serves: the chain of the config's motors on a pty, its
     physics this module's finger, and ``faults`` (``fault_schedule.Fault``) on their schedule.
 
@@ -124,16 +152,21 @@ def make_emulated_hand(scenario: Scenario, config: HardwareConfig, lockstep=True
     on a real XL330), which ``run`` checks. In real time the physics follows the wall clock at the
     plant's step, whatever the client's rate, and tells none (0).
 
-    ``free_space``: the hand holds nothing, the thumb out of the way (to calibrate through the bus).
+    ``free_space``: the hand holds nothing, the thumb out of the way (to calibrate through the bus);
+    with ``then_reference_n_per_mm``, only for the first run: then it holds a reference object of
+    that stiffness (a custom spring, the default diameter) for the reference press (``ReferencePlaced``).
 
     Returns:
-        (MotorChainEmulator, FingerPhysics, FaultSchedule), not yet started.
+        (MotorChainEmulator, FingerPhysics or ReferencePlaced, FaultSchedule), not yet started.
     """
     for fault in faults:
         if fault.kind in ("silent", "overload") and fault.argument not in config.all_ids:
             raise ValueError(f"--fault {fault.kind}:{fault.argument}: no motor {fault.argument} on the bus {config.all_ids}")
     step = scenario.period if lockstep else scenario.plant_time_step_s
     physics = FingerPhysics(scenario, config, step, free_space=free_space)
+    if then_reference_n_per_mm is not None:
+        reference = replace(scenario, object=None, stiffness_n_per_mm=then_reference_n_per_mm, diameter_mm=None)
+        physics = ReferencePlaced(physics, FingerPhysics(reference, config, step), config.pressing_ids)
     schedule = FaultSchedule(physics, faults)
     schedule.emulator = MotorChainEmulator(config.all_ids, physics=schedule, lockstep=lockstep, period=step)
     if lockstep:
