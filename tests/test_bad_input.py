@@ -140,6 +140,8 @@ CASES = [
     (["plot", "good.csv", "-o", ""], "-o: the file name is empty"),
     (["bench", "--repeats", "0"], "argument --repeats: must be from 1 to 1000, got 0"),
     (["bench", "--repeats", "two"], "argument --repeats: must be a whole number"),
+    (["bench", "--emulator-parity", "--objects", "apple"], "unknown object 'apple': one of lemon"),
+    (["bench", "--emulator-parity", "--seeds", "0"], "--seeds must be at least 1, got 0"),
     (["simulate", "--dep", "3"], "unrecognized arguments: --dep 3"),
     (["run", "--port", ""], "--port: the port name is empty"),
     (["simulate", "--html", "nofolder.d/replay.html"], "--html nofolder.d/replay.html: there is no folder"),
