@@ -165,12 +165,15 @@ def cmd_emulate(args):
     scenario = _scenario(args)
     config = hardware_config(args)
     scenario.motor = config.motor
-    emulator, physics, schedule = make_emulated_hand(scenario, config, args.lockstep, faults, free_space=args.free_space)
+    if args.then_reference is not None and not (args.free_space and args.then_reference > 0):  # NaN is refused too
+        raise ValueError(f"--then-reference {args.then_reference:g}: a positive stiffness in N/mm, and only with --free-space")
+    emulator, physics, schedule = make_emulated_hand(scenario, config, args.lockstep, faults, free_space=args.free_space,
+                                                     then_reference_n_per_mm=args.then_reference)
     with emulator:
         print(emulator.port_path, flush=True)
         timing = (f"lock-step, {scenario.rate_hz:g} Hz (run at the same --rate)" if args.lockstep
                   else f"real time, physics every {emulator.period * 1e3:g} ms")
-        print(f"emulating {emulated_hand_words(scenario, config, physics.target, args.free_space)}, "
+        print(f"emulating {emulated_hand_words(scenario, config, physics.target, args.free_space, args.then_reference is not None)}, "
               f"{timing}" + "".join(f"; fault {f}" for f in faults) + "; Ctrl-C to stop", file=sys.stderr, flush=True)
         while emulator.failure() is None and not schedule.vanish_requested.wait(0.1):
             pass
@@ -286,7 +289,10 @@ def _make_parser():
     p.add_argument("--rate", type=float, help=f"the emulated hand's tick rate, Hz: give run the same (default {Scenario().rate_hz:g})")
     p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig): IDs, signs, limits")
     p.add_argument("--lockstep", action="store_true", help="advance one control tick per goal-current write (deterministic)")
+    add_motor_options(p, hand_only=True)
     p.add_argument("--free-space", action="store_true", help="the hand holds nothing, the thumb out of the way (to calibrate)")
+    p.add_argument("--then-reference", type=float, metavar="K", help="with --free-space: after the first run (the sweeps), "
+                   "hold a reference object of K N/mm (for calibrate --port --reference-stiffness K)")
     p.add_argument("--fault", type=_fault, action="append", metavar="KIND[:ARG]@SECONDS",
                    help="inject a fault that many seconds into a run (repeatable): drop:N, corrupt:N (the next N "
                         "replies lost or with a bad CRC), silent:ID, overload:ID (a motor), vanish (the port)")

@@ -4,11 +4,13 @@ package or pydrake is imported at module level: cli.py imports this before anyth
 
 
 
-def add_motor_options(parser):
-    """--hand, --seed, --motor, --protocol, --method, --calibration."""
+def add_motor_options(parser, hand_only=False):
+    """--hand, --seed, --motor and (unless ``hand_only``: the emulator) --protocol, --method, --calibration."""
     parser.add_argument("--hand", choices=("ideal", "realistic"), help="simulated hand (default ideal)")
     parser.add_argument("--seed", type=int, help="which realistic hand (default 0)")
     parser.add_argument("--motor", choices=("xl330", "xc330"), help="motor type: xl330 (LEAP Lite; default) or xc330 (full LEAP)")
+    if hand_only:
+        return
     parser.add_argument("--protocol", choices=("press", "press_release"), help="press_release (default on real motors): "
                         "press, hold, release half way, hold")
     parser.add_argument("--method", choices=("project", "paper"), help="paper: press only, λ 0.5, no calibration")
@@ -41,9 +43,11 @@ def apply_motor(config, args):
             config.torque_constant_nm_per_a = MOTOR_TYPES[motor].torque_constant
 
 
-def emulated_hand_words(scenario, config, target, free_space):
+def emulated_hand_words(scenario, config, target, free_space, reference=False):
     """What ``emulate`` says it emulates."""
-    holding = "nothing (free space)" if free_space else f"{target.name} ({target.stiffness_n_per_mm:g} N/mm)"
+    holding = f"{target.name} ({target.stiffness_n_per_mm:g} N/mm)"
+    if free_space:
+        holding = "nothing (free space)" + (f", then a reference: {holding}" if reference else "")
     return f"a {scenario.hand} LEAP hand of {config.motor_name} motors holding {holding}"
 
 

@@ -149,6 +149,9 @@ CASES = [
     (["emulate", "--depth", "3"], "unrecognized arguments: --depth 3"),
     (["emulate", "--fault", "boom@1"], "argument --fault: fault 'boom@1': unknown kind 'boom'"),
     (["emulate", "--fault", "overload:99@1"], "--fault overload:99: no motor 99 on the bus"),
+    (["emulate", "--hand", "realistic", "--seed", "3", "--then-reference", "0.05"], "only with --free-space"),
+    (["emulate", "--free-space", "--then-reference", "nan"], "--then-reference nan: a positive stiffness in N/mm"),
+    (["emulate", "--free-space", "--then-reference", "-1"], "--then-reference -1: a positive stiffness in N/mm"),
 ]
 
 
