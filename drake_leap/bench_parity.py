@@ -26,7 +26,7 @@ OBJECTS_DEFAULT = ("mango", "potato")
 # The SDK waits 2 x LATENCY_TIMER + 2 ms for a reply (34 ms by default); in this process the
 # emulator's thread, which steps the finger's physics before it replies, shares the interpreter with
 # the SDK's busy polling. A reply that comes never waits for the timeout: a long one costs nothing.
-PATIENT_LATENCY_MS = 250
+PATIENT_LATENCY_MS = 1000
 
 
 @contextlib.contextmanager
@@ -110,6 +110,25 @@ def calibration_difference(simulated, emulated):
     return out
 
 
+# What a summary may differ in between the paths: the wall time, the calibration file's name, and
+# simulation's truth ports (a hand has none).
+NOT_COMPARED = ("wall_time_s", "calibration", "peak_true_force_n")
+
+
+def summary_difference(simulated, emulated, relative=1e-9):
+    """The summary fields (beyond ``NOT_COMPARED``) whose values differ by more than ``relative``."""
+    def same(a, b):
+        if isinstance(a, dict) and isinstance(b, dict):
+            return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
+        if isinstance(a, (int, float, list)) and isinstance(b, (int, float, list)) and not isinstance(a, bool):
+            a, b = np.asarray(a, float), np.asarray(b, float)
+            return a.shape == b.shape and bool(np.allclose(a, b, rtol=relative, atol=0.0, equal_nan=True))
+        return a == b
+
+    keys = sorted((simulated.keys() | emulated.keys()) - set(NOT_COMPARED))
+    return [k for k in keys if not same(simulated.get(k), emulated.get(k))]
+
+
 def parity_grid(seeds=(1, 2), objects=OBJECTS_DEFAULT, base: Scenario = None, reference_n_per_mm=REFERENCE_N_PER_MM):
     """For each seed, both calibrations; then each object's trial on both paths.
 
@@ -137,7 +156,7 @@ def parity_grid(seeds=(1, 2), objects=OBJECTS_DEFAULT, base: Scenario = None, re
             ka, kb = a["estimated_stiffness_n_per_mm"], b["estimated_stiffness_n_per_mm"]
             rows.append({"seed": seed, "object": name, "simulated_n_per_mm": ka, "emulated_n_per_mm": kb,
                          "difference_percent": 100.0 * (kb - ka) / ka, "simulated_error_percent": a["error_percent"],
-                         "emulated_error_percent": b["error_percent"],
+                         "emulated_error_percent": b["error_percent"], "summary_fields_differing": summary_difference(a, b),
                          "stop_reasons": [a["stop_reason"], b["stop_reason"]]})
     return {"rows": rows, "calibration_difference": calibrations, "seeds": list(seeds), "objects": list(objects),
             "depth_mm": base.depth_mm, "forgetting": base.forgetting,
@@ -150,6 +169,7 @@ def parity_text(result):
              f"λ {result['forgetting']:g}): K in N/mm"]
     for r in result["rows"]:
         stopped = "".join(f"; {side} stopped: {why}" for side, why in zip(("simulated", "emulated"), r["stop_reasons"]) if why)
+        stopped += f"; summaries differ in {', '.join(r['summary_fields_differing'])}" if r["summary_fields_differing"] else ""
         lines.append(f"  seed {r['seed']:>2} {r['object']:<12} simulated {r['simulated_n_per_mm']:.5f} "
                      f"({r['simulated_error_percent']:+.2f} %)  emulated {r['emulated_n_per_mm']:.5f} "
                      f"({r['emulated_error_percent']:+.2f} %)  difference {r['difference_percent']:+.2e} %{stopped}")

@@ -93,13 +93,16 @@ def run_station(station: Station, simulator: Simulator, log_path=None, monitors=
 
     simulator.set_monitor(monitor)
     stopped = None
+    # A block that reads in the tick's unrestricted update (a hand) shows the loggers its reading at
+    # the end a tick later: run that tick too, so that its log has the rows a simulated one has.
+    end = station.scenario.end_time + getattr(station.finger, "sensor_lag_ticks", 0) * station.scenario.period
     try:
         if simulator.get_target_realtime_rate() > 0:
             # A paced run's clock starts after the first tick, which does the start-up work (the
             # first commands, torque on): else the pacing would rush the next ticks to catch up.
-            simulator.AdvanceTo(min(0.5 * station.scenario.period, station.scenario.end_time))
+            simulator.AdvanceTo(min(0.5 * station.scenario.period, end))
             simulator.ResetStatistics()
-        simulator.AdvanceTo(station.scenario.end_time)
+        simulator.AdvanceTo(end)
     except (RunStopped, LogError, *stops) as e:
         stopped = e if isinstance(e, RunStopped) else RunStopped(str(e))
     finally:

@@ -18,6 +18,7 @@ def test_the_emulated_pipeline_matches_the_simulated_one():
     # The target is 0.5 %; the two paths now do the same arithmetic on the same readings.
     assert abs(row["difference_percent"]) < 1e-3, row
     assert row["simulated_n_per_mm"] > 0
+    assert row["summary_fields_differing"] == []  # the status, interval, RLS estimate, where it was known
     for name, difference in result["calibration_difference"][1].items():
         assert difference["relative"] < 1e-6, (name, difference)
 

@@ -50,3 +50,24 @@ def test_readme_scenario_yaml_has_every_key_and_the_defaults(tmp_path):
     scenario = load_scenario(tmp_path / "scenario.yaml", Scenario(object="lemon", depth_mm=3.0))
     assert scenario == Scenario()
     scenario.validate()
+
+
+def test_readme_command_lines_parse():
+    """Every ``drake-leap`` line of the README's shell blocks is accepted by the parser (its optional
+    ``[...]`` parts left out, up to a redirection or a comment)."""
+    import shlex
+
+    from drake_leap.cli import _make_parser
+
+    parser, lines = _make_parser(), []
+    for block in re.findall(r"```sh\n(.*?)```", README.read_text(), re.S):
+        for line in block.splitlines():
+            line = re.sub(r"\[[^\]]*\]", " ", re.split(r"\s#|[>|]", line)[0]).strip()
+            if line.startswith("drake-leap "):
+                lines.append(line)
+    assert len(lines) > 20
+    for line in lines:
+        try:
+            parser.parse_args(shlex.split(line)[1:])
+        except SystemExit:
+            raise AssertionError(f"the README's command line is refused: {line}") from None
