@@ -18,7 +18,8 @@ from drake_leap.systems.cycle_estimator import CycleEstimator
 from drake_leap.systems.controller import make_controller
 from drake_leap.systems.estimator import StiffnessEstimator
 from drake_leap.systems.hunt_crossley_estimator import HuntCrossleyEstimator
-from drake_leap.systems.finger_model import FingerGeometry, forward_kinematics, make_finger_plant, squeeze_axis
+from drake_leap.systems.finger_model import FingerGeometry, forward_kinematics, make_finger_plant, planar_jacobian, squeeze_axis
+from drake_leap.systems.motor import RAD_PER_COUNT
 from drake_leap.systems.lifetime import release_python_systems
 from drake_leap.systems.observer import MomentumObserver
 from drake_leap.systems.press_governor import PressGovernor
@@ -165,7 +166,18 @@ def simulated_block(scenario: Scenario, target: SpringObject, drawable=False):
     pose read from the block at start-up (through a realistic hand's encoders), as
     ``trials.run_on_hand`` reads a hand's. The block itself holds the object where the scenario says."""
     finger = simulated_finger(scenario, target, drawable=drawable)
-    return finger, replace(scenario, contact_configuration_rad=start_pose(finger))
+    known = replace(scenario, contact_configuration_rad=start_pose(finger))
+    if scenario.hand_parameters().sensor_resolution and scenario.deformation_resolution_mm == 0.0:
+        known = replace(known, deformation_resolution_mm=encoder_resolution_mm(known))  # the interval allows for it
+    return finger, known
+
+
+def encoder_resolution_mm(scenario: Scenario):
+    """How well the contact origin is known from the start pose read through the encoders, mm: half a
+    count (2π/4096 rad) per joint, combined through the fingertip's Jacobian along the squeeze axis."""
+    q0 = np.asarray(scenario.contact_configuration_rad, float)
+    lever = squeeze_axis(q0) @ planar_jacobian(q0, scenario.geometry())
+    return 0.5 * RAD_PER_COUNT * float(np.linalg.norm(lever)) * 1e3
 
 
 def scenario_calibration(scenario: Scenario, simulated):

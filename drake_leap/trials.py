@@ -10,7 +10,7 @@ from pydrake.systems.framework import EventStatus
 
 from drake_leap.runlog import LogError, LogWriter
 from drake_leap.scenario import XL330_COULOMB_FRICTION_NM, Scenario
-from drake_leap.station import Station, make_diagram, make_simulator
+from drake_leap.station import Station, encoder_resolution_mm, make_diagram, make_simulator
 from drake_leap.summary import summarize
 from drake_leap.systems.estimator import deformation
 
@@ -154,17 +154,6 @@ def safety_monitor(station: Station):
             raise SafetyStop(f"deformation {x_mm:.2f} mm is beyond the limit of {scenario.deformation_limit_mm:g} mm")
 
     return monitor
-
-
-def encoder_resolution_mm(scenario: Scenario):
-    """How well the contact origin is known from the start pose read through the encoders, mm: half a
-    count (2π/4096 rad) per joint, combined through the fingertip's Jacobian along the squeeze axis."""
-    from drake_leap.hardware.units import COUNTS_PER_REV
-    from drake_leap.systems.finger_model import planar_jacobian, squeeze_axis
-
-    q0 = np.asarray(scenario.contact_configuration_rad, float)
-    lever = squeeze_axis(q0) @ planar_jacobian(q0, scenario.geometry())
-    return 0.5 * (2 * np.pi / COUNTS_PER_REV) * float(np.linalg.norm(lever)) * 1e3
 
 
 def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_class=None):

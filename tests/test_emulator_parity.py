@@ -7,7 +7,7 @@ import pytest
 
 from drake_leap.bench_parity import parity_grid
 from drake_leap.scenario import Scenario
-from drake_leap.station import make_diagram
+from drake_leap.station import encoder_resolution_mm, make_diagram
 from drake_leap.systems.motor import RAD_PER_COUNT
 
 
@@ -26,11 +26,15 @@ def test_the_emulated_pipeline_matches_the_simulated_one():
 @pytest.mark.parametrize("hand", ["ideal", "realistic"])
 def test_the_simulated_chain_knows_the_start_pose_as_read(hand):
     scenario = Scenario(hand=hand, seed=2, contact_configuration_rad=[0.4, 0.5, 0.4])
-    q0 = np.array(make_diagram(scenario).scenario.contact_configuration_rad)
+    known = make_diagram(scenario).scenario
+    q0 = np.array(known.contact_configuration_rad)
     if hand == "ideal":  # exact sensing: the pose itself, so the ideal table is untouched
         assert list(q0) == scenario.contact_configuration_rad
+        assert known.deformation_resolution_mm == 0.0
     else:  # through the encoders: whole counts, within half a count of the truth
         counts = q0 / RAD_PER_COUNT
         assert np.allclose(counts, np.round(counts), atol=1e-9)
         assert np.all(np.abs(q0 - scenario.contact_configuration_rad) <= 0.5 * RAD_PER_COUNT + 1e-12)
         assert not np.allclose(q0, scenario.contact_configuration_rad, atol=1e-6)
+        # and the interval allows for that, as on a hand (run_on_hand)
+        assert known.deformation_resolution_mm == pytest.approx(encoder_resolution_mm(known)) and known.deformation_resolution_mm > 0.01
