@@ -18,7 +18,7 @@ import numpy as np
 from drake_leap.analysis.realistic import REFERENCE_N_PER_MM
 from drake_leap.calibration import calibrate
 from drake_leap.calibration_file import PER_JOINT, save_calibration
-from drake_leap.scenario import Scenario
+from drake_leap.scenario import Scenario, real_motor_scenario
 from drake_leap.systems.spring_object import OBJECTS
 from drake_leap.trials import RunStopped, run_on_hand, simulate
 
@@ -135,8 +135,8 @@ def parity_grid(seeds=(1, 2), objects=OBJECTS_DEFAULT, base: Scenario = None, re
     Args:
         seeds: the realistic hands.
         objects: Table I objects.
-        base: the settings of both sides (default ``Scenario()``; ``scenario.hardware_scenario()`` for
-            the hardware path's defaults).
+        base: the settings of both sides (default: the real-motor loop, ``scenario.real_motor_scenario``,
+            as ``bench --realistic``; ``scenario.hardware_scenario()`` for the hardware path's defaults).
 
     Returns:
         dict: rows (seed, object, both estimates in N/mm, their difference and errors in %, the stop
@@ -145,7 +145,7 @@ def parity_grid(seeds=(1, 2), objects=OBJECTS_DEFAULT, base: Scenario = None, re
     unknown = [name for name in objects if name not in OBJECTS]
     if unknown:
         raise ValueError(f"unknown object {unknown[0]!r}: one of {', '.join(OBJECTS)}")
-    base, rows, calibrations = base or Scenario(), [], {}
+    base, rows, calibrations = base or real_motor_scenario(), [], {}
     for seed in seeds:
         hand = replace(base, hand="realistic", seed=seed, stiffness_n_per_mm=None, diameter_mm=None)
         sim, emu = simulated_calibration(hand, reference_n_per_mm), emulated_calibration(hand, reference_n_per_mm)
@@ -159,14 +159,14 @@ def parity_grid(seeds=(1, 2), objects=OBJECTS_DEFAULT, base: Scenario = None, re
                          "emulated_error_percent": b["error_percent"], "summary_fields_differing": summary_difference(a, b),
                          "stop_reasons": [a["stop_reason"], b["stop_reason"]]})
     return {"rows": rows, "calibration_difference": calibrations, "seeds": list(seeds), "objects": list(objects),
-            "depth_mm": base.depth_mm, "forgetting": base.forgetting,
+            "depth_mm": base.depth_mm, "forgetting": base.forgetting, "rate_hz": base.rate_hz,
             "worst_difference_percent": float(max(abs(r["difference_percent"]) for r in rows))}
 
 
 def parity_text(result):
     """The grid as text: a line per trial, a line per seed's calibrations."""
     lines = [f"emulated against simulated, calibrated realistic hand ({result['depth_mm']:g} mm, "
-             f"λ {result['forgetting']:g}): K in N/mm"]
+             f"λ {result['forgetting']:g}, {result['rate_hz']:g} Hz): K in N/mm"]
     for r in result["rows"]:
         stopped = "".join(f"; {side} stopped: {why}" for side, why in zip(("simulated", "emulated"), r["stop_reasons"]) if why)
         stopped += f"; summaries differ in {', '.join(r['summary_fields_differing'])}" if r["summary_fields_differing"] else ""

@@ -18,7 +18,8 @@ def add_bench_parser(sub, repeats, max_repeats):
                    "hands, simulated and through the lock-step emulator, side by side")
     p.add_argument("--objects", nargs="+", metavar="NAME", help="with --emulator-parity: the objects (default mango potato)")
     p.add_argument("--hardware-defaults", action="store_true",
-                   help="with --emulator-parity: both sides at the hardware path's defaults (8 mm, λ 0.95)")
+                   help="with --emulator-parity: both sides at the hardware path's defaults (8 mm, λ 0.95, 50 Hz; "
+                   "default: the real-motor loop of bench --realistic)")
     p.set_defaults(func=cmd_bench)
 
 
@@ -50,9 +51,9 @@ def bench_realistic(args):
 def bench_parity(args):
     """``bench --emulator-parity``: ``bench_parity.parity_grid`` on seeds 1..N."""
     from drake_leap.bench_parity import OBJECTS_DEFAULT, parity_grid, parity_text
-    from drake_leap.scenario import Scenario, hardware_scenario
+    from drake_leap.scenario import hardware_scenario
 
-    base = hardware_scenario(object="mango") if args.hardware_defaults else Scenario()
+    base = hardware_scenario(object="mango") if args.hardware_defaults else None  # None: the real-motor loop
     result = parity_grid(seeds=range(1, _seeds(args, 2) + 1), objects=args.objects or OBJECTS_DEFAULT, base=base)
     print(json.dumps(result) if args.json else parity_text(result))
 

@@ -12,7 +12,8 @@ from drake_leap.systems.motor import RAD_PER_COUNT
 
 
 def test_the_emulated_pipeline_matches_the_simulated_one():
-    result = parity_grid(seeds=[1], objects=["potato"])
+    # At the paper's 50 Hz loop (half the ticks of the real-motor one: the test stays short).
+    result = parity_grid(seeds=[1], objects=["potato"], base=Scenario())
     (row,) = result["rows"]
     assert row["stop_reasons"] == [None, None]
     # The target is 0.5 %; the two paths now do the same arithmetic on the same readings.
