@@ -68,11 +68,15 @@ def _summary(run, scenario, *args, **kwargs):
 
 
 def hand_config(scenario: Scenario):
-    """The default hardware config, for the scenario's motor type."""
+    """The default hardware config for the scenario's motor type, but with the host's current limit at
+    the motors' own: simulation has no host limit (the default 350 mA, the Lite hand's safe value,
+    clamps the 100 Hz loop's commands at the sweeps' turns, which the simulated motors take whole)."""
     from drake_leap.hardware import HardwareConfig
     from drake_leap.systems.hands import MOTOR_TYPES
 
-    return HardwareConfig(motor=scenario.motor, torque_constant_nm_per_a=MOTOR_TYPES[scenario.motor].torque_constant)
+    motor = MOTOR_TYPES[scenario.motor]
+    return HardwareConfig(motor=scenario.motor, torque_constant_nm_per_a=motor.torque_constant,
+                          current_limit_ma=float(motor.current_limit_ma))
 
 
 def simulated_calibration(scenario: Scenario, reference_n_per_mm=REFERENCE_N_PER_MM):
