@@ -120,13 +120,14 @@ NOT_COMPARED = ("wall_time_s", "late_ticks", "max_lateness_ms", "calibration", "
 
 
 def summary_difference(simulated, emulated, relative=1e-9):
-    """The summary fields (beyond ``NOT_COMPARED``) whose values differ by more than ``relative``."""
+    """The summary fields (beyond ``NOT_COMPARED``) whose values differ by more than ``relative`` (or,
+    near zero, by more than that in their own unit: an error of 0.01 %)."""
     def same(a, b):
         if isinstance(a, dict) and isinstance(b, dict):
             return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
         if isinstance(a, (int, float, list)) and isinstance(b, (int, float, list)) and not isinstance(a, bool):
             a, b = np.asarray(a, float), np.asarray(b, float)
-            return a.shape == b.shape and bool(np.allclose(a, b, rtol=relative, atol=0.0, equal_nan=True))
+            return a.shape == b.shape and bool(np.allclose(a, b, rtol=relative, atol=relative, equal_nan=True))
         return a == b
 
     keys = sorted((simulated.keys() | emulated.keys()) - set(NOT_COMPARED))
