@@ -59,8 +59,8 @@ def _add_object_options(parser):
 
 
 def _add_scenario_options(parser, defaults, with_object=True):
-    """The scenario's options, their help showing this command's defaults (the simulated ones also
-    the real-motor loop's, ``scenario.REAL_MOTOR_SETTINGS``)."""
+    """The scenario's options, their help showing this command's defaults (and, simulated, those on
+    real motors: ``scenario.REAL_MOTOR_SETTINGS``, the loop's rate and gains all or none)."""
     from drake_leap.scenario import REAL_MOTOR_SETTINGS
 
     if with_object:
@@ -68,18 +68,15 @@ def _add_scenario_options(parser, defaults, with_object=True):
     d = defaults
     parser.add_argument("--scenario", help="scenario YAML (keys of drake_leap.scenario.Scenario); options override it")
     parser.add_argument("--depth", type=float, help=f"commanded deformation, mm (default {d.depth_mm:g})")
-    real_duration = "" if d.object is None else f"; {REAL_MOTOR_SETTINGS['duration_s']:g} on real motors"
-    parser.add_argument("--duration", type=float, help=f"time of the cubic press, s (default {d.duration_s:g}{real_duration})")
+    real = {} if d.object is None else {key: f"; {v:g} on real motors" for key, v in REAL_MOTOR_SETTINGS.items()}
+    parser.add_argument("--duration", type=float, help=f"time of the cubic press, s (default {d.duration_s:g}{real.get('duration_s', '')})")
     parser.add_argument("--hold", type=float, help=f"hold after the press, s (default {d.hold_s:g})")
     parser.add_argument("--forgetting", type=float, help=f"RLS forgetting factor in (0, 1] (default {d.forgetting:g})")
-    real = "" if d.object is None else f"; {REAL_MOTOR_SETTINGS['rate_hz']:g} on a realistic or calibrated hand unless --kp or --kd is given"
-    parser.add_argument("--rate", type=float, help=f"control and estimation rate, Hz (default {d.rate_hz:g}{real})")
+    parser.add_argument("--rate", type=float, help=f"control and estimation rate, Hz (default {d.rate_hz:g}{real.get('rate_hz', '')})")
     parser.add_argument("--observer-gain", type=float,
                         help=f"momentum observer gain K_O, 1/s, at most the rate (default half the rate: {d.observer_gain_per_s:g} at {d.rate_hz:g} Hz)")
-    real_kp = real and f"; {REAL_MOTOR_SETTINGS['kp']:g} on real motors unless --rate or --kd is given"
-    real_kd = real and f"; {REAL_MOTOR_SETTINGS['kd']:g} on real motors unless --rate or --kp is given"
-    parser.add_argument("--kp", type=float, help=f"controller position gain, 1/s^2 (default {d.kp:g}{real_kp})")
-    parser.add_argument("--kd", type=float, help=f"controller velocity gain, 1/s (default {d.kd:g}{real_kd})")
+    parser.add_argument("--kp", type=float, help=f"controller position gain, 1/s^2 (default {d.kp:g}{real.get('kp', '')})")
+    parser.add_argument("--kd", type=float, help=f"controller velocity gain, 1/s (default {d.kd:g}{real.get('kd', '')})")
     parser.add_argument("--no-compensation", action="store_true", help="do not feed the observed torque back (eq. 9)")
     parser.add_argument("--precision", type=float,
                         help="end the press as soon as the 95 %% interval's half-width is within this, %% of the estimate")
@@ -178,12 +175,15 @@ def cmd_emulate(args):
     scenario = _scenario(args)
     config = hardware_config(args)
     scenario.motor = config.motor
-    emulator, physics, schedule = make_emulated_hand(scenario, config, args.lockstep, faults, free_space=args.free_space)
+    if args.then_reference is not None and not (args.free_space and args.then_reference > 0):  # NaN is refused too
+        raise ValueError(f"--then-reference {args.then_reference:g}: a positive stiffness in N/mm, and only with --free-space")
+    emulator, physics, schedule = make_emulated_hand(scenario, config, args.lockstep, faults, free_space=args.free_space,
+                                                     then_reference_n_per_mm=args.then_reference)
     with emulator:
         print(emulator.port_path, flush=True)
         timing = (f"lock-step, {scenario.rate_hz:g} Hz (run at the same --rate)" if args.lockstep
                   else f"real time, physics every {emulator.period * 1e3:g} ms")
-        print(f"emulating {emulated_hand_words(scenario, config, physics.target, args.free_space)}, "
+        print(f"emulating {emulated_hand_words(scenario, config, physics.target, args.free_space, args.then_reference is not None)}, "
               f"{timing}" + "".join(f"; fault {f}" for f in faults) + "; Ctrl-C to stop", file=sys.stderr, flush=True)
         while emulator.failure() is None and not schedule.vanish_requested.wait(0.1):
             pass
@@ -299,7 +299,10 @@ def _make_parser():
     p.add_argument("--rate", type=float, help=f"the emulated hand's tick rate, Hz: give run the same (default {Scenario().rate_hz:g})")
     p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig): IDs, signs, limits")
     p.add_argument("--lockstep", action="store_true", help="advance one control tick per goal-current write (deterministic)")
+    add_motor_options(p, hand_only=True)
     p.add_argument("--free-space", action="store_true", help="the hand holds nothing, the thumb out of the way (to calibrate)")
+    p.add_argument("--then-reference", type=float, metavar="K", help="with --free-space: after the first run (the sweeps), "
+                   "hold a reference object of K N/mm (for calibrate --port --reference-stiffness K)")
     p.add_argument("--fault", type=_fault, action="append", metavar="KIND[:ARG]@SECONDS",
                    help="inject a fault that many seconds into a run (repeatable): drop:N, corrupt:N (the next N "
                         "replies lost or with a bad CRC), silent:ID, overload:ID (a motor), vanish (the port)")

@@ -19,11 +19,12 @@ from drake_leap.systems.controller import make_controller
 from drake_leap.systems.estimator import StiffnessEstimator
 from drake_leap.systems.hunt_crossley_estimator import HuntCrossleyEstimator
 from drake_leap.systems.kelvin_voigt_estimator import KelvinVoigtEstimator
-from drake_leap.systems.finger_model import FingerGeometry, forward_kinematics, make_finger_plant, squeeze_axis
+from drake_leap.systems.finger_model import FingerGeometry, forward_kinematics, make_finger_plant, planar_jacobian, squeeze_axis
+from drake_leap.systems.motor import RAD_PER_COUNT
 from drake_leap.systems.lifetime import release_python_systems
 from drake_leap.systems.observer import MomentumObserver
 from drake_leap.systems.press_governor import PressGovernor
-from drake_leap.systems.simulated_finger import actuation_delay, make_simulated_finger, prime_hold
+from drake_leap.systems.simulated_finger import actuation_delay, make_simulated_finger, prime_hold, start_pose
 from drake_leap.systems.spring_object import SpringObject
 from drake_leap.systems.trajectory import make_squeeze_trajectory
 
@@ -86,15 +87,17 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
         meshcat: draw the simulated finger and the object there (pydrake Meshcat).
         torque_limit: the controller's saturation, N·m (default the URDF's effort limits).
     """
-    target, X_WH = scenario.validate(require_object=finger is None), scenario.hand_pose()
-    calibration = scenario_calibration(scenario, simulated=finger is None)
+    simulated, truth = finger is None, scenario
+    target = scenario.validate(require_object=simulated)
+    finger, scenario = simulated_block(scenario, target, meshcat is not None) if simulated else (finger, scenario)
+    X_WH, calibration = scenario.hand_pose(), scenario_calibration(scenario, simulated=simulated)
     plant = make_finger_plant(X_WH, mass_scales=None if calibration is None else calibration.mass_scale)
     geometry = FingerGeometry.from_plant(plant)
     q0 = np.asarray(scenario.contact_configuration_rad, float)
     h = scenario.period
 
     builder = DiagramBuilder()
-    finger = builder.AddSystem(finger or simulated_finger(scenario, target, drawable=meshcat is not None))
+    finger = builder.AddSystem(finger)
     scenario = with_actuation_delay(scenario, finger)
     trajectory = builder.AddSystem(make_squeeze_trajectory(
         contact_configuration=q0, depth=scenario.depth_mm * 1e-3, duration=scenario.duration_s, hold=scenario.hold_s,
@@ -112,16 +115,10 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
         contact_configuration=q0, squeeze_axis=squeeze_axis(q0), settings=scenario.governor_settings(), period=h))
 
     if meshcat is not None and finger.HasOutputPort("query_object"):
-        draw(builder, finger, meshcat, target, X_WH, q0, geometry)
-    state, torque = finger.GetOutputPort("state"), finger.GetOutputPort("torque_measured")
+        draw(builder, finger, meshcat, target, truth.hand_pose(), truth.contact_configuration_rad, geometry)
+    state = finger.GetOutputPort("state")
     connect_governor(builder, governor, trajectory, controller, state, observer, estimator)
-    builder.Connect(state, controller.GetInputPort("state"))
-    builder.Connect(controller.GetOutputPort("actuation"), finger.GetInputPort("actuation"))
-    builder.Connect(state, observer.GetInputPort("state"))
-    builder.Connect(torque, observer.GetInputPort("torque_measured"))
-    builder.Connect(observer.GetOutputPort("external_torque"), controller.GetInputPort("external_torque"))
-    builder.Connect(state, estimator.GetInputPort("state"))
-    builder.Connect(observer.GetOutputPort("tip_force"), estimator.GetInputPort("tip_force"))
+    connect_loop(builder, finger, controller, observer, estimator)
 
     extra = {}
     if scenario.press_protocol == "press_release" and scenario.method == "project":
@@ -138,6 +135,18 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
     # The diagram lives as long as the station (or whoever holds the diagram itself), then is freed.
     weakref.finalize(station, release_python_systems, diagram)
     return station
+
+
+def connect_loop(builder, finger, controller, observer, estimator):
+    """The paper's loop: the finger's ports to the controller, observer and estimator, and back."""
+    state, torque = finger.GetOutputPort("state"), finger.GetOutputPort("torque_measured")
+    builder.Connect(state, controller.GetInputPort("state"))
+    builder.Connect(controller.GetOutputPort("actuation"), finger.GetInputPort("actuation"))
+    builder.Connect(state, observer.GetInputPort("state"))
+    builder.Connect(torque, observer.GetInputPort("torque_measured"))
+    builder.Connect(observer.GetOutputPort("external_torque"), controller.GetInputPort("external_torque"))
+    builder.Connect(state, estimator.GetInputPort("state"))
+    builder.Connect(observer.GetOutputPort("tip_force"), estimator.GetInputPort("tip_force"))
 
 
 def with_actuation_delay(scenario: Scenario, finger):
@@ -167,6 +176,25 @@ def simulated_finger(scenario: Scenario, target: SpringObject, drawable=False):
         retardation_time=target.retardation_time_s, object_model=model, hand=scenario.hand_parameters(),
         drawable=drawable)
     return finger
+
+
+def simulated_block(scenario: Scenario, target: SpringObject, drawable=False):
+    """The simulated finger block, and the scenario as the estimation chain knows it: with the contact
+    pose read from the block at start-up (through a realistic hand's encoders), as
+    ``trials.run_on_hand`` reads a hand's. The block itself holds the object where the scenario says."""
+    finger = simulated_finger(scenario, target, drawable=drawable)
+    known = replace(scenario, contact_configuration_rad=start_pose(finger))
+    if scenario.hand_parameters().sensor_resolution and scenario.deformation_resolution_mm == 0.0:
+        known = replace(known, deformation_resolution_mm=encoder_resolution_mm(known))  # the interval allows for it
+    return finger, known
+
+
+def encoder_resolution_mm(scenario: Scenario):
+    """How well the contact origin is known from the start pose read through the encoders, mm: half a
+    count (2π/4096 rad) per joint, combined through the fingertip's Jacobian along the squeeze axis."""
+    q0 = np.asarray(scenario.contact_configuration_rad, float)
+    lever = squeeze_axis(q0) @ planar_jacobian(q0, scenario.geometry())
+    return 0.5 * RAD_PER_COUNT * float(np.linalg.norm(lever)) * 1e3
 
 
 def scenario_calibration(scenario: Scenario, simulated):

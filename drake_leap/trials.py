@@ -10,7 +10,7 @@ from pydrake.systems.framework import EventStatus
 
 from drake_leap.runlog import LogError, LogWriter
 from drake_leap.scenario import XL330_COULOMB_FRICTION_NM, Scenario
-from drake_leap.station import Station, make_diagram, make_simulator
+from drake_leap.station import Station, encoder_resolution_mm, make_diagram, make_simulator
 from drake_leap.summary import summarize
 from drake_leap.systems.estimator import deformation
 
@@ -93,13 +93,16 @@ def run_station(station: Station, simulator: Simulator, log_path=None, monitors=
 
     simulator.set_monitor(monitor)
     stopped = None
+    # A block that reads in the tick's unrestricted update (a hand) shows the loggers its reading at
+    # the end a tick later: run that tick too, so that its log has the rows a simulated one has.
+    end = station.scenario.end_time + getattr(station.finger, "sensor_lag_ticks", 0) * station.scenario.period
     try:
         if simulator.get_target_realtime_rate() > 0:
             # A paced run's clock starts after the first tick, which does the start-up work (the
             # first commands, torque on): else the pacing would rush the next ticks to catch up.
-            simulator.AdvanceTo(min(0.5 * station.scenario.period, station.scenario.end_time))
+            simulator.AdvanceTo(min(0.5 * station.scenario.period, end))
             simulator.ResetStatistics()
-        simulator.AdvanceTo(station.scenario.end_time)
+        simulator.AdvanceTo(end)
     except (RunStopped, LogError, *stops) as e:
         stopped = e if isinstance(e, RunStopped) else RunStopped(str(e))
     finally:
@@ -151,17 +154,6 @@ def safety_monitor(station: Station):
             raise SafetyStop(f"deformation {x_mm:.2f} mm is beyond the limit of {scenario.deformation_limit_mm:g} mm")
 
     return monitor
-
-
-def encoder_resolution_mm(scenario: Scenario):
-    """How well the contact origin is known from the start pose read through the encoders, mm: half a
-    count (2π/4096 rad) per joint, combined through the fingertip's Jacobian along the squeeze axis."""
-    from drake_leap.hardware.units import COUNTS_PER_REV
-    from drake_leap.systems.finger_model import planar_jacobian, squeeze_axis
-
-    q0 = np.asarray(scenario.contact_configuration_rad, float)
-    lever = squeeze_axis(q0) @ planar_jacobian(q0, scenario.geometry())
-    return 0.5 * (2 * np.pi / COUNTS_PER_REV) * float(np.linalg.norm(lever)) * 1e3
 
 
 def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_class=None):

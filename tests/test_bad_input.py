@@ -140,6 +140,8 @@ CASES = [
     (["plot", "good.csv", "-o", ""], "-o: the file name is empty"),
     (["bench", "--repeats", "0"], "argument --repeats: must be from 1 to 1000, got 0"),
     (["bench", "--repeats", "two"], "argument --repeats: must be a whole number"),
+    (["bench", "--emulator-parity", "--objects", "apple"], "unknown object 'apple': one of lemon"),
+    (["bench", "--emulator-parity", "--seeds", "0"], "--seeds must be at least 1, got 0"),
     (["simulate", "--dep", "3"], "unrecognized arguments: --dep 3"),
     (["run", "--port", ""], "--port: the port name is empty"),
     (["simulate", "--html", "nofolder.d/replay.html"], "--html nofolder.d/replay.html: there is no folder"),
@@ -147,6 +149,9 @@ CASES = [
     (["emulate", "--depth", "3"], "unrecognized arguments: --depth 3"),
     (["emulate", "--fault", "boom@1"], "argument --fault: fault 'boom@1': unknown kind 'boom'"),
     (["emulate", "--fault", "overload:99@1"], "--fault overload:99: no motor 99 on the bus"),
+    (["emulate", "--hand", "realistic", "--seed", "3", "--then-reference", "0.05"], "only with --free-space"),
+    (["emulate", "--free-space", "--then-reference", "nan"], "--then-reference nan: a positive stiffness in N/mm"),
+    (["emulate", "--free-space", "--then-reference", "-1"], "--then-reference -1: a positive stiffness in N/mm"),
 ]
 
 

@@ -133,12 +133,16 @@ class MomentumObserver(LeafSystem):
         x = self._state.Eval(context)
         p, beta, J = self._dynamics.terms(x[:3], x[3:])
         measured = self._torque.Eval(context)
+        started = context.get_discrete_state(self._started).GetAtIndex(0)
         state.get_mutable_vector(self._memory).SetFromVector(np.concatenate([p, beta, measured]))
-        state.get_mutable_vector(self._started).SetAtIndex(0, 1.0)
-        if not context.get_discrete_state(self._started).GetAtIndex(0):
+        state.get_mutable_vector(self._started).SetAtIndex(0, min(started + 1.0, 2.0))
+        if not started:
             return
         memory = context.get_discrete_state(self._memory).value()
-        torque = held_torque(measured, memory[6:], self._delay, self._period) if self._delay else measured
+        # Over the first tick the previous command is no one's: a simulated hand starts holding the first
+        # command, a real one reads its standby current at start-up. The delay counts from the second.
+        mixed = self._delay and started > 1
+        torque = held_torque(measured, memory[6:], self._delay, self._period) if mixed else measured
         if self._torque_model is not None:
             torque = joint_torque(torque, x[3:], self._torque_model)
         r = observer_step(context.get_discrete_state(self._r).value(), p, memory[:3], torque, beta, memory[3:6],
