@@ -151,6 +151,8 @@ def parity_grid(seeds=(1, 2), objects=OBJECTS_DEFAULT, base: Scenario = None, re
     if unknown:
         raise ValueError(f"unknown object {unknown[0]!r}: one of {', '.join(OBJECTS)}")
     base, rows, calibrations = base or real_motor_scenario(), [], {}
+    if base.actuation_delay_ms is None:  # a hand tells no delay: both sides given the emulated hand's, one plant step
+        base = replace(base, actuation_delay_ms=1e3 * base.plant_time_step_s)
     for seed in seeds:
         hand = replace(base, hand="realistic", seed=seed, stiffness_n_per_mm=None, diameter_mm=None)
         sim, emu = simulated_calibration(hand, reference_n_per_mm), emulated_calibration(hand, reference_n_per_mm)

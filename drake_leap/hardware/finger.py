@@ -51,9 +51,6 @@ class HardwareFinger(LeafSystem):
 
     # Loggers publish at a tick before its unrestricted read: they see each reading a tick late.
     sensor_lag_ticks = 1
-    # A Dynamixel applies a goal current when the write arrives, after the tick's sync read and the
-    # host's arithmetic: about 2 ms on the bus, and one 2 ms plant step on the emulated hand.
-    actuation_delay_s = 2e-3
 
     def __init__(self, bus: DynamixelBus, period: float, guard=None, max_lateness_s=None, late_ticks=3):
         """
