@@ -304,7 +304,11 @@ def report(calibration: Calibration):
                      f"{1e3 * c.offset_nm[i]:>7.2f}±{1e3 * c.offset_sd[i]:.2f} "
                      f"{1e3 * c.coulomb_nm[i]:>8.2f}±{1e3 * c.coulomb_sd[i]:.2f} {c.viscous_nm_s_per_rad[i]:>8.4f} "
                      f"{c.mass_scale[i]:>7.4f} "
-                     f"{c.residual_rms_nm[i] / max(c.noise_nm[i], 1e-12):>6.2f} (max {MAX_RESIDUAL_OVER_NOISE:g})")
+                     f"{c.residual_rms_nm[i] / max(c.noise_nm[i], 1e-12):>6.2f} (max {MAX_RESIDUAL_OVER_NOISE:g})"
+                     + ("  *" if c.back_driven_samples[i] < MIN_BACK_DRIVEN_SHARE * c.samples[i] else ""))
+    if any(b < MIN_BACK_DRIVEN_SHARE * n for b, n in zip(c.back_driven_samples, c.samples)):
+        lines.append("* never back-driven in the sweeps (its friction exceeds the gravity on it): the back-driven "
+                     "gain is the driving one over the XL330's published ratio, not identified")
     return "\n".join(lines)
 
 

@@ -106,7 +106,7 @@ def test_bad_calibration_files_get_one_line(calibrated, tmp_path):
 
 def test_reduced_realistic_grid_calibrated_beats_the_paper():
     """One hand, two objects: with calibration and a reference press the estimate is within 5 %;
-    the paper's method on the same hand is off by far more. (Measured: -4.3/+2.0 % against +186/+23 %.)"""
+    the paper's method on the same hand is off by far more. (Measured: -4.3/-3.9 % against +271/+58 %.)"""
     from drake_leap.analysis.realistic import realistic_grid
 
     result = realistic_grid(seeds=[2], objects=("mango", "potato"))
