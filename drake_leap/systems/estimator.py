@@ -155,6 +155,30 @@ def estimator_step(theta, P, phi, stats, interval, x_prev, x, force, settings: E
     return theta, P, phi_next, stats, interval
 
 
+class ContactEstimator(LeafSystem):
+    """What every estimator of the object reads: the joints and the observer's force on the fingertip.
+
+    Ports:
+        state (input): [q, v], rad, rad/s (6); q gives the deformation.
+        tip_force (input): observer's force of the object on the fingertip, finger plane of H, N (2).
+    """
+
+    def __init__(self, *, contact_configuration, geometry: FingerGeometry, settings: "EstimatorSettings"):
+        super().__init__()
+        self._q0 = np.asarray(contact_configuration, float)
+        self._geometry, self._n, self._settings = geometry, squeeze_axis(self._q0), settings
+        self._state = self.DeclareVectorInputPort("state", 6)
+        self._force = self.DeclareVectorInputPort("tip_force", 2)
+
+    def deformation_now(self, context):
+        """The deformation at the tick, m."""
+        return deformation(self._state.Eval(context)[:3], self._q0, self._geometry)
+
+    def pressing_force(self, context):
+        """The observed force pressing along the squeeze axis, N."""
+        return -float(self._n @ self._force.Eval(context))
+
+
 class StiffnessEstimator(LeafSystem):
     """Discrete RLS stiffness estimator at the control rate.
 

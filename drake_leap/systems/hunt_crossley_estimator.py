@@ -20,10 +20,8 @@ the linear estimator's are. The batch fit (``model_fits.fit``) refines it at the
 """
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
-
-from drake_leap.systems.estimator import EstimatorSettings, deformation
-from drake_leap.systems.finger_model import FingerGeometry, squeeze_axis
+from drake_leap.systems.estimator import ContactEstimator, EstimatorSettings
+from drake_leap.systems.finger_model import FingerGeometry
 from drake_leap.systems.lifetime import weak_method
 
 EXPONENTS = np.round(np.arange(0.8, 2.41, 0.05), 2)
@@ -81,7 +79,7 @@ def bank_estimate(bank):
     return float(theta[0] / REFERENCE_DEPTH_M ** n), float(n), float(theta[1] / (1.5 * theta[0]))
 
 
-class HuntCrossleyEstimator(LeafSystem):
+class HuntCrossleyEstimator(ContactEstimator):
     """The bank at the control rate.
 
     Ports:
@@ -91,11 +89,7 @@ class HuntCrossleyEstimator(LeafSystem):
     """
 
     def __init__(self, *, contact_configuration, geometry: FingerGeometry, settings: EstimatorSettings):
-        super().__init__()
-        self._q0 = np.asarray(contact_configuration, float)
-        self._geometry, self._n, self._settings = geometry, squeeze_axis(self._q0), settings
-        self._state = self.DeclareVectorInputPort("state", 6)
-        self._force = self.DeclareVectorInputPort("tip_force", 2)
+        super().__init__(contact_configuration=contact_configuration, geometry=geometry, settings=settings)
         self._bank = self.DeclareDiscreteState(bank_initial())
         self._memory = self.DeclareDiscreteState(3)  # deformation at the last tick, its lag, started
         self._estimate = self.DeclareDiscreteState(3)
@@ -103,13 +97,13 @@ class HuntCrossleyEstimator(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(settings.period, 0.0, weak_method(self._update))
 
     def _update(self, context, state):
-        x = deformation(self._state.Eval(context)[:3], self._q0, self._geometry)
+        x = self.deformation_now(context)
         x_prev, phi, started = context.get_discrete_state(self._memory).value()
         a = self._settings.observer_gain * self._settings.period
         state.get_mutable_vector(self._memory).SetFromVector([x, (1 - a) * phi + a * 0.5 * (x + x_prev), 1.0])
         if not started:
             return
-        bank = bank_step(context.get_discrete_state(self._bank).value(), x_prev, x, -float(self._n @ self._force.Eval(context)),
+        bank = bank_step(context.get_discrete_state(self._bank).value(), x_prev, x, self.pressing_force(context),
                          phi, self._settings)
         state.get_mutable_vector(self._bank).SetFromVector(bank)
         if phi >= self._settings.min_deformation:

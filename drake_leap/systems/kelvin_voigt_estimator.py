@@ -18,10 +18,8 @@ of ``model_fits.rls_fit``: on the same force it reaches the same (K, c). In the 
 """
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
-
-from drake_leap.systems.estimator import EstimatorSettings, deformation, rls_update
-from drake_leap.systems.finger_model import FingerGeometry, squeeze_axis
+from drake_leap.systems.estimator import ContactEstimator, EstimatorSettings, rls_update
+from drake_leap.systems.finger_model import FingerGeometry
 from drake_leap.systems.lifetime import weak_method
 
 INITIAL_COVARIANCE = 1e12  # as the batch fit's: x is in m and ẋ in m/s, so (K, c) start unknown
@@ -44,7 +42,7 @@ def filter_step(state, x_prev, x, force, settings: EstimatorSettings):
     return np.concatenate([phi, theta, P.ravel()])
 
 
-class KelvinVoigtEstimator(LeafSystem):
+class KelvinVoigtEstimator(ContactEstimator):
     """The filter at the control rate.
 
     Ports:
@@ -54,11 +52,7 @@ class KelvinVoigtEstimator(LeafSystem):
     """
 
     def __init__(self, *, contact_configuration, geometry: FingerGeometry, settings: EstimatorSettings):
-        super().__init__()
-        self._q0 = np.asarray(contact_configuration, float)
-        self._geometry, self._n, self._settings = geometry, squeeze_axis(self._q0), settings
-        self._state = self.DeclareVectorInputPort("state", 6)
-        self._force = self.DeclareVectorInputPort("tip_force", 2)
+        super().__init__(contact_configuration=contact_configuration, geometry=geometry, settings=settings)
         self._filter = self.DeclareDiscreteState(filter_initial())
         self._memory = self.DeclareDiscreteState(2)  # deformation at the last tick, started
         self._estimate = self.DeclareDiscreteState(2)
@@ -66,12 +60,12 @@ class KelvinVoigtEstimator(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(settings.period, 0.0, weak_method(self._update))
 
     def _update(self, context, state):
-        x = deformation(self._state.Eval(context)[:3], self._q0, self._geometry)
+        x = self.deformation_now(context)
         x_prev, started = context.get_discrete_state(self._memory).value()
         state.get_mutable_vector(self._memory).SetFromVector([x, 1.0])
         if not started:
             return
-        force = -float(self._n @ self._force.Eval(context))
+        force = self.pressing_force(context)
         new = filter_step(context.get_discrete_state(self._filter).value(), x_prev, x, force, self._settings)
         state.get_mutable_vector(self._filter).SetFromVector(new)
         if x >= self._settings.min_deformation:
