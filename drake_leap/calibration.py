@@ -160,20 +160,27 @@ def joint_regressors(y, g, v, drive, kappa):
     return np.column_stack([w * g, w[:, 0] * np.sign(v), w[:, 0] * v, np.ones_like(y)])
 
 
+def fit_at_ratio(y, g, v, drive, kappa):
+    """The least squares for one ratio κ of the gains: (coefficients, columns, residual)."""
+    A = joint_regressors(y, g, v, drive, kappa)
+    theta, *_ = np.linalg.lstsq(A, y, rcond=None)
+    return theta, A, y - A @ theta
+
+
 def best_ratio(y, g, v, drive, kappas):
     """The least squares per κ on the grid, the best κ refined by a parabola through the grid's three
     best: (κ, coefficients, columns, residual)."""
-    def fit(kappa):
-        A = joint_regressors(y, g, v, drive, kappa)
-        theta, *_ = np.linalg.lstsq(A, y, rcond=None)
-        return theta, A, y - A @ theta
-
-    cost = np.array([r @ r for r in (fit(k)[2] for k in kappas)])
+    cost = np.array([r @ r for r in (fit_at_ratio(y, g, v, drive, k)[2] for k in kappas)])
     j = int(np.clip(np.argmin(cost), 1, len(kappas) - 2))
     c0, c1, c2 = cost[j - 1:j + 2]
     curvature = c0 - 2 * c1 + c2
     kappa = kappas[j] + (0.5 * (kappas[1] - kappas[0]) * (c0 - c2) / curvature if curvature > 0 else 0.0)
-    return (kappa, *fit(kappa))
+    return (kappa, *fit_at_ratio(y, g, v, drive, kappa))
+
+
+def back_driven_unseen(back_driven, samples):
+    """Whether too few of a joint's samples were back-driven to identify its back-driven gain."""
+    return back_driven < MIN_BACK_DRIVEN_SHARE * samples
 
 
 def fit_joint(i, tau, v, gamma, mask, kappas=np.linspace(0.3, 1.5, 241)):
@@ -199,12 +206,14 @@ def fit_joint(i, tau, v, gamma, mask, kappas=np.linspace(0.3, 1.5, 241)):
             break
         drive = drives(driving_model, vi)
     back_driven = int(np.count_nonzero(~drive))
-    if back_driven < MIN_BACK_DRIVEN_SHARE * len(y):  # never back-driven: κ unseen, the published one
-        kappa, (theta, A, r) = PUBLISHED_GAIN_RATIO, best_ratio(y, g, vi, drive, np.array([PUBLISHED_GAIN_RATIO] * 3))[1:]
+    unseen = back_driven_unseen(back_driven, len(y))
+    if unseen:  # never back-driven: κ not seen, the published one
+        kappa = PUBLISHED_GAIN_RATIO
+        theta, A, r = fit_at_ratio(y, g, vi, drive, kappa)
     J = np.column_stack([A, np.where(drive, 0.0, driving_model)])  # ∂ reading / ∂κ on the back-driven samples
     dof = max(len(y) - J.shape[1], 1)
     sd = np.sqrt(np.maximum(np.diag((r @ r / dof) * np.linalg.pinv(J.T @ J)), 0.0))
-    if back_driven < MIN_BACK_DRIVEN_SHARE * len(y):
+    if unseen:
         sd[m + 3] = PUBLISHED_GAIN_RATIO_SD
     # The reading's own noise: tick-to-tick differences on the steady parts (the load changes slowly).
     steps = np.diff(tau[:, i])[use[1:] & use[:-1]]
@@ -305,8 +314,8 @@ def report(calibration: Calibration):
                      f"{1e3 * c.coulomb_nm[i]:>8.2f}±{1e3 * c.coulomb_sd[i]:.2f} {c.viscous_nm_s_per_rad[i]:>8.4f} "
                      f"{c.mass_scale[i]:>7.4f} "
                      f"{c.residual_rms_nm[i] / max(c.noise_nm[i], 1e-12):>6.2f} (max {MAX_RESIDUAL_OVER_NOISE:g})"
-                     + ("  *" if c.back_driven_samples[i] < MIN_BACK_DRIVEN_SHARE * c.samples[i] else ""))
-    if any(b < MIN_BACK_DRIVEN_SHARE * n for b, n in zip(c.back_driven_samples, c.samples)):
+                     + ("  *" if back_driven_unseen(c.back_driven_samples[i], c.samples[i]) else ""))
+    if any(map(back_driven_unseen, c.back_driven_samples, c.samples)):
         lines.append("* never back-driven in the sweeps (its friction exceeds the gravity on it): the back-driven "
                      "gain is the driving one over the XL330's published ratio, not identified")
     return "\n".join(lines)

@@ -126,8 +126,7 @@ def _scenario(args, object_name=None, hardware=False):
     for key, value in options.items():
         if value is not None:
             setattr(scenario, key, value)
-    if not hardware and getattr(args, "scenario", None) is None and scenario.method != "paper" and (
-            scenario.hand == "realistic" or scenario.calibration):
+    if not hardware and getattr(args, "scenario", None) is None and scenario.on_real_motors:
         loop = REAL_MOTOR_LOOP if all(options[key] is None for key in REAL_MOTOR_LOOP) else {}  # all or none
         for key, value in {**loop, **REAL_MOTOR_PRESS}.items():
             if options[key] is None:

@@ -24,8 +24,7 @@ from drake_leap.systems.trajectory import PROTOCOLS, check_reachable, protocol_e
 from drake_leap.typed_yaml import check_field_types, read_yaml_mapping, short_repr
 
 DEFAULT_DIAMETER_MM = 50.0
-# The XL330's Coulomb friction at its published upper end (BAM: 0.013-0.021 N·m; the realistic hand
-# draws 0.005-0.025): what a press-only estimate cannot tell from the object.
+# The XL330's Coulomb friction at its published upper end (BAM: 0.013-0.021 N·m): a press alone cannot tell it from the object.
 XL330_COULOMB_FRICTION_NM = 0.025
 PRESS_FORCE_SHARE = 0.75
 METHODS = ("project", "paper")
@@ -38,8 +37,7 @@ MAX_TICKS = 50_000  # control ticks in a trial: 1000 s at 50 Hz (a squeeze is 5 
 MAX_PLANT_STEPS = 500_000  # simulated plant steps: 1000 s at 2 ms, 71 s on the rigid object; about 2 min of wall time
 MIN_PLANT_STEP_S = 1e-5  # 10 µs: finer than any object allowed needs (rigid: 142 µs at 50 Hz); only costs time
 MIN_DEPTH_MM = 0.5  # ten times the estimator's 0.05 mm gate, above the encoders' ~0.1 mm at the fingertip
-# Softer, a 5 mm press pushes back with under 5 mN (one 1 mA step of the XL330s at the fingertip).
-MIN_STIFFNESS_N_PER_MM = 1e-3
+MIN_STIFFNESS_N_PER_MM = 1e-3  # softer, a 5 mm press pushes back with under 5 mN (one 1 mA step at the fingertip)
 MAX_DIAMETER_MM = 150.0  # the hand is 0.15 m across: nothing larger fits between thumb and index
 # The XL330's stall torque (0.52 N·m) holds at most 4.55 N along the squeeze axis: a higher limit never trips.
 MAX_FORCE_LIMIT_N = 4.5
@@ -61,8 +59,7 @@ class Scenario:
         duration_s: time of the cubic press, s; then held for ``hold_s``.
         rate_hz: control, observer and estimator rate, Hz.
         forgetting: RLS forgetting factor λ, in (0, 1].
-        observer_gain: K_O, 1/s, from 1/duration to the rate; None is half the rate (K_O·h = 0.5: 25 1/s
-            at 50 Hz).
+        observer_gain: K_O, 1/s, from 1/duration to the rate; None is half the rate (K_O·h = 0.5).
         kp, kd: gains of the feedback-linearised loop, 1/s² and 1/s.
         compensation: subtract the observed external torque in the controller (eq. 9).
         contact_configuration_rad: joint angles at first contact; their sum is held during the press.
@@ -72,8 +69,7 @@ class Scenario:
         max_force_n: the run stops (status ``stopped``) if the observed pressing force exceeds this, N.
         press_force_n: the press ends (held) once the observed pressing force reaches this, N (None:
             ``PRESS_FORCE_SHARE`` of max_force_n, leaving room for the force the observer has not yet seen).
-        precision_percent: half-width of the 95 % interval, % of the estimate, below which an estimate
-            is ``converged``.
+        precision_percent: the 95 % interval's half-width, % of the estimate, below which it is ``converged``.
         stop_at_precision: end the press (hold briefly, release) as soon as that precision is reached.
         deformation_resolution_mm: how well the deformation's origin is known, mm, for the interval (0 in
             simulation; on a hand, half an encoder count through the fingertip's Jacobian).
@@ -145,14 +141,16 @@ class Scenario:
         return self.depth_mm + 2.0 if self.max_deformation_mm is None else self.max_deformation_mm
 
     @property
+    def on_real_motors(self):
+        """The project's method on a realistic or calibrated hand: press_release, REAL_MOTOR_SETTINGS."""
+        return self.method != "paper" and (self.hand == "realistic" or self.calibration is not None)
+
+    @property
     def press_protocol(self):
-        """The protocol run: the given one, else press_release on real motors (a realistic hand, or a
-        calibrated one) with the project's method, and press otherwise."""
-        if self.method == "paper":
-            return "press"
-        if self.protocol is not None:
-            return self.protocol
-        return "press_release" if self.hand == "realistic" or self.calibration is not None else "press"
+        """The protocol run: press for the paper's method, else the given one, else press_release on real motors."""
+        if self.method == "paper" or self.protocol is not None:
+            return "press" if self.method == "paper" else self.protocol
+        return "press_release" if self.on_real_motors else "press"
 
     @property
     def press_force_limit_n(self):

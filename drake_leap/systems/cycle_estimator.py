@@ -20,10 +20,9 @@ passed through the observer's lag (as the RLS does), paired with the force obser
 """
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
 
-from drake_leap.systems.estimator import EstimatorSettings, deformation, lag_step
-from drake_leap.systems.finger_model import FingerGeometry, squeeze_axis
+from drake_leap.systems.estimator import ContactEstimator, EstimatorSettings, lag_step
+from drake_leap.systems.finger_model import FingerGeometry
 from drake_leap.systems.lifetime import weak_method
 
 
@@ -56,7 +55,7 @@ def cycle_stiffness(normal, min_samples=5):
     return cycle_fit(normal, min_samples)[0]
 
 
-class CycleEstimator(LeafSystem):
+class CycleEstimator(ContactEstimator):
     """Least squares of the observed force on [x, sgn ẋ] over the moving parts of the cycle.
 
     Ports:
@@ -68,12 +67,8 @@ class CycleEstimator(LeafSystem):
     """
 
     def __init__(self, *, contact_configuration, geometry: FingerGeometry, settings: EstimatorSettings, min_speed):
-        super().__init__()
-        self._q0 = np.asarray(contact_configuration, float)
-        self._geometry, self._n, self._settings = geometry, squeeze_axis(self._q0), settings
+        super().__init__(contact_configuration=contact_configuration, geometry=geometry, settings=settings)
         self._min_speed = float(min_speed)
-        self._state = self.DeclareVectorInputPort("state", 6)
-        self._force = self.DeclareVectorInputPort("tip_force", 2)
         self._speed = self.DeclareVectorInputPort("desired_squeeze_speed", 1)
         self._normal = self.DeclareDiscreteState(8)
         self._memory = self.DeclareDiscreteState(4)  # x, φ, direction of the previous tick, started
@@ -90,11 +85,11 @@ class CycleEstimator(LeafSystem):
         output.SetAtIndex(0, cycle_fit(context.get_discrete_state(self._normal).value())[1])
 
     def _update(self, context, state):
-        x = deformation(self._state.Eval(context)[:3], self._q0, self._geometry)
+        x = self.deformation_now(context)
         speed = float(self._speed.Eval(context)[0])
         x_prev, phi, direction, started = context.get_discrete_state(self._memory).value()
         normal = context.get_discrete_state(self._normal).value()
-        force = -float(self._n @ self._force.Eval(context))
+        force = self.pressing_force(context)
         if started and direction != 0 and phi >= self._settings.min_deformation and np.isfinite(force):
             normal = accumulate(normal, phi, direction, force)
         s = self._settings

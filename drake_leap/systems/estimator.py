@@ -163,7 +163,7 @@ class ContactEstimator(LeafSystem):
         tip_force (input): observer's force of the object on the fingertip, finger plane of H, N (2).
     """
 
-    def __init__(self, *, contact_configuration, geometry: FingerGeometry, settings: "EstimatorSettings"):
+    def __init__(self, *, contact_configuration, geometry: FingerGeometry, settings: EstimatorSettings):
         super().__init__()
         self._q0 = np.asarray(contact_configuration, float)
         self._geometry, self._n, self._settings = geometry, squeeze_axis(self._q0), settings
@@ -179,7 +179,7 @@ class ContactEstimator(LeafSystem):
         return -float(self._n @ self._force.Eval(context))
 
 
-class StiffnessEstimator(LeafSystem):
+class StiffnessEstimator(ContactEstimator):
     """Discrete RLS stiffness estimator at the control rate.
 
     Ports:
@@ -193,12 +193,8 @@ class StiffnessEstimator(LeafSystem):
     """
 
     def __init__(self, *, contact_configuration, geometry: FingerGeometry, settings: EstimatorSettings):
-        super().__init__()
         check_forgetting(settings.forgetting)
-        self._q0 = np.asarray(contact_configuration, float)
-        self._geometry, self._n, self._settings = geometry, squeeze_axis(self._q0), settings
-        self._state = self.DeclareVectorInputPort("state", 6)
-        self._force = self.DeclareVectorInputPort("tip_force", 2)
+        super().__init__(contact_configuration=contact_configuration, geometry=geometry, settings=settings)
         theta, P, phi, stats, interval = initial_estimate(settings)
         self._theta = self.DeclareDiscreteState(theta)
         self._P = self.DeclareDiscreteState(P.ravel())
@@ -225,10 +221,10 @@ class StiffnessEstimator(LeafSystem):
         output.SetFromVector(context.get_discrete_state(self._interval).value()[1:])
 
     def _calc_deformation(self, context, output):
-        output.SetAtIndex(0, deformation(self._state.Eval(context)[:3], self._q0, self._geometry))
+        output.SetAtIndex(0, self.deformation_now(context))
 
     def _update(self, context, state):
-        x = deformation(self._state.Eval(context)[:3], self._q0, self._geometry)
+        x = self.deformation_now(context)
         state.get_mutable_vector(self._x).SetAtIndex(0, x)
         state.get_mutable_vector(self._started).SetAtIndex(0, 1.0)
         if not context.get_discrete_state(self._started).GetAtIndex(0):
@@ -237,7 +233,7 @@ class StiffnessEstimator(LeafSystem):
             context.get_discrete_state(self._theta).value(), context.get_discrete_state(self._P).value().reshape(1, 1),
             context.get_discrete_state(self._phi).value(), context.get_discrete_state(self._stats).value(),
             context.get_discrete_state(self._interval).value(), context.get_discrete_state(self._x).GetAtIndex(0),
-            x, -float(self._n @ self._force.Eval(context)), self._settings,
+            x, self.pressing_force(context), self._settings,
         )
         state.get_mutable_vector(self._theta).SetFromVector(np.ravel(theta))
         state.get_mutable_vector(self._P).SetFromVector(np.ravel(P))
