@@ -392,6 +392,7 @@ def predicted_torque(data, calibration: Calibration, scenario: Scenario):
     gamma = gravity_regressors(scenario, data["state"][:, :3])
     hold = np.einsum("nil,l->ni", gamma, np.asarray(calibration.mass_scale))
     v = data["desired_velocity"]
-    gain = np.where(drives(hold, v), calibration.gain_drive, calibration.gain_backdrive)
     friction = np.sign(v) * np.asarray(calibration.coulomb_nm) + np.asarray(calibration.viscous_nm_s_per_rad) * v
+    # Driving or back-driven by the motor's torque (holding torque plus friction), as the fit classifies.
+    gain = np.where(drives(hold + friction, v), calibration.gain_drive, calibration.gain_backdrive)
     return (hold + friction) / gain + np.asarray(calibration.offset_nm)

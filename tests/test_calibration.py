@@ -9,7 +9,7 @@ import subprocess
 
 from conftest import CLI
 from drake_leap.calibration import (
-    PUBLISHED_GAIN_RATIO, PUBLISHED_GAIN_RATIO_SD, SweepSettings, fit_calibration, fit_joint, run_sweeps,
+    PUBLISHED_GAIN_RATIO, PUBLISHED_GAIN_RATIO_SD, SweepSettings, fit_calibration, fit_joint, predicted_torque, run_sweeps,
 )
 from drake_leap.calibration_file import load_calibration, save_calibration
 from drake_leap.scenario import Scenario
@@ -21,14 +21,15 @@ from drake_leap.systems.simulated_finger import make_simulated_finger
 @pytest.fixture(scope="module")
 def calibrated(tmp_path_factory):
     scenario = Scenario(hand="realistic", seed=1)
-    calibration = fit_calibration(run_sweeps(scenario), scenario, scenario.hand_label)
+    data = run_sweeps(scenario)
+    calibration = fit_calibration(data, scenario, scenario.hand_label)
     path = tmp_path_factory.mktemp("cal") / "cal.yaml"
     save_calibration(calibration, path)
-    return scenario, calibration, path
+    return scenario, calibration, path, data
 
 
 def test_free_space_calibration_identifies_the_reading_and_the_friction(calibrated):
-    scenario, calibration, path = calibrated
+    scenario, calibration, path, _ = calibrated
     truth = realistic_hand(1)  # the test may look: it checks what calibration found
     for i, motor in enumerate(truth.motors):
         # the residual is the reading's noise: the model describes the joint
@@ -39,6 +40,16 @@ def test_free_space_calibration_identifies_the_reading_and_the_friction(calibrat
         assert calibration.gain_backdrive[i] > calibration.gain_drive[i]  # the gearbox takes, never gives
         assert calibration.coulomb_nm[i] == pytest.approx(motor.coulomb, rel=0.35)
     assert load_calibration(path) == calibration
+
+
+def test_the_calibration_predicts_the_sweeps_it_was_fitted_on(calibrated):
+    """What --plot draws as the fit: the reading the calibration predicts, within the reading's noise
+    on every joint (driving and back-driven told apart as the fit tells them)."""
+    scenario, calibration, _, data = calibrated
+    residual = data["torque"] - predicted_torque(data, calibration, scenario)
+    for i in range(3):
+        use = data["mask"][:, i]
+        assert np.sqrt(np.mean(residual[use, i] ** 2)) < 1.2 * calibration.noise_nm[i]
 
 
 def test_the_joint_fit_recovers_both_gains_of_the_exact_model():
@@ -87,7 +98,7 @@ def run_cli(*args):
 
 
 def test_bad_calibration_files_get_one_line(calibrated, tmp_path):
-    _, calibration, path = calibrated
+    _, calibration, path, _ = calibrated
     text = path.read_text()
     cases = {
         "nan.yaml": (text.replace("coulomb_nm: [", "coulomb_nm: [.nan, ", 1).replace(", .nan, ", ", ", 0), "coulomb_nm"),
