@@ -184,7 +184,8 @@ def simulated_block(scenario: Scenario, target: SpringObject, drawable=False):
     ``trials.run_on_hand`` reads a hand's. The block itself holds the object where the scenario says."""
     finger = simulated_finger(scenario, target, drawable=drawable)
     known = replace(scenario, contact_configuration_rad=start_pose(finger))
-    if scenario.hand_parameters().sensor_resolution and scenario.deformation_resolution_mm == 0.0:
+    # The chain knows the hand by name only (real motors read through encoders), never its drawn truth.
+    if scenario.hand != "ideal" and scenario.deformation_resolution_mm == 0.0:
         known = replace(known, deformation_resolution_mm=encoder_resolution_mm(known))  # the interval allows for it
     return finger, known
 
