@@ -97,7 +97,8 @@ class Calibration:
 
     def torque_model(self) -> TorqueModel:
         return TorqueModel(tuple(self.gain_drive), tuple(self.gain_backdrive), tuple(self.offset_nm),
-                           tuple(self.coulomb_nm), tuple(self.viscous_nm_s_per_rad))
+                           tuple(self.coulomb_nm), tuple(self.viscous_nm_s_per_rad), tuple(self.gain_drive_sd),
+                           tuple(self.gain_backdrive_sd), tuple(self.coulomb_sd), tuple(self.noise_nm))
 
     def check_for(self, hand_label, motor):
         """Refuses a calibration of another hand or motor type."""

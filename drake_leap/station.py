@@ -108,7 +108,8 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
     )
     observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
         plant, gain=scenario.observer_gain_per_s, period=h,
-        torque_model=None if calibration is None else calibration.torque_model(), actuation_delay=1e-3 * scenario.actuation_delay_ms))
+        torque_model=None if calibration is None else calibration.torque_model(), actuation_delay=1e-3 * scenario.actuation_delay_ms,
+        squeeze_axis=squeeze_axis(q0)))
     estimator = builder.AddNamedSystem("stiffness_estimator", StiffnessEstimator(
         contact_configuration=q0, geometry=geometry, settings=scenario.estimator_settings()))
     governor = builder.AddNamedSystem("press_governor", PressGovernor(
@@ -214,7 +215,7 @@ def add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory
         contact_configuration=scenario.contact_configuration_rad, geometry=geometry, settings=scenario.estimator_settings(),
         min_speed=CYCLE_GATE * 1.5 * scenario.depth_mm * 1e-3 / scenario.duration_s))
     builder.Connect(state, cycle.GetInputPort("state"))
-    builder.Connect(observer.GetOutputPort("tip_force"), cycle.GetInputPort("tip_force"))
+    builder.Connect(observer.GetOutputPort("pressing_force"), cycle.GetInputPort("pressing_force"))
     builder.Connect(trajectory.GetOutputPort("desired_squeeze_speed"), cycle.GetInputPort("desired_squeeze_speed"))
     return cycle
 

@@ -117,9 +117,11 @@ def test_bad_calibration_files_get_one_line(calibrated, tmp_path):
 
 def test_reduced_realistic_grid_calibrated_beats_the_paper():
     """One hand, two objects: with calibration and a reference press the estimate is within 5 %;
-    the paper's method on the same hand is off by far more. (Measured: -4.3/-3.9 % against +271/+58 %.)"""
+    the paper's method on the same hand is off by far more. Seed 19's sponge ball was the grid's worst
+    case (17 %) while the MCP, stuck half the press, weighed in the pressing force as much as the
+    sliding joints. (Measured: +1.2/+3.2 % against −45/+25 %.)"""
     from drake_leap.analysis.realistic import realistic_grid
 
-    result = realistic_grid(seeds=[2], objects=("mango", "potato"))
+    result = realistic_grid(seeds=[19], objects=("mango", "sponge_ball"))
     assert result["summary"]["calibrated"]["worst_percent"] < 5.0
     assert result["summary"]["paper"]["worst_percent"] > 5 * result["summary"]["calibrated"]["worst_percent"]

@@ -7,12 +7,14 @@ protocol moves (|ṡ_d| above a fraction of its peak), so that friction is slidi
 in the holds and at the ends of each move the joints stick and the stuck friction is unknown, so
 nothing is learnt there. Before the release has been seen it fits [x] alone. x is the deformation
 passed through the observer's lag (as the RLS does), paired with the force observed a tick later.
+The force is the observer's ``pressing_force``: each joint weighed by how well its torque is known,
+so that a joint stuck while the others slide does not bring its band in.
 
     @system
     name: CycleEstimator
     input_ports:
     - state
-    - tip_force
+    - pressing_force
     - desired_squeeze_speed
     output_ports:
     - stiffness
@@ -60,11 +62,13 @@ class CycleEstimator(ContactEstimator):
 
     Ports:
         state (input): [q, v], rad, rad/s (6); q gives the deformation.
-        tip_force (input): observer's force on the fingertip, finger plane of H, N (2).
+        pressing_force (input): observer's force pressing along the squeeze axis, N (1).
         desired_squeeze_speed (input): the protocol's speed along the squeeze axis, m/s (1).
         stiffness (output): K̂, N/m (1); NaN until samples have been learnt.
         stiffness_standard_error (output): its standard error from the fit's residuals, N/m (1).
     """
+
+    FORCE_INPUT = "pressing_force"
 
     def __init__(self, *, contact_configuration, geometry: FingerGeometry, settings: EstimatorSettings, min_speed):
         super().__init__(contact_configuration=contact_configuration, geometry=geometry, settings=settings)

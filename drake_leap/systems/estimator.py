@@ -160,23 +160,28 @@ class ContactEstimator(LeafSystem):
 
     Ports:
         state (input): [q, v], rad, rad/s (6); q gives the deformation.
-        tip_force (input): observer's force of the object on the fingertip, finger plane of H, N (2).
+        tip_force (input): observer's force of the object on the fingertip, finger plane of H, N (2);
+            or, where ``FORCE_INPUT`` says so, pressing_force: the observer's along the squeeze axis, N (1).
     """
+
+    FORCE_INPUT = "tip_force"
 
     def __init__(self, *, contact_configuration, geometry: FingerGeometry, settings: EstimatorSettings):
         super().__init__()
         self._q0 = np.asarray(contact_configuration, float)
         self._geometry, self._n, self._settings = geometry, squeeze_axis(self._q0), settings
+        self._tip0 = forward_kinematics(self._q0, geometry)  # ``deformation``'s, once
         self._state = self.DeclareVectorInputPort("state", 6)
-        self._force = self.DeclareVectorInputPort("tip_force", 2)
+        self._force = self.DeclareVectorInputPort(self.FORCE_INPUT, 2 if self.FORCE_INPUT == "tip_force" else 1)
 
     def deformation_now(self, context):
-        """The deformation at the tick, m."""
-        return deformation(self._state.Eval(context)[:3], self._q0, self._geometry)
+        """The deformation at the tick, m (``deformation``)."""
+        return float(self._n @ (forward_kinematics(self._state.Eval(context)[:3], self._geometry) - self._tip0))
 
     def pressing_force(self, context):
         """The observed force pressing along the squeeze axis, N."""
-        return -float(self._n @ self._force.Eval(context))
+        force = self._force.Eval(context)
+        return float(force[0]) if self.FORCE_INPUT == "pressing_force" else -float(self._n @ force)
 
 
 class StiffnessEstimator(ContactEstimator):

@@ -26,6 +26,14 @@ c −1.4 % → −0.2 %; the two agree when J stands still, as in the hold). The
 The seed paper's eq. (12) writes C q̇ and eq. (14) J⁻¹; these
 are the correct forms.
 
+On real motors each joint's r also holds what the calibration cannot predict, and it differs by joint:
+a sliding joint's torque is known to the calibration's uncertainty, a stuck one's only to its friction
+band (``torque_model.joint_torque_spread``), which r keeps for its lag after the joint breaks free
+(the band through the same lag). With three joints and one unknown, the force of an object pressing
+along the squeeze axis n, ``pressing_force`` is the weighted least squares of r = −Jᵀn F over the
+joints, each by 1/spread²: the sliding joints tell it (on the realistic hands the MCP is stuck for
+a third to a half of a press; pinv(Jᵀ)'s equal weights let its band reach the force).
+
     @system
     name: MomentumObserver
     input_ports:
@@ -34,6 +42,8 @@ are the correct forms.
     output_ports:
     - external_torque
     - tip_force
+    - external_torque_uncertainty
+    - pressing_force
 """
 
 import math
@@ -42,7 +52,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from drake_leap.systems.finger_model import FingerDynamics
-from drake_leap.systems.torque_model import TorqueModel, joint_torque
+from drake_leap.systems.torque_model import TorqueModel, joint_torque, joint_torque_spread
 
 
 def observer_step(r, momentum, momentum_prev, torque, beta, beta_prev, gain, period):
@@ -54,6 +64,23 @@ def observer_step(r, momentum, momentum_prev, torque, beta, beta_prev, gain, per
 def tip_force(external_torque, jacobian):
     """Fingertip force in the finger plane from joint torques, N: F = pinv(Jᵀ) τ = (J Jᵀ)⁻¹ J τ."""
     return np.linalg.solve(jacobian @ jacobian.T, jacobian @ external_torque)
+
+
+def axis_force(external_torque, jacobian, axis, spread):
+    """The force pressing along the unit ``axis`` (H) that best explains the external joint torques, N:
+    weighted least squares of τ = −Jᵀ·axis·F over the joints, each by 1/spread² (alike where none is known)."""
+    a = -(np.asarray(jacobian).T @ axis)
+    w = 1.0 / np.maximum(spread, 1e-12) ** 2
+    return float(np.sum(w * a * external_torque) / np.sum(w * a * a))
+
+
+def residual_spread(band, lagged_band, sd, noise, gain, period):
+    """(spread of r from the external torque, its band now), N·m, per joint: the band of stuck friction
+    through the observer's lag, with the calibration's standard deviation ``sd`` and the reading's white
+    ``noise`` through it (its steady standard deviation, √(a/(2−a)), a = K_O·h)."""
+    a = gain * period
+    lagged = (1.0 - a) * np.asarray(lagged_band) + a * np.asarray(band)
+    return np.sqrt(lagged * lagged + sd * sd + noise * noise * a / (2.0 - a)), lagged
 
 
 def force_step(force, r, r_prev, jacobian, jacobian_prev, gain, period):
@@ -107,9 +134,14 @@ class MomentumObserver(LeafSystem):
         external_torque (output): τ̂_ext, N·m (3).
         tip_force (output): force of the environment on the fingertip, in the finger plane (x, y of the
             hand frame), N (2).
+        external_torque_uncertainty (output): how far each joint's τ̂_ext may be from the external torque,
+            N·m (3): 0 without a calibration (``residual_spread``).
+        pressing_force (output): with a ``squeeze_axis`` (unit, H), the force pressing along it, N (1):
+            ``axis_force`` of τ̂_ext weighted by that uncertainty.
     """
 
-    def __init__(self, plant, *, gain, period, torque_model: TorqueModel = None, actuation_delay=0.0):
+    def __init__(self, plant, *, gain, period, torque_model: TorqueModel = None, actuation_delay=0.0,
+                 squeeze_axis=None):
         super().__init__()
         check_observer_gain(gain, period)
         check_actuation_delay(actuation_delay, period)
@@ -123,8 +155,15 @@ class MomentumObserver(LeafSystem):
         self._force = self.DeclareDiscreteState(2)
         self._memory = self.DeclareDiscreteState(9)  # momentum, β and the measured torque at the previous tick
         self._started = self.DeclareDiscreteState(1)  # 0 until the first tick has been remembered
+        self._band = self.DeclareDiscreteState(3)  # stuck friction's band through the lag, N·m
+        self._spread = self.DeclareDiscreteState(3)
         self.DeclareStateOutputPort("external_torque", self._r)
         self.DeclareStateOutputPort("tip_force", self._force)
+        self.DeclareStateOutputPort("external_torque_uncertainty", self._spread)
+        self._axis = None if squeeze_axis is None else np.asarray(squeeze_axis, float)
+        if self._axis is not None:
+            self._pressing = self.DeclareDiscreteState(1)
+            self.DeclareStateOutputPort("pressing_force", self._pressing)
         # Offset 0 like every other periodic event of the diagram (hold, loggers), so that all fire at
         # bit-identical times and see the same context; the first tick only remembers p, β and τ.
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
@@ -142,10 +181,19 @@ class MomentumObserver(LeafSystem):
         # Over the first tick the previous command is no one's: a simulated hand starts holding the first
         # command, a real one reads its standby current at start-up. The delay counts from the second.
         mixed = self._delay and started > 1
-        torque = held_torque(measured, memory[6:], self._delay, self._period) if mixed else measured
+        reading = held_torque(measured, memory[6:], self._delay, self._period) if mixed else measured
+        torque, spread = reading, np.zeros(3)
         if self._torque_model is not None:
-            torque = joint_torque(torque, x[3:], self._torque_model)
+            model = self._torque_model
+            torque = joint_torque(reading, x[3:], model)
+            sd, band = joint_torque_spread(reading, x[3:], model)
+            spread, lagged = residual_spread(band, context.get_discrete_state(self._band).value(), sd,
+                                             model.gain_at_rest * np.asarray(model.noise), self._gain, self._period)
+            state.get_mutable_vector(self._band).SetFromVector(lagged)
         r = observer_step(context.get_discrete_state(self._r).value(), p, memory[:3], torque, beta, memory[3:6],
                           self._gain, self._period)
         state.get_mutable_vector(self._r).SetFromVector(r)
         state.get_mutable_vector(self._force).SetFromVector(tip_force(r, J))
+        state.get_mutable_vector(self._spread).SetFromVector(spread)
+        if self._axis is not None:
+            state.get_mutable_vector(self._pressing).SetAtIndex(0, axis_force(r, J, self._axis, spread))

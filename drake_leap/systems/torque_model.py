@@ -14,6 +14,9 @@ calibrate``): s and the μ's one by one are not (under any load, only their two 
 At v = 0 the friction is set-valued (stuck: anything up to breakaway): the torque taken is the middle
 of that band, the mean gain and no Coulomb term; what is stuck is what the press-and-release protocol
 cancels. Plain values, so the observer, the offline replay and the calibration fit share this arithmetic.
+
+How far that torque may be off (``joint_torque_spread``) weighs each joint in the observer's pressing
+force: a sliding joint by the calibration's own uncertainties, a stuck one by its whole band.
 """
 
 from dataclasses import dataclass
@@ -31,6 +34,8 @@ class TorqueModel:
         offset: offset of the reading, N·m (measured units).
         coulomb: kinetic gearbox friction, N·m.
         viscous: N·m·s/rad.
+        gain_drive_sd, gain_backdrive_sd, coulomb_sd: the calibration's standard deviations of those.
+        noise: standard deviation of the reading, N·m (measured units).
     """
 
     gain_drive: tuple = (1.0, 1.0, 1.0)
@@ -38,6 +43,10 @@ class TorqueModel:
     offset: tuple = (0.0, 0.0, 0.0)
     coulomb: tuple = (0.0, 0.0, 0.0)
     viscous: tuple = (0.0, 0.0, 0.0)
+    gain_drive_sd: tuple = (0.0, 0.0, 0.0)
+    gain_backdrive_sd: tuple = (0.0, 0.0, 0.0)
+    coulomb_sd: tuple = (0.0, 0.0, 0.0)
+    noise: tuple = (0.0, 0.0, 0.0)
 
     @property
     def is_identity(self):
@@ -51,8 +60,10 @@ class TorqueModel:
     def scaled(self, factor):
         """The same calibration with every true torque ``factor`` times larger (an absolute reference)."""
         f = float(factor)
-        return TorqueModel(tuple(f * g for g in self.gain_drive), tuple(f * g for g in self.gain_backdrive),
-                           self.offset, tuple(f * c for c in self.coulomb), tuple(f * b for b in self.viscous))
+        times = lambda values: tuple(f * x for x in values)  # noqa: E731
+        return TorqueModel(times(self.gain_drive), times(self.gain_backdrive), self.offset, times(self.coulomb),
+                           times(self.viscous), times(self.gain_drive_sd), times(self.gain_backdrive_sd),
+                           times(self.coulomb_sd), self.noise)
 
 
 def drives(torque, v):
@@ -60,12 +71,28 @@ def drives(torque, v):
     return np.asarray(torque, float) * np.asarray(v, float) > 0
 
 
+def _by_motion(reading, v, at_rest, drive, backdrive):
+    """Per joint: ``at_rest`` where the joint is stuck, else ``drive`` or ``backdrive`` as its motor does."""
+    return np.where(v == 0, at_rest, np.where(drives(reading, v), drive, backdrive))
+
+
 def joint_torque(torque_measured, v, model: TorqueModel):
     """The torque on each joint from the motors, N·m: the calibrated reading, less predicted friction
     on sliding joints (module docstring)."""
     reading = np.asarray(torque_measured, float) - np.asarray(model.offset)
     v = np.asarray(v, float)
-    gain = np.where(v == 0, model.gain_at_rest,
-                    np.where(drives(reading, v), model.gain_drive, model.gain_backdrive))
+    gain = _by_motion(reading, v, model.gain_at_rest, model.gain_drive, model.gain_backdrive)
     return gain * reading - np.sign(v) * np.asarray(model.coulomb) - np.asarray(model.viscous) * v
+
+
+def joint_torque_spread(torque_measured, v, model: TorqueModel):
+    """How far ``joint_torque`` may be from the torque on each joint, N·m: (the standard deviation
+    the calibration's uncertainties give it, the half-width of the band a stuck joint's friction may
+    take anywhere in: its Coulomb level and half the two gains' difference on the reading; 0 sliding)."""
+    reading = np.asarray(torque_measured, float) - np.asarray(model.offset)
+    v = np.asarray(v, float)
+    gain_sd = _by_motion(reading, v, 0.5 * (np.asarray(model.gain_drive_sd) + model.gain_backdrive_sd),
+                         model.gain_drive_sd, model.gain_backdrive_sd)
+    band = np.asarray(model.coulomb) + 0.5 * np.abs(np.asarray(model.gain_backdrive) - model.gain_drive) * np.abs(reading)
+    return np.hypot(gain_sd * reading, model.coulomb_sd), np.where(v == 0, band, 0.0)
 

@@ -113,9 +113,12 @@ def test_controller_ports_and_feedback_linearisation(plant):
 
 def test_observer_ports_and_state(plant):
     observer = MomentumObserver(plant, gain=25.0, period=0.02)
-    assert ports(observer) == ({"state": 6, "torque_measured": 3}, {"external_torque": 3, "tip_force": 2})
+    outputs = {"external_torque": 3, "tip_force": 2, "external_torque_uncertainty": 3}
+    assert ports(observer) == ({"state": 6, "torque_measured": 3}, outputs)
     context = observer.CreateDefaultContext()
-    assert context.num_discrete_state_groups() == 4 and context.num_continuous_states() == 0
+    assert context.num_discrete_state_groups() == 6 and context.num_continuous_states() == 0
+    along = MomentumObserver(plant, gain=25.0, period=0.02, squeeze_axis=squeeze_axis(Q0))
+    assert ports(along)[1] == {**outputs, "pressing_force": 1}
 
 
 def test_estimator_ports_and_state(geometry):

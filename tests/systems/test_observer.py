@@ -11,7 +11,7 @@ from pydrake.systems.primitives import ConstantValueSource, ConstantVectorSource
 
 from drake_leap.systems.estimator import lag_step
 from drake_leap.systems.finger_model import add_finger, hand_pose, make_finger_plant, squeeze_axis
-from drake_leap.systems.observer import MomentumObserver, observer_step, tip_force
+from drake_leap.systems.observer import MomentumObserver, axis_force, observer_step, residual_spread, tip_force
 from drake_leap.scenario import Scenario
 from drake_leap.trials import simulate
 
@@ -95,6 +95,29 @@ def test_residual_is_first_order_lag_of_external_torque():
         # momentum unchanged: motor torque balances β and τ_ext
         r = observer_step(r, np.zeros(3), np.zeros(3), -beta - tau_ext, beta, beta, gain, h)
         np.testing.assert_allclose(r, (1 - (1 - gain * h) ** k) * tau_ext)
+
+
+def test_the_pressing_force_weighs_each_joint_by_how_well_it_is_known():
+    J, n = np.array([[0.01, 0.02, 0.03], [0.04, -0.01, 0.02]]), squeeze_axis(Q0)
+    r = -J.T @ n * 0.4
+    # exact torques: the pressing force, and pinv(Jᵀ)'s along the axis, whatever the weights
+    assert axis_force(r, J, n, np.zeros(3)) == pytest.approx(0.4) == -n @ tip_force(r, J)
+    assert axis_force(r, J, n, np.array([0.02, 0.001, 0.003])) == pytest.approx(0.4)
+    stuck = r + np.array([0.02, 0.0, 0.0])  # friction stuck on the first joint, the others known
+    assert abs(-n @ tip_force(stuck, J) - 0.4) > 0.1
+    assert axis_force(stuck, J, n, np.array([0.02, 1e-4, 1e-4])) == pytest.approx(0.4, abs=2e-3)
+
+
+def test_a_joint_keeps_its_stuck_band_for_the_observer_lag():
+    spread, lagged = residual_spread(np.array([0.02, 0.0, 0.0]), np.zeros(3), np.zeros(3), np.zeros(3), 25.0, 0.01)
+    np.testing.assert_allclose(lagged, [0.25 * 0.02, 0, 0])
+    np.testing.assert_allclose(spread, lagged)
+    for _ in range(3):  # broken free: the band fades as r forgets it
+        spread, lagged = residual_spread(np.zeros(3), lagged, np.zeros(3), np.zeros(3), 25.0, 0.01)
+    assert lagged[0] == pytest.approx(0.75 ** 3 * 0.25 * 0.02)
+    # white noise of the reading through the lag: its steady standard deviation
+    spread, _ = residual_spread(np.zeros(3), np.zeros(3), np.zeros(3), np.full(3, 0.01), 25.0, 0.01)
+    assert spread[0] == pytest.approx(0.01 * np.sqrt(0.25 / 1.75))
 
 
 def test_tip_force_is_pseudo_inverse_of_jacobian_transpose():

@@ -1,10 +1,12 @@
 """The torque model: exact for the motor model while sliding; a stuck joint takes the middle of its band."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from drake_leap.systems.motor import MotorParameters, friction_levels
-from drake_leap.systems.torque_model import TorqueModel, joint_torque
+from drake_leap.systems.torque_model import TorqueModel, joint_torque, joint_torque_spread
 
 MOTOR = MotorParameters(torque_constant=0.38, nominal_torque_constant=0.354, current_limit_ma=1750, coulomb=0.012,
                         stiction=0.015, viscous=0.006, load_drive=0.25, load_backdrive=0.15)
@@ -33,3 +35,13 @@ def test_a_stuck_joint_takes_the_middle_of_the_band_and_no_coulomb():
     assert joint_torque([0.1 + OFFSET] * 3, [0.0] * 3, model)[0] == pytest.approx(mean * 0.1)
     assert TorqueModel().is_identity and not model.is_identity
     assert model.scaled(2.0).gain_backdrive[0] == pytest.approx(2 * model.gain_backdrive[0])
+
+
+def test_a_stuck_joint_is_known_to_its_band_a_sliding_one_to_the_calibration():
+    model = replace(calibrated(), gain_drive_sd=(0.1,) * 3, gain_backdrive_sd=(0.2,) * 3, coulomb_sd=(0.001,) * 3)
+    sd, band = joint_torque_spread([0.1 + OFFSET] * 3, [0.0, 0.3, -0.3], model)
+    gap = model.gain_backdrive[0] - model.gain_drive[0]
+    assert band[0] == pytest.approx(MOTOR.coulomb + 0.5 * gap * 0.1) and band[1] == band[2] == 0.0
+    # the drive gain's uncertainty while driving (+v), the back-driven one's while back-driven
+    np.testing.assert_allclose(sd, np.hypot([0.15 * 0.1, 0.1 * 0.1, 0.2 * 0.1], 0.001))
+    assert model.scaled(2.0).coulomb_sd[0] == pytest.approx(0.002) and model.scaled(2.0).noise == model.noise
