@@ -14,9 +14,8 @@ fit is a least squares per κ on a grid, the best κ refined (``fit_joint``). Un
 two gains are what can be seen: the torque constant and the drive and back-drive friction one by one
 are not (with the load always on one side, "driving" is "moving up"). Then
 log P_il = log ρ_l − log G_drive,i gives the gains and the ρ up to one common factor, which gravity
-cannot see (torque constant and masses are confounded): free space alone takes the mean gains as
-nominal on average; a reference press on an object of known stiffness fixes the absolute scale.
-Nothing here reads a simulated hand's true parameters: only the finger block's contract ports.
+cannot see (torque constant and masses are confounded): free space alone takes the mean gains as nominal
+on average; a press on an object of known stiffness fixes it. Nothing reads a simulated hand's true parameters.
 """
 
 from dataclasses import dataclass, replace
@@ -43,6 +42,8 @@ from drake_leap.systems.trajectory import make_joint_trajectory
 MIN_BACK_DRIVEN_SHARE = 0.1
 PUBLISHED_GAIN_RATIO = (1 - 0.28) / (1 + 0.14)
 PUBLISHED_GAIN_RATIO_SD = 0.08
+SCALED_BY_REFERENCE = ("gain_drive", "gain_drive_sd", "gain_backdrive", "gain_backdrive_sd", "coulomb_nm", "coulomb_sd",
+                       "viscous_nm_s_per_rad", "viscous_sd", "mass_scale", "mass_scale_sd")  # every true torque, the masses
 
 
 @dataclass(frozen=True)
@@ -281,20 +282,17 @@ def fit_calibration(data, scenario: Scenario, hand_label) -> Calibration:
     return calibration
 
 
-def with_reference(calibration: Calibration, known_n_per_mm, estimated_n_per_mm) -> Calibration:
+def with_reference(calibration: Calibration, known_n_per_mm, estimated_n_per_mm, uncertainty=None) -> Calibration:
     """The calibration with its absolute scale fixed by a press on an object of known stiffness: every
-    true torque (gains, friction levels) and the masses scaled by known/estimated."""
+    true torque (gains, friction levels) and the masses scaled by known/estimated; ``uncertainty``, the
+    press's relative half-width, is the scale's."""
     if not (np.isfinite(estimated_n_per_mm) and estimated_n_per_mm > 0):
         raise ValueError(f"the reference press gave no usable estimate ({estimated_n_per_mm})")
     f = known_n_per_mm / estimated_n_per_mm * calibration.reference_scale
     g = f / calibration.reference_scale
-    scaled = calibration.torque_model().scaled(g)
-    out = replace(calibration, gain_drive=list(scaled.gain_drive), gain_drive_sd=[g * x for x in calibration.gain_drive_sd],
-                  gain_backdrive=list(scaled.gain_backdrive), gain_backdrive_sd=[g * x for x in calibration.gain_backdrive_sd],
-                  coulomb_nm=list(scaled.coulomb), coulomb_sd=[g * x for x in calibration.coulomb_sd],
-                  viscous_nm_s_per_rad=list(scaled.viscous), viscous_sd=[g * x for x in calibration.viscous_sd],
-                  mass_scale=[g * m for m in calibration.mass_scale], mass_scale_sd=[g * m for m in calibration.mass_scale_sd],
-                  reference_scale=f, reference_stiffness_n_per_mm=float(known_n_per_mm))
+    scaled = {key: [g * x for x in getattr(calibration, key)] for key in SCALED_BY_REFERENCE}
+    out = replace(calibration, **scaled, reference_scale=f, reference_stiffness_n_per_mm=float(known_n_per_mm),
+                  reference_uncertainty=None if uncertainty is None else float(uncertainty))
     out.validate()
     return out
 
@@ -304,7 +302,8 @@ def report(calibration: Calibration):
     lines = [f"calibration of {calibration.hand or 'a hand'} ({calibration.motor})"
              + ("" if calibration.reference_stiffness_n_per_mm is None else
                 f", absolute scale from a {calibration.reference_stiffness_n_per_mm:g} N/mm reference press "
-                f"(x{calibration.reference_scale:.4f})"),
+                f"(x{calibration.reference_scale:.4f}" + ("" if calibration.reference_uncertainty is None else
+                                                          f", known to ±{100 * calibration.reference_uncertainty:.1f} %") + ")"),
              f"{'joint':<12} {'gain driving':>13} {'back-driven':>13} {'offset mN·m':>13} {'Coulomb mN·m':>14} "
              f"{'viscous':>8} {'mass':>7} {'resid/noise':>11}"]
     c = calibration
@@ -348,8 +347,9 @@ def calibrate(scenario: Scenario, config=None, reference_stiffness_n_per_mm=None
     if reference_stiffness_n_per_mm is not None:
         if not (np.isfinite(reference_stiffness_n_per_mm) and reference_stiffness_n_per_mm > 0):
             raise ValueError(f"reference stiffness must be a positive number of N/mm, got {reference_stiffness_n_per_mm}")
-        estimated, seconds = _reference_press(scenario, config, calibration, reference_stiffness_n_per_mm, reference_object)
-        calibration = with_reference(calibration, reference_stiffness_n_per_mm, estimated)
+        estimated, uncertainty, seconds = _reference_press(scenario, config, calibration, reference_stiffness_n_per_mm,
+                                                           reference_object)
+        calibration = with_reference(calibration, reference_stiffness_n_per_mm, estimated, uncertainty)
         hand_time += seconds
     return calibration, data, hand_time
 
@@ -366,11 +366,12 @@ def _sweeps_on_hand(scenario, config, settings):
 
 
 def _reference_press(scenario, config, calibration, known, reference_object):
-    """The estimate of the reference object with the free-space calibration, N/mm, and its hand time."""
+    """The estimate of the reference object with the free-space calibration, N/mm, how far it may be off
+    relative to itself (``cycle_half_width``: not the scale it fixes), and its hand time."""
     import os
     import tempfile
-
     from drake_leap.calibration_file import save_calibration
+    from drake_leap.summary import cycle_half_width
     from drake_leap.trials import run_on_hand, simulate
 
     with tempfile.TemporaryDirectory() as folder:
@@ -379,11 +380,12 @@ def _reference_press(scenario, config, calibration, known, reference_object):
         if config is None:
             press = replace(scenario, object=reference_object, stiffness_n_per_mm=None if reference_object else known,
                             diameter_mm=None, calibration=path, method="project")
-            result = simulate(press)[0]
+            result, logs, _ = simulate(press)
         else:
             press = replace(scenario, object=None, stiffness_n_per_mm=None, calibration=path, method="project")
-            result = run_on_hand(press, config, realtime=not str(config.port).startswith("/dev/pts/"))[0]
-    return result["estimated_stiffness_n_per_mm"], press.end_time
+            result, logs, _ = run_on_hand(press, config, realtime=not str(config.port).startswith("/dev/pts/"))
+    k, half = result["estimated_stiffness_n_per_mm"], cycle_half_width(logs) * 1e-3
+    return k, (float(half / k) if np.isfinite(half) and k > 0 else None), press.end_time
 
 
 def predicted_torque(data, calibration: Calibration, scenario: Scenario):

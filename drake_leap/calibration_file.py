@@ -45,6 +45,8 @@ class Calibration:
         *_sd: standard deviations.
         reference_scale: factor a reference press applied to every true torque (1: none).
         reference_stiffness_n_per_mm: the reference object's stiffness, if pressed.
+        reference_uncertainty: how far the reference press's estimate may have been off, relative (its
+            95 % half-width from the fit's noise and stuck friction): the force scale's uncertainty.
         samples: samples used per joint; back_driven_samples: of them, those where the joint drove its
             motor (too few: the back-driven gain is the published ratio, not identified).
     """
@@ -70,6 +72,7 @@ class Calibration:
     back_driven_samples: List[int] = field(default_factory=lambda: [0, 0, 0])
     reference_scale: float = 1.0
     reference_stiffness_n_per_mm: Optional[float] = None
+    reference_uncertainty: Optional[float] = None
 
     def validate(self):
         """Raises ValueError naming the first problem (one line)."""
@@ -94,6 +97,8 @@ class Calibration:
                                  f"{r / max(n, 1e-4):.1f}x the reading's noise {1e3 * n:.2f} mN·m)")
         if not (math.isfinite(self.reference_scale) and 0.5 < self.reference_scale < 2.0):
             raise ValueError(f"reference_scale {self.reference_scale} is implausible (outside 0.5..2)")
+        if self.reference_uncertainty is not None and not (0.0 <= self.reference_uncertainty < 1.0):
+            raise ValueError(f"reference_uncertainty {self.reference_uncertainty} is not a fraction in [0, 1)")
 
     def torque_model(self) -> TorqueModel:
         return TorqueModel(tuple(self.gain_drive), tuple(self.gain_backdrive), tuple(self.offset_nm),

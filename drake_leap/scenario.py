@@ -248,16 +248,18 @@ class Scenario:
         return FingerGeometry.from_plant(make_finger_plant(self.hand_pose()))
 
 
+def stuck_friction_bound_nm(s: Scenario):
+    """The stuck friction per joint the interval allows for, N·m: ``joint_friction_bound_nm``, by
+    default none on the ideal hand and the XL330's published Coulomb level on real motors."""
+    default = 0.0 if s.hand == "ideal" else XL330_COULOMB_FRICTION_NM
+    return default if s.joint_friction_bound_nm is None else s.joint_friction_bound_nm
+
+
 def friction_force_bound_n(s: Scenario):
     """The pressing force that joint friction of ``joint_friction_bound_nm`` each can fake at the
     contact configuration, N: the bound times Σ|n·pinv(Jᵀ)| (the observer's own mapping)."""
-    bound = s.joint_friction_bound_nm
-    if bound is None:
-        bound = 0.0 if s.hand == "ideal" else XL330_COULOMB_FRICTION_NM
-    if bound == 0.0:
-        return 0.0
-    q0 = np.asarray(s.contact_configuration_rad, float)
-    return bound * float(np.sum(np.abs(squeeze_axis(q0) @ np.linalg.pinv(planar_jacobian(q0, s.geometry()).T))))
+    bound, q0 = stuck_friction_bound_nm(s), np.asarray(s.contact_configuration_rad, float)
+    return 0.0 if bound == 0.0 else bound * float(np.sum(np.abs(squeeze_axis(q0) @ np.linalg.pinv(planar_jacobian(q0, s.geometry()).T))))
 
 
 def real_motor_scenario(**overrides) -> Scenario:

@@ -13,7 +13,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
 from drake_leap.calibration_file import load_calibration
-from drake_leap.scenario import Scenario
+from drake_leap.scenario import Scenario, stuck_friction_bound_nm
 from drake_leap.systems.cycle_estimator import CycleEstimator
 from drake_leap.systems.controller import make_controller
 from drake_leap.systems.estimator import StiffnessEstimator
@@ -109,7 +109,7 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
     observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
         plant, gain=scenario.observer_gain_per_s, period=h,
         torque_model=None if calibration is None else calibration.torque_model(), actuation_delay=1e-3 * scenario.actuation_delay_ms,
-        squeeze_axis=squeeze_axis(q0)))
+        squeeze_axis=squeeze_axis(q0), stuck_friction_bound=stuck_friction_bound_nm(scenario)))
     estimator = builder.AddNamedSystem("stiffness_estimator", StiffnessEstimator(
         contact_configuration=q0, geometry=geometry, settings=scenario.estimator_settings()))
     governor = builder.AddNamedSystem("press_governor", PressGovernor(
@@ -126,6 +126,7 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
         cycle = add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory)
         extra["cycle_stiffness"], extra["cycle_standard_error"] = cycle.GetOutputPort("stiffness"), cycle.GetOutputPort(
             "stiffness_standard_error")
+        extra["cycle_bias_bound"] = cycle.GetOutputPort("stiffness_bias_bound")
     loggers = export_and_log(builder, finger, observer, estimator, governor, h, extra)
     for model, estimator_class in (("hunt_crossley", HuntCrossleyEstimator), ("kelvin_voigt", KelvinVoigtEstimator)):
         if scenario.estimate_model in (model, "auto"):
@@ -216,6 +217,7 @@ def add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory
         min_speed=CYCLE_GATE * 1.5 * scenario.depth_mm * 1e-3 / scenario.duration_s))
     builder.Connect(state, cycle.GetInputPort("state"))
     builder.Connect(observer.GetOutputPort("pressing_force"), cycle.GetInputPort("pressing_force"))
+    builder.Connect(observer.GetOutputPort("pressing_force_bound"), cycle.GetInputPort("pressing_force_bound"))
     builder.Connect(trajectory.GetOutputPort("desired_squeeze_speed"), cycle.GetInputPort("desired_squeeze_speed"))
     return cycle
 

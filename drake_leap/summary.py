@@ -4,6 +4,7 @@ hardware's lateness; as a JSON-ready dict (stiffness in N/mm, lengths in mm)."""
 
 import numpy as np
 
+from drake_leap.calibration_file import load_calibration
 from drake_leap.scenario import Scenario, friction_force_bound_n
 from drake_leap.station import Station
 from drake_leap.systems.estimator import relative_half_width
@@ -87,16 +88,38 @@ def interval_summary(times, stiffness, interval, phase, force, x, scenario: Scen
     }
 
 
-def cycle_summary(k, standard_error, depth, scenario: Scenario):
+def scale_uncertainty(scenario: Scenario):
+    """How far the force scale may be off, relative: a calibration's reference press's own uncertainty,
+    else (none pressed, or a file from before it was recorded) the torque constant's spread."""
+    if scenario.calibration is not None:
+        spread = load_calibration(scenario.calibration).reference_uncertainty
+        return TORQUE_CONSTANT_SPREAD if spread is None else spread
+    return TORQUE_CONSTANT_SPREAD
+
+
+def cycle_half_width(logs):
+    """The cycle estimate's 95 % half-width at the end of a run but for the force scale's part, N/m:
+    1.96 standard errors and the stuck-friction bias bound (NaN without a cycle estimate)."""
+    if "cycle_bias_bound" not in logs:
+        return float("nan")
+    return float(1.96 * logs["cycle_standard_error"][-1, 0] + logs["cycle_bias_bound"][-1, 0])
+
+
+def cycle_summary(k, standard_error, depth, scenario: Scenario, bias_bound=None):
     """The cycle estimate's part of a summary (N/mm): its 95 % interval and status. The interval is 1.96
     standard errors (residuals taken as independent) plus what the [x, sgn ẋ] fit cannot see: on real
     motors, friction that is not one level times the sign of the motion (stiction, the load-dependent
-    part), up to the scenario's friction force bound over the deepest deformation ``depth`` (m); and,
-    uncalibrated, the torque constant's spread (±10 % of the nominal on the XL330)."""
+    part). Calibrated, that is the estimator's ``bias_bound`` (N/mm: the stuck friction each tick's
+    force may hold, through the fit), with the force scale's uncertainty; uncalibrated, the scenario's
+    friction force bound at every joint over the deepest deformation ``depth`` (m), with the torque
+    constant's spread (±10 % of the nominal on the XL330)."""
     friction = friction_force_bound_n(scenario)
-    bias = friction / max(depth, 1e-4) * 1e-3
-    if friction > 0 and scenario.calibration is None:
-        bias += TORQUE_CONSTANT_SPREAD * abs(k)
+    if friction > 0 and scenario.calibration is not None and bias_bound is not None and np.isfinite(bias_bound):
+        bias = bias_bound + scale_uncertainty(scenario) * abs(k)
+    else:
+        bias = friction / max(depth, 1e-4) * 1e-3
+        if friction > 0 and scenario.calibration is None:
+            bias += TORQUE_CONSTANT_SPREAD * abs(k)
     half = 1.96 * standard_error + bias
     return {"estimated_stiffness_n_per_mm": k, "stiffness_interval_n_per_mm": [k - half, k + half],
             "status": "converged" if within_precision(k, k - half, k + half, scenario) else "not_converged"}
@@ -109,7 +132,8 @@ def with_cycle_estimate(estimate, logs, scenario: Scenario, stop_reason):
         return estimate, logs["stiffness"][:, 0] * 1e-3
     series = logs["cycle_stiffness"][:, 0] * 1e-3
     estimate = estimate | cycle_summary(float(series[-1]), float(logs["cycle_standard_error"][-1, 0]) * 1e-3,
-                                        float(np.max(logs["deformation"][:, 0])), scenario)
+                                        float(np.max(logs["deformation"][:, 0])), scenario,
+                                        float(logs["cycle_bias_bound"][-1, 0]) * 1e-3)
     estimate["status"] = "stopped" if stop_reason is not None else estimate["status"]
     return estimate, series
 

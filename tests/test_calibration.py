@@ -125,3 +125,21 @@ def test_reduced_realistic_grid_calibrated_beats_the_paper():
     result = realistic_grid(seeds=[19], objects=("mango", "sponge_ball"))
     assert result["summary"]["calibrated"]["worst_percent"] < 5.0
     assert result["summary"]["paper"]["worst_percent"] > 5 * result["summary"]["calibrated"]["worst_percent"]
+
+
+def test_a_referenced_calibration_gives_an_interval_that_holds_the_truth_and_says_something(tmp_path):
+    """The reference press records how far its own estimate may be off (the scale's uncertainty); a
+    calibrated estimate's interval then takes each tick's stuck friction through the fit, not the
+    XL330's Coulomb level stuck at every joint for the whole press (half-widths of 2.2x K before)."""
+    from drake_leap.calibration import calibrate
+    from drake_leap.scenario import real_motor_scenario
+    from drake_leap.trials import simulate
+
+    calibration, _, _ = calibrate(real_motor_scenario(seed=19, object=None), reference_stiffness_n_per_mm=0.05)
+    assert 0.0 < calibration.reference_uncertainty < 0.2
+    path = tmp_path / "cal.yaml"
+    save_calibration(calibration, path)
+    assert load_calibration(path).reference_uncertainty == calibration.reference_uncertainty
+    result = simulate(real_motor_scenario(seed=19, object="sponge_ball", calibration=str(path)))[0]
+    (low, high), k = result["stiffness_interval_n_per_mm"], result["true_stiffness_n_per_mm"]
+    assert low <= k <= high and 0.5 * (high - low) < 0.5 * k

@@ -10,15 +10,21 @@ passed through the observer's lag (as the RLS does), paired with the force obser
 The force is the observer's ``pressing_force``: each joint weighed by how well its torque is known,
 so that a joint stuck while the others slide does not bring its band in.
 
+What friction stuck at the joints may still have put each learnt tick's force off, at most (the
+observer's ``pressing_force_bound`` b_i), bounds K̂'s bias: K̂ is linear in the forces, with
+coefficients e₁ᵀA⁻¹[x_i, σ_i] (A the normal matrix), so |ΔK| ≤ |A⁻¹₁₁| Σ x_i b_i + |A⁻¹₁₂| Σ b_i.
+
     @system
     name: CycleEstimator
     input_ports:
     - state
     - pressing_force
     - desired_squeeze_speed
+    - pressing_force_bound
     output_ports:
     - stiffness
     - stiffness_standard_error
+    - stiffness_bias_bound
 """
 
 import numpy as np
@@ -52,6 +58,18 @@ def cycle_fit(normal, min_samples=5):
     return float(k), float(np.sqrt(max(residual, 0.0) / dof * inverse_xx))
 
 
+def bias_bound(normal, sums, min_samples=5):
+    """How far the forces' bounded errors can have moved ``cycle_fit``'s K, N/m, from the normal
+    equations and ``sums`` = [Σ x b, Σ b] over the same samples (module docstring); NaN as the fit."""
+    sxx, sxs, sss, _, _, n, ss, _ = normal
+    if n < min_samples or sxx <= 0:
+        return float("nan")
+    det = sxx * sss - sxs * sxs
+    if abs(ss) < n - 0.5 and det > 1e-12 * sxx * sss:
+        return float(sss / det * sums[0] + abs(sxs) / det * sums[1])
+    return float(sums[0] / sxx)
+
+
 def cycle_stiffness(normal, min_samples=5):
     """K from the normal equations, N/m (``cycle_fit``)."""
     return cycle_fit(normal, min_samples)[0]
@@ -65,7 +83,9 @@ class CycleEstimator(ContactEstimator):
         pressing_force (input): observer's force pressing along the squeeze axis, N (1).
         desired_squeeze_speed (input): the protocol's speed along the squeeze axis, m/s (1).
         stiffness (output): K̂, N/m (1); NaN until samples have been learnt.
+        pressing_force_bound (input): how far stuck friction may have put that force off, N (1).
         stiffness_standard_error (output): its standard error from the fit's residuals, N/m (1).
+        stiffness_bias_bound (output): how far those bounds may have moved K̂, N/m (1; ``bias_bound``).
     """
 
     FORCE_INPUT = "pressing_force"
@@ -74,12 +94,16 @@ class CycleEstimator(ContactEstimator):
         super().__init__(contact_configuration=contact_configuration, geometry=geometry, settings=settings)
         self._min_speed = float(min_speed)
         self._speed = self.DeclareVectorInputPort("desired_squeeze_speed", 1)
+        self._bound = self.DeclareVectorInputPort("pressing_force_bound", 1)
         self._normal = self.DeclareDiscreteState(8)
+        self._sums = self.DeclareDiscreteState(2)  # Σ x b, Σ b
         self._memory = self.DeclareDiscreteState(4)  # x, φ, direction of the previous tick, started
         ticket = {self.discrete_state_ticket(self._normal)}
         self.DeclareVectorOutputPort("stiffness", 1, weak_method(self._calc_stiffness), prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort("stiffness_standard_error", 1, weak_method(self._calc_standard_error),
                                      prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("stiffness_bias_bound", 1, weak_method(self._calc_bias_bound),
+                                     prerequisites_of_calc=ticket | {self.discrete_state_ticket(self._sums)})
         self.DeclarePeriodicDiscreteUpdateEvent(settings.period, 0.0, self._update)
 
     def _calc_stiffness(self, context, output):
@@ -88,16 +112,24 @@ class CycleEstimator(ContactEstimator):
     def _calc_standard_error(self, context, output):
         output.SetAtIndex(0, cycle_fit(context.get_discrete_state(self._normal).value())[1])
 
+    def _calc_bias_bound(self, context, output):
+        output.SetAtIndex(0, bias_bound(context.get_discrete_state(self._normal).value(),
+                                        context.get_discrete_state(self._sums).value()))
+
     def _update(self, context, state):
         x = self.deformation_now(context)
         speed = float(self._speed.Eval(context)[0])
         x_prev, phi, direction, started = context.get_discrete_state(self._memory).value()
         normal = context.get_discrete_state(self._normal).value()
+        sums = context.get_discrete_state(self._sums).value()
         force = self.pressing_force(context)
         if started and direction != 0 and phi >= self._settings.min_deformation and np.isfinite(force):
             normal = accumulate(normal, phi, direction, force)
+            bound = float(self._bound.Eval(context)[0])
+            sums = sums + np.array([phi * bound, bound])
         s = self._settings
         new_phi = lag_step(phi, x, x_prev, s.observer_gain, s.period) if started else 0.0
         new_direction = float(np.sign(speed)) if abs(speed) >= self._min_speed else 0.0
         state.get_mutable_vector(self._normal).SetFromVector(normal)
+        state.get_mutable_vector(self._sums).SetFromVector(sums)
         state.get_mutable_vector(self._memory).SetFromVector([x, new_phi, new_direction, 1.0])

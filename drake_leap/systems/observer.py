@@ -44,6 +44,7 @@ a third to a half of a press; pinv(Jᵀ)'s equal weights let its band reach the 
     - tip_force
     - external_torque_uncertainty
     - pressing_force
+    - pressing_force_bound
 """
 
 import math
@@ -66,12 +67,27 @@ def tip_force(external_torque, jacobian):
     return np.linalg.solve(jacobian @ jacobian.T, jacobian @ external_torque)
 
 
-def axis_force(external_torque, jacobian, axis, spread):
-    """The force pressing along the unit ``axis`` (H) that best explains the external joint torques, N:
-    weighted least squares of τ = −Jᵀ·axis·F over the joints, each by 1/spread² (alike where none is known)."""
+def axis_coefficients(jacobian, axis, spread):
+    """c with ``axis_force`` = c·τ: the weighted least squares of τ = −Jᵀ·axis·F over the joints,
+    each by 1/spread² (alike where none is known), per N·m of each joint's torque, N/(N·m)."""
     a = -(np.asarray(jacobian).T @ axis)
     w = 1.0 / np.maximum(spread, 1e-12) ** 2
-    return float(np.sum(w * a * external_torque) / np.sum(w * a * a))
+    return w * a / np.sum(w * a * a)
+
+
+def axis_force(external_torque, jacobian, axis, spread):
+    """The force pressing along the unit ``axis`` (H) that best explains the external joint torques, N
+    (``axis_coefficients``)."""
+    return float(axis_coefficients(jacobian, axis, spread) @ external_torque)
+
+
+def stuck_bound(reading, v, model: TorqueModel, bound):
+    """What friction a stuck joint may hold beyond ``joint_torque``'s middle of its band, at most, N·m
+    (0 on sliding joints): ``bound`` (a breakaway level no calibration measures) or its Coulomb level
+    if higher, and half the gap between its two gains on the reading."""
+    gap = 0.5 * np.abs(np.asarray(model.gain_backdrive) - model.gain_drive)
+    level = np.maximum(bound, model.coulomb) + gap * np.abs(np.asarray(reading) - model.offset)
+    return np.where(np.asarray(v) == 0, level, 0.0)
 
 
 def residual_spread(band, lagged_band, sd, noise, gain, period):
@@ -138,14 +154,17 @@ class MomentumObserver(LeafSystem):
             N·m (3): 0 without a calibration (``residual_spread``).
         pressing_force (output): with a ``squeeze_axis`` (unit, H), the force pressing along it, N (1):
             ``axis_force`` of τ̂_ext weighted by that uncertainty.
+        pressing_force_bound (output): with it, how far stuck friction may have put that force off, at
+            most, N (1): each joint's ``stuck_bound`` through the lag and the force's coefficients
+            (``stuck_friction_bound``, N·m a joint: the breakaway level allowed for; 0 without a calibration).
     """
 
     def __init__(self, plant, *, gain, period, torque_model: TorqueModel = None, actuation_delay=0.0,
-                 squeeze_axis=None):
+                 squeeze_axis=None, stuck_friction_bound=0.0):
         super().__init__()
         check_observer_gain(gain, period)
         check_actuation_delay(actuation_delay, period)
-        self._delay = float(actuation_delay)
+        self._delay, self._stuck_friction_bound = float(actuation_delay), float(stuck_friction_bound)
         self._torque_model = None if torque_model is None or torque_model.is_identity else torque_model
         self._dynamics = FingerDynamics(plant)
         self._gain, self._period = float(gain), float(period)
@@ -164,6 +183,8 @@ class MomentumObserver(LeafSystem):
         if self._axis is not None:
             self._pressing = self.DeclareDiscreteState(1)
             self.DeclareStateOutputPort("pressing_force", self._pressing)
+            self._stuck, self._pressing_bound = self.DeclareDiscreteState(3), self.DeclareDiscreteState(1)
+            self.DeclareStateOutputPort("pressing_force_bound", self._pressing_bound)
         # Offset 0 like every other periodic event of the diagram (hold, loggers), so that all fire at
         # bit-identical times and see the same context; the first tick only remembers p, β and τ.
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
@@ -196,4 +217,11 @@ class MomentumObserver(LeafSystem):
         state.get_mutable_vector(self._force).SetFromVector(tip_force(r, J))
         state.get_mutable_vector(self._spread).SetFromVector(spread)
         if self._axis is not None:
-            state.get_mutable_vector(self._pressing).SetAtIndex(0, axis_force(r, J, self._axis, spread))
+            c = axis_coefficients(J, self._axis, spread)
+            state.get_mutable_vector(self._pressing).SetAtIndex(0, float(c @ r))
+            if self._torque_model is not None:  # stuck friction through the lag, as r holds it
+                a = self._gain * self._period
+                stuck = (1.0 - a) * context.get_discrete_state(self._stuck).value() + a * stuck_bound(
+                    reading, x[3:], self._torque_model, self._stuck_friction_bound)
+                state.get_mutable_vector(self._stuck).SetFromVector(stuck)
+                state.get_mutable_vector(self._pressing_bound).SetAtIndex(0, float(np.abs(c) @ stuck))

@@ -118,7 +118,7 @@ def test_observer_ports_and_state(plant):
     context = observer.CreateDefaultContext()
     assert context.num_discrete_state_groups() == 6 and context.num_continuous_states() == 0
     along = MomentumObserver(plant, gain=25.0, period=0.02, squeeze_axis=squeeze_axis(Q0))
-    assert ports(along)[1] == {**outputs, "pressing_force": 1}
+    assert ports(along)[1] == {**outputs, "pressing_force": 1, "pressing_force_bound": 1}
 
 
 def test_estimator_ports_and_state(geometry):

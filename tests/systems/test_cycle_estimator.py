@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from drake_leap.systems.cycle_estimator import accumulate, cycle_stiffness
+from drake_leap.systems.cycle_estimator import accumulate, bias_bound, cycle_stiffness
 
 
 def test_both_branches_separate_stiffness_from_sliding_friction():
@@ -21,3 +21,26 @@ def test_both_branches_separate_stiffness_from_sliding_friction():
 
 def test_nothing_learnt_is_nan():
     assert math.isnan(cycle_stiffness(np.zeros(8)))
+
+
+def test_the_bias_bound_holds_for_any_force_errors_within_their_bounds():
+    K, f, rng = 34.0, 0.05, np.random.default_rng(3)
+    x = np.concatenate([np.linspace(1e-3, 5e-3, 40), np.linspace(5e-3, 2.5e-3, 20)])
+    sigma = np.concatenate([np.ones(40), -np.ones(20)])
+    b = rng.uniform(0.0, 0.02, x.size)  # N: what stuck friction may have added to each tick's force
+    sums = np.array([np.sum(x * b), np.sum(b)])
+
+    def error_of_fit(e):
+        normal = np.zeros(8)
+        for xi, si, ei in zip(x, sigma, e):
+            normal = accumulate(normal, xi, si, K * xi + f * si + ei)
+        return abs(cycle_stiffness(normal) - K), bias_bound(normal, sums)
+
+    for _ in range(100):
+        error, bound = error_of_fit(b * rng.uniform(-1.0, 1.0, x.size))
+        assert error <= bound
+    # the errors that move K most (each with the sign of its coefficient in K̂): the bound is not vacuous
+    A = np.array([[x @ x, x @ sigma], [x @ sigma, sigma @ sigma]])
+    coefficient = np.linalg.solve(A, np.vstack([x, sigma]))[0]
+    error, bound = error_of_fit(b * np.sign(coefficient))
+    assert 0.5 * bound < error <= bound

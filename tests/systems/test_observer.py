@@ -11,7 +11,10 @@ from pydrake.systems.primitives import ConstantValueSource, ConstantVectorSource
 
 from drake_leap.systems.estimator import lag_step
 from drake_leap.systems.finger_model import add_finger, hand_pose, make_finger_plant, squeeze_axis
-from drake_leap.systems.observer import MomentumObserver, axis_force, observer_step, residual_spread, tip_force
+from drake_leap.systems.observer import (
+    MomentumObserver, axis_coefficients, axis_force, observer_step, residual_spread, stuck_bound, tip_force,
+)
+from drake_leap.systems.torque_model import TorqueModel
 from drake_leap.scenario import Scenario
 from drake_leap.trials import simulate
 
@@ -106,6 +109,18 @@ def test_the_pressing_force_weighs_each_joint_by_how_well_it_is_known():
     stuck = r + np.array([0.02, 0.0, 0.0])  # friction stuck on the first joint, the others known
     assert abs(-n @ tip_force(stuck, J) - 0.4) > 0.1
     assert axis_force(stuck, J, n, np.array([0.02, 1e-4, 1e-4])) == pytest.approx(0.4, abs=2e-3)
+
+
+def test_a_stuck_joint_bounds_the_pressing_force_through_its_coefficient():
+    model = TorqueModel(gain_drive=(0.8,) * 3, gain_backdrive=(1.2,) * 3, offset=(0.01,) * 3, coulomb=(0.01, 0.03, 0.01))
+    bound = stuck_bound([0.11, 0.11, 0.11], [0.0, 0.0, 0.2], model, 0.025)
+    # the breakaway allowed for (or a higher Coulomb level), and half the gap of the gains on the reading
+    np.testing.assert_allclose(bound, [0.025 + 0.2 * 0.1, 0.03 + 0.2 * 0.1, 0.0])
+    J, n = np.array([[0.01, 0.02, 0.03], [0.04, -0.01, 0.02]]), squeeze_axis(Q0)
+    spread = np.array([0.02, 1e-3, 1e-3])
+    c = axis_coefficients(J, n, spread)
+    r = -J.T @ n * 0.4 + np.array([0.015, 0.0, 0.0])  # the stuck joint's friction, within its bound
+    assert abs(axis_force(r, J, n, spread) - 0.4) <= abs(c[0]) * 0.015 + 1e-15
 
 
 def test_a_joint_keeps_its_stuck_band_for_the_observer_lag():
