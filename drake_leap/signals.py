@@ -5,6 +5,10 @@ and ``finally`` on the way out runs: torque off on the motors, the log's last ro
 By default Python dies on SIGTERM and SIGHUP at once, leaving motors holding their last command.
 A second signal while stopping is ignored, so that it cannot cut the clean-up short (a process
 that hangs there can still be killed; the motors' bus watchdog then stops them).
+
+The handler raises where the main thread happens to be, which may be inside a C++ binding converting
+its arguments: pybind11 then reports a TypeError ("incompatible function arguments") and the
+``Terminated`` is lost. Whatever leaves the block after a signal is therefore the signal's ending.
 """
 
 import contextlib
@@ -34,18 +38,23 @@ def stop_on_signals():
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    stopping = False
+    received = []
 
     def handler(signum, _frame):
-        nonlocal stopping
-        if stopping:
+        if received:
             return  # already on the way out: let the clean-up finish
-        stopping = True
+        received.append(signum)
         raise Terminated(signum)
 
     previous = {s: signal.signal(s, handler) for s in SIGNALS}
     try:
         yield
+    except Terminated:
+        raise
+    except Exception as error:
+        if received:  # the signal's exception, lost inside a binding (module docstring)
+            raise Terminated(received[0]) from error
+        raise
     finally:
         for s, h in previous.items():
             signal.signal(s, h)

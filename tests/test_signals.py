@@ -3,6 +3,7 @@ a command with exit 128+N and one line; the log streams as the run goes, so even
 a log that cannot be written stops the run with one line naming it, after the summary."""
 
 import json
+import os
 import resource
 import signal
 import subprocess
@@ -12,6 +13,7 @@ import pytest
 
 from conftest import CLI
 from drake_leap.runlog import read_log
+from drake_leap.signals import Terminated, stop_on_signals
 
 LONG = ["simulate", "--object", "mango", "--duration", "1000", "--hold", "0", "--log", "run.csv"]
 
@@ -70,3 +72,20 @@ def test_a_log_that_cannot_be_written_stops_the_run_after_the_summary(tmp_path):
     summary = json.loads(out.stdout)
     assert summary["object"] == "mango" and summary["max_deformation_mm"] >= 0
     assert read_log(tmp_path / "run.csv")["time_s"][-1] < 1000
+
+
+def test_a_signal_lost_inside_a_binding_still_ends_as_the_signal():
+    """The handler raises wherever the main thread is; inside a C++ binding converting its arguments
+    pybind11 replaces that with a TypeError (seen once in CI, a SIGHUP into `simulate`: 'SetFromVector():
+    incompatible function arguments', exit 1). What leaves the block after a signal ends as the signal."""
+    with pytest.raises(Terminated) as ended:
+        with stop_on_signals():
+            try:
+                os.kill(os.getpid(), signal.SIGHUP)
+                time.sleep(5)  # the handler raises here, at once
+            except Terminated:
+                raise TypeError("SetFromVector(): incompatible function arguments")  # what the binding says
+    assert ended.value.signum == signal.SIGHUP and ended.value.exit_status == 129
+    with pytest.raises(TypeError):  # without a signal an error stays itself
+        with stop_on_signals():
+            raise TypeError("a bug")
