@@ -97,8 +97,9 @@ class Calibration:
                                  f"{r / max(n, 1e-4):.1f}x the reading's noise {1e3 * n:.2f} mN·m)")
         if not (math.isfinite(self.reference_scale) and 0.5 < self.reference_scale < 2.0):
             raise ValueError(f"reference_scale {self.reference_scale} is implausible (outside 0.5..2)")
-        if self.reference_uncertainty is not None and not (0.0 <= self.reference_uncertainty < 1.0):
-            raise ValueError(f"reference_uncertainty {self.reference_uncertainty} is not a fraction in [0, 1)")
+        if self.reference_uncertainty is not None and not (0.0 <= self.reference_uncertainty < 0.5):
+            raise ValueError(f"reference_uncertainty {self.reference_uncertainty:.3g}: the reference press's estimate is "
+                             "too uncertain to fix a scale (it needs ±50 % or better: press deeper, or a stiffer object)")
 
     def torque_model(self) -> TorqueModel:
         return TorqueModel(tuple(self.gain_drive), tuple(self.gain_backdrive), tuple(self.offset_nm),

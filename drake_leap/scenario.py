@@ -16,7 +16,7 @@ from drake_leap.systems.hands import HANDS, MOTOR_TYPES, make_hand
 from drake_leap.systems.model_selection import check_estimate_model
 from drake_leap.systems.object_models import ObjectModel, make_model
 from drake_leap.systems.finger_model import FingerGeometry, hand_pose, make_finger_plant, planar_jacobian, squeeze_axis
-from drake_leap.systems.observer import check_actuation_delay, check_observer_gain
+from drake_leap.systems.observer import axis_coefficients, check_actuation_delay, check_observer_gain
 from drake_leap.systems.press_governor import GovernorSettings
 from drake_leap.systems.simulated_finger import contact_physics
 from drake_leap.systems.spring_object import RETARDATION_TIME_S, RIGID, SpringObject, lookup_object
@@ -39,8 +39,7 @@ MIN_PLANT_STEP_S = 1e-5  # 10 µs: finer than any object allowed needs (rigid: 1
 MIN_DEPTH_MM = 0.5  # ten times the estimator's 0.05 mm gate, above the encoders' ~0.1 mm at the fingertip
 MIN_STIFFNESS_N_PER_MM = 1e-3  # softer, a 5 mm press pushes back with under 5 mN (one 1 mA step at the fingertip)
 MAX_DIAMETER_MM = 150.0  # the hand is 0.15 m across: nothing larger fits between thumb and index
-# The XL330's stall torque (0.52 N·m) holds at most 4.55 N along the squeeze axis: a higher limit never trips.
-MAX_FORCE_LIMIT_N = 4.5
+MAX_FORCE_LIMIT_N = 4.5  # the XL330's stall torque (0.52 N·m) holds at most 4.55 N along the squeeze axis
 # The fingertip reaches 27 mm along the squeeze axis from the default contact pose: beyond 30 mm never trips.
 MAX_DEFORMATION_LIMIT_MM = 30.0
 
@@ -249,17 +248,18 @@ class Scenario:
 
 
 def stuck_friction_bound_nm(s: Scenario):
-    """The stuck friction per joint the interval allows for, N·m: ``joint_friction_bound_nm``, by
-    default none on the ideal hand and the XL330's published Coulomb level on real motors."""
+    """Stuck friction allowed for per joint, N·m: ``joint_friction_bound_nm``, else 0 (ideal) or the XL330's."""
     default = 0.0 if s.hand == "ideal" else XL330_COULOMB_FRICTION_NM
     return default if s.joint_friction_bound_nm is None else s.joint_friction_bound_nm
 
 
 def friction_force_bound_n(s: Scenario):
-    """The pressing force that joint friction of ``joint_friction_bound_nm`` each can fake at the
-    contact configuration, N: the bound times Σ|n·pinv(Jᵀ)| (the observer's own mapping)."""
-    bound, q0 = stuck_friction_bound_nm(s), np.asarray(s.contact_configuration_rad, float)
-    return 0.0 if bound == 0.0 else bound * float(np.sum(np.abs(squeeze_axis(q0) @ np.linalg.pinv(planar_jacobian(q0, s.geometry()).T))))
+    """The pressing force that joint friction of ``joint_friction_bound_nm`` each can fake at the contact
+    configuration, N: the bound times Σ|c| of the observer's mappings (pinv(Jᵀ)'s, the joints alike)."""
+    q0 = np.asarray(s.contact_configuration_rad, float)
+    J, n = planar_jacobian(q0, s.geometry()), squeeze_axis(q0)
+    mappings = (n @ np.linalg.pinv(J.T), axis_coefficients(J, n, np.zeros(3)))
+    return stuck_friction_bound_nm(s) * float(max(np.abs(c).sum() for c in mappings))
 
 
 def real_motor_scenario(**overrides) -> Scenario:

@@ -110,12 +110,14 @@ def cycle_summary(k, standard_error, depth, scenario: Scenario, bias_bound=None)
     standard errors (residuals taken as independent) plus what the [x, sgn ẋ] fit cannot see: on real
     motors, friction that is not one level times the sign of the motion (stiction, the load-dependent
     part). Calibrated, that is the estimator's ``bias_bound`` (N/mm: the stuck friction each tick's
-    force may hold, through the fit), with the force scale's uncertainty; uncalibrated, the scenario's
+    force may hold, through the fit; what it leaves out: ``cycle_estimator``), with the force scale's
+    uncertainty u as K̂·u/(1 − u); uncalibrated, the scenario's
     friction force bound at every joint over the deepest deformation ``depth`` (m), with the torque
     constant's spread (±10 % of the nominal on the XL330)."""
     friction = friction_force_bound_n(scenario)
-    if friction > 0 and scenario.calibration is not None and bias_bound is not None and np.isfinite(bias_bound):
-        bias = bias_bound + scale_uncertainty(scenario) * abs(k)
+    if scenario.calibration is not None and bias_bound is not None and np.isfinite(bias_bound):
+        u = scale_uncertainty(scenario)  # of the reference's estimate: the true K is within K̂/(1 ± u)
+        bias = bias_bound + u / (1.0 - u) * abs(k)
     else:
         bias = friction / max(depth, 1e-4) * 1e-3
         if friction > 0 and scenario.calibration is None:

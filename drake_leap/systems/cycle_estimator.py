@@ -13,6 +13,9 @@ so that a joint stuck while the others slide does not bring its band in.
 What friction stuck at the joints may still have put each learnt tick's force off, at most (the
 observer's ``pressing_force_bound`` b_i), bounds K̂'s bias: K̂ is linear in the forces, with
 coefficients e₁ᵀA⁻¹[x_i, σ_i] (A the normal matrix), so |ΔK| ≤ |A⁻¹₁₁| Σ x_i b_i + |A⁻¹₁₂| Σ b_i.
+What the bound leaves out: friction above the kinetic level on a joint sliding slowly (the Stribeck
+region, below a few velocity steps), the calibration's errors (constant over a run: its standard
+deviations weigh the joints but do not enter the bound), and J changing within the observer's lag.
 
     @system
     name: CycleEstimator
@@ -82,8 +85,8 @@ class CycleEstimator(ContactEstimator):
         state (input): [q, v], rad, rad/s (6); q gives the deformation.
         pressing_force (input): observer's force pressing along the squeeze axis, N (1).
         desired_squeeze_speed (input): the protocol's speed along the squeeze axis, m/s (1).
-        stiffness (output): K̂, N/m (1); NaN until samples have been learnt.
         pressing_force_bound (input): how far stuck friction may have put that force off, N (1).
+        stiffness (output): K̂, N/m (1); NaN until samples have been learnt.
         stiffness_standard_error (output): its standard error from the fit's residuals, N/m (1).
         stiffness_bias_bound (output): how far those bounds may have moved K̂, N/m (1; ``bias_bound``).
     """

@@ -168,6 +168,8 @@ class ContactEstimator(LeafSystem):
 
     def __init__(self, *, contact_configuration, geometry: FingerGeometry, settings: EstimatorSettings):
         super().__init__()
+        if self.FORCE_INPUT not in ("tip_force", "pressing_force"):
+            raise ValueError(f"force input {self.FORCE_INPUT!r} is neither tip_force nor pressing_force")
         self._q0 = np.asarray(contact_configuration, float)
         self._geometry, self._n, self._settings = geometry, squeeze_axis(self._q0), settings
         self._tip0 = forward_kinematics(self._q0, geometry)  # ``deformation``'s, once

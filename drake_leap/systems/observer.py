@@ -32,7 +32,11 @@ band (``torque_model.joint_torque_spread``), which r keeps for its lag after the
 (the band through the same lag). With three joints and one unknown, the force of an object pressing
 along the squeeze axis n, ``pressing_force`` is the weighted least squares of r = −Jᵀn F over the
 joints, each by 1/spread²: the sliding joints tell it (on the realistic hands the MCP is stuck for
-a third to a half of a press; pinv(Jᵀ)'s equal weights let its band reach the force).
+a third to a half of a press; pinv(Jᵀ)'s equal weights let its band reach the force). It takes the
+object's force along n, as the spring model does: a sideways force at the pad (its friction) reaches
+it, about 0.13-0.34 N per N at the default pose, where pinv(Jᵀ) fits it apart. Fitting both
+components with the same weights was measured too (``bench --realistic``: no bias by object left, but
+twice the spread, worst 4.8 % against 4.7 %, median 0.91 % against 0.75 %), and was not kept.
 
     @system
     name: MomentumObserver
@@ -68,10 +72,10 @@ def tip_force(external_torque, jacobian):
 
 
 def axis_coefficients(jacobian, axis, spread):
-    """c with ``axis_force`` = c·τ: the weighted least squares of τ = −Jᵀ·axis·F over the joints,
-    each by 1/spread² (alike where none is known), per N·m of each joint's torque, N/(N·m)."""
+    """c with ``axis_force`` = c·τ, N/(N·m): weighted least squares of τ = −Jᵀ·axis·F over the joints,
+    each by 1/spread² (alike where none is known), c = w a/Σ w a², a = −Jᵀ·axis."""
     a = -(np.asarray(jacobian).T @ axis)
-    w = 1.0 / np.maximum(spread, 1e-12) ** 2
+    w = 1.0 / np.maximum(spread, 1e-12) ** 2 if np.all(np.asarray(spread) > 0) else np.ones(3)
     return w * a / np.sum(w * a * a)
 
 
@@ -81,12 +85,17 @@ def axis_force(external_torque, jacobian, axis, spread):
     return float(axis_coefficients(jacobian, axis, spread) @ external_torque)
 
 
+# Breakaway over kinetic friction allowed for: no figure is published for the XL330 (the realistic hands
+# assume 1.1-1.5), and calibration sees only the kinetic level.
+BREAKAWAY_RATIO = 1.5
+
+
 def stuck_bound(reading, v, model: TorqueModel, bound):
     """What friction a stuck joint may hold beyond ``joint_torque``'s middle of its band, at most, N·m
-    (0 on sliding joints): ``bound`` (a breakaway level no calibration measures) or its Coulomb level
-    if higher, and half the gap between its two gains on the reading."""
+    (0 on sliding joints): ``BREAKAWAY_RATIO`` times the kinetic level ``bound`` or its calibrated
+    Coulomb level if higher, and half the gap between its two gains on the reading."""
     gap = 0.5 * np.abs(np.asarray(model.gain_backdrive) - model.gain_drive)
-    level = np.maximum(bound, model.coulomb) + gap * np.abs(np.asarray(reading) - model.offset)
+    level = BREAKAWAY_RATIO * np.maximum(bound, model.coulomb) + gap * np.abs(np.asarray(reading) - model.offset)
     return np.where(np.asarray(v) == 0, level, 0.0)
 
 
@@ -152,11 +161,11 @@ class MomentumObserver(LeafSystem):
             hand frame), N (2).
         external_torque_uncertainty (output): how far each joint's τ̂_ext may be from the external torque,
             N·m (3): 0 without a calibration (``residual_spread``).
-        pressing_force (output): with a ``squeeze_axis`` (unit, H), the force pressing along it, N (1):
-            ``axis_force`` of τ̂_ext weighted by that uncertainty.
+        pressing_force (output): with a ``squeeze_axis`` (unit, H), the fingertip force's component
+            pressing along it, N (1): ``axis_force`` of τ̂_ext, the joints weighted by that uncertainty.
         pressing_force_bound (output): with it, how far stuck friction may have put that force off, at
             most, N (1): each joint's ``stuck_bound`` through the lag and the force's coefficients
-            (``stuck_friction_bound``, N·m a joint: the breakaway level allowed for; 0 without a calibration).
+            (``stuck_friction_bound``, N·m a joint: the kinetic level allowed for; 0 without a calibration).
     """
 
     def __init__(self, plant, *, gain, period, torque_model: TorqueModel = None, actuation_delay=0.0,

@@ -115,7 +115,7 @@ def test_a_stuck_joint_bounds_the_pressing_force_through_its_coefficient():
     model = TorqueModel(gain_drive=(0.8,) * 3, gain_backdrive=(1.2,) * 3, offset=(0.01,) * 3, coulomb=(0.01, 0.03, 0.01))
     bound = stuck_bound([0.11, 0.11, 0.11], [0.0, 0.0, 0.2], model, 0.025)
     # the breakaway allowed for (or a higher Coulomb level), and half the gap of the gains on the reading
-    np.testing.assert_allclose(bound, [0.025 + 0.2 * 0.1, 0.03 + 0.2 * 0.1, 0.0])
+    np.testing.assert_allclose(bound, [1.5 * 0.025 + 0.2 * 0.1, 1.5 * 0.03 + 0.2 * 0.1, 0.0])  # breakaway: 1.5x
     J, n = np.array([[0.01, 0.02, 0.03], [0.04, -0.01, 0.02]]), squeeze_axis(Q0)
     spread = np.array([0.02, 1e-3, 1e-3])
     c = axis_coefficients(J, n, spread)
