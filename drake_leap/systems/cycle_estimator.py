@@ -44,16 +44,26 @@ def accumulate(normal, phi, direction, force):
                               direction, force * force])
 
 
+def fit_design(normal, min_samples=5):
+    """How the normal equations are solved: None before anything can be learnt, else (both, det): whether
+    [x, σ] is fitted (samples of both signs, a regular 2×2; on one branch σ would be an intercept, and
+    [x] alone is), and the 2×2's determinant."""
+    sxx, sxs, sss, _, _, n, ss, _ = normal
+    if n < min_samples or sxx <= 0:
+        return None
+    det = sxx * sss - sxs * sxs
+    return abs(ss) < n - 0.5 and det > 1e-12 * sxx * sss, det
+
+
 def cycle_fit(normal, min_samples=5):
     """(K, its standard error), N/m, from the normal equations: [x, σ] once both directions have
     samples, else [x] alone; NaNs before anything was learnt. The error takes the residuals as
     independent (they are not quite: it is a lower bound)."""
-    sxx, sxs, sss, sxy, ssy, n, ss, syy = normal
-    if n < min_samples or sxx <= 0:
+    design = fit_design(normal, min_samples)
+    if design is None:
         return float("nan"), float("nan")
-    det = sxx * sss - sxs * sxs
-    both = abs(ss) < n - 0.5  # samples of both signs (on one branch σ would be an intercept)
-    if both and det > 1e-12 * sxx * sss:
+    (both, det), (sxx, sxs, sss, sxy, ssy, n, _, syy) = design, normal
+    if both:
         k, f = (sxy * sss - ssy * sxs) / det, (sxx * ssy - sxs * sxy) / det
         residual, dof, inverse_xx = syy - k * sxy - f * ssy, n - 2, sss / det
     else:
@@ -64,13 +74,11 @@ def cycle_fit(normal, min_samples=5):
 def bias_bound(normal, sums, min_samples=5):
     """How far the forces' bounded errors can have moved ``cycle_fit``'s K, N/m, from the normal
     equations and ``sums`` = [Σ x b, Σ b] over the same samples (module docstring); NaN as the fit."""
-    sxx, sxs, sss, _, _, n, ss, _ = normal
-    if n < min_samples or sxx <= 0:
+    design = fit_design(normal, min_samples)
+    if design is None:
         return float("nan")
-    det = sxx * sss - sxs * sxs
-    if abs(ss) < n - 0.5 and det > 1e-12 * sxx * sss:
-        return float(sss / det * sums[0] + abs(sxs) / det * sums[1])
-    return float(sums[0] / sxx)
+    (both, det), (sxx, sxs, sss) = design, normal[:3]
+    return float(sss / det * sums[0] + abs(sxs) / det * sums[1]) if both else float(sums[0] / sxx)
 
 
 def cycle_stiffness(normal, min_samples=5):
