@@ -57,7 +57,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from drake_leap.systems.finger_model import FingerDynamics
-from drake_leap.systems.torque_model import TorqueModel, joint_torque, joint_torque_spread
+from drake_leap.systems.torque_model import TorqueModel, joint_torque, joint_torque_spread, stuck_band
 
 
 def observer_step(r, momentum, momentum_prev, torque, beta, beta_prev, gain, period):
@@ -94,17 +94,20 @@ def stuck_bound(reading, v, model: TorqueModel, bound):
     """What friction a stuck joint may hold beyond ``joint_torque``'s middle of its band, at most, N·m
     (0 on sliding joints): ``BREAKAWAY_RATIO`` times the kinetic level ``bound`` or its calibrated
     Coulomb level if higher, and half the gap between its two gains on the reading."""
-    gap = 0.5 * np.abs(np.asarray(model.gain_backdrive) - model.gain_drive)
-    level = BREAKAWAY_RATIO * np.maximum(bound, model.coulomb) + gap * np.abs(np.asarray(reading) - model.offset)
-    return np.where(np.asarray(v) == 0, level, 0.0)
+    return stuck_band(reading, v, model, BREAKAWAY_RATIO * np.maximum(bound, model.coulomb))
+
+
+def through_lag(lagged, sample, gain, period):
+    """One tick of the observer's first-order lag on a signal (as r follows the external torque)."""
+    a = gain * period
+    return (1.0 - a) * np.asarray(lagged) + a * np.asarray(sample)
 
 
 def residual_spread(band, lagged_band, sd, noise, gain, period):
     """(spread of r from the external torque, its band now), N·m, per joint: the band of stuck friction
     through the observer's lag, with the calibration's standard deviation ``sd`` and the reading's white
     ``noise`` through it (its steady standard deviation, √(a/(2−a)), a = K_O·h)."""
-    a = gain * period
-    lagged = (1.0 - a) * np.asarray(lagged_band) + a * np.asarray(band)
+    a, lagged = gain * period, through_lag(lagged_band, band, gain, period)
     return np.sqrt(lagged * lagged + sd * sd + noise * noise * a / (2.0 - a)), lagged
 
 
@@ -229,8 +232,7 @@ class MomentumObserver(LeafSystem):
             c = axis_coefficients(J, self._axis, spread)
             state.get_mutable_vector(self._pressing).SetAtIndex(0, float(c @ r))
             if self._torque_model is not None:  # stuck friction through the lag, as r holds it
-                a = self._gain * self._period
-                stuck = (1.0 - a) * context.get_discrete_state(self._stuck).value() + a * stuck_bound(
-                    reading, x[3:], self._torque_model, self._stuck_friction_bound)
+                stuck = through_lag(context.get_discrete_state(self._stuck).value(), stuck_bound(
+                    reading, x[3:], self._torque_model, self._stuck_friction_bound), self._gain, self._period)
                 state.get_mutable_vector(self._stuck).SetFromVector(stuck)
                 state.get_mutable_vector(self._pressing_bound).SetAtIndex(0, float(np.abs(c) @ stuck))

@@ -93,6 +93,13 @@ def joint_torque_spread(torque_measured, v, model: TorqueModel):
     v = np.asarray(v, float)
     gain_sd = _by_motion(reading, v, 0.5 * (np.asarray(model.gain_drive_sd) + model.gain_backdrive_sd),
                          model.gain_drive_sd, model.gain_backdrive_sd)
-    band = np.asarray(model.coulomb) + 0.5 * np.abs(np.asarray(model.gain_backdrive) - model.gain_drive) * np.abs(reading)
-    return np.hypot(gain_sd * reading, model.coulomb_sd), np.where(v == 0, band, 0.0)
+    return np.hypot(gain_sd * reading, model.coulomb_sd), stuck_band(torque_measured, v, model, np.asarray(model.coulomb))
+
+
+def stuck_band(torque_measured, v, model: TorqueModel, level):
+    """Per joint, the half-width of the band a stuck joint's friction may take around ``joint_torque``'s
+    middle, N·m (0 sliding): ``level`` (its breakaway) and half the two gains' difference on the reading."""
+    reading = np.asarray(torque_measured, float) - np.asarray(model.offset)
+    gap = 0.5 * np.abs(np.asarray(model.gain_backdrive) - model.gain_drive)
+    return np.where(np.asarray(v, float) == 0, level + gap * np.abs(reading), 0.0)
 
