@@ -53,6 +53,7 @@ class Station:
     diagram: object
     finger: object
     loggers: dict
+    calibration: object = None  # the calibration_file.Calibration the observer took, if any
 
     @property
     def squeeze_axis(self):
@@ -133,7 +134,7 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
             loggers |= add_online_estimator(builder, estimator_class, f"{model}_parameters", scenario, geometry, state, observer)
     diagram = builder.Build()
     diagram.set_name("stiffness_perception")
-    station = Station(scenario, target, diagram, finger, loggers)
+    station = Station(scenario, target, diagram, finger, loggers, calibration)
     # The diagram lives as long as the station (or whoever holds the diagram itself), then is freed.
     weakref.finalize(station, release_python_systems, diagram)
     return station

@@ -4,7 +4,6 @@ hardware's lateness; as a JSON-ready dict (stiffness in N/mm, lengths in mm)."""
 
 import numpy as np
 
-from drake_leap.calibration_file import load_calibration
 from drake_leap.scenario import Scenario, friction_force_bound_n
 from drake_leap.station import Station
 from drake_leap.systems.estimator import relative_half_width
@@ -88,13 +87,11 @@ def interval_summary(times, stiffness, interval, phase, force, x, scenario: Scen
     }
 
 
-def scale_uncertainty(scenario: Scenario):
-    """How far the force scale may be off, relative: a calibration's reference press's own uncertainty,
+def scale_uncertainty(calibration):
+    """How far a calibration's force scale may be off, relative: its reference press's own uncertainty,
     else (none pressed, or a file from before it was recorded) the torque constant's spread."""
-    if scenario.calibration is not None:
-        spread = load_calibration(scenario.calibration).reference_uncertainty
-        return TORQUE_CONSTANT_SPREAD if spread is None else spread
-    return TORQUE_CONSTANT_SPREAD
+    spread = calibration.reference_uncertainty
+    return TORQUE_CONSTANT_SPREAD if spread is None else spread
 
 
 def cycle_half_width(logs):
@@ -105,37 +102,38 @@ def cycle_half_width(logs):
     return float(1.96 * logs["cycle_standard_error"][-1, 0] + logs["cycle_bias_bound"][-1, 0])
 
 
-def cycle_summary(k, standard_error, depth, scenario: Scenario, bias_bound=None):
+def cycle_summary(k, standard_error, depth, scenario: Scenario, bias_bound=None, calibration=None):
     """The cycle estimate's part of a summary (N/mm): its 95 % interval and status. The interval is 1.96
     standard errors (residuals taken as independent) plus what the [x, sgn ẋ] fit cannot see: on real
     motors, friction that is not one level times the sign of the motion (stiction, the load-dependent
-    part). Calibrated, that is the estimator's ``bias_bound`` (N/mm: the stuck friction each tick's
+    part). With a ``calibration`` (the station's), that is the estimator's ``bias_bound`` (N/mm: the stuck friction each tick's
     force may hold, through the fit; what it leaves out: ``cycle_estimator``), with the force scale's
     uncertainty u as K̂·u/(1 − u); uncalibrated, the scenario's
     friction force bound at every joint over the deepest deformation ``depth`` (m), with the torque
     constant's spread (±10 % of the nominal on the XL330)."""
     friction = friction_force_bound_n(scenario)
-    if scenario.calibration is not None and bias_bound is not None and np.isfinite(bias_bound):
-        u = scale_uncertainty(scenario)  # of the reference's estimate: the true K is within K̂/(1 ± u)
+    if calibration is not None and bias_bound is not None and np.isfinite(bias_bound):
+        u = scale_uncertainty(calibration)  # of the reference's estimate: the true K is within K̂/(1 ± u)
         bias = bias_bound + u / (1.0 - u) * abs(k)
     else:
         bias = friction / max(depth, 1e-4) * 1e-3
-        if friction > 0 and scenario.calibration is None:
+        if friction > 0 and calibration is None:
             bias += TORQUE_CONSTANT_SPREAD * abs(k)
     half = 1.96 * standard_error + bias
     return {"estimated_stiffness_n_per_mm": k, "stiffness_interval_n_per_mm": [k - half, k + half],
             "status": "converged" if within_precision(k, k - half, k + half, scenario) else "not_converged"}
 
 
-def with_cycle_estimate(estimate, logs, scenario: Scenario, stop_reason):
+def with_cycle_estimate(estimate, logs, scenario: Scenario, stop_reason, calibration=None):
     """(the estimate, its per-tick stiffness series in N/mm): on press and release the cycle estimate
-    (the log's last row) in place of the RLS's ``estimate``, else the RLS's own."""
+    (the log's last row, with the station's ``calibration``) in place of the RLS's ``estimate``, else
+    the RLS's own."""
     if "cycle_stiffness" not in logs:
         return estimate, logs["stiffness"][:, 0] * 1e-3
     series = logs["cycle_stiffness"][:, 0] * 1e-3
     estimate = estimate | cycle_summary(float(series[-1]), float(logs["cycle_standard_error"][-1, 0]) * 1e-3,
                                         float(np.max(logs["deformation"][:, 0])), scenario,
-                                        float(logs["cycle_bias_bound"][-1, 0]) * 1e-3)
+                                        float(logs["cycle_bias_bound"][-1, 0]) * 1e-3, calibration)
     estimate["status"] = "stopped" if stop_reason is not None else estimate["status"]
     return estimate, series
 
@@ -149,7 +147,7 @@ def summarize(station: Station, logs, wall_time, stop_reason=None):
     estimate = interval_summary(logs["time"], logs["stiffness"][:, 0], logs["stiffness_interval"], logs["press_phase"][:, 0],
                                 force, x, s, stop_reason)
     rls_estimate = estimate["estimated_stiffness_n_per_mm"]
-    estimate, series = with_cycle_estimate(estimate, logs, s, stop_reason)
+    estimate, series = with_cycle_estimate(estimate, logs, s, stop_reason, station.calibration)
     true_model = s.true_model()
     k_true = true_stiffness_n_per_mm(s, x)
     t_settle = x_settle = None
