@@ -10,6 +10,7 @@ import subprocess
 from conftest import CLI
 from drake_leap.calibration import (
     PUBLISHED_GAIN_RATIO, PUBLISHED_GAIN_RATIO_SD, SweepSettings, fit_calibration, fit_joint, predicted_torque, run_sweeps,
+    with_reference,
 )
 from drake_leap.calibration_file import load_calibration, save_calibration
 from drake_leap.scenario import Scenario
@@ -40,6 +41,16 @@ def test_free_space_calibration_identifies_the_reading_and_the_friction(calibrat
         assert calibration.gain_backdrive[i] > calibration.gain_drive[i]  # the gearbox takes, never gives
         assert calibration.coulomb_nm[i] == pytest.approx(motor.coulomb, rel=0.35)
     assert load_calibration(path) == calibration
+
+
+def test_a_reference_scales_every_true_torque_and_the_masses_not_the_reading(calibrated):
+    _, calibration, _, _ = calibrated
+    referenced = with_reference(calibration, 0.075, 0.05, 0.04)  # the press read 1.5 times too soft
+    assert referenced.gain_backdrive[0] == pytest.approx(1.5 * calibration.gain_backdrive[0])
+    assert referenced.coulomb_sd[0] == pytest.approx(1.5 * calibration.coulomb_sd[0])
+    assert referenced.mass_scale[0] == pytest.approx(1.5 * calibration.mass_scale[0])
+    assert referenced.noise_nm == calibration.noise_nm and referenced.offset_nm == calibration.offset_nm
+    assert referenced.reference_uncertainty == 0.04 and referenced.reference_scale == pytest.approx(1.5)
 
 
 def test_the_calibration_predicts_the_sweeps_it_was_fitted_on(calibrated):

@@ -57,14 +57,6 @@ class TorqueModel:
         """The mean of the two gains: the middle of a stuck joint's band."""
         return 0.5 * (np.asarray(self.gain_drive) + np.asarray(self.gain_backdrive))
 
-    def scaled(self, factor):
-        """The same calibration with every true torque ``factor`` times larger (an absolute reference)."""
-        f = float(factor)
-        times = lambda values: tuple(f * x for x in values)  # noqa: E731
-        return TorqueModel(times(self.gain_drive), times(self.gain_backdrive), self.offset, times(self.coulomb),
-                           times(self.viscous), times(self.gain_drive_sd), times(self.gain_backdrive_sd),
-                           times(self.coulomb_sd), self.noise)
-
 
 def drives(torque, v):
     """Whether each motor drives its joint (torque and motion the same way); False at rest."""

@@ -34,7 +34,6 @@ def test_a_stuck_joint_takes_the_middle_of_the_band_and_no_coulomb():
     mean = 0.5 * (model.gain_drive[0] + model.gain_backdrive[0])
     assert joint_torque([0.1 + OFFSET] * 3, [0.0] * 3, model)[0] == pytest.approx(mean * 0.1)
     assert TorqueModel().is_identity and not model.is_identity
-    assert model.scaled(2.0).gain_backdrive[0] == pytest.approx(2 * model.gain_backdrive[0])
 
 
 def test_a_stuck_joint_is_known_to_its_band_a_sliding_one_to_the_calibration():
@@ -44,4 +43,3 @@ def test_a_stuck_joint_is_known_to_its_band_a_sliding_one_to_the_calibration():
     assert band[0] == pytest.approx(MOTOR.coulomb + 0.5 * gap * 0.1) and band[1] == band[2] == 0.0
     # the drive gain's uncertainty while driving (+v), the back-driven one's while back-driven
     np.testing.assert_allclose(sd, np.hypot([0.15 * 0.1, 0.1 * 0.1, 0.2 * 0.1], 0.001))
-    assert model.scaled(2.0).coulomb_sd[0] == pytest.approx(0.002) and model.scaled(2.0).noise == model.noise
