@@ -8,7 +8,7 @@ import weakref
 from dataclasses import dataclass, replace
 
 import numpy as np
-from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
@@ -263,9 +263,8 @@ def export_and_log(builder, finger, observer, estimator, governor, period, extra
 
 
 def make_simulator(station: Station) -> Simulator:
-    """A simulator for the station, its controller primed. Explicit Euler: the only continuous state is the
-    InverseDynamicsController's PID integral, unused (Ki = 0), so error control would only cost time."""
+    """A simulator for the station, its controller primed. The diagram is discrete throughout (the
+    controller's PID integral too, ``controller.make_controller``), so nothing is integrated."""
     simulator = Simulator(station.diagram)
-    ResetIntegratorFromFlags(simulator, "explicit_euler", station.scenario.period)
     station.prime_controller(simulator.get_mutable_context())
     return simulator

@@ -18,6 +18,7 @@ against that period.
 """
 
 import numpy as np
+from pydrake.systems.analysis import DiscreteTimeApproximation, SimulatorConfig
 from pydrake.systems.controllers import InverseDynamicsController
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Adder, Gain, Saturation
@@ -54,19 +55,21 @@ def make_controller(plant, *, kp, kd, compensation, effort, period):
     check_gains(kp, kd, period)
     n = plant.num_positions()
     builder = DiagramBuilder()
-    idc = builder.AddNamedSystem(
-        "inverse_dynamics",
-        InverseDynamicsController(plant, kp * np.ones(n), np.zeros(n), kd * np.ones(n), has_reference_acceleration=True),
-    )
+    # Ki = 0, but the PID's integral is a continuous state all the same: made discrete at the control
+    # period (the command is sampled there anyway), so the simulator integrates nothing and evaluates
+    # the controller's inputs only at the ticks, not at every plant step. Same commands to the bit.
+    continuous = InverseDynamicsController(plant, kp * np.ones(n), np.zeros(n), kd * np.ones(n), has_reference_acceleration=True)
+    idc = builder.AddNamedSystem("inverse_dynamics", DiscreteTimeApproximation(
+        continuous, period, SimulatorConfig(integration_scheme="explicit_euler", max_step_size=period, use_error_control=False)))
     compensate = builder.AddNamedSystem("compensation", Gain(-1.0 if compensation else 0.0, n))
     adder = builder.AddSystem(Adder(2, n))
     saturation = builder.AddNamedSystem("torque_limit", Saturation(-np.asarray(effort), np.asarray(effort)))
-    builder.Connect(idc.get_output_port_control(), adder.get_input_port(0))
+    builder.Connect(idc.GetOutputPort(continuous.get_output_port_control().get_name()), adder.get_input_port(0))
     builder.Connect(compensate.get_output_port(), adder.get_input_port(1))
     builder.Connect(adder.get_output_port(), saturation.get_input_port())
-    builder.ExportInput(idc.get_input_port_estimated_state(), "state")
-    builder.ExportInput(idc.get_input_port_desired_state(), "desired_state")
-    builder.ExportInput(idc.get_input_port_desired_acceleration(), "desired_acceleration")
+    builder.ExportInput(idc.GetInputPort(continuous.get_input_port_estimated_state().get_name()), "state")
+    builder.ExportInput(idc.GetInputPort(continuous.get_input_port_desired_state().get_name()), "desired_state")
+    builder.ExportInput(idc.GetInputPort(continuous.get_input_port_desired_acceleration().get_name()), "desired_acceleration")
     builder.ExportInput(compensate.get_input_port(), "external_torque")
     builder.ExportOutput(saturation.get_output_port(), "actuation")
     diagram = builder.Build()
