@@ -45,12 +45,14 @@ def test_free_space_calibration_identifies_the_reading_and_the_friction(calibrat
 
 def test_a_reference_scales_every_true_torque_and_the_masses_not_the_reading(calibrated):
     _, calibration, _, _ = calibrated
-    referenced = with_reference(calibration, 0.075, 0.05, 0.04)  # the press read 1.5 times too soft
-    assert referenced.gain_backdrive[0] == pytest.approx(1.5 * calibration.gain_backdrive[0])
-    assert referenced.coulomb_sd[0] == pytest.approx(1.5 * calibration.coulomb_sd[0])
-    assert referenced.mass_scale[0] == pytest.approx(1.5 * calibration.mass_scale[0])
+    # The press read 1.2 times too soft (as much as a torque constant 10 % off and a back-driven gain
+    # at the hands' top can make it: 1.5 pushes this hand's DIP gain past the plausible 2).
+    referenced = with_reference(calibration, 0.06, 0.05, 0.04)
+    assert referenced.gain_backdrive[0] == pytest.approx(1.2 * calibration.gain_backdrive[0])
+    assert referenced.coulomb_sd[0] == pytest.approx(1.2 * calibration.coulomb_sd[0])
+    assert referenced.mass_scale[0] == pytest.approx(1.2 * calibration.mass_scale[0])
     assert referenced.noise_nm == calibration.noise_nm and referenced.offset_nm == calibration.offset_nm
-    assert referenced.reference_uncertainty == 0.04 and referenced.reference_scale == pytest.approx(1.5)
+    assert referenced.reference_uncertainty == 0.04 and referenced.reference_scale == pytest.approx(1.2)
 
 
 def test_the_calibration_predicts_the_sweeps_it_was_fitted_on(calibrated):

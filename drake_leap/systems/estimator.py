@@ -50,8 +50,11 @@ def rls_update(theta, P, phi, y, forgetting):
     θ and φ are vectors of the regressor's size, P the square covariance matrix.
     """
     theta, P, phi = np.atleast_1d(theta), np.atleast_2d(P), np.atleast_1d(phi)
-    gain = P @ phi / (forgetting + phi @ P @ phi)
+    denominator = forgetting + phi @ P @ phi
+    gain = P @ phi / denominator
     theta = theta + gain * (y - phi @ theta)
+    if P.shape == (1, 1):  # the same P, as P/(λ + φPφ): (P − gφP)/λ divides a cancellation by λ (inf at λ ≪ 1)
+        return theta, P / denominator
     P = (P - np.outer(gain, phi @ P)) / forgetting
     return theta, P
 

@@ -6,6 +6,7 @@ parallel to H's z axis, so a fingertip position is the pair (x, y) of H. Joint o
 controller, the observer and the simulated finger block share it, so no dynamics is written twice.
 """
 
+import math
 from dataclasses import dataclass
 from importlib.resources import files
 from pathlib import Path
@@ -158,9 +159,11 @@ def link_angles(q):
 
 
 def forward_kinematics(q, geometry: FingerGeometry):
-    """Fingertip position in H, m (eq. 2-3)."""
-    theta = link_angles(q)
-    return geometry.base + geometry.lengths @ np.column_stack([np.cos(theta), np.sin(theta)])
+    """Fingertip position in H, m (eq. 2-3). Plain floats: it runs several times a tick."""
+    (x, y), (l1, l2, l3) = geometry.base.tolist(), geometry.lengths.tolist()
+    t1, t2, t3 = link_angles(q).tolist()
+    return np.array([x + (l1 * math.cos(t1) + l2 * math.cos(t2) + l3 * math.cos(t3)),
+                     y + (l1 * math.sin(t1) + l2 * math.sin(t2) + l3 * math.sin(t3))])
 
 
 def planar_jacobian(q, geometry: FingerGeometry):

@@ -101,6 +101,22 @@ def reported_current(current_ma, motor: MotorParameters, noise):
     return float(quantize(current_ma + motor.current_offset_ma + motor.current_noise_ma * noise, motor.current_step_ma))
 
 
+NOISE_BLOCK = 1024  # ticks of reading noise drawn at once
+
+
+def reading_noise(seed, tick, n):
+    """The standard normal draws of the reading's noise at a control tick, one per motor: a function of
+    (seed, tick) alone, so a hand gives the same readings whatever ran before. Drawn a block of ticks
+    at a time (a generator for every tick cost more than the rest of the motors' tick)."""
+    return _noise_block(seed, tick // NOISE_BLOCK, n)[tick % NOISE_BLOCK].tolist()
+
+
+@functools.lru_cache(maxsize=4)
+def _noise_block(seed, block, n):
+    # Three words of entropy: no block shares its stream with a hand's draw (hands.py seeds with two).
+    return np.random.default_rng([seed, block, n]).standard_normal((NOISE_BLOCK, n))
+
+
 def friction_levels(v, motor_torque, free_velocity, motors):
     """Coulomb magnitude per joint at velocity v, N·m: the Stribeck curve plus the load-dependent part.
 
@@ -261,10 +277,10 @@ class Motors(LeafSystem):
         """Takes the command now on the input: the held currents and the currents then reported."""
         command = self._command.Eval(context)
         held = [goal_current(c, m) for c, m in zip(command, self._motors)]
-        noise = np.zeros(len(held))
+        noise = [0.0] * len(held)
         if self._noisy:  # drawn from (seed, tick): the same hand gives the same readings, run after run
             tick = int(round((context.get_time() if time is None else time) / self._period))
-            noise = np.random.default_rng([self._seed, tick]).standard_normal(len(held))
+            noise = reading_noise(self._seed, tick, len(held))
         reported = [reported_current(i, m, e) for i, m, e in zip(held, self._motors, noise)]
         target = state if state is not None else context.get_mutable_discrete_state()
         target.get_mutable_vector(self._held).SetFromVector(held)

@@ -67,16 +67,23 @@ def observer_step(r, momentum, momentum_prev, torque, beta, beta_prev, gain, per
 
 
 def tip_force(external_torque, jacobian):
-    """Fingertip force in the finger plane from joint torques, N: F = pinv(Jᵀ) τ = (J Jᵀ)⁻¹ J τ."""
-    return np.linalg.solve(jacobian @ jacobian.T, jacobian @ external_torque)
+    """Fingertip force in the finger plane from joint torques, N: F = pinv(Jᵀ) τ = (J Jᵀ)⁻¹ J τ (the 2×2
+    system solved in closed form: at every tick, np.linalg.solve's overhead is most of the cost)."""
+    (a, b), (c, d) = (jacobian @ jacobian.T).tolist()
+    e, f = (jacobian @ external_torque).tolist()
+    det = a * d - b * c
+    return np.array([(d * e - b * f) / det, (a * f - c * e) / det])
 
 
 def axis_coefficients(jacobian, axis, spread):
     """c with ``axis_force`` = c·τ, N/(N·m): weighted least squares of τ = −Jᵀ·axis·F over the joints,
     each by 1/spread² (alike where none is known), c = w a/Σ w a², a = −Jᵀ·axis."""
-    a = -(np.asarray(jacobian).T @ axis)
-    w = 1.0 / np.maximum(spread, 1e-12) ** 2 if np.all(np.asarray(spread) > 0) else np.ones(3)
-    return w * a / np.sum(w * a * a)
+    a = (-(np.asarray(jacobian).T @ axis)).tolist()
+    spread = np.asarray(spread, float).tolist()
+    w = [1.0 / max(s, 1e-12) ** 2 for s in spread] if min(spread) > 0 else [1.0] * len(a)
+    wa = [wi * ai for wi, ai in zip(w, a)]
+    total = sum([x * ai for x, ai in zip(wa, a)])
+    return np.array([x / total for x in wa])
 
 
 def axis_force(external_torque, jacobian, axis, spread):
@@ -177,7 +184,7 @@ class MomentumObserver(LeafSystem):
         check_observer_gain(gain, period)
         check_actuation_delay(actuation_delay, period)
         self._delay, self._stuck_friction_bound = float(actuation_delay), float(stuck_friction_bound)
-        self._torque_model = None if torque_model is None or torque_model.is_identity else torque_model
+        self._torque_model = None if torque_model is None or torque_model.is_identity else torque_model.as_arrays()
         self._dynamics = FingerDynamics(plant)
         self._gain, self._period = float(gain), float(period)
         self._state = self.DeclareVectorInputPort("state", 6)

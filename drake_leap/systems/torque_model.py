@@ -19,7 +19,7 @@ How far that torque may be off (``joint_torque_spread``) weighs each joint in th
 force: a sliding joint by the calibration's own uncertainties, a stuck one by its whole band.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -51,6 +51,11 @@ class TorqueModel:
     @property
     def is_identity(self):
         return self == TorqueModel()
+
+    def as_arrays(self):
+        """The same model with each field a numpy array: converted once for a loop calling the functions
+        below at every tick (each would otherwise convert the tuples again). Not for comparing."""
+        return TorqueModel(*(np.asarray(getattr(self, f.name), float) for f in fields(self)))
 
     @property
     def gain_at_rest(self):

@@ -30,6 +30,15 @@ def test_rls_recovers_stiffness_from_noisy_synthetic_data(forgetting):
     assert theta[0] == pytest.approx(K, rel=2e-3 if forgetting == 0.5 else 5e-4)
 
 
+def test_rls_with_almost_no_memory_is_the_last_sample_and_stays_finite():
+    """λ → 0 forgets all but the last sample: K̂ = F/x, P = 1/x². (P − gφP)/λ computed as written
+    divides rounding by λ and overflows.)"""
+    theta, P = np.zeros(1), np.array([[1e12]])
+    for xi, force in ((1e-3, 0.07), (2.3e-3, 0.1), (3.1e-3, 0.25)):
+        theta, P = rls_update(theta, P, np.array([xi]), force, 1e-308)
+        assert theta[0] == pytest.approx(force / xi) and P[0, 0] == pytest.approx(1.0 / xi**2)
+
+
 def test_rls_affine_regressor_recovers_offset():
     theta, P = np.zeros(2), 1e14 * np.eye(2)
     for xi in np.linspace(1e-3, 5e-3, 50):
