@@ -213,8 +213,8 @@ class StiffnessEstimator(ContactEstimator):
         self._started = self.DeclareDiscreteState(1)  # 0 until the first tick has been remembered
         self.DeclareStateOutputPort("stiffness", self._theta)
         self.DeclareStateOutputPort("covariance", self._P)
-        self.DeclareVectorOutputPort("deformation", 1, weak_method(self._calc_deformation),
-                                     prerequisites_of_calc={self._state.ticket()})
+        self._deformation = self.DeclareVectorOutputPort("deformation", 1, weak_method(self._calc_deformation),
+                                                         prerequisites_of_calc={self._state.ticket()})
         self._stats = self.DeclareDiscreteState(stats)
         self._interval = self.DeclareDiscreteState(np.array(interval))  # standard error, low, high
         self.DeclareVectorOutputPort("stiffness_standard_error", 1, weak_method(self._calc_standard_error),
@@ -234,7 +234,7 @@ class StiffnessEstimator(ContactEstimator):
         output.SetAtIndex(0, self.deformation_now(context))
 
     def _update(self, context, state):
-        x = self.deformation_now(context)
+        x = float(self._deformation.Eval(context)[0])  # cached: the log reads it at the same tick
         state.get_mutable_vector(self._x).SetAtIndex(0, x)
         state.get_mutable_vector(self._started).SetAtIndex(0, 1.0)
         if not context.get_discrete_state(self._started).GetAtIndex(0):

@@ -322,8 +322,8 @@ VELOCITY_STEP = 0.229 * 2.0 * np.pi / 60.0
 def read_encoders(x, n=3):
     """[q, v] as the motors report them: q to whole counts, v to whole velocity steps. (The model's
     zero is motor angle π, a whole count, so the grid is the motor's.)"""
-    x = np.asarray(x, float)
-    return np.concatenate([quantize(x[:n], RAD_PER_COUNT), quantize(x[n:], VELOCITY_STEP)])
+    x = np.asarray(x, float).tolist()  # plain floats (``quantize``): it runs at every tick
+    return np.array([quantize(a, RAD_PER_COUNT) for a in x[:n]] + [quantize(b, VELOCITY_STEP) for b in x[n:]])
 
 
 class Encoders(LeafSystem):
@@ -338,7 +338,7 @@ class Encoders(LeafSystem):
         super().__init__()
         self._n = n
         self._x = self.DeclareVectorInputPort("plant_state", 2 * n)
-        self.DeclareVectorOutputPort("state", 2 * n, weak_method(self._calc_state))
+        self.DeclareVectorOutputPort("state", 2 * n, weak_method(self._calc_state), prerequisites_of_calc={self._x.ticket()})
 
     def _calc_state(self, context, output):
         output.SetFromVector(read_encoders(self._x.Eval(context), self._n))

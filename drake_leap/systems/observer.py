@@ -184,7 +184,7 @@ class MomentumObserver(LeafSystem):
         check_observer_gain(gain, period)
         check_actuation_delay(actuation_delay, period)
         self._delay, self._stuck_friction_bound = float(actuation_delay), float(stuck_friction_bound)
-        self._torque_model = None if torque_model is None or torque_model.is_identity else torque_model.as_arrays()
+        self._torque_model = None if torque_model is None or torque_model.is_identity else torque_model
         self._dynamics = FingerDynamics(plant)
         self._gain, self._period = float(gain), float(period)
         self._state = self.DeclareVectorInputPort("state", 6)

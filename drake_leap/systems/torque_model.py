@@ -19,7 +19,8 @@ How far that torque may be off (``joint_torque_spread``) weighs each joint in th
 force: a sliding joint by the calibration's own uncertainties, a stuck one by its whole band.
 """
 
-from dataclasses import dataclass, fields
+import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -52,11 +53,6 @@ class TorqueModel:
     def is_identity(self):
         return self == TorqueModel()
 
-    def as_arrays(self):
-        """The same model with each field a numpy array: converted once for a loop calling the functions
-        below at every tick (each would otherwise convert the tuples again). Not for comparing."""
-        return TorqueModel(*(np.asarray(getattr(self, f.name), float) for f in fields(self)))
-
     @property
     def gain_at_rest(self):
         """The mean of the two gains: the middle of a stuck joint's band."""
@@ -69,34 +65,43 @@ def drives(torque, v):
 
 
 def _by_motion(reading, v, at_rest, drive, backdrive):
-    """Per joint: ``at_rest`` where the joint is stuck, else ``drive`` or ``backdrive`` as its motor does."""
-    return np.where(v == 0, at_rest, np.where(drives(reading, v), drive, backdrive))
+    """One joint's ``at_rest`` if it is stuck, else ``drive`` or ``backdrive`` as its motor does."""
+    return at_rest if v == 0 else (drive if reading * v > 0 else backdrive)
+
+
+def _floats(values):
+    """Per-joint values as plain floats: the functions below run at every tick, on three joints, where
+    numpy's overhead per call costs more than the arithmetic."""
+    return np.asarray(values, float).tolist()
 
 
 def joint_torque(torque_measured, v, model: TorqueModel):
     """The torque on each joint from the motors, N·m: the calibrated reading, less predicted friction
     on sliding joints (module docstring)."""
-    reading = np.asarray(torque_measured, float) - np.asarray(model.offset)
-    v = np.asarray(v, float)
-    gain = _by_motion(reading, v, model.gain_at_rest, model.gain_drive, model.gain_backdrive)
-    return gain * reading - np.sign(v) * np.asarray(model.coulomb) - np.asarray(model.viscous) * v
+    out = []
+    for t, vi, o, gd, gb, c, b in zip(_floats(torque_measured), _floats(v), model.offset, model.gain_drive,
+                                      model.gain_backdrive, model.coulomb, model.viscous):
+        reading = t - o
+        out.append(_by_motion(reading, vi, 0.5 * (gd + gb), gd, gb) * reading - ((vi > 0) - (vi < 0)) * c - b * vi)
+    return np.array(out)
 
 
 def joint_torque_spread(torque_measured, v, model: TorqueModel):
     """How far ``joint_torque`` may be from the torque on each joint, N·m: (the standard deviation
     the calibration's uncertainties give it, the half-width of the band a stuck joint's friction may
     take anywhere in: its Coulomb level and half the two gains' difference on the reading; 0 sliding)."""
-    reading = np.asarray(torque_measured, float) - np.asarray(model.offset)
-    v = np.asarray(v, float)
-    gain_sd = _by_motion(reading, v, 0.5 * (np.asarray(model.gain_drive_sd) + model.gain_backdrive_sd),
-                         model.gain_drive_sd, model.gain_backdrive_sd)
-    return np.hypot(gain_sd * reading, model.coulomb_sd), stuck_band(torque_measured, v, model, np.asarray(model.coulomb))
+    sd = []
+    for t, vi, o, gd, gb, c in zip(_floats(torque_measured), _floats(v), model.offset, model.gain_drive_sd,
+                                   model.gain_backdrive_sd, model.coulomb_sd):
+        reading = t - o
+        sd.append(math.hypot(_by_motion(reading, vi, 0.5 * (gd + gb), gd, gb) * reading, c))
+    return np.array(sd), stuck_band(torque_measured, v, model, model.coulomb)
 
 
 def stuck_band(torque_measured, v, model: TorqueModel, level):
     """Per joint, the half-width of the band a stuck joint's friction may take around ``joint_torque``'s
     middle, N·m (0 sliding): ``level`` (its breakaway) and half the two gains' difference on the reading."""
-    reading = np.asarray(torque_measured, float) - np.asarray(model.offset)
-    gap = 0.5 * np.abs(np.asarray(model.gain_backdrive) - model.gain_drive)
-    return np.where(np.asarray(v, float) == 0, level + gap * np.abs(reading), 0.0)
+    levels = [float(level)] * len(model.offset) if np.ndim(level) == 0 else _floats(level)
+    return np.array([u + 0.5 * abs(gb - gd) * abs(t - o) if vi == 0 else 0.0 for t, vi, o, gd, gb, u in zip(
+        _floats(torque_measured), _floats(v), model.offset, model.gain_drive, model.gain_backdrive, levels)])
 
