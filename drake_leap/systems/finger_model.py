@@ -154,8 +154,8 @@ class FingerGeometry:
 
 
 def link_angles(q):
-    """Absolute angles of the three segments in H: q1, q1+q2, q1+q2+q3."""
-    return np.cumsum(q)
+    """Absolute angles of the three segments in H: q1, q1+q2, q1+q2+q3 (over the last axis)."""
+    return np.cumsum(q, axis=-1)
 
 
 def forward_kinematics(q, geometry: FingerGeometry):
@@ -167,10 +167,10 @@ def forward_kinematics(q, geometry: FingerGeometry):
 
 
 def planar_jacobian(q, geometry: FingerGeometry):
-    """d(fingertip position)/dq, 2x3: column j sums the segments from joint j outwards."""
+    """d(fingertip position)/dq, 2x3 (or ...x2x3 for q ...x3): column j sums the segments from joint j outwards."""
     theta = link_angles(q)
-    segments = geometry.lengths[:, None] * np.column_stack([-np.sin(theta), np.cos(theta)])
-    return np.cumsum(segments[::-1], axis=0)[::-1].T
+    segments = geometry.lengths[:, None] * np.stack([-np.sin(theta), np.cos(theta)], axis=-1)
+    return np.swapaxes(np.flip(np.cumsum(np.flip(segments, -2), axis=-2), -2), -1, -2)
 
 
 def squeeze_axis(q):
@@ -180,22 +180,28 @@ def squeeze_axis(q):
 
 
 def inverse_kinematics(tip, pitch, geometry: FingerGeometry):
-    """Closed-form IK with the paper's constraint q1+q2+q3 = pitch (eq. 4), curled (q2 >= 0) branch.
+    """Closed-form IK with the paper's constraint q1+q2+q3 = pitch (eq. 4), curled (q2 >= 0) branch,
+    for one tip (2,) or many (..., 2) at once.
 
     Raises:
-        ValueError: if the point is out of reach or the solution violates a joint limit.
+        ValueError: if a point is out of reach or its solution violates a joint limit (the first such).
     """
     L1, L2, L3 = geometry.lengths
-    w = np.asarray(tip) - geometry.base - L3 * np.array([np.cos(pitch), np.sin(pitch)])
-    c2 = (w @ w - L1**2 - L2**2) / (2 * L1 * L2)
-    if abs(c2) > 1.0:
-        raise ValueError(f"fingertip target {np.round(np.asarray(tip) * 1e3, 1)} mm is out of the finger's reach")
+    tip = np.asarray(tip, float)
+    w = tip - geometry.base - L3 * np.array([np.cos(pitch), np.sin(pitch)])
+    c2 = (np.sum(w * w, axis=-1) - L1**2 - L2**2) / (2 * L1 * L2)
+    out = np.abs(c2) > 1.0
+    if np.any(out):
+        first = tip.reshape(-1, 2)[np.flatnonzero(out)[0]]
+        raise ValueError(f"fingertip target {np.round(first * 1e3, 1)} mm is out of the finger's reach")
     q2 = np.arccos(c2)
-    q1 = np.arctan2(w[1], w[0]) - np.arctan2(L2 * np.sin(q2), L1 + L2 * c2)
-    q = np.array([q1, q2, pitch - q1 - q2])
-    for name, qi, lo, hi in zip(JOINTS, q, geometry.lower, geometry.upper):
-        if not lo <= qi <= hi:
-            raise ValueError(f"fingertip target needs joint '{name}' at {qi:.3f} rad, outside its limits [{lo:.3f}, {hi:.3f}]")
+    q1 = np.arctan2(w[..., 1], w[..., 0]) - np.arctan2(L2 * np.sin(q2), L1 + L2 * c2)
+    q = np.stack([q1, q2, pitch - q1 - q2], axis=-1)
+    outside = (q < geometry.lower) | (q > geometry.upper)
+    if np.any(outside):
+        k, j = divmod(int(np.flatnonzero(outside)[0]), 3)
+        qi, lo, hi = q.reshape(-1, 3)[k, j], geometry.lower[j], geometry.upper[j]
+        raise ValueError(f"fingertip target needs joint '{JOINTS[j]}' at {qi:.3f} rad, outside its limits [{lo:.3f}, {hi:.3f}]")
     return q
 
 

@@ -50,16 +50,23 @@ def cubic(t, depth, duration):
 
 
 def joint_reference(tip, tip_velocity, tip_acceleration, pitch, geometry: FingerGeometry):
-    """Joint position, velocity and acceleration that move the tip as given with q1+q2+q3 = pitch.
+    """Joint position, velocity and acceleration that move the tip as given with q1+q2+q3 = pitch, for
+    one tip (2,) or many (N, 2) at once (the knots of a whole trajectory in one call).
 
     Velocity and acceleration solve [J; 1 1 1] q̇ = [ṗ; 0] and [J; 1 1 1] q̈ = [p̈ − J̇q̇; 0].
     """
     q = inverse_kinematics(tip, pitch, geometry)
-    A = np.vstack([planar_jacobian(q, geometry), np.ones(3)])
-    v = np.linalg.solve(A, np.append(tip_velocity, 0.0))
+    A = np.concatenate([planar_jacobian(q, geometry), np.ones(q.shape[:-1] + (1, 3))], axis=-2)
+
+    def solve(top):  # [J; 1 1 1] x = [top; 0], knot by knot
+        b = np.concatenate([top, np.zeros(top.shape[:-1] + (1,))], axis=-1)
+        return np.linalg.solve(A, b[..., None])[..., 0]
+
+    v = solve(np.asarray(tip_velocity, float))
     theta, omega = link_angles(q), link_angles(v)
-    Jdot_v = -(geometry.lengths * omega**2) @ np.column_stack([np.cos(theta), np.sin(theta)])
-    a = np.linalg.solve(A, np.append(np.asarray(tip_acceleration) - Jdot_v, 0.0))
+    weighted = geometry.lengths * omega**2
+    Jdot_v = -np.stack([np.sum(weighted * np.cos(theta), axis=-1), np.sum(weighted * np.sin(theta), axis=-1)], axis=-1)
+    a = solve(np.asarray(tip_acceleration, float) - Jdot_v)
     return q, v, a
 
 
@@ -83,11 +90,9 @@ def squeeze_trajectory(*, contact_configuration, depth, duration, hold, geometry
     check_reachable(q0, depth, geometry)
     tip0, n, pitch = forward_kinematics(q0, geometry), squeeze_axis(q0), float(np.sum(q0))
     times = np.arange(0.0, protocol_end_time(protocol, duration, hold) + knot_period, knot_period)
-    profile = [squeeze_profile(t, protocol, depth, duration, hold) for t in times]
-    q, v, a = np.array(
-        [joint_reference(tip0 + s * n, sd * n, sdd * n, pitch, geometry) for s, sd, sdd in profile]
-    ).transpose(1, 2, 0)
-    speed = np.array([[sd for _, sd, _ in profile]])
+    s, sd, sdd = np.array([squeeze_profile(t, protocol, depth, duration, hold) for t in times]).T[..., None]
+    q, v, a = (x.T for x in joint_reference(tip0 + s * n, sd * n, sdd * n, pitch, geometry))
+    speed = sd.T
     return (PiecewisePolynomial.CubicHermite(times, q, v), PiecewisePolynomial.FirstOrderHold(times, a),
             PiecewisePolynomial.FirstOrderHold(times, speed))
 
