@@ -43,7 +43,8 @@ def make_controller(plant, *, kp, kd, compensation, effort, period):
         kp, kd: joint gains of the linearised loop, 1/s² and 1/s.
         compensation: subtract the observer's external torque (eq. 9).
         effort: torque limits, N·m (3,).
-        period: control period at which the finger block samples the command, s (for the gain check).
+        period: control period at which the finger block samples the command, s (for the gain check, and
+            the period of the PID's discrete integral).
 
     Ports:
         state (input): measured [q, v], rad, rad/s.

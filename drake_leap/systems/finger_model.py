@@ -191,15 +191,17 @@ def inverse_kinematics(tip, pitch, geometry: FingerGeometry):
     w = tip - geometry.base - L3 * np.array([np.cos(pitch), np.sin(pitch)])
     c2 = (np.sum(w * w, axis=-1) - L1**2 - L2**2) / (2 * L1 * L2)
     out = np.abs(c2) > 1.0
-    if np.any(out):
-        first = tip.reshape(-1, 2)[np.flatnonzero(out)[0]]
-        raise ValueError(f"fingertip target {np.round(first * 1e3, 1)} mm is out of the finger's reach")
-    q2 = np.arccos(c2)
+    q2 = np.arccos(np.clip(c2, -1.0, 1.0))
     q1 = np.arctan2(w[..., 1], w[..., 0]) - np.arctan2(L2 * np.sin(q2), L1 + L2 * c2)
     q = np.stack([q1, q2, pitch - q1 - q2], axis=-1)
-    outside = (q < geometry.lower) | (q > geometry.upper)
-    if np.any(outside):
-        k, j = divmod(int(np.flatnonzero(outside)[0]), 3)
+    outside = ~((q >= geometry.lower) & (q <= geometry.upper))  # NaN is outside
+    # The first knot that fails, as one by one: out of reach, else its first joint past a limit.
+    bad = np.flatnonzero(np.ravel(out) | np.any(outside, axis=-1).ravel())
+    if bad.size:
+        k = bad[0]
+        if np.ravel(out)[k]:
+            raise ValueError(f"fingertip target {np.round(tip.reshape(-1, 2)[k] * 1e3, 1)} mm is out of the finger's reach")
+        j = int(np.flatnonzero(outside.reshape(-1, 3)[k])[0])
         qi, lo, hi = q.reshape(-1, 3)[k, j], geometry.lower[j], geometry.upper[j]
         raise ValueError(f"fingertip target needs joint '{JOINTS[j]}' at {qi:.3f} rad, outside its limits [{lo:.3f}, {hi:.3f}]")
     return q

@@ -114,7 +114,9 @@ def reading_noise(seed, tick, n):
 @functools.lru_cache(maxsize=4)
 def _noise_block(seed, block, n):
     # Three words of entropy: no block shares its stream with a hand's draw (hands.py seeds with two).
-    return np.random.default_rng([seed, block, n]).standard_normal((NOISE_BLOCK, n))
+    block = np.random.default_rng([seed, block, n]).standard_normal((NOISE_BLOCK, n))
+    block.flags.writeable = False  # shared by every caller of the cache
+    return block
 
 
 def friction_levels(v, motor_torque, free_velocity, motors):
@@ -323,7 +325,11 @@ def read_encoders(x, n=3):
     """[q, v] as the motors report them: q to whole counts, v to whole velocity steps. (The model's
     zero is motor angle π, a whole count, so the grid is the motor's.)"""
     x = np.asarray(x, float).tolist()  # plain floats (``quantize``): it runs at every tick
-    return np.array([quantize(a, RAD_PER_COUNT) for a in x[:n]] + [quantize(b, VELOCITY_STEP) for b in x[n:]])
+
+    def read(value, step):  # a diverged plant's NaN or inf passes through, as numpy's rounding passes it
+        return quantize(value, step) if math.isfinite(value) else value
+
+    return np.array([read(a, RAD_PER_COUNT) for a in x[:n]] + [read(b, VELOCITY_STEP) for b in x[n:]])
 
 
 class Encoders(LeafSystem):

@@ -72,6 +72,8 @@ def tip_force(external_torque, jacobian):
     (a, b), (c, d) = (jacobian @ jacobian.T).tolist()
     e, f = (jacobian @ external_torque).tolist()
     det = a * d - b * c
+    if det == 0.0:
+        raise ValueError("the fingertip Jacobian is singular (a straight finger): the joint torques tell no force")
     return np.array([(d * e - b * f) / det, (a * f - c * e) / det])
 
 
@@ -80,10 +82,10 @@ def axis_coefficients(jacobian, axis, spread):
     each by 1/spread² (alike where none is known), c = w a/Σ w a², a = −Jᵀ·axis."""
     a = (-(np.asarray(jacobian).T @ axis)).tolist()
     spread = np.asarray(spread, float).tolist()
-    w = [1.0 / max(s, 1e-12) ** 2 for s in spread] if min(spread) > 0 else [1.0] * len(a)
+    w = [1.0 / max(s, 1e-12) ** 2 for s in spread] if all(s > 0 for s in spread) else [1.0] * len(a)
     wa = [wi * ai for wi, ai in zip(w, a)]
     total = sum([x * ai for x, ai in zip(wa, a)])
-    return np.array([x / total for x in wa])
+    return np.array([x / total for x in wa]) if total != 0 else np.full(len(a), np.nan)
 
 
 def axis_force(external_torque, jacobian, axis, spread):

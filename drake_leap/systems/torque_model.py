@@ -80,7 +80,7 @@ def joint_torque(torque_measured, v, model: TorqueModel):
     on sliding joints (module docstring)."""
     out = []
     for t, vi, o, gd, gb, c, b in zip(_floats(torque_measured), _floats(v), model.offset, model.gain_drive,
-                                      model.gain_backdrive, model.coulomb, model.viscous):
+                                      model.gain_backdrive, model.coulomb, model.viscous, strict=True):
         reading = t - o
         out.append(_by_motion(reading, vi, 0.5 * (gd + gb), gd, gb) * reading - ((vi > 0) - (vi < 0)) * c - b * vi)
     return np.array(out)
@@ -92,7 +92,7 @@ def joint_torque_spread(torque_measured, v, model: TorqueModel):
     take anywhere in: its Coulomb level and half the two gains' difference on the reading; 0 sliding)."""
     sd = []
     for t, vi, o, gd, gb, c in zip(_floats(torque_measured), _floats(v), model.offset, model.gain_drive_sd,
-                                   model.gain_backdrive_sd, model.coulomb_sd):
+                                   model.gain_backdrive_sd, model.coulomb_sd, strict=True):
         reading = t - o
         sd.append(math.hypot(_by_motion(reading, vi, 0.5 * (gd + gb), gd, gb) * reading, c))
     return np.array(sd), stuck_band(torque_measured, v, model, model.coulomb)
@@ -103,5 +103,5 @@ def stuck_band(torque_measured, v, model: TorqueModel, level):
     middle, N·m (0 sliding): ``level`` (its breakaway) and half the two gains' difference on the reading."""
     levels = [float(level)] * len(model.offset) if np.ndim(level) == 0 else _floats(level)
     return np.array([u + 0.5 * abs(gb - gd) * abs(t - o) if vi == 0 else 0.0 for t, vi, o, gd, gb, u in zip(
-        _floats(torque_measured), _floats(v), model.offset, model.gain_drive, model.gain_backdrive, levels)])
+        _floats(torque_measured), _floats(v), model.offset, model.gain_drive, model.gain_backdrive, levels, strict=True)])
 

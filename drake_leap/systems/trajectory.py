@@ -98,7 +98,7 @@ def squeeze_trajectory(*, contact_configuration, depth, duration, hold, geometry
 
 
 def make_squeeze_trajectory(**kwargs):
-    """The trajectory block: Drake TrajectorySources (C++: cheap to evaluate at every integrator step).
+    """The trajectory block: Drake TrajectorySources (C++: cheap to evaluate at every tick).
 
     Args: as ``squeeze_trajectory``.
 

@@ -31,8 +31,8 @@ def test_rls_recovers_stiffness_from_noisy_synthetic_data(forgetting):
 
 
 def test_rls_with_almost_no_memory_is_the_last_sample_and_stays_finite():
-    """λ → 0 forgets all but the last sample: K̂ = F/x, P = 1/x². (P − gφP)/λ computed as written
-    divides rounding by λ and overflows.)"""
+    """λ → 0 forgets all but the last sample: K̂ = F/x, P = 1/x². ((P − gφP)/λ computed as written
+    divides rounding by λ: P became 0, or overflowed.)"""
     theta, P = np.zeros(1), np.array([[1e12]])
     for xi, force in ((1e-3, 0.07), (2.3e-3, 0.1), (3.1e-3, 0.25)):
         theta, P = rls_update(theta, P, np.array([xi]), force, 1e-308)

@@ -79,6 +79,25 @@ def test_inverse_kinematics_refuses_unreachable(geometry):
         check_reachable(Q0, 0.040, geometry)
 
 
+def test_inverse_kinematics_of_many_tips_is_that_of_each_and_fails_on_the_first_bad_one(geometry):
+    rng = np.random.default_rng(5)
+    q = rng.uniform(geometry.lower, geometry.upper, size=(1000, 3))
+    q[:, 1] = np.abs(q[:, 1]) + 0.05  # the curled branch
+    q[:, 2] = 0.4 - q[:, 0] - q[:, 1]
+    q = q[(q[:, 2] >= geometry.lower[2]) & (q[:, 2] <= geometry.upper[2]) & (q[:, 1] <= geometry.upper[1])]
+    assert len(q) > 20
+    tips = np.array([forward_kinematics(qk, geometry) for qk in q])
+    np.testing.assert_allclose(inverse_kinematics(tips, 0.4, geometry),
+                               [inverse_kinematics(tip, 0.4, geometry) for tip in tips], atol=1e-12)
+    past_limit, unreachable = forward_kinematics(np.array([0.4, 0.5, -0.5]), geometry), np.array([0.3, 0.0])
+    with pytest.raises(ValueError, match="joint 'dip'"):  # the first bad knot's error, as one by one
+        inverse_kinematics(np.array([tips[0], past_limit, unreachable]), 0.4, geometry)
+    with pytest.raises(ValueError, match="out of the finger's reach"):
+        inverse_kinematics(np.array([tips[0], unreachable, past_limit]), 0.4, geometry)
+    with pytest.raises(ValueError, match="outside its limits"):  # not a silent NaN
+        inverse_kinematics(np.array([np.nan, 0.05]), 0.4, geometry)
+
+
 def test_joint_reference_derivatives_match_finite_differences(geometry):
     tip0, n, pitch = forward_kinematics(Q0, geometry), squeeze_axis(Q0), np.sum(Q0)
     depth, duration, eps = 0.005, 4.0, 1e-5
