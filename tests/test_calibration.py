@@ -132,12 +132,16 @@ def test_reduced_realistic_grid_calibrated_beats_the_paper():
     """One hand, two objects: with calibration and a reference press the estimate is within 5 %;
     the paper's method on the same hand is off by far more. Seed 19's sponge ball was the grid's worst
     case (17 %) while the MCP, stuck half the press, weighed in the pressing force as much as the
-    sliding joints. (Measured: +1.2/+3.2 % against −45/+25 %.)"""
+    sliding joints. (Measured: +1.1/+2.7 % against +166/+200 %; on the noise draw before the block draw,
+    +1.2/+3.2 % against −45/+25 %.)"""
     from drake_leap.analysis.realistic import realistic_grid
 
     result = realistic_grid(seeds=[19], objects=("mango", "sponge_ball"))
     assert result["summary"]["calibrated"]["worst_percent"] < 5.0
     assert result["summary"]["paper"]["worst_percent"] > 5 * result["summary"]["calibrated"]["worst_percent"]
+    assert result["summary"]["calibrated"]["within_percent"] == {"1": pytest.approx(50.0 * sum(
+        abs(r["calibrated"]) <= 1 for r in result["rows"])), "3": pytest.approx(50.0 * sum(
+        abs(r["calibrated"]) <= 3 for r in result["rows"])), "5": 100.0}
 
 
 def test_a_referenced_calibration_gives_an_interval_that_holds_the_truth_and_says_something(tmp_path):

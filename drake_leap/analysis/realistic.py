@@ -22,6 +22,7 @@ from drake_leap.trials import RunStopped, simulate
 
 REFERENCE_N_PER_MM = 0.05  # the reference press's object: a custom 0.05 N/mm spring, none of the six
 CALIBRATIONS = (("free_space", None), ("reference", REFERENCE_N_PER_MM))
+WITHIN_PERCENT = (1.0, 3.0, 5.0)  # the shares of trials reported within these |errors|
 METHODS = ("calibrated", "free_space", "paper")
 # The paper's method as published: its own loop too (50 Hz and its gains), not the real-motor one.
 PAPER = {"method": "paper", **{key: getattr(Scenario(), key) for key in REAL_MOTOR_SETTINGS}}
@@ -123,7 +124,9 @@ def _figures(results, seeds, objects, base, hand_times):
     summary = {}
     for key in METHODS:
         errors = np.abs([r[key] for r in rows])
+        # The shares within 1, 3 and 5 %: with the median, the figures a draw of the noise moves least.
         summary[key] = {"worst_percent": float(np.max(errors)), "median_percent": float(np.median(errors)),
+                        "within_percent": {f"{t:g}": float(100.0 * np.mean(errors <= t)) for t in WITHIN_PERCENT},
                         "stopped": sum(key + "_stopped" in r for r in rows)}
     wall_real, wall_ideal = float(np.median(walls["realistic"])), float(np.median(walls["ideal"]))
     return {"rows": rows, "summary": summary, "calibration_hand_time_s": float(np.max(hand_times)),
@@ -138,8 +141,9 @@ def realistic_grid_text(result):
              "paper": "the paper's method"}
     for key, name in names.items():
         s = result["summary"][key]
+        within = " / ".join(f"{share:.0f}" for share in s["within_percent"].values())
         lines.append(f"  {name:<44} worst {s['worst_percent']:7.2f}   median {s['median_percent']:6.2f}"
-                     f"   ({s['stopped']} stopped at a safety limit)")
+                     f"   within {' / '.join(s['within_percent'])} %: {within} %   ({s['stopped']} stopped at a safety limit)")
     lines.append(f"  trial: {result['realistic_real_time_factor']:.1f}x real time (ideal {result['ideal_real_time_factor']:.1f}x, "
                  f"wall ratio {result['realistic_over_ideal_wall']:.2f}); calibration {result['calibration_hand_time_s']:.1f} s of hand time")
     return "\n".join(lines)
