@@ -190,18 +190,18 @@ def inverse_kinematics(tip, pitch, geometry: FingerGeometry):
     tip = np.asarray(tip, float)
     w = tip - geometry.base - L3 * np.array([np.cos(pitch), np.sin(pitch)])
     c2 = (np.sum(w * w, axis=-1) - L1**2 - L2**2) / (2 * L1 * L2)
-    out = np.abs(c2) > 1.0
     q2 = np.arccos(np.clip(c2, -1.0, 1.0))
     q1 = np.arctan2(w[..., 1], w[..., 0]) - np.arctan2(L2 * np.sin(q2), L1 + L2 * c2)
     q = np.stack([q1, q2, pitch - q1 - q2], axis=-1)
-    outside = ~((q >= geometry.lower) & (q <= geometry.upper))  # NaN is outside
     # The first knot that fails, as one by one: out of reach, else its first joint past a limit.
-    bad = np.flatnonzero(np.ravel(out) | np.any(outside, axis=-1).ravel())
+    out = np.ravel(np.abs(c2) > 1.0)
+    outside = ~((q >= geometry.lower) & (q <= geometry.upper)).reshape(-1, 3)  # NaN is outside
+    bad = np.flatnonzero(out | np.any(outside, axis=-1))
     if bad.size:
         k = bad[0]
-        if np.ravel(out)[k]:
+        if out[k]:
             raise ValueError(f"fingertip target {np.round(tip.reshape(-1, 2)[k] * 1e3, 1)} mm is out of the finger's reach")
-        j = int(np.flatnonzero(outside.reshape(-1, 3)[k])[0])
+        j = int(np.flatnonzero(outside[k])[0])
         qi, lo, hi = q.reshape(-1, 3)[k, j], geometry.lower[j], geometry.upper[j]
         raise ValueError(f"fingertip target needs joint '{JOINTS[j]}' at {qi:.3f} rad, outside its limits [{lo:.3f}, {hi:.3f}]")
     return q

@@ -64,9 +64,10 @@ def drives(torque, v):
     return np.asarray(torque, float) * np.asarray(v, float) > 0
 
 
-def _by_motion(reading, v, at_rest, drive, backdrive):
-    """One joint's ``at_rest`` if it is stuck, else ``drive`` or ``backdrive`` as its motor does."""
-    return at_rest if v == 0 else (drive if reading * v > 0 else backdrive)
+def _by_motion(reading, v, drive, backdrive):
+    """One joint's ``drive`` or ``backdrive`` value as its motor drives it or is back-driven; their mean
+    if it is stuck (the middle of its band)."""
+    return 0.5 * (drive + backdrive) if v == 0 else (drive if reading * v > 0 else backdrive)
 
 
 def _floats(values):
@@ -82,7 +83,7 @@ def joint_torque(torque_measured, v, model: TorqueModel):
     for t, vi, o, gd, gb, c, b in zip(_floats(torque_measured), _floats(v), model.offset, model.gain_drive,
                                       model.gain_backdrive, model.coulomb, model.viscous, strict=True):
         reading = t - o
-        out.append(_by_motion(reading, vi, 0.5 * (gd + gb), gd, gb) * reading - ((vi > 0) - (vi < 0)) * c - b * vi)
+        out.append(_by_motion(reading, vi, gd, gb) * reading - ((vi > 0) - (vi < 0)) * c - b * vi)
     return np.array(out)
 
 
@@ -94,7 +95,7 @@ def joint_torque_spread(torque_measured, v, model: TorqueModel):
     for t, vi, o, gd, gb, c in zip(_floats(torque_measured), _floats(v), model.offset, model.gain_drive_sd,
                                    model.gain_backdrive_sd, model.coulomb_sd, strict=True):
         reading = t - o
-        sd.append(math.hypot(_by_motion(reading, vi, 0.5 * (gd + gb), gd, gb) * reading, c))
+        sd.append(math.hypot(_by_motion(reading, vi, gd, gb) * reading, c))
     return np.array(sd), stuck_band(torque_measured, v, model, model.coulomb)
 
 
