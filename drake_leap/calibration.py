@@ -16,6 +16,11 @@ are not (with the load always on one side, "driving" is "moving up"). Then
 log P_il = log ρ_l − log G_drive,i gives the gains and the ρ up to one common factor, which gravity
 cannot see (torque constant and masses are confounded): free space alone takes the mean gains as nominal
 on average; a press on an object of known stiffness fixes it. Nothing reads a simulated hand's true parameters.
+
+After the sweeps the finger, still in free space, presses and releases nothing as it would press an
+object: what the fit still gets wrong changes with the pose along the press and reads as a stiffness
+of its own, which estimates of that press subtract (``calibration_file``). The reference press, if
+any, comes last, through both.
 """
 
 from dataclasses import dataclass, replace
@@ -28,9 +33,11 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from drake_leap.calibration_file import MAX_RESIDUAL_OVER_NOISE, Calibration
 from drake_leap.scenario import Scenario
+from drake_leap.calibration_presses import reference_press, with_free_space_press, with_reference
+from drake_leap.station import simulated_finger
 from drake_leap.systems.controller import make_controller
 from drake_leap.systems.finger_model import JOINTS, make_finger_plant
-from drake_leap.systems.simulated_finger import make_simulated_finger, prime_hold, start_pose
+from drake_leap.systems.simulated_finger import prime_hold, start_pose
 from drake_leap.systems.torque_model import drives
 from drake_leap.systems.trajectory import make_joint_trajectory
 
@@ -42,8 +49,6 @@ from drake_leap.systems.trajectory import make_joint_trajectory
 MIN_BACK_DRIVEN_SHARE = 0.1
 PUBLISHED_GAIN_RATIO = (1 - 0.28) / (1 + 0.14)
 PUBLISHED_GAIN_RATIO_SD = 0.08
-SCALED_BY_REFERENCE = ("gain_drive", "gain_drive_sd", "gain_backdrive", "gain_backdrive_sd", "coulomb_nm", "coulomb_sd",
-                       "viscous_nm_s_per_rad", "viscous_sd", "mass_scale", "mass_scale_sd")  # every true torque, the masses
 
 
 @dataclass(frozen=True)
@@ -100,9 +105,7 @@ def run_sweeps(scenario: Scenario, finger=None, settings=SweepSettings(), realti
     """
     h = scenario.period
     if finger is None:
-        finger, _ = make_simulated_finger(X_WH=scenario.hand_pose(), contact_configuration=scenario.contact_configuration_rad,
-                                          stiffness=0.0, diameter=None, period=h, time_step=scenario.plant_time_step_s,
-                                          hand=scenario.hand_parameters())
+        finger = simulated_finger(scenario, None)
         # The sweeps start from the pose as read (through a realistic hand's encoders), as on a hand.
         scenario = replace(scenario, contact_configuration_rad=start_pose(finger))
     q0 = np.asarray(scenario.contact_configuration_rad, float)
@@ -282,21 +285,6 @@ def fit_calibration(data, scenario: Scenario, hand_label) -> Calibration:
     return calibration
 
 
-def with_reference(calibration: Calibration, known_n_per_mm, estimated_n_per_mm, uncertainty=None) -> Calibration:
-    """The calibration with its absolute scale fixed by a press on an object of known stiffness: every
-    true torque (gains, friction levels) and the masses scaled by known/estimated; ``uncertainty``, the
-    press's relative half-width, is the scale's."""
-    if not (np.isfinite(estimated_n_per_mm) and estimated_n_per_mm > 0):
-        raise ValueError(f"the reference press gave no usable estimate ({estimated_n_per_mm})")
-    f = known_n_per_mm / estimated_n_per_mm * calibration.reference_scale
-    g = f / calibration.reference_scale
-    scaled = {key: [g * x for x in getattr(calibration, key)] for key in SCALED_BY_REFERENCE}
-    out = replace(calibration, **scaled, reference_scale=f, reference_stiffness_n_per_mm=float(known_n_per_mm),
-                  reference_uncertainty=None if uncertainty is None else float(uncertainty))
-    out.validate()
-    return out
-
-
 def report(calibration: Calibration):
     """A short text report of a calibration."""
     lines = [f"calibration of {calibration.hand or 'a hand'} ({calibration.motor})"
@@ -314,6 +302,10 @@ def report(calibration: Calibration):
                      f"{c.mass_scale[i]:>7.4f} "
                      f"{c.residual_rms_nm[i] / max(c.noise_nm[i], 1e-12):>6.2f} (max {MAX_RESIDUAL_OVER_NOISE:g})"
                      + ("  *" if back_driven_unseen(c.back_driven_samples[i], c.samples[i]) else ""))
+    if c.free_space_stiffness_n_per_m is not None:
+        depth, duration, rate = c.free_space_press
+        lines.append(f"free space: the finger shows {c.free_space_stiffness_n_per_m:+.3f} ± {c.free_space_half_width:.3f} N/m "
+                     f"with nothing to press ({depth:g} mm in {duration:g} s at {rate:g} Hz): subtracted from estimates of that press")
     if any(map(back_driven_unseen, c.back_driven_samples, c.samples)):
         lines.append("* never back-driven in the sweeps (its friction exceeds the gravity on it): the back-driven "
                      "gain is the driving one over the XL330's published ratio, not identified")
@@ -341,14 +333,15 @@ def calibrate(scenario: Scenario, config=None, reference_stiffness_n_per_mm=None
         data, scenario = _sweeps_on_hand(scenario, config, settings)
         fitted, label = scenario, f"the hand on {config.port}"
     calibration = fit_calibration(data, fitted, label)  # at the pose as read, as the hand knows it
-    hand_time = settings.duration
+    calibration, seconds = with_free_space_press(scenario, config, calibration)
+    hand_time = settings.duration + seconds
     if reference_object is not None and reference_stiffness_n_per_mm is None and config is None:
         reference_stiffness_n_per_mm = scenario.__class__(object=reference_object).target().stiffness_n_per_mm
     if reference_stiffness_n_per_mm is not None:
         if not (np.isfinite(reference_stiffness_n_per_mm) and reference_stiffness_n_per_mm > 0):
             raise ValueError(f"reference stiffness must be a positive number of N/mm, got {reference_stiffness_n_per_mm}")
-        estimated, uncertainty, seconds = _reference_press(scenario, config, calibration, reference_stiffness_n_per_mm,
-                                                           reference_object)
+        estimated, uncertainty, seconds = reference_press(scenario, config, calibration, reference_stiffness_n_per_mm,
+                                                          reference_object)
         calibration = with_reference(calibration, reference_stiffness_n_per_mm, estimated, uncertainty)
         hand_time += seconds
     return calibration, data, hand_time
@@ -363,29 +356,6 @@ def _sweeps_on_hand(scenario, config, settings):
         scenario = replace(scenario, contact_configuration_rad=[float(q) for q in state[:3]], motor=config.motor)
         data = run_sweeps(scenario, finger=HardwareFinger(bus, scenario.period), settings=settings, realtime=realtime)
     return data, scenario
-
-
-def _reference_press(scenario, config, calibration, known, reference_object):
-    """The estimate of the reference object with the free-space calibration, N/mm, how far it may be off
-    relative to itself (``cycle_half_width``: not the scale it fixes), and its hand time."""
-    import os
-    import tempfile
-    from drake_leap.calibration_file import save_calibration
-    from drake_leap.summary import cycle_half_width
-    from drake_leap.trials import run_on_hand, simulate
-
-    with tempfile.TemporaryDirectory() as folder:
-        path = os.path.join(folder, "free_space.yaml")
-        save_calibration(calibration, path)
-        if config is None:
-            press = replace(scenario, object=reference_object, stiffness_n_per_mm=None if reference_object else known,
-                            diameter_mm=None, calibration=path, method="project")
-            result, logs, _ = simulate(press)
-        else:
-            press = replace(scenario, object=None, stiffness_n_per_mm=None, calibration=path, method="project")
-            result, logs, _ = run_on_hand(press, config, realtime=not str(config.port).startswith("/dev/pts/"))
-    k, half = result["estimated_stiffness_n_per_mm"], cycle_half_width(logs) * 1e-3
-    return k, (float(half / k) if np.isfinite(half) and k > 0 else None), press.end_time
 
 
 def predicted_torque(data, calibration: Calibration, scenario: Scenario):

@@ -5,23 +5,34 @@ it is back-driven (they differ by the gearbox's load-dependent friction), the re
 gearbox's Coulomb and viscous friction, each with its standard deviation; the segment
 masses relative to the URDF; the fit's residual and the reading's noise. The observer gets them as a
 plain ``TorqueModel`` and a model plant with those masses.
+
+And the stiffness the hand shows with nothing to press: the cycle estimate of a press and release in
+free space. What the gravity and gain model still gets wrong changes with the pose along the press,
+and the estimator reads it as a stiffness added to every object's (measured on the realistic hands:
+−1 to +2.4 N/m, which is 10 % of the sponge ball's). Subtracted from the cycle estimate of the same
+press (depth, duration and rate, from a start pose within ``POSE_TOLERANCE_RAD``), its half-width
+added to the interval; for another press it is not subtracted and its size and half-width are added.
 """
 
 import math
 import os
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from typing import List, Optional
 
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
 from drake_leap.systems.finger_model import JOINTS
 from drake_leap.systems.torque_model import TorqueModel
+from drake_leap.typed_yaml import read_yaml_mapping
 
 PER_JOINT = ("gain_drive", "gain_drive_sd", "gain_backdrive", "gain_backdrive_sd", "offset_nm", "offset_sd",
              "coulomb_nm", "coulomb_sd", "viscous_nm_s_per_rad", "viscous_sd", "mass_scale", "mass_scale_sd",
              "residual_rms_nm", "noise_nm")
 # A fit whose residual is this many times the reading's noise does not describe the joint.
 MAX_RESIDUAL_OVER_NOISE = 4.0
+# How far a press may start from the free-space press's pose for its stiffness to apply, rad per joint.
+POSE_TOLERANCE_RAD = 0.05
+FREE_SPACE_KEYS = ("free_space_stiffness_n_per_m", "free_space_half_width", "free_space_press", "free_space_pose_rad")
 
 
 def _three():
@@ -49,6 +60,9 @@ class Calibration:
             95 % half-width from the fit's noise and stuck friction): the force scale's uncertainty.
         samples: samples used per joint; back_driven_samples: of them, those where the joint drove its
             motor (too few: the back-driven gain is the published ratio, not identified).
+        free_space_stiffness_n_per_m: the cycle estimate of a press and release with nothing to press,
+            N/m (module docstring; None: not measured); free_space_half_width its 95 % half-width, N/m.
+        free_space_press: that press's [depth mm, duration s, rate Hz]; free_space_pose_rad its start pose.
     """
 
     hand: str = ""
@@ -73,6 +87,10 @@ class Calibration:
     reference_scale: float = 1.0
     reference_stiffness_n_per_mm: Optional[float] = None
     reference_uncertainty: Optional[float] = None
+    free_space_stiffness_n_per_m: Optional[float] = None
+    free_space_half_width: float = 0.0
+    free_space_press: List[float] = _three()
+    free_space_pose_rad: List[float] = _three()
 
     def validate(self):
         """Raises ValueError naming the first problem (one line)."""
@@ -100,6 +118,24 @@ class Calibration:
         if self.reference_uncertainty is not None and not (0.0 <= self.reference_uncertainty < 0.5):
             raise ValueError(f"reference_uncertainty {self.reference_uncertainty:.3g}: the reference press's estimate is "
                              "too uncertain to fix a scale (it needs ±50 % or better: press deeper, or a stiffer object)")
+        if self.free_space_stiffness_n_per_m is not None:
+            for key in ("free_space_press", "free_space_pose_rad"):
+                if len(getattr(self, key)) != 3 or not all(map(math.isfinite, getattr(self, key))):
+                    raise ValueError(f"{key}: need 3 numbers, got {getattr(self, key)}")
+            if not (math.isfinite(self.free_space_stiffness_n_per_m) and math.isfinite(self.free_space_half_width)
+                    and self.free_space_half_width >= 0.0):
+                raise ValueError(f"free-space stiffness {self.free_space_stiffness_n_per_m} ± {self.free_space_half_width} N/m "
+                                 "is not a number with a half-width ≥ 0")
+
+    def free_space_offset(self, depth_mm, duration_s, rate_hz, pose_rad):
+        """(what to subtract from a cycle estimate, N/m; what to add to its half-width, N/m) for a press
+        of ``depth_mm``, ``duration_s`` and ``rate_hz`` from ``pose_rad`` (module docstring)."""
+        if self.free_space_stiffness_n_per_m is None:
+            return 0.0, 0.0
+        same = (all(math.isclose(a, b, rel_tol=1e-9) for a, b in zip(self.free_space_press, (depth_mm, duration_s, rate_hz)))
+                and all(abs(a - b) <= POSE_TOLERANCE_RAD for a, b in zip(self.free_space_pose_rad, pose_rad)))
+        k, half = self.free_space_stiffness_n_per_m, self.free_space_half_width
+        return (k, half) if same else (0.0, abs(k) + half)
 
     def torque_model(self) -> TorqueModel:
         return TorqueModel(tuple(self.gain_drive), tuple(self.gain_backdrive), tuple(self.offset_nm),
@@ -117,10 +153,16 @@ class Calibration:
 def load_calibration(path) -> Calibration:
     """A calibration from YAML, validated; ValueError "calibration PATH: ..." on any problem."""
     path = os.fspath(path)
+    text, document = read_yaml_mapping(path, "calibration")
+    # Every key is needed but the optional ones (the dumper leaves out a None) and those a file from
+    # before the free-space press lacks (it then has none).
+    missing = [f.name for f in fields(Calibration)
+               if f.name not in document and f.default is not None and f.name not in FREE_SPACE_KEYS]
+    if missing:
+        raise ValueError(f"calibration {path}: missing {', '.join(missing)}")
     try:
-        calibration = yaml_load_typed(schema=Calibration, filename=path, defaults=Calibration(),
-                                      allow_schema_with_no_yaml=False)
-    except (RuntimeError, ValueError, TypeError, OSError) as e:
+        calibration = yaml_load_typed(schema=Calibration, data=text, defaults=Calibration(), allow_schema_with_no_yaml=True)
+    except (RuntimeError, ValueError, TypeError) as e:
         raise ValueError(f"calibration {path}: {(str(e) or type(e).__name__).splitlines()[0]}") from None
     try:
         calibration.validate()

@@ -300,7 +300,7 @@ def _make_parser():
     p.add_argument("--lockstep", action="store_true", help="advance one control tick per goal-current write (deterministic)")
     add_motor_options(p, hand_only=True)
     p.add_argument("--free-space", action="store_true", help="the hand holds nothing, the thumb out of the way (to calibrate)")
-    p.add_argument("--then-reference", type=float, metavar="K", help="with --free-space: after the first run (the sweeps), "
+    p.add_argument("--then-reference", type=float, metavar="K", help="with --free-space: after the first two runs (the sweeps, the free-space press), "
                    "hold a reference object of K N/mm (for calibrate --port --reference-stiffness K)")
     p.add_argument("--fault", type=_fault, action="append", metavar="KIND[:ARG]@SECONDS",
                    help="inject a fault that many seconds into a run (repeatable): drop:N, corrupt:N (the next N "

@@ -80,16 +80,17 @@ class Station:
         return out
 
 
-def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=None) -> Station:
+def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=None, free_space=False) -> Station:
     """Builds the whole diagram for ``scenario``.
     Args:
         scenario: the trial.
         finger: another finger block with the contract's ports (hardware); None simulates it.
         meshcat: draw the simulated finger and the object there (pydrake Meshcat).
         torque_limit: the controller's saturation, N·m (default the URDF's effort limits).
+        free_space: simulate the hand with nothing to press, the thumb out of the way (calibration).
     """
     simulated, truth = finger is None, scenario
-    target = scenario.validate(require_object=simulated)
+    target = scenario.validate(require_object=simulated and not free_space)
     finger, scenario = simulated_block(scenario, target, meshcat is not None) if simulated else (finger, scenario)
     X_WH, calibration = scenario.hand_pose(), scenario_calibration(scenario, simulated=simulated)
     plant = make_finger_plant(X_WH, mass_scales=None if calibration is None else calibration.mass_scale)
@@ -116,7 +117,7 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
     governor = builder.AddNamedSystem("press_governor", PressGovernor(
         contact_configuration=q0, squeeze_axis=squeeze_axis(q0), settings=scenario.governor_settings(), period=h))
 
-    if meshcat is not None and finger.HasOutputPort("query_object"):
+    if meshcat is not None and target is not None and finger.HasOutputPort("query_object"):
         draw(builder, finger, meshcat, target, truth.hand_pose(), truth.contact_configuration_rad, geometry)
     state = finger.GetOutputPort("state")
     connect_governor(builder, governor, trajectory, controller, state, observer, estimator)
@@ -124,7 +125,7 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
 
     extra = {}
     if scenario.press_protocol == "press_release" and scenario.method == "project":
-        cycle = add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory)
+        cycle = add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory, calibration)
         extra["cycle_stiffness"], extra["cycle_standard_error"] = cycle.GetOutputPort("stiffness"), cycle.GetOutputPort(
             "stiffness_standard_error")
         extra["cycle_bias_bound"] = cycle.GetOutputPort("stiffness_bias_bound")
@@ -170,7 +171,12 @@ def draw(builder, finger, meshcat, target, X_WH, q0, geometry):
 
 
 def simulated_finger(scenario: Scenario, target: SpringObject, drawable=False):
-    """The scenario's simulated finger block: its hand holding its object (``drawable``: for Meshcat)."""
+    """The scenario's simulated finger block: its hand holding its object (``drawable``: for Meshcat);
+    with ``target`` None, in free space."""
+    if target is None:
+        return make_simulated_finger(X_WH=scenario.hand_pose(), contact_configuration=scenario.contact_configuration_rad,
+                                     stiffness=0.0, diameter=None, period=scenario.period,
+                                     time_step=scenario.plant_time_step_s, hand=scenario.hand_parameters())[0]
     model = scenario.true_model()
     finger, _ = make_simulated_finger(
         X_WH=scenario.hand_pose(), contact_configuration=scenario.contact_configuration_rad,
@@ -211,11 +217,21 @@ def scenario_calibration(scenario: Scenario, simulated):
     return calibration
 
 
-def add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory):
-    """The press-and-release estimator, wired; returns it."""
+def free_space_offset(calibration, scenario: Scenario):
+    """(what to subtract from the scenario's cycle estimate, what to add to its half-width), N/m: the
+    calibration's free-space stiffness for this press (``Calibration.free_space_offset``); 0, 0 without."""
+    if calibration is None:
+        return 0.0, 0.0
+    return calibration.free_space_offset(scenario.depth_mm, scenario.duration_s, scenario.rate_hz,
+                                         scenario.contact_configuration_rad)
+
+
+def add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory, calibration=None):
+    """The press-and-release estimator, wired (less ``calibration``'s free-space stiffness); returns it."""
     cycle = builder.AddNamedSystem("cycle_estimator", CycleEstimator(
         contact_configuration=scenario.contact_configuration_rad, geometry=geometry, settings=scenario.estimator_settings(),
-        min_speed=CYCLE_GATE * 1.5 * scenario.depth_mm * 1e-3 / scenario.duration_s))
+        min_speed=CYCLE_GATE * 1.5 * scenario.depth_mm * 1e-3 / scenario.duration_s,
+        stiffness_offset=free_space_offset(calibration, scenario)[0]))
     builder.Connect(state, cycle.GetInputPort("state"))
     builder.Connect(observer.GetOutputPort("pressing_force"), cycle.GetInputPort("pressing_force"))
     builder.Connect(observer.GetOutputPort("pressing_force_bound"), cycle.GetInputPort("pressing_force_bound"))

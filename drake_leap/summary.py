@@ -5,7 +5,7 @@ hardware's lateness; as a JSON-ready dict (stiffness in N/mm, lengths in mm)."""
 import numpy as np
 
 from drake_leap.scenario import Scenario, friction_force_bound_n
-from drake_leap.station import Station
+from drake_leap.station import Station, free_space_offset
 from drake_leap.systems.estimator import relative_half_width
 from drake_leap.systems.finger_model import planar_jacobian
 from drake_leap.systems.model_selection import make_series, model_estimate
@@ -108,13 +108,13 @@ def cycle_summary(k, standard_error, depth, scenario: Scenario, bias_bound=None,
     motors, friction that is not one level times the sign of the motion (stiction, the load-dependent
     part). With a ``calibration`` (the station's), that is the estimator's ``bias_bound`` (N/mm: the stuck friction each tick's
     force may hold, through the fit; what it leaves out: ``cycle_estimator``), with the force scale's
-    uncertainty u as K̂·u/(1 − u); uncalibrated, the scenario's
+    uncertainty u as K̂·u/(1 − u) and what its free-space stiffness adds (``station.free_space_offset``); uncalibrated, the scenario's
     friction force bound at every joint over the deepest deformation ``depth`` (m), with the torque
     constant's spread (±10 % of the nominal on the XL330)."""
     friction = friction_force_bound_n(scenario)
     if calibration is not None and bias_bound is not None and np.isfinite(bias_bound):
         u = scale_uncertainty(calibration)  # of the reference's estimate: the true K is within K̂/(1 ± u)
-        bias = bias_bound + u / (1.0 - u) * abs(k)
+        bias = bias_bound + u / (1.0 - u) * abs(k) + 1e-3 * free_space_offset(calibration, scenario)[1]
     else:
         bias = friction / max(depth, 1e-4) * 1e-3
         if friction > 0 and calibration is None:

@@ -15,8 +15,8 @@ from drake_leap.summary import summarize
 from drake_leap.systems.estimator import deformation
 
 
-def simulate(scenario: Scenario, log_path=None, meshcat=None, html_path=None, realtime=False):
-    """Runs one simulated trial.
+def simulate(scenario: Scenario, log_path=None, meshcat=None, html_path=None, realtime=False, free_space=False):
+    """Runs one simulated trial (``free_space``: with nothing to press, see ``station.make_diagram``).
 
     Args:
         scenario: the trial.
@@ -32,7 +32,7 @@ def simulate(scenario: Scenario, log_path=None, meshcat=None, html_path=None, re
         RunStopped: the run ended early (its ``summary`` is that of what was recorded).
     """
     start = time.perf_counter()
-    station = make_diagram(scenario, meshcat=meshcat)
+    station = make_diagram(scenario, meshcat=meshcat, free_space=free_space)
     simulator = make_simulator(station)
     if realtime:
         simulator.set_target_realtime_rate(1.0)

@@ -10,9 +10,9 @@ import subprocess
 from conftest import CLI
 from drake_leap.calibration import (
     PUBLISHED_GAIN_RATIO, PUBLISHED_GAIN_RATIO_SD, SweepSettings, fit_calibration, fit_joint, predicted_torque, run_sweeps,
-    with_reference,
 )
-from drake_leap.calibration_file import load_calibration, save_calibration
+from drake_leap.calibration_presses import with_reference
+from drake_leap.calibration_file import Calibration, load_calibration, save_calibration
 from drake_leap.scenario import Scenario
 from drake_leap.systems.hands import realistic_hand
 from drake_leap.systems.motor import MotorParameters
@@ -152,11 +152,88 @@ def test_a_referenced_calibration_gives_an_interval_that_holds_the_truth_and_say
     from drake_leap.scenario import real_motor_scenario
     from drake_leap.trials import simulate
 
-    calibration, _, _ = calibrate(real_motor_scenario(seed=19, object=None), reference_stiffness_n_per_mm=0.05)
+    scenario = real_motor_scenario(seed=19, object=None)
+    calibration, _, hand_time = calibrate(scenario, reference_stiffness_n_per_mm=0.05)
     assert 0.0 < calibration.reference_uncertainty < 0.2
+    # the free-space press was the trials' press (its holds shorter), from the pose as read: under 30 s in all
+    assert calibration.free_space_press == [scenario.depth_mm, scenario.duration_s, scenario.rate_hz] and hand_time < 30.0
+    assert np.allclose(calibration.free_space_pose_rad, scenario.contact_configuration_rad, atol=1e-3)
+    assert abs(calibration.free_space_stiffness_n_per_m) < calibration.free_space_half_width
     path = tmp_path / "cal.yaml"
     save_calibration(calibration, path)
     assert load_calibration(path).reference_uncertainty == calibration.reference_uncertainty
     result = simulate(real_motor_scenario(seed=19, object="sponge_ball", calibration=str(path)))[0]
     (low, high), k = result["stiffness_interval_n_per_mm"], result["true_stiffness_n_per_mm"]
     assert low <= k <= high and 0.5 * (high - low) < 0.5 * k
+
+
+def free_space_calibration(**overrides):
+    return replace(Calibration(free_space_stiffness_n_per_m=1.5, free_space_half_width=4.0, free_space_press=[5.0, 2.0, 100.0],
+                               free_space_pose_rad=[0.4, 0.5, 0.4]), **overrides)
+
+
+def test_the_free_space_stiffness_is_subtracted_only_from_the_press_it_was_measured_on():
+    calibration = free_space_calibration()
+    assert calibration.free_space_offset(5.0, 2.0, 100.0, [0.44, 0.5, 0.4]) == (1.5, 4.0)
+    # another press, or a pose beyond the tolerance: not subtracted, its size and half-width go to the interval
+    for press in ((8.0, 2.0, 100.0, [0.4, 0.5, 0.4]), (5.0, 2.0, 50.0, [0.4, 0.5, 0.4]), (5.0, 2.0, 100.0, [0.4, 0.5, 0.46])):
+        assert calibration.free_space_offset(*press) == (0.0, 5.5)
+    assert Calibration().free_space_offset(5.0, 2.0, 100.0, [0.4, 0.5, 0.4]) == (0.0, 0.0)
+    # a reference press scales it with every true torque
+    referenced = with_reference(calibration, 0.06, 0.05)
+    assert referenced.free_space_stiffness_n_per_m == pytest.approx(1.8) and referenced.free_space_half_width == pytest.approx(4.8)
+
+
+@pytest.mark.parametrize("overrides, message", [
+    ({"free_space_stiffness_n_per_m": float("nan")}, "free-space stiffness nan"),
+    ({"free_space_half_width": -1.0}, "half-width ≥ 0"),
+    ({"free_space_press": [5.0, 2.0]}, "free_space_press: need 3 numbers"),
+    ({"free_space_pose_rad": [0.4, float("inf"), 0.4]}, "free_space_pose_rad: need 3 numbers"),
+])
+def test_a_broken_free_space_stiffness_is_refused(overrides, message):
+    with pytest.raises(ValueError, match=message):
+        free_space_calibration(**overrides).validate()
+
+
+def test_the_station_subtracts_the_free_space_stiffness_and_widens_the_interval_by_its_own(tmp_path):
+    """The same trial through calibrations that differ only in it: the estimate moves by exactly the
+    difference (nothing downstream of the cycle estimate feeds back), the interval by the half-widths';
+    for another press nothing is subtracted and the interval takes its size too."""
+    from drake_leap.scenario import real_motor_scenario
+    from drake_leap.summary import scale_uncertainty
+    from drake_leap.trials import simulate
+
+    scenario = real_motor_scenario(seed=4, object="potato")
+    pose = simulate(replace(scenario, depth_mm=0.5, duration_s=0.2, hold_s=0.0))[2].scenario.contact_configuration_rad
+    summaries = {}
+    for name, k, half, depth in (("none", None, 0.0, 5.0), ("this", 3.0, 2.0, 5.0), ("other", 3.0, 2.0, 8.0)):
+        calibration = replace(Calibration(hand=scenario.hand_label), free_space_stiffness_n_per_m=k, free_space_half_width=half,
+                              free_space_press=[depth, scenario.duration_s, scenario.rate_hz], free_space_pose_rad=list(pose))
+        path = tmp_path / f"{name}.yaml"
+        save_calibration(calibration, path)
+        summaries[name] = simulate(replace(scenario, calibration=str(path)))[0]
+
+    def half_width(s):
+        return 0.5 * (s["stiffness_interval_n_per_mm"][1] - s["stiffness_interval_n_per_mm"][0])
+
+    none, this, other = summaries["none"], summaries["this"], summaries["other"]
+    assert this["estimated_stiffness_n_per_mm"] == pytest.approx(none["estimated_stiffness_n_per_mm"] - 3e-3, abs=1e-12)
+    u = scale_uncertainty(Calibration())  # the force scale's share of the half-width follows the estimate
+    assert half_width(this) == pytest.approx(half_width(none) + 2e-3 - u / (1 - u) * 3e-3, abs=1e-9)
+    assert other["estimated_stiffness_n_per_mm"] == none["estimated_stiffness_n_per_mm"]
+    assert half_width(other) == pytest.approx(half_width(none) + 5e-3, abs=1e-9)
+
+
+def test_a_file_from_before_the_free_space_press_loads_without_one_and_other_missing_keys_are_named(calibrated, tmp_path):
+    _, calibration, path, _ = calibrated
+    lines = path.read_text().splitlines(keepends=True)
+    old = tmp_path / "old.yaml"
+    old.write_text("".join(line for line in lines if not line.startswith("free_space_")))
+    loaded = load_calibration(old)
+    assert loaded.free_space_stiffness_n_per_m is None and loaded.free_space_offset(5.0, 2.0, 100.0, [0.4, 0.5, 0.4]) == (0.0, 0.0)
+    assert replace(loaded, free_space_half_width=calibration.free_space_half_width, free_space_press=calibration.free_space_press,
+                   free_space_pose_rad=calibration.free_space_pose_rad) == calibration
+    gainless = tmp_path / "gainless.yaml"
+    gainless.write_text("".join(line for line in lines if not line.startswith("gain_drive:")))
+    with pytest.raises(ValueError, match="gainless.yaml: missing gain_drive$"):
+        load_calibration(gainless)

@@ -118,13 +118,15 @@ class FingerPhysics:
 
 
 class ReferencePlaced:
-    """Physics for a calibration through the bus: the hand in free space for its first run (the
-    sweeps), then holding the reference object for every later run (the press), as when the object
-    is put between the fingers once the sweeps are done. ``target``: the reference object."""
+    """Physics for a calibration through the bus: the hand in free space for its first ``free_runs``
+    runs (the sweeps, the free-space press), then holding the reference object for every later run
+    (the reference press), as when the object is put between the fingers once those are done.
+    ``target``: the reference object."""
 
-    def __init__(self, free: FingerPhysics, held: FingerPhysics, pressing_ids):
+    def __init__(self, free: FingerPhysics, held: FingerPhysics, pressing_ids, free_runs=2):
         self._free, self._held, self._now, self._ids = free, held, free, list(pressing_ids)
         self.target = held.target
+        self._left = int(free_runs)
 
     @property
     def run_ticks(self):
@@ -135,10 +137,12 @@ class ReferencePlaced:
 
     def __call__(self, motors, dt):
         ended = self._free.run_ticks and not all(motors[i].torque_enabled for i in self._ids)
-        if self._now is self._free and ended:
-            self._now = self._held  # the sweeps' run is over: the reference is placed
-            self._held.initialize(motors)
-            return
+        if self._now is self._free and ended:  # a run in free space is over
+            self._left -= 1
+            if self._left <= 0:
+                self._now = self._held  # the free-space runs are over: the reference is placed
+                self._held.initialize(motors)
+                return
         self._now(motors, dt)
 
 
@@ -153,8 +157,9 @@ def make_emulated_hand(scenario: Scenario, config: HardwareConfig, lockstep=True
     plant's step, whatever the client's rate, and tells none (0).
 
     ``free_space``: the hand holds nothing, the thumb out of the way (to calibrate through the bus);
-    with ``then_reference_n_per_mm``, only for the first run: then it holds a reference object of
-    that stiffness (a custom spring, the default diameter) for the reference press (``ReferencePlaced``).
+    with ``then_reference_n_per_mm``, only for the first two runs (the sweeps, the free-space press):
+    then it holds a reference object of that stiffness (a custom spring, the default diameter) for the
+    reference press (``ReferencePlaced``).
 
     Returns:
         (MotorChainEmulator, FingerPhysics or ReferencePlaced, FaultSchedule), not yet started.

@@ -13,7 +13,8 @@ so that a joint stuck while the others slide does not bring its band in.
 What friction stuck at the joints may still have put each learnt tick's force off, at most (the
 observer's ``pressing_force_bound`` b_i), bounds K̂'s bias: K̂ is linear in the forces, with
 coefficients e₁ᵀA⁻¹[x_i, σ_i] (A the normal matrix), so |ΔK| ≤ |A⁻¹₁₁| Σ x_i b_i + |A⁻¹₁₂| Σ b_i.
-What the bound leaves out: friction above the kinetic level on a joint sliding slowly (the Stribeck
+A calibration's free-space press gives ``stiffness_offset``: the stiffness the hand shows with nothing
+to press (``calibration_file``), subtracted from K̂. What the bound leaves out: friction above the kinetic level on a joint sliding slowly (the Stribeck
 region, below a few velocity steps), the calibration's errors (constant over a run: its standard
 deviations weigh the joints but do not enter the bound), and J changing within the observer's lag.
 
@@ -94,16 +95,17 @@ class CycleEstimator(ContactEstimator):
         pressing_force (input): observer's force pressing along the squeeze axis, N (1).
         desired_squeeze_speed (input): the protocol's speed along the squeeze axis, m/s (1).
         pressing_force_bound (input): how far stuck friction may have put that force off, N (1).
-        stiffness (output): K̂, N/m (1); NaN until samples have been learnt.
+        stiffness (output): K̂, N/m (1), less ``stiffness_offset``; NaN until samples have been learnt.
         stiffness_standard_error (output): its standard error from the fit's residuals, N/m (1).
         stiffness_bias_bound (output): how far those bounds may have moved K̂, N/m (1; ``bias_bound``).
     """
 
     FORCE_INPUT = "pressing_force"
 
-    def __init__(self, *, contact_configuration, geometry: FingerGeometry, settings: EstimatorSettings, min_speed):
+    def __init__(self, *, contact_configuration, geometry: FingerGeometry, settings: EstimatorSettings, min_speed,
+                 stiffness_offset=0.0):
         super().__init__(contact_configuration=contact_configuration, geometry=geometry, settings=settings)
-        self._min_speed = float(min_speed)
+        self._min_speed, self._offset = float(min_speed), float(stiffness_offset)
         self._speed = self.DeclareVectorInputPort("desired_squeeze_speed", 1)
         self._bound = self.DeclareVectorInputPort("pressing_force_bound", 1)
         self._normal = self.DeclareDiscreteState(8)
@@ -118,7 +120,7 @@ class CycleEstimator(ContactEstimator):
         self.DeclarePeriodicDiscreteUpdateEvent(settings.period, 0.0, self._update)
 
     def _calc_stiffness(self, context, output):
-        output.SetAtIndex(0, cycle_fit(context.get_discrete_state(self._normal).value())[0])
+        output.SetAtIndex(0, cycle_fit(context.get_discrete_state(self._normal).value())[0] - self._offset)
 
     def _calc_standard_error(self, context, output):
         output.SetAtIndex(0, cycle_fit(context.get_discrete_state(self._normal).value())[1])

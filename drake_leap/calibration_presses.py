@@ -1,0 +1,80 @@
+"""The calibration's presses, after its sweeps (``calibration``): a press and release in free space,
+which gives the stiffness the hand shows with nothing to press, and one on an object of known
+stiffness, which fixes the absolute force scale that gravity cannot see (``calibration_file``).
+Each runs the project's press through the calibration so far, on the simulated hand or the bus."""
+
+import os
+import tempfile
+from dataclasses import replace
+
+import numpy as np
+
+from drake_leap.calibration_file import Calibration, save_calibration
+from drake_leap.station import free_space_offset
+from drake_leap.summary import cycle_half_width
+from drake_leap.trials import run_on_hand, simulate
+
+# The free-space press's holds, s: nothing is learnt in a hold, and these keep a calibration under 30 s of hand time.
+FREE_SPACE_HOLD_S = 0.5
+SCALED_BY_REFERENCE = ("gain_drive", "gain_drive_sd", "gain_backdrive", "gain_backdrive_sd", "coulomb_nm", "coulomb_sd",
+                       "viscous_nm_s_per_rad", "viscous_sd", "mass_scale", "mass_scale_sd")  # every true torque, the masses
+
+
+def with_reference(calibration: Calibration, known_n_per_mm, estimated_n_per_mm, uncertainty=None) -> Calibration:
+    """The calibration with its absolute scale fixed by a press on an object of known stiffness: every
+    true torque (gains, friction levels), the masses and the free-space stiffness scaled by
+    known/estimated; ``uncertainty``, the press's relative half-width, is the scale's."""
+    if not (np.isfinite(estimated_n_per_mm) and estimated_n_per_mm > 0):
+        raise ValueError(f"the reference press gave no usable estimate ({estimated_n_per_mm})")
+    f = known_n_per_mm / estimated_n_per_mm * calibration.reference_scale
+    g = f / calibration.reference_scale
+    scaled = {key: [g * x for x in getattr(calibration, key)] for key in SCALED_BY_REFERENCE}
+    if calibration.free_space_stiffness_n_per_m is not None:  # a force per deformation, of the true torques too
+        scaled |= {"free_space_stiffness_n_per_m": g * calibration.free_space_stiffness_n_per_m,
+                   "free_space_half_width": g * calibration.free_space_half_width}
+    out = replace(calibration, **scaled, reference_scale=f, reference_stiffness_n_per_mm=float(known_n_per_mm),
+                  reference_uncertainty=None if uncertainty is None else float(uncertainty))
+    out.validate()
+    return out
+
+
+def _press(press, config, calibration, free_space=False):
+    """A press and release through ``calibration``, simulated (``free_space``: with nothing to press)
+    or on the hand on the bus: (summary, logs, station)."""
+    with tempfile.TemporaryDirectory() as folder:
+        path = os.path.join(folder, "calibration.yaml")
+        save_calibration(calibration, path)
+        press = replace(press, calibration=path, method="project")
+        if config is None:
+            return simulate(press, free_space=free_space)
+        return run_on_hand(press, config, realtime=not str(config.port).startswith("/dev/pts/"))
+
+
+def with_free_space_press(scenario, config, calibration):
+    """The calibration with the stiffness the hand shows with nothing to press (``calibration_file``):
+    the cycle estimate of a press and release in free space (the thumb out of the way, its holds
+    ``FREE_SPACE_HOLD_S``), through the calibration so far; and its hand time."""
+    press = replace(scenario, object=None, stiffness_n_per_mm=None, diameter_mm=None, hold_s=FREE_SPACE_HOLD_S)
+    summary, logs, station = _press(press, config, calibration, free_space=True)
+    k, half = summary["estimated_stiffness_n_per_mm"] * 1e3, cycle_half_width(logs)
+    if not (np.isfinite(k) and np.isfinite(half)):
+        raise ValueError(f"the free-space press gave no estimate ({k:g} ± {half:g} N/m): did the finger move?")
+    known = station.scenario  # the press as the hand knows it: its start pose as read
+    return replace(calibration, free_space_stiffness_n_per_m=float(k), free_space_half_width=float(half),
+                   free_space_press=[float(known.depth_mm), float(known.duration_s), float(known.rate_hz)],
+                   free_space_pose_rad=[float(q) for q in known.contact_configuration_rad]), press.end_time
+
+
+def reference_press(scenario, config, calibration, known, reference_object):
+    """The estimate of the reference object with the free-space calibration, N/mm, how far it may be off
+    relative to itself (``cycle_half_width`` and the free-space stiffness's: not the scale it fixes),
+    and its hand time."""
+    if config is None:
+        press = replace(scenario, object=reference_object, stiffness_n_per_mm=None if reference_object else known,
+                        diameter_mm=None)
+    else:
+        press = replace(scenario, object=None, stiffness_n_per_mm=None)
+    result, logs, station = _press(press, config, calibration)
+    k = result["estimated_stiffness_n_per_mm"]
+    half = 1e-3 * (cycle_half_width(logs) + free_space_offset(calibration, station.scenario)[1])
+    return k, (float(half / k) if np.isfinite(half) and k > 0 else None), press.end_time
