@@ -11,7 +11,8 @@ free space. What the gravity and gain model still gets wrong changes with the po
 and the estimator reads it as a stiffness added to every object's (measured on the realistic hands:
 −1 to +2.4 N/m, which is 10 % of the sponge ball's). Subtracted from the cycle estimate of the same
 press (depth, duration and rate, from a start pose within ``POSE_TOLERANCE_RAD``), its half-width
-added to the interval; for another press it is not subtracted and its size and half-width are added.
+taken into the interval (``summary.free_space_half_width``); for another press it is not subtracted
+and the interval takes its size too.
 """
 
 import math
@@ -127,15 +128,12 @@ class Calibration:
                 raise ValueError(f"free-space stiffness {self.free_space_stiffness_n_per_m} ± {self.free_space_half_width} N/m "
                                  "is not a number with a half-width ≥ 0")
 
-    def free_space_offset(self, depth_mm, duration_s, rate_hz, pose_rad):
-        """(what to subtract from a cycle estimate, N/m; what to add to its half-width, N/m) for a press
-        of ``depth_mm``, ``duration_s`` and ``rate_hz`` from ``pose_rad`` (module docstring)."""
-        if self.free_space_stiffness_n_per_m is None:
-            return 0.0, 0.0
-        same = (all(math.isclose(a, b, rel_tol=1e-9) for a, b in zip(self.free_space_press, (depth_mm, duration_s, rate_hz)))
-                and all(abs(a - b) <= POSE_TOLERANCE_RAD for a, b in zip(self.free_space_pose_rad, pose_rad)))
-        k, half = self.free_space_stiffness_n_per_m, self.free_space_half_width
-        return (k, half) if same else (0.0, abs(k) + half)
+    def free_space_applies(self, depth_mm, duration_s, rate_hz, pose_rad):
+        """Whether the free-space stiffness was measured on this press: ``depth_mm``, ``duration_s`` and
+        ``rate_hz``, from ``pose_rad`` (module docstring); False if none was."""
+        return self.free_space_stiffness_n_per_m is not None and (
+            all(math.isclose(a, b, rel_tol=1e-9) for a, b in zip(self.free_space_press, (depth_mm, duration_s, rate_hz)))
+            and all(abs(a - b) <= POSE_TOLERANCE_RAD for a, b in zip(self.free_space_pose_rad, pose_rad)))
 
     def torque_model(self) -> TorqueModel:
         return TorqueModel(tuple(self.gain_drive), tuple(self.gain_backdrive), tuple(self.offset_nm),

@@ -10,7 +10,6 @@ from dataclasses import replace
 import numpy as np
 
 from drake_leap.calibration_file import Calibration, save_calibration
-from drake_leap.station import free_space_offset
 from drake_leap.summary import cycle_half_width
 from drake_leap.trials import run_on_hand, simulate
 
@@ -67,14 +66,15 @@ def with_free_space_press(scenario, config, calibration):
 
 def reference_press(scenario, config, calibration, known, reference_object):
     """The estimate of the reference object with the free-space calibration, N/mm, how far it may be off
-    relative to itself (``cycle_half_width`` and the free-space stiffness's: not the scale it fixes),
-    and its hand time."""
+    relative to itself (``cycle_half_width``: not the scale it fixes, nor the free-space stiffness it
+    subtracted, which the estimates' intervals take with it: ``summary.free_space_half_width``), and its
+    hand time."""
     if config is None:
         press = replace(scenario, object=reference_object, stiffness_n_per_mm=None if reference_object else known,
                         diameter_mm=None)
     else:
         press = replace(scenario, object=None, stiffness_n_per_mm=None)
-    result, logs, station = _press(press, config, calibration)
+    result, logs, _ = _press(press, config, calibration)
     k = result["estimated_stiffness_n_per_mm"]
-    half = 1e-3 * (cycle_half_width(logs) + free_space_offset(calibration, station.scenario)[1])
+    half = 1e-3 * cycle_half_width(logs)
     return k, (float(half / k) if np.isfinite(half) and k > 0 else None), press.end_time

@@ -218,12 +218,12 @@ def scenario_calibration(scenario: Scenario, simulated):
 
 
 def free_space_offset(calibration, scenario: Scenario):
-    """(what to subtract from the scenario's cycle estimate, what to add to its half-width), N/m: the
-    calibration's free-space stiffness for this press (``Calibration.free_space_offset``); 0, 0 without."""
-    if calibration is None:
-        return 0.0, 0.0
-    return calibration.free_space_offset(scenario.depth_mm, scenario.duration_s, scenario.rate_hz,
-                                         scenario.contact_configuration_rad)
+    """What to subtract from the scenario's cycle estimate, N/m: the calibration's free-space stiffness
+    if it was measured on this press (``Calibration.free_space_applies``), else 0."""
+    if calibration is None or not calibration.free_space_applies(scenario.depth_mm, scenario.duration_s, scenario.rate_hz,
+                                                                 scenario.contact_configuration_rad):
+        return 0.0
+    return calibration.free_space_stiffness_n_per_m
 
 
 def add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory, calibration=None):
@@ -231,7 +231,7 @@ def add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory
     cycle = builder.AddNamedSystem("cycle_estimator", CycleEstimator(
         contact_configuration=scenario.contact_configuration_rad, geometry=geometry, settings=scenario.estimator_settings(),
         min_speed=CYCLE_GATE * 1.5 * scenario.depth_mm * 1e-3 / scenario.duration_s,
-        stiffness_offset=free_space_offset(calibration, scenario)[0]))
+        stiffness_offset=free_space_offset(calibration, scenario)))
     builder.Connect(state, cycle.GetInputPort("state"))
     builder.Connect(observer.GetOutputPort("pressing_force"), cycle.GetInputPort("pressing_force"))
     builder.Connect(observer.GetOutputPort("pressing_force_bound"), cycle.GetInputPort("pressing_force_bound"))

@@ -5,7 +5,7 @@ hardware's lateness; as a JSON-ready dict (stiffness in N/mm, lengths in mm)."""
 import numpy as np
 
 from drake_leap.scenario import Scenario, friction_force_bound_n
-from drake_leap.station import Station, free_space_offset
+from drake_leap.station import Station
 from drake_leap.systems.estimator import relative_half_width
 from drake_leap.systems.finger_model import planar_jacobian
 from drake_leap.systems.model_selection import make_series, model_estimate
@@ -94,6 +94,22 @@ def scale_uncertainty(calibration):
     return TORQUE_CONSTANT_SPREAD if spread is None else spread
 
 
+def free_space_half_width(calibration, scenario: Scenario, k):
+    """What the calibration's free-space stiffness â (half-width h, N/m) may have put the cycle estimate
+    ``k`` (N/mm) off, N/mm. Its error e moves the estimate by e directly and, through the reference
+    press that subtracted it, by e·K/K_ref the other way: subtracted from this press, by h·|1 − K/K_ref|
+    (h without a reference); not subtracted (another press), the press's own stiffness is unknown but
+    taken as large as â, and the reference's part adds: |â| + h·(1 + K/K_ref)."""
+    c = calibration
+    if c.free_space_stiffness_n_per_m is None:
+        return 0.0
+    ratio = None if c.reference_stiffness_n_per_mm is None else abs(k) / c.reference_stiffness_n_per_mm
+    h = c.free_space_half_width
+    if c.free_space_applies(scenario.depth_mm, scenario.duration_s, scenario.rate_hz, scenario.contact_configuration_rad):
+        return 1e-3 * h * (1.0 if ratio is None else abs(1.0 - ratio))
+    return 1e-3 * (abs(c.free_space_stiffness_n_per_m) + h * (1.0 + (ratio or 0.0)))
+
+
 def cycle_half_width(logs):
     """The cycle estimate's 95 % half-width at the end of a run but for the force scale's part, N/m:
     1.96 standard errors and the stuck-friction bias bound (NaN without a cycle estimate)."""
@@ -108,13 +124,13 @@ def cycle_summary(k, standard_error, depth, scenario: Scenario, bias_bound=None,
     motors, friction that is not one level times the sign of the motion (stiction, the load-dependent
     part). With a ``calibration`` (the station's), that is the estimator's ``bias_bound`` (N/mm: the stuck friction each tick's
     force may hold, through the fit; what it leaves out: ``cycle_estimator``), with the force scale's
-    uncertainty u as K̂·u/(1 − u) and what its free-space stiffness adds (``station.free_space_offset``); uncalibrated, the scenario's
+    uncertainty u as K̂·u/(1 − u) and what its free-space stiffness adds (``free_space_half_width``); uncalibrated, the scenario's
     friction force bound at every joint over the deepest deformation ``depth`` (m), with the torque
     constant's spread (±10 % of the nominal on the XL330)."""
     friction = friction_force_bound_n(scenario)
     if calibration is not None and bias_bound is not None and np.isfinite(bias_bound):
         u = scale_uncertainty(calibration)  # of the reference's estimate: the true K is within K̂/(1 ± u)
-        bias = bias_bound + u / (1.0 - u) * abs(k) + 1e-3 * free_space_offset(calibration, scenario)[1]
+        bias = bias_bound + u / (1.0 - u) * abs(k) + free_space_half_width(calibration, scenario, k)
     else:
         bias = friction / max(depth, 1e-4) * 1e-3
         if friction > 0 and calibration is None:

@@ -173,15 +173,26 @@ def free_space_calibration(**overrides):
 
 
 def test_the_free_space_stiffness_is_subtracted_only_from_the_press_it_was_measured_on():
+    from drake_leap.scenario import real_motor_scenario
+    from drake_leap.summary import free_space_half_width
+
     calibration = free_space_calibration()
-    assert calibration.free_space_offset(5.0, 2.0, 100.0, [0.44, 0.5, 0.4]) == (1.5, 4.0)
-    # another press, or a pose beyond the tolerance: not subtracted, its size and half-width go to the interval
+    assert calibration.free_space_applies(5.0, 2.0, 100.0, [0.44, 0.5, 0.4])
+    # another press, or a pose beyond the tolerance: not subtracted, and the interval takes its size too
     for press in ((8.0, 2.0, 100.0, [0.4, 0.5, 0.4]), (5.0, 2.0, 50.0, [0.4, 0.5, 0.4]), (5.0, 2.0, 100.0, [0.4, 0.5, 0.46])):
-        assert calibration.free_space_offset(*press) == (0.0, 5.5)
-    assert Calibration().free_space_offset(5.0, 2.0, 100.0, [0.4, 0.5, 0.4]) == (0.0, 0.0)
-    # a reference press scales it with every true torque
+        assert not calibration.free_space_applies(*press)
+    assert not Calibration().free_space_applies(5.0, 2.0, 100.0, [0.4, 0.5, 0.4])
+    same, other = real_motor_scenario(seed=1), real_motor_scenario(seed=1, depth_mm=8.0)
+    assert free_space_half_width(calibration, same, 0.03) == pytest.approx(4e-3)
+    assert free_space_half_width(calibration, other, 0.03) == pytest.approx(5.5e-3)
+    assert free_space_half_width(Calibration(), same, 0.03) == 0.0
+    # a reference press scales it with every true torque; its error then partly cancels in the estimate
+    # of an object near the reference's stiffness (the reference subtracted it too), and adds elsewhere
     referenced = with_reference(calibration, 0.06, 0.05)
     assert referenced.free_space_stiffness_n_per_m == pytest.approx(1.8) and referenced.free_space_half_width == pytest.approx(4.8)
+    assert free_space_half_width(referenced, same, 0.03) == pytest.approx(4.8e-3 * 0.5)
+    assert free_space_half_width(referenced, same, 0.12) == pytest.approx(4.8e-3 * 1.0)
+    assert free_space_half_width(referenced, other, 0.03) == pytest.approx(1.8e-3 + 4.8e-3 * 1.5)
 
 
 @pytest.mark.parametrize("overrides, message", [
@@ -230,7 +241,7 @@ def test_a_file_from_before_the_free_space_press_loads_without_one_and_other_mis
     old = tmp_path / "old.yaml"
     old.write_text("".join(line for line in lines if not line.startswith("free_space_")))
     loaded = load_calibration(old)
-    assert loaded.free_space_stiffness_n_per_m is None and loaded.free_space_offset(5.0, 2.0, 100.0, [0.4, 0.5, 0.4]) == (0.0, 0.0)
+    assert loaded.free_space_stiffness_n_per_m is None and not loaded.free_space_applies(5.0, 2.0, 100.0, [0.4, 0.5, 0.4])
     assert replace(loaded, free_space_half_width=calibration.free_space_half_width, free_space_press=calibration.free_space_press,
                    free_space_pose_rad=calibration.free_space_pose_rad) == calibration
     gainless = tmp_path / "gainless.yaml"
