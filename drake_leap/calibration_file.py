@@ -20,11 +20,12 @@ import os
 from dataclasses import asdict, dataclass, field, fields
 from typing import List, Optional
 
-from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+import yaml
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_data, yaml_load_typed
 
 from drake_leap.systems.finger_model import JOINTS
 from drake_leap.systems.torque_model import TorqueModel
-from drake_leap.typed_yaml import read_yaml_mapping
+from drake_leap.typed_yaml import read_text_file, yaml_problem
 
 PER_JOINT = ("gain_drive", "gain_drive_sd", "gain_backdrive", "gain_backdrive_sd", "offset_nm", "offset_sd",
              "coulomb_nm", "coulomb_sd", "viscous_nm_s_per_rad", "viscous_sd", "mass_scale", "mass_scale_sd",
@@ -151,7 +152,13 @@ class Calibration:
 def load_calibration(path) -> Calibration:
     """A calibration from YAML, validated; ValueError "calibration PATH: ..." on any problem."""
     path = os.fspath(path)
-    text, document = read_yaml_mapping(path, "calibration")
+    text = read_text_file(path, "calibration")
+    try:
+        document = yaml_load_data(text)
+    except yaml.YAMLError as e:
+        raise ValueError(f"calibration {path}: not valid YAML: {yaml_problem(e)}") from None
+    if not isinstance(document, dict):
+        raise ValueError(f"calibration {path}: its top level is not a mapping of keys")
     # Every key is needed but the optional ones (the dumper leaves out a None) and those a file from
     # before the free-space press lacks (it then has none).
     missing = [f.name for f in fields(Calibration)

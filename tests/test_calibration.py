@@ -119,6 +119,7 @@ def test_bad_calibration_files_get_one_line(calibrated, tmp_path):
     }
     nan_text = text.split("coulomb_nm: [")
     cases["nan.yaml"] = ("coulomb_nm: [.nan, ".join([nan_text[0], nan_text[1].split(",", 1)[1].lstrip()]), "coulomb_nm: not a number")
+    cases["broken.yaml"] = (text + "gain_drive: [1.0, 1.0\n", "not valid YAML")
     for name, (content, message) in cases.items():
         bad = tmp_path / name
         bad.write_text(content)
