@@ -9,6 +9,7 @@ reads, when, and through which conversions. The emulator runs in this process.
 """
 
 import contextlib
+import json
 import os
 import tempfile
 from dataclasses import replace
@@ -123,6 +124,8 @@ def summary_difference(simulated, emulated, relative=1e-9):
     """The summary fields (beyond ``NOT_COMPARED``) whose values differ by more than ``relative`` (or,
     near zero, by more than that in their own unit: an error of 0.01 %)."""
     def same(a, b):
+        if isinstance(a, str) and isinstance(b, str) and a.startswith("{") and b.startswith("{"):
+            a, b = json.loads(a), json.loads(b)  # a model's parameters and intervals, as the summary encodes them
         if isinstance(a, dict) and isinstance(b, dict):
             return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
         if isinstance(a, (int, float, list)) and isinstance(b, (int, float, list)) and not isinstance(a, bool):

@@ -304,7 +304,7 @@ def report(calibration: Calibration):
                      + ("  *" if back_driven_unseen(c.back_driven_samples[i], c.samples[i]) else ""))
     if c.free_space_stiffness_n_per_m is not None:
         depth, duration, rate = c.free_space_press
-        lines.append(f"free space: the finger shows {c.free_space_stiffness_n_per_m:+.3f} ± {c.free_space_half_width:.3f} N/m "
+        lines.append(f"free space: the finger shows {c.free_space_stiffness_n_per_m:+.3f} N/m (95 % ± {c.free_space_half_width:.3f}) "
                      f"with nothing to press ({depth:g} mm in {duration:g} s at {rate:g} Hz): subtracted from estimates of that press")
     if any(map(back_driven_unseen, c.back_driven_samples, c.samples)):
         lines.append("* never back-driven in the sweeps (its friction exceeds the gravity on it): the back-driven "

@@ -249,3 +249,18 @@ def test_a_file_from_before_the_free_space_press_loads_without_one_and_other_mis
     gainless.write_text("".join(line for line in lines if not line.startswith("gain_drive:")))
     with pytest.raises(ValueError, match="gainless.yaml: missing gain_drive$"):
         load_calibration(gainless)
+
+
+def test_the_calibrate_command_writes_the_file_and_reports_each_part(tmp_path):
+    out = tmp_path / "cal.yaml"
+    result = run_cli("calibrate", "--hand", "realistic", "--seed", "2", "-o", str(out), "--reference-stiffness", "0.05")
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert lines[0].startswith("calibration of simulated realistic hand, seed 2 (xl330), absolute scale from a 0.05 N/mm reference")
+    assert [line.split()[0] for line in lines[2:5]] == ["mcp_flexion", "pip", "dip"]
+    calibration = load_calibration(out)
+    free = [line for line in lines if line.startswith("free space: the finger shows")]
+    assert len(free) == 1 and f"{calibration.free_space_stiffness_n_per_m:+.3f} N/m (95 % ± " in free[0]
+    assert lines[-1] == f"29.0 s of hand time; written to {out}"
+    again = run_cli("calibrate", "--hand", "realistic", "--seed", "2", "-o", str(out))
+    assert again.returncode == 1 and again.stderr.count("\n") == 1 and "--overwrite" in again.stderr

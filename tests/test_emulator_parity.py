@@ -39,3 +39,13 @@ def test_the_simulated_chain_knows_the_start_pose_as_read(hand):
         assert not np.allclose(q0, scenario.contact_configuration_rad, atol=1e-6)
         # and the interval allows for that, as on a hand (run_on_hand)
         assert known.deformation_resolution_mm == pytest.approx(encoder_resolution_mm(known)) and known.deformation_resolution_mm > 0.01
+
+
+def test_the_summaries_parameters_are_compared_as_numbers_not_as_their_text():
+    from drake_leap.bench_parity import summary_difference
+
+    simulated = {"parameters": '{"stiffness_n_per_m": 34.0}', "status": "not_converged"}
+    close = {"parameters": '{"stiffness_n_per_m": 34.00000000001}', "status": "not_converged"}
+    far = {"parameters": '{"stiffness_n_per_m": 34.1}', "status": "converged"}
+    assert summary_difference(simulated, close) == []
+    assert summary_difference(simulated, far) == ["parameters", "status"]
