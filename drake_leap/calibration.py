@@ -313,8 +313,9 @@ def report(calibration: Calibration):
 
 
 def calibrate(scenario: Scenario, config=None, reference_stiffness_n_per_mm=None, reference_object=None,
-              settings=SweepSettings()):
-    """Runs the sweeps and fits them; then, if a reference is given, presses it to fix the scale.
+              settings=SweepSettings(), before_reference=None):
+    """Runs the sweeps and fits them, then the press of nothing (``calibration_presses``); then, if a
+    reference is given, presses it to fix the scale.
 
     Args:
         scenario: the settings (simulation: its hand; hardware: rate and gains).
@@ -322,10 +323,17 @@ def calibrate(scenario: Scenario, config=None, reference_stiffness_n_per_mm=None
         reference_stiffness_n_per_mm: the known stiffness of a reference object to press (simulation:
             a custom object of it unless ``reference_object`` names a Table I object).
         reference_object: simulation only: the Table I object pressed as the reference.
+        before_reference: called once the finger is done in free space, before the reference press
+            (on a hand: to have the object placed, torque off; the command line asks).
 
     Returns:
         (Calibration, sweep data, hand time in s).
     """
+    if reference_object is not None and reference_stiffness_n_per_mm is None and config is None:
+        reference_stiffness_n_per_mm = scenario.__class__(object=reference_object).target().stiffness_n_per_mm
+    if reference_stiffness_n_per_mm is not None and not (np.isfinite(reference_stiffness_n_per_mm)
+                                                         and reference_stiffness_n_per_mm > 0):
+        raise ValueError(f"reference stiffness must be a positive number of N/mm, got {reference_stiffness_n_per_mm}")
     if config is None:
         data = run_sweeps(scenario, settings=settings)
         fitted, label = replace(scenario, contact_configuration_rad=data["start_pose"]), scenario.hand_label
@@ -335,11 +343,9 @@ def calibrate(scenario: Scenario, config=None, reference_stiffness_n_per_mm=None
     calibration = fit_calibration(data, fitted, label)  # at the pose as read, as the hand knows it
     calibration, seconds = with_free_space_press(scenario, config, calibration)
     hand_time = settings.duration + seconds
-    if reference_object is not None and reference_stiffness_n_per_mm is None and config is None:
-        reference_stiffness_n_per_mm = scenario.__class__(object=reference_object).target().stiffness_n_per_mm
     if reference_stiffness_n_per_mm is not None:
-        if not (np.isfinite(reference_stiffness_n_per_mm) and reference_stiffness_n_per_mm > 0):
-            raise ValueError(f"reference stiffness must be a positive number of N/mm, got {reference_stiffness_n_per_mm}")
+        if before_reference is not None:
+            before_reference()
         estimated, uncertainty, seconds = reference_press(scenario, config, calibration, reference_stiffness_n_per_mm,
                                                           reference_object)
         calibration = with_reference(calibration, reference_stiffness_n_per_mm, estimated, uncertainty)

@@ -51,6 +51,23 @@ def emulated_hand_words(scenario, config, target, free_space, reference=False):
     return f"a {scenario.hand} LEAP hand of {config.motor_name} motors holding {holding}"
 
 
+def reference_prompt(config):
+    """What ``calibrate`` calls before the reference press: on a hand, wait (torque off) until the
+    object is placed; None in simulation and on the emulator (``emulate --then-reference`` places it)."""
+    if config is None or str(config.port).startswith("/dev/pts/"):
+        return None
+
+    def ask():
+        try:
+            input("the finger is done in free space (torque off): put the reference object between the thumb and the "
+                  "finger, in contact, then press Enter ")
+        except EOFError:
+            raise ValueError("the reference press needs the object placed: run calibrate --port from a terminal, "
+                             "or without --reference-stiffness") from None
+
+    return ask
+
+
 def cmd_calibrate(args):
     """Calibrates the simulated hand (or the one on --port), writes the YAML, reports."""
     from drake_leap.calibration import calibrate, report
@@ -60,7 +77,8 @@ def cmd_calibrate(args):
     config = hardware_config(args) if args.port or args.config else None
     scenario = _scenario(args, hardware=config is not None)
     calibration, data, hand_seconds = calibrate(scenario, config=config, reference_stiffness_n_per_mm=args.reference_stiffness,
-                                                reference_object=args.reference_object)
+                                                reference_object=args.reference_object,
+                                                before_reference=reference_prompt(config))
     save_calibration(calibration, args.calibration_output)
     print(report(calibration))
     print(f"{hand_seconds:.1f} s of hand time; written to {args.calibration_output}")

@@ -264,3 +264,33 @@ def test_the_calibrate_command_writes_the_file_and_reports_each_part(tmp_path):
     assert lines[-1] == f"29.0 s of hand time; written to {out}"
     again = run_cli("calibrate", "--hand", "realistic", "--seed", "2", "-o", str(out))
     assert again.returncode == 1 and again.stderr.count("\n") == 1 and "--overwrite" in again.stderr
+
+
+def test_the_reference_press_waits_for_the_object_on_a_hand_and_bad_stiffness_is_refused_first(monkeypatch):
+    import drake_leap.calibration as calibration_module
+    from drake_leap.calibration import calibrate
+    from drake_leap.cli_motors import reference_prompt
+    from drake_leap.hardware import HardwareConfig
+    from drake_leap.scenario import real_motor_scenario
+
+    calls = []
+    scenario = real_motor_scenario(seed=5, object=None)
+    calibrate(scenario, reference_stiffness_n_per_mm=0.05, before_reference=lambda: calls.append("placed"))
+    assert calls == ["placed"]
+    calibrate(scenario, before_reference=lambda: calls.append("placed"))
+    assert calls == ["placed"]  # no reference, nothing to place
+    # the emulator places its reference itself; a hand's port asks, and without a terminal says so
+    assert reference_prompt(None) is None and reference_prompt(HardwareConfig(port="/dev/pts/7")) is None
+    ask = reference_prompt(HardwareConfig(port="/dev/ttyUSB0"))
+
+    def no_terminal(prompt):
+        raise EOFError
+
+    monkeypatch.setattr("builtins.input", no_terminal)
+    with pytest.raises(ValueError, match="needs the object placed: run calibrate --port from a terminal"):
+        ask()
+    # a stiffness that is no number is refused before the finger moves
+    monkeypatch.setattr(calibration_module, "run_sweeps", lambda *a, **k: pytest.fail("the sweeps ran"))
+    for bad in (float("nan"), -1.0, 0.0):
+        with pytest.raises(ValueError, match="reference stiffness must be a positive number of N/mm"):
+            calibrate(scenario, reference_stiffness_n_per_mm=bad)
