@@ -303,9 +303,11 @@ def report(calibration: Calibration):
                      f"{c.residual_rms_nm[i] / max(c.noise_nm[i], 1e-12):>6.2f} (max {MAX_RESIDUAL_OVER_NOISE:g})"
                      + ("  *" if back_driven_unseen(c.back_driven_samples[i], c.samples[i]) else ""))
     if c.free_space_stiffness_n_per_m is not None:
-        depth, duration, rate = c.free_space_press
+        depth, duration, rate = c.free_space_press[:3]
         lines.append(f"free space: the finger shows {c.free_space_stiffness_n_per_m:+.3f} N/m (95 % ± {c.free_space_half_width:.3f}) "
-                     f"with nothing to press ({depth:g} mm in {duration:g} s at {rate:g} Hz): subtracted from estimates of that press")
+                     f"with nothing to press ({depth:g} mm in {duration:g} s at {rate:g} Hz): subtracted from estimates of that press"
+                     + ("" if c.reference_stiffness_n_per_mm is None else
+                        ", the reference's " + ("included" if c.free_space_in_reference else "not (it started elsewhere)")))
     if any(map(back_driven_unseen, c.back_driven_samples, c.samples)):
         lines.append("* never back-driven in the sweeps (its friction exceeds the gravity on it): the back-driven "
                      "gain is the driving one over the XL330's published ratio, not identified")
@@ -346,9 +348,9 @@ def calibrate(scenario: Scenario, config=None, reference_stiffness_n_per_mm=None
     if reference_stiffness_n_per_mm is not None:
         if before_reference is not None:
             before_reference()
-        estimated, uncertainty, seconds = reference_press(scenario, config, calibration, reference_stiffness_n_per_mm,
-                                                          reference_object)
-        calibration = with_reference(calibration, reference_stiffness_n_per_mm, estimated, uncertainty)
+        estimated, uncertainty, subtracted, seconds = reference_press(scenario, config, calibration,
+                                                                      reference_stiffness_n_per_mm, reference_object)
+        calibration = with_reference(calibration, reference_stiffness_n_per_mm, estimated, uncertainty, subtracted)
         hand_time += seconds
     return calibration, data, hand_time
 

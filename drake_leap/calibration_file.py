@@ -10,7 +10,8 @@ And the stiffness the hand shows with nothing to press: the cycle estimate of a 
 free space. What the gravity and gain model still gets wrong changes with the pose along the press,
 and the estimator reads it as a stiffness added to every object's (measured on the realistic hands:
 −1 to +2.4 N/m, which is 10 % of the sponge ball's). Subtracted from the cycle estimate of the same
-press (depth, duration and rate, from a start pose within ``POSE_TOLERANCE_RAD``), its half-width
+press (``free_space_press_of``: depth, duration, rate, gains and observer gain; from a start pose
+within ``POSE_TOLERANCE_RAD``), its half-width
 taken into the interval (``summary.free_space_half_width``); for another press it is not subtracted
 and the interval takes its size too.
 """
@@ -34,7 +35,15 @@ PER_JOINT = ("gain_drive", "gain_drive_sd", "gain_backdrive", "gain_backdrive_sd
 MAX_RESIDUAL_OVER_NOISE = 4.0
 # How far a press may start from the free-space press's pose for its stiffness to apply, rad per joint.
 POSE_TOLERANCE_RAD = 0.05
-FREE_SPACE_KEYS = ("free_space_stiffness_n_per_m", "free_space_half_width", "free_space_press", "free_space_pose_rad")
+FREE_SPACE_KEYS = ("free_space_stiffness_n_per_m", "free_space_half_width", "free_space_press", "free_space_pose_rad",
+                   "free_space_in_reference")
+
+
+def free_space_press_of(scenario):
+    """What must match for a press to take the free-space stiffness: [depth mm, duration s, rate Hz, kp,
+    kd, observer gain 1/s] of a scenario (the holds are not in it: nothing is learnt in a hold)."""
+    return [float(scenario.depth_mm), float(scenario.duration_s), float(scenario.rate_hz), float(scenario.kp),
+            float(scenario.kd), float(scenario.observer_gain_per_s)]
 
 
 def _three():
@@ -64,7 +73,8 @@ class Calibration:
             motor (too few: the back-driven gain is the published ratio, not identified).
         free_space_stiffness_n_per_m: the cycle estimate of a press and release with nothing to press,
             N/m (module docstring; None: not measured); free_space_half_width its 95 % half-width, N/m.
-        free_space_press: that press's [depth mm, duration s, rate Hz]; free_space_pose_rad its start pose.
+        free_space_press: that press (``free_space_press_of``); free_space_pose_rad its start pose;
+            free_space_in_reference: whether the reference press had it subtracted.
     """
 
     hand: str = ""
@@ -91,8 +101,9 @@ class Calibration:
     reference_uncertainty: Optional[float] = None
     free_space_stiffness_n_per_m: Optional[float] = None
     free_space_half_width: float = 0.0
-    free_space_press: List[float] = _three()
+    free_space_press: List[float] = field(default_factory=lambda: [0.0] * 6)
     free_space_pose_rad: List[float] = _three()
+    free_space_in_reference: bool = False
 
     def validate(self):
         """Raises ValueError naming the first problem (one line)."""
@@ -121,20 +132,20 @@ class Calibration:
             raise ValueError(f"reference_uncertainty {self.reference_uncertainty:.3g}: the reference press's estimate is "
                              "too uncertain to fix a scale (it needs ±50 % or better: press deeper, or a stiffer object)")
         if self.free_space_stiffness_n_per_m is not None:
-            for key in ("free_space_press", "free_space_pose_rad"):
-                if len(getattr(self, key)) != 3 or not all(map(math.isfinite, getattr(self, key))):
-                    raise ValueError(f"{key}: need 3 numbers, got {getattr(self, key)}")
+            for key, n in (("free_space_press", 6), ("free_space_pose_rad", 3)):
+                if len(getattr(self, key)) != n or not all(map(math.isfinite, getattr(self, key))):
+                    raise ValueError(f"{key}: need {n} numbers, got {getattr(self, key)}")
             if not (math.isfinite(self.free_space_stiffness_n_per_m) and math.isfinite(self.free_space_half_width)
                     and self.free_space_half_width >= 0.0):
                 raise ValueError(f"free-space stiffness {self.free_space_stiffness_n_per_m} ± {self.free_space_half_width} N/m "
                                  "is not a number with a half-width ≥ 0")
 
-    def free_space_applies(self, depth_mm, duration_s, rate_hz, pose_rad):
-        """Whether the free-space stiffness was measured on this press: ``depth_mm``, ``duration_s`` and
-        ``rate_hz``, from ``pose_rad`` (module docstring); False if none was."""
+    def free_space_applies(self, scenario):
+        """Whether the free-space stiffness was measured on the scenario's press (``free_space_press_of``),
+        from its start pose (``contact_configuration_rad``, as read) within the tolerance; False if none was."""
         return self.free_space_stiffness_n_per_m is not None and (
-            all(math.isclose(a, b, rel_tol=1e-9) for a, b in zip(self.free_space_press, (depth_mm, duration_s, rate_hz)))
-            and all(abs(a - b) <= POSE_TOLERANCE_RAD for a, b in zip(self.free_space_pose_rad, pose_rad)))
+            all(math.isclose(a, b, rel_tol=1e-9) for a, b in zip(self.free_space_press, free_space_press_of(scenario)))
+            and all(abs(a - b) <= POSE_TOLERANCE_RAD for a, b in zip(self.free_space_pose_rad, scenario.contact_configuration_rad)))
 
     def torque_model(self) -> TorqueModel:
         return TorqueModel(tuple(self.gain_drive), tuple(self.gain_backdrive), tuple(self.offset_nm),
@@ -163,6 +174,8 @@ def load_calibration(path) -> Calibration:
     # before the free-space press lacks (it then has none).
     missing = [f.name for f in fields(Calibration)
                if f.name not in document and f.default is not None and f.name not in FREE_SPACE_KEYS]
+    if "free_space_stiffness_n_per_m" in document:  # then all that goes with it
+        missing += [key for key in FREE_SPACE_KEYS if key not in document]
     if missing:
         raise ValueError(f"calibration {path}: missing {', '.join(missing)}")
     try:

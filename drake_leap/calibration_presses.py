@@ -9,7 +9,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from drake_leap.calibration_file import Calibration, save_calibration
+from drake_leap.calibration_file import Calibration, free_space_press_of, save_calibration
 from drake_leap.summary import cycle_half_width
 from drake_leap.trials import run_on_hand, simulate
 
@@ -19,10 +19,12 @@ SCALED_BY_REFERENCE = ("gain_drive", "gain_drive_sd", "gain_backdrive", "gain_ba
                        "viscous_nm_s_per_rad", "viscous_sd", "mass_scale", "mass_scale_sd")  # every true torque, the masses
 
 
-def with_reference(calibration: Calibration, known_n_per_mm, estimated_n_per_mm, uncertainty=None) -> Calibration:
+def with_reference(calibration: Calibration, known_n_per_mm, estimated_n_per_mm, uncertainty=None,
+                   free_space_subtracted=False) -> Calibration:
     """The calibration with its absolute scale fixed by a press on an object of known stiffness: every
     true torque (gains, friction levels), the masses and the free-space stiffness scaled by
-    known/estimated; ``uncertainty``, the press's relative half-width, is the scale's."""
+    known/estimated; ``uncertainty``, the press's relative half-width, is the scale's;
+    ``free_space_subtracted``: whether the press's estimate had the free-space stiffness subtracted."""
     if not (np.isfinite(estimated_n_per_mm) and estimated_n_per_mm > 0):
         raise ValueError(f"the reference press gave no usable estimate ({estimated_n_per_mm})")
     f = known_n_per_mm / estimated_n_per_mm * calibration.reference_scale
@@ -32,7 +34,8 @@ def with_reference(calibration: Calibration, known_n_per_mm, estimated_n_per_mm,
         scaled |= {"free_space_stiffness_n_per_m": g * calibration.free_space_stiffness_n_per_m,
                    "free_space_half_width": g * calibration.free_space_half_width}
     out = replace(calibration, **scaled, reference_scale=f, reference_stiffness_n_per_mm=float(known_n_per_mm),
-                  reference_uncertainty=None if uncertainty is None else float(uncertainty))
+                  reference_uncertainty=None if uncertainty is None else float(uncertainty),
+                  free_space_in_reference=bool(free_space_subtracted))
     out.validate()
     return out
 
@@ -60,21 +63,22 @@ def with_free_space_press(scenario, config, calibration):
         raise ValueError(f"the free-space press gave no estimate ({k:g} ± {half:g} N/m): did the finger move?")
     known = station.scenario  # the press as the hand knows it: its start pose as read
     return replace(calibration, free_space_stiffness_n_per_m=float(k), free_space_half_width=float(half),
-                   free_space_press=[float(known.depth_mm), float(known.duration_s), float(known.rate_hz)],
+                   free_space_press=free_space_press_of(known),
                    free_space_pose_rad=[float(q) for q in known.contact_configuration_rad]), press.end_time
 
 
 def reference_press(scenario, config, calibration, known, reference_object):
     """The estimate of the reference object with the free-space calibration, N/mm, how far it may be off
-    relative to itself (``cycle_half_width``: not the scale it fixes, nor the free-space stiffness it
-    subtracted, which the estimates' intervals take with it: ``summary.free_space_half_width``), and its
-    hand time."""
+    relative to itself (``cycle_half_width``: not the scale it fixes, nor the free-space stiffness,
+    which the estimates' intervals take with it: ``summary.free_space_half_width``), whether that
+    stiffness was subtracted from it (the press from the free-space press's pose), and its hand time."""
     if config is None:
         press = replace(scenario, object=reference_object, stiffness_n_per_mm=None if reference_object else known,
                         diameter_mm=None)
     else:
         press = replace(scenario, object=None, stiffness_n_per_mm=None)
-    result, logs, _ = _press(press, config, calibration)
+    result, logs, station = _press(press, config, calibration)
     k = result["estimated_stiffness_n_per_mm"]
     half = 1e-3 * cycle_half_width(logs)
-    return k, (float(half / k) if np.isfinite(half) and k > 0 else None), press.end_time
+    return (k, (float(half / k) if np.isfinite(half) and k > 0 else None), calibration.free_space_applies(station.scenario),
+            press.end_time)

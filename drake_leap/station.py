@@ -91,6 +91,7 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
     """
     simulated, truth = finger is None, scenario
     target = scenario.validate(require_object=simulated and not free_space)
+    target = None if free_space else target
     finger, scenario = simulated_block(scenario, target, meshcat is not None) if simulated else (finger, scenario)
     X_WH, calibration = scenario.hand_pose(), scenario_calibration(scenario, simulated=simulated)
     plant = make_finger_plant(X_WH, mass_scales=None if calibration is None else calibration.mass_scale)
@@ -220,8 +221,7 @@ def scenario_calibration(scenario: Scenario, simulated):
 def free_space_offset(calibration, scenario: Scenario):
     """What to subtract from the scenario's cycle estimate, N/m: the calibration's free-space stiffness
     if it was measured on this press (``Calibration.free_space_applies``), else 0."""
-    if calibration is None or not calibration.free_space_applies(scenario.depth_mm, scenario.duration_s, scenario.rate_hz,
-                                                                 scenario.contact_configuration_rad):
+    if calibration is None or not calibration.free_space_applies(scenario):
         return 0.0
     return calibration.free_space_stiffness_n_per_m
 

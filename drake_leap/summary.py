@@ -96,18 +96,22 @@ def scale_uncertainty(calibration):
 
 def free_space_half_width(calibration, scenario: Scenario, k):
     """What the calibration's free-space stiffness â (half-width h, N/m) may have put the cycle estimate
-    ``k`` (N/mm) off, N/mm. Its error e moves the estimate by e directly and, through the reference
-    press that subtracted it, by e·K/K_ref the other way: subtracted from this press, by h·|1 − K/K_ref|
-    (h without a reference); not subtracted (another press), the press's own stiffness is unknown but
-    taken as large as â, and the reference's part adds: |â| + h·(1 + K/K_ref)."""
+    ``k`` (N/mm) off, N/mm, with r = K/K_ref. Its error e moves an estimate it was subtracted from by e,
+    and, through a reference press it was subtracted from too, by e·r the other way: h·|1 − r| when
+    both took it. A press it was not subtracted from has a stiffness of its own, unknown, taken as
+    large as |â| + h; through the reference press, which fixed the scale, that press's part enters
+    times r. Without a reference: h subtracted, |â| + h not."""
     c = calibration
     if c.free_space_stiffness_n_per_m is None:
         return 0.0
-    ratio = None if c.reference_stiffness_n_per_mm is None else abs(k) / c.reference_stiffness_n_per_mm
-    h = c.free_space_half_width
-    if c.free_space_applies(scenario.depth_mm, scenario.duration_s, scenario.rate_hz, scenario.contact_configuration_rad):
-        return 1e-3 * h * (1.0 if ratio is None else abs(1.0 - ratio))
-    return 1e-3 * (abs(c.free_space_stiffness_n_per_m) + h * (1.0 + (ratio or 0.0)))
+    h, applies = c.free_space_half_width, c.free_space_applies(scenario)
+    size = abs(c.free_space_stiffness_n_per_m) + h
+    if c.reference_stiffness_n_per_mm is None:
+        return 1e-3 * (h if applies else size)
+    ratio = abs(k) / c.reference_stiffness_n_per_mm
+    if applies and c.free_space_in_reference:
+        return 1e-3 * h * abs(1.0 - ratio)
+    return 1e-3 * ((h if applies else size) + ratio * (h if c.free_space_in_reference else size))
 
 
 def cycle_half_width(logs):

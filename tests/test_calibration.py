@@ -1,7 +1,7 @@
 """Self-calibration on a simulated realistic hand: what it identifies, what it refuses, and the
 realistic-hand pipeline on a reduced grid (the full 6 x 20 figures: ``drake-leap bench --realistic``)."""
 
-from dataclasses import replace
+from dataclasses import MISSING, fields, replace
 
 import numpy as np
 import pytest
@@ -12,7 +12,9 @@ from drake_leap.calibration import (
     PUBLISHED_GAIN_RATIO, PUBLISHED_GAIN_RATIO_SD, SweepSettings, fit_calibration, fit_joint, predicted_torque, run_sweeps,
 )
 from drake_leap.calibration_presses import with_reference
-from drake_leap.calibration_file import Calibration, load_calibration, save_calibration
+from drake_leap.calibration_file import (
+    FREE_SPACE_KEYS, PER_JOINT, Calibration, free_space_press_of, load_calibration, save_calibration,
+)
 from drake_leap.scenario import Scenario
 from drake_leap.systems.hands import realistic_hand
 from drake_leap.systems.motor import MotorParameters
@@ -157,7 +159,8 @@ def test_a_referenced_calibration_gives_an_interval_that_holds_the_truth_and_say
     calibration, _, hand_time = calibrate(scenario, reference_stiffness_n_per_mm=0.05)
     assert 0.0 < calibration.reference_uncertainty < 0.2
     # the free-space press was the trials' press (its holds shorter), from the pose as read: under 30 s in all
-    assert calibration.free_space_press == [scenario.depth_mm, scenario.duration_s, scenario.rate_hz] and hand_time < 30.0
+    assert calibration.free_space_press == free_space_press_of(scenario) and hand_time < 30.0
+    assert calibration.free_space_in_reference  # the simulated reference starts where the press of nothing did
     assert np.allclose(calibration.free_space_pose_rad, scenario.contact_configuration_rad, atol=1e-3)
     assert abs(calibration.free_space_stiffness_n_per_m) < calibration.free_space_half_width
     path = tmp_path / "cal.yaml"
@@ -169,7 +172,10 @@ def test_a_referenced_calibration_gives_an_interval_that_holds_the_truth_and_say
 
 
 def free_space_calibration(**overrides):
-    return replace(Calibration(free_space_stiffness_n_per_m=1.5, free_space_half_width=4.0, free_space_press=[5.0, 2.0, 100.0],
+    from drake_leap.scenario import real_motor_scenario
+
+    return replace(Calibration(free_space_stiffness_n_per_m=1.5, free_space_half_width=4.0,
+                               free_space_press=free_space_press_of(real_motor_scenario(seed=1)),
                                free_space_pose_rad=[0.4, 0.5, 0.4]), **overrides)
 
 
@@ -177,29 +183,37 @@ def test_the_free_space_stiffness_is_subtracted_only_from_the_press_it_was_measu
     from drake_leap.scenario import real_motor_scenario
     from drake_leap.summary import free_space_half_width
 
-    calibration = free_space_calibration()
-    assert calibration.free_space_applies(5.0, 2.0, 100.0, [0.44, 0.5, 0.4])
-    # another press, or a pose beyond the tolerance: not subtracted, and the interval takes its size too
-    for press in ((8.0, 2.0, 100.0, [0.4, 0.5, 0.4]), (5.0, 2.0, 50.0, [0.4, 0.5, 0.4]), (5.0, 2.0, 100.0, [0.4, 0.5, 0.46])):
-        assert not calibration.free_space_applies(*press)
-    assert not Calibration().free_space_applies(5.0, 2.0, 100.0, [0.4, 0.5, 0.4])
-    same, other = real_motor_scenario(seed=1), real_motor_scenario(seed=1, depth_mm=8.0)
+    calibration, same = free_space_calibration(), real_motor_scenario(seed=1)
+    assert calibration.free_space_applies(replace(same, contact_configuration_rad=[0.44, 0.5, 0.4]))
+    # another press (depth, rate, gains, observer), or a pose beyond the tolerance: not subtracted
+    others = [replace(same, **change) for change in ({"depth_mm": 8.0}, {"rate_hz": 50.0}, {"kd": 100.0},
+                                                      {"observer_gain": 25.0}, {"contact_configuration_rad": [0.4, 0.5, 0.46]})]
+    assert not any(calibration.free_space_applies(other) for other in others)
+    assert calibration.free_space_applies(replace(same, hold_s=0.5))  # nothing is learnt in a hold
+    assert not Calibration().free_space_applies(same)
+    other = others[0]
+    # without a reference: its half-width where subtracted; its size too where not
     assert free_space_half_width(calibration, same, 0.03) == pytest.approx(4e-3)
     assert free_space_half_width(calibration, other, 0.03) == pytest.approx(5.5e-3)
     assert free_space_half_width(Calibration(), same, 0.03) == 0.0
-    # a reference press scales it with every true torque; its error then partly cancels in the estimate
-    # of an object near the reference's stiffness (the reference subtracted it too), and adds elsewhere
-    referenced = with_reference(calibration, 0.06, 0.05)
+    # a reference press scales it with every true torque; where it was subtracted from the reference
+    # too, its error partly cancels near the reference's stiffness, and adds beyond it
+    referenced = with_reference(calibration, 0.06, 0.05, free_space_subtracted=True)
     assert referenced.free_space_stiffness_n_per_m == pytest.approx(1.8) and referenced.free_space_half_width == pytest.approx(4.8)
     assert free_space_half_width(referenced, same, 0.03) == pytest.approx(4.8e-3 * 0.5)
     assert free_space_half_width(referenced, same, 0.12) == pytest.approx(4.8e-3 * 1.0)
     assert free_space_half_width(referenced, other, 0.03) == pytest.approx(1.8e-3 + 4.8e-3 * 1.5)
+    # a reference pressed from elsewhere (a hand: where the object was placed) kept its own stiffness,
+    # as large as the free-space one may be, which its ratio to the object carries into every estimate
+    elsewhere = with_reference(calibration, 0.06, 0.05, free_space_subtracted=False)
+    assert free_space_half_width(elsewhere, same, 0.06) == pytest.approx(4.8e-3 + 1.0 * 6.6e-3)
+    assert free_space_half_width(elsewhere, other, 0.03) == pytest.approx(6.6e-3 * 1.5)
 
 
 @pytest.mark.parametrize("overrides, message", [
     ({"free_space_stiffness_n_per_m": float("nan")}, "free-space stiffness nan"),
     ({"free_space_half_width": -1.0}, "half-width ≥ 0"),
-    ({"free_space_press": [5.0, 2.0]}, "free_space_press: need 3 numbers"),
+    ({"free_space_press": [5.0, 2.0, 100.0]}, "free_space_press: need 6 numbers"),
     ({"free_space_pose_rad": [0.4, float("inf"), 0.4]}, "free_space_pose_rad: need 3 numbers"),
 ])
 def test_a_broken_free_space_stiffness_is_refused(overrides, message):
@@ -220,7 +234,7 @@ def test_the_station_subtracts_the_free_space_stiffness_and_widens_the_interval_
     summaries = {}
     for name, k, half, depth in (("none", None, 0.0, 5.0), ("this", 3.0, 2.0, 5.0), ("other", 3.0, 2.0, 8.0)):
         calibration = replace(Calibration(hand=scenario.hand_label), free_space_stiffness_n_per_m=k, free_space_half_width=half,
-                              free_space_press=[depth, scenario.duration_s, scenario.rate_hz], free_space_pose_rad=list(pose))
+                              free_space_press=free_space_press_of(replace(scenario, depth_mm=depth)), free_space_pose_rad=list(pose))
         path = tmp_path / f"{name}.yaml"
         save_calibration(calibration, path)
         summaries[name] = simulate(replace(scenario, calibration=str(path)))[0]
@@ -237,14 +251,24 @@ def test_the_station_subtracts_the_free_space_stiffness_and_widens_the_interval_
 
 
 def test_a_file_from_before_the_free_space_press_loads_without_one_and_other_missing_keys_are_named(calibrated, tmp_path):
-    _, calibration, path, _ = calibrated
+    _, calibration, _, _ = calibrated
+    with_press = replace(free_space_calibration(), **{k: getattr(calibration, k) for k in PER_JOINT + ("hand", "samples")})
+    path = tmp_path / "new.yaml"
+    save_calibration(with_press, path)
+    assert load_calibration(path) == with_press
     lines = path.read_text().splitlines(keepends=True)
     old = tmp_path / "old.yaml"
     old.write_text("".join(line for line in lines if not line.startswith("free_space_")))
     loaded = load_calibration(old)
-    assert loaded.free_space_stiffness_n_per_m is None and not loaded.free_space_applies(5.0, 2.0, 100.0, [0.4, 0.5, 0.4])
-    assert replace(loaded, free_space_half_width=calibration.free_space_half_width, free_space_press=calibration.free_space_press,
-                   free_space_pose_rad=calibration.free_space_pose_rad) == calibration
+    assert loaded.free_space_stiffness_n_per_m is None and loaded == replace(with_press, **{
+        f.name: f.default if f.default is not MISSING else f.default_factory()
+        for f in fields(Calibration) if f.name in FREE_SPACE_KEYS})
+    # the stiffness without its half-width (or press, or pose) would be subtracted as if exact: refused
+    for key in ("free_space_half_width", "free_space_press", "free_space_pose_rad"):
+        partial = tmp_path / f"no_{key}.yaml"
+        partial.write_text("".join(line for line in lines if not line.startswith(key + ":")))
+        with pytest.raises(ValueError, match=f"no_{key}.yaml: missing {key}$"):
+            load_calibration(partial)
     gainless = tmp_path / "gainless.yaml"
     gainless.write_text("".join(line for line in lines if not line.startswith("gain_drive:")))
     with pytest.raises(ValueError, match="gainless.yaml: missing gain_drive$"):
@@ -294,3 +318,22 @@ def test_the_reference_press_waits_for_the_object_on_a_hand_and_bad_stiffness_is
     for bad in (float("nan"), -1.0, 0.0):
         with pytest.raises(ValueError, match="reference stiffness must be a positive number of N/mm"):
             calibrate(scenario, reference_stiffness_n_per_mm=bad)
+
+
+def test_a_reference_pressed_from_another_pose_keeps_its_own_stiffness_and_says_so(monkeypatch):
+    """On a hand the reference press starts where the object was placed: beyond the tolerance, its
+    estimate is not corrected, and the calibration records it (the intervals then allow for it)."""
+    import drake_leap.calibration as calibration_module
+    from drake_leap.calibration import report
+    from drake_leap.scenario import real_motor_scenario
+
+    original = calibration_module.reference_press
+
+    def placed_elsewhere(scenario, *args):
+        q = list(scenario.contact_configuration_rad)
+        return original(replace(scenario, contact_configuration_rad=[q[0], q[1] + 0.08, q[2]]), *args)
+
+    monkeypatch.setattr(calibration_module, "reference_press", placed_elsewhere)
+    calibration, _, _ = calibration_module.calibrate(real_motor_scenario(seed=19, object=None), reference_stiffness_n_per_mm=0.05)
+    assert calibration.free_space_stiffness_n_per_m is not None and not calibration.free_space_in_reference
+    assert "the reference's not (it started elsewhere)" in report(calibration)
