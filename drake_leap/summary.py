@@ -94,6 +94,15 @@ def scale_uncertainty(calibration):
     return TORQUE_CONSTANT_SPREAD if spread is None else spread
 
 
+def free_space_summary(calibration, scenario: Scenario, cycle):
+    """What the calibration's free-space stiffness did to the cycle estimate: its value, N/mm, and
+    whether it was subtracted (None, None without one or without a cycle estimate)."""
+    if not cycle or calibration is None or calibration.free_space_stiffness_n_per_m is None:
+        return {"free_space_stiffness_n_per_mm": None, "free_space_subtracted": None}
+    return {"free_space_stiffness_n_per_mm": 1e-3 * calibration.free_space_stiffness_n_per_m,
+            "free_space_subtracted": calibration.free_space_applies(scenario)}
+
+
 def free_space_half_width(calibration, scenario: Scenario, k):
     """What the calibration's free-space stiffness â (half-width h, N/m) may have put the cycle estimate
     ``k`` (N/mm) off, N/mm, with r = K/K_ref. Its error e moves an estimate it was subtracted from by e,
@@ -205,6 +214,7 @@ def summarize(station: Station, logs, wall_time, stop_reason=None):
         "calibration": s.calibration,
         "estimator": "cycle" if "cycle_stiffness" in logs else "rls",
         "rls_estimate_n_per_mm": rls_estimate,
+        **free_space_summary(station.calibration, s, "cycle_stiffness" in logs),
         **lateness_summary(logs, s.period),
     }
 

@@ -248,6 +248,12 @@ def test_the_station_subtracts_the_free_space_stiffness_and_widens_the_interval_
     assert half_width(this) == pytest.approx(half_width(none) + 2e-3 - u / (1 - u) * 3e-3, abs=1e-9)
     assert other["estimated_stiffness_n_per_mm"] == none["estimated_stiffness_n_per_mm"]
     assert half_width(other) == pytest.approx(half_width(none) + 5e-3, abs=1e-9)
+    # each says what was done: the summary's fields, and the one line where nothing was subtracted
+    from drake_leap.analysis.experiments import summary_line
+
+    assert [r["free_space_subtracted"] for r in (none, this, other)] == [None, True, False]
+    assert this["free_space_stiffness_n_per_mm"] == pytest.approx(3e-3) and none["free_space_stiffness_n_per_mm"] is None
+    assert "press of nothing was another press" in summary_line(other) and "press of nothing" not in summary_line(this)
 
 
 def test_a_file_from_before_the_free_space_press_loads_without_one_and_other_missing_keys_are_named(calibrated, tmp_path):

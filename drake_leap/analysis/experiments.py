@@ -181,6 +181,8 @@ def summary_line(r, wall=True):
                      f"{fmt(r['settle_deformation_mm'], '.2f')} mm" if r["settle_time_s"] is not None
                      else "never settled within 2 %")
     parts.append(f"max deformation {r['max_deformation_mm']:.2f} mm")
+    if r.get("free_space_subtracted") is False:
+        parts.append("the calibration's press of nothing was another press: its stiffness not subtracted, its size in the interval")
     if wall:
         parts.append(f"{r['wall_time_s']:.2f} s wall")
     return f"{r['object'] or 'unknown object'}: " + "; ".join(parts)
