@@ -174,17 +174,15 @@ def draw(builder, finger, meshcat, target, X_WH, q0, geometry):
 def simulated_finger(scenario: Scenario, target: SpringObject, drawable=False):
     """The scenario's simulated finger block: its hand holding its object (``drawable``: for Meshcat);
     with ``target`` None, in free space."""
-    if target is None:
-        return make_simulated_finger(X_WH=scenario.hand_pose(), contact_configuration=scenario.contact_configuration_rad,
-                                     stiffness=0.0, diameter=None, period=scenario.period,
-                                     time_step=scenario.plant_time_step_s, hand=scenario.hand_parameters())[0]
-    model = scenario.true_model()
-    finger, _ = make_simulated_finger(
-        X_WH=scenario.hand_pose(), contact_configuration=scenario.contact_configuration_rad,
-        stiffness=model["stiffness_n_per_m"] if model.name == "spring" else target.stiffness,
-        diameter=target.diameter_mm * 1e-3, period=scenario.period, time_step=scenario.plant_time_step_s,
-        retardation_time=target.retardation_time_s, object_model=model, hand=scenario.hand_parameters(),
-        drawable=drawable)
+    if target is None:  # nothing to press, the thumb out of the way
+        contact = {"stiffness": 0.0, "diameter": None}
+    else:
+        model = scenario.true_model()
+        contact = {"stiffness": model["stiffness_n_per_m"] if model.name == "spring" else target.stiffness,
+                   "diameter": target.diameter_mm * 1e-3, "retardation_time": target.retardation_time_s, "object_model": model}
+    finger, _ = make_simulated_finger(X_WH=scenario.hand_pose(), contact_configuration=scenario.contact_configuration_rad,
+                                      period=scenario.period, time_step=scenario.plant_time_step_s,
+                                      hand=scenario.hand_parameters(), drawable=drawable, **contact)
     return finger
 
 
