@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from pydrake.autodiffutils import InitializeAutoDiff
+from pydrake.multibody.tree import JacobianWrtVariable
 
 from drake_leap.systems.finger_model import (
     JOINTS, FingerDynamics, FingerGeometry, forward_kinematics, hand_pose, inverse_kinematics, make_finger_plant, planar_jacobian, squeeze_axis,
@@ -141,21 +143,27 @@ def test_press_release_presses_holds_releases_half_way_and_holds(geometry):
     assert speed.value(6.0)[0, 0] == pytest.approx(-1.5 * 0.0025 / 2.0) and speed.value(7.5)[0, 0] == 0.0
 
 def test_dynamics_terms(plant):
-    """p = M v; β = Cᵀv + τ_g, with Cᵀv = Ṁv − Cv checked by finite differences of M."""
+    """p = M v; β = Cᵀv + τ_g, with Cᵀv = ∂T/∂q checked by AutoDiff of the kinetic energy (exact) at
+    speeds from creeping to fast; J is the fingertip's planar Jacobian."""
     dynamics = FingerDynamics(plant)
     context = plant.CreateDefaultContext()
-    q, v = Q0 + 0.1, np.array([0.3, -0.5, 0.8])
-    p, beta, J = dynamics.terms(q, v)
-    plant.SetPositionsAndVelocities(context, np.concatenate([q, v]))
-    M = plant.CalcMassMatrix(context)
-    np.testing.assert_allclose(p, M @ v)
-    eps = 1e-6
-    plant.SetPositions(context, q + eps * v); M_plus = plant.CalcMassMatrix(context)
-    plant.SetPositions(context, q - eps * v); M_minus = plant.CalcMassMatrix(context)
-    plant.SetPositions(context, q)
-    ct_v = (M_plus - M_minus) / (2 * eps) @ v - plant.CalcBiasTerm(context)
-    np.testing.assert_allclose(beta, ct_v + plant.CalcGravityGeneralizedForces(context), rtol=1e-7, atol=1e-12)
-    assert J.shape == (2, 3)
+    plant_ad = plant.ToAutoDiffXd()
+    context_ad = plant_ad.CreateDefaultContext()
+    rng = np.random.default_rng(3)
+    for scale in (1e-4, 1e-2, 1.0, 10.0):
+        q, v = Q0 + rng.uniform(-0.3, 0.3, 3), scale * rng.normal(size=3)
+        p, beta, J = dynamics.terms(q, v)
+        plant.SetPositionsAndVelocities(context, np.concatenate([q, v]))
+        np.testing.assert_allclose(p, plant.CalcMassMatrix(context) @ v)
+        plant_ad.SetPositions(context_ad, InitializeAutoDiff(q))
+        plant_ad.SetVelocities(context_ad, v.astype(object))
+        ct_v = plant_ad.CalcKineticEnergy(context_ad).derivatives()
+        np.testing.assert_allclose(beta, ct_v + plant.CalcGravityGeneralizedForces(context), rtol=1e-7, atol=1e-10)
+        tip, palm = plant.GetFrameByName("fingertip"), plant.GetFrameByName("palm")
+        J_full = plant.CalcJacobianTranslationalVelocity(context, JacobianWrtVariable.kV, tip, np.zeros(3), palm, palm)
+        np.testing.assert_allclose(J, J_full[:2])
+    plant.SetPositions(context, Q0)  # at rest β is gravity alone
+    np.testing.assert_array_equal(dynamics.terms(Q0, np.zeros(3))[1], plant.CalcGravityGeneralizedForces(context))
 
 
 def test_models_found_from_any_directory(tmp_path, monkeypatch):
