@@ -1,7 +1,13 @@
-"""Every way a run on the (real-time) emulated hand can end leaves it safe: a signal ends `run` with
-torque off on every configured motor and the log kept; SIGKILL leaves the log streamed so far, and the
-motors stop driving by themselves within their watchdog time; a second `run` on the port is refused;
-and the emulator survives absurd bytes before a normal run."""
+"""Every way a run on the emulated hand can end leaves it safe: a signal ends `run` with torque off on
+every configured motor and the log kept; SIGKILL leaves the log streamed so far, and the motors stop
+driving by themselves within their watchdog time; a second `run` on the port is refused; and the
+emulator survives absurd bytes before a normal run.
+
+The signal test runs `run` unpaced against the lock-step emulator, whose physics moves one control
+period per command: paced against the real-time one, a machine that stalls either process for a few
+hundred ms ends the run before the signal comes, rightly (the physics runs on one held command into
+the deformation guard, or the loop falls late). The SIGKILL test needs the real-time emulator (its
+clock runs the motors' watchdogs), so it signals after half a second of rows, not two."""
 
 import signal
 import subprocess
@@ -49,10 +55,10 @@ def registers(port, address, size, ids):
         handler.closePort()
 
 
-def start_run(port, tmp_path, rows=100):
-    """`run` on the real-time emulated hand, once its log holds ``rows`` rows (2 s at 50 Hz)."""
-    proc = subprocess.Popen([*CLI, "run", "--port", port, "--object", "tomato", "--log", "hand.csv"], cwd=tmp_path,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+def start_run(port, tmp_path, rows=100, options=()):
+    """`run` on the emulated hand (with ``options``), once its log holds ``rows`` rows (2 s at 50 Hz)."""
+    proc = subprocess.Popen([*CLI, "run", "--port", port, "--object", "tomato", "--log", "hand.csv", *options],
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
     log = tmp_path / "hand.csv"
     while not (log.exists() and len(log.read_text().splitlines()) - 3 >= rows):
@@ -64,8 +70,8 @@ def start_run(port, tmp_path, rows=100):
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
 def test_a_signal_ends_a_run_with_torque_off_and_the_log_kept(tmp_path, signum):
-    with emulated_hand() as port:
-        proc = start_run(port, tmp_path)
+    with emulated_hand("--lockstep") as port:  # a 30 s press, unpaced: a few seconds of wall time
+        proc = start_run(port, tmp_path, options=("--no-realtime", "--duration", "30"))
         proc.send_signal(signum)
         _, err = proc.communicate(timeout=30)
         assert proc.returncode == 128 + signum, err
@@ -78,7 +84,7 @@ def test_a_signal_ends_a_run_with_torque_off_and_the_log_kept(tmp_path, signum):
 
 def test_after_sigkill_the_motors_stop_by_themselves_and_the_log_is_kept(tmp_path):
     with emulated_hand() as port:
-        proc = start_run(port, tmp_path)
+        proc = start_run(port, tmp_path, rows=25)
         proc.kill()
         killed = time.monotonic()
         proc.communicate(timeout=30)
@@ -87,7 +93,7 @@ def test_after_sigkill_the_motors_stop_by_themselves_and_the_log_is_kept(tmp_pat
         assert watchdogs == {i: 0xFF for i in PRESSING + HELD}  # -1: tripped, the motors stopped
         assert registers(port, ADDR_PRESENT_CURRENT, 2, PRESSING) == {i: 0 for i in PRESSING}
         # the log streams at most 0.1 s behind: every row seen before the kill is still there
-        assert len(read_log(tmp_path / "hand.csv")["time_s"]) >= 100
+        assert len(read_log(tmp_path / "hand.csv")["time_s"]) >= 25
 
 
 def test_a_second_run_on_the_port_is_refused(tmp_path):
