@@ -3,11 +3,12 @@ every configured motor and the log kept; SIGKILL leaves the log streamed so far,
 driving by themselves within their watchdog time; a second `run` on the port is refused; and the
 emulator survives absurd bytes before a normal run.
 
-The signal test runs `run` unpaced against the lock-step emulator, whose physics moves one control
-period per command: paced against the real-time one, a machine that stalls either process for a few
-hundred ms ends the run before the signal comes, rightly (the physics runs on one held command into
-the deformation guard, or the loop falls late). The SIGKILL test needs the real-time emulator (its
-clock runs the motors' watchdogs), so it signals after half a second of rows, not two."""
+The signal tests run `run` against the lock-step emulator, whose physics moves one control period
+per command (unpaced, and once paced with some lateness allowed): paced against the real-time one,
+a machine that stalls either process for a few hundred ms ends the run before the signal comes,
+rightly (the physics runs on one held command into the deformation guard, or the loop falls late).
+The SIGKILL test needs the real-time emulator (its clock runs the motors' watchdogs), so it signals
+after half a second of rows, not two."""
 
 import signal
 import subprocess
@@ -68,18 +69,32 @@ def start_run(port, tmp_path, rows=100, options=()):
     return proc
 
 
+def ends_on_signal(port, tmp_path, signum, options):
+    """`run` with ``options``, signalled after 100 rows: exit 128+N with one line, torque off on every
+    configured motor, and a log row for every tick run."""
+    proc = start_run(port, tmp_path, options=options)
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 128 + signum, err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert registers(port, ADDR_TORQUE_ENABLE, 1, PRESSING + HELD) == {i: 0 for i in PRESSING + HELD}
+    log = read_log(tmp_path / "hand.csv")
+    ticks_run = round(log["time_s"][-1] / 0.02) + 1  # every tick up to the stop is a row
+    assert len(log["time_s"]) == ticks_run and ticks_run >= 100
+
+
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
 def test_a_signal_ends_a_run_with_torque_off_and_the_log_kept(tmp_path, signum):
     with emulated_hand("--lockstep") as port:  # a 30 s press, unpaced: a few seconds of wall time
-        proc = start_run(port, tmp_path, options=("--no-realtime", "--duration", "30"))
-        proc.send_signal(signum)
-        _, err = proc.communicate(timeout=30)
-        assert proc.returncode == 128 + signum, err
-        assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
-        assert registers(port, ADDR_TORQUE_ENABLE, 1, PRESSING + HELD) == {i: 0 for i in PRESSING + HELD}
-        log = read_log(tmp_path / "hand.csv")
-        ticks_run = round(log["time_s"][-1] / 0.02) + 1  # every tick up to the stop is a row
-        assert len(log["time_s"]) == ticks_run and ticks_run >= 100
+        ends_on_signal(port, tmp_path, signum, ("--no-realtime", "--duration", "30"))
+
+
+def test_a_signal_ends_a_paced_run_as_well(tmp_path):
+    # Paced at wall-clock speed as on a hand; the loop may fall 2 periods late (the most a config
+    # takes), so that a test machine's stall of a few ticks does not end it first.
+    (tmp_path / "late.yaml").write_text("max_lateness_periods: 2.0\n")
+    with emulated_hand("--lockstep") as port:
+        ends_on_signal(port, tmp_path, signal.SIGINT, ("--config", "late.yaml"))
 
 
 def test_after_sigkill_the_motors_stop_by_themselves_and_the_log_is_kept(tmp_path):
