@@ -99,7 +99,8 @@ def test_a_signal_ends_a_paced_run_as_well(tmp_path):
 
 def test_after_sigkill_the_motors_stop_by_themselves_and_the_log_is_kept(tmp_path):
     with emulated_hand() as port:
-        proc = start_run(port, tmp_path, rows=25)
+        seen = 25  # rows in the log before the kill (half a second)
+        proc = start_run(port, tmp_path, rows=seen)
         proc.kill()
         killed = time.monotonic()
         proc.communicate(timeout=30)
@@ -108,7 +109,7 @@ def test_after_sigkill_the_motors_stop_by_themselves_and_the_log_is_kept(tmp_pat
         assert watchdogs == {i: 0xFF for i in PRESSING + HELD}  # -1: tripped, the motors stopped
         assert registers(port, ADDR_PRESENT_CURRENT, 2, PRESSING) == {i: 0 for i in PRESSING}
         # the log streams at most 0.1 s behind: every row seen before the kill is still there
-        assert len(read_log(tmp_path / "hand.csv")["time_s"]) >= 25
+        assert len(read_log(tmp_path / "hand.csv")["time_s"]) >= seen
 
 
 def test_a_second_run_on_the_port_is_refused(tmp_path):

@@ -149,6 +149,7 @@ def test_dynamics_terms(plant):
     context = plant.CreateDefaultContext()
     plant_ad = plant.ToAutoDiffXd()
     context_ad = plant_ad.CreateDefaultContext()
+    tip, palm = plant.GetFrameByName("fingertip"), plant.GetFrameByName("palm")
     rng = np.random.default_rng(3)
     for scale in (1e-4, 1e-2, 1.0, 10.0):
         q, v = Q0 + rng.uniform(-0.3, 0.3, 3), scale * rng.normal(size=3)
@@ -159,7 +160,6 @@ def test_dynamics_terms(plant):
         plant_ad.SetVelocities(context_ad, v.astype(object))
         ct_v = plant_ad.CalcKineticEnergy(context_ad).derivatives()
         np.testing.assert_allclose(beta, ct_v + plant.CalcGravityGeneralizedForces(context), rtol=1e-7, atol=1e-10)
-        tip, palm = plant.GetFrameByName("fingertip"), plant.GetFrameByName("palm")
         J_full = plant.CalcJacobianTranslationalVelocity(context, JacobianWrtVariable.kV, tip, np.zeros(3), palm, palm)
         np.testing.assert_allclose(J, J_full[:2])
     plant.SetPositions(context, Q0)  # at rest β is gravity alone
