@@ -10,7 +10,7 @@ And the stiffness the hand shows with nothing to press: the cycle estimate of a 
 free space. What the gravity and gain model still gets wrong changes with the pose along the press,
 and the estimator reads it as a stiffness added to every object's (measured on the realistic hands:
 −1 to +2.4 N/m, which is 10 % of the sponge ball's). Subtracted from the cycle estimate of the same
-press (``free_space_press_of``: depth, duration, rate, gains and observer gain; from a start pose
+press (``free_space_press_of``: depth, duration, rate, gains, observer gain and cycles; from a start pose
 within ``POSE_TOLERANCE_RAD``), its half-width
 taken into the interval (``summary.free_space_half_width``); for another press it is not subtracted
 and the interval takes its size too.
@@ -41,9 +41,14 @@ FREE_SPACE_KEYS = ("free_space_stiffness_n_per_m", "free_space_half_width", "fre
 
 def free_space_press_of(scenario):
     """What must match for a press to take the free-space stiffness: [depth mm, duration s, rate Hz, kp,
-    kd, observer gain 1/s] of a scenario (the holds are not in it: nothing is learnt in a hold)."""
+    kd, observer gain 1/s, cycles] of a scenario (the holds are not in it: nothing is learnt in a hold)."""
     return [float(scenario.depth_mm), float(scenario.duration_s), float(scenario.rate_hz), float(scenario.kp),
-            float(scenario.kd), float(scenario.observer_gain_per_s)]
+            float(scenario.kd), float(scenario.observer_gain_per_s), float(scenario.cycles)]
+
+
+def with_cycles(press):
+    """A recorded free-space press with its cycles: files written before cycles were recorded pressed one."""
+    return list(press) + [1.0] if len(press) == 6 else list(press)
 
 
 def _three():
@@ -101,7 +106,7 @@ class Calibration:
     reference_uncertainty: Optional[float] = None
     free_space_stiffness_n_per_m: Optional[float] = None
     free_space_half_width: float = 0.0
-    free_space_press: List[float] = field(default_factory=lambda: [0.0] * 6)
+    free_space_press: List[float] = field(default_factory=lambda: [0.0] * 7)
     free_space_pose_rad: List[float] = _three()
     free_space_in_reference: bool = False
 
@@ -132,8 +137,9 @@ class Calibration:
             raise ValueError(f"reference_uncertainty {self.reference_uncertainty:.3g}: the reference press's estimate is "
                              "too uncertain to fix a scale (it needs ±50 % or better: press deeper, or a stiffer object)")
         if self.free_space_stiffness_n_per_m is not None:
-            for key, n in (("free_space_press", 6), ("free_space_pose_rad", 3)):
-                if len(getattr(self, key)) != n or not all(map(math.isfinite, getattr(self, key))):
+            for key, n in (("free_space_press", 7), ("free_space_pose_rad", 3)):
+                values = with_cycles(self.free_space_press) if key == "free_space_press" else getattr(self, key)
+                if len(values) != n or not all(map(math.isfinite, values)):
                     raise ValueError(f"{key}: need {n} numbers, got {getattr(self, key)}")
             if not (math.isfinite(self.free_space_stiffness_n_per_m) and math.isfinite(self.free_space_half_width)
                     and self.free_space_half_width >= 0.0):
@@ -144,7 +150,7 @@ class Calibration:
         """Whether the free-space stiffness was measured on the scenario's press (``free_space_press_of``),
         from its start pose (``contact_configuration_rad``, as read) within the tolerance; False if none was."""
         return self.free_space_stiffness_n_per_m is not None and (
-            all(math.isclose(a, b, rel_tol=1e-9) for a, b in zip(self.free_space_press, free_space_press_of(scenario)))
+            all(math.isclose(a, b, rel_tol=1e-9) for a, b in zip(with_cycles(self.free_space_press), free_space_press_of(scenario)))
             and all(abs(a - b) <= POSE_TOLERANCE_RAD for a, b in zip(self.free_space_pose_rad, scenario.contact_configuration_rad)))
 
     def torque_model(self) -> TorqueModel:

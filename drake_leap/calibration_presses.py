@@ -13,8 +13,8 @@ from drake_leap.calibration_file import Calibration, free_space_press_of, save_c
 from drake_leap.summary import cycle_half_width
 from drake_leap.trials import run_on_hand, simulate
 
-# The free-space press's holds, s: nothing is learnt in a hold, and these keep a calibration under 30 s of hand time.
-FREE_SPACE_HOLD_S = 0.5
+# The holds of both presses, s: nothing is learnt in a hold, and these keep a calibration under 30 s of hand time.
+PRESS_HOLD_S = 0.25
 SCALED_BY_REFERENCE = ("gain_drive", "gain_drive_sd", "gain_backdrive", "gain_backdrive_sd", "coulomb_nm", "coulomb_sd",
                        "viscous_nm_s_per_rad", "viscous_sd", "mass_scale", "mass_scale_sd")  # every true torque, the masses
 
@@ -55,8 +55,8 @@ def _press(press, config, calibration, free_space=False):
 def with_free_space_press(scenario, config, calibration):
     """The calibration with the stiffness the hand shows with nothing to press (``calibration_file``):
     the cycle estimate of a press and release in free space (the thumb out of the way, its holds
-    ``FREE_SPACE_HOLD_S``), through the calibration so far; and its hand time."""
-    press = replace(scenario, object=None, stiffness_n_per_mm=None, diameter_mm=None, hold_s=FREE_SPACE_HOLD_S)
+    ``PRESS_HOLD_S``), through the calibration so far; and its hand time."""
+    press = replace(scenario, object=None, stiffness_n_per_mm=None, diameter_mm=None, hold_s=PRESS_HOLD_S)
     summary, logs, station = _press(press, config, calibration, free_space=True)
     k, half = summary["estimated_stiffness_n_per_mm"] * 1e3, cycle_half_width(logs)
     if not (np.isfinite(k) and np.isfinite(half)):
@@ -68,15 +68,15 @@ def with_free_space_press(scenario, config, calibration):
 
 
 def reference_press(scenario, config, calibration, known, reference_object):
-    """The estimate of the reference object with the free-space calibration, N/mm, how far it may be off
+    """The estimate of the reference object with the free-space calibration (its holds ``PRESS_HOLD_S``), N/mm, how far it may be off
     relative to itself (``cycle_half_width``: not the scale it fixes, nor the free-space stiffness,
     which the estimates' intervals take with it: ``summary.free_space_half_width``), whether that
     stiffness was subtracted from it (the press from the free-space press's pose), and its hand time."""
     if config is None:
         press = replace(scenario, object=reference_object, stiffness_n_per_mm=None if reference_object else known,
-                        diameter_mm=None)
+                        diameter_mm=None, hold_s=PRESS_HOLD_S)
     else:
-        press = replace(scenario, object=None, stiffness_n_per_mm=None)
+        press = replace(scenario, object=None, stiffness_n_per_mm=None, hold_s=PRESS_HOLD_S)
     result, logs, station = _press(press, config, calibration)
     k = result["estimated_stiffness_n_per_mm"]
     half = 1e-3 * cycle_half_width(logs)

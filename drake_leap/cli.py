@@ -114,7 +114,7 @@ def _scenario(args, object_name=None, hardware=False):
         "depth_mm": option["depth"], "duration_s": option["duration"], "hold_s": option["hold"],
         "forgetting": option["forgetting"], "rate_hz": option["rate"], "observer_gain": option["observer_gain"],
         "kp": option["kp"], "kd": option["kd"], "diameter_mm": option["diameter"],
-        **{key: getattr(args, key, None) for key in ("hand", "seed", "motor", "protocol", "method", "calibration")},
+        **{key: getattr(args, key, None) for key in ("hand", "seed", "motor", "protocol", "cycles", "method", "calibration")},
     }
     if object_name is not None:
         options["object"], scenario.stiffness_n_per_mm, scenario.diameter_mm = object_name, None, None

@@ -13,6 +13,8 @@ def add_motor_options(parser, hand_only=False):
         return
     parser.add_argument("--protocol", choices=("press", "press_release"), help="press_release (default on real motors): "
                         "press, hold, release half way, hold")
+    parser.add_argument("--cycles", type=int, help="press_release's cycles (default 2): each after the first presses "
+                        "back to depth, holds, releases half way again and holds")
     parser.add_argument("--method", choices=("project", "paper"), help="paper: press only, λ 0.5, no calibration")
     parser.add_argument("--calibration", help="calibration YAML (drake-leap calibrate) for the observer")
 

@@ -75,20 +75,18 @@ class Scenario:
         joint_friction_bound_nm: stuck gearbox friction per joint the interval allows for, N·m. None: 0
             on the ideal hand; on a realistic hand or real motors the XL330's published 0.025 N·m.
         max_deformation_mm: ... or the measured deformation exceeds this (None: depth + 2 mm), mm.
-        hand: the simulated hand, "ideal" (the model itself) or "realistic" (real motors, drawn from
-            ``seed``); its true parameters stay inside the simulated finger block.
+        hand: "ideal" (the model itself) or "realistic" (real motors drawn from ``seed``; their truth stays in the finger block).
         seed: which realistic hand (each seed a different draw of motors and links).
         motor: "xl330" (LEAP Hand Lite, XL330-M288-T) or "xc330" (full LEAP Hand, XC330-M288-T).
         protocol: "press" (press to depth, hold) or "press_release" (press, hold, release part way,
             hold); None is the method's default (press for the paper's method and the ideal hand).
-        method: "project" (this package's estimate: calibrated friction and torque map, and on the
-            press-and-release protocol the cycle estimate) or "paper" (press only, λ = 0.5, linear
-            torque constant, no friction model: the paper's method as published).
+        cycles: press_release's cycles: each after the first presses back to depth, holds, releases, holds.
+        method: "project" (calibrated friction and torque map; on press_release the cycle estimate) or
+            "paper" (press only, λ = 0.5, linear torque constant, no friction model: as published).
         calibration: a calibration YAML (``drake-leap calibrate``) for the observer, or None.
-        object_model: the simulated object's model (``object_models.MODELS``: spring, kelvin_voigt,
-            hunt_crossley, standard_linear_solid, burgers), its parameters from the catalogue for the
-            object's stiffness, except those given in ``object_parameters`` (name → value, SI units
-            in the name, as ``object_models.PARAMETERS``).
+        object_model: the simulated object's model (``object_models.MODELS``), its parameters from the
+            catalogue for the object's stiffness, but those in ``object_parameters`` (name → value, SI
+            units in the name, as ``object_models.PARAMETERS``).
         estimate_model: the model the estimate is for (a model name, or ``auto``: fit them all and
             choose by the information criterion); ``spring`` is the paper's online RLS.
     """
@@ -121,6 +119,7 @@ class Scenario:
     seed: int = 0
     motor: str = "xl330"
     protocol: Optional[str] = None
+    cycles: int = 2
     method: str = "project"
     calibration: Optional[str] = None
     object_model: str = "spring"
@@ -160,7 +159,7 @@ class Scenario:
 
     @property
     def end_time(self):
-        return protocol_end_time(self.press_protocol, self.duration_s, self.hold_s)
+        return protocol_end_time(self.press_protocol, self.duration_s, self.hold_s, self.cycles)
 
     @property
     def hand_label(self):
@@ -300,6 +299,8 @@ def _check_numbers(s: Scenario, target):
                          f"({s.period:g} s at {s.rate_hz:g} Hz)")
     if not (math.isfinite(s.hold_s) and s.hold_s >= 0):
         raise ValueError(f"hold must be zero or positive, got {s.hold_s:g}")
+    if isinstance(s.cycles, bool) or not isinstance(s.cycles, int) or s.cycles < 1:
+        raise ValueError(f"cycles must be a whole number >= 1, got {short_repr(s.cycles)}")
     if s.depth_mm < MIN_DEPTH_MM:
         raise ValueError(f"depth {s.depth_mm:g} mm is below {MIN_DEPTH_MM:g} mm: too little to estimate "
                          "from (the estimator learns above 0.05 mm)")
@@ -347,9 +348,8 @@ def _check_ticks(s: Scenario):
 
 
 def _check_plant_steps(s: Scenario, target, plant):
-    """The simulated trial's plant steps are bounded, counted at the step the simulated finger will
-    take: ``plant_time_step_s`` or shorter, dividing the control period, and shorter still for a stiff
-    object's contact (``simulated_finger.contact_physics``)."""
+    """The simulated trial's plant steps are bounded, counted at the step the simulated finger will take
+    (``plant_time_step_s`` or shorter: ``simulated_finger.contact_physics``)."""
     if s.plant_time_step_s < MIN_PLANT_STEP_S:
         raise ValueError(f"the plant step {s.plant_time_step_s:g} s is below the {MIN_PLANT_STEP_S:g} s floor")
     q0 = np.asarray(s.contact_configuration_rad, float)

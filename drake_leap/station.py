@@ -104,7 +104,7 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
     scenario = with_actuation_delay(scenario, finger)
     trajectory = builder.AddSystem(make_squeeze_trajectory(
         contact_configuration=q0, depth=scenario.depth_mm * 1e-3, duration=scenario.duration_s, hold=scenario.hold_s,
-        geometry=geometry, knot_period=h, protocol=scenario.press_protocol))
+        geometry=geometry, knot_period=h, protocol=scenario.press_protocol, cycles=scenario.cycles))
     controller = builder.AddSystem(
         make_controller(plant, kp=scenario.kp, kd=scenario.kd, compensation=scenario.compensation,
                         effort=geometry.effort if torque_limit is None else np.minimum(geometry.effort, torque_limit), period=h)

@@ -133,6 +133,9 @@ CASES = [
     (["simulate", "--stiffness", "0.05", "--diameter", "0"], "diameter must be positive, got 0 mm"),
     (["simulate", "--stiffness", "0.05", "--diameter", "1e9"], "beyond the 150 mm the hand can hold"),
     (["simulate", "--kp", "nan"], "controller gains must be positive"),
+    (["simulate", "--hand", "realistic", "--cycles", "0"], "cycles must be a whole number >= 1, got 0"),
+    (["simulate", "--cycles", "1.5"], "argument --cycles: invalid int value: '1.5'"),
+    (["simulate", "--hand", "realistic", "--cycles", "100000"], "control ticks"),
     # options
     (["plot", "good.csv", "-o", "adir"], "-o adir: is a folder"),
     (["plot", "good.csv", "-o", "nofolder.d/x"], "there is no folder nofolder.d"),

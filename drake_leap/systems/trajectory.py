@@ -1,9 +1,11 @@
 """The squeeze: cubic task-space moves along the squeeze axis and holds, in joint space by closed-form IK.
 
 Protocols: ``press`` (press to depth over the duration, then hold) and ``press_release`` (press, hold,
-release to ``RELEASE_FRACTION`` of the depth over half the duration, hold again). On a real gearbox
-the friction stuck in a hold is unknown but takes opposite signs after pressing and after releasing;
-the cycle estimator uses both branches.
+release to ``RELEASE_FRACTION`` of the depth over half the duration, hold again; with more cycles,
+each presses back to depth over half the duration, holds, releases and holds again). On a real
+gearbox the friction stuck in a hold is unknown but takes opposite signs after pressing and after
+releasing; the cycle estimator uses both branches. Every cycle after the first covers the same
+deformations pressing and releasing, so the branches weigh alike; and the moves are what it learns from.
 
     @system
     name: squeeze_trajectory
@@ -27,16 +29,23 @@ PROTOCOLS = ("press", "press_release")
 RELEASE_FRACTION = 0.5
 
 
-def protocol_end_time(protocol, duration, hold):
-    """Length of the protocol, s."""
-    return duration + hold + (0.5 * duration + hold if protocol == "press_release" else 0.0)
+def protocol_end_time(protocol, duration, hold, cycles=1):
+    """Length of the protocol, s (``cycles``: of press_release)."""
+    if protocol != "press_release":
+        return duration + hold
+    return duration + hold + (0.5 * duration + hold) * (2 * cycles - 1)
 
 
-def squeeze_profile(t, protocol, depth, duration, hold):
+def squeeze_profile(t, protocol, depth, duration, hold, cycles=1):
     """Desired displacement along the squeeze axis for the protocol: (s, ṡ, s̈), m, m/s, m/s²."""
     if protocol == "press" or t < duration + hold:
         return cubic(t, depth, duration)
-    s, sd, sdd = cubic(t - duration - hold, (1.0 - RELEASE_FRACTION) * depth, 0.5 * duration)
+    # Then moves of half the duration between depth and the release depth, each followed by a hold.
+    move = min(int((t - duration - hold) // (0.5 * duration + hold)), 2 * cycles - 2)
+    start = duration + hold + move * (0.5 * duration + hold)
+    s, sd, sdd = cubic(t - start, (1.0 - RELEASE_FRACTION) * depth, 0.5 * duration)
+    if move % 2:  # pressing back to depth from the release depth
+        return RELEASE_FRACTION * depth + s, sd, sdd
     return depth - s, -sd, -sdd
 
 
@@ -82,15 +91,15 @@ def check_reachable(contact_configuration, depth, geometry: FingerGeometry, samp
 
 
 def squeeze_trajectory(*, contact_configuration, depth, duration, hold, geometry: FingerGeometry, knot_period,
-                       protocol="press"):
+                       protocol="press", cycles=1):
     """Joint-space squeeze as Drake trajectories: (q(t) as a cubic Hermite through exact IK knots,
     q̈_d(t) as a first-order hold through the exact accelerations, ṡ(t) the desired speed along the
     squeeze axis, m/s, as a first-order hold). Knots fall on the control ticks."""
     q0 = np.asarray(contact_configuration, float)
     check_reachable(q0, depth, geometry)
     tip0, n, pitch = forward_kinematics(q0, geometry), squeeze_axis(q0), float(np.sum(q0))
-    times = np.arange(0.0, protocol_end_time(protocol, duration, hold) + knot_period, knot_period)
-    s, sd, sdd = np.array([squeeze_profile(t, protocol, depth, duration, hold) for t in times]).T[..., None]
+    times = np.arange(0.0, protocol_end_time(protocol, duration, hold, cycles) + knot_period, knot_period)
+    s, sd, sdd = np.array([squeeze_profile(t, protocol, depth, duration, hold, cycles) for t in times]).T[..., None]
     q, v, a = (x.T for x in joint_reference(tip0 + s * n, sd * n, sdd * n, pitch, geometry))
     speed = sd.T
     return (PiecewisePolynomial.CubicHermite(times, q, v), PiecewisePolynomial.FirstOrderHold(times, a),

@@ -142,6 +142,20 @@ def test_press_release_presses_holds_releases_half_way_and_holds(geometry):
         assert depth_at(t) == pytest.approx(d, abs=1e-9)
     assert speed.value(6.0)[0, 0] == pytest.approx(-1.5 * 0.0025 / 2.0) and speed.value(7.5)[0, 0] == 0.0
 
+
+def test_press_release_cycles_press_back_to_depth_and_release_again(geometry):
+    """Two cycles: after the first release and hold, back to depth over half the duration, hold,
+    release half way again, hold; the later moves cover the same deformations both ways."""
+    positions, _, speed = squeeze_trajectory(contact_configuration=Q0, depth=0.005, duration=4.0, hold=1.0,
+                                             geometry=geometry, knot_period=0.02, protocol="press_release", cycles=2)
+    tip0, n = forward_kinematics(Q0, geometry), squeeze_axis(Q0)
+    depth_at = lambda t: (forward_kinematics(positions.value(t)[:, 0], geometry) - tip0) @ n
+    assert positions.end_time() == pytest.approx(protocol_end_time("press_release", 4.0, 1.0, cycles=2)) and positions.end_time() == 14.0
+    for t, d in ((7.5, 0.0025), (8.0, 0.0025), (9.0, 0.00375), (10.0, 0.005), (10.5, 0.005), (12.0, 0.00375), (13.0, 0.0025), (14.0, 0.0025)):
+        assert depth_at(t) == pytest.approx(d, abs=1e-9)
+    assert speed.value(9.0)[0, 0] == pytest.approx(1.5 * 0.0025 / 2.0) and speed.value(12.0)[0, 0] == pytest.approx(-1.5 * 0.0025 / 2.0)
+    assert speed.value(10.5)[0, 0] == 0.0 and speed.value(13.5)[0, 0] == 0.0
+
 def test_dynamics_terms(plant):
     """p = M v; β = Cᵀv + τ_g, with Cᵀv = ∂T/∂q checked by AutoDiff of the kinetic energy (exact) at
     speeds from creeping to fast; J is the fingertip's planar Jacobian."""
