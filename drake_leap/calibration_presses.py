@@ -13,8 +13,9 @@ from drake_leap.calibration_file import Calibration, free_space_press_of, save_c
 from drake_leap.summary import cycle_half_width
 from drake_leap.trials import run_on_hand, simulate
 
-# The holds of both presses, s: nothing is learnt in a hold, and these keep a calibration under 30 s of hand time.
-PRESS_HOLD_S = 0.25
+# The holds of both presses, s: nothing is learnt in a hold; 0.2 s lets the real-motor loop settle (its slow
+# pole, kp 3000 and kd 150, is 24 1/s) and keeps a calibration under 30 s of hand time with 18 s of sweeps.
+PRESS_HOLD_S = 0.2
 SCALED_BY_REFERENCE = ("gain_drive", "gain_drive_sd", "gain_backdrive", "gain_backdrive_sd", "coulomb_nm", "coulomb_sd",
                        "viscous_nm_s_per_rad", "viscous_sd", "mass_scale", "mass_scale_sd")  # every true torque, the masses
 
