@@ -58,7 +58,7 @@ class SweepSettings:
 
     ranges: tuple = ((0.1, 1.1), (0.1, 1.3), (0.0, 1.0))
     speeds: tuple = (0.25, 0.3, 0.35)
-    duration: float = 18.0
+    duration: float = 15.5
     blend: float = 0.2
     settle: float = 0.3
 

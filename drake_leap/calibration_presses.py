@@ -1,7 +1,9 @@
 """The calibration's presses, after its sweeps (``calibration``): a press and release in free space,
 which gives the stiffness the hand shows with nothing to press, and one on an object of known
 stiffness, which fixes the absolute force scale that gravity cannot see (``calibration_file``).
-Each runs the project's press through the calibration so far, on the simulated hand or the bus."""
+Each runs the trials' press exactly, holds included (shorter holds here than in the trials moved the
+realistic grid's median from 0.56 to 0.75-0.79 %), through the calibration so far, on the simulated
+hand or the bus."""
 
 import os
 import tempfile
@@ -13,9 +15,6 @@ from drake_leap.calibration_file import Calibration, free_space_press_of, save_c
 from drake_leap.summary import cycle_half_width
 from drake_leap.trials import run_on_hand, simulate
 
-# The holds of both presses, s: nothing is learnt in a hold; 0.2 s lets the real-motor loop settle (its slow
-# pole, kp 3000 and kd 150, is 24 1/s) and keeps a calibration under 30 s of hand time with 18 s of sweeps.
-PRESS_HOLD_S = 0.2
 SCALED_BY_REFERENCE = ("gain_drive", "gain_drive_sd", "gain_backdrive", "gain_backdrive_sd", "coulomb_nm", "coulomb_sd",
                        "viscous_nm_s_per_rad", "viscous_sd", "mass_scale", "mass_scale_sd")  # every true torque, the masses
 
@@ -55,9 +54,9 @@ def _press(press, config, calibration, free_space=False):
 
 def with_free_space_press(scenario, config, calibration):
     """The calibration with the stiffness the hand shows with nothing to press (``calibration_file``):
-    the cycle estimate of a press and release in free space (the thumb out of the way, its holds
-    ``PRESS_HOLD_S``), through the calibration so far; and its hand time."""
-    press = replace(scenario, object=None, stiffness_n_per_mm=None, diameter_mm=None, hold_s=PRESS_HOLD_S)
+    the cycle estimate of the trials' press and release in free space (the thumb out of the way),
+    through the calibration so far; and its hand time."""
+    press = replace(scenario, object=None, stiffness_n_per_mm=None, diameter_mm=None)
     summary, logs, station = _press(press, config, calibration, free_space=True)
     k, half = summary["estimated_stiffness_n_per_mm"] * 1e3, cycle_half_width(logs)
     if not (np.isfinite(k) and np.isfinite(half)):
@@ -69,15 +68,15 @@ def with_free_space_press(scenario, config, calibration):
 
 
 def reference_press(scenario, config, calibration, known, reference_object):
-    """The estimate of the reference object with the free-space calibration (its holds ``PRESS_HOLD_S``), N/mm, how far it may be off
+    """The estimate of the reference object (the trials' press) with the free-space calibration, N/mm, how far it may be off
     relative to itself (``cycle_half_width``: not the scale it fixes, nor the free-space stiffness,
     which the estimates' intervals take with it: ``summary.free_space_half_width``), whether that
     stiffness was subtracted from it (the press from the free-space press's pose), and its hand time."""
     if config is None:
         press = replace(scenario, object=reference_object, stiffness_n_per_mm=None if reference_object else known,
-                        diameter_mm=None, hold_s=PRESS_HOLD_S)
+                        diameter_mm=None)
     else:
-        press = replace(scenario, object=None, stiffness_n_per_mm=None, hold_s=PRESS_HOLD_S)
+        press = replace(scenario, object=None, stiffness_n_per_mm=None)
     result, logs, station = _press(press, config, calibration)
     k = result["estimated_stiffness_n_per_mm"]
     half = 1e-3 * cycle_half_width(logs)

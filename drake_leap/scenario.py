@@ -29,7 +29,7 @@ XL330_COULOMB_FRICTION_NM = 0.025
 PRESS_FORCE_SHARE = 0.75
 METHODS = ("project", "paper")
 # Real motors stick and slip at low joint speeds, seen as force: a 100 Hz loop and a 2 s press keep them sliding.
-REAL_MOTOR_LOOP, REAL_MOTOR_PRESS = {"rate_hz": 100.0, "kp": 3000.0, "kd": 150.0}, {"duration_s": 2.0}
+REAL_MOTOR_LOOP, REAL_MOTOR_PRESS = {"rate_hz": 100.0, "kp": 3000.0, "kd": 150.0}, {"duration_s": 2.0, "hold_s": 0.5}
 REAL_MOTOR_SETTINGS = {**REAL_MOTOR_LOOP, **REAL_MOTOR_PRESS}
 
 # Bounds of a trial, checked by Scenario.validate before anything is built (README, "Limits").

@@ -158,7 +158,7 @@ def test_a_referenced_calibration_gives_an_interval_that_holds_the_truth_and_say
     scenario = real_motor_scenario(seed=19, object=None)
     calibration, _, hand_time = calibrate(scenario, reference_stiffness_n_per_mm=0.05)
     assert 0.0 < calibration.reference_uncertainty < 0.2
-    # the free-space press was the trials' press (its holds shorter), from the pose as read: under 30 s in all
+    # the free-space press was the trials' press, from the pose as read: under 30 s in all
     assert calibration.free_space_press == free_space_press_of(scenario) and hand_time < 30.0
     assert calibration.free_space_in_reference  # the simulated reference starts where the press of nothing did
     assert np.allclose(calibration.free_space_pose_rad, scenario.contact_configuration_rad, atol=1e-3)
@@ -296,7 +296,7 @@ def test_the_calibrate_command_writes_the_file_and_reports_each_part(tmp_path):
     calibration = load_calibration(out)
     free = [line for line in lines if line.startswith("free space: the finger shows")]
     assert len(free) == 1 and f"{calibration.free_space_stiffness_n_per_m:+.3f} N/m (95 % ± " in free[0]
-    assert lines[-1] == f"29.0 s of hand time; written to {out}"
+    assert lines[-1] == f"29.5 s of hand time; written to {out}"
     again = run_cli("calibrate", "--hand", "realistic", "--seed", "2", "-o", str(out))
     assert again.returncode == 1 and again.stderr.count("\n") == 1 and "--overwrite" in again.stderr
 
