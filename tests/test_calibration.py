@@ -160,6 +160,8 @@ def test_a_referenced_calibration_gives_an_interval_that_holds_the_truth_and_say
     assert 0.0 < calibration.reference_uncertainty < 0.2
     # the free-space press was the trials' press, from the pose as read: under 30 s in all
     assert calibration.free_space_press == free_space_press_of(scenario) and hand_time < 30.0
+    from drake_leap.calibration import SweepSettings  # both presses are the trials' press, holds included
+    assert hand_time == pytest.approx(SweepSettings().duration + 2 * scenario.end_time)
     assert calibration.free_space_in_reference  # the simulated reference starts where the press of nothing did
     assert np.allclose(calibration.free_space_pose_rad, scenario.contact_configuration_rad, atol=1e-3)
     assert abs(calibration.free_space_stiffness_n_per_m) < calibration.free_space_half_width
