@@ -31,7 +31,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_leap.calibration_file import MAX_RESIDUAL_OVER_NOISE, Calibration, with_cycles
+from drake_leap.calibration_file import MAX_RESIDUAL_OVER_NOISE, Calibration
 from drake_leap.scenario import Scenario
 from drake_leap.calibration_presses import reference_press, with_free_space_press, with_reference
 from drake_leap.station import simulated_finger
@@ -303,7 +303,7 @@ def report(calibration: Calibration):
                      f"{c.residual_rms_nm[i] / max(c.noise_nm[i], 1e-12):>6.2f} (max {MAX_RESIDUAL_OVER_NOISE:g})"
                      + ("  *" if back_driven_unseen(c.back_driven_samples[i], c.samples[i]) else ""))
     if c.free_space_stiffness_n_per_m is not None:
-        depth, duration, rate, cycles = (with_cycles(c.free_space_press)[k] for k in (0, 1, 2, 6))
+        depth, duration, rate, cycles = (c.free_space_press[k] for k in (0, 1, 2, 6))
         lines.append(f"free space: the finger shows {c.free_space_stiffness_n_per_m:+.3f} N/m (95 % ± {c.free_space_half_width:.3f}) "
                      f"with nothing to press ({depth:g} mm in {duration:g} s at {rate:g} Hz, {cycles:g} "
                      f"cycle{'s' if cycles != 1 else ''}): subtracted from estimates of that press"

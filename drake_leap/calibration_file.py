@@ -46,11 +46,6 @@ def free_space_press_of(scenario):
             float(scenario.kd), float(scenario.observer_gain_per_s), float(scenario.cycles)]
 
 
-def with_cycles(press):
-    """A recorded free-space press with its cycles: files written before cycles were recorded pressed one."""
-    return list(press) + [1.0] if len(press) == 6 else list(press)
-
-
 def _three():
     return field(default_factory=lambda: [0.0, 0.0, 0.0])
 
@@ -138,8 +133,7 @@ class Calibration:
                              "too uncertain to fix a scale (it needs ±50 % or better: press deeper, or a stiffer object)")
         if self.free_space_stiffness_n_per_m is not None:
             for key, n in (("free_space_press", 7), ("free_space_pose_rad", 3)):
-                values = with_cycles(self.free_space_press) if key == "free_space_press" else getattr(self, key)
-                if len(values) != n or not all(map(math.isfinite, values)):
+                if len(getattr(self, key)) != n or not all(map(math.isfinite, getattr(self, key))):
                     raise ValueError(f"{key}: need {n} numbers, got {getattr(self, key)}")
             if not (math.isfinite(self.free_space_stiffness_n_per_m) and math.isfinite(self.free_space_half_width)
                     and self.free_space_half_width >= 0.0):
@@ -150,7 +144,7 @@ class Calibration:
         """Whether the free-space stiffness was measured on the scenario's press (``free_space_press_of``),
         from its start pose (``contact_configuration_rad``, as read) within the tolerance; False if none was."""
         return self.free_space_stiffness_n_per_m is not None and (
-            all(math.isclose(a, b, rel_tol=1e-9) for a, b in zip(with_cycles(self.free_space_press), free_space_press_of(scenario)))
+            all(math.isclose(a, b, rel_tol=1e-9) for a, b in zip(self.free_space_press, free_space_press_of(scenario)))
             and all(abs(a - b) <= POSE_TOLERANCE_RAD for a, b in zip(self.free_space_pose_rad, scenario.contact_configuration_rad)))
 
     def torque_model(self) -> TorqueModel:
@@ -188,6 +182,8 @@ def load_calibration(path) -> Calibration:
         calibration = yaml_load_typed(schema=Calibration, data=text, defaults=Calibration(), allow_schema_with_no_yaml=True)
     except (RuntimeError, ValueError, TypeError) as e:
         raise ValueError(f"calibration {path}: {(str(e) or type(e).__name__).splitlines()[0]}") from None
+    if len(calibration.free_space_press) == 6:  # written before the cycles were recorded: it pressed one
+        calibration.free_space_press = [*calibration.free_space_press, 1.0]
     try:
         calibration.validate()
     except ValueError as e:

@@ -181,7 +181,7 @@ def free_space_calibration(**overrides):
                                free_space_pose_rad=[0.4, 0.5, 0.4]), **overrides)
 
 
-def test_the_free_space_stiffness_is_subtracted_only_from_the_press_it_was_measured_on():
+def test_the_free_space_stiffness_is_subtracted_only_from_the_press_it_was_measured_on(tmp_path):
     from drake_leap.scenario import real_motor_scenario
     from drake_leap.summary import free_space_half_width
 
@@ -193,9 +193,14 @@ def test_the_free_space_stiffness_is_subtracted_only_from_the_press_it_was_measu
     assert not any(calibration.free_space_applies(other) for other in others)
     assert calibration.free_space_applies(replace(same, hold_s=0.5))  # nothing is learnt in a hold
     assert not calibration.free_space_applies(replace(same, cycles=same.cycles + 1))
-    # a file from before cycles were recorded pressed one cycle
-    older = replace(calibration, free_space_press=free_space_press_of(replace(same, cycles=1))[:6])
-    older.validate()
+    # a file from before cycles were recorded (six numbers) pressed one cycle
+    path = tmp_path / "older.yaml"
+    save_calibration(replace(calibration, free_space_press=free_space_press_of(replace(same, cycles=1))), path)
+    path.write_text("".join(line.replace(", 1.0]", "]") if line.startswith("free_space_press:") else line
+                            for line in path.read_text().splitlines(keepends=True)))
+    assert [line.count(",") for line in path.read_text().splitlines() if line.startswith("free_space_press:")] == [5]
+    older = load_calibration(path)
+    assert older.free_space_press == free_space_press_of(replace(same, cycles=1))
     assert older.free_space_applies(replace(same, cycles=1)) and not older.free_space_applies(replace(same, cycles=2))
     assert not Calibration().free_space_applies(same)
     other = others[0]
