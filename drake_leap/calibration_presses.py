@@ -55,7 +55,8 @@ def _press(press, config, calibration, free_space=False):
 def with_free_space_press(scenario, config, calibration):
     """The calibration with the stiffness the hand shows with nothing to press (``calibration_file``):
     the cycle estimate of the trials' press and release in free space (the thumb out of the way),
-    through the calibration so far; and its hand time."""
+    through the calibration so far; and its hand time (the press as run: through a calibration a hand
+    presses and releases, whatever protocol the scenario it came from would have taken)."""
     press = replace(scenario, object=None, stiffness_n_per_mm=None, diameter_mm=None)
     summary, logs, station = _press(press, config, calibration, free_space=True)
     k, half = summary["estimated_stiffness_n_per_mm"] * 1e3, cycle_half_width(logs)
@@ -64,7 +65,7 @@ def with_free_space_press(scenario, config, calibration):
     known = station.scenario  # the press as the hand knows it: its start pose as read
     return replace(calibration, free_space_stiffness_n_per_m=float(k), free_space_half_width=float(half),
                    free_space_press=free_space_press_of(known),
-                   free_space_pose_rad=[float(q) for q in known.contact_configuration_rad]), press.end_time
+                   free_space_pose_rad=[float(q) for q in known.contact_configuration_rad]), known.end_time
 
 
 def reference_press(scenario, config, calibration, known, reference_object):
@@ -81,4 +82,4 @@ def reference_press(scenario, config, calibration, known, reference_object):
     k = result["estimated_stiffness_n_per_mm"]
     half = 1e-3 * cycle_half_width(logs)
     return (k, (float(half / k) if np.isfinite(half) and k > 0 else None), calibration.free_space_applies(station.scenario),
-            press.end_time)
+            station.scenario.end_time)

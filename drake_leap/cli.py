@@ -103,7 +103,9 @@ def _check_output(path, option, suffixes=None):
         raise ValueError(f"{option} {path}: give a file name ending in {', '.join(suffixes[:3])}, ... (the image format)")
 
 
-def _scenario(args, object_name=None, hardware=False):
+def _scenario(args, object_name=None, hardware=False, emulated=False):
+    """The trial the options give: ``hardware``, a command on a bus; ``emulated``, the emulated hand,
+    which ticks at the hardware commands' rate (the real-motor loop is the simulation's own)."""
     from drake_leap.scenario import REAL_MOTOR_LOOP, REAL_MOTOR_PRESS, Scenario, hardware_scenario, load_scenario
 
     defaults = hardware_scenario() if hardware else Scenario()
@@ -126,7 +128,7 @@ def _scenario(args, object_name=None, hardware=False):
     for key, value in options.items():
         if value is not None:
             setattr(scenario, key, value)
-    if not hardware and getattr(args, "scenario", None) is None and scenario.on_real_motors:
+    if not (hardware or emulated) and getattr(args, "scenario", None) is None and scenario.on_real_motors:
         loop = REAL_MOTOR_LOOP if all(options[key] is None for key in REAL_MOTOR_LOOP) else {}  # all or none
         for key, value in {**loop, **REAL_MOTOR_PRESS}.items():
             if options[key] is None:
@@ -171,7 +173,7 @@ def cmd_emulate(args):
     from drake_leap.emulator.hand import make_emulated_hand
 
     faults = args.fault or []
-    scenario = _scenario(args)
+    scenario = _scenario(args, emulated=True)
     config = hardware_config(args)
     scenario.motor = config.motor
     if args.then_reference is not None and not (args.free_space and args.then_reference > 0):  # NaN is refused too

@@ -175,6 +175,39 @@ def test_emulate_and_run_commands(tmp_path):
         emulator.wait(timeout=10)
 
 
+def test_the_readmes_realistic_hand_recipe_calibrates_through_the_bus_and_runs(tmp_path):
+    # emulate --hand realistic ticks at the host commands' rate (50 Hz), so calibrate --port and run
+    # --port meet it with their defaults; the hand time counts the presses as run (press and release)
+    emulator = subprocess.Popen([*CLI, "emulate", "--hand", "realistic", "--seed", "3", "--lockstep", "--free-space",
+                                 "--then-reference", "0.05"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        port = emulator.stdout.readline().strip()
+        out = subprocess.run([*CLI, "calibrate", "--port", port, "--reference-stiffness", "0.05", "-o", "cal.yaml"],
+                             cwd=tmp_path, capture_output=True, text=True, timeout=300, stdin=subprocess.DEVNULL)
+        assert out.returncode == 0, out.stderr
+    finally:
+        emulator.terminate()
+        emulator.wait(timeout=10)
+    from drake_leap.calibration import SweepSettings
+    from drake_leap.scenario import hardware_scenario
+
+    press = replace(hardware_scenario(), protocol="press_release")  # the hardware defaults' press, 2 cycles
+    assert f"{SweepSettings().duration + 2 * press.end_time:.1f} s of hand time" in out.stdout, out.stdout
+    emulator = subprocess.Popen([*CLI, "emulate", "--hand", "realistic", "--seed", "3", "--lockstep", "--object", "mango"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        port = emulator.stdout.readline().strip()
+        out = subprocess.run([*CLI, "run", "--port", port, "--object", "mango", "--no-realtime", "--json",
+                              "--calibration", "cal.yaml"], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+        assert out.returncode == 0, out.stderr
+    finally:
+        emulator.terminate()
+        emulator.wait(timeout=10)
+    result = json.loads(out.stdout)
+    low, high = result["stiffness_interval_n_per_mm"]
+    assert result["protocol"] == "press_release" and low <= result["true_stiffness_n_per_mm"] <= high
+
+
 @pytest.mark.parametrize("args, message", [
     (["run", "--port", "/dev/no-such-port", "--no-realtime"], "/dev/no-such-port"),
     (["run", "--config", "missing.yaml"], "missing.yaml"),

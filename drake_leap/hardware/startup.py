@@ -57,7 +57,7 @@ def check_emulator_rate(transport: Transport, config: HardwareConfig, rate_hz) -
     told = int.from_bytes(transport.sync_read_once(ADDR_EMULATOR_RATE, 4, [motor])[motor], "little")
     if told and told != round(1000.0 * rate_hz):
         raise ValueError(f"the emulator on {config.port} ticks at {told / 1000:g} Hz, not {rate_hz:g} Hz: "
-                         f"give run --rate {told / 1000:g} (or emulate --rate {rate_hz:g})")
+                         f"give this command --rate {told / 1000:g} (or emulate --rate {rate_hz:g})")
 
 
 def check_current_limits(config: HardwareConfig, limits: dict) -> None:

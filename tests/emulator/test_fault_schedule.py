@@ -115,7 +115,7 @@ def test_run_refuses_another_rate_and_meets_the_scheduled_fault(tmp_path, monkey
         status = cli.main(["run", "--port", port, "--rate", "100", "--no-realtime"])
         err = capsys.readouterr().err
         assert status == 1 and err == (f"drake-leap: error: the emulator on {port} ticks at 50 Hz, not 100 Hz: "
-                                       "give run --rate 50 (or emulate --rate 100)\n")
+                                       "give this command --rate 50 (or emulate --rate 100)\n")
         status = cli.main(["run", "--port", port, "--no-realtime", "--log", "hand.csv"])
         out, err = capsys.readouterr()
         assert status == 1 and "motor 2" in err and "overload" in err and len(err.splitlines()) == 1, err
