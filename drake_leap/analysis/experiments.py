@@ -191,12 +191,14 @@ def summary_line(r, wall=True):
 def estimate_text(result):
     """``offline.estimate``'s result as three lines: the summary, the offline fits, the online estimate."""
     fit, true_fit = result["offline_fit_n_per_mm"], result["true_force_fit_n_per_mm"]
+    # The log's stiffness column is the RLS's; on press and release the estimate above is the cycle's.
+    logged = "the RLS's online estimate in the log" if result.get("estimator") == "cycle" else "online estimate in the log"
     return "\n".join([
         summary_line(result, wall=False),
         f"offline linear fit of observed force on deformation: {fmt(fit, '.5f')} N/mm "
         f"(intercept {fmt(result['offline_fit_intercept_n'], '+.4f')} N)"
         + ("" if true_fit is None else f"; of the true force: {true_fit:.5f} N/mm"),
-        f"online estimate in the log: {result['logged_estimate_n_per_mm']:.5f} N/mm "
+        f"{logged}: {result['logged_estimate_n_per_mm']:.5f} N/mm "
         f"(largest relative difference from this replay {result['max_relative_difference_from_logged']:.1e}, "
         f"of its interval {result['max_interval_difference_from_logged']:.1e})",
     ])

@@ -1,5 +1,7 @@
 """Offline estimation on a recorded log, with the online code: replay the observer and the RLS tick by
 tick from the logged joint angles, velocities and measured torques, and fit force on deformation.
+A log of the press-and-release protocol is also run through the online diagram itself, its finger
+block the recording (``systems.recorded_finger``): its estimate is the cycle estimator's, as online.
 
 A log from simulation, the emulator or a real hand serves alike: only the contract's signals (state and
 torque_measured) are read, plus the scenario in the header for the model and the contact configuration.
@@ -16,7 +18,9 @@ from drake_leap.calibration_file import load_calibration
 from drake_leap.runlog import RunLog
 from drake_leap.systems.torque_model import joint_torque
 from drake_leap.scenario import Scenario
-from drake_leap.summary import interval_summary, model_summary, settle, true_stiffness_n_per_mm
+from drake_leap.station import make_diagram, make_simulator
+from drake_leap.summary import interval_summary, model_summary, settle, true_stiffness_n_per_mm, with_cycle_estimate
+from drake_leap.systems.recorded_finger import RecordedFinger
 
 
 def scenario_of(log: RunLog, **overrides) -> Scenario:
@@ -54,6 +58,24 @@ def check_rows(log: RunLog, scenario: Scenario):
                              f"what a finger records ({bound:g})")
 
 
+def _columns(log: RunLog, names):
+    return np.column_stack([log[name] for name in names])
+
+
+STATE_COLUMNS = [f"q{i}_rad" for i in (1, 2, 3)] + [f"v{i}_rad_per_s" for i in (1, 2, 3)]
+TORQUE_COLUMNS = [f"tau{i}_nm" for i in (1, 2, 3)]
+
+
+def replay_diagram(log: RunLog, scenario: Scenario):
+    """The log through the online diagram (``station.make_diagram``), its finger block the recording:
+    (the station, its logs), row for row the log's ticks."""
+    finger = RecordedFinger(_columns(log, STATE_COLUMNS), _columns(log, TORQUE_COLUMNS), scenario.period)
+    station = make_diagram(scenario, finger=finger)
+    simulator = make_simulator(station)
+    simulator.AdvanceTo(finger.end_time)
+    return station, station.logs(simulator.get_context())
+
+
 def replay(log: RunLog, scenario: Scenario):
     """Runs the observer and the estimator over the log.
 
@@ -63,9 +85,8 @@ def replay(log: RunLog, scenario: Scenario):
         ``lagged_deformation`` (m), ``stiffness`` (N/m), ``covariance``, ``standard_error`` (N/m),
         ``interval`` (N, 2: the 95 % interval of the stiffness, N/m).
     """
-    q = np.column_stack([log[f"q{i}_rad"] for i in (1, 2, 3)])
-    v = np.column_stack([log[f"v{i}_rad_per_s"] for i in (1, 2, 3)])
-    tau = np.column_stack([log[f"tau{i}_nm"] for i in (1, 2, 3)])
+    q, v = np.hsplit(_columns(log, STATE_COLUMNS), 2)
+    tau = _columns(log, TORQUE_COLUMNS)
     calibration = None
     if scenario.calibration is not None and scenario.method == "project":
         calibration = load_calibration(scenario.calibration)
@@ -147,6 +168,10 @@ def estimate(log: RunLog, forgetting=None, observer_gain=None, calibration=None,
     x = log["deformation_m"]
     summary = interval_summary(log["time_s"], series["stiffness"], series["interval"], log["press_phase"],
                                series["observed_force"], x, scenario)
+    stiffness, cycle = series["stiffness"] * 1e-3, scenario.press_protocol == "press_release" and scenario.method == "project"
+    if cycle:  # the cycle estimator's, as online
+        station, logs = replay_diagram(log, scenario)
+        summary, stiffness = with_cycle_estimate(summary, logs, station.scenario, None, station.calibration)
     summary = model_summary(scenario, x, series["fit_force"], summary)
     k_est = summary["estimated_stiffness_n_per_mm"]
     gate = scenario.estimator_settings().min_deformation
@@ -158,7 +183,7 @@ def estimate(log: RunLog, forgetting=None, observer_gain=None, calibration=None,
     t_settle = x_settle = None
     k_true = None if truth is None else true_stiffness_n_per_mm(scenario, x)
     if truth is not None:
-        t_settle, x_settle = settle(log["time_s"], series["stiffness"] * 1e-3, x, k_true)
+        t_settle, x_settle = settle(log["time_s"], stiffness, x, k_true)
     result = {
         "log": log.path,
         "object": None if truth is None else truth.name,
@@ -173,7 +198,8 @@ def estimate(log: RunLog, forgetting=None, observer_gain=None, calibration=None,
         "offline_fit_n_per_mm": fit_k,
         "offline_fit_intercept_n": fit_b,
         "true_force_fit_n_per_mm": true_fit,
-        "logged_estimate_n_per_mm": float(logged[-1] * 1e-3),
+        "estimator": "cycle" if cycle else "rls",
+        "logged_estimate_n_per_mm": float(logged[-1] * 1e-3),  # the RLS's: the log's stiffness column
         "max_relative_difference_from_logged": float(np.max(np.abs(series["stiffness"] - logged) / scale)),
         "max_interval_difference_from_logged": interval_difference(series["interval"], log),
     }

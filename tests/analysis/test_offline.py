@@ -45,6 +45,27 @@ def test_replay_reproduces_the_online_estimate(sim_log):
     assert result["offline_fit_n_per_mm"] == pytest.approx(0.036, rel=2e-3)
 
 
+def test_a_press_and_release_log_is_estimated_as_online_by_the_cycle_estimator(tmp_path):
+    # A calibrated realistic hand: the online estimate is the cycle estimator's, which the replay runs in
+    # the online diagram itself (the recording as the finger block), not the RLS of the log's column.
+    from drake_leap.calibration import SweepSettings, calibrate
+    from drake_leap.calibration_file import save_calibration
+    from drake_leap.scenario import real_motor_scenario
+
+    hand = real_motor_scenario(seed=2, object=None, duration_s=1.0, hold_s=0.2, cycles=1)
+    calibration, _, _ = calibrate(hand, settings=SweepSettings(duration=8.0))
+    save_calibration(calibration, tmp_path / "cal.yaml")
+    scenario = hand.__class__(**{**hand.__dict__, "object": "potato", "calibration": str(tmp_path / "cal.yaml")})
+    online, _, _ = simulate(scenario, log_path=tmp_path / "run.csv")
+    assert online["estimator"] == "cycle"
+    result, _ = estimate(read_log(tmp_path / "run.csv"))
+    assert result["estimator"] == "cycle"
+    for key in ("estimated_stiffness_n_per_mm", "stiffness_interval_n_per_mm", "error_percent"):
+        assert result[key] == pytest.approx(online[key], rel=1e-12, abs=1e-15), key
+    assert (result["status"], result["settle_time_s"]) == (online["status"], online["settle_time_s"])
+    assert result["logged_estimate_n_per_mm"] != pytest.approx(online["estimated_stiffness_n_per_mm"], rel=1e-3)
+
+
 def test_replay_with_other_settings(sim_log):
     path, _ = sim_log
     result, _ = estimate(read_log(path), forgetting=0.95, observer_gain=40.0)
