@@ -70,7 +70,7 @@ def _add_scenario_options(parser, defaults, with_object=True):
     parser.add_argument("--depth", type=float, help=f"commanded deformation, mm (default {d.depth_mm:g})")
     real = {} if d.object is None else {key: f"; {v:g} on real motors" for key, v in REAL_MOTOR_SETTINGS.items()}
     parser.add_argument("--duration", type=float, help=f"time of the cubic press, s (default {d.duration_s:g}{real.get('duration_s', '')})")
-    parser.add_argument("--hold", type=float, help=f"hold after the press, s (default {d.hold_s:g})")
+    parser.add_argument("--hold", type=float, help=f"hold after the press, s (default {d.hold_s:g}{real.get('hold_s', '')})")
     parser.add_argument("--forgetting", type=float, help=f"RLS forgetting factor in (0, 1] (default {d.forgetting:g})")
     parser.add_argument("--rate", type=float, help=f"control and estimation rate, Hz (default {d.rate_hz:g}{real.get('rate_hz', '')})")
     parser.add_argument("--observer-gain", type=float,

@@ -264,6 +264,10 @@ def test_help_shows_each_commands_own_defaults(capsys):
     assert "commanded deformation, mm (default 8)" in run and "(0, 1] (default 0.95)" in run
     simulate = help_text("simulate")
     assert "commanded deformation, mm (default 5)" in simulate and "(0, 1] (default 0.5)" in simulate
+    # each of the real-motor settings (scenario.REAL_MOTOR_SETTINGS) says its value there
+    for option in ("time of the cubic press, s (default 4; 2", "hold after the press, s (default 1; 0.5", "(default 50; 100",
+                   "(default 900; 3000", "(default 60; 150"):
+        assert option + " on real motors)" in simulate, option
     emulate = help_text("emulate")  # the emulated hand is the hand: it presses nothing itself
     assert "--depth" not in emulate and "--forgetting" not in emulate and "--rate" in emulate
 
