@@ -359,8 +359,8 @@ def calibrate(scenario: Scenario, config=None, reference_stiffness_n_per_mm=None
 def _sweeps_on_hand(scenario, config, settings):
     from drake_leap.hardware import DynamixelBus, HardwareFinger
 
-    realtime = not str(config.port).startswith("/dev/pts/")  # the lock-step emulator runs unpaced
-    with DynamixelBus(config) as bus:
+    with DynamixelBus(config, rate_hz=scenario.rate_hz) as bus:
+        realtime = bus.lock_step_rate_hz is None  # the lock-step emulator runs unpaced, a hand (or the emulator in real time) not
         state, _ = bus.read_state()
         scenario = replace(scenario, contact_configuration_rad=[float(q) for q in state[:3]], motor=config.motor)
         data = run_sweeps(scenario, finger=HardwareFinger(bus, scenario.period), settings=settings, realtime=realtime)

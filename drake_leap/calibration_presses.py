@@ -49,7 +49,7 @@ def _press(press, config, calibration, free_space=False):
         press = replace(press, calibration=path, method="project")
         if config is None:
             return simulate(press, free_space=free_space)
-        return run_on_hand(press, config, realtime=not str(config.port).startswith("/dev/pts/"))
+        return run_on_hand(press, config, realtime=None)  # unpaced on the lock-step emulator only
 
 
 def with_free_space_press(scenario, config, calibration):

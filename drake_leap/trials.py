@@ -167,7 +167,7 @@ def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_cl
         config: a ``hardware.HardwareConfig``.
         log_path: the CSV run log, written whatever happens.
         realtime: pace the diagram at wall-clock speed; only the lock-step emulator (a /dev/pts/N
-            port) may run unpaced.
+            port) may run unpaced. None: unpaced if the port is the lock-step emulator (it says so).
         bus_class: the bus to use (default ``hardware.DynamixelBus``; the benchmark times one).
 
     Returns:
@@ -175,12 +175,13 @@ def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_cl
     """
     from drake_leap.hardware import DynamixelBus, HardwareFinger, LateLoop
 
-    if not realtime and not str(config.port).startswith("/dev/pts/"):
+    if realtime is not None and not realtime and not str(config.port).startswith("/dev/pts/"):
         # Unpaced, simulated time would run ahead of the wall clock: the press would be far too fast.
         raise ValueError(f"an unpaced run is for the lock-step emulator (a /dev/pts/N port) only, not {config.port}")
     start = time.perf_counter()
     with (bus_class or DynamixelBus)(config, rate_hz=scenario.rate_hz) as bus:
         state, _ = bus.read_state()
+        realtime = bus.lock_step_rate_hz is None if realtime is None else realtime
         scenario = replace(scenario, contact_configuration_rad=[float(q) for q in state[:3]], motor=config.motor)
         if scenario.deformation_resolution_mm == 0.0:
             scenario = replace(scenario, deformation_resolution_mm=encoder_resolution_mm(scenario))

@@ -4,6 +4,7 @@ whose motors are the project's Drake finger pressing an object (lock-step, real 
 import re
 import json
 import subprocess
+import time
 from dataclasses import replace
 
 import dynamixel_sdk.port_handler as port_handler
@@ -173,6 +174,28 @@ def test_emulate_and_run_commands(tmp_path):
     finally:
         emulator.terminate()
         emulator.wait(timeout=10)
+
+
+@pytest.mark.parametrize("lockstep, duration", [(True, 3.0), (False, 0.3)])
+def test_a_run_left_to_decide_is_unpaced_on_the_lock_step_emulator_only(lockstep, duration):
+    # What the calibration's runs do (realtime=None): both emulators are on a pty, only the lock-step one
+    # tells its rate; in real time an unpaced host would outrun the physics
+    from drake_leap.emulator.hand import make_emulated_hand
+    from drake_leap.hardware import DynamixelBus
+
+    scenario = replace(hardware_scenario(), object="lemon", duration_s=duration, hold_s=0.1, depth_mm=2.0)
+    config = HardwareConfig()
+    emulator, _, _ = make_emulated_hand(scenario, config, lockstep)
+    with emulator:
+        config.port = emulator.port_path
+        with DynamixelBus(config, rate_hz=scenario.rate_hz) as bus:
+            assert bus.lock_step_rate_hz == (scenario.rate_hz if lockstep else None)
+        start = time.perf_counter()
+        result, _, _ = run_on_hand(scenario, config, realtime=None)
+        wall = time.perf_counter() - start
+    assert result["stop_reason"] is None
+    # unpaced, 3.1 s of ticks take a fraction of that; paced, the run takes its time on the wall clock
+    assert wall < scenario.end_time if lockstep else wall >= scenario.end_time, wall
 
 
 def test_the_readmes_realistic_hand_recipe_calibrates_through_the_bus_and_runs(tmp_path):

@@ -84,6 +84,7 @@ class DynamixelBus:
         config.validate()
         self.config = config
         self.rate_hz = rate_hz
+        self.lock_step_rate_hz = None  # once open: the lock-step emulator's rate, Hz (None: a hand, or in real time)
         self._io = Transport(config)
         self._port = self._io.port
         self._open = False
@@ -145,7 +146,7 @@ class DynamixelBus:
             raise
         try:
             ping_all(self._io, self.config, self._answered)
-            check_emulator_rate(self._io, self.config, self.rate_hz)
+            self.lock_step_rate_hz = check_emulator_rate(self._io, self.config, self.rate_hz)
             configure(self._io, self.config, self._error_read)
             self._pressing_torque_on = False
         except BaseException:

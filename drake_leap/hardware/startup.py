@@ -43,21 +43,26 @@ def ping_all(transport: Transport, config: HardwareConfig, answered: list) -> No
                                 f"{config.model_number} ({config.motor_name})")
 
 
-def check_emulator_rate(transport: Transport, config: HardwareConfig, rate_hz) -> None:
-    """On a pty (the project's emulator, ``drake-leap emulate``), refuses a control rate other than
-    the one the emulator ticks at, which it tells at ``ADDR_EMULATOR_RATE`` (mHz). A real hand is
-    not on a pty (and its motors read 0 there): nothing is checked.
+def check_emulator_rate(transport: Transport, config: HardwareConfig, rate_hz) -> float | None:
+    """On a pty (the project's emulator, ``drake-leap emulate``), reads the rate the emulator ticks at,
+    which a lock-step emulator tells at ``ADDR_EMULATOR_RATE`` (mHz; in real time it tells 0), and
+    refuses a control rate ``rate_hz`` other than that one. A real hand is not on a pty (and its motors
+    read 0 there): nothing is read.
+
+    Returns:
+        the lock-step emulator's rate, Hz, or None (a real hand, or the emulator in real time).
 
     Raises:
         ValueError: the rates differ (one line naming both).
     """
-    if rate_hz is None or not str(config.port).startswith("/dev/pts/"):
-        return
+    if not str(config.port).startswith("/dev/pts/"):
+        return None
     motor = config.pressing_ids[0]
     told = int.from_bytes(transport.sync_read_once(ADDR_EMULATOR_RATE, 4, [motor])[motor], "little")
-    if told and told != round(1000.0 * rate_hz):
+    if told and rate_hz is not None and told != round(1000.0 * rate_hz):
         raise ValueError(f"the emulator on {config.port} ticks at {told / 1000:g} Hz, not {rate_hz:g} Hz: "
                          f"give this command --rate {told / 1000:g} (or emulate --rate {rate_hz:g})")
+    return told / 1000.0 if told else None
 
 
 def check_current_limits(config: HardwareConfig, limits: dict) -> None:
