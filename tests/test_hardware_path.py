@@ -17,7 +17,7 @@ from drake_leap.emulator import MotorChainEmulator
 from drake_leap.hardware import HardwareConfig
 from drake_leap.runlog import read_log
 from drake_leap.scenario import hardware_scenario
-from drake_leap.trials import run_on_hand
+from drake_leap.trials import RunStopped, run_on_hand
 from drake_leap.systems.spring_object import OBJECTS
 
 
@@ -184,16 +184,19 @@ def test_a_run_left_to_decide_is_unpaced_on_the_lock_step_emulator_only(lockstep
     from drake_leap.hardware import DynamixelBus
 
     scenario = replace(hardware_scenario(), object="lemon", duration_s=duration, hold_s=0.1, depth_mm=2.0)
-    config = HardwareConfig()
+    config = HardwareConfig(max_lateness_periods=2.0)
     emulator, _, _ = make_emulated_hand(scenario, config, lockstep)
     with emulator:
         config.port = emulator.port_path
         with DynamixelBus(config, rate_hz=scenario.rate_hz) as bus:
             assert bus.lock_step_rate_hz == (scenario.rate_hz if lockstep else None)
         start = time.perf_counter()
-        result, _, _ = run_on_hand(scenario, config, realtime=None)
+        try:
+            run_on_hand(scenario, config, realtime=None)
+        except RunStopped as e:  # only a paced run can be late (a loaded machine): it was paced
+            assert not lockstep and "the control loop is late" in str(e), e
+            return
         wall = time.perf_counter() - start
-    assert result["stop_reason"] is None
     # unpaced, 3.1 s of ticks take a fraction of that; paced, the run takes its time on the wall clock
     assert wall < scenario.end_time if lockstep else wall >= scenario.end_time, wall
 
