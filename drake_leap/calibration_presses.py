@@ -55,8 +55,8 @@ def _press(press, config, calibration, free_space=False):
 def with_free_space_press(scenario, config, calibration):
     """The calibration with the stiffness the hand shows with nothing to press (``calibration_file``):
     the cycle estimate of the trials' press and release in free space (the thumb out of the way),
-    through the calibration so far; and its hand time (the press as run: through a calibration a hand
-    presses and releases, whatever protocol the scenario it came from would have taken)."""
+    through the calibration so far; and its hand time (of the press as run: the scenario's protocol
+    with the calibration, press and release unless one is given)."""
     press = replace(scenario, object=None, stiffness_n_per_mm=None, diameter_mm=None)
     summary, logs, station = _press(press, config, calibration, free_space=True)
     k, half = summary["estimated_stiffness_n_per_mm"] * 1e3, cycle_half_width(logs)

@@ -125,7 +125,7 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
     connect_loop(builder, finger, controller, observer, estimator)
 
     extra = {}
-    if scenario.press_protocol == "press_release" and scenario.method == "project":
+    if estimates_by_cycle(scenario):
         cycle = add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory, calibration)
         extra["cycle_stiffness"], extra["cycle_standard_error"] = cycle.GetOutputPort("stiffness"), cycle.GetOutputPort(
             "stiffness_standard_error")
@@ -140,6 +140,11 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
     # The diagram lives as long as the station (or whoever holds the diagram itself), then is freed.
     weakref.finalize(station, release_python_systems, diagram)
     return station
+
+
+def estimates_by_cycle(scenario: Scenario):
+    """Whether the diagram's estimate is the cycle estimator's (the project's method on press and release)."""
+    return scenario.press_protocol == "press_release" and scenario.method == "project"
 
 
 def connect_loop(builder, finger, controller, observer, estimator):

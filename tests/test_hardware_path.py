@@ -176,7 +176,7 @@ def test_emulate_and_run_commands(tmp_path):
         emulator.wait(timeout=10)
 
 
-@pytest.mark.parametrize("lockstep, duration", [(True, 3.0), (False, 0.3)])
+@pytest.mark.parametrize("lockstep, duration", [(True, 8.0), (False, 0.3)])
 def test_a_run_left_to_decide_is_unpaced_on_the_lock_step_emulator_only(lockstep, duration):
     # What the calibration's runs do (realtime=None): both emulators are on a pty, only the lock-step one
     # tells its rate; in real time an unpaced host would outrun the physics
@@ -190,15 +190,18 @@ def test_a_run_left_to_decide_is_unpaced_on_the_lock_step_emulator_only(lockstep
         config.port = emulator.port_path
         with DynamixelBus(config, rate_hz=scenario.rate_hz) as bus:
             assert bus.lock_step_rate_hz == (scenario.rate_hz if lockstep else None)
+        if not lockstep:  # asked to run unpaced against physics that follows the wall clock: refused
+            with pytest.raises(ValueError, match=f"the emulator on {config.port} runs in real time"):
+                run_on_hand(scenario, config, realtime=False)
         start = time.perf_counter()
         try:
-            run_on_hand(scenario, config, realtime=None)
-        except RunStopped as e:  # only a paced run can be late (a loaded machine): it was paced
-            assert not lockstep and "the control loop is late" in str(e), e
-            return
-        wall = time.perf_counter() - start
-    # unpaced, 3.1 s of ticks take a fraction of that; paced, the run takes its time on the wall clock
-    assert wall < scenario.end_time if lockstep else wall >= scenario.end_time, wall
+            logs = run_on_hand(scenario, config, realtime=None)[1]
+        except RunStopped as e:  # a loaded machine can make a paced run late, or its finger overshoot
+            assert not lockstep, e
+            logs = e.logs
+        wall, reached = time.perf_counter() - start, logs["time"][-1]
+    # unpaced, 8 s of ticks take a fraction of that; paced, a run takes its time on the wall clock
+    assert wall < 0.5 * reached if lockstep else wall >= reached, (wall, reached)
 
 
 def test_the_readmes_realistic_hand_recipe_calibrates_through_the_bus_and_runs(tmp_path):
@@ -260,6 +263,16 @@ def test_replay_of_a_hardware_log_reproduces_the_online_estimate(tmp_path):
     result, _ = estimate(read_log(tmp_path / "hand.csv"))
     assert result["max_relative_difference_from_logged"] < 1e-9
     assert result["estimated_stiffness_n_per_mm"] == pytest.approx(online["estimated_stiffness_n_per_mm"], rel=1e-9)
+    # re-studied through a calibration made later, the press stays a press (a calibration alone would
+    # make the scenario press and release, and the replay a cycle estimate of a press)
+    from drake_leap.calibration import SweepSettings, calibrate
+    from drake_leap.calibration_file import save_calibration
+    from drake_leap.scenario import real_motor_scenario
+
+    save_calibration(calibrate(real_motor_scenario(seed=2, object=None, duration_s=1.0, hold_s=0.2, cycles=1),
+                               settings=SweepSettings(duration=8.0))[0], tmp_path / "cal.yaml")
+    press, _ = estimate(read_log(tmp_path / "hand.csv"), calibration=str(tmp_path / "cal.yaml"))
+    assert press["estimator"] == "rls" and press["max_relative_difference_from_logged"] > 1e-6  # re-estimated
 
 
 @pytest.mark.parametrize("limits, message", [

@@ -14,11 +14,10 @@ import numpy as np
 from drake_leap.systems.estimator import deformation, estimator_step, initial_estimate
 from drake_leap.systems.finger_model import FingerDynamics, FingerGeometry, make_finger_plant, squeeze_axis
 from drake_leap.systems.observer import check_observer_gain, force_step, held_torque, observer_step, tip_force
-from drake_leap.calibration_file import load_calibration
 from drake_leap.runlog import RunLog
 from drake_leap.systems.torque_model import joint_torque
 from drake_leap.scenario import Scenario
-from drake_leap.station import make_diagram, make_simulator
+from drake_leap.station import estimates_by_cycle, make_diagram, make_simulator, scenario_calibration
 from drake_leap.summary import interval_summary, model_summary, settle, true_stiffness_n_per_mm, with_cycle_estimate
 from drake_leap.systems.recorded_finger import RecordedFinger
 
@@ -87,9 +86,8 @@ def replay(log: RunLog, scenario: Scenario):
     """
     q, v = np.hsplit(_columns(log, STATE_COLUMNS), 2)
     tau = _columns(log, TORQUE_COLUMNS)
-    calibration = None
-    if scenario.calibration is not None and scenario.method == "project":
-        calibration = load_calibration(scenario.calibration)
+    # A simulated hand's log (it has the truth) takes only that hand's calibration, as online.
+    calibration = scenario_calibration(scenario, simulated=bool(np.all(np.isfinite(log["true_force_n"]))))
     plant = make_finger_plant(scenario.hand_pose(), mass_scales=None if calibration is None else calibration.mass_scale)
     dynamics, geometry = FingerDynamics(plant), FingerGeometry.from_plant(plant)
     settings = scenario.estimator_settings()
@@ -160,6 +158,8 @@ def estimate(log: RunLog, forgetting=None, observer_gain=None, calibration=None,
     """
     scenario = scenario_of(log, forgetting=forgetting, observer_gain=observer_gain, calibration=calibration,
                            estimate_model=estimate_model)
+    # The protocol the run pressed: a calibration given now would make a press's log a press and release.
+    scenario = replace(scenario, protocol=scenario_of(log).press_protocol)
     check_rows(log, scenario)
     series = replay(log, scenario)
     truth = None
@@ -168,8 +168,8 @@ def estimate(log: RunLog, forgetting=None, observer_gain=None, calibration=None,
     x = log["deformation_m"]
     summary = interval_summary(log["time_s"], series["stiffness"], series["interval"], log["press_phase"],
                                series["observed_force"], x, scenario)
-    stiffness, cycle = series["stiffness"] * 1e-3, scenario.press_protocol == "press_release" and scenario.method == "project"
-    if cycle:  # the cycle estimator's, as online
+    stiffness = series["stiffness"] * 1e-3
+    if estimates_by_cycle(scenario):  # the cycle estimator's, as online
         station, logs = replay_diagram(log, scenario)
         summary, stiffness = with_cycle_estimate(summary, logs, station.scenario, None, station.calibration)
     summary = model_summary(scenario, x, series["fit_force"], summary)
@@ -198,7 +198,7 @@ def estimate(log: RunLog, forgetting=None, observer_gain=None, calibration=None,
         "offline_fit_n_per_mm": fit_k,
         "offline_fit_intercept_n": fit_b,
         "true_force_fit_n_per_mm": true_fit,
-        "estimator": "cycle" if cycle else "rls",
+        "estimator": "cycle" if estimates_by_cycle(scenario) else "rls",
         "logged_estimate_n_per_mm": float(logged[-1] * 1e-3),  # the RLS's: the log's stiffness column
         "max_relative_difference_from_logged": float(np.max(np.abs(series["stiffness"] - logged) / scale)),
         "max_interval_difference_from_logged": interval_difference(series["interval"], log),

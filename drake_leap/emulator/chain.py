@@ -25,7 +25,7 @@ import threading
 import time
 from collections.abc import Callable, Iterable
 
-from drake_leap.emulator.control_table import MotorState
+from drake_leap.emulator.control_table import ADDR_EMULATOR_RATE, MotorState
 from drake_leap.emulator.faults import Faults
 from drake_leap.emulator.instructions import Bus, execute
 from drake_leap.emulator.protocol import Packet
@@ -96,11 +96,14 @@ class MotorChainEmulator(Faults):
             ids: motor IDs on the bus, e.g. [0, 1, 2, 3, 12, 13, 14, 15].
             physics: ``physics(motors, dt)``; default ``hold_position``.
             lockstep: advance physics on Goal Current writes (True) or in real time (False).
-            period: physics time step (s).
+            period: physics time step (s); lock-step, the control period, which the motors tell a client
+                at ``ADDR_EMULATOR_RATE`` as a rate (mHz; in real time they tell 0, as a real motor reads).
         """
         self.motors: dict[int, MotorState] = {i: MotorState(i) for i in ids}
         if len(self.motors) == 0:
             raise ValueError("no motor IDs")
+        for motor in self.motors.values() if lockstep else ():
+            motor.set(ADDR_EMULATOR_RATE, 4, round(1.0 / period * 1000.0))
         self.physics: Physics = physics or hold_position
         self.lockstep = lockstep
         self.period = float(period)

@@ -15,7 +15,6 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 
 from drake_leap.emulator.chain import MotorChainEmulator
-from drake_leap.emulator.control_table import ADDR_EMULATOR_RATE
 from drake_leap.emulator.fault_schedule import FaultSchedule
 from drake_leap.systems.simulated_finger import make_simulated_finger, prime_hold
 from drake_leap.hardware import (
@@ -174,8 +173,5 @@ def make_emulated_hand(scenario: Scenario, config: HardwareConfig, lockstep=True
         physics = ReferencePlaced(physics, FingerPhysics(reference, config, step), config.pressing_ids)
     schedule = FaultSchedule(physics, faults)
     schedule.emulator = MotorChainEmulator(config.all_ids, physics=schedule, lockstep=lockstep, period=step)
-    if lockstep:
-        for motor in schedule.emulator.motors.values():
-            motor.set(ADDR_EMULATOR_RATE, 4, round(1000.0 * scenario.rate_hz))
     physics.initialize(schedule.emulator.motors)
     return schedule.emulator, physics, schedule

@@ -45,7 +45,7 @@ def test_replay_reproduces_the_online_estimate(sim_log):
     assert result["offline_fit_n_per_mm"] == pytest.approx(0.036, rel=2e-3)
 
 
-def test_a_press_and_release_log_is_estimated_as_online_by_the_cycle_estimator(tmp_path):
+def test_a_press_and_release_log_is_estimated_as_online_by_the_cycle_estimator(tmp_path, sim_log):
     # A calibrated realistic hand: the online estimate is the cycle estimator's, which the replay runs in
     # the online diagram itself (the recording as the finger block), not the RLS of the log's column.
     from drake_leap.calibration import SweepSettings, calibrate
@@ -64,6 +64,10 @@ def test_a_press_and_release_log_is_estimated_as_online_by_the_cycle_estimator(t
         assert result[key] == pytest.approx(online[key], rel=1e-12, abs=1e-15), key
     assert (result["status"], result["settle_time_s"]) == (online["status"], online["settle_time_s"])
     assert result["logged_estimate_n_per_mm"] != pytest.approx(online["estimated_stiffness_n_per_mm"], rel=1e-3)
+    # a simulated hand's log takes only that hand's calibration, as online
+    with pytest.raises(ValueError, match=r"calibration is of another hand \(simulated realistic hand, seed 2\), "
+                                         "not simulated ideal hand"):
+        estimate(read_log(sim_log[0]), calibration=str(tmp_path / "cal.yaml"))
 
 
 def test_replay_with_other_settings(sim_log):

@@ -49,6 +49,21 @@ def test_simulated_finger_ports_follow_the_swap_contract():
     assert finger.GetOutputPort("true_deformation").Eval(context)[0] == pytest.approx(0, abs=1e-12)
 
 
+def test_a_recorded_finger_plays_its_rows_back_through_the_contracts_ports():
+    from drake_leap.systems.recorded_finger import RecordedFinger
+
+    state, torque = np.arange(18.0).reshape(3, 6), -np.arange(9.0).reshape(3, 3)
+    finger = RecordedFinger(state, torque, period=0.02)
+    assert ports(finger) == ({"actuation": 3}, {"state": 6, "torque_measured": 3}) and finger.end_time == 0.04
+    context = finger.CreateDefaultContext()
+    for t, row in ((0.0, 0), (0.02, 1), (0.04 - 1e-9, 2), (1.0, 2)):  # the tick's row; after the last, the last
+        context.SetTime(t)
+        np.testing.assert_array_equal(finger.GetOutputPort("state").Eval(context), state[row])
+        np.testing.assert_array_equal(finger.GetOutputPort("torque_measured").Eval(context), torque[row])
+    with pytest.raises(ValueError, match="a recording needs rows of 6 states and 3 torques"):
+        RecordedFinger(state[:, :5], torque, period=0.02)
+
+
 def test_spring_contact_is_unilateral():
     n_W = np.array([0.0, 0.0, -1.0])
     spring = SpringContact(stiffness=100.0, body_index=BodyIndex(1), p_BTip=np.zeros(3), p_WContact=np.zeros(3), squeeze_axis_W=n_W)
