@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 from drake_leap.cli_bench import add_bench_parser
+from drake_leap.cli_logs import add_log_commands
 from drake_leap.cli_models import add_model_options, add_models_parser, apply_model_options
 from drake_leap.cli_motors import add_calibrate_parser, add_motor_options, emulated_hand_words, hardware_config
 
@@ -223,31 +224,6 @@ def cmd_table(args):
     print(table_text(rows))
 
 
-def cmd_estimate(args):
-    from drake_leap.runlog import read_log
-
-    log = read_log(args.log)  # first, and before pydrake is imported: a wrong file is refused at once
-    from drake_leap.analysis.experiments import estimate_text
-    from drake_leap.analysis.offline import estimate
-
-    result, _ = estimate(log, forgetting=args.forgetting, observer_gain=args.observer_gain, calibration=args.calibration,
-                         estimate_model=args.estimate_model)
-    print(json.dumps(result) if args.json else estimate_text(result))
-
-
-def cmd_plot(args):
-    from drake_leap.runlog import read_log
-
-    log = read_log(args.log)
-    import matplotlib
-
-    matplotlib.use("Agg")  # a file, never a window
-    from drake_leap.analysis.plots import plot_run
-
-    plot_run(log).savefig(args.output, dpi=120)
-    print(f"wrote {args.output}")
-
-
 def _version():
     from importlib.metadata import PackageNotFoundError, version
 
@@ -323,19 +299,7 @@ def _make_parser():
     p.add_argument("--json", action="store_true", help="print a JSON list")
     p.set_defaults(func=cmd_table, inputs=("scenario",))
     add_models_parser(sub, lambda p, **kw: _add_scenario_options(p, Scenario(), **kw), lambda args: _scenario(args, object_name="mango"))
-    p = sub.add_parser("estimate", help="re-run the observer and estimator offline on a run log")
-    p.add_argument("log", help="a CSV run log (simulate --log, run --log)")
-    p.add_argument("--forgetting", type=float, help="RLS forgetting factor in (0, 1] (default: the log's; not the cycle estimator's)")
-    p.add_argument("--observer-gain", type=float, help="observer gain K_O, 1/s (default: the log's)")
-    p.add_argument("--calibration", help="calibration YAML for the observer (default: the log's)")
-    add_model_options(p, simulated=False)
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=cmd_estimate, inputs=("log",))
-    p = sub.add_parser("plot", help="deformation, force and stiffness estimate against time, from a run log")
-    p.add_argument("log", help="a CSV run log")
-    p.add_argument("-o", "--output", required=True, help="image file to write (.png, .pdf, .svg)")
-    _add_overwrite(p)
-    p.set_defaults(func=cmd_plot, outputs=("output",), inputs=("log",))
+    add_log_commands(sub, add_model_options, _add_overwrite)
     add_sweep_commands(sub, _add_overwrite)
     add_bench_parser(sub, _repeats, MAX_REPEATS)
     return parser

@@ -37,7 +37,7 @@ def layer(module):
         return "base"
     if parts[0] in ("systems", "hardware", "emulator", "analysis"):
         return parts[0]
-    return "cli" if parts[0] in ("cli", "cli_bench", "cli_models", "cli_motors", "cli_sweep", "bench", "bench_parity", "__main__") else "top"
+    return "cli" if parts[0] in ("cli", "cli_bench", "cli_logs", "cli_models", "cli_motors", "cli_sweep", "bench", "bench_parity", "__main__") else "top"
 
 
 def modules():

@@ -65,6 +65,29 @@ STATE_COLUMNS = [f"q{i}_rad" for i in (1, 2, 3)] + [f"v{i}_rad_per_s" for i in (
 TORQUE_COLUMNS = [f"tau{i}_nm" for i in (1, 2, 3)]
 
 
+def offline_scenario(log: RunLog, **overrides) -> Scenario:
+    """The log's scenario with ``overrides`` (``scenario_of``), pressing as the run pressed: a
+    calibration given now would make a press's log a press and release."""
+    return replace(scenario_of(log, **overrides), protocol=scenario_of(log).press_protocol)
+
+
+def log_calibration(log: RunLog, scenario: Scenario):
+    """The calibration the replay takes (``station.scenario_calibration``): for a simulated hand's log
+    (it has the truth) only that hand's, as online."""
+    return scenario_calibration(scenario, simulated=bool(np.all(np.isfinite(log["true_force_n"]))))
+
+
+def cycle_estimate_n_per_mm(log: RunLog, calibration=None):
+    """The cycle estimator's stiffness at each row of a press-and-release log, N/mm (NaN before it has
+    learnt), as online (``replay_diagram``); None for a log whose estimate is the RLS's."""
+    scenario = offline_scenario(log, calibration=calibration)
+    if not estimates_by_cycle(scenario):
+        return None
+    check_rows(log, scenario)
+    log_calibration(log, scenario)
+    return replay_diagram(log, scenario)[1]["cycle_stiffness"][:, 0] * 1e-3
+
+
 def replay_diagram(log: RunLog, scenario: Scenario):
     """The log through the online diagram (``station.make_diagram``), its finger block the recording:
     (the station, its logs), row for row the log's ticks."""
@@ -86,8 +109,7 @@ def replay(log: RunLog, scenario: Scenario):
     """
     q, v = np.hsplit(_columns(log, STATE_COLUMNS), 2)
     tau = _columns(log, TORQUE_COLUMNS)
-    # A simulated hand's log (it has the truth) takes only that hand's calibration, as online.
-    calibration = scenario_calibration(scenario, simulated=bool(np.all(np.isfinite(log["true_force_n"]))))
+    calibration = log_calibration(log, scenario)
     plant = make_finger_plant(scenario.hand_pose(), mass_scales=None if calibration is None else calibration.mass_scale)
     dynamics, geometry = FingerDynamics(plant), FingerGeometry.from_plant(plant)
     settings = scenario.estimator_settings()
@@ -156,10 +178,8 @@ def estimate(log: RunLog, forgetting=None, observer_gain=None, calibration=None,
     Returns:
         (result dict, replayed series).
     """
-    scenario = scenario_of(log, forgetting=forgetting, observer_gain=observer_gain, calibration=calibration,
-                           estimate_model=estimate_model)
-    # The protocol the run pressed: a calibration given now would make a press's log a press and release.
-    scenario = replace(scenario, protocol=scenario_of(log).press_protocol)
+    scenario = offline_scenario(log, forgetting=forgetting, observer_gain=observer_gain, calibration=calibration,
+                                estimate_model=estimate_model)
     check_rows(log, scenario)
     series = replay(log, scenario)
     truth = None

@@ -47,8 +47,10 @@ def estimate_n_per_mm(log: RunLog):
     return np.where(learnt, log["stiffness_n_per_m"] * 1e-3, np.nan)
 
 
-def plot_run(log: RunLog, title=None):
-    """Deformation, force and stiffness estimate against time (three stacked panels)."""
+def plot_run(log: RunLog, title=None, cycle_n_per_mm=None):
+    """Deformation, force and stiffness estimate against time (three stacked panels); with
+    ``cycle_n_per_mm`` (a press and release's estimate per row, ``offline.cycle_estimate_n_per_mm``)
+    that estimate too, beside the log's RLS."""
     t = log["time_s"]
     fig, (ax_x, ax_f, ax_k) = plt.subplots(3, 1, sharex=True, figsize=(7, 7))
     ax_x.plot(t, log["deformation_m"] * 1e3, label="measured (forward kinematics)")
@@ -59,6 +61,8 @@ def plot_run(log: RunLog, title=None):
     if np.all(np.isfinite(log["true_force_n"])):
         ax_f.plot(t, log["true_force_n"], "--", label="true")
     ax_f.set_ylabel("pressing force (N)")
+    if cycle_n_per_mm is not None:
+        ax_k.plot(t, cycle_n_per_mm, label="cycle estimate (press and release: the run's)")
     ax_k.plot(t, estimate_n_per_mm(log), label="RLS estimate")
     k_true = _true_stiffness_n_per_mm(log)
     if k_true is not None:

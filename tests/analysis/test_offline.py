@@ -64,6 +64,15 @@ def test_a_press_and_release_log_is_estimated_as_online_by_the_cycle_estimator(t
         assert result[key] == pytest.approx(online[key], rel=1e-12, abs=1e-15), key
     assert (result["status"], result["settle_time_s"]) == (online["status"], online["settle_time_s"])
     assert result["logged_estimate_n_per_mm"] != pytest.approx(online["estimated_stiffness_n_per_mm"], rel=1e-3)
+    # what plot draws: the cycle estimate per row, whose last is the run's; none for a press's log
+    from drake_leap.analysis.offline import cycle_estimate_n_per_mm
+    from drake_leap.analysis.plots import plot_run
+
+    series = cycle_estimate_n_per_mm(read_log(tmp_path / "run.csv"))
+    assert series[-1] == pytest.approx(online["estimated_stiffness_n_per_mm"], rel=1e-12) and np.isnan(series[0])
+    assert cycle_estimate_n_per_mm(read_log(sim_log[0])) is None
+    labels = [line.get_label() for line in plot_run(read_log(tmp_path / "run.csv"), cycle_n_per_mm=series).axes[2].lines]
+    assert labels[:2] == ["cycle estimate (press and release: the run's)", "RLS estimate"]
     # a simulated hand's log takes only that hand's calibration, as online
     with pytest.raises(ValueError, match=r"calibration is of another hand \(simulated realistic hand, seed 2\), "
                                          "not simulated ideal hand"):
