@@ -150,7 +150,7 @@ def read_log(path) -> RunLog:
         with open(path, "rb") as f:
             scenario, columns = _read_header(f, path)
             rows = []
-            for number, line in _lines(f, path, first=4):
+            for number, line in _lines(f, path, first=4, drop_cut=True):
                 if len(rows) == MAX_ROWS:
                     raise ValueError(f"log {path}: more than {MAX_ROWS:,} rows, longer than any trial")
                 rows.append(_row(line, path, number, columns))
@@ -166,12 +166,15 @@ def read_log(path) -> RunLog:
     return RunLog(str(path), scenario, {name: found.get(name, np.full(len(data), np.nan)) for name in COLUMNS})
 
 
-def _lines(f, path, first):
+def _lines(f, path, first, drop_cut=False):
     """(line number, text) of the binary file ``f`` from its current line on, each checked for length
-    and UTF-8."""
+    and UTF-8. ``drop_cut``: a last line without its newline is left out, the rows before it whole (a
+    run killed mid-write cuts the batch it was writing: even one write to a file can stop part way)."""
     for number, raw in enumerate(iter(lambda: f.readline(MAX_LINE_BYTES + 1), b""), start=first):
         if len(raw) > MAX_LINE_BYTES:
             raise ValueError(f"log {path}, line {number}: longer than {MAX_LINE_BYTES // 1024} KB (not a run log?)")
+        if drop_cut and not raw.endswith(b"\n"):  # only the last line can lack it
+            return
         try:
             yield number, raw.decode("utf-8").rstrip("\r\n")
         except UnicodeDecodeError:

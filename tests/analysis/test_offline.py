@@ -108,6 +108,15 @@ def lines_of(path):
     return Path(path).read_text().splitlines()
 
 
+def test_a_last_line_cut_by_a_kill_is_left_out(sim_log, tmp_path):
+    # SIGKILL mid-write leaves a line without its newline at the end: the rows before it read back;
+    # the same line with its newline is a malformed row, named (below)
+    path, _ = sim_log
+    cut = tmp_path / "cut.csv"
+    cut.write_text("\n".join(lines_of(path)[:50]) + "\n" + lines_of(path)[50][:20])
+    assert len(read_log(cut)["time_s"]) == 47
+
+
 @pytest.mark.parametrize("mangle, message", [
     (lambda lines: ["time,x", "1,2"], "not a drake_leap run log"),
     (lambda lines: lines[:1], "truncated in its header"),
