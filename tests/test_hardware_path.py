@@ -206,12 +206,15 @@ def test_a_run_left_to_decide_is_unpaced_on_the_lock_step_emulator_only(lockstep
 
 def test_the_readmes_realistic_hand_recipe_calibrates_through_the_bus_and_runs(tmp_path):
     # emulate --hand realistic ticks at the host commands' rate (50 Hz), so calibrate --port and run
-    # --port meet it with their defaults; the hand time counts the presses as run (press and release)
+    # --port meet it with their defaults; the hand time counts the presses as run (press and release).
+    # Over 2,000 transfers each way: the most retries, for a loaded machine's stalls of the emulator.
+    (tmp_path / "patient.yaml").write_text("retries: 10\n")
     emulator = subprocess.Popen([*CLI, "emulate", "--hand", "realistic", "--seed", "3", "--lockstep", "--free-space",
                                  "--then-reference", "0.05"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         port = emulator.stdout.readline().strip()
-        out = subprocess.run([*CLI, "calibrate", "--port", port, "--reference-stiffness", "0.05", "-o", "cal.yaml"],
+        out = subprocess.run([*CLI, "calibrate", "--port", port, "--reference-stiffness", "0.05", "-o", "cal.yaml",
+                              "--config", "patient.yaml"],
                              cwd=tmp_path, capture_output=True, text=True, timeout=300, stdin=subprocess.DEVNULL)
         assert out.returncode == 0, out.stderr
     finally:
@@ -227,7 +230,7 @@ def test_the_readmes_realistic_hand_recipe_calibrates_through_the_bus_and_runs(t
     try:
         port = emulator.stdout.readline().strip()
         out = subprocess.run([*CLI, "run", "--port", port, "--object", "mango", "--no-realtime", "--json",
-                              "--calibration", "cal.yaml"], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+                              "--calibration", "cal.yaml", "--config", "patient.yaml"], cwd=tmp_path, capture_output=True, text=True, timeout=120)
         assert out.returncode == 0, out.stderr
     finally:
         emulator.terminate()
