@@ -175,7 +175,7 @@ def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_cl
     """
     from drake_leap.hardware import DynamixelBus, HardwareFinger, LateLoop
 
-    if realtime is not None and not realtime and not str(config.port).startswith("/dev/pts/"):
+    if realtime is False and not str(config.port).startswith("/dev/pts/"):
         # Unpaced, simulated time would run ahead of the wall clock: the press would be far too fast.
         raise ValueError(f"an unpaced run is for the lock-step emulator (a /dev/pts/N port) only, not {config.port}")
     start = time.perf_counter()

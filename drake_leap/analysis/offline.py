@@ -23,7 +23,8 @@ from drake_leap.systems.recorded_finger import RecordedFinger
 
 
 def scenario_of(log: RunLog, **overrides) -> Scenario:
-    """The log's scenario, with overrides (e.g. forgetting, observer_gain) where not None."""
+    """The log's scenario, with overrides (e.g. forgetting, observer_gain) where not None, pressing as
+    the run pressed: a calibration given now would make a press's log a press and release."""
     known = {f.name for f in fields(Scenario)}
     values = {k: v for k, v in log.scenario.items() if k in known}
     try:
@@ -31,7 +32,7 @@ def scenario_of(log: RunLog, **overrides) -> Scenario:
         scenario.validate(require_object=False)  # a hand's log may name no object
     except ValueError as e:
         raise ValueError(f"log {log.path}, line 2: its scenario: {e}") from None
-    scenario = replace(scenario, **{k: v for k, v in overrides.items() if v is not None})
+    scenario = replace(scenario, **{"protocol": scenario.press_protocol} | {k: v for k, v in overrides.items() if v is not None})
     scenario.validate(require_object=False)  # the overrides (options) named as options
     return scenario
 
@@ -65,12 +66,6 @@ STATE_COLUMNS = [f"q{i}_rad" for i in (1, 2, 3)] + [f"v{i}_rad_per_s" for i in (
 TORQUE_COLUMNS = [f"tau{i}_nm" for i in (1, 2, 3)]
 
 
-def offline_scenario(log: RunLog, **overrides) -> Scenario:
-    """The log's scenario with ``overrides`` (``scenario_of``), pressing as the run pressed: a
-    calibration given now would make a press's log a press and release."""
-    return replace(scenario_of(log, **overrides), protocol=scenario_of(log).press_protocol)
-
-
 def log_calibration(log: RunLog, scenario: Scenario):
     """The calibration the replay takes (``station.scenario_calibration``): for a simulated hand's log
     (it has the truth) only that hand's, as online."""
@@ -80,7 +75,7 @@ def log_calibration(log: RunLog, scenario: Scenario):
 def cycle_estimate_n_per_mm(log: RunLog, calibration=None):
     """The cycle estimator's stiffness at each row of a press-and-release log, N/mm (NaN before it has
     learnt), as online (``replay_diagram``); None for a log whose estimate is the RLS's."""
-    scenario = offline_scenario(log, calibration=calibration)
+    scenario = scenario_of(log, calibration=calibration)
     if not estimates_by_cycle(scenario):
         return None
     check_rows(log, scenario)
@@ -178,8 +173,8 @@ def estimate(log: RunLog, forgetting=None, observer_gain=None, calibration=None,
     Returns:
         (result dict, replayed series).
     """
-    scenario = offline_scenario(log, forgetting=forgetting, observer_gain=observer_gain, calibration=calibration,
-                                estimate_model=estimate_model)
+    scenario = scenario_of(log, forgetting=forgetting, observer_gain=observer_gain, calibration=calibration,
+                           estimate_model=estimate_model)
     check_rows(log, scenario)
     series = replay(log, scenario)
     truth = None
