@@ -360,10 +360,9 @@ def _sweeps_on_hand(scenario, config, settings):
     from drake_leap.hardware import DynamixelBus, HardwareFinger
 
     with DynamixelBus(config, rate_hz=scenario.rate_hz) as bus:
-        realtime = bus.lock_step_rate_hz is None  # the lock-step emulator runs unpaced, a hand (or the emulator in real time) not
         state, _ = bus.read_state()
         scenario = replace(scenario, contact_configuration_rad=[float(q) for q in state[:3]], motor=config.motor)
-        data = run_sweeps(scenario, finger=HardwareFinger(bus, scenario.period), settings=settings, realtime=realtime)
+        data = run_sweeps(scenario, finger=HardwareFinger(bus, scenario.period), settings=settings, realtime=bus.paced)
     return data, scenario
 
 

@@ -181,10 +181,9 @@ def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_cl
     start = time.perf_counter()
     with (bus_class or DynamixelBus)(config, rate_hz=scenario.rate_hz) as bus:
         state, _ = bus.read_state()
-        lock_step = getattr(bus, "lock_step_rate_hz", None) is not None
-        if realtime is False and not lock_step:  # a pty, but the emulator in real time: its physics would be left behind
+        if realtime is False and bus.paced:  # a pty, but the emulator in real time: its physics would be left behind
             raise ValueError(f"an unpaced run is for the lock-step emulator only: the emulator on {config.port} runs in real time")
-        realtime = not lock_step if realtime is None else realtime
+        realtime = bus.paced if realtime is None else realtime
         scenario = replace(scenario, contact_configuration_rad=[float(q) for q in state[:3]], motor=config.motor)
         if scenario.deformation_resolution_mm == 0.0:
             scenario = replace(scenario, deformation_resolution_mm=encoder_resolution_mm(scenario))

@@ -189,7 +189,7 @@ def test_a_run_left_to_decide_is_unpaced_on_the_lock_step_emulator_only(lockstep
     with emulator:
         config.port = emulator.port_path
         with DynamixelBus(config, rate_hz=scenario.rate_hz) as bus:
-            assert bus.lock_step_rate_hz == (scenario.rate_hz if lockstep else None)
+            assert bus.lock_step_rate_hz == (scenario.rate_hz if lockstep else None) and bus.paced is not lockstep
         if not lockstep:  # asked to run unpaced against physics that follows the wall clock: refused
             with pytest.raises(ValueError, match=f"the emulator on {config.port} runs in real time"):
                 run_on_hand(scenario, config, realtime=False)

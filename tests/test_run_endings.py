@@ -113,8 +113,11 @@ def test_after_sigkill_the_motors_stop_by_themselves_and_the_log_is_kept(tmp_pat
 
 
 def test_a_second_run_on_the_port_is_refused(tmp_path):
+    # The first run must still hold the port when the second tries it: on a loaded machine a real-time
+    # run with the default lateness limit once stopped as late first, so it gets the most patient config.
+    (tmp_path / "patient.yaml").write_text("retries: 10\nmax_lateness_periods: 2.0\n")
     with emulated_hand() as port:
-        proc = start_run(port, tmp_path, rows=10)
+        proc = start_run(port, tmp_path, rows=10, options=("--config", "patient.yaml"))
         try:
             out = subprocess.run([*CLI, "run", "--port", port], cwd=tmp_path, capture_output=True, text=True,
                                  timeout=60)

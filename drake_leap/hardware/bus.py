@@ -99,6 +99,12 @@ class DynamixelBus:
         self._offsets = np.asarray(config.zero_offsets_rad, float)
 
     @property
+    def paced(self):
+        """Whether a run on this bus must keep to the wall clock: on a hand, and on the emulator in real
+        time. Only the lock-step emulator (it tells its rate when the bus opens) runs unpaced."""
+        return self.lock_step_rate_hz is None
+
+    @property
     def port_handler(self) -> dxl.PortHandler:
         """The SDK port (for inspection: e.g. ``is_using`` must be False between calls)."""
         return self._port
