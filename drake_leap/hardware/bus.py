@@ -100,8 +100,7 @@ class DynamixelBus:
 
     @property
     def paced(self):
-        """Whether a run on this bus must keep to the wall clock: on a hand, and on the emulator in real
-        time. Only the lock-step emulator (it tells its rate when the bus opens) runs unpaced."""
+        """Whether a run must keep to the wall clock: on a hand or the real-time emulator, not the lock-step one."""
         return self.lock_step_rate_hz is None
 
     @property
@@ -169,10 +168,8 @@ class DynamixelBus:
             # The watchdog is not needed any more (and a tripped one is cleared).
             self._io.best_effort_write(off, ADDR_BUS_WATCHDOG, 0)
         finally:
-            try:
+            with contextlib.suppress(Exception):  # a vanished port cannot be closed cleanly
                 self._port.closePort()
-            except Exception:  # noqa: BLE001 - a vanished port cannot be closed cleanly
-                pass
             self._port.is_using = False
             self._open = False
 
@@ -197,10 +194,8 @@ class DynamixelBus:
         if not self._open:
             return []
         io = self._io
-        try:
+        with contextlib.suppress(Exception):  # best effort: the confirmed writes follow
             io.call(self._torque_off_write.txPacket)
-        except Exception:  # noqa: BLE001 - best effort: the confirmed writes follow
-            pass
         return io.best_effort_write(self._answered, ADDR_TORQUE_ENABLE, 0)
 
     # The control loop's two calls
