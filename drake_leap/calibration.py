@@ -23,6 +23,7 @@ of its own, which estimates of that press subtract (``calibration_file``). The r
 any, comes last, through both.
 """
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -61,6 +62,18 @@ class SweepSettings:
     duration: float = 15.5
     blend: float = 0.2
     settle: float = 0.3
+
+    def check(self):
+        """Refuses sweeps too short for every joint to go over its range both ways (nothing to fit
+        the back-driven side from) or longer than ``MAX_SWEEP_S``, in one line."""
+        shortest = max(2.0 * (high - low) / speed for (low, high), speed in zip(self.ranges, self.speeds))
+        if not (math.isfinite(self.duration) and shortest <= self.duration <= MAX_SWEEP_S):
+            raise ValueError(f"sweeps of {self.duration:g} s: the calibration's sweeps (--sweeps) take {shortest:g} to "
+                             f"{MAX_SWEEP_S:g} s (every joint over its range both ways at least)")
+        return self
+
+
+MAX_SWEEP_S = 600.0  # ten minutes of hand time: the gains' uncertainty shrinks as 1/√time, slowly
 
 
 def triangle(t, start, low, high, speed):
@@ -328,6 +341,7 @@ def calibrate(scenario: Scenario, config=None, reference_stiffness_n_per_mm=None
         reference_object: simulation only: the Table I object pressed as the reference.
         before_reference: called once the finger is done in free space, before the reference press
             (on a hand: to have the object placed, torque off; the command line asks).
+        settings: the sweeps (``SweepSettings``; ``calibrate --sweeps`` sets their time), checked first.
 
     Returns:
         (Calibration, sweep data, hand time in s).
@@ -337,6 +351,7 @@ def calibrate(scenario: Scenario, config=None, reference_stiffness_n_per_mm=None
     if reference_stiffness_n_per_mm is not None and not (np.isfinite(reference_stiffness_n_per_mm)
                                                          and reference_stiffness_n_per_mm > 0):
         raise ValueError(f"reference stiffness must be a positive number of N/mm, got {reference_stiffness_n_per_mm}")
+    settings.check()
     if config is None:
         data = run_sweeps(scenario, settings=settings)
         fitted, label = replace(scenario, contact_configuration_rad=data["start_pose"]), scenario.hand_label

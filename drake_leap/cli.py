@@ -245,7 +245,7 @@ def check_outputs(args):
     outputs = {key: getattr(args, key) for key in getattr(args, "outputs", ()) if getattr(args, key, None) is not None}
     seen = {os.path.realpath(path): f"--{key}" for key, path in inputs.items()}
     for key, path in outputs.items():
-        option = "-o" if key == "output" else f"--{key}"
+        option = "-o" if key in ("output", "calibration_output") else f"--{key}"  # calibrate's -o has its own name
         real = os.path.realpath(path)
         if path and real in seen:
             raise ValueError(f"{option} {path} is also {seen[real]}: refusing to write over it")

@@ -80,7 +80,7 @@ def cmd_calibrate(args):
     scenario = _scenario(args, hardware=config is not None)
     calibration, data, hand_seconds = calibrate(scenario, config=config, reference_stiffness_n_per_mm=args.reference_stiffness,
                                                 reference_object=args.reference_object,
-                                                before_reference=reference_prompt(config))
+                                                before_reference=reference_prompt(config), settings=sweep_settings(args))
     save_calibration(calibration, args.calibration_output)
     print(report(calibration))
     print(f"{hand_seconds:.1f} s of hand time; written to {args.calibration_output}")
@@ -89,6 +89,13 @@ def cmd_calibrate(args):
 
         plot_calibration(data, calibration, scenario).savefig(args.plot, dpi=120)
         print(f"wrote {args.plot}")
+
+
+def sweep_settings(args):
+    """The calibration's sweeps, ``--sweeps`` seconds long if given."""
+    from drake_leap.calibration import SweepSettings
+
+    return SweepSettings() if args.sweeps is None else SweepSettings(duration=args.sweeps)
 
 
 def add_calibrate_parser(sub, add_scenario_options, add_overwrite):
@@ -103,5 +110,8 @@ def add_calibrate_parser(sub, add_scenario_options, add_overwrite):
     p.add_argument("--reference-stiffness", type=float, help="then press an object of this known stiffness, N/mm")
     p.add_argument("--reference-object", help="simulation: press this Table I object as the reference")
     p.add_argument("--plot", help="draw measured torque against the fitted model to this image")
+    p.add_argument("--sweeps", type=float, metavar="SECONDS",
+                   help="time of the free-space sweeps, s (default 15.5): longer identifies the gains better "
+                   "(README, Real motors)")
     add_overwrite(p)
     p.set_defaults(func=cmd_calibrate, outputs=("calibration_output", "plot"), inputs=("scenario", "config"))

@@ -15,7 +15,7 @@ from drake_leap.calibration_presses import with_reference
 from drake_leap.calibration_file import (
     FREE_SPACE_KEYS, PER_JOINT, Calibration, free_space_press_of, load_calibration, save_calibration,
 )
-from drake_leap.scenario import Scenario
+from drake_leap.scenario import Scenario, real_motor_scenario
 from drake_leap.systems.hands import realistic_hand
 from drake_leap.systems.motor import MotorParameters
 from drake_leap.systems.simulated_finger import make_simulated_finger
@@ -145,6 +145,15 @@ def test_reduced_realistic_grid_calibrated_beats_the_paper():
     assert result["summary"]["calibrated"]["within_percent"] == {"1": pytest.approx(50.0 * sum(
         abs(r["calibrated"]) <= 1 for r in result["rows"])), "3": pytest.approx(50.0 * sum(
         abs(r["calibrated"]) <= 3 for r in result["rows"])), "5": 100.0}
+
+
+def test_the_grid_calibrates_with_the_sweeps_asked_through_the_engine():
+    from drake_leap.analysis.realistic import realistic_grid
+    from drake_leap.calibration import SweepSettings
+
+    result = realistic_grid(seeds=[19], objects=("mango",), sweeps=SweepSettings(duration=8.0), workers=1)  # on Dask
+    assert result["calibration_hand_time_s"] == pytest.approx(8.0 + 2 * real_motor_scenario(object="mango").end_time)
+    assert abs(result["rows"][0]["calibrated"]) < 5.0
 
 
 def test_a_referenced_calibration_gives_an_interval_that_holds_the_truth_and_says_something(tmp_path):
@@ -305,7 +314,16 @@ def test_the_calibrate_command_writes_the_file_and_reports_each_part(tmp_path):
     assert len(free) == 1 and f"{calibration.free_space_stiffness_n_per_m:+.3f} N/m (95 % ± " in free[0]
     assert lines[-1] == f"29.5 s of hand time; written to {out}"
     again = run_cli("calibrate", "--hand", "realistic", "--seed", "2", "-o", str(out))
-    assert again.returncode == 1 and again.stderr.count("\n") == 1 and "--overwrite" in again.stderr
+    assert again.returncode == 1 and again.stderr == f"drake-leap: error: -o {out} exists: give --overwrite to replace it\n"
+
+
+def test_calibrate_sweeps_for_the_time_asked(tmp_path):
+    out = tmp_path / "cal.yaml"
+    result = run_cli("calibrate", "--hand", "realistic", "--seed", "2", "-o", str(out), "--sweeps", "8")
+    assert result.returncode == 0, result.stderr
+    press = real_motor_scenario(hand="realistic", seed=2)  # the press of nothing: the trials' press and release
+    assert result.stdout.splitlines()[-1] == f"{8.0 + press.end_time:.1f} s of hand time; written to {out}"
+    assert sum(load_calibration(out).samples) < 0.6 * 3 * 1300  # about half the default's 15.5 s
 
 
 def test_the_reference_press_waits_for_the_object_on_a_hand_and_bad_stiffness_is_refused_first(monkeypatch):

@@ -8,6 +8,7 @@ deterministic.
 """
 
 import contextlib
+import functools
 import os
 import tempfile
 from dataclasses import replace
@@ -28,15 +29,16 @@ METHODS = ("calibrated", "free_space", "paper")
 PAPER = {"method": "paper", **{key: getattr(Scenario(), key) for key in REAL_MOTOR_SETTINGS}}
 
 
-def calibration_trial(scenario: Scenario, keep_log=False):
-    """The engine's trial for a calibration: ``scenario``'s hand calibrated in free space, then with a
-    reference press on ``stiffness_n_per_mm`` if given; (summary: the calibration's YAML text and its
-    hand time, no log)."""
-    from drake_leap.calibration import calibrate
+def calibration_trial(scenario: Scenario, keep_log=False, sweeps=None):
+    """The engine's trial for a calibration: ``scenario``'s hand calibrated in free space (``sweeps``:
+    ``calibration.SweepSettings``, default its own), then with a reference press on
+    ``stiffness_n_per_mm`` if given; (summary: the calibration's YAML text and its hand time, no log)."""
+    from drake_leap.calibration import SweepSettings, calibrate
     from drake_leap.calibration_file import save_calibration
 
     calibration, _, hand_time = calibrate(replace(scenario, stiffness_n_per_mm=None),
-                                          reference_stiffness_n_per_mm=scenario.stiffness_n_per_mm)
+                                          reference_stiffness_n_per_mm=scenario.stiffness_n_per_mm,
+                                          settings=sweeps or SweepSettings())
     with tempfile.TemporaryDirectory() as folder:
         path = os.path.join(folder, "calibration.yaml")
         save_calibration(calibration, path)
@@ -78,11 +80,12 @@ def _grid(base, seeds, objects, paths):
     return trials, keys
 
 
-def realistic_grid(seeds=range(1, 21), objects=tuple(OBJECTS), base: Scenario = None, progress=False, workers=None):
+def realistic_grid(seeds=range(1, 21), objects=tuple(OBJECTS), base: Scenario = None, progress=False, workers=None,
+                   sweeps=None):
     """The realistic-hand figures: for each seed, a free-space calibration and one with a reference
     press (a 0.05 N/mm object), then each object with (a) both, (b) free space only, (c) the paper's
     method, and the ideal hand's trial. ``progress``: the engine's progress bar (a terminal's stderr);
-    ``workers`` as ``sweep.run_sweep``'s.
+    ``workers`` as ``sweep.run_sweep``'s; ``sweeps``: the calibrations' ``SweepSettings`` (default its own).
 
     Returns:
         dict: rows (one per seed and object, errors in %), per-method worst and median |error|, the
@@ -94,7 +97,8 @@ def realistic_grid(seeds=range(1, 21), objects=tuple(OBJECTS), base: Scenario = 
     large = workers != 0 and (workers is not None or len(seeds) * len(objects) * 4 >= IN_PROCESS_BELOW)
     with (dask_client(workers) if large else contextlib.nullcontext()) as client, tempfile.TemporaryDirectory() as folder:
         engine = {"client": client, "workers": None if large else 0, "progress": progress}
-        calibrations, paths = _rows(run_sweep(hands, trial_fn=calibration_trial, **engine)), {}
+        trial_fn = calibration_trial if sweeps is None else functools.partial(calibration_trial, sweeps=sweeps)
+        calibrations, paths = _rows(run_sweep(hands, trial_fn=trial_fn, **engine)), {}
         for n, row in enumerate(calibrations):
             seed, (key, _) = seeds[n // 2], CALIBRATIONS[n % 2]
             paths[seed, key] = os.path.join(folder, f"{key}_{seed}.yaml")

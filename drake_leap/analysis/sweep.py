@@ -300,7 +300,8 @@ def _on_dask(client, todo, trial_fn, keep_log):
     """Yields each trial's outcome as it ends (a worker lost mid-trial: Dask runs it again elsewhere)."""
     from dask.distributed import as_completed
 
-    client.run(_import, trial_fn.__module__)  # each worker imports pydrake before the clock starts
+    # Each worker imports the trial's module (pydrake with it) before the clock starts; a partial's is its function's.
+    client.run(_import, getattr(trial_fn, "func", trial_fn).__module__)
     futures = {client.submit(execute, trial_fn, scenario, keep_log, pure=False): trial for trial, scenario, _ in todo}
     try:
         for future in as_completed(futures):
