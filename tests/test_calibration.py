@@ -148,11 +148,12 @@ def test_reduced_realistic_grid_calibrated_beats_the_paper():
 
 
 def test_the_grid_calibrates_with_the_sweeps_asked_through_the_engine():
-    from drake_leap.analysis.realistic import realistic_grid
+    from drake_leap.analysis.realistic import realistic_grid, realistic_grid_text
     from drake_leap.calibration import SweepSettings
 
     result = realistic_grid(seeds=[19], objects=("mango",), sweeps=SweepSettings(duration=8.0), workers=1)  # on Dask
     assert result["calibration_hand_time_s"] == pytest.approx(8.0 + 2 * real_motor_scenario(object="mango").end_time)
+    assert result["sweeps_s"] == 8.0 and realistic_grid_text(result).endswith("s of hand time (8 s of sweeps)")
     assert abs(result["rows"][0]["calibrated"]) < 5.0
 
 

@@ -89,15 +89,18 @@ def realistic_grid(seeds=range(1, 21), objects=tuple(OBJECTS), base: Scenario = 
 
     Returns:
         dict: rows (one per seed and object, errors in %), per-method worst and median |error|, the
-        calibrations' hand time, and the wall time of realistic trials over ideal ones.
+        calibrations' hand time and sweeps' time (``sweeps_s``), and the wall time of realistic trials
+        over ideal ones.
     """
-    base, seeds = base or real_motor_scenario(hand="ideal"), list(seeds)
+    from drake_leap.calibration import SweepSettings
+
+    base, seeds, sweeps = base or real_motor_scenario(hand="ideal"), list(seeds), sweeps or SweepSettings()
     hands = [replace(base, hand="realistic", seed=seed, object=None, stiffness_n_per_mm=k) for seed in seeds
              for _, k in CALIBRATIONS]
     large = workers != 0 and (workers is not None or len(seeds) * len(objects) * 4 >= IN_PROCESS_BELOW)
     with (dask_client(workers) if large else contextlib.nullcontext()) as client, tempfile.TemporaryDirectory() as folder:
         engine = {"client": client, "workers": None if large else 0, "progress": progress}
-        trial_fn = calibration_trial if sweeps is None else functools.partial(calibration_trial, sweeps=sweeps)
+        trial_fn = functools.partial(calibration_trial, sweeps=sweeps)
         calibrations, paths = _rows(run_sweep(hands, trial_fn=trial_fn, **engine)), {}
         for n, row in enumerate(calibrations):
             seed, (key, _) = seeds[n // 2], CALIBRATIONS[n % 2]
@@ -106,7 +109,7 @@ def realistic_grid(seeds=range(1, 21), objects=tuple(OBJECTS), base: Scenario = 
                 f.write(row["calibration_yaml"])
         trials, keys = _grid(base, seeds, objects, paths)
         results = dict(zip(keys, _rows(run_sweep(trials, trial_fn=stopped_or_not, **engine))))
-    return _figures(results, seeds, objects, base, [row["hand_time_s"] for row in calibrations])
+    return _figures(results, seeds, objects, base, [row["hand_time_s"] for row in calibrations]) | {"sweeps_s": sweeps.duration}
 
 
 def _figures(results, seeds, objects, base, hand_times):
@@ -149,5 +152,6 @@ def realistic_grid_text(result):
         lines.append(f"  {name:<44} worst {s['worst_percent']:7.2f}   median {s['median_percent']:6.2f}"
                      f"   within {' / '.join(s['within_percent'])} %: {within} %   ({s['stopped']} stopped at a safety limit)")
     lines.append(f"  trial: {result['realistic_real_time_factor']:.1f}x real time (ideal {result['ideal_real_time_factor']:.1f}x, "
-                 f"wall ratio {result['realistic_over_ideal_wall']:.2f}); calibration {result['calibration_hand_time_s']:.1f} s of hand time")
+                 f"wall ratio {result['realistic_over_ideal_wall']:.2f}); calibration {result['calibration_hand_time_s']:.1f} s of hand time "
+                 f"({result['sweeps_s']:g} s of sweeps)")
     return "\n".join(lines)
