@@ -23,7 +23,6 @@ of its own, which estimates of that press subtract (``calibration_file``). The r
 any, comes last, through both.
 """
 
-import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -67,9 +66,9 @@ class SweepSettings:
         """Refuses sweeps too short for every joint to go over its range both ways (nothing to fit
         the back-driven side from) or longer than ``MAX_SWEEP_S``, in one line."""
         shortest = max(2.0 * (high - low) / speed for (low, high), speed in zip(self.ranges, self.speeds))
-        if not (math.isfinite(self.duration) and shortest <= self.duration <= MAX_SWEEP_S):
-            raise ValueError(f"sweeps of {self.duration:g} s: the calibration's sweeps (--sweeps) take {shortest:g} to "
-                             f"{MAX_SWEEP_S:g} s (every joint over its range both ways at least)")
+        if not shortest <= self.duration <= MAX_SWEEP_S:  # NaN fails it too
+            raise ValueError(f"sweeps of {self.duration:g} s: the calibration's sweeps (--sweeps) must be {shortest:g} to "
+                             f"{MAX_SWEEP_S:g} s (at least every joint over its range both ways)")
         return self
 
 

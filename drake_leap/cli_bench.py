@@ -13,8 +13,10 @@ def add_bench_parser(sub, repeats, max_repeats):
     p.add_argument("--idle", action="store_true", help="with --realtime-pairs: no busy core")
     p.add_argument("--sweep", action="store_true", help="instead: the sweep engine (2 workers against 1, cost per trial, memory)")
     p.add_argument("--realistic", action="store_true", help="instead: the realistic-hand grid (6 objects x seeds)")
+    from drake_leap.calibration import SweepSettings
+
     p.add_argument("--sweeps", type=float, metavar="SECONDS",
-                   help="with --realistic: the calibrations' free-space sweeps, s (default calibrate's, 15.5)")
+                   help=f"with --realistic: the calibrations' free-space sweeps, s (default {SweepSettings().duration:g})")
     p.add_argument("--seeds", type=int, help="with --realistic (default 20) or --emulator-parity (default 2): seeds 1..N")
     p.add_argument("--emulator-parity", action="store_true", help="instead: the calibrated pipeline on seeded realistic "
                    "hands, simulated and through the lock-step emulator, side by side")
@@ -50,7 +52,7 @@ def bench_realistic(args):
 
     from drake_leap.cli_motors import sweep_settings
 
-    result = realistic_grid(seeds=range(1, _seeds(args, 20) + 1), progress=True, sweeps=sweep_settings(args).check())
+    result = realistic_grid(seeds=range(1, _seeds(args, 20) + 1), progress=True, sweeps=sweep_settings(args))
     print(json.dumps(result) if args.json else realistic_grid_text(result))
 
 

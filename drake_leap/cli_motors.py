@@ -110,8 +110,9 @@ def add_calibrate_parser(sub, add_scenario_options, add_overwrite):
     p.add_argument("--reference-stiffness", type=float, help="then press an object of this known stiffness, N/mm")
     p.add_argument("--reference-object", help="simulation: press this Table I object as the reference")
     p.add_argument("--plot", help="draw measured torque against the fitted model to this image")
-    p.add_argument("--sweeps", type=float, metavar="SECONDS",
-                   help="time of the free-space sweeps, s (default 15.5): longer identifies the gains better "
-                   "(README, Real motors)")
+    from drake_leap.calibration import SweepSettings
+
+    p.add_argument("--sweeps", type=float, metavar="SECONDS", help=f"time of the free-space sweeps, s (default "
+                   f"{SweepSettings().duration:g}): longer identifies the gains better (README, Real motors)")
     add_overwrite(p)
     p.set_defaults(func=cmd_calibrate, outputs=("calibration_output", "plot"), inputs=("scenario", "config"))

@@ -146,7 +146,7 @@ CASES = [
     (["bench", "--emulator-parity", "--objects", "apple"], "unknown object 'apple': one of lemon"),
     (["bench", "--emulator-parity", "--seeds", "0"], "--seeds must be at least 1, got 0"),
     (["bench", "--sweeps", "31"], "--sweeps is for bench --realistic (the calibrations' sweeps)"),
-    (["bench", "--realistic", "--sweeps", "2"], "sweeps of 2 s: the calibration's sweeps (--sweeps) take 8 to 600 s"),
+    (["bench", "--realistic", "--sweeps", "2"], "sweeps of 2 s: the calibration's sweeps (--sweeps) must be 8 to 600 s"),
     (["calibrate", "--hand", "realistic", "-o", "c.yaml", "--sweeps", "nan"], "sweeps of nan s: the calibration's sweeps"),
     (["calibrate", "--hand", "realistic", "-o", "c.yaml", "--sweeps", "1e9"], "sweeps of 1e+09 s"),
     (["simulate", "--dep", "3"], "unrecognized arguments: --dep 3"),

@@ -94,7 +94,7 @@ def realistic_grid(seeds=range(1, 21), objects=tuple(OBJECTS), base: Scenario = 
     """
     from drake_leap.calibration import SweepSettings
 
-    base, seeds, sweeps = base or real_motor_scenario(hand="ideal"), list(seeds), sweeps or SweepSettings()
+    base, seeds, sweeps = base or real_motor_scenario(hand="ideal"), list(seeds), (sweeps or SweepSettings()).check()
     hands = [replace(base, hand="realistic", seed=seed, object=None, stiffness_n_per_mm=k) for seed in seeds
              for _, k in CALIBRATIONS]
     large = workers != 0 and (workers is not None or len(seeds) * len(objects) * 4 >= IN_PROCESS_BELOW)

@@ -348,7 +348,9 @@ def run_sweep(trials, output=None, *, workers=None, scheduler=None, client=None,
         resume: keep the rows already in ``output``; run only the trials missing from it.
         overwrite: replace ``output`` (and its journal) if they exist; without it or ``resume`` they are refused.
         progress: show a progress bar on stderr if it is a terminal (trials done, failed, rate, ETA).
-        trial_fn: the trial run in the worker, ``fn(scenario, keep_log) -> (summary, log)``; importable.
+        trial_fn: the trial run in the worker, ``fn(scenario, keep_log) -> (summary, log)``; importable (a
+            partial of such a function too). Only the scenarios identify a results file's rows: resume
+            with the same function and arguments.
         keep_logs: also return each trial's RunLog.
 
     Returns:
