@@ -28,10 +28,11 @@ from collections.abc import Callable, Iterable
 from drake_leap.emulator.control_table import ADDR_EMULATOR_RATE, MotorState
 from drake_leap.emulator.faults import Faults
 from drake_leap.emulator.instructions import Bus, execute
-from drake_leap.emulator.protocol import Packet
+from drake_leap.emulator.protocol import ERR_ACCESS, ERR_DATA_RANGE, Packet
 from drake_leap.emulator.pty_port import PtyPort
 
 Physics = Callable[[dict[int, MotorState], float], None]
+MIN_RATE_MHZ, MAX_RATE_MHZ = 1_000, 1_000_000  # the control rates a lock-step client may set, mHz
 
 
 def hold_position(motors: dict[int, MotorState], dt: float) -> None:
@@ -97,16 +98,15 @@ class MotorChainEmulator(Faults):
             physics: ``physics(motors, dt)``; default ``hold_position``.
             lockstep: advance physics on Goal Current writes (True) or in real time (False).
             period: physics time step (s); lock-step, the control period, which the motors tell a client
-                at ``ADDR_EMULATOR_RATE`` as a rate (mHz; in real time they tell 0, as a real motor reads).
+                at ``ADDR_EMULATOR_RATE`` as a rate (mHz; in real time they tell 0, as a real motor reads)
+                and a client may set there between runs (``take_rate``).
         """
         self.motors: dict[int, MotorState] = {i: MotorState(i) for i in ids}
         if len(self.motors) == 0:
             raise ValueError("no motor IDs")
-        for motor in self.motors.values() if lockstep else ():
-            motor.set(ADDR_EMULATOR_RATE, 4, round(1.0 / period * 1000.0))
         self.physics: Physics = physics or hold_position
         self.lockstep = lockstep
-        self.period = float(period)
+        self._tell_period(float(period))
         self.ticks = 0
         self.ignored = 0
         self._lock = threading.RLock()
@@ -175,6 +175,24 @@ class MotorChainEmulator(Faults):
             self.physics(self.motors, self.period if dt is None else dt)
             self.ticks += 1
 
+    def _tell_period(self, period: float) -> None:
+        self.period = period
+        for motor in self.motors.values() if self.lockstep else ():
+            motor.set(ADDR_EMULATOR_RATE, 4, round(1.0 / period * 1000.0))
+
+    def take_rate(self, millihertz: int) -> int:
+        """Lock-step: a client's control rate (mHz) written at ``ADDR_EMULATOR_RATE``, taken between
+        runs (every motor's torque off, as the EEPROM it sits among): the physics steps by its period
+        from then on (``physics.set_period`` if it has one). Returns the error number (0: taken)."""
+        if any(m.torque_enabled for m in self.motors.values()):
+            return ERR_ACCESS
+        if not MIN_RATE_MHZ <= millihertz <= MAX_RATE_MHZ:
+            return ERR_DATA_RANGE
+        self._tell_period(1000.0 / millihertz)
+        if hasattr(self.physics, "set_period"):
+            self.physics.set_period(self.period)
+        return 0
+
     # Serving
 
     def _guarded(self, target: Callable[[], None]) -> None:
@@ -200,7 +218,7 @@ class MotorChainEmulator(Faults):
             if not self.lockstep:
                 self._advance_to_now()
             self._last_packet = time.monotonic()
-            bus = Bus(self.motors, self._silent)
+            bus = Bus(self.motors, self._silent, take_rate=self.take_rate if self.lockstep else None)
             try:
                 replies = execute(bus, packet)
             except Exception:  # noqa: BLE001 - absurd contents (sizes, lengths): ignored, as by a motor

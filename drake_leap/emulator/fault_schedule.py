@@ -86,6 +86,10 @@ class FaultSchedule:
         while self._pending and self._physics.run_ticks and self._pending[0].time_s <= run_time + 1e-9:
             self._inject(self._pending.pop(0))
 
+    def set_period(self, period):
+        if hasattr(self._physics, "set_period"):
+            self._physics.set_period(period)
+
     def _inject(self, fault: Fault):
         emulator = self.emulator
         if fault.kind == "drop":

@@ -42,16 +42,27 @@ class FingerPhysics:
             raise ValueError(f"the emulated {scenario.motor} motors' nominal torque constant is "
                              f"{hand.motors[0].nominal_torque_constant:g} N·m/A; the config says {config.torque_constant_nm_per_a:g}")
         self._motor_type = MOTOR_MODELS[scenario.motor]
-        self.finger, self.plant = make_simulated_finger(
+        self._make = lambda step: make_simulated_finger(
             X_WH=scenario.hand_pose(), contact_configuration=q0, stiffness=0.0 if free_space else self.target.stiffness,
-            diameter=None if free_space else self.target.diameter_mm * 1e-3, period=period,
+            diameter=None if free_space else self.target.diameter_mm * 1e-3, period=step,
             time_step=scenario.plant_time_step_s, retardation_time=self.target.retardation_time_s,
             object_model=None if free_space else scenario.true_model(), hand=hand)
-        self._actuation = self.finger.GetInputPort("actuation")
         self._q0 = q0
+        self.period, self._wanted = None, period
         self._reset()
 
+    def set_period(self, period):
+        """A lock-step client's control ``period``, s, told between runs: the finger block is built
+        for it (its motors hold each command for one period) when the run that ended has been seen
+        out, at once if none has run since."""
+        self._wanted = period
+        if not self._ticks:
+            self._reset()
+
     def _reset(self):
+        if self._wanted != self.period:
+            self.finger, self.plant = self._make(self._wanted)
+            self._actuation, self.period = self.finger.GetInputPort("actuation"), self._wanted
         self.simulator = Simulator(self.finger)
         self._context = self.simulator.get_mutable_context()
         self._actuation.FixValue(self._context, np.zeros(3))
@@ -134,6 +145,10 @@ class ReferencePlaced:
     def initialize(self, motors):
         self._now.initialize(motors)
 
+    def set_period(self, period):
+        self._free.set_period(period)
+        self._held.set_period(period)
+
     def __call__(self, motors, dt):
         ended = self._free.run_ticks and not all(motors[i].torque_enabled for i in self._ids)
         if self._now is self._free and ended:  # a run in free space is over
@@ -150,10 +165,11 @@ def make_emulated_hand(scenario: Scenario, config: HardwareConfig, lockstep=True
     """The emulated hand ``drake-leap emulate`` serves: the chain of the config's motors on a pty, its
     physics this module's finger, and ``faults`` (``fault_schedule.Fault``) on their schedule.
 
-    Lock-step, the physics advances one control period per goal-current write, so a client must run
-    at the scenario's rate: the motors tell it at ``ADDR_EMULATOR_RATE`` (mHz; a spare item, reserved
-    on a real XL330), which ``run`` checks. In real time the physics follows the wall clock at the
-    plant's step, whatever the client's rate, and tells none (0).
+    Lock-step, the physics advances one control period per goal-current write: the scenario's, which
+    the motors tell at ``ADDR_EMULATOR_RATE`` (mHz; a spare item, reserved on a real XL330), until a
+    client sets its own there between runs (``MotorChainEmulator.take_rate``: the calibration's sweeps
+    run faster than its presses). In real time the physics follows the wall clock at the plant's step,
+    whatever the client's rate, and tells none (0).
 
     ``free_space``: the hand holds nothing, the thumb out of the way (to calibrate through the bus);
     with ``then_reference_n_per_mm``, only for the first two runs (the sweeps, the free-space press):

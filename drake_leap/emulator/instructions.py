@@ -11,7 +11,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from drake_leap.emulator.control_table import ADDR_GOAL_CURRENT, ADDR_REGISTERED_INSTRUCTION, TABLE_SIZE, MotorState
+from drake_leap.emulator.control_table import (
+    ADDR_EMULATOR_RATE, ADDR_GOAL_CURRENT, ADDR_REGISTERED_INSTRUCTION, TABLE_SIZE, MotorState,
+)
 from drake_leap.emulator.protocol import (
     BROADCAST_ID, ERR_DATA_LENGTH, ERR_INSTRUCTION, INST_ACTION, INST_BULK_READ, INST_BULK_WRITE,
     INST_FAST_SYNC_READ, INST_PING, INST_READ, INST_REBOOT, INST_REG_WRITE, INST_SYNC_READ,
@@ -29,11 +31,14 @@ class Bus:
         motors: motors on the bus by ID (the emulator's own dict, re-keyed in place on an ID change).
         silent: IDs of motors that neither hear nor answer.
         goal_current_written: whether the packet wrote Goal Current (address 102) to a motor.
+        take_rate: lock-step, ``take_rate(mHz)`` takes a client's control rate written at
+            ``ADDR_EMULATOR_RATE`` (read-only on a motor: None refuses it) and returns the error number.
     """
 
     motors: dict[int, MotorState]
     silent: set[int]
     goal_current_written: bool = False
+    take_rate: Callable[[int], int] | None = None
 
     def listening(self, motor_id: int) -> MotorState | None:
         """The motor with that ID if it is on the bus and not silenced."""
@@ -52,6 +57,8 @@ class Bus:
         """Checked write, noting Goal Current writes (for lock-step) and ID changes."""
         if _covers(address, len(data), ADDR_GOAL_CURRENT):
             self.goal_current_written = True
+        if address == ADDR_EMULATOR_RATE and len(data) == 4 and self.take_rate is not None:
+            return self.take_rate(int.from_bytes(data, "little"))
         old_id = motor.id
         error = motor.write(address, data)
         if not error and motor.id != old_id:

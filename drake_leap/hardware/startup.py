@@ -46,22 +46,27 @@ def ping_all(transport: Transport, config: HardwareConfig, answered: list) -> No
 def check_emulator_rate(transport: Transport, config: HardwareConfig, rate_hz) -> float | None:
     """On a pty (the project's emulator, ``drake-leap emulate``), reads the rate the emulator ticks at,
     which a lock-step emulator tells at ``ADDR_EMULATOR_RATE`` (mHz; in real time it tells 0), and
-    refuses a control rate ``rate_hz`` other than that one. A real hand is not on a pty (and its motors
-    read 0 there): nothing is read.
+    tells it ``rate_hz`` there if that is another: between runs it steps at the client's rate from
+    then on. A real hand is not on a pty (and its motors read 0 there): nothing is read or written.
 
     Returns:
         the lock-step emulator's rate, Hz, or None (a real hand, or the emulator in real time).
 
     Raises:
-        ValueError: the rates differ (one line naming both).
+        ValueError: the emulator did not take the rate (one line naming both).
     """
     if not str(config.port).startswith("/dev/pts/"):
         return None
     motor = config.pressing_ids[0]
     told = int.from_bytes(transport.sync_read_once(ADDR_EMULATOR_RATE, 4, [motor])[motor], "little")
-    if told and rate_hz is not None and told != round(1000.0 * rate_hz):
-        raise ValueError(f"the emulator on {config.port} ticks at {told / 1000:g} Hz, not {rate_hz:g} Hz: "
-                         f"give this command --rate {told / 1000:g} (or emulate --rate {rate_hz:g})")
+    wanted = None if rate_hz is None else round(1000.0 * rate_hz)
+    if told and wanted is not None and told != wanted:
+        try:
+            transport.write(motor, ADDR_EMULATOR_RATE, 4, wanted)
+        except HardwareFault as e:  # a run in progress, or a rate beyond its range
+            raise ValueError(f"the emulator on {config.port} ticks at {told / 1000:g} Hz and did not take "
+                             f"{rate_hz:g} Hz ({e})") from None
+        told = wanted
     return told / 1000.0 if told else None
 
 

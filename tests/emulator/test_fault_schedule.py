@@ -1,4 +1,4 @@
-"""Scheduled faults of ``drake-leap emulate --fault``, and the emulator's rate told to the client:
+"""Scheduled faults of ``drake-leap emulate --fault``, and the emulator's rate told to and by the client:
 parsing, the schedule's timing, and both end to end through the command line."""
 
 import subprocess
@@ -9,6 +9,8 @@ from conftest import CLI
 from drake_leap import cli
 from drake_leap.emulator.control_table import ADDR_EMULATOR_RATE, HW_ERROR_OVERLOAD, MotorState
 from drake_leap.emulator.fault_schedule import Fault, FaultSchedule, parse_fault
+from drake_leap.emulator.protocol import ERR_ACCESS, ERR_DATA_RANGE
+from drake_leap.runlog import read_log
 
 
 @pytest.mark.parametrize("text, fault", [
@@ -96,6 +98,12 @@ def test_the_lockstep_emulator_tells_its_rate_in_a_spare_item():
     error, data = emulator.motors[1].read(ADDR_EMULATOR_RATE, 4)
     assert error == 0 and int.from_bytes(data, "little") == 250_000
     assert emulator.motors[1].write(ADDR_EMULATOR_RATE, (1).to_bytes(4, "little")) != 0  # read-only
+    # The chain takes a client's rate between runs, refuses it during one or out of range.
+    assert emulator.take_rate(100_000) == 0 and emulator.period == 0.01
+    assert {m.get(ADDR_EMULATOR_RATE, 4) for m in emulator.motors.values()} == {100_000}
+    assert emulator.take_rate(0) == ERR_DATA_RANGE and emulator.take_rate(2_000_000) == ERR_DATA_RANGE
+    emulator.motors[12].torque_enabled = True
+    assert emulator.take_rate(50_000) == ERR_ACCESS and emulator.period == 0.01
     # In real time the physics follows the wall clock at the plant step: any client rate will do.
     emulator, _, _ = make_emulated_hand(scenario, HardwareConfig(), lockstep=False)
     assert {m.get(ADDR_EMULATOR_RATE, 4) for m in emulator.motors.values()} == {0}
@@ -103,26 +111,29 @@ def test_the_lockstep_emulator_tells_its_rate_in_a_spare_item():
 
 
 @pytest.mark.usefixtures("patient_sdk")
-def test_run_refuses_another_rate_and_meets_the_scheduled_fault(tmp_path, monkeypatch, capsys):
-    """``emulate --fault overload:2@0.5`` at 50 Hz: ``run --rate 100`` is refused at start-up with one
-    line naming both rates; at 50 Hz the run stops at the overload, naming the motor."""
+def test_run_sets_its_rate_on_the_lockstep_emulator_and_meets_the_scheduled_fault(tmp_path, monkeypatch, capsys):
+    """``emulate --fault overload:2@0.5`` at 50 Hz: ``run --rate 2000`` is refused at start-up with one
+    line naming both rates; ``run --rate 100`` sets the emulator's and stops at the overload 0.5 s into
+    the run, naming the motor, its log at 100 Hz."""
     emulator = subprocess.Popen([*CLI, "emulate", "--object", "lemon", "--lockstep", "--fault", "overload:2@0.5"],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     monkeypatch.chdir(tmp_path)
     try:
         port = emulator.stdout.readline().strip()
         assert port.startswith("/dev/pts/")
-        status = cli.main(["run", "--port", port, "--rate", "100", "--no-realtime"])
+        status = cli.main(["run", "--port", port, "--rate", "2000", "--duration", "1", "--no-realtime"])
         err = capsys.readouterr().err
-        assert status == 1 and err == (f"drake-leap: error: the emulator on {port} ticks at 50 Hz, not 100 Hz: "
-                                       "give this command --rate 50 (or emulate --rate 100)\n")
-        status = cli.main(["run", "--port", port, "--no-realtime", "--log", "hand.csv"])
+        assert status == 1 and err.startswith(f"drake-leap: error: the emulator on {port} ticks at 50 Hz and did not "
+                                              "take 2000 Hz (motor 1: writing 2000000") and len(err.splitlines()) == 1, err
+        status = cli.main(["run", "--port", port, "--rate", "100", "--no-realtime", "--log", "hand.csv"])
         out, err = capsys.readouterr()
         assert status == 1 and "motor 2" in err and "overload" in err and len(err.splitlines()) == 1, err
     finally:
         emulator.terminate()
         emulator.wait(timeout=10)
     assert "fault overload:2@0.5" in emulator.stderr.read()
+    times = read_log(tmp_path / "hand.csv")["time_s"]
+    assert times[1] - times[0] == pytest.approx(0.01) and 0.45 <= times[-1] <= 0.6
 
 
 def test_a_vanishing_port_ends_the_emulator(tmp_path):
