@@ -13,10 +13,12 @@ def add_bench_parser(sub, repeats, max_repeats):
     p.add_argument("--idle", action="store_true", help="with --realtime-pairs: no busy core")
     p.add_argument("--sweep", action="store_true", help="instead: the sweep engine (2 workers against 1, cost per trial, memory)")
     p.add_argument("--realistic", action="store_true", help="instead: the realistic-hand grid (6 objects x seeds)")
-    from drake_leap.calibration import SweepSettings
+    from drake_leap.calibration_sweeps import SweepSettings
 
     p.add_argument("--sweeps", type=float, metavar="SECONDS",
                    help=f"with --realistic: the calibrations' free-space sweeps, s (default {SweepSettings().duration:g})")
+    p.add_argument("--sweeps-rate", type=float, metavar="HZ",
+                   help=f"with --realistic: the calibrations' sweeps' control rate, Hz (default {SweepSettings().rate_hz:g})")
     p.add_argument("--seeds", type=int, help="with --realistic (default 20) or --emulator-parity (default 2): seeds 1..N")
     p.add_argument("--emulator-parity", action="store_true", help="instead: the calibrated pipeline on seeded realistic "
                    "hands, simulated and through the lock-step emulator, side by side")
@@ -28,8 +30,9 @@ def add_bench_parser(sub, repeats, max_repeats):
 
 
 def cmd_bench(args):
-    if args.sweeps is not None and not args.realistic:
-        raise ValueError("--sweeps is for bench --realistic (the calibrations' sweeps)")
+    for given, option in ((args.sweeps, "--sweeps"), (args.sweeps_rate, "--sweeps-rate")):
+        if given is not None and not args.realistic:
+            raise ValueError(f"{option} is for bench --realistic (the calibrations' sweeps)")
     if args.realistic:
         return bench_realistic(args)
     if args.emulator_parity:

@@ -92,10 +92,11 @@ def cmd_calibrate(args):
 
 
 def sweep_settings(args):
-    """The calibration's sweeps, ``--sweeps`` seconds long if given."""
-    from drake_leap.calibration import SweepSettings
+    """The calibration's sweeps, ``--sweeps`` seconds long and at ``--sweeps-rate`` Hz if given."""
+    from drake_leap.calibration_sweeps import SweepSettings
 
-    return SweepSettings() if args.sweeps is None else SweepSettings(duration=args.sweeps)
+    given = {"duration": args.sweeps, "rate_hz": getattr(args, "sweeps_rate", None)}
+    return SweepSettings(**{k: v for k, v in given.items() if v is not None})
 
 
 def add_calibrate_parser(sub, add_scenario_options, add_overwrite):
@@ -110,9 +111,12 @@ def add_calibrate_parser(sub, add_scenario_options, add_overwrite):
     p.add_argument("--reference-stiffness", type=float, help="then press an object of this known stiffness, N/mm")
     p.add_argument("--reference-object", help="simulation: press this Table I object as the reference")
     p.add_argument("--plot", help="draw measured torque against the fitted model to this image")
-    from drake_leap.calibration import SweepSettings
+    from drake_leap.calibration_sweeps import SweepSettings
 
     p.add_argument("--sweeps", type=float, metavar="SECONDS", help=f"time of the free-space sweeps, s (default "
                    f"{SweepSettings().duration:g}): longer identifies the gains better (README, Real motors)")
+    p.add_argument("--sweeps-rate", type=float, metavar="HZ", help=f"control rate of the sweeps, Hz (default "
+                   f"{SweepSettings().rate_hz:g}): more readings identify the gains better; lower it for a bus that "
+                   "cannot keep up")
     add_overwrite(p)
     p.set_defaults(func=cmd_calibrate, outputs=("calibration_output", "plot"), inputs=("scenario", "config"))

@@ -151,9 +151,11 @@ def test_the_grid_calibrates_with_the_sweeps_asked_through_the_engine():
     from drake_leap.analysis.realistic import realistic_grid, realistic_grid_text
     from drake_leap.calibration import SweepSettings
 
-    result = realistic_grid(seeds=[19], objects=("mango",), sweeps=SweepSettings(duration=8.0), workers=1)  # on Dask
+    sweeps = SweepSettings(duration=8.0, rate_hz=100.0)
+    result = realistic_grid(seeds=[19], objects=("mango",), sweeps=sweeps, workers=1)  # on Dask
     assert result["calibration_hand_time_s"] == pytest.approx(8.0 + 2 * real_motor_scenario(object="mango").end_time)
-    assert result["sweeps_s"] == 8.0 and realistic_grid_text(result).endswith("s of hand time (8 s of sweeps)")
+    assert (result["sweeps_s"], result["sweeps_rate_hz"]) == (8.0, 100.0)
+    assert realistic_grid_text(result).endswith("s of hand time (8 s of sweeps at 100 Hz)")
     assert abs(result["rows"][0]["calibrated"]) < 5.0
 
 
@@ -320,11 +322,12 @@ def test_the_calibrate_command_writes_the_file_and_reports_each_part(tmp_path):
 
 def test_calibrate_sweeps_for_the_time_asked(tmp_path):
     out = tmp_path / "cal.yaml"
-    result = run_cli("calibrate", "--hand", "realistic", "--seed", "2", "-o", str(out), "--sweeps", "8")
+    result = run_cli("calibrate", "--hand", "realistic", "--seed", "2", "-o", str(out), "--sweeps", "8", "--sweeps-rate", "125")
     assert result.returncode == 0, result.stderr
     press = real_motor_scenario(hand="realistic", seed=2)  # the press of nothing: the trials' press and release
     assert result.stdout.splitlines()[-1] == f"{8.0 + press.end_time:.1f} s of hand time; written to {out}"
-    assert sum(load_calibration(out).samples) < 0.6 * 3 * 1300  # about half the default's 15.5 s
+    # a reading per tick of 8 s at 125 Hz, less the turns' (the default: 15.5 s at 250 Hz, about 3100)
+    assert all(600 < n <= 8 * 125 for n in load_calibration(out).samples)
 
 
 def test_the_reference_press_waits_for_the_object_on_a_hand_and_bad_stiffness_is_refused_first(monkeypatch):

@@ -33,7 +33,8 @@ def calibration_trial(scenario: Scenario, keep_log=False, sweeps=None):
     """The engine's trial for a calibration: ``scenario``'s hand calibrated in free space (``sweeps``:
     ``calibration.SweepSettings``, default its own), then with a reference press on
     ``stiffness_n_per_mm`` if given; (summary: the calibration's YAML text and its hand time, no log)."""
-    from drake_leap.calibration import SweepSettings, calibrate
+    from drake_leap.calibration import calibrate
+    from drake_leap.calibration_sweeps import SweepSettings
     from drake_leap.calibration_file import save_calibration
 
     calibration, _, hand_time = calibrate(replace(scenario, stiffness_n_per_mm=None),
@@ -89,10 +90,10 @@ def realistic_grid(seeds=range(1, 21), objects=tuple(OBJECTS), base: Scenario = 
 
     Returns:
         dict: rows (one per seed and object, errors in %), per-method worst and median |error|, the
-        calibrations' hand time and sweeps' time (``sweeps_s``), and the wall time of realistic trials
+        calibrations' hand time and sweeps' time and rate (``sweeps_s``, ``sweeps_rate_hz``), and the wall time of realistic trials
         over ideal ones.
     """
-    from drake_leap.calibration import SweepSettings
+    from drake_leap.calibration_sweeps import SweepSettings
 
     base, seeds, sweeps = base or real_motor_scenario(hand="ideal"), list(seeds), (sweeps or SweepSettings()).check()
     hands = [replace(base, hand="realistic", seed=seed, object=None, stiffness_n_per_mm=k) for seed in seeds
@@ -109,7 +110,8 @@ def realistic_grid(seeds=range(1, 21), objects=tuple(OBJECTS), base: Scenario = 
                 f.write(row["calibration_yaml"])
         trials, keys = _grid(base, seeds, objects, paths)
         results = dict(zip(keys, _rows(run_sweep(trials, trial_fn=stopped_or_not, **engine))))
-    return _figures(results, seeds, objects, base, [row["hand_time_s"] for row in calibrations]) | {"sweeps_s": sweeps.duration}
+    figures = _figures(results, seeds, objects, base, [row["hand_time_s"] for row in calibrations])
+    return figures | {"sweeps_s": sweeps.duration, "sweeps_rate_hz": sweeps.rate_hz}
 
 
 def _figures(results, seeds, objects, base, hand_times):
@@ -153,5 +155,5 @@ def realistic_grid_text(result):
                      f"   within {' / '.join(s['within_percent'])} %: {within} %   ({s['stopped']} stopped at a safety limit)")
     lines.append(f"  trial: {result['realistic_real_time_factor']:.1f}x real time (ideal {result['ideal_real_time_factor']:.1f}x, "
                  f"wall ratio {result['realistic_over_ideal_wall']:.2f}); calibration {result['calibration_hand_time_s']:.1f} s of hand time "
-                 f"({result['sweeps_s']:g} s of sweeps)")
+                 f"({result['sweeps_s']:g} s of sweeps at {result['sweeps_rate_hz']:g} Hz)")
     return "\n".join(lines)
