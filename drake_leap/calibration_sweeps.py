@@ -136,11 +136,17 @@ def finger_effort(plant):
 
 
 def sweeps_on_hand(scenario, config, settings):
-    """The sweeps on the hand on ``config``'s bus, at their rate: (data, the scenario at the pose read)."""
-    from drake_leap.hardware import DynamixelBus, HardwareFinger
+    """The sweeps on the hand on ``config``'s bus, at their rate: (data, the scenario at the pose read).
+    A loop the bus cannot keep at that rate stops (``LateLoop``) saying which option lowers it."""
+    from drake_leap.hardware import DynamixelBus, HardwareFinger, LateLoop
 
     with DynamixelBus(config, rate_hz=settings.rate_hz) as bus:
         state, _ = bus.read_state()
         scenario = replace(scenario, contact_configuration_rad=[float(q) for q in state[:3]], motor=config.motor)
-        data = run_sweeps(scenario, finger=HardwareFinger(bus, 1.0 / settings.rate_hz), settings=settings, realtime=bus.paced)
+        try:
+            data = run_sweeps(scenario, finger=HardwareFinger(bus, 1.0 / settings.rate_hz), settings=settings,
+                              realtime=bus.paced)
+        except LateLoop as e:
+            raise LateLoop(f"{e}; the sweeps run at {settings.rate_hz:g} Hz: give calibrate --sweeps-rate a rate "
+                           "this bus keeps") from None
     return data, scenario

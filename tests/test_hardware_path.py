@@ -299,3 +299,23 @@ def test_safety_limits_stop_the_run_with_torque_off(limits, message):
         # Checked on each reading before the tick's command: at most a tick of travel (0.06 mm at the
         # peak speed) and the encoders' resolution at the tip (~0.1 mm) beyond the limit.
         assert physics.true_deformation() < 2.0e-3 + 0.06e-3 + 0.1e-3
+
+
+def test_sweeps_a_bus_cannot_keep_at_their_rate_stop_saying_how_to_lower_it(monkeypatch):
+    """A hand's bus that falls behind the sweeps' 250 Hz: the calibration stops in one line naming
+    --sweeps-rate, the lock-step emulator having taken the sweeps' rate, and every motor torque-off."""
+    import drake_leap.calibration_sweeps as sweeps
+    from drake_leap.hardware import LateLoop
+
+    def late(*args, **kwargs):
+        raise LateLoop("the control loop is late: 3 ticks in a row more than 8 ms behind the wall clock")
+
+    monkeypatch.setattr(sweeps, "run_sweeps", late)
+    scenario, config = hardware_scenario(object="mango"), HardwareConfig()
+    emulator, _ = emulated_hand(scenario, config)
+    with emulator:
+        config.port = emulator.port_path
+        with pytest.raises(LateLoop, match=r"wall clock; the sweeps run at 250 Hz: give calibrate --sweeps-rate a "
+                                           r"rate this bus keeps$"):
+            sweeps.sweeps_on_hand(scenario, config, sweeps.SweepSettings())
+        assert emulator.period == pytest.approx(1 / 250) and not any(m.torque_enabled for m in emulator.motors.values())
