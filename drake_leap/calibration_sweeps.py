@@ -86,8 +86,9 @@ def sweep_reference(q_start, settings: SweepSettings, period):
 
 
 def run_sweeps(scenario: Scenario, finger=None, settings=SweepSettings(), realtime=False):
-    """Drives a finger block (default: the scenario's simulated hand in free space) through the sweeps,
-    at their own rate (``settings.rate_hz``) with the scenario's gains.
+    """Drives a finger block (default: the scenario's simulated hand in free space; a given one must
+    tick at the sweeps' rate) through the sweeps, at their own rate (``settings.rate_hz``) with the
+    scenario's gains.
 
     Returns:
         dict: time (N,), state (N, 6), torque (N, 3), desired velocity (N, 3), mask (N, 3).
@@ -137,15 +138,17 @@ def finger_effort(plant):
 
 def sweeps_on_hand(scenario, config, settings):
     """The sweeps on the hand on ``config``'s bus, at their rate: (data, the scenario at the pose read).
-    A loop the bus cannot keep at that rate stops (``LateLoop``) saying which option lowers it."""
+    Paced, a loop late by more than ``max_lateness_periods`` for three ticks in a row (a bus that cannot
+    keep the rate) stops (``LateLoop``) saying which option lowers it, as ``run`` stops."""
     from drake_leap.hardware import DynamixelBus, HardwareFinger, LateLoop
 
+    period = 1.0 / settings.rate_hz
     with DynamixelBus(config, rate_hz=settings.rate_hz) as bus:
         state, _ = bus.read_state()
         scenario = replace(scenario, contact_configuration_rad=[float(q) for q in state[:3]], motor=config.motor)
+        finger = HardwareFinger(bus, period, max_lateness_s=config.max_lateness_periods * period if bus.paced else None)
         try:
-            data = run_sweeps(scenario, finger=HardwareFinger(bus, 1.0 / settings.rate_hz), settings=settings,
-                              realtime=bus.paced)
+            data = run_sweeps(scenario, finger=finger, settings=settings, realtime=bus.paced)
         except LateLoop as e:
             raise LateLoop(f"{e}; the sweeps run at {settings.rate_hz:g} Hz: give calibrate --sweeps-rate a rate "
                            "this bus keeps") from None

@@ -183,7 +183,7 @@ def cmd_emulate(args):
                                                      then_reference_n_per_mm=args.then_reference)
     with emulator:
         print(emulator.port_path, flush=True)
-        timing = (f"lock-step, {scenario.rate_hz:g} Hz (run at the same --rate)" if args.lockstep
+        timing = (f"lock-step, {scenario.rate_hz:g} Hz until a client sets its own" if args.lockstep
                   else f"real time, physics every {emulator.period * 1e3:g} ms")
         print(f"emulating {emulated_hand_words(scenario, config, physics.target, args.free_space, args.then_reference is not None)}, "
               f"{timing}" + "".join(f"; fault {f}" for f in faults) + "; Ctrl-C to stop", file=sys.stderr, flush=True)
@@ -273,7 +273,7 @@ def _make_parser():
     p = sub.add_parser("emulate", help="an emulated hand (XL330 chain on a pseudo-terminal) holding an object")
     _add_object_options(p)
     p.add_argument("--scenario", help="scenario YAML: the object, contact pose, hand orientation, plant step")
-    p.add_argument("--rate", type=float, help=f"the emulated hand's tick rate, Hz: give run the same (default {Scenario().rate_hz:g})")
+    p.add_argument("--rate", type=float, help=f"the emulated hand's tick rate, Hz, until a client sets its own between runs (default {Scenario().rate_hz:g})")
     p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig): IDs, signs, limits")
     p.add_argument("--lockstep", action="store_true", help="advance one control tick per goal-current write (deterministic)")
     add_motor_options(p, hand_only=True)

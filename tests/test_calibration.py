@@ -102,7 +102,7 @@ def test_a_joint_that_never_breaks_away_is_refused():
                             coulomb=0.6, stiction=0.6, current_step_ma=1.0)  # beyond the stall torque
     hand = replace(realistic_hand(1), motors=(realistic_hand(1).motors[0], stuck, realistic_hand(1).motors[2]))
     finger, _ = make_simulated_finger(X_WH=scenario.hand_pose(), contact_configuration=scenario.contact_configuration_rad,
-                                      stiffness=0.0, diameter=None, period=scenario.period, hand=hand)
+                                      stiffness=0.0, diameter=None, period=1.0 / SweepSettings().rate_hz, hand=hand)
     data = run_sweeps(scenario, finger=finger, settings=SweepSettings(duration=6.0))
     with pytest.raises(ValueError, match="^joint pip never broke away"):
         fit_calibration(data, scenario, scenario.hand_label)

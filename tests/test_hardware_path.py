@@ -302,20 +302,44 @@ def test_safety_limits_stop_the_run_with_torque_off(limits, message):
 
 
 def test_sweeps_a_bus_cannot_keep_at_their_rate_stop_saying_how_to_lower_it(monkeypatch):
-    """A hand's bus that falls behind the sweeps' 250 Hz: the calibration stops in one line naming
-    --sweeps-rate, the lock-step emulator having taken the sweeps' rate, and every motor torque-off."""
-    import drake_leap.calibration_sweeps as sweeps
-    from drake_leap.hardware import LateLoop
+    """Paced (the emulator in real time, as a hand), a bus 20 ms slow a read cannot keep the sweeps'
+    250 Hz: the calibration stops as late in one line naming --sweeps-rate, every motor torque-off."""
+    import time
 
-    def late(*args, **kwargs):
-        raise LateLoop("the control loop is late: 3 ticks in a row more than 8 ms behind the wall clock")
+    from drake_leap.calibration_sweeps import SweepSettings, sweeps_on_hand
+    from drake_leap.hardware import DynamixelBus, LateLoop
 
-    monkeypatch.setattr(sweeps, "run_sweeps", late)
     scenario, config = hardware_scenario(object="mango"), HardwareConfig()
-    emulator, _ = emulated_hand(scenario, config)
+    step = scenario.plant_time_step_s
+    physics = FingerPhysics(scenario, config, step, free_space=True)
+    emulator = MotorChainEmulator(list(config.pressing_ids) + list(config.held_ids), physics=physics,
+                                  lockstep=False, period=step)
+    physics.initialize(emulator.motors)
+    read = DynamixelBus.read_state
+
+    def slow(bus):
+        time.sleep(0.02)
+        return read(bus)
+
+    monkeypatch.setattr(DynamixelBus, "read_state", slow)
     with emulator:
         config.port = emulator.port_path
-        with pytest.raises(LateLoop, match=r"wall clock; the sweeps run at 250 Hz: give calibrate --sweeps-rate a "
-                                           r"rate this bus keeps$"):
-            sweeps.sweeps_on_hand(scenario, config, sweeps.SweepSettings())
-        assert emulator.period == pytest.approx(1 / 250) and not any(m.torque_enabled for m in emulator.motors.values())
+        with pytest.raises(LateLoop, match=r"^the control loop is late: .*; the sweeps run at 250 Hz: give calibrate "
+                                           r"--sweeps-rate a rate this bus keeps$"):
+            sweeps_on_hand(scenario, config, SweepSettings(duration=8.0))
+        assert not any(m.torque_enabled for m in emulator.motors.values())
+
+
+def test_a_client_at_another_rate_sets_it_even_after_one_killed_with_torque_on():
+    """A client killed mid-run leaves the lock-step emulator's torque on: the next one, at another rate,
+    switches it off and sets its rate (the emulator takes one only between runs)."""
+    from drake_leap.hardware import DynamixelBus
+
+    scenario, config = hardware_scenario(object="mango"), HardwareConfig()
+    emulator, physics = emulated_hand(scenario, config)
+    with emulator:
+        config.port = emulator.port_path
+        emulator.motors[config.pressing_ids[0]].torque_enabled = True
+        with DynamixelBus(config, rate_hz=250.0) as bus:
+            assert bus.lock_step_rate_hz == 250.0 and not bus.paced
+        assert emulator.period == pytest.approx(0.004) and physics.period == pytest.approx(0.004)

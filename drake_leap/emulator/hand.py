@@ -100,6 +100,9 @@ class FingerPhysics:
                 self._reset()
                 self.initialize(motors)
             return
+        if self._wanted != self.period:  # a rate taken with no torque-off step seen since: a new run at it
+            self._reset()
+            self.initialize(motors)
         currents = np.zeros(3, int)
         for i, motor_id in enumerate(c.pressing_ids):
             motor = motors[motor_id]

@@ -75,8 +75,8 @@ class DynamixelBus:
 
         Args:
             config: the hardware config.
-            rate_hz: the control rate the bus will be driven at; on the emulator (a pty) ``open``
-                refuses one the emulator does not tick at (``startup.check_emulator_rate``).
+            rate_hz: the control rate the bus will be driven at; on the lock-step emulator (a pty)
+                ``open`` tells it this rate (``startup.check_emulator_rate``).
 
         Raises:
             ValueError: on a bad config (naming the key).

@@ -46,8 +46,8 @@ def ping_all(transport: Transport, config: HardwareConfig, answered: list) -> No
 def check_emulator_rate(transport: Transport, config: HardwareConfig, rate_hz) -> float | None:
     """On a pty (the project's emulator, ``drake-leap emulate``), reads the rate the emulator ticks at,
     which a lock-step emulator tells at ``ADDR_EMULATOR_RATE`` (mHz; in real time it tells 0), and
-    tells it ``rate_hz`` there if that is another: between runs it steps at the client's rate from
-    then on. A real hand is not on a pty (and its motors read 0 there): nothing is read or written.
+    if ``rate_hz`` is another, switches every motor's torque off and tells it ``rate_hz`` there: between
+    runs it steps at the client's rate from then on. A real hand is not on a pty (and its motors read 0 there): nothing is read or written.
 
     Returns:
         the lock-step emulator's rate, Hz, or None (a real hand, or the emulator in real time).
@@ -62,10 +62,14 @@ def check_emulator_rate(transport: Transport, config: HardwareConfig, rate_hz) -
     wanted = None if rate_hz is None else round(1000.0 * rate_hz)
     if told and wanted is not None and told != wanted:
         try:
+            # It takes a rate between runs only: torque off first (a client killed mid-run left it on),
+            # as ``configure`` would a moment later.
+            for i in config.all_ids:
+                transport.write(i, ADDR_TORQUE_ENABLE, 1, 0)
             transport.write(motor, ADDR_EMULATOR_RATE, 4, wanted)
-        except HardwareFault as e:  # a run in progress, or a rate beyond its range
-            raise ValueError(f"the emulator on {config.port} ticks at {told / 1000:g} Hz and did not take "
-                             f"{rate_hz:g} Hz ({e})") from None
+        except HardwareFault as e:
+            raise ValueError(f"the emulator on {config.port} ticks at {told / 1000:g} Hz and did not take {rate_hz:g} Hz "
+                             f"(it takes 1 to 1000 Hz): {e}") from None
         told = wanted
     return told / 1000.0 if told else None
 

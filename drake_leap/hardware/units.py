@@ -60,6 +60,7 @@ ADDRESS_NAMES = {
     ADDR_BUS_WATCHDOG: "Bus Watchdog",
     ADDR_GOAL_CURRENT: "Goal Current",
     ADDR_GOAL_POSITION: "Goal Position",
+    ADDR_EMULATOR_RATE: "the emulator's rate (mHz)",
 }
 _HARDWARE_ERROR_BITS = {
     0x01: "input voltage",

@@ -123,8 +123,9 @@ def test_run_sets_its_rate_on_the_lockstep_emulator_and_meets_the_scheduled_faul
         assert port.startswith("/dev/pts/")
         status = cli.main(["run", "--port", port, "--rate", "2000", "--duration", "1", "--no-realtime"])
         err = capsys.readouterr().err
-        assert status == 1 and err.startswith(f"drake-leap: error: the emulator on {port} ticks at 50 Hz and did not "
-                                              "take 2000 Hz (motor 1: writing 2000000") and len(err.splitlines()) == 1, err
+        assert status == 1 and err == (f"drake-leap: error: the emulator on {port} ticks at 50 Hz and did not take 2000 Hz "
+                                       "(it takes 1 to 1000 Hz): motor 1: writing 2000000 to the emulator's rate (mHz) (56) "
+                                       "refused: data range error\n"), err
         status = cli.main(["run", "--port", port, "--rate", "100", "--no-realtime", "--log", "hand.csv"])
         out, err = capsys.readouterr()
         assert status == 1 and "motor 2" in err and "overload" in err and len(err.splitlines()) == 1, err
