@@ -13,7 +13,7 @@ from pydrake.trajectories import PiecewisePolynomial
 from drake_leap.scenario import Scenario
 from drake_leap.station import simulated_finger
 from drake_leap.systems.controller import make_controller
-from drake_leap.systems.finger_model import JOINTS, make_finger_plant
+from drake_leap.systems.finger_model import FingerGeometry, make_finger_plant
 from drake_leap.systems.simulated_finger import prime_hold, start_pose
 from drake_leap.systems.trajectory import make_joint_trajectory
 
@@ -107,7 +107,7 @@ def run_sweeps(scenario: Scenario, finger=None, settings=SweepSettings(), realti
     trajectory = builder.AddSystem(make_joint_trajectory(
         PiecewisePolynomial.CubicHermite(times, q, v), PiecewisePolynomial.FirstOrderHold(times, a), "sweeps"))
     controller = builder.AddSystem(make_controller(plant, kp=scenario.kp, kd=scenario.kd, compensation=False,
-                                                   effort=finger_effort(plant), period=h))
+                                                   effort=FingerGeometry.from_plant(plant).effort, period=h))
     zero = builder.AddSystem(ConstantVectorSource(np.zeros(3)))
     builder.Connect(trajectory.GetOutputPort("desired_state"), controller.GetInputPort("desired_state"))
     builder.Connect(trajectory.GetOutputPort("desired_acceleration"), controller.GetInputPort("desired_acceleration"))
@@ -129,11 +129,6 @@ def run_sweeps(scenario: Scenario, finger=None, settings=SweepSettings(), realti
     return {"time": found["state"].sample_times()[:n], "state": found["state"].data().T[lag:lag + n],
             "torque": found["torque_measured"].data().T[lag:lag + n], "desired_velocity": v.T[:n], "mask": mask.T[:n],
             "start_pose": [float(x) for x in q0]}
-
-
-def finger_effort(plant):
-    """The actuators' effort limits, N·m (3)."""
-    return np.array([plant.GetJointActuatorByName(j + "_motor").effort_limit() for j in JOINTS])
 
 
 def sweeps_on_hand(scenario, config, settings):

@@ -95,7 +95,7 @@ def sweep_settings(args):
     """The calibration's sweeps, ``--sweeps`` seconds long and at ``--sweeps-rate`` Hz if given."""
     from drake_leap.calibration_sweeps import SweepSettings
 
-    given = {"duration": args.sweeps, "rate_hz": getattr(args, "sweeps_rate", None)}
+    given = {"duration": args.sweeps, "rate_hz": args.sweeps_rate}
     return SweepSettings(**{k: v for k, v in given.items() if v is not None})
 
 
