@@ -92,17 +92,16 @@ class FingerPhysics:
 
     def __call__(self, motors, dt):
         c = self._config
-        if not all(motors[i].torque_enabled for i in c.pressing_ids):
-            # Emulated time starts when the pressing motors take over: the hand is set up in contact
-            # (the start-up's own Goal Current writes would otherwise let the finger fall). After a
-            # run (torque off) the hand is set up again, so each run starts in contact.
-            if self._ticks:
-                self._reset()
-                self.initialize(motors)
-            return
-        if self._wanted != self.period:  # a rate taken with no torque-off step seen since: a new run at it
+        # Emulated time starts when the pressing motors take over: the hand is set up in contact (the
+        # start-up's own Goal Current writes would otherwise let the finger fall). After a run (torque
+        # off, or a rate taken with no torque-off step seen since) the hand is set up again, so each
+        # run starts in contact.
+        driving = all(motors[i].torque_enabled for i in c.pressing_ids)
+        if self._ticks and (not driving or self._wanted != self.period):
             self._reset()
             self.initialize(motors)
+        if not driving:
+            return
         currents = np.zeros(3, int)
         for i, motor_id in enumerate(c.pressing_ids):
             motor = motors[motor_id]

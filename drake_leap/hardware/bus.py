@@ -20,7 +20,7 @@ import dynamixel_sdk as dxl
 import numpy as np
 
 from drake_leap.hardware.config import HardwareConfig
-from drake_leap.hardware.startup import check_emulator_rate, configure, ping_all
+from drake_leap.hardware.startup import configure, ping_all
 from drake_leap.hardware.transport import HardwareFault, Transport, open_error_reason, sync_read_group
 from drake_leap.hardware.units import (
     ADDR_BUS_WATCHDOG, ADDR_GOAL_CURRENT, ADDR_HARDWARE_ERROR_STATUS, ADDR_PRESENT_CURRENT, ADDR_TORQUE_ENABLE,
@@ -117,7 +117,8 @@ class DynamixelBus:
     def open(self) -> None:
         """Opens the port and brings the motors up.
 
-        Pings every ID (model 1200 required), switches torque off, refuses a motor with a Hardware
+        Pings every ID (model 1200 required), switches torque off, tells the lock-step emulator its
+        rate (``startup.check_emulator_rate``), refuses a motor with a Hardware
         Error Status bit or a Current Limit register below the configured limits, sets the pressing
         motors to current control (mode 0) with Goal Current 0, the held motors to current-based
         position control (mode 5) with Goal Current = the held cap and Goal Position =
@@ -151,8 +152,7 @@ class DynamixelBus:
             raise
         try:
             ping_all(self._io, self.config, self._answered)
-            self.lock_step_rate_hz = check_emulator_rate(self._io, self.config, self.rate_hz)
-            configure(self._io, self.config, self._error_read)
+            self.lock_step_rate_hz = configure(self._io, self.config, self._error_read, self.rate_hz)
             self._pressing_torque_on = False
         except BaseException:
             self.close()

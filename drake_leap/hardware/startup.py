@@ -46,8 +46,9 @@ def ping_all(transport: Transport, config: HardwareConfig, answered: list) -> No
 def check_emulator_rate(transport: Transport, config: HardwareConfig, rate_hz) -> float | None:
     """On a pty (the project's emulator, ``drake-leap emulate``), reads the rate the emulator ticks at,
     which a lock-step emulator tells at ``ADDR_EMULATOR_RATE`` (mHz; in real time it tells 0), and
-    if ``rate_hz`` is another, switches every motor's torque off and tells it ``rate_hz`` there: between
-    runs it steps at the client's rate from then on. A real hand is not on a pty (and its motors read 0 there): nothing is read or written.
+    if ``rate_hz`` is another, tells it ``rate_hz`` there: it takes one between runs only, every motor's
+    torque off (``configure`` calls this once it has switched them off: a client killed mid-run may
+    have left them on), and steps at the client's rate from then on. A real hand is not on a pty (and its motors read 0 there): nothing is read or written.
 
     Returns:
         the lock-step emulator's rate, Hz, or None (a real hand, or the emulator in real time).
@@ -62,10 +63,6 @@ def check_emulator_rate(transport: Transport, config: HardwareConfig, rate_hz) -
     wanted = None if rate_hz is None else round(1000.0 * rate_hz)
     if told and wanted is not None and told != wanted:
         try:
-            # It takes a rate between runs only: torque off first (a client killed mid-run left it on),
-            # as ``configure`` would a moment later.
-            for i in config.all_ids:
-                transport.write(i, ADDR_TORQUE_ENABLE, 1, 0)
             transport.write(motor, ADDR_EMULATOR_RATE, 4, wanted)
         except HardwareFault as e:
             raise ValueError(f"the emulator on {config.port} ticks at {told / 1000:g} Hz and did not take {rate_hz:g} Hz "
@@ -87,11 +84,16 @@ def check_current_limits(config: HardwareConfig, limits: dict) -> None:
                 raise HardwareFault(f"motor {i}: its Current Limit register is {limit} mA, below {key} {wanted:g}")
 
 
-def configure(transport: Transport, config: HardwareConfig, error_read) -> None:
-    """Operating modes, goals and torque of every motor (see ``DynamixelBus.open``).
+def configure(transport: Transport, config: HardwareConfig, error_read, rate_hz=None) -> float | None:
+    """Operating modes, goals and torque of every motor (see ``DynamixelBus.open``), and, with every
+    torque off, the rate told to the emulator (``check_emulator_rate``).
 
     Args:
         error_read: the bus's sync read group of Hardware Error Status of every motor.
+        rate_hz: the control rate the bus will be driven at.
+
+    Returns:
+        the lock-step emulator's rate, Hz, or None (a real hand, or the emulator in real time).
     """
     for i in config.all_ids:
         transport.write(i, ADDR_TORQUE_ENABLE, 1, 0)  # EEPROM (Operating Mode) is locked while on
@@ -99,6 +101,7 @@ def configure(transport: Transport, config: HardwareConfig, error_read) -> None:
         transport.write(i, ADDR_BUS_WATCHDOG, 1, 0)
         if config.return_delay_time_us is not None:
             transport.write(i, ADDR_RETURN_DELAY_TIME, 1, round(config.return_delay_time_us / RETURN_DELAY_UNIT_US))
+    lock_step_rate_hz = check_emulator_rate(transport, config, rate_hz)
     transport.check_health(error_read, config.all_ids, hint=" (reboot the motor to clear it)")
     check_current_limits(config, transport.sync_read_once(ADDR_CURRENT_LIMIT, 2, config.all_ids))
     for i in config.pressing_ids:
@@ -118,3 +121,4 @@ def configure(transport: Transport, config: HardwareConfig, error_read) -> None:
         transport.write(i, ADDR_BUS_WATCHDOG, 1, WATCHDOG_MAX if config.bus_watchdog_ms else 0)
     for i in config.held_ids:
         transport.write(i, ADDR_TORQUE_ENABLE, 1, 1)
+    return lock_step_rate_hz
