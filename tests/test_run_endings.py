@@ -57,7 +57,7 @@ def registers(port, address, size, ids):
 
 
 def start_run(port, tmp_path, rows=100, options=()):
-    """`run` on the emulated hand (with ``options``), once its log holds ``rows`` rows (2 s at 50 Hz)."""
+    """`run` on the emulated hand (with ``options``), once its log holds ``rows`` rows."""
     proc = subprocess.Popen([*CLI, "run", "--port", port, "--object", "tomato", "--log", "hand.csv", *options],
                             cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
@@ -69,18 +69,19 @@ def start_run(port, tmp_path, rows=100, options=()):
     return proc
 
 
-def ends_on_signal(port, tmp_path, signum, options):
-    """`run` with ``options``, signalled after 100 rows: exit 128+N with one line, torque off on every
-    configured motor, and a log row for every tick run."""
-    proc = start_run(port, tmp_path, options=options)
+def ends_on_signal(port, tmp_path, signum, options, rate_hz=50):
+    """`run` with ``options`` at ``rate_hz``, signalled after 2 s of rows: exit 128+N with one line,
+    torque off on every configured motor, and a log row for every tick run."""
+    rows = round(2 * rate_hz)
+    proc = start_run(port, tmp_path, rows=rows, options=options)
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 128 + signum, err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert registers(port, ADDR_TORQUE_ENABLE, 1, PRESSING + HELD) == {i: 0 for i in PRESSING + HELD}
     log = read_log(tmp_path / "hand.csv")
-    ticks_run = round(log["time_s"][-1] / 0.02) + 1  # every tick up to the stop is a row
-    assert len(log["time_s"]) == ticks_run and ticks_run >= 100
+    ticks_run = round(log["time_s"][-1] * rate_hz) + 1  # every tick up to the stop is a row
+    assert len(log["time_s"]) == ticks_run and ticks_run >= rows
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
@@ -90,17 +91,21 @@ def test_a_signal_ends_a_run_with_torque_off_and_the_log_kept(tmp_path, signum):
 
 
 def test_a_signal_ends_a_paced_run_as_well(tmp_path):
-    # Paced at wall-clock speed as on a hand; the loop may fall 2 periods late (the most a config
-    # takes), so that a test machine's stall of a few ticks does not end it first.
+    # Paced at wall-clock speed as on a hand. At 50 Hz a CI machine's 60 ms stall once ended the run
+    # as late (rightly) before the signal came: at 20 Hz, with 2 periods' lateness (the most a config
+    # takes), only a stall of some 300 ms does. The gains are the slower loop's stable ones.
     (tmp_path / "late.yaml").write_text("max_lateness_periods: 2.0\n")
-    with emulated_hand("--lockstep") as port:
-        ends_on_signal(port, tmp_path, signal.SIGINT, ("--config", "late.yaml"))
+    with emulated_hand("--lockstep") as port:  # the emulator takes the run's 20 Hz
+        ends_on_signal(port, tmp_path, signal.SIGINT,
+                       ("--config", "late.yaml", "--rate", "20", "--kp", "600", "--kd", "30"), rate_hz=20)
 
 
 def test_after_sigkill_the_motors_stop_by_themselves_and_the_log_is_kept(tmp_path):
+    # The most lateness a config allows: a machine's stall of a few ticks must not end the run before the kill.
+    (tmp_path / "late.yaml").write_text("max_lateness_periods: 2.0\n")
     with emulated_hand() as port:
         seen = 25  # rows in the log before the kill (half a second)
-        proc = start_run(port, tmp_path, rows=seen)
+        proc = start_run(port, tmp_path, rows=seen, options=("--config", "late.yaml"))
         proc.kill()
         killed = time.monotonic()
         proc.communicate(timeout=30)
