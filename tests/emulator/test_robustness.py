@@ -89,7 +89,11 @@ def test_real_time_physics_follows_the_wall_clock():
     emu = MotorChainEmulator(IDS, lockstep=False, period=0.002)
     b = make_bus(emu)
     try:
-        start, ticks0 = time.monotonic(), emu.ticks
+        # Both ends brought up to now by a packet: the clock thread steps every 10 ms, and on a busy
+        # machine it may be several steps behind when read unsynchronised (then catching up looks fast).
+        start = time.monotonic()
+        b.barrier()
+        ticks0 = emu.ticks  # at least the steps due at ``start``
         time.sleep(0.3)
         b.barrier()  # a packet brings the physics up to now before it is answered
         elapsed, steps = time.monotonic() - start, emu.ticks - ticks0
