@@ -123,7 +123,7 @@ CONTROL_TABLE = (
     # Not an XL330 item: addresses 56-59 are reserved on the real motor (it reads 0 there). The
     # lock-step emulator tells the control rate it advances at here, in mHz (50 Hz: 50000). Read-only
     # on a motor: the chain takes a client's rate written here between runs (``MotorChainEmulator.take_rate``,
-    # ``hardware.startup.check_emulator_rate``).
+    # ``hardware.startup.tell_emulator_rate``).
     Item("emulator_rate_mhz", ADDR_EMULATOR_RATE, 4, False),
     Item("shutdown", 63, 1, True, 53),
     Item("torque_enable", 64, 1, True, 0, low=0, high=1),

@@ -76,7 +76,7 @@ class DynamixelBus:
         Args:
             config: the hardware config.
             rate_hz: the control rate the bus will be driven at; on the lock-step emulator (a pty)
-                ``open`` tells it this rate (``startup.check_emulator_rate``).
+                ``open`` tells it this rate (``startup.tell_emulator_rate``).
 
         Raises:
             ValueError: on a bad config (naming the key).
@@ -118,7 +118,7 @@ class DynamixelBus:
         """Opens the port and brings the motors up.
 
         Pings every ID (model 1200 required), switches torque off, tells the lock-step emulator its
-        rate (``startup.check_emulator_rate``), refuses a motor with a Hardware
+        rate (``startup.tell_emulator_rate``), refuses a motor with a Hardware
         Error Status bit or a Current Limit register below the configured limits, sets the pressing
         motors to current control (mode 0) with Goal Current 0, the held motors to current-based
         position control (mode 5) with Goal Current = the held cap and Goal Position =

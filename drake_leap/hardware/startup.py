@@ -43,12 +43,13 @@ def ping_all(transport: Transport, config: HardwareConfig, answered: list) -> No
                                 f"{config.model_number} ({config.motor_name})")
 
 
-def check_emulator_rate(transport: Transport, config: HardwareConfig, rate_hz) -> float | None:
+def tell_emulator_rate(transport: Transport, config: HardwareConfig, rate_hz) -> float | None:
     """On a pty (the project's emulator, ``drake-leap emulate``), reads the rate the emulator ticks at,
     which a lock-step emulator tells at ``ADDR_EMULATOR_RATE`` (mHz; in real time it tells 0), and
     if ``rate_hz`` is another, tells it ``rate_hz`` there: it takes one between runs only, every motor's
     torque off (``configure`` calls this once it has switched them off: a client killed mid-run may
-    have left them on), and steps at the client's rate from then on. A real hand is not on a pty (and its motors read 0 there): nothing is read or written.
+    have left them on), and steps at the client's rate from then on. A real hand is not on a pty (and
+    its motors read 0 there): nothing is read or written.
 
     Returns:
         the lock-step emulator's rate, Hz, or None (a real hand, or the emulator in real time).
@@ -86,7 +87,7 @@ def check_current_limits(config: HardwareConfig, limits: dict) -> None:
 
 def configure(transport: Transport, config: HardwareConfig, error_read, rate_hz=None) -> float | None:
     """Operating modes, goals and torque of every motor (see ``DynamixelBus.open``), and, with every
-    torque off, the rate told to the emulator (``check_emulator_rate``).
+    torque off, the rate told to the emulator (``tell_emulator_rate``).
 
     Args:
         error_read: the bus's sync read group of Hardware Error Status of every motor.
@@ -101,7 +102,7 @@ def configure(transport: Transport, config: HardwareConfig, error_read, rate_hz=
         transport.write(i, ADDR_BUS_WATCHDOG, 1, 0)
         if config.return_delay_time_us is not None:
             transport.write(i, ADDR_RETURN_DELAY_TIME, 1, round(config.return_delay_time_us / RETURN_DELAY_UNIT_US))
-    lock_step_rate_hz = check_emulator_rate(transport, config, rate_hz)
+    lock_step_rate_hz = tell_emulator_rate(transport, config, rate_hz)
     transport.check_health(error_read, config.all_ids, hint=" (reboot the motor to clear it)")
     check_current_limits(config, transport.sync_read_once(ADDR_CURRENT_LIMIT, 2, config.all_ids))
     for i in config.pressing_ids:
