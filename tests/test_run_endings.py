@@ -56,6 +56,13 @@ def registers(port, address, size, ids):
         handler.closePort()
 
 
+def most_patient(tmp_path, retries=False):
+    """``--config`` options for the most lateness a config allows (2 periods), and with ``retries`` the
+    most retries: a machine's stall of a few ticks must not end a run before the test is done with it."""
+    (tmp_path / "patient.yaml").write_text("max_lateness_periods: 2.0\n" + ("retries: 10\n" if retries else ""))
+    return "--config", "patient.yaml"
+
+
 def start_run(port, tmp_path, rows=100, options=()):
     """`run` on the emulated hand (with ``options``), once its log holds ``rows`` rows."""
     proc = subprocess.Popen([*CLI, "run", "--port", port, "--object", "tomato", "--log", "hand.csv", *options],
@@ -94,18 +101,15 @@ def test_a_signal_ends_a_paced_run_as_well(tmp_path):
     # Paced at wall-clock speed as on a hand. At 50 Hz a CI machine's 60 ms stall once ended the run
     # as late (rightly) before the signal came: at 20 Hz, with 2 periods' lateness (the most a config
     # takes), only a stall of some 300 ms does. The gains are the slower loop's stable ones.
-    (tmp_path / "late.yaml").write_text("max_lateness_periods: 2.0\n")
     with emulated_hand("--lockstep") as port:  # the emulator takes the run's 20 Hz
         ends_on_signal(port, tmp_path, signal.SIGINT,
-                       ("--config", "late.yaml", "--rate", "20", "--kp", "600", "--kd", "30"), rate_hz=20)
+                       (*most_patient(tmp_path), "--rate", "20", "--kp", "600", "--kd", "30"), rate_hz=20)
 
 
 def test_after_sigkill_the_motors_stop_by_themselves_and_the_log_is_kept(tmp_path):
-    # The most lateness a config allows: a machine's stall of a few ticks must not end the run before the kill.
-    (tmp_path / "late.yaml").write_text("max_lateness_periods: 2.0\n")
     with emulated_hand() as port:
         seen = 25  # rows in the log before the kill (half a second)
-        proc = start_run(port, tmp_path, rows=seen, options=("--config", "late.yaml"))
+        proc = start_run(port, tmp_path, rows=seen, options=most_patient(tmp_path))
         proc.kill()
         killed = time.monotonic()
         proc.communicate(timeout=30)
@@ -120,9 +124,8 @@ def test_after_sigkill_the_motors_stop_by_themselves_and_the_log_is_kept(tmp_pat
 def test_a_second_run_on_the_port_is_refused(tmp_path):
     # The first run must still hold the port when the second tries it: on a loaded machine a real-time
     # run with the default lateness limit once stopped as late first, so it gets the most patient config.
-    (tmp_path / "patient.yaml").write_text("retries: 10\nmax_lateness_periods: 2.0\n")
     with emulated_hand() as port:
-        proc = start_run(port, tmp_path, rows=10, options=("--config", "patient.yaml"))
+        proc = start_run(port, tmp_path, rows=10, options=most_patient(tmp_path, retries=True))
         try:
             out = subprocess.run([*CLI, "run", "--port", port], cwd=tmp_path, capture_output=True, text=True,
                                  timeout=60)
