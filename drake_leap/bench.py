@@ -21,6 +21,35 @@ def trial_real_time_factor(repeats, scenario=None):
     return {"median": scenario.end_time / wall, "wall_median_s": wall}
 
 
+def bare_plant_cost(repeats=5, time_step=0.01, seconds=5.0):
+    """The yardstick: the finger plant alone (palm welded, SAP, no Python system) under a constant
+    torque, ``seconds`` simulated at ``time_step``: wall time per step, µs, and per simulated second, s
+    (medians of ``repeats``). What Drake alone costs for the physics a trial simulates."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from drake_leap.systems.finger_model import add_finger, hand_pose, squeeze_axis
+    from drake_leap.systems.simulated_finger import add_plant
+
+    walls = []
+    for _ in range(repeats):
+        builder = DiagramBuilder()
+        plant, _ = add_plant(builder, time_step, drawable=False)
+        finger = add_finger(plant, hand_pose(squeeze_axis(Scenario().contact_configuration_rad)))
+        plant.Finalize()
+        torque = builder.AddSystem(ConstantVectorSource([0.02, 0.01, 0.005]))
+        builder.Connect(torque.get_output_port(), plant.get_actuation_input_port(finger))
+        simulator = Simulator(builder.Build())
+        simulator.Initialize()
+        start = time.perf_counter()
+        simulator.AdvanceTo(seconds)
+        walls.append(time.perf_counter() - start)
+    wall = statistics.median(walls)
+    return {"time_step_s": time_step, "step_us": 1e6 * wall * time_step / seconds,
+            "per_simulated_second_s": wall / seconds, "wall_s": wall, "simulated_s": seconds}
+
+
 def realistic_trial_cost(repeats, seed=1, objects=("mango", "potato", "sponge_ball")):
     """Wall time of a realistic-hand trial (hand ``seed``, calibrated in free space, the project's press
     and release) against the ideal hand's trial (press only) of the same object, both with the
@@ -234,6 +263,7 @@ def measure_all(repeats):
     import sys
 
     rtf = trial_real_time_factor(repeats)
+    plant = bare_plant_cost(repeats, seconds=Scenario().end_time)
     walls = []
     for _ in range(repeats):
         start = time.perf_counter()
@@ -242,6 +272,8 @@ def measure_all(repeats):
     return {
         "trial_real_time_factor": rtf["median"],
         "trial_wall_time_s": rtf["wall_median_s"],
+        "bare_plant": plant,
+        "trial_over_bare_plant": rtf["wall_median_s"] / plant["wall_s"],
         "table_wall_time_s": statistics.median(walls),
         "control_tick_cost_us": control_tick_cost(),
         "realistic_trial": realistic_trial_cost(repeats),
@@ -251,7 +283,7 @@ def measure_all(repeats):
 
 
 def report_text(result):
-    """``measure_all``'s result as the five lines ``drake-leap bench`` prints (``realtime_pairs``'s
+    """``measure_all``'s result as the six lines ``drake-leap bench`` prints (``realtime_pairs``'s
     as one, ``sweep_figures``'s as five)."""
     if "speedup_2_workers" in result:
         return sweep_text(result)
@@ -263,6 +295,9 @@ def report_text(result):
     return "\n".join([
         f"one 5 s trial (mango): {r['trial_real_time_factor']:.1f}x real time "
         f"(median wall {r['trial_wall_time_s']:.3f} s of {r['repeats']})",
+        "the bare finger plant (SAP, {time_step_s:g} s step, no Python system): {step_us:.0f} us a step, "
+        "{per_simulated_second_s:.4f} s per simulated second; the trial costs {ratio:.1f}x its {simulated_s:g} s".format(
+            ratio=r["trial_over_bare_plant"], **r["bare_plant"]),
         f"whole table, imports included: {r['table_wall_time_s']:.2f} s (median of {r['repeats']})",
         "per control tick: controller {controller:.0f} us + observer {observer:.0f} us + RLS {estimator:.0f} us "
         "= {total:.0f} us (medians)".format(**tick),

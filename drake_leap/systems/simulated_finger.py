@@ -119,9 +119,9 @@ def add_plant(builder, time_step, drawable):
         plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=time_step)
     else:
         plant = builder.AddNamedSystem("plant", MultibodyPlant(time_step))
-    # No contact geometry touches here (the object is a force element), so the cheaper TAMSI solver
-    # serves; it keeps joint limits as stiff penalties. Measured 4x faster per step than SAP.
-    plant.set_discrete_contact_approximation(DiscreteContactApproximation.kTamsi)
+    # SAP, Drake's supported solver (TAMSI is gone in Drake 1.58): it holds the joint limits as
+    # constraints and treats the rotor inertia implicitly.
+    plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
     # Unsampled output ports make the plant's step an ordinary discrete update, simultaneous with the
     # controller's, observer's and estimator's ticks and the loggers': all see the state at the tick.
     # (Sampled ports step the plant in the earlier unrestricted phase: the estimation chain would see
