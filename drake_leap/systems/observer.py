@@ -34,9 +34,8 @@ along the squeeze axis n, ``pressing_force`` is the weighted least squares of r 
 joints, each by 1/spread²: the sliding joints tell it (on the realistic hands the MCP is stuck for
 a third to a half of a press; pinv(Jᵀ)'s equal weights let its band reach the force). It takes the
 object's force along n, as the spring model does: a sideways force at the pad (its friction) reaches
-it, about 0.13-0.34 N per N at the default pose, where pinv(Jᵀ) fits it apart. Fitting both
-components with the same weights was measured too (``bench --realistic``: no bias by object left, but
-twice the spread, worst 4.8 % against 4.7 %, median 0.91 % against 0.75 %), and was not kept.
+it, about 0.13-0.34 N per N at the default pose, where pinv(Jᵀ) fits it apart (docs/decisions.md says why both
+components are not fitted).
 
     @system
     name: MomentumObserver
