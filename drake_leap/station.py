@@ -12,7 +12,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
-from drake_leap.calibration_file import load_calibration
+from drake_leap.calibration.file import load_calibration
 from drake_leap.scenario import Scenario, stuck_friction_bound_nm
 from drake_leap.systems.cycle_estimator import CycleEstimator
 from drake_leap.systems.controller import make_controller
@@ -53,7 +53,7 @@ class Station:
     diagram: object
     finger: object
     loggers: dict
-    calibration: object = None  # the calibration_file.Calibration the observer took, if any
+    calibration: object = None  # the calibration.file.Calibration the observer took, if any
 
     @property
     def squeeze_axis(self):

@@ -232,7 +232,9 @@ def test_the_catch_all_turns_a_bug_into_one_line(monkeypatch, capsys):
     def broken(args):
         raise KeyError("oops")
 
-    monkeypatch.setattr(cli, "cmd_table", broken)
+    import drake_leap.cli.simulate
+
+    monkeypatch.setattr(drake_leap.cli.simulate, "cmd_table", broken)
     status, out, err = run_main(["table"], capsys)
     assert status == 1 and err == "drake-leap: error: unexpected KeyError: 'oops' (a bug; please report it)\n"
 
@@ -257,7 +259,7 @@ def test_a_closed_pipe_ends_quietly(tmp_path):
 
 def test_version(capsys):
     with pytest.raises(SystemExit):
-        cli._make_parser().parse_args(["--version"])
+        cli.make_parser().parse_args(["--version"])
     assert capsys.readouterr().out.startswith("drake-leap 0.1.0 (drake ")
     assert run_main(["--version"], capsys)[0] == 0
 

@@ -11,8 +11,8 @@ from conftest import CLI
 from drake_leap.calibration import (
     PUBLISHED_GAIN_RATIO, PUBLISHED_GAIN_RATIO_SD, SweepSettings, fit_calibration, fit_joint, predicted_torque, run_sweeps,
 )
-from drake_leap.calibration_presses import with_reference
-from drake_leap.calibration_file import (
+from drake_leap.calibration.presses import with_reference
+from drake_leap.calibration.file import (
     FREE_SPACE_KEYS, PER_JOINT, Calibration, free_space_press_of, load_calibration, save_calibration,
 )
 from drake_leap.scenario import Scenario, real_motor_scenario
@@ -331,9 +331,9 @@ def test_calibrate_sweeps_for_the_time_asked(tmp_path):
 
 
 def test_the_reference_press_waits_for_the_object_on_a_hand_and_bad_stiffness_is_refused_first(monkeypatch):
-    import drake_leap.calibration as calibration_module
+    import drake_leap.calibration.routine as calibration_module
     from drake_leap.calibration import calibrate
-    from drake_leap.cli_motors import reference_prompt
+    from drake_leap.cli.calibrate import reference_prompt
     from drake_leap.hardware import HardwareConfig
     from drake_leap.scenario import real_motor_scenario
 
@@ -363,7 +363,7 @@ def test_the_reference_press_waits_for_the_object_on_a_hand_and_bad_stiffness_is
 def test_a_reference_pressed_from_another_pose_keeps_its_own_stiffness_and_says_so(monkeypatch):
     """On a hand the reference press starts where the object was placed: beyond the tolerance, its
     estimate is not corrected, and the calibration records it (the intervals then allow for it)."""
-    import drake_leap.calibration as calibration_module
+    import drake_leap.calibration.routine as calibration_module
     from drake_leap.calibration import report
     from drake_leap.scenario import real_motor_scenario
 

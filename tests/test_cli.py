@@ -146,7 +146,8 @@ def test_overwrite_replaces_a_log(tmp_path):
 def test_real_motors_get_the_real_motor_loop_unless_told_otherwise():
     """On a realistic or calibrated hand the loop runs at REAL_MOTOR_SETTINGS; any of rate and gains
     given, a scenario file, the paper's method and the ideal hand keep the scenario's."""
-    from drake_leap.cli import _make_parser, _scenario
+    from drake_leap.cli.options import scenario_from_args as _scenario
+    from drake_leap.cli import make_parser as _make_parser
     from drake_leap.scenario import REAL_MOTOR_SETTINGS, Scenario
 
     def scenario(*argv):

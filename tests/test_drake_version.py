@@ -74,8 +74,8 @@ import warnings
 warnings.simplefilter("error", DeprecationWarning)
 from dataclasses import replace
 from drake_leap.calibration import calibrate
-from drake_leap.calibration_file import save_calibration
-from drake_leap.calibration_sweeps import SweepSettings
+from drake_leap.calibration.file import save_calibration
+from drake_leap.calibration.sweeps import SweepSettings
 from drake_leap.emulator.hand import make_emulated_hand
 from drake_leap.hardware import HardwareConfig
 from drake_leap.scenario import Scenario, real_motor_scenario

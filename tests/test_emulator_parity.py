@@ -5,7 +5,7 @@ same estimate (the figures for more seeds and objects: ``drake-leap bench --emul
 import numpy as np
 import pytest
 
-from drake_leap.bench_parity import parity_grid
+from drake_leap.benchmarks.parity import parity_grid
 from drake_leap.scenario import Scenario
 from drake_leap.station import encoder_resolution_mm, make_diagram
 from drake_leap.systems.motor import RAD_PER_COUNT
@@ -42,7 +42,7 @@ def test_the_simulated_chain_knows_the_start_pose_as_read(hand):
 
 
 def test_the_summaries_parameters_are_compared_as_numbers_not_as_their_text():
-    from drake_leap.bench_parity import summary_difference
+    from drake_leap.benchmarks.parity import summary_difference
 
     simulated = {"parameters": '{"stiffness_n_per_m": 34.0}', "status": "not_converged"}
     close = {"parameters": '{"stiffness_n_per_m": 34.00000000001}', "status": "not_converged"}

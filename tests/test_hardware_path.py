@@ -269,7 +269,7 @@ def test_replay_of_a_hardware_log_reproduces_the_online_estimate(tmp_path):
     # re-studied through a calibration made later, the press stays a press (a calibration alone would
     # make the scenario press and release, and the replay a cycle estimate of a press)
     from drake_leap.calibration import SweepSettings, calibrate
-    from drake_leap.calibration_file import save_calibration
+    from drake_leap.calibration.file import save_calibration
     from drake_leap.scenario import real_motor_scenario
 
     save_calibration(calibrate(real_motor_scenario(seed=2, object=None, duration_s=1.0, hold_s=0.2, cycles=1),
@@ -306,7 +306,7 @@ def test_sweeps_a_bus_cannot_keep_at_their_rate_stop_saying_how_to_lower_it(monk
     250 Hz: the calibration stops as late in one line naming --sweeps-rate, every motor torque-off."""
     import time
 
-    from drake_leap.calibration_sweeps import SweepSettings, sweeps_on_hand
+    from drake_leap.calibration.sweeps import SweepSettings, sweeps_on_hand
     from drake_leap.hardware import DynamixelBus, LateLoop
 
     scenario, config = hardware_scenario(object="mango"), HardwareConfig()

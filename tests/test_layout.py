@@ -14,8 +14,7 @@ PACKAGE = PACKAGE_ROOT / "drake_leap"
 
 # What each layer may import of drake_leap (besides itself). The top modules sit in one layer above
 # systems and hardware; emulator and analysis above them; cli and bench on top.
-TOP = {"scenario", "station", "trials", "runlog", "visualization", "signals", "calibration", "calibration_presses",
-       "calibration_sweeps", "calibration_file", "summary"}
+TOP = {"scenario", "station", "trials", "runlog", "visualization", "signals", "calibration", "summary"}
 # Leaf modules under everything (they import nothing of drake_leap): reading YAML files safely.
 BASE = {"typed_yaml"}
 ALLOWED = {
@@ -25,19 +24,20 @@ ALLOWED = {
     "top": {"base", "systems", "hardware"} | TOP,
     "emulator": {"base", "systems", "hardware"} | TOP,
     "analysis": {"base", "systems", "hardware"} | TOP,
-    "cli": {"base", "systems", "hardware", "emulator", "analysis", "bench"} | TOP,
+    "benchmarks": {"base", "systems", "hardware", "emulator", "analysis"} | TOP,
+    "cli": {"base", "systems", "hardware", "emulator", "analysis", "benchmarks"} | TOP,
 }
 LIMITS = {"module": 400, "class": 200, "function": 60}
 
 
 def layer(module):
-    """'base', 'systems', 'hardware', 'emulator', 'analysis', 'cli' (cli, cli_sweep, bench, __main__) or 'top'."""
+    """'base', 'systems', 'hardware', 'emulator', 'analysis', 'benchmarks', 'cli' (cli/, __main__) or 'top'."""
     parts = module.split(".")[1:]
     if parts[0] in BASE:
         return "base"
-    if parts[0] in ("systems", "hardware", "emulator", "analysis"):
+    if parts[0] in ("systems", "hardware", "emulator", "analysis", "benchmarks"):
         return parts[0]
-    return "cli" if parts[0] in ("cli", "cli_bench", "cli_logs", "cli_models", "cli_motors", "cli_sweep", "bench", "bench_parity", "__main__") else "top"
+    return "cli" if parts[0] in ("cli", "__main__") else "top"
 
 
 def modules():
@@ -104,3 +104,29 @@ def test_the_command_finds_its_models_from_any_folder(tmp_path):
     out = subprocess.run([*CLI, "simulate", "--object", "lemon", "--duration", "0.5", "--hold", "0", "--json"],
                          cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
+
+
+def test_no_import_circles():
+    """No module reaches itself through the package's imports, those inside functions included."""
+    graph = {}
+    for name, _, tree in modules():
+        graph[name] = {t for t in imported(tree) if t.startswith("drake_leap.") and not t.startswith("drake_leap.models")}
+    circles = []
+
+    def visit(node, path):
+        for target in sorted(graph.get(node, ())):
+            if target == path[0]:
+                circles.append(" -> ".join([*path, target]))
+            elif target not in path and len(path) < 12:
+                visit(target, [*path, target])
+
+    for name in graph:
+        visit(name, [name])
+    assert not circles, circles[:5]
+
+
+def test_no_top_level_module_is_a_folder_in_disguise():
+    """A top-level module named after another (``cli_motors`` beside ``cli``) belongs in its folder."""
+    names = {p.stem for p in PACKAGE.glob("*.py")} | {p.name for p in PACKAGE.iterdir() if (p / "__init__.py").exists()}
+    disguised = sorted(n for n in names for other in names if n != other and n.startswith(other + "_"))
+    assert not disguised, disguised

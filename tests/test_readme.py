@@ -82,7 +82,7 @@ def test_readme_command_lines_parse():
     ``[...]`` parts left out, up to a redirection or a comment)."""
     import shlex
 
-    from drake_leap.cli import _make_parser
+    from drake_leap.cli import make_parser as _make_parser
 
     parser, lines = _make_parser(), []
     for block in indented_blocks("sh"):

@@ -34,8 +34,8 @@ def calibration_trial(scenario: Scenario, keep_log=False, sweeps=None):
     ``calibration.SweepSettings``, default its own), then with a reference press on
     ``stiffness_n_per_mm`` if given; (summary: the calibration's YAML text and its hand time, no log)."""
     from drake_leap.calibration import calibrate
-    from drake_leap.calibration_sweeps import SweepSettings
-    from drake_leap.calibration_file import save_calibration
+    from drake_leap.calibration.sweeps import SweepSettings
+    from drake_leap.calibration.file import save_calibration
 
     calibration, _, hand_time = calibrate(replace(scenario, stiffness_n_per_mm=None),
                                           reference_stiffness_n_per_mm=scenario.stiffness_n_per_mm,
@@ -93,7 +93,7 @@ def realistic_grid(seeds=range(1, 21), objects=tuple(OBJECTS), base: Scenario = 
         calibrations' hand time and sweeps' time and rate (``sweeps_s``, ``sweeps_rate_hz``), and the wall time of realistic trials
         over ideal ones.
     """
-    from drake_leap.calibration_sweeps import SweepSettings
+    from drake_leap.calibration.sweeps import SweepSettings
 
     base, seeds, sweeps = base or real_motor_scenario(hand="ideal"), list(seeds), (sweeps or SweepSettings()).check()
     hands = [replace(base, hand="realistic", seed=seed, object=None, stiffness_n_per_mm=k) for seed in seeds

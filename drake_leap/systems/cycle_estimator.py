@@ -14,7 +14,7 @@ What friction stuck at the joints may still have put each learnt tick's force of
 observer's ``pressing_force_bound`` b_i), bounds K̂'s bias: K̂ is linear in the forces, with
 coefficients e₁ᵀA⁻¹[x_i, σ_i] (A the normal matrix), so |ΔK| ≤ |A⁻¹₁₁| Σ x_i b_i + |A⁻¹₁₂| Σ b_i.
 A calibration's free-space press gives ``stiffness_offset``: the stiffness the hand shows with nothing
-to press (``calibration_file``), subtracted from K̂. What the bound leaves out: friction above the kinetic level on a joint sliding slowly (the Stribeck
+to press (``calibration.file``), subtracted from K̂. What the bound leaves out: friction above the kinetic level on a joint sliding slowly (the Stribeck
 region, below a few velocity steps), the calibration's errors (constant over a run: its standard
 deviations weigh the joints but do not enter the bound), and J changing within the observer's lag.
 

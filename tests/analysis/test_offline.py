@@ -49,7 +49,7 @@ def test_a_press_and_release_log_is_estimated_as_online_by_the_cycle_estimator(t
     # A calibrated realistic hand: the online estimate is the cycle estimator's, which the replay runs in
     # the online diagram itself (the recording as the finger block), not the RLS of the log's column.
     from drake_leap.calibration import SweepSettings, calibrate
-    from drake_leap.calibration_file import save_calibration
+    from drake_leap.calibration.file import save_calibration
     from drake_leap.scenario import real_motor_scenario
 
     hand = real_motor_scenario(seed=2, object=None, duration_s=1.0, hold_s=0.2, cycles=1)

@@ -1,6 +1,6 @@
 """The calibration's presses, after its sweeps (``calibration``): a press and release in free space,
 which gives the stiffness the hand shows with nothing to press, and one on an object of known
-stiffness, which fixes the absolute force scale that gravity cannot see (``calibration_file``).
+stiffness, which fixes the absolute force scale that gravity cannot see (``calibration.file``).
 Each runs the trials' press exactly, holds included (shorter holds here than in the trials moved the
 realistic grid's median from 0.56 to 0.75-0.79 %), through the calibration so far, on the simulated
 hand or the bus."""
@@ -11,7 +11,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from drake_leap.calibration_file import Calibration, free_space_press_of, save_calibration
+from drake_leap.calibration.file import Calibration, free_space_press_of, save_calibration
 from drake_leap.summary import cycle_half_width
 from drake_leap.trials import run_on_hand, simulate
 
@@ -53,7 +53,7 @@ def _press(press, config, calibration, free_space=False):
 
 
 def with_free_space_press(scenario, config, calibration):
-    """The calibration with the stiffness the hand shows with nothing to press (``calibration_file``):
+    """The calibration with the stiffness the hand shows with nothing to press (``calibration.file``):
     the cycle estimate of the trials' press and release in free space (the thumb out of the way),
     through the calibration so far; and its hand time (of the press as run: the scenario's protocol
     with the calibration, press and release unless one is given)."""

@@ -1,4 +1,4 @@
-"""``drake-leap bench``: its options and what it prints (the measurements are in ``bench``)."""
+"""``drake-leap bench``: its options and what it prints (the measurements are in ``benchmarks``)."""
 
 import json
 
@@ -13,7 +13,7 @@ def add_bench_parser(sub, repeats, max_repeats):
     p.add_argument("--idle", action="store_true", help="with --realtime-pairs: no busy core")
     p.add_argument("--sweep", action="store_true", help="instead: the sweep engine (2 workers against 1, cost per trial, memory)")
     p.add_argument("--realistic", action="store_true", help="instead: the realistic-hand grid (6 objects x seeds)")
-    from drake_leap.calibration_sweeps import SweepSettings
+    from drake_leap.calibration.sweeps import SweepSettings
 
     p.add_argument("--sweeps", type=float, metavar="SECONDS",
                    help=f"with --realistic: the calibrations' free-space sweeps, s (default {SweepSettings().duration:g})")
@@ -37,7 +37,7 @@ def cmd_bench(args):
         return bench_realistic(args)
     if args.emulator_parity:
         return bench_parity(args)
-    from drake_leap.bench import measure_all, realtime_pairs, report_text, sweep_figures
+    from drake_leap.benchmarks.cost import measure_all, realtime_pairs, report_text, sweep_figures
 
     if args.realtime_pairs:
         result = realtime_pairs(args.realtime_pairs, busy=not args.idle)
@@ -53,15 +53,15 @@ def bench_realistic(args):
     (its progress bar on stderr)."""
     from drake_leap.analysis.realistic import realistic_grid, realistic_grid_text
 
-    from drake_leap.cli_motors import sweep_settings
+    from drake_leap.cli.calibrate import sweep_settings
 
     result = realistic_grid(seeds=range(1, _seeds(args, 20) + 1), progress=True, sweeps=sweep_settings(args))
     print(json.dumps(result) if args.json else realistic_grid_text(result))
 
 
 def bench_parity(args):
-    """``bench --emulator-parity``: ``bench_parity.parity_grid`` on seeds 1..N."""
-    from drake_leap.bench_parity import OBJECTS_DEFAULT, parity_grid, parity_text
+    """``bench --emulator-parity``: ``benchmarks.parity.parity_grid`` on seeds 1..N."""
+    from drake_leap.benchmarks.parity import OBJECTS_DEFAULT, parity_grid, parity_text
     from drake_leap.scenario import hardware_scenario
 
     base = hardware_scenario(object="mango") if args.hardware_defaults else None  # None: the real-motor loop

@@ -1,10 +1,12 @@
 """The ``drake-leap estimate`` and ``drake-leap plot`` commands: what a run log says, offline.
 
-Part of the command line (``cli.py`` wires them in); thin over ``analysis.offline`` and
+Thin over ``analysis.offline`` and
 ``analysis.plots``. The log is read first, before pydrake is imported: a wrong file is refused at once.
 """
 
 import json
+
+from drake_leap.cli.options import add_model_options, add_overwrite
 
 
 def cmd_estimate(args):
@@ -33,7 +35,7 @@ def cmd_plot(args):
     print(f"wrote {args.output}")
 
 
-def add_log_commands(sub, add_model_options, add_overwrite):
+def add_log_commands(sub):
     """The ``estimate`` and ``plot`` subcommands."""
     p = sub.add_parser("estimate", help="re-run the observer and estimator offline on a run log")
     p.add_argument("log", help="a CSV run log (simulate --log, run --log)")

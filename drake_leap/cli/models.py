@@ -1,49 +1,16 @@
-"""The command line's object-model parts: the options ``--object-model``, ``--object-parameter``,
-``--estimate-model``, the words of a model estimate, and ``drake-leap models`` (the study)."""
+"""``drake-leap models``: every object model on every object, estimated with ``auto`` (the study of
+``analysis.model_study``), or the cost of one trial per model."""
 
 import contextlib
 import json
-def add_model_options(parser, simulated=True):
-    from drake_leap.systems.model_selection import ESTIMATE_MODELS
-    from drake_leap.systems.object_models import MODELS
 
-    if simulated:
-        parser.add_argument("--object-model", choices=MODELS, metavar="NAME",
-                            help=f"the simulated object's model: {', '.join(MODELS)} (default spring)")
-        parser.add_argument("--object-parameter", action="append", metavar="KEY=VALUE", default=[],
-                            help="one of the model's parameters instead of the catalogue's, SI units as in its key "
-                                 "(e.g. damping_n_s_per_m=2.0); repeat for more")
-    parser.add_argument("--estimate-model", choices=ESTIMATE_MODELS, metavar="NAME",
-                        help=f"the model to estimate: {', '.join(ESTIMATE_MODELS)} (default spring: the paper's RLS)")
+from drake_leap.cli.options import add_scenario_options, scenario_from_args
 
-
-def object_parameters(pairs):
-    """{key: value} from KEY=VALUE strings; ValueError naming a malformed one."""
-    parameters = {}
-    for pair in pairs:
-        key, sep, value = pair.partition("=")
-        try:
-            parameters[key.strip()] = float(value)
-        except ValueError:
-            sep = ""
-        if not sep or not key.strip():
-            raise ValueError(f"--object-parameter {pair}: expected KEY=NUMBER")
-    return parameters
-
-
-def apply_model_options(scenario, args):
-    """Sets the scenario's object model, its parameters and the estimate model from the options given."""
-    if getattr(args, "object_model", None) is not None:
-        scenario.object_model = args.object_model
-    if getattr(args, "object_parameter", None):
-        scenario.object_parameters = {**scenario.object_parameters, **object_parameters(args.object_parameter)}
-    if getattr(args, "estimate_model", None) is not None:
-        scenario.estimate_model = args.estimate_model
 
 
 def models_cost(args):
     """``drake-leap models --cost``: one trial's cost per object model (``bench.object_model_cost``)."""
-    from drake_leap.bench import object_model_cost
+    from drake_leap.benchmarks.cost import object_model_cost
 
     result = object_model_cost(args.repeats)
     print(json.dumps(result) if args.json else "\n".join(
@@ -93,10 +60,12 @@ def emulated_trial(scenario):
         port_handler.LATENCY_TIMER = saved
 
 
-def add_models_parser(sub, add_scenario_options, make_scenario):
-    """The ``models`` subcommand (its scenario options and scenario builder given by the caller)."""
+def add_models_parser(sub):
+    """The ``models`` subcommand."""
+    from drake_leap.scenario import Scenario
+
     p = sub.add_parser("models", help="every object model on every object, estimated with auto: errors and confusion table")
-    add_scenario_options(p, with_object=False)
+    add_scenario_options(p, Scenario(), with_object=False)
     p.add_argument("--catalogue-only", action="store_true", help="the six Table I objects only (not the two others)")
     p.add_argument("--calibrate", action="store_true",
                    help="with --hand realistic: calibrate the hand first (free space and a reference press) and use it")
@@ -105,4 +74,4 @@ def add_models_parser(sub, add_scenario_options, make_scenario):
     p.add_argument("--cost", action="store_true", help="instead: the cost of one trial with each object model")
     p.add_argument("--repeats", type=int, default=5, help="with --cost: trials per model (medians)")
     p.add_argument("--json", action="store_true", help="print one JSON object (rows, worst errors, confusion)")
-    p.set_defaults(func=lambda args: cmd_models(args, make_scenario(args)), inputs=("scenario",))
+    p.set_defaults(func=lambda args: cmd_models(args, scenario_from_args(args, object_name="mango")), inputs=("scenario",))

@@ -18,7 +18,7 @@ import numpy as np
 
 from drake_leap.analysis.realistic import REFERENCE_N_PER_MM
 from drake_leap.calibration import calibrate
-from drake_leap.calibration_file import PER_JOINT, save_calibration
+from drake_leap.calibration.file import PER_JOINT, save_calibration
 from drake_leap.scenario import Scenario, real_motor_scenario
 from drake_leap.systems.spring_object import OBJECTS
 from drake_leap.trials import RunStopped, run_on_hand, simulate

@@ -1,11 +1,13 @@
 """The ``drake-leap sweep`` and ``drake-leap report`` commands: many trials, and what they add up to.
 
-Part of the command line (``cli.py`` wires them in); thin over ``analysis.sweep`` and ``analysis.report``.
-The package is imported inside each command, as in ``cli.py``.
+Thin over ``analysis.sweep`` and ``analysis.report``.
+The package is imported inside each command (see ``options``).
 """
 
 import os
 import sys
+
+from drake_leap.cli.options import add_overwrite
 
 
 def cmd_sweep(args):
@@ -45,7 +47,7 @@ def cmd_report(args):
         print(f"{summary_text(summary)}\nwrote {', '.join(str(p) for p in paths)}")
 
 
-def add_sweep_commands(sub, add_overwrite):
+def add_sweep_commands(sub):
     """Adds ``sweep`` and ``report`` to the command's subparsers (``add_overwrite`` gives ``--overwrite``)."""
     p = sub.add_parser("sweep", help="many trials from a spec (grid, random sample), in parallel on Dask")
     p.add_argument("spec", help="sweep spec YAML: base, grid, sample (see README)")

@@ -19,7 +19,7 @@ on average; a press on an object of known stiffness fixes it. Nothing reads a si
 
 After the sweeps the finger, still in free space, presses and releases nothing as it would press an
 object: what the fit still gets wrong changes with the pose along the press and reads as a stiffness
-of its own, which estimates of that press subtract (``calibration_file``). The reference press, if
+of its own, which estimates of that press subtract (``calibration.file``). The reference press, if
 any, comes last, through both.
 """
 
@@ -27,9 +27,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from drake_leap.calibration_file import MAX_RESIDUAL_OVER_NOISE, Calibration
-from drake_leap.calibration_presses import reference_press, with_free_space_press, with_reference
-from drake_leap.calibration_sweeps import SweepSettings, run_sweeps, sweeps_on_hand
+from drake_leap.calibration.file import MAX_RESIDUAL_OVER_NOISE, Calibration
+from drake_leap.calibration.presses import reference_press, with_free_space_press, with_reference
+from drake_leap.calibration.sweeps import SweepSettings, run_sweeps, sweeps_on_hand
 from drake_leap.scenario import Scenario
 from drake_leap.systems.finger_model import JOINTS, make_finger_plant
 from drake_leap.systems.torque_model import drives
@@ -217,7 +217,7 @@ def report(calibration: Calibration):
 
 def calibrate(scenario: Scenario, config=None, reference_stiffness_n_per_mm=None, reference_object=None,
               settings=SweepSettings(), before_reference=None):
-    """Runs the sweeps and fits them, then the press of nothing (``calibration_presses``); then, if a
+    """Runs the sweeps and fits them, then the press of nothing (``calibration.presses``); then, if a
     reference is given, presses it to fix the scale.
 
     Args:

@@ -1,0 +1,239 @@
+"""What the commands share: the parser that fails in one line, the scenario's options and the
+scenario they give, the hardware config, the object-model options, the checks of output files.
+
+Nothing of the package or pydrake is imported at module level: the parser is built before anything
+heavy, so that even a Ctrl-C during start-up ends in one line.
+"""
+
+import argparse
+import json
+import os
+from pathlib import Path
+
+MAX_REPEATS = 1000
+IMAGE_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg", ".tif", ".tiff", ".webp", ".eps", ".ps", ".svgz", ".pgf")
+
+
+
+class Parser(argparse.ArgumentParser):
+    """Bad arguments end in one line on stderr and exit status 2, not a usage dump; options are never
+    abbreviated (``--dep 3`` is not ``--depth 3``)."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def repeats(text):
+    """argparse type: a whole number of repeats, 1 to MAX_REPEATS."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, got '{text}'") from None
+    if not 1 <= value <= MAX_REPEATS:
+        raise argparse.ArgumentTypeError(f"must be from 1 to {MAX_REPEATS}, got {value}")
+    return value
+
+
+def add_object_options(parser):
+    from drake_leap.systems.spring_object import OBJECTS
+
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--object", help=f"Table I object: {', '.join(OBJECTS)}")
+    group.add_argument("--stiffness", type=float, help="a custom object's stiffness, N/mm")
+    parser.add_argument("--diameter", type=float, help="a custom object's diameter, mm (default 50)")
+
+
+def add_scenario_options(parser, defaults, with_object=True):
+    """The scenario's options, their help showing this command's defaults (and, simulated, those on
+    real motors: ``scenario.REAL_MOTOR_SETTINGS``, the loop's rate and gains all or none)."""
+    from drake_leap.scenario import REAL_MOTOR_SETTINGS
+
+    if with_object:
+        add_object_options(parser)
+    d = defaults
+    parser.add_argument("--scenario", help="scenario YAML (keys of drake_leap.scenario.Scenario); options override it")
+    parser.add_argument("--depth", type=float, help=f"commanded deformation, mm (default {d.depth_mm:g})")
+    real = {} if d.object is None else {key: f"; {v:g} on real motors" for key, v in REAL_MOTOR_SETTINGS.items()}
+    parser.add_argument("--duration", type=float, help=f"time of the cubic press, s (default {d.duration_s:g}{real.get('duration_s', '')})")
+    parser.add_argument("--hold", type=float, help=f"hold after the press, s (default {d.hold_s:g}{real.get('hold_s', '')})")
+    parser.add_argument("--forgetting", type=float, help=f"RLS forgetting factor in (0, 1] (default {d.forgetting:g})")
+    parser.add_argument("--rate", type=float, help=f"control and estimation rate, Hz (default {d.rate_hz:g}{real.get('rate_hz', '')})")
+    parser.add_argument("--observer-gain", type=float,
+                        help=f"momentum observer gain K_O, 1/s, at most the rate (default half the rate: {d.observer_gain_per_s:g} at {d.rate_hz:g} Hz)")
+    parser.add_argument("--kp", type=float, help=f"controller position gain, 1/s^2 (default {d.kp:g}{real.get('kp', '')})")
+    parser.add_argument("--kd", type=float, help=f"controller velocity gain, 1/s (default {d.kd:g}{real.get('kd', '')})")
+    parser.add_argument("--no-compensation", action="store_true", help="do not feed the observed torque back (eq. 9)")
+    parser.add_argument("--precision", type=float,
+                        help="end the press as soon as the 95 %% interval's half-width is within this, %% of the estimate")
+    add_motor_options(parser)
+    add_model_options(parser)
+
+
+def check_output(path, option, suffixes=None):
+    """Refuses, before any work, an output file that could not be written: an empty name, a folder, a
+    missing or read-only folder, or (with ``suffixes``) a name without one of them."""
+    if path is None:
+        return
+    if not path.strip():
+        raise ValueError(f"{option}: the file name is empty")
+    target = Path(path)
+    if target.is_dir():
+        raise ValueError(f"{option} {path}: is a folder; give a file name")
+    folder = target.parent
+    if not folder.is_dir():
+        raise ValueError(f"{option} {path}: there is no folder {folder}")
+    if not os.access(folder, os.W_OK):
+        raise ValueError(f"{option} {path}: the folder {folder} is not writable")
+    if suffixes and target.suffix.lower() not in suffixes:
+        raise ValueError(f"{option} {path}: give a file name ending in {', '.join(suffixes[:3])}, ... (the image format)")
+
+
+def scenario_from_args(args, object_name=None, hardware=False, emulated=False):
+    """The trial the options give: ``hardware``, a command on a bus; ``emulated``, the emulated hand,
+    which ticks at the hardware commands' rate (the real-motor loop is the simulation's own)."""
+    from drake_leap.scenario import REAL_MOTOR_LOOP, REAL_MOTOR_PRESS, Scenario, hardware_scenario, load_scenario
+
+    defaults = hardware_scenario() if hardware else Scenario()
+    scenario = load_scenario(args.scenario, defaults) if getattr(args, "scenario", None) is not None else defaults
+    option = {name: getattr(args, name, None) for name in (
+        "depth", "duration", "hold", "forgetting", "rate", "observer_gain", "kp", "kd", "stiffness", "object", "diameter")}
+    options = {
+        "depth_mm": option["depth"], "duration_s": option["duration"], "hold_s": option["hold"],
+        "forgetting": option["forgetting"], "rate_hz": option["rate"], "observer_gain": option["observer_gain"],
+        "kp": option["kp"], "kd": option["kd"], "diameter_mm": option["diameter"],
+        **{key: getattr(args, key, None) for key in ("hand", "seed", "motor", "protocol", "cycles", "method", "calibration")},
+    }
+    if object_name is not None:
+        options["object"], scenario.stiffness_n_per_mm, scenario.diameter_mm = object_name, None, None
+    elif option["stiffness"] is not None:
+        # A custom object is no Table I object: the log's scenario must not name one.
+        options["stiffness_n_per_mm"], scenario.object = option["stiffness"], None
+    elif option["object"] is not None:
+        options["object"], scenario.stiffness_n_per_mm = option["object"], None
+    for key, value in options.items():
+        if value is not None:
+            setattr(scenario, key, value)
+    if not (hardware or emulated) and getattr(args, "scenario", None) is None and scenario.on_real_motors:
+        loop = REAL_MOTOR_LOOP if all(options[key] is None for key in REAL_MOTOR_LOOP) else {}  # all or none
+        for key, value in {**loop, **REAL_MOTOR_PRESS}.items():
+            if options[key] is None:
+                setattr(scenario, key, value)
+    if getattr(args, "no_compensation", False):
+        scenario.compensation = False
+    if getattr(args, "precision", None) is not None:
+        scenario.precision_percent, scenario.stop_at_precision = args.precision, True
+    apply_model_options(scenario, args)
+    scenario.validate(require_object=not hardware)
+    return scenario
+
+
+def report_result(result, as_json, wall=True):
+    """Prints a trial's result: one JSON object, or one line."""
+    from drake_leap.analysis.experiments import summary_line
+
+    print(json.dumps(result) if as_json else summary_line(result, wall), flush=True)
+
+
+def add_overwrite(parser):
+    parser.add_argument("--overwrite", action="store_true", help="replace output files that exist")
+
+
+def check_outputs(args):
+    """Refuses, before any work, an output that could not be written (``check_output``), to replace an
+    existing one without ``--overwrite``, or to write an output over an input or over another output
+    (``s.yaml`` as both scenario and log)."""
+    inputs = {key: getattr(args, key) for key in getattr(args, "inputs", ()) if getattr(args, key, None)}
+    outputs = {key: getattr(args, key) for key in getattr(args, "outputs", ()) if getattr(args, key, None) is not None}
+    seen = {os.path.realpath(path): f"--{key}" for key, path in inputs.items()}
+    for key, path in outputs.items():
+        option = "-o" if key in ("output", "calibration_output") else f"--{key}"  # calibrate's -o has its own name
+        real = os.path.realpath(path)
+        if path and real in seen:
+            raise ValueError(f"{option} {path} is also {seen[real]}: refusing to write over it")
+        seen[real] = option
+        check_output(path, option, IMAGE_SUFFIXES if key == "output" else None)
+        if os.path.exists(path) and not args.overwrite:
+            raise ValueError(f"{option} {path} exists: give --overwrite to replace it")
+
+
+def add_motor_options(parser, hand_only=False):
+    """--hand, --seed, --motor and (unless ``hand_only``: the emulator) --protocol, --method, --calibration."""
+    parser.add_argument("--hand", choices=("ideal", "realistic"), help="simulated hand (default ideal)")
+    parser.add_argument("--seed", type=int, help="which realistic hand (default 0)")
+    parser.add_argument("--motor", choices=("xl330", "xc330"), help="motor type: xl330 (LEAP Lite; default) or xc330 (full LEAP)")
+    if hand_only:
+        return
+    parser.add_argument("--protocol", choices=("press", "press_release"), help="press_release (default on real motors): "
+                        "press, hold, release half way, hold")
+    parser.add_argument("--cycles", type=int, help="press_release's cycles (default 2): each after the first presses "
+                        "back to depth, holds, releases half way again and holds")
+    parser.add_argument("--method", choices=("project", "paper"), help="paper: press only, λ 0.5, no calibration")
+    parser.add_argument("--calibration", help="calibration YAML (drake-leap calibrate) for the observer")
+
+
+def hardware_config(args):
+    """The hardware config of --config (or the defaults), with --port and --motor applied, validated."""
+    from drake_leap.hardware import HardwareConfig, load_hardware_config
+
+    config = load_hardware_config(args.config) if args.config is not None else HardwareConfig()
+    port = getattr(args, "port", None)
+    if port is not None:
+        if not port.strip():
+            raise ValueError("--port: the port name is empty")
+        config.port = port
+    apply_motor(config, args)
+    config.validate()
+    return config
+
+
+def apply_motor(config, args):
+    """--motor on a hardware config: its type and, unless a config file gives one, its nominal constant."""
+    motor = getattr(args, "motor", None)
+    if motor is not None:
+        from drake_leap.systems.hands import MOTOR_TYPES
+
+        config.motor = motor
+        if args.config is None:
+            config.torque_constant_nm_per_a = MOTOR_TYPES[motor].torque_constant
+
+
+def add_model_options(parser, simulated=True):
+    from drake_leap.systems.model_selection import ESTIMATE_MODELS
+    from drake_leap.systems.object_models import MODELS
+
+    if simulated:
+        parser.add_argument("--object-model", choices=MODELS, metavar="NAME",
+                            help=f"the simulated object's model: {', '.join(MODELS)} (default spring)")
+        parser.add_argument("--object-parameter", action="append", metavar="KEY=VALUE", default=[],
+                            help="one of the model's parameters instead of the catalogue's, SI units as in its key "
+                                 "(e.g. damping_n_s_per_m=2.0); repeat for more")
+    parser.add_argument("--estimate-model", choices=ESTIMATE_MODELS, metavar="NAME",
+                        help=f"the model to estimate: {', '.join(ESTIMATE_MODELS)} (default spring: the paper's RLS)")
+
+
+def object_parameters(pairs):
+    """{key: value} from KEY=VALUE strings; ValueError naming a malformed one."""
+    parameters = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        try:
+            parameters[key.strip()] = float(value)
+        except ValueError:
+            sep = ""
+        if not sep or not key.strip():
+            raise ValueError(f"--object-parameter {pair}: expected KEY=NUMBER")
+    return parameters
+
+
+def apply_model_options(scenario, args):
+    """Sets the scenario's object model, its parameters and the estimate model from the options given."""
+    if getattr(args, "object_model", None) is not None:
+        scenario.object_model = args.object_model
+    if getattr(args, "object_parameter", None):
+        scenario.object_parameters = {**scenario.object_parameters, **object_parameters(args.object_parameter)}
+    if getattr(args, "estimate_model", None) is not None:
+        scenario.estimate_model = args.estimate_model

@@ -1,0 +1,28 @@
+"""``drake-leap run``: the press and estimate on a LEAP hand, through the Dynamixel motors."""
+
+from drake_leap.cli.options import add_overwrite, add_scenario_options, hardware_config, report_result, scenario_from_args
+
+
+
+def cmd_run(args):
+    from drake_leap.trials import run_on_hand
+
+    config = hardware_config(args)
+    scenario = scenario_from_args(args, hardware=True)
+    result, _, _ = run_on_hand(scenario, config, log_path=args.log, realtime=not args.no_realtime)
+    return report_result(result, args.json)
+
+
+def add_run_parser(sub):
+    """The ``run`` subcommand."""
+    from drake_leap.scenario import hardware_scenario
+
+    p = sub.add_parser("run", help="the squeeze and estimate on a LEAP hand through Dynamixel motors")
+    add_scenario_options(p, hardware_scenario())
+    p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig)")
+    p.add_argument("--port", help="serial port of the Dynamixel bus (overrides the config's)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--log", help="write the time series to this CSV file")
+    p.add_argument("--no-realtime", action="store_true", help="do not pace at wall-clock speed (lock-step emulator only)")
+    add_overwrite(p)
+    p.set_defaults(func=cmd_run, outputs=("log",), inputs=("scenario", "config", "calibration"))
