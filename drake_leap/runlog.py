@@ -130,7 +130,7 @@ class LogWriter:
 
 
 
-MAX_ROWS = 50_001  # one row per control tick and the first: scenario.MAX_TICKS + 1
+MAX_ROWS = 50_001  # one row per control tick and the first: limits.MAX_TICKS + 1
 MAX_LINE_BYTES = 1 << 16
 # nan where there is nothing to record (no truth on hardware, no lateness in simulation); the
 # interval infinite before anything is learnt; every other value of a log is finite.

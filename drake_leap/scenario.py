@@ -2,26 +2,24 @@
 ``yaml_load_typed``). It is data: the factory (``station.make_diagram``) builds a diagram from it, and
 sweeps send it to workers."""
 
-import math
-import os
 from dataclasses import dataclass, field, fields, replace
 from typing import Optional
 
 import numpy as np
 from pydrake.common.yaml import yaml_load_typed
 
-from drake_leap.systems.controller import check_gains
-from drake_leap.systems.estimator import EstimatorSettings, check_forgetting
-from drake_leap.systems.hands import HANDS, MOTOR_TYPES, make_hand
-from drake_leap.systems.model_selection import check_estimate_model
+from drake_leap.systems.estimator import EstimatorSettings
+from drake_leap.systems.hands import make_hand
 from drake_leap.systems.object_models import ObjectModel, make_model
 from drake_leap.systems.finger_model import FingerGeometry, hand_pose, make_finger_plant, planar_jacobian, squeeze_axis
-from drake_leap.systems.observer import axis_coefficients, check_actuation_delay, check_observer_gain
+from drake_leap.systems.observer import axis_coefficients
 from drake_leap.systems.press_governor import GovernorSettings
-from drake_leap.systems.simulated_finger import contact_physics
-from drake_leap.systems.spring_object import RETARDATION_TIME_S, RIGID, SpringObject, lookup_object
-from drake_leap.systems.trajectory import PROTOCOLS, check_reachable, protocol_end_time
-from drake_leap.typed_yaml import check_field_types, read_yaml_mapping, short_repr
+from drake_leap.systems.spring_object import RETARDATION_TIME_S, SpringObject, lookup_object
+from drake_leap.systems.trajectory import check_reachable, protocol_end_time
+from drake_leap.limits import (
+    check_custom_stiffness, check_hand, check_models, check_numbers, check_plant_steps, check_ticks,
+)
+from drake_leap.typed_yaml import check_field_types, read_yaml_mapping
 
 DEFAULT_DIAMETER_MM = 50.0
 # The XL330's Coulomb friction at its published upper end (BAM: 0.013-0.021 N·m): a press alone cannot tell it from the object.
@@ -31,17 +29,10 @@ METHODS = ("project", "paper")
 # Real motors stick and slip at low joint speeds, seen as force: a 100 Hz loop and a 2 s press keep them sliding.
 REAL_MOTOR_LOOP, REAL_MOTOR_PRESS = {"rate_hz": 100.0, "kp": 3000.0, "kd": 150.0}, {"duration_s": 2.0, "hold_s": 0.5}
 REAL_MOTOR_SETTINGS = {**REAL_MOTOR_LOOP, **REAL_MOTOR_PRESS}
+# The paper's loop and press: the ideal hand's, the paper's method's and the hardware commands' defaults.
+PAPER_LOOP, PAPER_PRESS = {"rate_hz": 50.0, "kp": 900.0, "kd": 60.0}, {"duration_s": 4.0, "hold_s": 1.0}
+PAPER_SETTINGS = {**PAPER_LOOP, **PAPER_PRESS}
 
-# Bounds of a trial, checked by Scenario.validate before anything is built (README, "Limits").
-MAX_TICKS = 50_000  # control ticks in a trial: 1000 s at 50 Hz (a squeeze is 5 s), 100 s at 500 Hz
-MAX_PLANT_STEPS = 500_000  # simulated plant steps: 1000 s at 2 ms, 71 s on the rigid object; about 2 min of wall time
-MIN_PLANT_STEP_S = 1e-5  # 10 µs: finer than any object allowed needs (rigid: 142 µs at 50 Hz); only costs time
-MIN_DEPTH_MM = 0.5  # ten times the estimator's 0.05 mm gate, above the encoders' ~0.1 mm at the fingertip
-MIN_STIFFNESS_N_PER_MM = 1e-3  # softer, a 5 mm press pushes back with under 5 mN (one 1 mA step at the fingertip)
-MAX_DIAMETER_MM = 150.0  # the hand is 0.15 m across: nothing larger fits between thumb and index
-MAX_FORCE_LIMIT_N = 4.5  # the XL330's stall torque (0.52 N·m) holds at most 4.55 N along the squeeze axis
-# The fingertip reaches 27 mm along the squeeze axis from the default contact pose: beyond 30 mm never trips.
-MAX_DEFORMATION_LIMIT_MM = 30.0
 
 
 @dataclass
@@ -55,8 +46,11 @@ class Scenario:
         retardation_time_s: the object's Kelvin–Voigt damping over its stiffness, s (see spring_object:
             0 is a lossless spring, which a sampled controller destabilises on stiff objects).
         depth_mm: commanded deformation, mm.
-        duration_s: time of the cubic press, s; then held for ``hold_s``.
-        rate_hz: control, observer and estimator rate, Hz.
+        duration_s: time of the cubic press, s; then held for ``hold_s``. None: the hand's default
+            (``REAL_MOTOR_PRESS`` on real motors, else ``PAPER_PRESS``), as for the loop below.
+        rate_hz: control, observer and estimator rate, Hz. With ``kp`` and ``kd``, the loop: None takes
+            the hand's default, ``REAL_MOTOR_LOOP`` on real motors (``on_real_motors``) unless any of
+            the three is given, else ``PAPER_LOOP``. This is the one place these defaults are decided.
         forgetting: RLS forgetting factor λ, in (0, 1].
         observer_gain: K_O, 1/s, from 1/duration to the rate; None is half the rate (K_O·h = 0.5).
         kp, kd: gains of the feedback-linearised loop, 1/s² and 1/s.
@@ -96,13 +90,13 @@ class Scenario:
     diameter_mm: Optional[float] = None
     retardation_time_s: float = RETARDATION_TIME_S
     depth_mm: float = 5.0
-    duration_s: float = 4.0
-    hold_s: float = 1.0
-    rate_hz: float = 50.0
+    duration_s: Optional[float] = None
+    hold_s: Optional[float] = None
+    rate_hz: Optional[float] = None
     forgetting: float = 0.5
     observer_gain: Optional[float] = None
-    kp: float = 900.0
-    kd: float = 60.0
+    kp: Optional[float] = None
+    kd: Optional[float] = None
     compensation: bool = True
     contact_configuration_rad: list[float] = field(default_factory=lambda: [0.4, 0.5, 0.4])
     hand_rpy_deg: Optional[list[float]] = None  # (Drake 1.51 cannot fill Optional[List[float]])
@@ -125,6 +119,18 @@ class Scenario:
     object_model: str = "spring"
     object_parameters: dict[str, float] = field(default_factory=dict)
     estimate_model: str = "spring"
+
+    def with_changes(self, **changes) -> "Scenario":
+        """``dataclasses.replace``, but what was left to the hand's default stays so (``replace`` reads
+        each field, so it carries the default of the hand it copies from as if it had been given)."""
+        return Scenario(**{**{f.name: self.__dict__[f.name] for f in fields(self)}, **changes})
+
+    def default_of(self, name):
+        """The value a loop or press setting left unset (None) takes on this scenario's hand."""
+        if name in REAL_MOTOR_LOOP:
+            given = any(self.__dict__.get(key) is not None for key in REAL_MOTOR_LOOP)  # the loop: all or none
+            return (REAL_MOTOR_LOOP if self.on_real_motors and not given else PAPER_LOOP)[name]
+        return (REAL_MOTOR_PRESS if self.on_real_motors else PAPER_PRESS)[name]
 
     @property
     def period(self):
@@ -174,13 +180,7 @@ class Scenario:
         """The object pressed (its name, true stiffness and diameter); None if neither is given (on a
         real hand the object may be unknown)."""
         if self.stiffness_n_per_mm is not None:
-            k = self.stiffness_n_per_mm
-            if not (isinstance(k, (int, float)) and math.isfinite(k) and k > 0):
-                raise ValueError(f"stiffness must be a positive number of N/mm, got {k}")
-            if k < MIN_STIFFNESS_N_PER_MM:
-                raise ValueError(f"stiffness {k:g} N/mm is below {MIN_STIFFNESS_N_PER_MM:g} N/mm: too soft for the finger to feel")
-            if k > RIGID.stiffness_n_per_mm:
-                raise ValueError(f"stiffness {k:g} N/mm is beyond the {RIGID.stiffness_n_per_mm:g} N/mm this simulator calls rigid (--object rigid)")
+            k = check_custom_stiffness(self.stiffness_n_per_mm)
             diameter = DEFAULT_DIAMETER_MM if self.diameter_mm is None else self.diameter_mm
             return SpringObject("custom", float(k), diameter, retardation_time_s=self.retardation_time_s)
         if self.object is None:
@@ -210,27 +210,16 @@ class Scenario:
         target = self.target()
         if target is None and require_object:
             raise ValueError("give an object or a stiffness")
-        _check_numbers(self, target)
-        _check_models(self, target)
-        _check_ticks(self)
+        check_numbers(self, target)
+        check_models(self, target)
+        check_ticks(self)
         plant = make_finger_plant(self.hand_pose())
         geometry = FingerGeometry.from_plant(plant)
         check_reachable(self.contact_configuration_rad, self.depth_mm * 1e-3, geometry)
         if require_object:
-            _check_plant_steps(self, target, plant)
-        self.validate_hand()
+            check_plant_steps(self, target, plant)
+        check_hand(self, METHODS)  # the hand, motor, protocol, method and calibration, each by name
         return target
-
-    def validate_hand(self):
-        """The hand, motor, protocol, method and calibration (each by name: "hand must be ...")."""
-        for name, value, known in (("hand", self.hand, HANDS), ("motor", self.motor, tuple(MOTOR_TYPES)),
-                                   ("protocol", self.protocol, (None,) + PROTOCOLS), ("method", self.method, METHODS)):
-            if value not in known:
-                raise ValueError(f"{name} must be one of {', '.join(k for k in known if k)}, got {short_repr(value)}")
-        if self.seed < 0:
-            raise ValueError(f"seed must be a whole number >= 0, got {self.seed}")
-        if self.calibration is not None and not os.path.isfile(self.calibration):
-            raise ValueError(f"calibration must be a calibration file (drake-leap calibrate): no such file {self.calibration}")
 
     def estimator_settings(self):
         """The RLS's settings (the paper's method: λ = 0.5 as published)."""
@@ -244,6 +233,23 @@ class Scenario:
 
     def geometry(self):
         return FingerGeometry.from_plant(make_finger_plant(self.hand_pose()))
+
+
+def _hand_default(name):
+    """A Scenario field read as its value, or, left None, as ``Scenario.default_of`` decides; stored as given
+    (so a scenario keeps saying what it was told, and takes the defaults of the hand it is on)."""
+    def get(self):
+        value = self.__dict__.get(name)
+        return self.default_of(name) if value is None else value
+
+    def set(self, value):
+        self.__dict__[name] = value
+
+    return property(get, set, doc=f"{name}, or the hand's default if left None")
+
+
+for _name in PAPER_SETTINGS:
+    setattr(Scenario, _name, _hand_default(_name))
 
 
 def stuck_friction_bound_nm(s: Scenario):
@@ -262,7 +268,8 @@ def friction_force_bound_n(s: Scenario):
 
 
 def real_motor_scenario(**overrides) -> Scenario:
-    """A realistic hand's trial with the control loop for real motors (``REAL_MOTOR_SETTINGS``)."""
+    """A realistic hand's trial with the control loop for real motors (``REAL_MOTOR_SETTINGS``), whatever
+    hand ``overrides`` name."""
     return replace(Scenario(hand="realistic", **REAL_MOTOR_SETTINGS), **overrides)
 
 
@@ -271,92 +278,7 @@ def hardware_scenario(**overrides) -> Scenario:
     read through 4096-count encoders, puts the contact origin up to ~0.1 mm off: on the emulated hand
     the six objects came within 0.86-1.73 % at the paper's 5 mm and λ = 0.5, within 0.70 % at 8 mm and
     0.95 (the paper's own experiment pressed 10 mm). The paper's settings stay one option away."""
-    return replace(Scenario(object=None, depth_mm=8.0, forgetting=0.95), **overrides)
-
-
-def _check_models(s: Scenario, target):
-    """The object model and its parameters (the catalogue's for the object, or for any stiffness when
-    no object is named), and the estimate model's name."""
-    check_estimate_model(s.estimate_model)
-    if target is not None:
-        s.true_model()
-    elif s.object_model != "spring" or s.object_parameters:
-        make_model(s.object_model, 1.0, s.object_parameters)
-
-
-def _check_numbers(s: Scenario, target):
-    """Signs, ranges and the list lengths; the values here are numbers (``check_field_types``)."""
-    def positive(name, value, unit=""):
-        if not (math.isfinite(value) and value > 0):
-            raise ValueError(f"{name} must be positive, got {value:g}{unit}")
-
-    positive("rate", s.rate_hz)
-    positive("duration", s.duration_s)
-    positive("depth", s.depth_mm)
-    positive("plant time step", s.plant_time_step_s)
-    if s.duration_s < s.period:  # the press is sampled at the ticks: a shorter one is a step
-        raise ValueError(f"duration {s.duration_s:g} s is shorter than one control period "
-                         f"({s.period:g} s at {s.rate_hz:g} Hz)")
-    if not (math.isfinite(s.hold_s) and s.hold_s >= 0):
-        raise ValueError(f"hold must be zero or positive, got {s.hold_s:g}")
-    if s.cycles < 1:
-        raise ValueError(f"cycles must be a whole number >= 1, got {s.cycles}")
-    if s.depth_mm < MIN_DEPTH_MM:
-        raise ValueError(f"depth {s.depth_mm:g} mm is below {MIN_DEPTH_MM:g} mm: too little to estimate "
-                         "from (the estimator learns above 0.05 mm)")
-    check_forgetting(s.forgetting)
-    check_observer_gain(s.observer_gain_per_s, s.period)
-    if s.actuation_delay_ms is not None:
-        check_actuation_delay(s.actuation_delay_ms * 1e-3, s.period)
-    if s.observer_gain_per_s * s.duration_s < 1.0:  # the observer's lag (1/K_O) longer than the press
-        raise ValueError(f"observer gain {s.observer_gain_per_s:g} 1/s is too slow for a {s.duration_s:g} s press "
-                         f"(at least {1 / s.duration_s:g} 1/s: its time constant within the press)")
-    check_gains(s.kp, s.kd, s.period)
-    positive("force limit", s.max_force_n)
-    positive("press force", s.press_force_limit_n)
-    if s.press_force_limit_n > s.max_force_n:
-        raise ValueError(f"press force {s.press_force_limit_n:g} N is above the force limit {s.max_force_n:g} N")
-    if not (math.isfinite(s.precision_percent) and 0 < s.precision_percent < 100):
-        raise ValueError(f"precision must be a percentage in (0, 100), got {s.precision_percent:g}")
-    for name, value in (("deformation resolution", s.deformation_resolution_mm), ("retardation time", s.retardation_time_s),
-                        ("joint friction bound", 0.0 if s.joint_friction_bound_nm is None else s.joint_friction_bound_nm)):
-        if not (math.isfinite(value) and value >= 0):
-            raise ValueError(f"{name} must be zero or positive, got {value:g}")
-    if s.max_force_n > MAX_FORCE_LIMIT_N:
-        raise ValueError(f"force limit {s.max_force_n:g} N is beyond the {MAX_FORCE_LIMIT_N:g} N the finger's "
-                         "motors can press (it would never trip)")
-    positive("deformation limit", s.deformation_limit_mm)
-    if s.max_deformation_mm is not None and s.max_deformation_mm > MAX_DEFORMATION_LIMIT_MM:
-        raise ValueError(f"deformation limit {s.max_deformation_mm:g} mm is beyond the {MAX_DEFORMATION_LIMIT_MM:g} mm "
-                         "the finger can reach (it would never trip)")
-    if target is not None:
-        positive("diameter", target.diameter_mm, " mm")
-        if target.diameter_mm > MAX_DIAMETER_MM:
-            raise ValueError(f"diameter {target.diameter_mm:g} mm is beyond the {MAX_DIAMETER_MM:g} mm the hand can hold")
-        if s.depth_mm >= target.diameter_mm:
-            raise ValueError(f"depth {s.depth_mm:g} mm is not less than the object's diameter {target.diameter_mm:g} mm")
-    for name, values in (("contact_configuration_rad", s.contact_configuration_rad), ("hand_rpy_deg", s.hand_rpy_deg)):
-        if values is not None and (len(values) != 3 or not all(map(math.isfinite, values))):
-            raise ValueError(f"{name} needs 3 finite numbers, got {short_repr(list(values))}")
-
-
-def _check_ticks(s: Scenario):
-    """The trial's control ticks are bounded (checked before anything is built)."""
-    ticks = s.end_time * s.rate_hz
-    if ticks > MAX_TICKS:
-        raise ValueError(f"the trial is {ticks:.3g} control ticks ({s.end_time:g} s at {s.rate_hz:g} Hz), more than the {MAX_TICKS:,} a trial may have")
-
-
-def _check_plant_steps(s: Scenario, target, plant):
-    """The simulated trial's plant steps are bounded, counted at the step the simulated finger will take
-    (``plant_time_step_s`` or shorter: ``simulated_finger.contact_physics``)."""
-    if s.plant_time_step_s < MIN_PLANT_STEP_S:
-        raise ValueError(f"the plant step {s.plant_time_step_s:g} s is below the {MIN_PLANT_STEP_S:g} s floor")
-    q0 = np.asarray(s.contact_configuration_rad, float)
-    _, step = contact_physics(plant, q0, squeeze_axis(q0), target.stiffness, s.retardation_time_s, s.period,
-                              s.plant_time_step_s, s.true_model())
-    if s.end_time / step > MAX_PLANT_STEPS:
-        raise ValueError(f"the trial is {s.end_time / step:.3g} plant steps ({s.end_time:g} s of {step * 1e6:.3g} µs), more than the {MAX_PLANT_STEPS:,} a trial may have")
+    return replace(Scenario(object=None, depth_mm=8.0, forgetting=0.95, **PAPER_SETTINGS), **overrides)
 
 
 def load_scenario(filename, defaults: Scenario = None) -> Scenario:
@@ -370,9 +292,9 @@ def load_scenario(filename, defaults: Scenario = None) -> Scenario:
     text, document = read_yaml_mapping(filename, "scenario file")
     defaults = defaults or Scenario()
     if not document:
-        return replace(defaults)
+        return defaults.with_changes()
     try:
-        check_field_types(replace(defaults, **_as_loaded(document)))  # names the key; Drake's message would not
+        check_field_types(defaults.with_changes(**_as_loaded(document)))  # names the key; Drake's message would not
         return yaml_load_typed(schema=Scenario, data=text, defaults=defaults)
     except (RuntimeError, ValueError, TypeError) as e:
         raise ValueError(f"scenario file {filename}: {str(e).splitlines()[0]}") from None

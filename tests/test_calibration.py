@@ -8,9 +8,10 @@ import pytest
 import subprocess
 
 from conftest import CLI
-from drake_leap.calibration import (
-    PUBLISHED_GAIN_RATIO, PUBLISHED_GAIN_RATIO_SD, SweepSettings, fit_calibration, fit_joint, predicted_torque, run_sweeps,
+from drake_leap.calibration.routine import (
+    PUBLISHED_GAIN_RATIO, PUBLISHED_GAIN_RATIO_SD, fit_calibration, fit_joint, predicted_torque,
 )
+from drake_leap.calibration.sweeps import SweepSettings, run_sweeps
 from drake_leap.calibration.presses import with_reference
 from drake_leap.calibration.file import (
     FREE_SPACE_KEYS, PER_JOINT, Calibration, free_space_press_of, load_calibration, save_calibration,
@@ -149,7 +150,7 @@ def test_reduced_realistic_grid_calibrated_beats_the_paper():
 
 def test_the_grid_calibrates_with_the_sweeps_asked_through_the_engine():
     from drake_leap.analysis.realistic import realistic_grid, realistic_grid_text
-    from drake_leap.calibration import SweepSettings
+    from drake_leap.calibration.sweeps import SweepSettings
 
     sweeps = SweepSettings(duration=8.0, rate_hz=100.0)
     result = realistic_grid(seeds=[19], objects=("mango",), sweeps=sweeps, workers=1)  # on Dask
@@ -163,7 +164,7 @@ def test_a_referenced_calibration_gives_an_interval_that_holds_the_truth_and_say
     """The reference press records how far its own estimate may be off (the scale's uncertainty); a
     calibrated estimate's interval then takes each tick's stuck friction through the fit, not the
     XL330's Coulomb level stuck at every joint for the whole press (half-widths of 2.2x K before)."""
-    from drake_leap.calibration import calibrate
+    from drake_leap.calibration.routine import calibrate
     from drake_leap.scenario import real_motor_scenario
     from drake_leap.trials import simulate
 
@@ -172,7 +173,7 @@ def test_a_referenced_calibration_gives_an_interval_that_holds_the_truth_and_say
     assert 0.0 < calibration.reference_uncertainty < 0.2
     # the free-space press was the trials' press, from the pose as read: under 30 s in all
     assert calibration.free_space_press == free_space_press_of(scenario) and hand_time < 30.0
-    from drake_leap.calibration import SweepSettings  # both presses are the trials' press, holds included
+    from drake_leap.calibration.sweeps import SweepSettings  # both presses are the trials' press, holds included
     assert hand_time == pytest.approx(SweepSettings().duration + 2 * scenario.end_time)
     assert calibration.free_space_in_reference  # the simulated reference starts where the press of nothing did
     assert np.allclose(calibration.free_space_pose_rad, scenario.contact_configuration_rad, atol=1e-3)
@@ -332,7 +333,7 @@ def test_calibrate_sweeps_for_the_time_asked(tmp_path):
 
 def test_the_reference_press_waits_for_the_object_on_a_hand_and_bad_stiffness_is_refused_first(monkeypatch):
     import drake_leap.calibration.routine as calibration_module
-    from drake_leap.calibration import calibrate
+    from drake_leap.calibration.routine import calibrate
     from drake_leap.cli.calibrate import reference_prompt
     from drake_leap.hardware import HardwareConfig
     from drake_leap.scenario import real_motor_scenario
@@ -364,7 +365,7 @@ def test_a_reference_pressed_from_another_pose_keeps_its_own_stiffness_and_says_
     """On a hand the reference press starts where the object was placed: beyond the tolerance, its
     estimate is not corrected, and the calibration records it (the intervals then allow for it)."""
     import drake_leap.calibration.routine as calibration_module
-    from drake_leap.calibration import report
+    from drake_leap.calibration.routine import report
     from drake_leap.scenario import real_motor_scenario
 
     original = calibration_module.reference_press

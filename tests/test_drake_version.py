@@ -73,7 +73,7 @@ def test_a_calibrated_realistic_trial_runs_with_deprecation_warnings_as_errors(t
 import warnings
 warnings.simplefilter("error", DeprecationWarning)
 from dataclasses import replace
-from drake_leap.calibration import calibrate
+from drake_leap.calibration.routine import calibrate
 from drake_leap.calibration.file import save_calibration
 from drake_leap.calibration.sweeps import SweepSettings
 from drake_leap.emulator.hand import make_emulated_hand

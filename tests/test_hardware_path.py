@@ -220,7 +220,7 @@ def test_the_readmes_realistic_hand_recipe_calibrates_through_the_bus_and_runs(t
     finally:
         emulator.terminate()
         emulator.wait(timeout=10)
-    from drake_leap.calibration import SweepSettings
+    from drake_leap.calibration.sweeps import SweepSettings
     from drake_leap.scenario import hardware_scenario
 
     press = replace(hardware_scenario(), protocol="press_release")  # the hardware defaults' press, 2 cycles
@@ -268,7 +268,8 @@ def test_replay_of_a_hardware_log_reproduces_the_online_estimate(tmp_path):
     assert result["estimated_stiffness_n_per_mm"] == pytest.approx(online["estimated_stiffness_n_per_mm"], rel=1e-9)
     # re-studied through a calibration made later, the press stays a press (a calibration alone would
     # make the scenario press and release, and the replay a cycle estimate of a press)
-    from drake_leap.calibration import SweepSettings, calibrate
+    from drake_leap.calibration.routine import calibrate
+    from drake_leap.calibration.sweeps import SweepSettings
     from drake_leap.calibration.file import save_calibration
     from drake_leap.scenario import real_motor_scenario
 

@@ -179,7 +179,7 @@ def draw_diagram(diagram, max_depth=1):
 def plot_calibration(data, calibration, scenario):
     """Measured torque against the calibrated model on the free-space sweeps, per joint, both
     directions (up: moving in +q, down: −q), against the joint angle."""
-    from drake_leap.calibration import predicted_torque
+    from drake_leap.calibration.routine import predicted_torque
     from drake_leap.systems.finger_model import JOINTS
 
     predicted = predicted_torque(data, calibration, scenario)

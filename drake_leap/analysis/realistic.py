@@ -33,7 +33,7 @@ def calibration_trial(scenario: Scenario, keep_log=False, sweeps=None):
     """The engine's trial for a calibration: ``scenario``'s hand calibrated in free space (``sweeps``:
     ``calibration.SweepSettings``, default its own), then with a reference press on
     ``stiffness_n_per_mm`` if given; (summary: the calibration's YAML text and its hand time, no log)."""
-    from drake_leap.calibration import calibrate
+    from drake_leap.calibration.routine import calibrate
     from drake_leap.calibration.sweeps import SweepSettings
     from drake_leap.calibration.file import save_calibration
 

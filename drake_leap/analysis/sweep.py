@@ -183,8 +183,8 @@ def expand(spec, base: Scenario = None):
     both = set().union(*points) & set().union(*draws)
     if both:
         _fail("sample", f"'{sorted(both)[0]}' is also in the grid")
-    base = replace(base or Scenario(), **fixed)
-    return [replace(base, **point, **draw) for point in points for draw in draws]
+    base = (base or Scenario()).with_changes(**fixed)
+    return [base.with_changes(**point, **draw) for point in points for draw in draws]
 
 
 def load_spec(path, base: Scenario = None):
@@ -244,7 +244,10 @@ def result_row(trial, scenario, outcome, text=None):
     summary, _, error, worker = outcome
     names, text = set(field_names()), text or scenario_yaml(scenario)
     measured = {(f"{RESULT_PREFIX}{k}" if k in names else k): v for k, v in summary.items()}
-    return {"trial": trial, "key": _hash(text), **asdict(scenario), **measured, "error": error,
+    given = asdict(scenario)
+    if scenario.stiffness_n_per_mm is not None:  # a custom object: the stiffness overrides the object named
+        given["object"] = None
+    return {"trial": trial, "key": _hash(text), **given, **measured, "error": error,
             "worker": worker, "scenario": text}
 
 

@@ -56,7 +56,7 @@ def realistic_trial_cost(repeats, seed=1, objects=("mango", "potato", "sponge_ba
     real-motor loop as in ``bench --realistic``, interleaved in this process, ``repeats`` of each
     through ``objects``: real-time factors and the wall ratio per simulated second (medians), with the
     load average. The machine is shared, so the ratio is the figure that carries over."""
-    from drake_leap.calibration import calibrate
+    from drake_leap.calibration.routine import calibrate
     from drake_leap.calibration.file import save_calibration
 
     base = real_motor_scenario(hand="ideal")

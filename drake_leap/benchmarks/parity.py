@@ -17,7 +17,7 @@ from dataclasses import replace
 import numpy as np
 
 from drake_leap.analysis.realistic import REFERENCE_N_PER_MM
-from drake_leap.calibration import calibrate
+from drake_leap.calibration.routine import calibrate
 from drake_leap.calibration.file import PER_JOINT, save_calibration
 from drake_leap.scenario import Scenario, real_motor_scenario
 from drake_leap.systems.spring_object import OBJECTS

@@ -24,7 +24,7 @@ def reference_prompt(config):
 
 def cmd_calibrate(args):
     """Calibrates the simulated hand (or the one on --port), writes the YAML, reports."""
-    from drake_leap.calibration import calibrate, report
+    from drake_leap.calibration.routine import calibrate, report
     from drake_leap.calibration.file import save_calibration
 
     config = hardware_config(args) if args.port or args.config else None

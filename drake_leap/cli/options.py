@@ -49,7 +49,7 @@ def add_object_options(parser):
 
 def add_scenario_options(parser, defaults, with_object=True):
     """The scenario's options, their help showing this command's defaults (and, simulated, those on
-    real motors: ``scenario.REAL_MOTOR_SETTINGS``, the loop's rate and gains all or none)."""
+    real motors: ``scenario.REAL_MOTOR_SETTINGS``, which the Scenario takes on a realistic or calibrated hand)."""
     from drake_leap.scenario import REAL_MOTOR_SETTINGS
 
     if with_object:
@@ -95,9 +95,11 @@ def check_output(path, option, suffixes=None):
 def scenario_from_args(args, object_name=None, hardware=False, emulated=False):
     """The trial the options give: ``hardware``, a command on a bus; ``emulated``, the emulated hand,
     which ticks at the hardware commands' rate (the real-motor loop is the simulation's own)."""
-    from drake_leap.scenario import REAL_MOTOR_LOOP, REAL_MOTOR_PRESS, Scenario, hardware_scenario, load_scenario
+    from drake_leap.scenario import PAPER_SETTINGS, Scenario, hardware_scenario, load_scenario
 
-    defaults = hardware_scenario() if hardware else Scenario()
+    # The hand's own defaults (the real-motor loop on real motors) are the Scenario's; the hardware
+    # commands and the emulated hand, which ticks at their rate, keep the paper's loop.
+    defaults = hardware_scenario() if hardware else Scenario(**PAPER_SETTINGS) if emulated else Scenario()
     scenario = load_scenario(args.scenario, defaults) if getattr(args, "scenario", None) is not None else defaults
     option = {name: getattr(args, name, None) for name in (
         "depth", "duration", "hold", "forgetting", "rate", "observer_gain", "kp", "kd", "stiffness", "object", "diameter")}
@@ -117,11 +119,6 @@ def scenario_from_args(args, object_name=None, hardware=False, emulated=False):
     for key, value in options.items():
         if value is not None:
             setattr(scenario, key, value)
-    if not (hardware or emulated) and getattr(args, "scenario", None) is None and scenario.on_real_motors:
-        loop = REAL_MOTOR_LOOP if all(options[key] is None for key in REAL_MOTOR_LOOP) else {}  # all or none
-        for key, value in {**loop, **REAL_MOTOR_PRESS}.items():
-            if options[key] is None:
-                setattr(scenario, key, value)
     if getattr(args, "no_compensation", False):
         scenario.compensation = False
     if getattr(args, "precision", None) is not None:

@@ -48,7 +48,8 @@ def test_replay_reproduces_the_online_estimate(sim_log):
 def test_a_press_and_release_log_is_estimated_as_online_by_the_cycle_estimator(tmp_path, sim_log):
     # A calibrated realistic hand: the online estimate is the cycle estimator's, which the replay runs in
     # the online diagram itself (the recording as the finger block), not the RLS of the log's column.
-    from drake_leap.calibration import SweepSettings, calibrate
+    from drake_leap.calibration.routine import calibrate
+    from drake_leap.calibration.sweeps import SweepSettings
     from drake_leap.calibration.file import save_calibration
     from drake_leap.scenario import real_motor_scenario
 

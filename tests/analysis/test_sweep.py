@@ -15,7 +15,7 @@ import pytest
 from conftest import CLI
 
 from drake_leap.analysis.results import Results, journal_path, read_results
-from drake_leap.analysis.sweep import expand, run_sweep, scenario_key
+from drake_leap.analysis.sweep import expand, load_spec, run_sweep, scenario_key
 from drake_leap.scenario import Scenario, load_scenario
 
 SHORT = {"duration_s": 0.5, "hold_s": 0.1}
@@ -214,3 +214,26 @@ def test_a_worker_killed_mid_sweep_every_trial_once(dask_cluster, tmp_path):
     assert list(table["trial"]) == list(range(20)) and table["error"].isna().all()
     assert table["worker"].nunique() == 2  # both worked before one was lost
 
+
+
+def test_one_place_for_defaults_a_realistic_sweep_is_what_simulate_gives(tmp_path):
+    """A realistic hand takes the real-motor loop wherever its scenario comes from: a sweep spec gives
+    the command line's figures to the last digit, and a custom stiffness is recorded as no Table I object."""
+    from drake_leap.scenario import REAL_MOTOR_SETTINGS
+
+    (tmp_path / "spec.yaml").write_text("base: {hand: realistic, seed: 4}\ngrid: {stiffness_n_per_mm: [0.02]}\n")
+    (trial,) = load_spec(tmp_path / "spec.yaml")
+    assert {key: getattr(trial, key) for key in REAL_MOTOR_SETTINGS} == REAL_MOTOR_SETTINGS
+    row = run_sweep([trial], workers=0).iloc[0]
+    out = subprocess.run([*CLI, "simulate", "--hand", "realistic", "--seed", "4", "--stiffness", "0.02", "--json"],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    cli = json.loads(out.stdout)
+    assert row["estimated_stiffness_n_per_mm"] == cli["estimated_stiffness_n_per_mm"] and row["rate_hz"] == cli["rate_hz"]
+    assert pd.isna(row["object"]) and row["stiffness_n_per_mm"] == 0.02
+    # from Python and from a scenario file alike; what the scenario sets stays set
+    assert Scenario(hand="realistic").rate_hz == REAL_MOTOR_SETTINGS["rate_hz"] == Scenario(calibration="c.yaml").rate_hz
+    (tmp_path / "s.yaml").write_text("hand: realistic\nkd: 80\n")
+    given = load_scenario(tmp_path / "s.yaml")
+    assert (given.rate_hz, given.kp, given.kd, given.duration_s) == (50.0, 900.0, 80.0, REAL_MOTOR_SETTINGS["duration_s"])
+    assert Scenario(hand="realistic", method="paper").rate_hz == 50.0
