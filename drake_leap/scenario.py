@@ -204,7 +204,7 @@ class Scenario:
                 known, and the plant steps are counted.
 
         Returns:
-            the target (None if not required and not given).
+            None; ``target()`` is the object pressed.
         """
         check_field_types(self)
         target = self.target()
@@ -219,7 +219,6 @@ class Scenario:
         if require_object:
             check_plant_steps(self, target, plant)
         check_hand(self, METHODS)  # the hand, motor, protocol, method and calibration, each by name
-        return target
 
     def estimator_settings(self):
         """The RLS's settings (the paper's method: λ = 0.5 as published)."""

@@ -10,7 +10,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput
+from pydrake.systems.primitives import LogVectorOutput, PassThrough
 
 from drake_leap.calibration.file import load_calibration
 from drake_leap.scenario import Scenario, stuck_friction_bound_nm
@@ -24,7 +24,7 @@ from drake_leap.systems.motor import RAD_PER_COUNT
 from drake_leap.systems.lifetime import release_python_systems
 from drake_leap.systems.observer import MomentumObserver
 from drake_leap.systems.press_governor import PressGovernor
-from drake_leap.systems.simulated_finger import actuation_delay, make_simulated_finger, prime_hold, start_pose
+from drake_leap.systems.simulated_finger import actuation_delay, make_simulated_finger, start_pose
 from drake_leap.systems.spring_object import SpringObject
 from drake_leap.systems.trajectory import make_squeeze_trajectory
 
@@ -60,14 +60,11 @@ class Station:
         """The squeeze axis in the finger plane of the hand frame (unit 2-vector)."""
         return squeeze_axis(self.scenario.contact_configuration_rad)
 
-    def prime_controller(self, context):
-        """Latches the controller's first command into the simulated motors' hold (``finger.prime_hold``)."""
-        prime_hold(self.finger, context)
-
     def logs(self, context):
-        """Time series recorded so far: {"time": (N,), name: (N, size)}. A run stopped mid-tick (an
-        error, Ctrl-C) may have published some loggers one sample more: all are cut to the shortest."""
-        found = {name: logger.FindLog(context) for name, logger in self.loggers.items()}
+        """Time series recorded so far: {"time": (N,), name: (N, size)}, from the root context or the
+        station diagram's own (when it sits inside a larger diagram). A run stopped mid-tick (an error,
+        Ctrl-C) may have published some loggers one sample more: all are cut to the shortest."""
+        found = {name: self._log(logger, context) for name, logger in self.loggers.items()}
         n = min(log.num_samples() for log in found.values())
         # A block that reads its sensors in the tick's unrestricted update (the hardware) shows each
         # reading to the loggers a tick late; shift what comes from it so that every row means what
@@ -79,20 +76,31 @@ class Station:
             out[name] = log.data().T[shift: n - lag + shift]
         return out
 
+    def _log(self, logger, context):
+        """The logger's log in the station diagram's own context, or in the root context of a larger one."""
+        try:
+            return logger.GetLog(self.diagram.GetSubsystemContext(logger, context))
+        except RuntimeError:  # not the station's context: the root of the diagram it sits in
+            return logger.FindLog(context)
 
-def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=None, free_space=False) -> Station:
-    """Builds the whole diagram for ``scenario``.
+
+def make_diagram(scenario: Scenario, finger=None, press=None, meshcat=None, torque_limit=None, free_space=False) -> Station:
+    """Builds the whole diagram for ``scenario``, in the manner of a hardware station.
+
     Args:
         scenario: the trial.
-        finger: another finger block with the contract's ports (hardware); None simulates it.
+        finger: another finger block with the contract's ports (docs/architecture.md: ``actuation`` in,
+            ``state`` and ``torque_measured`` out, no direct feedthrough from ``actuation``), e.g. the
+            hardware block; None simulates the scenario's hand. A block may tell what it holds as
+            ``target`` (a ``SpringObject``): the summary judges it against that, and nothing else.
+        press: None, the scenario's trajectory; a system with its ports (``PRESS_PORTS``), or ``"input"``:
+            the diagram's inputs of those names, for a command source of your own (``add_press``).
         meshcat: draw the simulated finger and the object there (pydrake Meshcat).
         torque_limit: the controller's saturation, N·m (default the URDF's effort limits).
         free_space: simulate the hand with nothing to press, the thumb out of the way (calibration).
     """
     simulated, truth = finger is None, scenario
-    target = scenario.validate(require_object=simulated and not free_space)
-    target = None if free_space else target
-    finger, scenario = simulated_block(scenario, target, meshcat is not None) if simulated else (finger, scenario)
+    finger, scenario, target = finger_block(scenario, finger, meshcat is not None, free_space)
     X_WH, calibration = scenario.hand_pose(), scenario_calibration(scenario, simulated=simulated)
     plant = make_finger_plant(X_WH, mass_scales=None if calibration is None else calibration.mass_scale)
     geometry = FingerGeometry.from_plant(plant)
@@ -102,9 +110,7 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
     builder = DiagramBuilder()
     finger = builder.AddSystem(finger)
     scenario = with_actuation_delay(scenario, finger)
-    trajectory = builder.AddSystem(make_squeeze_trajectory(
-        contact_configuration=q0, depth=scenario.depth_mm * 1e-3, duration=scenario.duration_s, hold=scenario.hold_s,
-        geometry=geometry, knot_period=h, protocol=scenario.press_protocol, cycles=scenario.cycles))
+    trajectory = add_press(builder, press, scenario, q0, geometry)
     controller = builder.AddSystem(
         make_controller(plant, kp=scenario.kp, kd=scenario.kd, compensation=scenario.compensation,
                         effort=geometry.effort if torque_limit is None else np.minimum(geometry.effort, torque_limit), period=h)
@@ -126,10 +132,7 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
 
     extra = {}
     if estimates_by_cycle(scenario):
-        cycle = add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory, calibration)
-        extra["cycle_stiffness"], extra["cycle_standard_error"] = cycle.GetOutputPort("stiffness"), cycle.GetOutputPort(
-            "stiffness_standard_error")
-        extra["cycle_bias_bound"] = cycle.GetOutputPort("stiffness_bias_bound")
+        extra = cycle_outputs(add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory, calibration))
     loggers = export_and_log(builder, finger, observer, estimator, governor, h, extra)
     for model, estimator_class in (("hunt_crossley", HuntCrossleyEstimator), ("kelvin_voigt", KelvinVoigtEstimator)):
         if scenario.estimate_model in (model, "auto"):
@@ -140,6 +143,72 @@ def make_diagram(scenario: Scenario, finger=None, meshcat=None, torque_limit=Non
     # The diagram lives as long as the station (or whoever holds the diagram itself), then is freed.
     weakref.finalize(station, release_python_systems, diagram)
     return station
+
+
+def finger_block(scenario: Scenario, finger, drawable, free_space):
+    """(the finger block, the scenario as the chain knows it, what the block holds): the scenario's
+    simulated hand and object, or a swapped block, checked against the contract, and its own ``target``."""
+    simulated = finger is None
+    scenario.validate(require_object=simulated and not free_space)
+    if not simulated:
+        check_contract(finger)
+        return finger, scenario, getattr(finger, "target", None)
+    target = None if free_space else scenario.target()
+    return (*simulated_block(scenario, target, drawable), target)
+
+
+PRESS_PORTS = ("desired_state", "desired_acceleration", "desired_squeeze_speed")
+
+
+def add_press(builder, press, scenario: Scenario, q0, geometry):
+    """The press source in the builder (``make_diagram``'s ``press``): its system, whose output ports
+    are named as ``PRESS_PORTS`` (``desired_squeeze_speed`` only needed by the press and release's
+    estimator); ``"input"`` exports them as the diagram's inputs through a pass-through. The press
+    governor's force limit applies to any of them."""
+    if press is None:
+        return builder.AddSystem(make_squeeze_trajectory(
+            contact_configuration=q0, depth=scenario.depth_mm * 1e-3, duration=scenario.duration_s, hold=scenario.hold_s,
+            geometry=geometry, knot_period=scenario.period, protocol=scenario.press_protocol, cycles=scenario.cycles))
+    if isinstance(press, str):
+        if press != "input":
+            raise ValueError(f"press must be None, a system or 'input', got {press!r}")
+        source = builder.AddSystem(press_pass_through(len(q0)))
+        for name in PRESS_PORTS:
+            builder.ExportInput(source.GetInputPort(name), name)
+        return source
+    for name in PRESS_PORTS[: 3 if estimates_by_cycle(scenario) else 2]:
+        if not press.HasOutputPort(name):
+            raise ValueError(f"the press system {press.get_name()} has no output port '{name}' (make_diagram's press)")
+    return builder.AddSystem(press)
+
+
+def press_pass_through(n):
+    """The press ports (``PRESS_PORTS``: joint state 2n, acceleration n, squeeze speed 1) passed
+    through, for a command source outside the diagram."""
+    builder = DiagramBuilder()
+    for name, size in zip(PRESS_PORTS, (2 * n, n, 1)):
+        through = builder.AddNamedSystem(name, PassThrough(size))
+        builder.ExportInput(through.get_input_port(), name)
+        builder.ExportOutput(through.get_output_port(), name)
+    diagram = builder.Build()
+    diagram.set_name("press_input")
+    return diagram
+
+
+def check_contract(finger):
+    """Refuses, in one line, a finger block that does not have the contract's ports, or that feeds
+    ``actuation`` straight through to ``state`` or ``torque_measured`` (docs/architecture.md: each
+    command acts from the next instant; a feedthrough closes an algebraic loop through the controller)."""
+    name = finger.get_name() or type(finger).__name__
+    for kind, port, has in (("input", "actuation", finger.HasInputPort), ("output", "state", finger.HasOutputPort),
+                            ("output", "torque_measured", finger.HasOutputPort)):
+        if not has(port):
+            raise ValueError(f"the finger block {name} has no {kind} port '{port}' (the swap contract, docs/architecture.md)")
+    u = finger.GetInputPort("actuation").get_index()
+    for port in ("state", "torque_measured"):
+        if finger.HasDirectFeedthrough(u, finger.GetOutputPort(port).get_index()):
+            raise ValueError(f"the finger block {name} feeds 'actuation' straight through to '{port}': the contract's "
+                             "blocks act on a command from the next instant (hold it in discrete state, as a motor does)")
 
 
 def estimates_by_cycle(scenario: Scenario):
@@ -229,6 +298,13 @@ def free_space_offset(calibration, scenario: Scenario):
     return calibration.free_space_stiffness_n_per_m
 
 
+def cycle_outputs(cycle):
+    """The cycle estimator's outputs the station exports and logs, by their names there."""
+    return {name: cycle.GetOutputPort(port) for name, port in (
+        ("cycle_stiffness", "stiffness"), ("cycle_standard_error", "stiffness_standard_error"),
+        ("cycle_bias_bound", "stiffness_bias_bound"))}
+
+
 def add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory, calibration=None):
     """The press-and-release estimator, wired (less ``calibration``'s free-space stiffness); returns it."""
     cycle = builder.AddNamedSystem("cycle_estimator", CycleEstimator(
@@ -282,8 +358,7 @@ def export_and_log(builder, finger, observer, estimator, governor, period, extra
 
 
 def make_simulator(station: Station) -> Simulator:
-    """A simulator for the station, its controller primed. The diagram is discrete throughout (the
+    """A simulator for the station (a plain ``Simulator(station.diagram)`` is the same: the simulated
+    motors latch their first command at Initialize). The diagram is discrete throughout (the
     controller's PID integral too, ``controller.make_controller``), so nothing is integrated."""
-    simulator = Simulator(station.diagram)
-    station.prime_controller(simulator.get_mutable_context())
-    return simulator
+    return Simulator(station.diagram)

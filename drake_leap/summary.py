@@ -168,7 +168,20 @@ def with_cycle_estimate(estimate, logs, scenario: Scenario, stop_reason, calibra
 
 
 def summarize(station: Station, logs, wall_time, stop_reason=None):
-    """The result of a trial as a JSON-ready dict (stiffness in N/mm, lengths in mm)."""
+    """The result of a trial as a JSON-ready dict (stiffness in N/mm, lengths in mm): the estimate with
+    its 95 % interval and status, and, where the truth is known, the error against it.
+
+    The truth is what the finger block holds as far as the station knows it (``station.target``): the
+    scenario's object for the simulated hand, and for a swapped block (hardware, or a block of your
+    own) only the ``target`` it tells (``run`` tells the hardware block the ``--object`` given). A block
+    that tells none is judged against nothing: ``true_stiffness_n_per_mm`` and ``error_percent`` are None.
+
+    Args:
+        station: the station the trial ran (``station.make_diagram``).
+        logs: its logs (``Station.logs``).
+        wall_time: the trial's wall time, s.
+        stop_reason: why the run stopped early, if it did (its status is then ``stopped``).
+    """
     target = station.target
     x = logs["deformation"][:, 0]
     force = -(logs["tip_force"] @ station.squeeze_axis)
@@ -177,8 +190,7 @@ def summarize(station: Station, logs, wall_time, stop_reason=None):
                                 force, x, s, stop_reason)
     rls_estimate = estimate["estimated_stiffness_n_per_mm"]
     estimate, series = with_cycle_estimate(estimate, logs, s, stop_reason, station.calibration)
-    true_model = s.true_model()
-    k_true = true_stiffness_n_per_mm(s, x)
+    true_model, k_true = judged_against(station, x)
     t_settle = x_settle = None
     if k_true is not None:
         t_settle, x_settle = settle(logs["time"], series, x, k_true)
@@ -200,23 +212,30 @@ def summarize(station: Station, logs, wall_time, stop_reason=None):
         "settle_time_s": t_settle,
         "settle_deformation_mm": None if x_settle is None else x_settle * 1e3,
         "wall_time_s": wall_time,
-        "depth_mm": s.depth_mm,
-        "duration_s": s.duration_s,
-        "rate_hz": s.rate_hz,
-        "forgetting": s.forgetting,
-        "max_force_n": s.max_force_n,
-        "observer_gain": s.observer_gain_per_s,
-        "compensation": s.compensation,
-        "hand": s.hand,
-        "seed": s.seed,
-        "method": s.method,
-        "protocol": s.press_protocol,
-        "calibration": s.calibration,
+        **settings_summary(s),
         "estimator": "cycle" if "cycle_stiffness" in logs else "rls",
         "rls_estimate_n_per_mm": rls_estimate,
         **free_space_summary(station.calibration, s, "cycle_stiffness" in logs),
         **lateness_summary(logs, s.period),
     }
+
+
+def settings_summary(s: Scenario):
+    """The scenario's main settings, as a summary reports them (the protocol as run)."""
+    return {"depth_mm": s.depth_mm, "duration_s": s.duration_s, "rate_hz": s.rate_hz, "forgetting": s.forgetting,
+            "max_force_n": s.max_force_n, "observer_gain": s.observer_gain_per_s, "compensation": s.compensation,
+            "hand": s.hand, "seed": s.seed, "method": s.method, "protocol": s.press_protocol, "calibration": s.calibration}
+
+
+def judged_against(station: Station, x):
+    """(true model or None, true stiffness N/mm or None) for ``summarize``: the scenario's object's when
+    the station holds it, a swapped block's own ``target`` (its stiffness, as a spring) otherwise."""
+    target, s = station.target, station.scenario
+    if target is None:
+        return None, None
+    if target == s.target():
+        return s.true_model(), true_stiffness_n_per_mm(s, x)
+    return None, target.stiffness_n_per_mm
 
 
 def true_stiffness_n_per_mm(scenario: Scenario, x):

@@ -1,6 +1,7 @@
 """Running trials: one simulated squeeze (``simulate``) or one on Dynamixel motors (``run_on_hand``),
 with the run log written whatever happens and the safety limits (the summary is ``summary``'s)."""
 
+import os
 import time
 from dataclasses import asdict, replace
 
@@ -15,15 +16,19 @@ from drake_leap.summary import summarize
 from drake_leap.systems.estimator import deformation
 
 
-def simulate(scenario: Scenario, log_path=None, meshcat=None, html_path=None, realtime=False, free_space=False):
+def simulate(scenario: Scenario, log_path=None, meshcat=None, html_path=None, realtime=False, free_space=False,
+             finger=None, overwrite=False):
     """Runs one simulated trial (``free_space``: with nothing to press, see ``station.make_diagram``).
 
     Args:
         scenario: the trial.
+        finger: a finger block of your own with the contract's ports (``station.make_diagram``), in
+            place of the scenario's simulated hand; judged only against the ``target`` it tells.
         log_path: if given, the CSV run log is written there as the run goes (see ``run_station``).
         meshcat: a Meshcat to draw the run in (see ``visualization.start_meshcat``).
         html_path: if given (with ``meshcat``), a self-contained replay of the run is saved there.
         realtime: pace the simulation at wall-clock speed (to watch it live).
+        overwrite: replace an existing log; without it one is refused (ValueError), as the command line does.
 
     Returns:
         (summary dict, logs dict, station).
@@ -31,8 +36,9 @@ def simulate(scenario: Scenario, log_path=None, meshcat=None, html_path=None, re
     Raises:
         RunStopped: the run ended early (its ``summary`` is that of what was recorded).
     """
+    check_log_path(log_path, overwrite)
     start = time.perf_counter()
-    station = make_diagram(scenario, meshcat=meshcat, free_space=free_space)
+    station = make_diagram(scenario, finger=finger, meshcat=meshcat, free_space=free_space)
     simulator = make_simulator(station)
     if realtime:
         simulator.set_target_realtime_rate(1.0)
@@ -156,7 +162,18 @@ def safety_monitor(station: Station):
     return monitor
 
 
-def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_class=None):
+def check_log_path(log_path, overwrite):
+    """Refuses, before any work, a log over an existing file without ``overwrite``, and over anything
+    but a regular file (a link, a device, a folder) at all."""
+    if log_path is None:
+        return
+    if os.path.islink(log_path) or (os.path.exists(log_path) and not os.path.isfile(log_path)):
+        raise ValueError(f"the log {log_path} exists and is not a regular file: refusing to replace it")
+    if os.path.exists(log_path) and not overwrite:
+        raise ValueError(f"the log {log_path} exists: give overwrite=True (--overwrite) to replace it")
+
+
+def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_class=None, overwrite=False):
     """The same squeeze and estimation on a hand (or the emulator) through Dynamixel motors.
 
     The contact configuration is the finger's measured pose at start-up (place it in contact first).
@@ -169,6 +186,7 @@ def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_cl
         realtime: pace the diagram at wall-clock speed; only the lock-step emulator (a /dev/pts/N
             port) may run unpaced. None: unpaced if the port is the lock-step emulator (it says so).
         bus_class: the bus to use (default ``hardware.DynamixelBus``; the benchmark times one).
+        overwrite: replace an existing log (``check_log_path``).
 
     Returns:
         (summary dict, logs dict, station).
@@ -178,6 +196,7 @@ def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_cl
     if realtime is False and not str(config.port).startswith("/dev/pts/"):
         # Unpaced, simulated time would run ahead of the wall clock: the press would be far too fast.
         raise ValueError(f"an unpaced run is for the lock-step emulator (a /dev/pts/N port) only, not {config.port}")
+    check_log_path(log_path, overwrite)
     start = time.perf_counter()
     with (bus_class or DynamixelBus)(config, rate_hz=scenario.rate_hz) as bus:
         state, _ = bus.read_state()
@@ -195,6 +214,7 @@ def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_cl
         # (bus_watchdog_ms) should never be what notices a stalled loop.
         finger = HardwareFinger(bus, scenario.period, guard=deformation_guard(scenario),
                                 max_lateness_s=config.max_lateness_periods * scenario.period if realtime else None)
+        finger.target = scenario.target()  # what the user says the hand holds, only to report an error against
         station = make_diagram(scenario, finger=finger, torque_limit=limit)
         simulator = make_simulator(station)
         if realtime:

@@ -47,8 +47,39 @@ def estimate_n_per_mm(log: RunLog):
     return np.where(learnt, log["stiffness_n_per_m"] * 1e-3, np.nan)
 
 
+def interval_band_n_per_mm(log: RunLog):
+    """The RLS's 95 % interval per row, N/mm, clipped at 0 (a stiffness is never negative); nan where
+    it is still unbounded (nothing learnt), so that the band starts where knowledge does."""
+    low, high = log["stiffness_low_n_per_m"] * 1e-3, log["stiffness_high_n_per_m"] * 1e-3
+    bounded = np.isfinite(low) & np.isfinite(high)
+    return np.where(bounded, np.maximum(low, 0.0), np.nan), np.where(bounded, high, np.nan)
+
+
+def status_changes(log: RunLog):
+    """[(time s, what)]: the first row whose interval is within the scenario's precision (converged,
+    as the summary judges it), and each change of the press governor's phase."""
+    s, out = scenario_of(log), []
+    k, (low, high) = log["stiffness_n_per_m"], (log["stiffness_low_n_per_m"], log["stiffness_high_n_per_m"])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        within = np.isfinite(high - low) & (k > 0) & (0.5 * (high - low) <= 1e-2 * s.precision_percent * np.abs(k))
+    if within.any():
+        out.append((float(log["time_s"][np.argmax(within)]), f"within {s.precision_percent:g} %"))
+    phase = np.nan_to_num(log["press_phase"], nan=0.0)
+    names = {1: "force limit: held", 2: "precision reached: released"}
+    for i in np.flatnonzero(np.diff(phase) != 0) + 1:
+        out.append((float(log["time_s"][i]), names.get(int(phase[i]), f"phase {phase[i]:g}")))
+    return out
+
+
+def mark_status_changes(ax, log: RunLog):
+    for t, what in status_changes(log):
+        ax.axvline(t, color="grey", lw=0.8, ls="--")
+        ax.annotate(what, (t, 1.0), xycoords=("data", "axes fraction"), rotation=90, va="top", ha="right", fontsize=7)
+
+
 def plot_run(log: RunLog, title=None, cycle_n_per_mm=None):
-    """Deformation, force and stiffness estimate against time (three stacked panels); with
+    """Deformation, force and stiffness estimate against time (three stacked panels), the estimate
+    with its 95 % band and where its status changed (``status_changes``); with
     ``cycle_n_per_mm`` (a press and release's estimate per row, ``offline.cycle_estimate_n_per_mm``)
     that estimate too, beside the log's RLS."""
     t = log["time_s"]
@@ -64,6 +95,9 @@ def plot_run(log: RunLog, title=None, cycle_n_per_mm=None):
     if cycle_n_per_mm is not None:
         ax_k.plot(t, cycle_n_per_mm, label="cycle estimate (press and release: the run's)")
     ax_k.plot(t, estimate_n_per_mm(log), label="RLS estimate")
+    low, high = interval_band_n_per_mm(log)
+    ax_k.fill_between(t, low, high, alpha=0.2, label="its 95 % interval")
+    mark_status_changes(ax_k, log)
     k_true = _true_stiffness_n_per_mm(log)
     if k_true is not None:
         ax_k.axhline(k_true, color="k", ls=":", label=f"true {k_true:g} N/mm")

@@ -14,7 +14,7 @@ from drake_leap.scenario import Scenario
 from drake_leap.station import simulated_finger
 from drake_leap.systems.controller import make_controller
 from drake_leap.systems.finger_model import FingerGeometry, make_finger_plant
-from drake_leap.systems.simulated_finger import prime_hold, start_pose
+from drake_leap.systems.simulated_finger import start_pose
 from drake_leap.systems.trajectory import make_joint_trajectory
 
 
@@ -117,7 +117,6 @@ def run_sweeps(scenario: Scenario, finger=None, settings=SweepSettings(), realti
     logs = {name: LogVectorOutput(finger.GetOutputPort(name), builder, h) for name in ("state", "torque_measured")}
     diagram = builder.Build()
     simulator = Simulator(diagram)
-    prime_hold(finger, simulator.get_mutable_context())
     if realtime:
         simulator.set_target_realtime_rate(1.0)
     simulator.AdvanceTo(settings.duration)

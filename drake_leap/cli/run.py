@@ -9,7 +9,8 @@ def cmd_run(args):
 
     config = hardware_config(args)
     scenario = scenario_from_args(args, hardware=True)
-    result, _, _ = run_on_hand(scenario, config, log_path=args.log, realtime=not args.no_realtime)
+    result, _, _ = run_on_hand(scenario, config, log_path=args.log, realtime=not args.no_realtime,
+                               overwrite=True)  # check_outputs has refused what --overwrite did not allow
     return report_result(result, args.json)
 
 

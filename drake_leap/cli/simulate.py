@@ -18,7 +18,8 @@ def cmd_simulate(args):
         meshcat = start_meshcat()
         if args.meshcat:
             print(f"Meshcat: {meshcat.web_url()}", file=sys.stderr, flush=True)
-    result, _, _ = simulate(scenario, log_path=args.log, meshcat=meshcat, html_path=args.html, realtime=args.meshcat)
+    result, _, _ = simulate(scenario, log_path=args.log, meshcat=meshcat, html_path=args.html, realtime=args.meshcat,
+                            overwrite=True)  # check_outputs has refused what --overwrite did not allow
     status = report_result(result, args.json)
     if args.html:
         print(f"replay saved to {args.html}", file=sys.stderr)

@@ -34,7 +34,8 @@ class FingerPhysics:
 
     def __init__(self, scenario: Scenario, config: HardwareConfig, period, free_space=False):
         """``free_space``: the hand holds nothing and the thumb is out of the way (for calibration)."""
-        self.target = scenario.validate()
+        scenario.validate()
+        self.target = scenario.target()
         self._config = config
         q0 = np.asarray(scenario.contact_configuration_rad, float)
         hand = scenario.hand_parameters()

@@ -270,6 +270,9 @@ class Motors(LeafSystem):
         self.DeclareVectorOutputPort("torque_measured", BasicVector(n), weak_method(self._calc_measured),
                                      prerequisites_of_calc={self.discrete_state_ticket(self._reported)})
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        # The hold starts with the first command, not at zero (which would leave the finger torque-free
+        # for the first plant step): any Simulator latches it at Initialize, with no priming to remember.
+        self.DeclareInitializationDiscreteUpdateEvent(self._update)
 
     def motor_torque(self, context):
         """τ_m = k_t · i of the held currents, N·m."""

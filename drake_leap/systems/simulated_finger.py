@@ -197,9 +197,9 @@ def actuation_delay(finger):
 
 
 def prime_hold(finger, root_context):
-    """Latches the actuation the simulated finger receives in ``root_context`` into its motors' hold:
-    the hold starts at zero, which would leave the finger torque-free for the first plant step. A
-    block without ``motors`` (hardware) is left alone."""
+    """Latches the actuation the simulated finger receives in ``root_context`` into its motors' hold,
+    for a caller that fixes the actuation after Initialize (the emulator): a Simulator latches it at
+    Initialize itself. A block without ``motors`` (hardware) is left alone."""
     if not (hasattr(finger, "HasSubsystemNamed") and finger.HasSubsystemNamed("motors")):
         return
     motors = finger.GetSubsystemByName("motors")

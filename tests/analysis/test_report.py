@@ -46,19 +46,24 @@ def test_summary_figures_per_group():
     assert first["worst_abs_error_percent"] == pytest.approx(0.13)
     assert summary.iloc[1]["worst_abs_error_percent"] == pytest.approx(1.43)
     assert (summary["interval_coverage"] == 1.0).all()
+    # 12 of 12 inside: Wilson's lower bound is 1 / (1 + z²/n); the half-widths are 0.01 % of the truth
+    assert first["coverage_wilson_low"] == pytest.approx(1 / (1 + 1.96**2 / 12)) and first["coverage_wilson_high"] == pytest.approx(1.0)
+    assert first["median_half_width_percent"] == pytest.approx(0.01, rel=0.01)
+    assert first["converged_share"] == pytest.approx(11 / 13) and first["converged_wrong_share"] == 0.0
     assert list(summary["status"]) == ["converged 11, unconverged 1"] + ["converged 12, unconverged 1"] * 3
     table = results_table()
     table.loc[table["object"] == "mango", INTERVAL] = pd.Series([[0.0, 0.01]] * 26, index=table.index[26:])
     by_object = summary_table(table, ["object"])
     assert list(by_object["interval_coverage"]) == [1.0, 0.0]
+    assert list(by_object["converged_wrong_share"]) == [0.0, 1.0]  # the truth outside each converged one
     assert summary_table(table.drop(columns=[INTERVAL]), ["object"])["interval_coverage"].isna().all()
 
 
 def test_report_files_and_command(tmp_path):
     table = results_table()
     summary, paths = write_report(table, tmp_path / "report")
-    assert [p.name for p in paths] == ["summary.csv", "summary.txt", "errors.png", "error_vs_forgetting.png",
-                                       "error_vs_kp.png"]
+    assert [p.name for p in paths] == ["summary.csv", "summary.txt", "errors.png", "estimates.png", "intervals.png",
+                                       "error_vs_forgetting.png", "error_vs_kp.png"]
     assert all(p.stat().st_size > 0 for p in paths)
     assert pd.read_csv(paths[0])["trials"].tolist() == [13, 13, 13, 13]
     table.to_parquet(tmp_path / "r.parquet")
@@ -87,3 +92,11 @@ def test_report_of_a_sweep_whose_trials_all_failed(tmp_path):
     summary, paths = write_report(table, tmp_path)
     assert [p.name for p in paths] == ["summary.csv", "summary.txt"]
     assert list(summary["failed"]) == [1, 1] and summary["median_abs_error_percent"].isna().all()
+
+
+def test_a_hands_seed_is_a_name_not_a_quantity(tmp_path):
+    """Seeds are grouped by and put on a categorical axis, never plotted against as a continuous value."""
+    table = results_table().assign(seed=lambda t: t["trial"] % 5 + 1).drop(columns=["kp", "forgetting"])
+    summary, paths = write_report(table, tmp_path, by=["seed"])
+    assert "error_vs_seed.png" not in [p.name for p in paths] and list(summary["seed"]) == [1, 2, 3, 4, 5]
+    assert [p.name for p in paths][2:] == ["errors.png", "estimates.png", "intervals.png"]
