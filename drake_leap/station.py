@@ -302,7 +302,7 @@ def cycle_outputs(cycle):
     """The cycle estimator's outputs the station exports and logs, by their names there."""
     return {name: cycle.GetOutputPort(port) for name, port in (
         ("cycle_stiffness", "stiffness"), ("cycle_standard_error", "stiffness_standard_error"),
-        ("cycle_bias_bound", "stiffness_bias_bound"))}
+        ("cycle_bias_bound", "stiffness_bias_bound"), ("cycle_sample", "learnt_sample"))}
 
 
 def add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory, calibration=None):

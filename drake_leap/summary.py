@@ -6,6 +6,7 @@ import numpy as np
 
 from drake_leap.scenario import Scenario, friction_force_bound_n
 from drake_leap.station import Station
+from drake_leap.systems.cycle_estimator import hac_standard_error
 from drake_leap.systems.estimator import relative_half_width
 from drake_leap.systems.finger_model import planar_jacobian
 from drake_leap.systems.model_selection import make_series, model_estimate
@@ -15,6 +16,7 @@ from drake_leap.systems.press_governor import PHASES, PRESSING
 
 SETTLE_TOLERANCE = 0.02
 TORQUE_CONSTANT_SPREAD = 0.10  # the XL330's torque constant about its nominal (BAM: 0.30-0.39 N·m/A)
+Z95 = 1.959964  # the normal's two-sided 95 % quantile
 
 
 def settle(times, estimates, deformation, true_stiffness, tolerance=SETTLE_TOLERANCE):
@@ -123,32 +125,39 @@ def free_space_half_width(calibration, scenario: Scenario, k):
     return 1e-3 * ((h if applies else size) + ratio * (h if c.free_space_in_reference else size))
 
 
-def cycle_half_width(logs):
-    """The cycle estimate's 95 % half-width at the end of a run but for the force scale's part, N/m:
-    1.96 standard errors and the stuck-friction bias bound (NaN without a cycle estimate)."""
-    if "cycle_bias_bound" not in logs:
+def cycle_standard_error(logs):
+    """The cycle estimate's standard error at the end of a run, N/m: Newey–West over the samples it
+    learnt (``cycle_estimator.hac_standard_error``); NaN without a cycle estimate."""
+    if "cycle_sample" not in logs:
         return float("nan")
-    return float(1.96 * logs["cycle_standard_error"][-1, 0] + logs["cycle_bias_bound"][-1, 0])
+    return hac_standard_error(logs["cycle_sample"])
 
 
-def cycle_summary(k, standard_error, depth, scenario: Scenario, bias_bound=None, calibration=None):
-    """The cycle estimate's part of a summary (N/mm): its 95 % interval and status. The interval is 1.96
-    standard errors (residuals taken as independent) plus what the [x, sgn ẋ] fit cannot see: on real
-    motors, friction that is not one level times the sign of the motion (stiction, the load-dependent
-    part). With a ``calibration`` (the station's), that is the estimator's ``bias_bound`` (N/mm: the stuck friction each tick's
-    force may hold, through the fit; what it leaves out: ``cycle_estimator``), with the force scale's
-    uncertainty u as K̂·u/(1 − u) and what its free-space stiffness adds (``free_space_half_width``); uncalibrated, the scenario's
-    friction force bound at every joint over the deepest deformation ``depth`` (m), with the torque
+def cycle_half_width(logs):
+    """The cycle estimate's 95 % half-width at the end of a calibrated run but for the force scale's
+    part, N/m: 1.96 of its standard errors (``cycle_standard_error``; NaN without a cycle estimate)."""
+    return Z95 * cycle_standard_error(logs)
+
+
+def cycle_summary(k, standard_error, depth, scenario: Scenario, calibration=None):
+    """The cycle estimate's part of a summary (N/mm): its 95 % interval and status (docs/uncertainty.md).
+
+    With a ``calibration`` (the station's) the interval is statistical: 1.96 standard deviations of the
+    sum of three independent errors, each measured: the trial's fit (``standard_error``, N/mm:
+    Newey–West over its samples), the force scale's (its reference press's own, relative u at 95 %, as
+    K̂·u/(1 − u)) and the free-space stiffness's (``free_space_half_width``, at 95 %). Uncalibrated, the
+    fit cannot see friction that is not one level times the sign of the motion, nor the torque
+    constant, so the interval stays a bound however wide: 1.96 standard errors plus the scenario's
+    friction force bound at every joint over the deepest deformation ``depth`` (m), plus the torque
     constant's spread (±10 % of the nominal on the XL330)."""
     friction = friction_force_bound_n(scenario)
-    if calibration is not None and bias_bound is not None and np.isfinite(bias_bound):
+    if calibration is not None:
         u = scale_uncertainty(calibration)  # of the reference's estimate: the true K is within K̂/(1 ± u)
-        bias = bias_bound + u / (1.0 - u) * abs(k) + free_space_half_width(calibration, scenario, k)
+        parts = (standard_error, u / (1.0 - u) * abs(k) / Z95, free_space_half_width(calibration, scenario, k) / Z95)
+        half = Z95 * float(np.sqrt(sum(p * p for p in parts)))
     else:
-        bias = friction / max(depth, 1e-4) * 1e-3
-        if friction > 0 and calibration is None:
-            bias += TORQUE_CONSTANT_SPREAD * abs(k)
-    half = 1.96 * standard_error + bias
+        bias = friction / max(depth, 1e-4) * 1e-3 + (TORQUE_CONSTANT_SPREAD * abs(k) if friction > 0 else 0.0)
+        half = Z95 * standard_error + bias
     return {"estimated_stiffness_n_per_mm": k, "stiffness_interval_n_per_mm": [k - half, k + half],
             "status": "converged" if within_precision(k, k - half, k + half, scenario) else "not_converged"}
 
@@ -160,9 +169,8 @@ def with_cycle_estimate(estimate, logs, scenario: Scenario, stop_reason, calibra
     if "cycle_stiffness" not in logs:
         return estimate, logs["stiffness"][:, 0] * 1e-3
     series = logs["cycle_stiffness"][:, 0] * 1e-3
-    estimate = estimate | cycle_summary(float(series[-1]), float(logs["cycle_standard_error"][-1, 0]) * 1e-3,
-                                        float(np.max(logs["deformation"][:, 0])), scenario,
-                                        float(logs["cycle_bias_bound"][-1, 0]) * 1e-3, calibration)
+    estimate = estimate | cycle_summary(float(series[-1]), cycle_standard_error(logs) * 1e-3,
+                                        float(np.max(logs["deformation"][:, 0])), scenario, calibration)
     estimate["status"] = "stopped" if stop_reason is not None else estimate["status"]
     return estimate, series
 

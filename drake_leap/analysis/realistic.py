@@ -119,10 +119,13 @@ def _figures(results, seeds, objects, base, hand_times):
     rows, walls = [], {"realistic": [], "ideal": []}
     for seed in seeds:
         for name in objects:
-            row = {"seed": seed, "object": name}
+            row = {"seed": seed, "object": name, "true_stiffness_n_per_mm": results[seed, name, "paper"]["true_stiffness_n_per_mm"]}
             for key in METHODS:
                 result = results[seed, name, key]
                 row[key] = result["error_percent"]
+                row[key + "_estimate"] = result["estimated_stiffness_n_per_mm"]
+                row[key + "_interval"] = result["stiffness_interval_n_per_mm"]
+                row[key + "_status"] = result["status"]
                 if result["stop_reason"] is not None:
                     row[key + "_stopped"] = result["stop_reason"]
             rows.append(row)
@@ -138,12 +141,53 @@ def _figures(results, seeds, objects, base, hand_times):
                         "within_percent": {f"{t:g}": float(100.0 * np.mean(errors <= t)) for t in WITHIN_PERCENT},
                         "stopped": sum(key + "_stopped" in r for r in rows)}
     wall_real, wall_ideal = float(np.median(walls["realistic"])), float(np.median(walls["ideal"]))
-    return {"rows": rows, "summary": summary, "calibration_hand_time_s": float(np.max(hand_times)),
+    return {"rows": rows, "summary": summary, "coverage": coverage_figures(rows), "calibration_hand_time_s": float(np.max(hand_times)),
             "realistic_real_time_factor": 1.0 / wall_real, "ideal_real_time_factor": 1.0 / wall_ideal,
             "realistic_over_ideal_wall": wall_real / wall_ideal, "seeds": seeds, "objects": list(objects)}
 
 
-def realistic_grid_text(result):
+def method_table(rows, method):
+    """The grid's rows of one method as a results table (the columns ``analysis.report`` reads)."""
+    import pandas as pd
+
+    return pd.DataFrame({"object": [r["object"] for r in rows], "seed": [r["seed"] for r in rows],
+                         "true_stiffness_n_per_mm": [r["true_stiffness_n_per_mm"] for r in rows],
+                         "estimated_stiffness_n_per_mm": [r[method + "_estimate"] for r in rows],
+                         "stiffness_interval_n_per_mm": [r[method + "_interval"] for r in rows],
+                         "status": [r[method + "_status"] for r in rows], "error_percent": [r[method] for r in rows],
+                         "precision_percent": [2.0] * len(rows)})
+
+
+def coverage_figures(rows):
+    """By method, over all objects and by object: coverage with its Wilson 95 % interval, median
+    half-width, the share converged and the share converged but wrong (``report.interval_figures``)."""
+    from drake_leap.analysis.report import coverage, interval_figures
+
+    out = {}
+    for method in METHODS:
+        table = method_table(rows, method)
+        groups = {"all": table, **{name: rows_ for name, rows_ in table.groupby("object", sort=False)}}
+        out[method] = {name: {"trials": len(g), "coverage": coverage(g), **interval_figures(g)} for name, g in groups.items()}
+    return out
+
+
+def coverage_text(result, by_object=False):
+    """``coverage_figures`` as lines: one per method (and, ``by_object``, per object under it)."""
+    lines = ["  intervals: truth inside the 95 % interval (Wilson 95 %), median half-width, converged, converged but wrong"]
+    for method in METHODS:
+        for name, c in result["coverage"][method].items():
+            if name != "all" and not by_object:
+                continue
+            label = method if name == "all" else f"  {name}"
+            def pct(v):
+                return "—" if v is None else f"{100 * v:.1f} %"
+            lines.append(f"    {label:<14} {pct(c['coverage'])} [{pct(c['coverage_wilson_low'])}, {pct(c['coverage_wilson_high'])}]"
+                         f" of {c['trials']}, half-width {'—' if c['median_half_width_percent'] is None else format(c['median_half_width_percent'], '.2f') + ' %'},"
+                         f" converged {pct(c['converged_share'])}, of which wrong {pct(c['converged_wrong_share'])}")
+    return lines
+
+
+def realistic_grid_text(result, by_object=False):
     """The realistic-hand figures as text."""
     lines = [f"realistic hand, {len(result['objects'])} objects x seeds {result['seeds'][0]}..{result['seeds'][-1]}: |error| %"]
     names = {"calibrated": "calibrated (free space + reference press)", "free_space": "free-space calibration only",
@@ -153,6 +197,7 @@ def realistic_grid_text(result):
         within = " / ".join(f"{share:.0f}" for share in s["within_percent"].values())
         lines.append(f"  {name:<44} worst {s['worst_percent']:7.2f}   median {s['median_percent']:6.2f}"
                      f"   within {' / '.join(s['within_percent'])} %: {within} %   ({s['stopped']} stopped at a safety limit)")
+    lines += coverage_text(result, by_object)
     lines.append(f"  trial: {result['realistic_real_time_factor']:.1f}x real time (ideal {result['ideal_real_time_factor']:.1f}x, "
                  f"wall ratio {result['realistic_over_ideal_wall']:.2f}); calibration {result['calibration_hand_time_s']:.1f} s of hand time "
                  f"({result['sweeps_s']:g} s of sweeps at {result['sweeps_rate_hz']:g} Hz)")

@@ -13,6 +13,7 @@ def add_bench_parser(sub, repeats, max_repeats):
     p.add_argument("--idle", action="store_true", help="with --realtime-pairs: no busy core")
     p.add_argument("--sweep", action="store_true", help="instead: the sweep engine (2 workers against 1, cost per trial, memory)")
     p.add_argument("--realistic", action="store_true", help="instead: the realistic-hand grid (6 objects x seeds)")
+    p.add_argument("--coverage", action="store_true", help="with --realistic: the intervals' coverage by object too")
     from drake_leap.calibration.sweeps import SweepSettings
 
     p.add_argument("--sweeps", type=float, metavar="SECONDS",
@@ -30,7 +31,7 @@ def add_bench_parser(sub, repeats, max_repeats):
 
 
 def cmd_bench(args):
-    for given, option in ((args.sweeps, "--sweeps"), (args.sweeps_rate, "--sweeps-rate")):
+    for given, option in ((args.sweeps, "--sweeps"), (args.sweeps_rate, "--sweeps-rate"), (args.coverage or None, "--coverage")):
         if given is not None and not args.realistic:
             raise ValueError(f"{option} is for bench --realistic (the calibrations' sweeps)")
     if args.realistic:
@@ -56,7 +57,7 @@ def bench_realistic(args):
     from drake_leap.cli.calibrate import sweep_settings
 
     result = realistic_grid(seeds=range(1, _seeds(args, 20) + 1), progress=True, sweeps=sweep_settings(args))
-    print(json.dumps(result) if args.json else realistic_grid_text(result))
+    print(json.dumps(result) if args.json else realistic_grid_text(result, by_object=args.coverage))
 
 
 def bench_parity(args):

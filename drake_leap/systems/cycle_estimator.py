@@ -29,6 +29,12 @@ deviations weigh the joints but do not enter the bound), and J changing within t
     - stiffness
     - stiffness_standard_error
     - stiffness_bias_bound
+    - learnt_sample
+
+The standard error of the output takes the residuals as independent; they are not (stick-slip and
+the observer's lag colour them), so a summary takes ``hac_standard_error`` of the samples learnt
+(``learnt_sample``, logged), a Newey–West long-run variance with a bandwidth from the residuals' own
+autocorrelation (docs/uncertainty.md).
 """
 
 import numpy as np
@@ -82,6 +88,34 @@ def bias_bound(normal, sums, min_samples=5):
     return float(sss / det * sums[0] + abs(sxs) / det * sums[1]) if both else float(sums[0] / sxx)
 
 
+def hac_standard_error(samples, min_samples=5):
+    """K's standard error (N/m) from the learnt samples, rows [φ (m), σ, F (N), learnt] as the estimator
+    logs them, with coloured residuals: least squares on [φ, σ] (on one branch [φ]), a Newey–West
+    (Bartlett) long-run variance of the scores, its bandwidth Andrews' AR(1) plug-in
+    L = 1.1447 (α n)^(1/3), α = 4ρ²/((1−ρ)²(1+ρ)²), ρ the residuals' lag-one autocorrelation. NaN
+    before ``min_samples``. On white residuals it is the ordinary standard error."""
+    rows = np.asarray(samples, float)
+    rows = rows[rows[:, 3] > 0.5] if rows.size else rows.reshape(0, 4)
+    n = len(rows)
+    if n < min_samples:
+        return float("nan")
+    both = abs(rows[:, 1].sum()) < n - 0.5
+    X = rows[:, :2] if both else rows[:, :1]
+    beta, *_ = np.linalg.lstsq(X, rows[:, 2], rcond=None)
+    e = rows[:, 2] - X @ beta
+    rho = float(np.clip(np.dot(e[1:], e[:-1]) / max(np.dot(e, e), 1e-300), -0.97, 0.97))
+    alpha = 4 * rho * rho / ((1 - rho) ** 2 * (1 + rho) ** 2)
+    lags = min(int(np.ceil(1.1447 * (alpha * n) ** (1 / 3))), n - 1)
+    u = X * e[:, None]
+    S = u.T @ u
+    for lag in range(1, lags + 1):
+        G = u[lag:].T @ u[:-lag]
+        S += (1 - lag / (lags + 1)) * (G + G.T)
+    inverse = np.linalg.inv(X.T @ X)
+    cov = inverse @ S @ inverse * n / max(n - X.shape[1], 1)
+    return float(np.sqrt(max(cov[0, 0], 0.0)))
+
+
 def cycle_stiffness(normal, min_samples=5):
     """K from the normal equations, N/m (``cycle_fit``)."""
     return cycle_fit(normal, min_samples)[0]
@@ -98,6 +132,8 @@ class CycleEstimator(ContactEstimator):
         stiffness (output): K̂, N/m (1), less ``stiffness_offset``; NaN until samples have been learnt.
         stiffness_standard_error (output): its standard error from the fit's residuals, N/m (1).
         stiffness_bias_bound (output): how far those bounds may have moved K̂, N/m (1; ``bias_bound``).
+        learnt_sample (output): this tick's sample [φ m, σ, F N, learnt 0 or 1] (4), for
+            ``hac_standard_error``.
     """
 
     FORCE_INPUT = "pressing_force"
@@ -111,12 +147,14 @@ class CycleEstimator(ContactEstimator):
         self._normal = self.DeclareDiscreteState(8)
         self._sums = self.DeclareDiscreteState(2)  # Σ x b, Σ b
         self._memory = self.DeclareDiscreteState(4)  # x, φ, direction of the previous tick, started
+        self._sample = self.DeclareDiscreteState(4)  # the tick's sample: φ, σ, F, learnt
         ticket = {self.discrete_state_ticket(self._normal)}
         self.DeclareVectorOutputPort("stiffness", 1, weak_method(self._calc_stiffness), prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort("stiffness_standard_error", 1, weak_method(self._calc_standard_error),
                                      prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort("stiffness_bias_bound", 1, weak_method(self._calc_bias_bound),
                                      prerequisites_of_calc=ticket | {self.discrete_state_ticket(self._sums)})
+        self.DeclareStateOutputPort("learnt_sample", self._sample)
         self.DeclarePeriodicDiscreteUpdateEvent(settings.period, 0.0, self._update)
 
     def _calc_stiffness(self, context, output):
@@ -136,7 +174,8 @@ class CycleEstimator(ContactEstimator):
         normal = context.get_discrete_state(self._normal).value()
         sums = context.get_discrete_state(self._sums).value()
         force = self.pressing_force(context)
-        if started and direction != 0 and phi >= self._settings.min_deformation and np.isfinite(force):
+        learnt = bool(started and direction != 0 and phi >= self._settings.min_deformation and np.isfinite(force))
+        if learnt:
             normal = accumulate(normal, phi, direction, force)
             bound = float(self._bound.Eval(context)[0])
             sums = sums + np.array([phi * bound, bound])
@@ -146,3 +185,4 @@ class CycleEstimator(ContactEstimator):
         state.get_mutable_vector(self._normal).SetFromVector(normal)
         state.get_mutable_vector(self._sums).SetFromVector(sums)
         state.get_mutable_vector(self._memory).SetFromVector([x, new_phi, new_direction, 1.0])
+        state.get_mutable_vector(self._sample).SetFromVector([phi, direction, force if learnt else 0.0, float(learnt)])
