@@ -202,6 +202,8 @@ def summarize(station: Station, logs, wall_time, stop_reason=None):
     t_settle = x_settle = None
     if k_true is not None:
         t_settle, x_settle = settle(logs["time"], series, x, k_true)
+    if "cycle_stiffness" not in logs and s.estimate_model == "spring":
+        estimate = with_relaxation_check(estimate, logs["time"], x, force, s)
     fits_force = force if s.estimate_model == "spring" else fit_force(logs, s, station.squeeze_axis)  # spring: no fit
     estimate = model_summary(s, x, fits_force, estimate) | {
         "true_parameters": None if true_model is None else dict(true_model.parameters)}
@@ -225,7 +227,46 @@ def summarize(station: Station, logs, wall_time, stop_reason=None):
         "rls_estimate_n_per_mm": rls_estimate,
         **free_space_summary(station.calibration, s, "cycle_stiffness" in logs),
         **lateness_summary(logs, s.period),
-    }
+    } | honest_ends(estimate, float(np.max(x)), s, real_motors=getattr(station.finger, "real_motors", False))
+
+
+# Statuses with no estimate to give: the data never pressed anything, or do not fit a spring.
+NO_ESTIMATE = ("no_contact", "does_not_fit")
+
+
+def honest_ends(estimate, max_deformation, s: Scenario, real_motors=False):
+    """What a summary says at the ends of what it can know: an open bound is None (null in JSON) and
+    an interval never reaches below 0; stiffer than measurable, no contact and an estimate that does
+    not fit a spring (not positive) have no estimate (None) and no error; a ``note`` says what to do
+    when the hand has real motors (a realistic one, or ``real_motors``: a hand's) and no calibration, or
+    what to check."""
+    k = estimate["estimated_stiffness_n_per_mm"]
+    low, high = (None if b is None or not np.isfinite(b) else float(b) for b in estimate["stiffness_interval_n_per_mm"])
+    out, notes = {"stiffness_interval_n_per_mm": [None if low is None else max(low, 0.0), high]}, []
+    status = estimate["status"]
+    min_mm = s.estimator_settings().min_deformation * 1e3
+    learnt = not (low is None and high is None)
+    if status not in ("stopped", "stiffer_than_measurable") and (max_deformation * 1e3 < min_mm or not learnt):
+        status = "no_contact"
+        notes.append(f"no contact: nothing was learnt (the deformation reached {max_deformation * 1e3:.3g} mm; learning "
+                     f"starts beyond {min_mm:g} mm): was the object there, the start pose in contact, the run long enough?")
+    elif status not in ("stopped", "stiffer_than_measurable") and not (k is not None and np.isfinite(k) and k > 0):
+        status = "does_not_fit"
+        notes.append(f"the data do not fit a spring (fitted K = {k:.4g} N/mm, not positive): check that the object "
+                     "was pressed, the joint signs and zero offsets of the hardware config, and the calibration")
+    if status in ("stiffer_than_measurable", *NO_ESTIMATE) or (status == "stopped" and not (k is not None and np.isfinite(k))):
+        out |= {"estimated_stiffness_n_per_mm": None, "error_percent": None}
+        if status == "stiffer_than_measurable":
+            out["stiffness_interval_n_per_mm"] = [estimate["stiffness_lower_bound_n_per_mm"], None]
+        elif status in NO_ESTIMATE:
+            out["stiffness_interval_n_per_mm"] = [None, None]
+    real_motors = real_motors or s.hand == "realistic"
+    if real_motors and s.method == "project" and s.calibration is None:
+        notes.append("real motors, uncalibrated: the interval allows for their published worst case; calibrate the hand "
+                     "(drake-leap calibrate ... --reference-stiffness K -o cal.yaml) and give --calibration cal.yaml")
+    if estimate.get("model_note"):
+        notes.append(estimate["model_note"])
+    return out | {"status": status, "note": "; ".join(notes) or None}
 
 
 def settings_summary(s: Scenario):
@@ -300,6 +341,36 @@ def model_summary(scenario: Scenario, x, force, estimate):
                known_at_deformation_mm=depth * 1e3,
                model_fits=reports if scenario.estimate_model == "auto" else None)
     return out
+
+
+def hold_relaxation(times, x, force, s: Scenario):
+    """How the object behaved in the hold after a press to depth, where a spring holds its force:
+    (relative change of force over the hold, F/x at its start and at its end, N/mm), the first
+    5/K_O of the hold skipped (the observer catching up); None without such a hold (0.2 s at least)."""
+    start = s.duration_s + 5.0 / s.observer_gain_per_s
+    rows = np.flatnonzero(times >= start)
+    if s.press_protocol != "press" or rows.size < 2 or times[-1] - start < 0.2 or x[rows[0]] <= 0:
+        return None
+    first, last = rows[0], rows[-1]
+    if force[first] <= 0 or x[last] <= 0:
+        return None
+    k_start, k_end = force[first] / x[first] * 1e-3, force[last] / x[last] * 1e-3
+    return float(force[last] / force[first] - 1.0), float(k_start), float(k_end)
+
+
+def with_relaxation_check(estimate, times, x, force, s: Scenario):
+    """The spring estimate, honest about an object that is not a spring: when its force relaxed in the
+    hold by more than half the precision (a viscoelastic object), the interval widens to take the
+    stiffness at the hold's start and end, the status is at most ``not_converged`` and a note says so."""
+    relaxed = hold_relaxation(times, x, force, s)
+    if relaxed is None or abs(relaxed[0]) <= 0.5e-2 * s.precision_percent or estimate["status"] not in ("converged", "not_converged"):
+        return estimate
+    change, k_start, k_end = relaxed
+    low, high = estimate["stiffness_interval_n_per_mm"]
+    note = (f"the force changed by {100 * change:+.1f} % in the hold, where a spring holds it: the object is not a spring "
+            "(viscoelastic?); the interval takes the stiffness at the hold's start and end (try --estimate-model auto)")
+    return estimate | {"stiffness_interval_n_per_mm": [min(low, k_start, k_end), max(high, k_start, k_end)],
+                       "status": "not_converged", "model_note": note}
 
 
 def lateness_summary(logs, period):

@@ -102,7 +102,7 @@ def table_text(rows):
         k, paper = r["true_stiffness_n_per_mm"], r["paper_estimate_n_per_mm"]
         lines.append(
             f"{r['object']:<12} {k:>8.3f} {paper:>8.3f} {100 * (paper - k) / k:>+9.2f} "
-            f"{r['estimated_stiffness_n_per_mm']:>9.5f} {r['error_percent']:>+9.4f} "
+            f"{fmt(r['estimated_stiffness_n_per_mm'], '>9.5f')} {fmt(r['error_percent'], '>+9.4f')} "
             f"{fmt(r['settle_deformation_mm'], '>8.3f')} {fmt(r['settle_time_s'], '>7.2f')}  {status_words(r)}")
     return "\n".join(lines)
 
@@ -112,8 +112,7 @@ def status_words(r):
     is never shown as sure when it is not."""
     if r["status"] == "converged":
         return "converged"
-    low, high = r["stiffness_interval_n_per_mm"]
-    return f"{r['status'].replace('_', ' ')}, 95 % [{low:.4f}, {high:.4f}]"
+    return f"{r['status'].replace('_', ' ')}, {interval_words(*r['stiffness_interval_n_per_mm'], digits=4)}"
 
 
 STIFFNESS_RANGE_N_PER_MM = (0.002, 0.005, 0.023, 0.119, 0.3, 0.5, 1.0, 2.0, 5.0)
@@ -147,18 +146,28 @@ def run_study(scenarios, workers=None):
     return _rows(run_sweep(list(scenarios), workers=workers))
 
 
+def interval_words(low, high, digits=5):
+    """A 95 % interval as text, an open bound as ∞ (None in a summary)."""
+    def bound(b, open_as):
+        return open_as if b is None else f"{b:.{digits}f}"
+
+    return f"95 % interval [{bound(low, '0')}, {bound(high, '∞')}]"
+
+
 def _estimate_words(r):
     """The estimate as its status allows: a number with its interval only when converged."""
-    low, high = r["stiffness_interval_n_per_mm"]
-    k, interval = r["estimated_stiffness_n_per_mm"], f"95 % interval [{low:.5f}, {high:.5f}]"
+    k, interval = r["estimated_stiffness_n_per_mm"], interval_words(*r["stiffness_interval_n_per_mm"])
     status = r["status"]
+    if status in ("no_contact", "does_not_fit"):
+        return f"no estimate ({status.replace('_', ' ')})"
     if status == "converged":
         return f"K = {k:.5f} N/mm ({interval}, converged within {r['precision_percent']:g} %)"
     if status == "stiffer_than_measurable":
         return (f"stiffer than measurable: K ≥ {r['stiffness_lower_bound_n_per_mm']:.5f} N/mm "
                 f"(the press force came first, at {r['known_at_deformation_mm']:.3f} mm)")
     if status == "stopped":
-        return f"STOPPED ({r['stop_reason']}); last estimate {k:.5f} N/mm, not converged"
+        last = "no estimate yet" if k is None else f"last estimate {k:.5f} N/mm, not converged"
+        return f"STOPPED ({r['stop_reason']}); {last}"
     return f"not converged: K ≈ {k:.5f} N/mm, {interval}, wider than {r['precision_percent']:g} %"
 
 
@@ -175,30 +184,34 @@ def summary_line(r, wall=True):
         parts.append(f"press ended at the {r['press_end'].replace('_', ' ')}: {r['known_at_deformation_mm']:.2f} mm, "
                      f"{r['known_at_force_n']:.3f} N")
     if r["true_stiffness_n_per_mm"] is not None:
-        numbered = r["status"] in ("converged", "not_converged")
+        numbered = r["status"] in ("converged", "not_converged") and r["error_percent"] is not None
         parts.append(f"true {r['true_stiffness_n_per_mm']:g}" + (f", error {r['error_percent']:+.3f} %" if numbered else ""))
-        parts.append(f"settled within 2 % {fmt(r['settle_time_s'], '.2f')} s after contact, at "
-                     f"{fmt(r['settle_deformation_mm'], '.2f')} mm" if r["settle_time_s"] is not None
-                     else "never settled within 2 %")
+        if numbered:  # settling means something only of an estimate given as a number
+            parts.append(f"settled within 2 % {fmt(r['settle_time_s'], '.2f')} s after contact, at "
+                         f"{fmt(r['settle_deformation_mm'], '.2f')} mm" if r["settle_time_s"] is not None
+                         else "never settled within 2 %")
     parts.append(f"max deformation {r['max_deformation_mm']:.2f} mm")
     if r.get("free_space_subtracted") is False:
         parts.append("the calibration's press of nothing was another press: its stiffness not subtracted, its size in the interval")
+    if r.get("note"):
+        parts.append(r["note"])
     if wall:
         parts.append(f"{r['wall_time_s']:.2f} s wall")
     return f"{r['object'] or 'unknown object'}: " + "; ".join(parts)
 
 
 def estimate_text(result):
-    """``offline.estimate``'s result as three lines: the summary, the offline fits, the online estimate."""
+    """``offline.estimate``'s result as three lines: the estimate (the summary's), then two diagnostics
+    that are not the estimate: the offline fits and the online value the log recorded."""
     fit, true_fit = result["offline_fit_n_per_mm"], result["true_force_fit_n_per_mm"]
     # The log's stiffness column is the RLS's; on press and release the estimate above is the cycle's.
     logged = "the RLS's online estimate in the log" if result.get("estimator") == "cycle" else "online estimate in the log"
     return "\n".join([
-        summary_line(result, wall=False),
-        f"offline linear fit of observed force on deformation: {fmt(fit, '.5f')} N/mm "
+        "the estimate: " + summary_line(result, wall=False),
+        f"diagnostic, not the estimate: offline linear fit of observed force on deformation: {fmt(fit, '.5f')} N/mm "
         f"(intercept {fmt(result['offline_fit_intercept_n'], '+.4f')} N)"
         + ("" if true_fit is None else f"; of the true force: {true_fit:.5f} N/mm"),
-        f"{logged}: {result['logged_estimate_n_per_mm']:.5f} N/mm "
+        f"diagnostic, not the estimate: {logged}: {fmt(result['logged_estimate_n_per_mm'], '.5f')} N/mm "
         f"(largest relative difference from this replay {result['max_relative_difference_from_logged']:.1e}, "
         f"of its interval {result['max_interval_difference_from_logged']:.1e})",
     ])

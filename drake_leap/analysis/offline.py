@@ -18,7 +18,9 @@ from drake_leap.runlog import RunLog
 from drake_leap.systems.torque_model import joint_torque
 from drake_leap.scenario import Scenario
 from drake_leap.station import estimates_by_cycle, make_diagram, make_simulator, scenario_calibration
-from drake_leap.summary import interval_summary, model_summary, settle, true_stiffness_n_per_mm, with_cycle_estimate
+from drake_leap.summary import (
+    honest_ends, interval_summary, model_summary, settle, true_stiffness_n_per_mm, with_cycle_estimate,
+)
 from drake_leap.systems.recorded_finger import RecordedFinger
 
 
@@ -218,4 +220,4 @@ def estimate(log: RunLog, forgetting=None, observer_gain=None, calibration=None,
         "max_relative_difference_from_logged": float(np.max(np.abs(series["stiffness"] - logged) / scale)),
         "max_interval_difference_from_logged": interval_difference(series["interval"], log),
     }
-    return result, series
+    return result | honest_ends(summary, float(np.max(x)), scenario), series

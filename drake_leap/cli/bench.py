@@ -1,6 +1,6 @@
 """``drake-leap bench``: its options and what it prints (the measurements are in ``benchmarks``)."""
 
-import json
+from drake_leap.cli.options import to_json
 
 
 def add_bench_parser(sub, repeats, max_repeats):
@@ -46,7 +46,7 @@ def cmd_bench(args):
         result = sweep_figures(args.repeats)
     else:
         result = measure_all(args.repeats)
-    print(json.dumps(result) if args.json else report_text(result))
+    print(to_json(result) if args.json else report_text(result))
 
 
 def bench_realistic(args):
@@ -57,7 +57,7 @@ def bench_realistic(args):
     from drake_leap.cli.calibrate import sweep_settings
 
     result = realistic_grid(seeds=range(1, _seeds(args, 20) + 1), progress=True, sweeps=sweep_settings(args))
-    print(json.dumps(result) if args.json else realistic_grid_text(result, by_object=args.coverage))
+    print(to_json(result) if args.json else realistic_grid_text(result, by_object=args.coverage))
 
 
 def bench_parity(args):
@@ -67,7 +67,7 @@ def bench_parity(args):
 
     base = hardware_scenario(object="mango") if args.hardware_defaults else None  # None: the real-motor loop
     result = parity_grid(seeds=range(1, _seeds(args, 2) + 1), objects=args.objects or OBJECTS_DEFAULT, base=base)
-    print(json.dumps(result) if args.json else parity_text(result))
+    print(to_json(result) if args.json else parity_text(result))
 
 
 def _seeds(args, default):

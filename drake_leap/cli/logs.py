@@ -4,9 +4,7 @@ Thin over ``analysis.offline`` and
 ``analysis.plots``. The log is read first, before pydrake is imported: a wrong file is refused at once.
 """
 
-import json
-
-from drake_leap.cli.options import add_model_options, add_overwrite
+from drake_leap.cli.options import add_model_options, add_overwrite, report_result
 
 
 def cmd_estimate(args):
@@ -18,7 +16,7 @@ def cmd_estimate(args):
 
     result, _ = estimate(log, forgetting=args.forgetting, observer_gain=args.observer_gain, calibration=args.calibration,
                          estimate_model=args.estimate_model)
-    print(json.dumps(result) if args.json else estimate_text(result))
+    return report_result(result, args.json, text=estimate_text)
 
 
 def cmd_plot(args):

@@ -10,7 +10,6 @@
 Shorten a run for tests with the scenario's own options (``--duration 0.5 --hold 0``), not a test mode.
 """
 
-import json
 import os
 import sys
 
@@ -19,7 +18,7 @@ from drake_leap.cli.calibrate import add_calibrate_parser
 from drake_leap.cli.emulate import add_emulate_parser
 from drake_leap.cli.logs import add_log_commands
 from drake_leap.cli.models import add_models_parser
-from drake_leap.cli.options import MAX_REPEATS, Parser, check_outputs, repeats
+from drake_leap.cli.options import MAX_REPEATS, Parser, check_outputs, repeats, to_json
 from drake_leap.cli.run import add_run_parser
 from drake_leap.cli.simulate import add_simulate_parsers
 from drake_leap.cli.sweep import add_sweep_commands
@@ -82,7 +81,7 @@ def main(argv=None):
         if summary is not None and args is not None:
             from drake_leap.analysis.experiments import summary_line
 
-            print(json.dumps(summary) if getattr(args, "json", False) else summary_line(summary), flush=True)
+            print(to_json(summary) if getattr(args, "json", False) else summary_line(summary), flush=True)
         return _fail(1, f"{'stopped' if summary is not None else 'error'}: {_first_line(e)}")
     except Terminated as e:
         return _fail(e.exit_status, "interrupted" if e.signum == 2 else f"terminated by {e}")

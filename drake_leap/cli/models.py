@@ -2,9 +2,8 @@
 ``analysis.model_study``), or the cost of one trial per model."""
 
 import contextlib
-import json
 
-from drake_leap.cli.options import add_scenario_options, scenario_from_args
+from drake_leap.cli.options import add_scenario_options, scenario_from_args, to_json
 
 
 
@@ -13,7 +12,7 @@ def models_cost(args):
     from drake_leap.benchmarks.cost import object_model_cost
 
     result = object_model_cost(args.repeats)
-    print(json.dumps(result) if args.json else "\n".join(
+    print(to_json(result) if args.json else "\n".join(
         f"{m:<22} trial {r['trial_wall_s']:.3f} s ({r['ratio_to_spring']:.2f}x the spring's; plant step "
         f"{r['plant_step_s'] * 1e3:.2f} ms), its fit {r['fit_wall_s']:.3f} s" for m, r in result.items()))
 
@@ -33,7 +32,7 @@ def cmd_models(args, scenario):
     with calibrated(scenario) if args.calibrate else contextlib.nullcontext((scenario, None)) as (scenario, _):
         rows = run_model_study(scenario, runner=runner, extra=not args.catalogue_only)
     if args.json:
-        print(json.dumps({"rows": rows, "worst_errors": worst_errors(rows), "confusion": confusion(rows)}))
+        print(to_json({"rows": rows, "worst_errors": worst_errors(rows), "confusion": confusion(rows)}))
         return
     print(study_text(rows))
 

@@ -7,6 +7,7 @@ heavy, so that even a Ctrl-C during start-up ends in one line.
 
 import argparse
 import json
+import math
 import os
 from pathlib import Path
 
@@ -128,11 +129,36 @@ def scenario_from_args(args, object_name=None, hardware=False, emulated=False):
     return scenario
 
 
-def report_result(result, as_json, wall=True):
-    """Prints a trial's result: one JSON object, or one line."""
-    from drake_leap.analysis.experiments import summary_line
+def report_result(result, as_json, wall=True, text=None):
+    """Prints a trial's result: one JSON object, or one line (``text``: its own words); returns the exit
+    status: 1, with a line on stderr saying why, when there is no estimate to give (no contact, or
+    data that do not fit a spring), else 0."""
+    import sys
 
-    print(json.dumps(result) if as_json else summary_line(result, wall), flush=True)
+    from drake_leap.analysis.experiments import summary_line
+    from drake_leap.summary import NO_ESTIMATE
+
+    print(to_json(result) if as_json else summary_line(result, wall) if text is None else text(result), flush=True)
+    if result.get("status") in NO_ESTIMATE:
+        print(f"drake-leap: no estimate: {result['note']}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def to_json(value):
+    """JSON that strict parsers accept: a value that is not a finite number (an open bound, no
+    estimate) is null, never NaN or Infinity."""
+    def clean(v):
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [clean(x) for x in v]
+        if isinstance(v, float) or type(v).__module__ == "numpy":
+            v = v.item() if hasattr(v, "item") else v
+            return v if not isinstance(v, float) or math.isfinite(v) else None
+        return v
+
+    return json.dumps(clean(value), allow_nan=False)
 
 
 def add_overwrite(parser):

@@ -1,9 +1,8 @@
 """``drake-leap simulate`` (one simulated press) and ``drake-leap table`` (the paper's Table II)."""
 
-import json
 import sys
 
-from drake_leap.cli.options import add_overwrite, add_scenario_options, report_result, scenario_from_args
+from drake_leap.cli.options import add_overwrite, add_scenario_options, report_result, scenario_from_args, to_json
 
 
 
@@ -33,7 +32,7 @@ def cmd_table(args):
 
     rows = run_table(scenario_from_args(args, object_name="mango"))
     if args.json:
-        print(json.dumps(rows))
+        print(to_json(rows))
         return
     print(table_text(rows))
 

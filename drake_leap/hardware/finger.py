@@ -51,6 +51,7 @@ class HardwareFinger(LeafSystem):
 
     # Loggers publish at a tick before its unrestricted read: they see each reading a tick late.
     sensor_lag_ticks = 1
+    real_motors = True  # whatever hand a scenario names: a summary's calibration hint reads it
 
     def __init__(self, bus: DynamixelBus, period: float, guard=None, max_lateness_s=None, late_ticks=3):
         """

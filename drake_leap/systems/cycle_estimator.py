@@ -33,8 +33,7 @@ deviations weigh the joints but do not enter the bound), and J changing within t
 
 The standard error of the output takes the residuals as independent; they are not (stick-slip and
 the observer's lag colour them), so a summary takes ``hac_standard_error`` of the samples learnt
-(``learnt_sample``, logged), a Newey–West long-run variance with a bandwidth from the residuals' own
-autocorrelation (docs/uncertainty.md).
+(``learnt_sample``, logged), a prewhitened Newey–West long-run variance (docs/uncertainty.md).
 """
 
 import numpy as np
@@ -90,10 +89,11 @@ def bias_bound(normal, sums, min_samples=5):
 
 def hac_standard_error(samples, min_samples=5):
     """K's standard error (N/m) from the learnt samples, rows [φ (m), σ, F (N), learnt] as the estimator
-    logs them, with coloured residuals: least squares on [φ, σ] (on one branch [φ]), a Newey–West
-    (Bartlett) long-run variance of the scores, its bandwidth Andrews' AR(1) plug-in
-    L = 1.1447 (α n)^(1/3), α = 4ρ²/((1−ρ)²(1+ρ)²), ρ the residuals' lag-one autocorrelation. NaN
-    before ``min_samples``. On white residuals it is the ordinary standard error."""
+    logs them, with coloured residuals: least squares on [φ, σ] (on one branch [φ]), the long-run
+    variance of its scores by Andrews and Monahan's prewhitened HAC (a VAR(1) of the scores taken out,
+    Newey–West on what is left with Andrews' AR(1) bandwidth, the VAR put back: residuals as strongly
+    correlated as stick-slip and the observer's lag make them need it). NaN before ``min_samples``.
+    On white residuals it is the ordinary standard error."""
     rows = np.asarray(samples, float)
     rows = rows[rows[:, 3] > 0.5] if rows.size else rows.reshape(0, 4)
     n = len(rows)
@@ -102,18 +102,39 @@ def hac_standard_error(samples, min_samples=5):
     both = abs(rows[:, 1].sum()) < n - 0.5
     X = rows[:, :2] if both else rows[:, :1]
     beta, *_ = np.linalg.lstsq(X, rows[:, 2], rcond=None)
-    e = rows[:, 2] - X @ beta
-    rho = float(np.clip(np.dot(e[1:], e[:-1]) / max(np.dot(e, e), 1e-300), -0.97, 0.97))
-    alpha = 4 * rho * rho / ((1 - rho) ** 2 * (1 + rho) ** 2)
-    lags = min(int(np.ceil(1.1447 * (alpha * n) ** (1 / 3))), n - 1)
-    u = X * e[:, None]
-    S = u.T @ u
-    for lag in range(1, lags + 1):
-        G = u[lag:].T @ u[:-lag]
-        S += (1 - lag / (lags + 1)) * (G + G.T)
+    u = X * (rows[:, 2] - X @ beta)[:, None]
+    A = prewhitening(u)
+    v = u[1:] - u[:-1] @ A.T
+    recolour = np.linalg.inv(np.eye(len(A)) - A)
+    S = recolour @ newey_west(v) @ recolour.T * n / (n - 1)
     inverse = np.linalg.inv(X.T @ X)
     cov = inverse @ S @ inverse * n / max(n - X.shape[1], 1)
     return float(np.sqrt(max(cov[0, 0], 0.0)))
+
+
+def prewhitening(u, most=0.97):
+    """The VAR(1) coefficient matrix of the rows of ``u``, its eigenvalues kept within ``most`` (a
+    near-unit root would blow the long-run variance up without bound)."""
+    A = np.linalg.lstsq(u[:-1], u[1:], rcond=None)[0].T
+    values, vectors = np.linalg.eig(A)
+    if np.max(np.abs(values)) > most:
+        values = values * np.minimum(1.0, most / np.maximum(np.abs(values), 1e-300))
+        A = np.real(vectors @ np.diag(values) @ np.linalg.inv(vectors))
+    return A
+
+
+def newey_west(v):
+    """Σ_l w_l Γ_l of the rows of ``v`` (Bartlett weights; Andrews' AR(1) plug-in bandwidth from the
+    first column's lag-one autocorrelation)."""
+    n, e = len(v), v[:, 0]
+    rho = float(np.clip(np.dot(e[1:], e[:-1]) / max(np.dot(e, e), 1e-300), -0.97, 0.97))
+    alpha = 4 * rho * rho / ((1 - rho) ** 2 * (1 + rho) ** 2)
+    lags = min(int(np.ceil(1.1447 * (alpha * n) ** (1 / 3))), n - 1)
+    S = v.T @ v
+    for lag in range(1, lags + 1):
+        G = v[lag:].T @ v[:-lag]
+        S += (1 - lag / (lags + 1)) * (G + G.T)
+    return S
 
 
 def cycle_stiffness(normal, min_samples=5):

@@ -4,7 +4,9 @@ import math
 
 import numpy as np
 
-from drake_leap.systems.cycle_estimator import accumulate, bias_bound, cycle_stiffness
+import pytest
+
+from drake_leap.systems.cycle_estimator import accumulate, bias_bound, cycle_fit, cycle_stiffness
 
 
 def test_both_branches_separate_stiffness_from_sliding_friction():
@@ -44,3 +46,40 @@ def test_the_bias_bound_holds_for_any_force_errors_within_their_bounds():
     coefficient = np.linalg.solve(A, np.vstack([x, sigma]))[0]
     error, bound = error_of_fit(b * np.sign(coefficient))
     assert 0.5 * bound < error <= bound
+
+
+def _samples(rng, n, rho, k=40.0, f=0.05, sigma=0.01):
+    """Press and release samples [φ, σ, F, learnt] with AR(1) residuals of coefficient ``rho``."""
+    phi = np.concatenate([np.linspace(1e-4, 5e-3, n // 2), np.linspace(5e-3, 2.5e-3, n - n // 2)])
+    sign = np.concatenate([np.ones(n // 2), -np.ones(n - n // 2)])
+    e = np.zeros(n)
+    for i in range(1, n):
+        e[i] = rho * e[i - 1] + rng.normal(0, sigma)
+    return np.column_stack([phi, sign, k * phi + f * sign + e, np.ones(n)])
+
+
+def test_the_hac_standard_error_is_the_ordinary_one_on_white_residuals_and_covers_coloured_ones():
+    from drake_leap.systems.cycle_estimator import hac_standard_error
+
+    rng = np.random.default_rng(3)
+    white = _samples(rng, 400, 0.0)
+    normal = np.zeros(8)
+    for phi, sign, force, _ in white:
+        normal = accumulate(normal, phi, sign, force)
+    assert hac_standard_error(white) == pytest.approx(cycle_fit(normal)[1], rel=0.15)
+    # coloured residuals (stick-slip, the observer's lag): the estimate's spread over many draws is
+    # what the HAC error says, where the ordinary one says several times less
+    estimates, hac, ordinary = [], [], []
+    for _ in range(300):
+        rows = _samples(rng, 400, 0.9)
+        normal = np.zeros(8)
+        for phi, sign, force, _ in rows:
+            normal = accumulate(normal, phi, sign, force)
+        k, se = cycle_fit(normal)
+        estimates.append(k), hac.append(hac_standard_error(rows)), ordinary.append(se)
+    spread = np.std(estimates)
+    assert 0.7 < np.median(hac) / spread < 1.4 and np.median(ordinary) / spread < 0.5
+    # rows not learnt are left out; too few learnt is NaN
+    padded = np.vstack([white, np.zeros((50, 4))])
+    assert hac_standard_error(padded) == hac_standard_error(white)
+    assert np.isnan(hac_standard_error(white[:3]))
