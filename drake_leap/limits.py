@@ -29,6 +29,7 @@ MAX_DIAMETER_MM = 150.0  # the hand is 0.15 m across: nothing larger fits betwee
 MAX_FORCE_LIMIT_N = 4.5  # the XL330's stall torque (0.52 N·m) holds at most 4.55 N along the squeeze axis
 # The fingertip reaches 27 mm along the squeeze axis from the default contact pose: beyond 30 mm never trips.
 MAX_DEFORMATION_LIMIT_MM = 30.0
+MAX_SEED = 2**32 - 1  # numpy's seeds; a realistic hand is one draw of them
 
 
 def check_custom_stiffness(k):
@@ -43,13 +44,17 @@ def check_custom_stiffness(k):
 
 
 def check_hand(s, methods):
-    """The hand, motor, protocol, method (one of ``methods``) and calibration, each by name."""
+    """The hand, motor, protocol, method (one of ``methods``) and calibration, each by name; the paper's
+    method with a calibration, which it would not use, is refused."""
+    if not 0 <= s.seed <= MAX_SEED:
+        raise ValueError(f"seed must be a whole number from 0 to {MAX_SEED}, got {short_repr(s.seed)}")
+    if s.method == "paper" and s.calibration is not None:
+        raise ValueError("method paper uses no calibration (it is the paper's, as published): give --method paper "
+                         "or --calibration, not both")
     for name, value, known in (("hand", s.hand, HANDS), ("motor", s.motor, tuple(MOTOR_TYPES)),
                                ("protocol", s.protocol, (None,) + PROTOCOLS), ("method", s.method, methods)):
         if value not in known:
             raise ValueError(f"{name} must be one of {', '.join(k for k in known if k)}, got {short_repr(value)}")
-    if s.seed < 0:
-        raise ValueError(f"seed must be a whole number >= 0, got {s.seed}")
     if s.calibration is not None and not os.path.isfile(s.calibration):
         raise ValueError(f"calibration must be a calibration file (drake-leap calibrate): no such file {s.calibration}")
 
@@ -118,6 +123,10 @@ def check_numbers(s, target):
     for name, values in (("contact_configuration_rad", s.contact_configuration_rad), ("hand_rpy_deg", s.hand_rpy_deg)):
         if values is not None and (len(values) != 3 or not all(map(math.isfinite, values))):
             raise ValueError(f"{name} needs 3 finite numbers, got {short_repr(list(values))}")
+    if s.hand_rpy_deg is not None and not all(abs(a) <= 360.0 for a in s.hand_rpy_deg):
+        raise ValueError(f"hand_rpy_deg: each angle must be within ±360 degrees, got {short_repr(list(s.hand_rpy_deg))}")
+    if not all(abs(q) <= 2 * math.pi for q in s.contact_configuration_rad):
+        raise ValueError(f"contact_configuration_rad: each angle must be within ±2π, got {short_repr(list(s.contact_configuration_rad))}")
 
 
 def check_ticks(s):

@@ -173,6 +173,19 @@ def check_log_path(log_path, overwrite):
         raise ValueError(f"the log {log_path} exists: give overwrite=True (--overwrite) to replace it")
 
 
+def check_hand_calibration(scenario: Scenario):
+    """Refuses, before the bus is opened, a calibration of a simulated hand for a hand on a bus: its
+    friction and gains are another hand's."""
+    if scenario.calibration is None or scenario.method != "project":
+        return
+    from drake_leap.calibration.file import load_calibration
+
+    label = load_calibration(scenario.calibration).hand or ""
+    if label.startswith("simulated"):
+        raise ValueError(f"--calibration {scenario.calibration} is of a {label}, not of the hand on the bus: "
+                         "calibrate this hand (drake-leap calibrate --port ...)")
+
+
 def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_class=None, overwrite=False):
     """The same squeeze and estimation on a hand (or the emulator) through Dynamixel motors.
 
@@ -197,6 +210,7 @@ def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_cl
         # Unpaced, simulated time would run ahead of the wall clock: the press would be far too fast.
         raise ValueError(f"an unpaced run is for the lock-step emulator (a /dev/pts/N port) only, not {config.port}")
     check_log_path(log_path, overwrite)
+    check_hand_calibration(scenario)
     start = time.perf_counter()
     with (bus_class or DynamixelBus)(config, rate_hz=scenario.rate_hz) as bus:
         state, _ = bus.read_state()

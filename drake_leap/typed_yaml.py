@@ -31,6 +31,7 @@ def read_yaml_mapping(path, what, max_bytes=MAX_FILE_BYTES):
             if isinstance(token, yaml.TagToken):
                 raise ValueError(f"{what} {path}: YAML tags are not supported "
                                  f"({''.join(token.value)} at line {token.start_mark.line + 1})")
+        check_unique_keys(text)
         document = yaml_load_data(text)
     except yaml.YAMLError as e:
         raise ValueError(f"{what} {path}: not valid YAML: {yaml_problem(e)}") from None
@@ -39,6 +40,24 @@ def read_yaml_mapping(path, what, max_bytes=MAX_FILE_BYTES):
     if not isinstance(document, dict):
         raise ValueError(f"{what} {path}: its top level is a {type(document).__name__}, not a mapping of keys")
     return text, document
+
+
+class _UniqueKeys(yaml.SafeLoader):
+    """PyYAML's safe loader, refusing a key given twice in one mapping (it would keep the last silently)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(None, None, f"the key '{key}' is given twice", key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep)
+
+
+def check_unique_keys(text):
+    """Raises yaml.YAMLError (naming the key and its line) if a mapping of ``text`` repeats a key."""
+    yaml.load(text, Loader=_UniqueKeys)
 
 
 def read_text_file(path, what, max_bytes=MAX_FILE_BYTES):

@@ -112,7 +112,7 @@ def status_words(r):
     is never shown as sure when it is not."""
     if r["status"] == "converged":
         return "converged"
-    return f"{r['status'].replace('_', ' ')}, {interval_words(*r['stiffness_interval_n_per_mm'], digits=4)}"
+    return f"{r['status'].replace('_', ' ')}, {interval_words(*r['stiffness_interval_n_per_mm'], digits=4, label='95 %')}"
 
 
 STIFFNESS_RANGE_N_PER_MM = (0.002, 0.005, 0.023, 0.119, 0.3, 0.5, 1.0, 2.0, 5.0)
@@ -146,12 +146,12 @@ def run_study(scenarios, workers=None):
     return _rows(run_sweep(list(scenarios), workers=workers))
 
 
-def interval_words(low, high, digits=5):
+def interval_words(low, high, digits=5, label="95 % interval"):
     """A 95 % interval as text, an open bound as ∞ (None in a summary)."""
     def bound(b, open_as):
         return open_as if b is None else f"{b:.{digits}f}"
 
-    return f"95 % interval [{bound(low, '0')}, {bound(high, '∞')}]"
+    return f"{label} [{bound(low, '0')}, {bound(high, '∞')}]"
 
 
 def _estimate_words(r):

@@ -87,6 +87,20 @@ def read_results(path) -> pd.DataFrame:
     return _frame(records(table) + _read_journal(path))
 
 
+def _lock(path):
+    """An exclusive lock on ``<path>.lock`` (its file descriptor), or a one-line refusal if another
+    sweep holds it."""
+    import fcntl
+
+    fd = os.open(f"{path}.lock", os.O_CREAT | os.O_RDWR, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        raise ValueError(f"results {path}: another sweep is writing it (it holds {path}.lock)") from None
+    return fd
+
+
 class Results:
     """The rows of one sweep, on disk as they arrive (or in memory only, without a path).
 
@@ -94,12 +108,27 @@ class Results:
         path: the table to write (``.parquet``, or ``.csv``); None keeps the rows in memory.
         resume: keep the rows already in ``path`` (and its journal).
         overwrite: start afresh, removing them. Without either, an existing file is refused.
+
+    While a sweep holds ``path`` (a lock on ``<path>.lock``) a second one is refused; anything there but a
+    regular file (a link, a device, a folder) is never replaced.
     """
 
     def __init__(self, path=None, resume=False, overwrite=False):
-        self.path, self.rows, self._journal = path, [], None
+        self.path, self.rows, self._journal, self._lock = path, [], None, None
         if path is None:
             return
+        if os.path.islink(path) or (os.path.lexists(path) and not os.path.isfile(path)):
+            raise ValueError(f"results {path}: exists and is not a regular file: refusing to replace it")
+        if not Path(path).parent.is_dir():
+            raise ValueError(f"results {path}: no such directory")
+        self._lock = _lock(path)
+        try:
+            self._open(path, resume, overwrite)
+        except BaseException:
+            self._unlock()
+            raise
+
+    def _open(self, path, resume, overwrite):
         if overwrite and not resume:
             Path(path).unlink(missing_ok=True)
             journal_path(path).unlink(missing_ok=True)
@@ -122,8 +151,25 @@ class Results:
             self._journal.write(json.dumps(row, default=_python) + "\n")
             self._journal.flush()
 
+    def __del__(self):  # gone without a close, as with a process that died: the lock goes with it
+        if getattr(self, "_lock", None) is not None:
+            os.close(self._lock)
+            self._lock = None
+
+    def _unlock(self):
+        if self._lock is not None:
+            Path(f"{self.path}.lock").unlink(missing_ok=True)
+            os.close(self._lock)
+            self._lock = None
+
     def close(self) -> pd.DataFrame:
         """The table of every row kept, written to ``path`` (the journal folded in and removed)."""
+        try:
+            return self._close()
+        finally:
+            self._unlock()
+
+    def _close(self) -> pd.DataFrame:
         table = _frame(self.rows)
         if self._journal is None:
             return table

@@ -28,13 +28,14 @@ import signal
 import socket
 import sys
 import threading
-from dataclasses import asdict, fields, replace
+from dataclasses import asdict, fields
 
 import numpy as np
 from pydrake.common.yaml import yaml_dump, yaml_load, yaml_load_typed
 
 from drake_leap.analysis.results import Results
 from drake_leap.runlog import as_run_log
+from drake_leap.typed_yaml import check_unique_keys, read_text_file
 from drake_leap.scenario import Scenario
 from drake_leap.trials import simulate
 
@@ -45,6 +46,10 @@ DISTRIBUTIONS = ("uniform", "log_uniform", "integers", "choice")
 IN_PROCESS_BELOW = 12
 RESULT_PREFIX = "result_"  # a summary key that is also a scenario field
 
+
+# The most trials one sweep may have, counted before any is made: a week of trials on two cores at a
+# few seconds each, and about 1 GB of scenarios in memory (docs/sweeps.md).
+MAX_TRIALS = 200_000
 
 def field_names():
     return [f.name for f in fields(Scenario)]
@@ -83,6 +88,9 @@ def _grid_values(name, value, where):
         count = 2 if kind == "range" else 3
         if not (isinstance(args, list) and len(args) == count and all(_is_number(a) for a in args)):
             _fail(where, f"{kind} needs {count} numbers, got {args!r}")
+        size = int(args[1]) - int(args[0]) if kind == "range" else int(args[2])
+        if not 1 <= size <= MAX_TRIALS:  # counted before anything is made
+            _fail(where, f"{kind} gives {size:,} values: a sweep has 1 to {MAX_TRIALS:,} trials")
         if kind == "range":
             value = list(range(int(args[0]), int(args[1])))
         elif kind == "logspace" and not (args[0] > 0 and args[1] > 0):
@@ -110,6 +118,9 @@ def _grid_points(grid):
     for g, one in enumerate(grids):
         where = "grid" if not isinstance(grid, list) else f"grid[{g}]"
         axes = {name: _grid_values(name, values, f"{where}.{name}") for name, values in _mapping(one, where).items()}
+        count = math.prod(len(v) for v in axes.values())
+        if len(points) + count > MAX_TRIALS:  # counted before the product is expanded
+            _fail(where, f"gives {len(points) + count:,} trials: a sweep has at most {MAX_TRIALS:,}")
         points += [dict(zip(axes, combo)) for combo in itertools.product(*axes.values())]
     return points
 
@@ -123,6 +134,8 @@ def _draws(sample):
     trials, seed = sample.get("trials"), sample.get("seed", 0)
     if not (isinstance(trials, int) and not isinstance(trials, bool) and trials > 0):
         _fail("sample.trials", f"expected a positive integer, got {trials!r}")
+    if trials > MAX_TRIALS:
+        _fail("sample.trials", f"{trials:,} trials: a sweep has at most {MAX_TRIALS:,}")
     if not (isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0):
         _fail("sample.seed", f"expected a non-negative integer, got {seed!r}")
     rng = np.random.default_rng(seed)
@@ -183,6 +196,9 @@ def expand(spec, base: Scenario = None):
     both = set().union(*points) & set().union(*draws)
     if both:
         _fail("sample", f"'{sorted(both)[0]}' is also in the grid")
+    if len(points) * len(draws) > MAX_TRIALS:
+        _fail("sample", f"the grid's {len(points):,} points times {len(draws):,} draws is {len(points) * len(draws):,} "
+                        f"trials: a sweep has at most {MAX_TRIALS:,}")
     base = (base or Scenario()).with_changes(**fixed)
     return [base.with_changes(**point, **draw) for point in points for draw in draws]
 
@@ -190,9 +206,13 @@ def expand(spec, base: Scenario = None):
 def load_spec(path, base: Scenario = None):
     """The trials of a spec file (YAML); a bad file or spec raises ValueError with one line."""
     try:
-        spec = yaml_load(filename=str(path))
+        text = read_text_file(path, "sweep spec")
+        check_unique_keys(text)
+        spec = yaml_load(data=text)
     except OSError as e:
         raise ValueError(f"sweep spec {path}: {e.strerror}") from None
+    except ValueError:  # read_text_file's, which names the file
+        raise
     except Exception as e:  # PyYAML's parse errors, through Drake
         mark = getattr(e, "problem_mark", None)
         where = f", line {mark.line + 1}, column {mark.column + 1}" if mark else ""

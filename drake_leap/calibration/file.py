@@ -26,7 +26,7 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_data, yaml_load_typed
 
 from drake_leap.systems.finger_model import JOINTS
 from drake_leap.systems.torque_model import TorqueModel
-from drake_leap.typed_yaml import read_text_file, yaml_problem
+from drake_leap.typed_yaml import check_unique_keys, read_text_file, yaml_problem
 
 PER_JOINT = ("gain_drive", "gain_drive_sd", "gain_backdrive", "gain_backdrive_sd", "offset_nm", "offset_sd",
              "coulomb_nm", "coulomb_sd", "viscous_nm_s_per_rad", "viscous_sd", "mass_scale", "mass_scale_sd",
@@ -38,6 +38,10 @@ POSE_TOLERANCE_RAD = 0.05
 FREE_SPACE_KEYS = ("free_space_stiffness_n_per_m", "free_space_half_width", "free_space_press", "free_space_pose_rad",
                    "free_space_in_reference")
 
+
+# What a hand may show as stiffness with nothing to press, N/m: the realistic hands show -2 to +2, the
+# softest object allowed is 1 N/m; beyond 20 N/m a calibration would swamp the objects it is for.
+MAX_FREE_SPACE_N_PER_M = 20.0
 
 def free_space_press_of(scenario):
     """What must match for a press to take the free-space stiffness: [depth mm, duration s, rate Hz, kp,
@@ -139,6 +143,10 @@ class Calibration:
                     and self.free_space_half_width >= 0.0):
                 raise ValueError(f"free-space stiffness {self.free_space_stiffness_n_per_m} ± {self.free_space_half_width} N/m "
                                  "is not a number with a half-width ≥ 0")
+            if abs(self.free_space_stiffness_n_per_m) + self.free_space_half_width > MAX_FREE_SPACE_N_PER_M:
+                raise ValueError(f"free_space_stiffness_n_per_m {self.free_space_stiffness_n_per_m:g} ± {self.free_space_half_width:g}"
+                                 f" is implausible: a hand with nothing to press shows at most ±{MAX_FREE_SPACE_N_PER_M:g} N/m "
+                                 "(recalibrate)")
 
     def free_space_applies(self, scenario):
         """Whether the free-space stiffness was measured on the scenario's press (``free_space_press_of``),
@@ -165,6 +173,7 @@ def load_calibration(path) -> Calibration:
     path = os.fspath(path)
     text = read_text_file(path, "calibration")
     try:
+        check_unique_keys(text)
         document = yaml_load_data(text)
     except yaml.YAMLError as e:
         raise ValueError(f"calibration {path}: not valid YAML: {yaml_problem(e)}") from None

@@ -32,8 +32,17 @@ def cmd_calibrate(args):
     calibration, data, hand_seconds = calibrate(scenario, config=config, reference_stiffness_n_per_mm=args.reference_stiffness,
                                                 reference_object=args.reference_object,
                                                 before_reference=reference_prompt(config), settings=sweep_settings(args))
-    save_calibration(calibration, args.calibration_output)
-    print(report(calibration))
+    print(report(calibration), flush=True)  # first: what the hand time found is never lost to a failed save
+    try:
+        save_calibration(calibration, args.calibration_output)
+    except OSError as e:
+        import tempfile
+
+        with tempfile.NamedTemporaryFile("w", suffix=".yaml", prefix="calibration-", delete=False) as spare:
+            pass
+        save_calibration(calibration, spare.name)
+        raise OSError(f"-o {args.calibration_output} could not be written ({e.strerror or e}): the calibration is "
+                      f"saved in {spare.name} instead") from None
     print(f"{hand_seconds:.1f} s of hand time; written to {args.calibration_output}")
     if args.plot:
         from drake_leap.analysis.plots import plot_calibration
@@ -55,7 +64,7 @@ def add_calibrate_parser(sub):
     p = sub.add_parser("calibrate", help="identify the finger's friction and torque reading in free space")
     from drake_leap.scenario import Scenario
 
-    add_scenario_options(p, Scenario(), with_object=False)
+    add_scenario_options(p, Scenario(), with_object=False, kind="calibrate")
     p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig)")
     p.add_argument("--port", help="calibrate the hand on this serial port (default: the simulated --hand)")
     p.add_argument("-o", "--output", dest="calibration_output", required=True, help="calibration YAML to write")

@@ -9,6 +9,7 @@ import argparse
 import json
 import math
 import os
+import tempfile
 from pathlib import Path
 
 MAX_REPEATS = 1000
@@ -48,9 +49,11 @@ def add_object_options(parser):
     parser.add_argument("--diameter", type=float, help="a custom object's diameter, mm (default 50)")
 
 
-def add_scenario_options(parser, defaults, with_object=True):
+def add_scenario_options(parser, defaults, with_object=True, kind="simulate"):
     """The scenario's options, their help showing this command's defaults (and, simulated, those on
-    real motors: ``scenario.REAL_MOTOR_SETTINGS``, which the Scenario takes on a realistic or calibrated hand)."""
+    real motors: ``scenario.REAL_MOTOR_SETTINGS``, which the Scenario takes on a realistic or calibrated hand).
+    Only those that mean something where the command runs: ``kind`` "hardware" (a hand on a bus: no
+    simulated hand or object model) or "calibrate" (no method, estimate, precision nor calibration)."""
     from drake_leap.scenario import REAL_MOTOR_SETTINGS
 
     if with_object:
@@ -68,15 +71,18 @@ def add_scenario_options(parser, defaults, with_object=True):
     parser.add_argument("--kp", type=float, help=f"controller position gain, 1/s^2 (default {d.kp:g}{real.get('kp', '')})")
     parser.add_argument("--kd", type=float, help=f"controller velocity gain, 1/s (default {d.kd:g}{real.get('kd', '')})")
     parser.add_argument("--no-compensation", action="store_true", help="do not feed the observed torque back (eq. 9)")
-    parser.add_argument("--precision", type=float,
-                        help="end the press as soon as the 95 %% interval's half-width is within this, %% of the estimate")
-    add_motor_options(parser)
-    add_model_options(parser)
+    if kind != "calibrate":
+        parser.add_argument("--precision", type=float,
+                            help="end the press as soon as the 95 %% interval's half-width is within this, %% of the estimate")
+        add_model_options(parser, simulated=kind == "simulate")
+    add_motor_options(parser, simulated=kind != "hardware", estimating=kind != "calibrate")
 
 
 def check_output(path, option, suffixes=None):
-    """Refuses, before any work, an output file that could not be written: an empty name, a folder, a
-    missing or read-only folder, or (with ``suffixes``) a name without one of them."""
+    """Refuses, before any work, an output file that could not be written: an empty name, a folder,
+    anything there but a regular file (a link, a device: never replaced nor written through), a
+    missing folder or one where a file cannot be created (tried: permissions say nothing to root on
+    /proc or a read-only disk), or (with ``suffixes``) a name without one of them."""
     if path is None:
         return
     if not path.strip():
@@ -84,11 +90,16 @@ def check_output(path, option, suffixes=None):
     target = Path(path)
     if target.is_dir():
         raise ValueError(f"{option} {path}: is a folder; give a file name")
+    if target.is_symlink() or (target.exists() and not target.is_file()):
+        raise ValueError(f"{option} {path}: exists and is not a regular file: refusing to replace it")
     folder = target.parent
     if not folder.is_dir():
         raise ValueError(f"{option} {path}: there is no folder {folder}")
-    if not os.access(folder, os.W_OK):
-        raise ValueError(f"{option} {path}: the folder {folder} is not writable")
+    try:
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".drake-leap-check-"):
+            pass
+    except OSError as e:
+        raise ValueError(f"{option} {path}: a file cannot be written in {folder} ({e.strerror})") from None
     if suffixes and target.suffix.lower() not in suffixes:
         raise ValueError(f"{option} {path}: give a file name ending in {', '.join(suffixes[:3])}, ... (the image format)")
 
@@ -178,15 +189,17 @@ def check_outputs(args):
         if path and real in seen:
             raise ValueError(f"{option} {path} is also {seen[real]}: refusing to write over it")
         seen[real] = option
-        check_output(path, option, IMAGE_SUFFIXES if key == "output" else None)
+        check_output(path, option, IMAGE_SUFFIXES if key in ("output", "plot") else None)
         if os.path.exists(path) and not args.overwrite:
             raise ValueError(f"{option} {path} exists: give --overwrite to replace it")
 
 
-def add_motor_options(parser, hand_only=False):
-    """--hand, --seed, --motor and (unless ``hand_only``: the emulator) --protocol, --method, --calibration."""
-    parser.add_argument("--hand", choices=("ideal", "realistic"), help="simulated hand (default ideal)")
-    parser.add_argument("--seed", type=int, help="which realistic hand (default 0)")
+def add_motor_options(parser, hand_only=False, simulated=True, estimating=True):
+    """--hand and --seed (``simulated``), --motor, and unless ``hand_only`` (the emulator) --protocol,
+    --cycles and (``estimating``) --method, --calibration."""
+    if simulated:
+        parser.add_argument("--hand", choices=("ideal", "realistic"), help="simulated hand (default ideal)")
+        parser.add_argument("--seed", type=int, help="which realistic hand (default 0)")
     parser.add_argument("--motor", choices=("xl330", "xc330"), help="motor type: xl330 (LEAP Lite; default) or xc330 (full LEAP)")
     if hand_only:
         return
@@ -194,8 +207,9 @@ def add_motor_options(parser, hand_only=False):
                         "press, hold, release half way, hold")
     parser.add_argument("--cycles", type=int, help="press_release's cycles (default 2): each after the first presses "
                         "back to depth, holds, releases half way again and holds")
-    parser.add_argument("--method", choices=("project", "paper"), help="paper: press only, λ 0.5, no calibration")
-    parser.add_argument("--calibration", help="calibration YAML (drake-leap calibrate) for the observer")
+    if estimating:
+        parser.add_argument("--method", choices=("project", "paper"), help="paper: press only, λ 0.5, no calibration")
+        parser.add_argument("--calibration", help="calibration YAML (drake-leap calibrate) for the observer")
 
 
 def hardware_config(args):

@@ -19,7 +19,7 @@ def add_run_parser(sub):
     from drake_leap.scenario import hardware_scenario
 
     p = sub.add_parser("run", help="the squeeze and estimate on a LEAP hand through Dynamixel motors")
-    add_scenario_options(p, hardware_scenario())
+    add_scenario_options(p, hardware_scenario(), kind="hardware")
     p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig)")
     p.add_argument("--port", help="serial port of the Dynamixel bus (overrides the config's)")
     p.add_argument("--json", action="store_true", help="print one JSON object")

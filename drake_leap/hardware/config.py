@@ -112,8 +112,8 @@ class HardwareConfig:
             raise ValueError(f"motor: unknown type {self.motor!r} (known: {', '.join(MOTOR_MODELS)})")
         max_limit = MOTOR_MODELS[self.motor][2]
         kt = self.torque_constant_nm_per_a
-        if not (math.isfinite(kt) and kt > 0):
-            raise ValueError(f"torque_constant_nm_per_a: must be positive, got {kt}")
+        if not (math.isfinite(kt) and 0.1 <= kt <= 1.0):  # XL330 0.35, XC330 0.52 (stall figures); ±3x is a typo
+            raise ValueError(f"torque_constant_nm_per_a: must be 0.1 to 1.0 N·m/A (XL330-M288 0.354, XC330-M288 0.517), got {kt:g}")
         for key in ("current_limit_ma", "held_current_limit_ma"):
             value = getattr(self, key)
             if not (math.isfinite(value) and 1 <= value <= max_limit):

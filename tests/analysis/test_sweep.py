@@ -237,3 +237,33 @@ def test_one_place_for_defaults_a_realistic_sweep_is_what_simulate_gives(tmp_pat
     given = load_scenario(tmp_path / "s.yaml")
     assert (given.rate_hz, given.kp, given.kd, given.duration_s) == (50.0, 900.0, 80.0, REAL_MOTOR_SETTINGS["duration_s"])
     assert Scenario(hand="realistic", method="paper").rate_hz == 50.0
+
+
+def test_unbounded_sweeps_are_counted_and_refused_before_anything_is_made(tmp_path):
+    from drake_leap.analysis.sweep import MAX_TRIALS
+
+    for spec, words in (({"grid": {"stiffness_n_per_mm": {"linspace": [0.01, 0.1, 10**9]}}}, "linspace gives 1,000,000,000 values"),
+                        ({"grid": {"seed": {"range": [0, 10**12]}}}, "range gives"),
+                        ({"sample": {"trials": 10**8, "uniform": {"kp": [400.0, 900.0]}}}, "100,000,000 trials"),
+                        ({"grid": {"seed": {"range": [0, 1000]}, "kp": {"linspace": [400, 900, 1000]}}}, "gives 1,000,000 trials")):
+        start = time.perf_counter()
+        with pytest.raises(ValueError, match=words):
+            expand(spec)
+        assert time.perf_counter() - start < 5.0
+    assert len(expand({"grid": {"seed": {"range": [0, MAX_TRIALS]}}})) == MAX_TRIALS
+
+
+def test_a_second_sweep_on_the_same_output_is_refused_and_nothing_but_a_file_is_replaced(tmp_path):
+    from drake_leap.analysis.results import Results
+
+    first = Results(tmp_path / "r.parquet", overwrite=True)
+    with pytest.raises(ValueError, match="another sweep is writing it"):
+        Results(tmp_path / "r.parquet", overwrite=True)
+    first.close()
+    Results(tmp_path / "r.parquet", overwrite=True).close()  # free again
+    (tmp_path / "target.parquet").write_text("")
+    (tmp_path / "link.parquet").symlink_to(tmp_path / "target.parquet")
+    for path in (tmp_path / "link.parquet", tmp_path, "/dev/null"):
+        with pytest.raises(ValueError, match="is not a regular file"):
+            Results(path, overwrite=True)
+    assert (tmp_path / "link.parquet").is_symlink()
