@@ -111,6 +111,9 @@ def run_station(station: Station, simulator: Simulator, log_path=None, monitors=
         simulator.AdvanceTo(end)
     except (RunStopped, LogError, *stops) as e:
         stopped = e if isinstance(e, RunStopped) else RunStopped(str(e))
+    except Exception as e:  # a fault (a motor, the bus): raised as it is, with the summary of what was recorded
+        e.summary = recorded_summary(station, station.logs(context), start, str(e))
+        raise
     finally:
         logs = station.logs(context)
         if writer is not None:
@@ -122,6 +125,14 @@ def run_station(station: Station, simulator: Simulator, log_path=None, monitors=
         stopped.logs, stopped.summary = logs, summarize(station, logs, time.perf_counter() - start, str(stopped))
         raise stopped from None
     return logs
+
+
+def recorded_summary(station: Station, logs, start, reason):
+    """The summary of what a run recorded before a fault ended it; None if too little was recorded."""
+    try:
+        return summarize(station, logs, time.perf_counter() - start, reason)
+    except Exception:  # nothing to summarize (the fault came before the first tick was logged)
+        return None
 
 
 def deformation_guard(scenario: Scenario):

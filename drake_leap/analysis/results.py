@@ -82,9 +82,17 @@ def _frame(rows):
 
 
 def read_results(path) -> pd.DataFrame:
-    """A results table (Parquet or CSV), with any rows still in its journal; sorted by trial."""
+    """A results table (Parquet or CSV), with any rows still in its journal; sorted by trial. What is
+    not a sweep's results (a folder, a run log, a table without trials) is refused in one line."""
+    if Path(path).is_dir():
+        raise ValueError(f"results {path}: is a folder, not a results file (drake-leap sweep -o)")
     table = _read_table(path) if Path(path).exists() or not journal_path(path).exists() else pd.DataFrame()
-    return _frame(records(table) + _read_journal(path))
+    rows = records(table) + _read_journal(path)
+    missing = [c for c in ("trial",) if rows and c not in rows[0]]
+    if not rows or missing:
+        raise ValueError(f"results {path}: not a sweep's results (drake-leap sweep -o): "
+                         + ("no rows" if not rows else f"no '{missing[0]}' column"))
+    return _frame(rows)
 
 
 def _lock(path):

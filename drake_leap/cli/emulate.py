@@ -37,7 +37,7 @@ def emulated_hand_words(scenario, config, target, free_space, reference=False):
     holding = f"{target.name} ({target.stiffness_n_per_mm:g} N/mm)"
     if free_space:
         holding = "nothing (free space)" + (f", then a reference: {holding}" if reference else "")
-    return f"a {scenario.hand} LEAP hand of {config.motor_name} motors holding {holding}"
+    return f"{'an' if scenario.hand[0] in 'aeiou' else 'a'} {scenario.hand} LEAP hand of {config.motor_name} motors holding {holding}"
 
 
 def fault(text):

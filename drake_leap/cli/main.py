@@ -82,7 +82,12 @@ def main(argv=None):
             from drake_leap.analysis.experiments import summary_line
 
             print(to_json(summary) if getattr(args, "json", False) else summary_line(summary), flush=True)
-        return _fail(1, f"{'stopped' if summary is not None else 'error'}: {_first_line(e)}")
+        stopped = False
+        if summary is not None:  # a run ended: a stop of its own (RunStopped), or a fault with what it recorded
+            from drake_leap.trials import RunStopped
+
+            stopped = isinstance(e, RunStopped)
+        return _fail(1, f"{'stopped' if stopped else 'error'}: {_first_line(e)}")
     except Terminated as e:
         return _fail(e.exit_status, "interrupted" if e.signum == 2 else f"terminated by {e}")
     except KeyboardInterrupt:
