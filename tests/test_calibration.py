@@ -162,8 +162,10 @@ def test_the_grid_calibrates_with_the_sweeps_asked_through_the_engine():
 
 def test_a_referenced_calibration_gives_an_interval_that_holds_the_truth_and_says_something(tmp_path):
     """The reference press records how far its own estimate may be off (the scale's uncertainty); a
-    calibrated estimate's interval then takes each tick's stuck friction through the fit, not the
-    XL330's Coulomb level stuck at every joint for the whole press (half-widths of 2.2x K before)."""
+    calibrated estimate's interval is then statistical (docs/uncertainty.md), not the XL330's Coulomb
+    level stuck at every joint for the whole press (half-widths of 2.2x K before, then 26 % with the
+    stuck-friction bound); the free-space stiffness is measured to a half-width well below itself
+    (the hand's own stiffness, not zero)."""
     from drake_leap.calibration.routine import calibrate
     from drake_leap.scenario import real_motor_scenario
     from drake_leap.trials import simulate
@@ -177,13 +179,13 @@ def test_a_referenced_calibration_gives_an_interval_that_holds_the_truth_and_say
     assert hand_time == pytest.approx(SweepSettings().duration + 2 * scenario.end_time)
     assert calibration.free_space_in_reference  # the simulated reference starts where the press of nothing did
     assert np.allclose(calibration.free_space_pose_rad, scenario.contact_configuration_rad, atol=1e-3)
-    assert abs(calibration.free_space_stiffness_n_per_m) < calibration.free_space_half_width
+    assert 0.0 < calibration.free_space_half_width < 2.0 and abs(calibration.free_space_stiffness_n_per_m) < 20.0
     path = tmp_path / "cal.yaml"
     save_calibration(calibration, path)
     assert load_calibration(path).reference_uncertainty == calibration.reference_uncertainty
     result = simulate(real_motor_scenario(seed=19, object="sponge_ball", calibration=str(path)))[0]
     (low, high), k = result["stiffness_interval_n_per_mm"], result["true_stiffness_n_per_mm"]
-    assert low <= k <= high and 0.5 * (high - low) < 0.5 * k
+    assert low <= k <= high and 0.5 * (high - low) < 0.05 * k
 
 
 def free_space_calibration(**overrides):
@@ -248,7 +250,7 @@ def test_a_broken_free_space_stiffness_is_refused(overrides, message):
 
 def test_the_station_subtracts_the_free_space_stiffness_and_widens_the_interval_by_its_own(tmp_path):
     """The same trial through calibrations that differ only in it: the estimate moves by exactly the
-    difference (nothing downstream of the cycle estimate feeds back), the interval by the half-widths';
+    difference (nothing downstream of the cycle estimate feeds back), the interval by the half-width's;
     for another press nothing is subtracted and the interval takes its size too."""
     from drake_leap.scenario import real_motor_scenario
     from drake_leap.summary import scale_uncertainty
@@ -269,10 +271,15 @@ def test_the_station_subtracts_the_free_space_stiffness_and_widens_the_interval_
 
     none, this, other = summaries["none"], summaries["this"], summaries["other"]
     assert this["estimated_stiffness_n_per_mm"] == pytest.approx(none["estimated_stiffness_n_per_mm"] - 3e-3, abs=1e-12)
-    u = scale_uncertainty(Calibration())  # the force scale's share of the half-width follows the estimate
-    assert half_width(this) == pytest.approx(half_width(none) + 2e-3 - u / (1 - u) * 3e-3, abs=1e-9)
+    # the errors add as independent ones (docs/uncertainty.md): the fit's, the force scale's (which
+    # follows the estimate) and the free-space stiffness's (its half-width, or for another press its size)
+    c = scale_uncertainty(Calibration()) / (1 - scale_uncertainty(Calibration()))
+    k_none, k_this = none["estimated_stiffness_n_per_mm"], this["estimated_stiffness_n_per_mm"]
+    fit = half_width(none) ** 2 - (c * k_none) ** 2
+    assert fit > 0
+    assert half_width(this) == pytest.approx(np.sqrt(fit + (c * k_this) ** 2 + 2e-3 ** 2), abs=1e-9)
     assert other["estimated_stiffness_n_per_mm"] == none["estimated_stiffness_n_per_mm"]
-    assert half_width(other) == pytest.approx(half_width(none) + 5e-3, abs=1e-9)
+    assert half_width(other) == pytest.approx(np.sqrt(fit + (c * k_none) ** 2 + 5e-3 ** 2), abs=1e-9)
     # each says what was done: the summary's fields, and the one line where nothing was subtracted
     from drake_leap.analysis.experiments import summary_line
 

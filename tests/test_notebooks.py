@@ -36,7 +36,8 @@ def run_notebook(name, **parameters):
 
 def test_notebooks_committed_without_outputs():
     names = sorted(p.name for p in NOTEBOOKS.glob("*.ipynb"))
-    assert names == ["build_diagram.ipynb", "log_analysis.ipynb", "object_models.ipynb", "sensitivity.ipynb", "table2_fig7.ipynb"]
+    assert names == ["build_diagram.ipynb", "log_analysis.ipynb", "object_models.ipynb", "real_motors.ipynb", "sensitivity.ipynb",
+                     "table2_fig7.ipynb"]
     for name in names:
         notebook = json.loads((NOTEBOOKS / name).read_text())
         for cell in notebook["cells"]:
@@ -85,3 +86,10 @@ def test_object_models_notebook_runs():
     assert k_model == pytest.approx(k_true, rel=0.01) and abs(k_rls - k_true) > 0.02 * k_true
     x = namespace["demo"]["standard_linear_solid"]["deformation_mm"]  # pressed, held, then released part way
     assert x[-1] < 0.8 * x.max() and x[-1] > 0.2 * x.max()
+
+
+def test_real_motors_notebook_runs():
+    namespace = run_notebook("real_motors.ipynb", SEED=2, OBJECT="sponge_ball", SEEDS=(1,), OBJECTS=("mango", "sponge_ball"))
+    coverage = namespace["grid"]["coverage"]
+    assert set(coverage) == {"calibrated", "free_space", "paper"} and coverage["calibrated"]["all"]["trials"] == 2
+    assert namespace["summary"]["calibration"].endswith("cal.yaml") and namespace["summary"]["status"] != "stopped"

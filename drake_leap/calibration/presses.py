@@ -58,8 +58,10 @@ def with_free_space_press(scenario, config, calibration):
     through the calibration so far; and its hand time (of the press as run: the scenario's protocol
     with the calibration, press and release unless one is given)."""
     press = replace(scenario, object=None, stiffness_n_per_mm=None, diameter_mm=None)
-    summary, logs, station = _press(press, config, calibration, free_space=True)
-    k, half = summary["estimated_stiffness_n_per_mm"] * 1e3, cycle_half_width(logs)
+    _, logs, station = _press(press, config, calibration, free_space=True)
+    # The cycle fit as it is: with nothing to press it may be 0 or below, which a summary of an
+    # object's estimate would not give as a number.
+    k, half = float(logs["cycle_stiffness"][-1, 0]), cycle_half_width(logs)
     if not (np.isfinite(k) and np.isfinite(half)):
         raise ValueError(f"the free-space press gave no estimate ({k:g} ± {half:g} N/m): did the finger move?")
     known = station.scenario  # the press as the hand knows it: its start pose as read
@@ -78,8 +80,8 @@ def reference_press(scenario, config, calibration, known, reference_object):
                         diameter_mm=None)
     else:
         press = replace(scenario, object=None, stiffness_n_per_mm=None)
-    result, logs, station = _press(press, config, calibration)
-    k = result["estimated_stiffness_n_per_mm"]
+    _, logs, station = _press(press, config, calibration)
+    k = 1e-3 * float(logs["cycle_stiffness"][-1, 0])
     half = 1e-3 * cycle_half_width(logs)
     return (k, (float(half / k) if np.isfinite(half) and k > 0 else None), calibration.free_space_applies(station.scenario),
             station.scenario.end_time)
