@@ -10,7 +10,7 @@ import numpy as np
 from drake_leap.systems.controller import check_gains
 from drake_leap.systems.estimator import check_forgetting
 from drake_leap.systems.finger_model import squeeze_axis
-from drake_leap.systems.hands import HANDS, MOTOR_TYPES
+from drake_leap.systems.hands import HANDS, MOTOR_TYPES, check_hand_effects
 from drake_leap.systems.model_selection import check_estimate_model
 from drake_leap.systems.object_models import make_model
 from drake_leap.systems.observer import check_actuation_delay, check_observer_gain
@@ -46,6 +46,7 @@ def check_custom_stiffness(k):
 def check_hand(s, methods):
     """The hand, motor, protocol, method (one of ``methods``) and calibration, each by name; the paper's
     method with a calibration, which it would not use, is refused."""
+    check_hand_effects(s.hand_effects)
     if not 0 <= s.seed <= MAX_SEED:
         raise ValueError(f"seed must be a whole number from 0 to {MAX_SEED}, got {short_repr(s.seed)}")
     if s.method == "paper" and s.calibration is not None:

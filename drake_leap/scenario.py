@@ -9,7 +9,7 @@ import numpy as np
 from pydrake.common.yaml import yaml_load_typed
 
 from drake_leap.systems.estimator import EstimatorSettings
-from drake_leap.systems.hands import make_hand
+from drake_leap.systems.hands import make_hand, with_effects
 from drake_leap.systems.object_models import ObjectModel, make_model
 from drake_leap.systems.finger_model import FingerGeometry, hand_pose, make_finger_plant, planar_jacobian, squeeze_axis
 from drake_leap.systems.observer import axis_coefficients
@@ -83,6 +83,8 @@ class Scenario:
             units in the name, as ``object_models.PARAMETERS``).
         estimate_model: the model the estimate is for (a model name, or ``auto``: fit them all and
             choose by the information criterion); ``spring`` is the paper's online RLS.
+        hand_effects: changes of the simulated hand's truth for studies (``hands.HAND_EFFECTS``: a hand
+            that drifted since its calibration); read only by the simulated finger block and the emulator.
     """
 
     object: Optional[str] = "mango"
@@ -119,6 +121,7 @@ class Scenario:
     object_model: str = "spring"
     object_parameters: dict[str, float] = field(default_factory=dict)
     estimate_model: str = "spring"
+    hand_effects: dict[str, float] = field(default_factory=dict)
 
     def with_changes(self, **changes) -> "Scenario":
         """``dataclasses.replace``, but what was left to the hand's default stays so (``replace`` reads
@@ -174,7 +177,7 @@ class Scenario:
 
     def hand_parameters(self):
         """The simulated hand's truth (for the simulated finger block and the emulator only)."""
-        return make_hand(self.hand, self.seed, self.motor)
+        return with_effects(make_hand(self.hand, self.seed, self.motor), self.hand_effects)
 
     def target(self) -> Optional[SpringObject]:
         """The object pressed (its name, true stiffness and diameter); None if neither is given (on a

@@ -130,3 +130,20 @@ def test_no_top_level_module_is_a_folder_in_disguise():
     names = {p.stem for p in PACKAGE.glob("*.py")} | {p.name for p in PACKAGE.iterdir() if (p / "__init__.py").exists()}
     disguised = sorted(n for n in names for other in names if n != other and n.startswith(other + "_"))
     assert not disguised, disguised
+
+
+def test_the_simulated_hands_truth_is_read_only_by_the_simulated_block_and_the_emulator():
+    """Estimation, calibration and the command line never read a realistic hand's drawn parameters (nor
+    the effects that change them): only the simulated finger block (station.simulated_finger) and the
+    emulator's physics call the functions that make them."""
+    truth = {"hand_parameters", "make_hand", "realistic_hand", "with_effects", "draw_motor"}
+    allowed = {"drake_leap.station", "drake_leap.emulator.hand", "drake_leap.scenario", "drake_leap.systems.hands"}
+    readers = set()
+    for name, _, tree in modules():
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Call):
+                f = node.func
+                called = f.attr if isinstance(f, ast.Attribute) else getattr(f, "id", None)
+                if called in truth and name not in allowed:
+                    readers.add(f"{name}: {called}")
+    assert not readers, sorted(readers)

@@ -54,7 +54,7 @@ def test_readme_hardware_config_loads(tmp_path):
 
 
 def test_readme_sweep_spec_expands(tmp_path):
-    from drake_leap.analysis.sweep import load_spec
+    from drake_leap.analysis.spec import load_spec
 
     (block,) = [b for b in blocks("yaml") if "grid:" in b]
     (tmp_path / "spec.yaml").write_text(block)

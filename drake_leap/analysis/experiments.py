@@ -9,7 +9,8 @@ import re
 from dataclasses import replace
 
 from drake_leap.analysis.results import records
-from drake_leap.analysis.sweep import expand, run_sweep, summary_view
+from drake_leap.analysis.spec import expand
+from drake_leap.analysis.sweep import run_sweep, summary_view
 from drake_leap.scenario import Scenario
 from drake_leap.systems.spring_object import OBJECTS
 from drake_leap.trials import simulate

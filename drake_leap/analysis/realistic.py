@@ -67,11 +67,12 @@ def _rows(table):
     return rows
 
 
-def _grid(base, seeds, objects, paths):
-    """The trials: per seed and object the three methods, then the ideal hand; with their keys."""
+def _grid(base, seeds, objects, paths, hand_effects=None):
+    """The trials: per seed and object the three methods (on the hand as ``hand_effects`` changed it
+    since its calibration), then the ideal hand; with their keys."""
     trials, keys = [], []
     for seed in seeds:
-        hand = replace(base, hand="realistic", seed=seed)
+        hand = replace(base, hand="realistic", seed=seed, hand_effects=dict(hand_effects or {}))
         for name in objects:
             obj = dict(object=name, stiffness_n_per_mm=None, diameter_mm=None)
             options = {"calibrated": {"calibration": paths[seed, "reference"]},
@@ -82,11 +83,12 @@ def _grid(base, seeds, objects, paths):
 
 
 def realistic_grid(seeds=range(1, 21), objects=tuple(OBJECTS), base: Scenario = None, progress=False, workers=None,
-                   sweeps=None):
+                   sweeps=None, hand_effects=None):
     """The realistic-hand figures: for each seed, a free-space calibration and one with a reference
     press (a 0.05 N/mm object), then each object with (a) both, (b) free space only, (c) the paper's
     method, and the ideal hand's trial. ``progress``: the engine's progress bar (a terminal's stderr);
-    ``workers`` as ``sweep.run_sweep``'s; ``sweeps``: the calibrations' ``SweepSettings`` (default its own).
+    ``workers`` as ``sweep.run_sweep``'s; ``sweeps``: the calibrations' ``SweepSettings`` (default its own);
+    ``hand_effects``: how each hand changed between its calibration and its trials (``hands.HAND_EFFECTS``).
 
     Returns:
         dict: rows (one per seed and object, errors in %), per-method worst and median |error|, the
@@ -108,10 +110,10 @@ def realistic_grid(seeds=range(1, 21), objects=tuple(OBJECTS), base: Scenario = 
             paths[seed, key] = os.path.join(folder, f"{key}_{seed}.yaml")
             with open(paths[seed, key], "w") as f:
                 f.write(row["calibration_yaml"])
-        trials, keys = _grid(base, seeds, objects, paths)
+        trials, keys = _grid(base, seeds, objects, paths, hand_effects)
         results = dict(zip(keys, _rows(run_sweep(trials, trial_fn=stopped_or_not, **engine))))
     figures = _figures(results, seeds, objects, base, [row["hand_time_s"] for row in calibrations])
-    return figures | {"sweeps_s": sweeps.duration, "sweeps_rate_hz": sweeps.rate_hz}
+    return figures | {"sweeps_s": sweeps.duration, "sweeps_rate_hz": sweeps.rate_hz, "hand_effects": dict(hand_effects or {})}
 
 
 def _figures(results, seeds, objects, base, hand_times):
@@ -189,7 +191,9 @@ def coverage_text(result, by_object=False):
 
 def realistic_grid_text(result, by_object=False):
     """The realistic-hand figures as text."""
-    lines = [f"realistic hand, {len(result['objects'])} objects x seeds {result['seeds'][0]}..{result['seeds'][-1]}: |error| %"]
+    effects = ", ".join(f"{k}={v:g}" for k, v in result.get("hand_effects", {}).items())
+    lines = [f"realistic hand, {len(result['objects'])} objects x seeds {result['seeds'][0]}..{result['seeds'][-1]}: |error| %"
+             + (f" (the hands changed since their calibration: {effects})" if effects else "")]
     names = {"calibrated": "calibrated (free space + reference press)", "free_space": "free-space calibration only",
              "paper": "the paper's method"}
     for key, name in names.items():

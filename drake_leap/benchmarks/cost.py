@@ -197,7 +197,8 @@ def sweep_figures(repeats=3, trials=40, idle_trials=200, memory_trials=100):
     from pathlib import Path
 
     from drake_leap.analysis.experiments import run_table
-    from drake_leap.analysis.sweep import dask_client, expand, run_sweep
+    from drake_leap.analysis.spec import expand
+    from drake_leap.analysis.sweep import dask_client, run_sweep
 
     grid = {"object": ["lemon", "mango", "orange", "potato", "tomato"],
             "forgetting": [0.3, 0.5, 0.7, 0.8, 0.9, 0.95, 0.99, 1.0]}

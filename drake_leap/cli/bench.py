@@ -14,6 +14,8 @@ def add_bench_parser(sub, repeats, max_repeats):
     p.add_argument("--sweep", action="store_true", help="instead: the sweep engine (2 workers against 1, cost per trial, memory)")
     p.add_argument("--realistic", action="store_true", help="instead: the realistic-hand grid (6 objects x seeds)")
     p.add_argument("--coverage", action="store_true", help="with --realistic: the intervals' coverage by object too")
+    p.add_argument("--hand-effect", action="append", metavar="KEY=VALUE", default=[],
+                   help="with --realistic: how each hand changed between its calibration and its trials (repeatable)")
     from drake_leap.calibration.sweeps import SweepSettings
 
     p.add_argument("--sweeps", type=float, metavar="SECONDS",
@@ -31,7 +33,8 @@ def add_bench_parser(sub, repeats, max_repeats):
 
 
 def cmd_bench(args):
-    for given, option in ((args.sweeps, "--sweeps"), (args.sweeps_rate, "--sweeps-rate"), (args.coverage or None, "--coverage")):
+    for given, option in ((args.sweeps, "--sweeps"), (args.sweeps_rate, "--sweeps-rate"), (args.coverage or None, "--coverage"),
+                          (args.hand_effect or None, "--hand-effect")):
         if given is not None and not args.realistic:
             raise ValueError(f"{option} is for bench --realistic (the calibrations' sweeps)")
     if args.realistic:
@@ -56,7 +59,12 @@ def bench_realistic(args):
 
     from drake_leap.cli.calibrate import sweep_settings
 
-    result = realistic_grid(seeds=range(1, _seeds(args, 20) + 1), progress=True, sweeps=sweep_settings(args))
+    from drake_leap.cli.options import object_parameters
+    from drake_leap.systems.hands import check_hand_effects
+
+    effects = object_parameters(args.hand_effect, "--hand-effect")
+    check_hand_effects(effects)
+    result = realistic_grid(seeds=range(1, _seeds(args, 20) + 1), progress=True, sweeps=sweep_settings(args), hand_effects=effects)
     print(to_json(result) if args.json else realistic_grid_text(result, by_object=args.coverage))
 
 

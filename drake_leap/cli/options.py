@@ -136,6 +136,8 @@ def scenario_from_args(args, object_name=None, hardware=False, emulated=False):
     if getattr(args, "precision", None) is not None:
         scenario.precision_percent, scenario.stop_at_precision = args.precision, True
     apply_model_options(scenario, args)
+    if getattr(args, "hand_effect", None):
+        scenario.hand_effects = {**scenario.hand_effects, **object_parameters(args.hand_effect, "--hand-effect")}
     scenario.validate(require_object=not hardware)
     return scenario
 
@@ -198,8 +200,13 @@ def add_motor_options(parser, hand_only=False, simulated=True, estimating=True):
     """--hand and --seed (``simulated``), --motor, and unless ``hand_only`` (the emulator) --protocol,
     --cycles and (``estimating``) --method, --calibration."""
     if simulated:
+        from drake_leap.systems.hands import HAND_EFFECTS
+
         parser.add_argument("--hand", choices=("ideal", "realistic"), help="simulated hand (default ideal)")
         parser.add_argument("--seed", type=int, help="which realistic hand (default 0)")
+        parser.add_argument("--hand-effect", action="append", metavar="KEY=VALUE", default=[],
+                            help="change the simulated hand's truth for this command only, for studies of a hand that "
+                                 f"drifted since its calibration (repeatable): {', '.join(HAND_EFFECTS)}")
     parser.add_argument("--motor", choices=("xl330", "xc330"), help="motor type: xl330 (LEAP Lite; default) or xc330 (full LEAP)")
     if hand_only:
         return
@@ -252,7 +259,7 @@ def add_model_options(parser, simulated=True):
                         help=f"the model to estimate: {', '.join(ESTIMATE_MODELS)} (default spring: the paper's RLS)")
 
 
-def object_parameters(pairs):
+def object_parameters(pairs, option="--object-parameter"):
     """{key: value} from KEY=VALUE strings; ValueError naming a malformed one."""
     parameters = {}
     for pair in pairs:
@@ -262,7 +269,7 @@ def object_parameters(pairs):
         except ValueError:
             sep = ""
         if not sep or not key.strip():
-            raise ValueError(f"--object-parameter {pair}: expected KEY=NUMBER")
+            raise ValueError(f"{option} {pair}: expected KEY=NUMBER")
     return parameters
 
 

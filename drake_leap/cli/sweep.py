@@ -13,7 +13,8 @@ from drake_leap.cli.options import add_overwrite
 def cmd_sweep(args):
     """Returns the exit status: 0, or 128 + the signal's number if interrupted (the rows finished kept)."""
     from drake_leap.analysis.results import read_results
-    from drake_leap.analysis.sweep import load_spec, run_sweep
+    from drake_leap.analysis.spec import load_spec
+    from drake_leap.analysis.sweep import run_sweep
 
     if os.path.realpath(args.output) == os.path.realpath(args.spec):
         raise ValueError(f"-o {args.output} is also the spec: refusing to write over it")

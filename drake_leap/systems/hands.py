@@ -132,6 +132,34 @@ def make_hand(name, seed=0, motor_type="xl330", current_limit_ma=None) -> HandPa
     raise ValueError(f"unknown hand '{name}' (known: {', '.join(HANDS)})")
 
 
+# Truth-side changes of a hand for studies (``Scenario.hand_effects``, ``--hand-effect KEY=VALUE``): a
+# hand that has drifted since it was calibrated (a warm winding, a worn or warm gearbox). Their
+# plausible ranges: the XL330's torque constant falls about 0.1 %/K (NdFeB) and a winding warms by
+# tens of kelvin; gearbox friction varies by tens of percent with temperature and wear (assumptions).
+HAND_EFFECTS = {"friction_scale": (0.25, 4.0), "torque_constant_scale": (0.8, 1.2)}
+FRICTION_FIELDS = ("coulomb", "stiction", "viscous", "load_drive", "load_backdrive")
+
+
+def check_hand_effects(effects):
+    """Refuses, in one line naming it, an unknown effect or a value outside its range (``HAND_EFFECTS``)."""
+    for key, value in effects.items():
+        if key not in HAND_EFFECTS:
+            raise ValueError(f"hand effect '{key}': unknown (known: {', '.join(HAND_EFFECTS)})")
+        low, high = HAND_EFFECTS[key]
+        if not (isinstance(value, (int, float)) and low <= value <= high):
+            raise ValueError(f"hand effect {key}={value}: must be {low:g} to {high:g}")
+
+
+def with_effects(hand: HandParameters, effects) -> HandParameters:
+    """The hand with ``effects`` ({name: value}, ``HAND_EFFECTS``) applied to its motors' truth."""
+    check_hand_effects(effects)
+    friction = effects.get("friction_scale", 1.0)
+    kt = effects.get("torque_constant_scale", 1.0)
+    motors = tuple(replace(m, torque_constant=m.torque_constant * kt,
+                           **{f: getattr(m, f) * friction for f in FRICTION_FIELDS}) for m in hand.motors)
+    return replace(hand, motors=motors)
+
+
 def without_friction(hand: HandParameters) -> HandParameters:
     """The same hand with its gearboxes frictionless (for tests and studies of one effect)."""
     motors = tuple(replace(m, coulomb=0.0, stiction=0.0, viscous=0.0, load_drive=0.0, load_backdrive=0.0) for m in hand.motors)

@@ -15,7 +15,8 @@ import pytest
 from conftest import CLI
 
 from drake_leap.analysis.results import Results, journal_path, read_results
-from drake_leap.analysis.sweep import expand, load_spec, run_sweep, scenario_key
+from drake_leap.analysis.spec import expand, load_spec
+from drake_leap.analysis.sweep import run_sweep, scenario_key
 from drake_leap.scenario import Scenario, load_scenario
 
 SHORT = {"duration_s": 0.5, "hold_s": 0.1}
@@ -240,7 +241,7 @@ def test_one_place_for_defaults_a_realistic_sweep_is_what_simulate_gives(tmp_pat
 
 
 def test_unbounded_sweeps_are_counted_and_refused_before_anything_is_made(tmp_path):
-    from drake_leap.analysis.sweep import MAX_TRIALS
+    from drake_leap.analysis.spec import MAX_TRIALS
 
     for spec, words in (({"grid": {"stiffness_n_per_mm": {"linspace": [0.01, 0.1, 10**9]}}}, "linspace gives 1,000,000,000 values"),
                         ({"grid": {"seed": {"range": [0, 10**12]}}}, "range gives"),

@@ -139,3 +139,22 @@ def test_a_realistic_trial_is_deterministic():
     first, second = (simulate(scenario)[1] for _ in range(2))
     np.testing.assert_array_equal(first["torque_measured"], second["torque_measured"])
     np.testing.assert_array_equal(first["state"], second["state"])
+
+
+def test_hand_effects_change_only_the_truth_they_name_and_are_range_checked():
+    from dataclasses import replace as _replace
+
+    from drake_leap.scenario import Scenario
+    from drake_leap.systems.hands import FRICTION_FIELDS, check_hand_effects, realistic_hand
+
+    plain = Scenario(hand="realistic", seed=7).hand_parameters()
+    assert plain == realistic_hand(7)
+    drifted = Scenario(hand="realistic", seed=7, hand_effects={"friction_scale": 1.25, "torque_constant_scale": 0.95}).hand_parameters()
+    for a, b in zip(plain.motors, drifted.motors):
+        assert b.torque_constant == pytest.approx(0.95 * a.torque_constant)
+        assert all(getattr(b, f) == pytest.approx(1.25 * getattr(a, f)) for f in FRICTION_FIELDS)
+        assert _replace(b, torque_constant=a.torque_constant, **{f: getattr(a, f) for f in FRICTION_FIELDS}) == a
+    for bad, words in (({"backlash": 1.0}, "unknown"), ({"friction_scale": 10.0}, "must be 0.25 to 4"),
+                       ({"torque_constant_scale": "x"}, "must be 0.8 to 1.2")):
+        with pytest.raises(ValueError, match=words):
+            check_hand_effects(bad)
