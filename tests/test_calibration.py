@@ -385,3 +385,27 @@ def test_a_reference_pressed_from_another_pose_keeps_its_own_stiffness_and_says_
     calibration, _, _ = calibration_module.calibrate(real_motor_scenario(seed=19, object=None), reference_stiffness_n_per_mm=0.05)
     assert calibration.free_space_stiffness_n_per_m is not None and not calibration.free_space_in_reference
     assert "the reference's not (it started elsewhere)" in report(calibration)
+
+
+def test_a_check_in_the_session_tells_a_hand_that_changed_from_one_that_did_not(tmp_path):
+    """The press of nothing again, through the calibration: the same hand is consistent; the same hand
+    with its gearboxes' friction a quarter higher, or tripled, or its torque constant 10 % lower, is
+    not; and the command says so with its exit status."""
+    from drake_leap.calibration.check import check_calibration
+    from drake_leap.calibration.routine import calibrate
+    from drake_leap.calibration.sweeps import SweepSettings
+    from drake_leap.scenario import real_motor_scenario
+
+    hand = real_motor_scenario(seed=6, object=None)
+    calibration = calibrate(hand, settings=SweepSettings(duration=8.0))[0]
+    same = check_calibration(hand, calibration)
+    assert same["status"] == "consistent" and same["hand_time_s"] == hand.end_time
+    changed = check_calibration(replace(hand, hand_effects={"friction_scale": 1.25}), calibration)
+    assert changed["status"] == "check_calibration" and abs(changed["shift_n_per_m"]) > changed["shift_half_width_n_per_m"]
+    for effects in ({"friction_scale": 3.0}, {"torque_constant_scale": 0.9}):
+        assert check_calibration(replace(hand, hand_effects=effects), calibration)["status"] == "check_calibration", effects
+    save_calibration(calibration, tmp_path / "cal.yaml")
+    out = subprocess.run([*CLI, "check", "--hand", "realistic", "--seed", "6", "--calibration", str(tmp_path / "cal.yaml"),
+                          "--hand-effect", "friction_scale=3"], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 1 and out.stdout.startswith("check_calibration: ") and "calibrate it again" in out.stdout
+    assert out.stdout.count("\n") == 1

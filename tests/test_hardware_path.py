@@ -170,7 +170,7 @@ def test_emulate_and_run_commands(tmp_path):
         # the offline tools take a hand's log with no object named
         out = subprocess.run([*CLI, "estimate", "unknown.csv"], cwd=tmp_path, capture_output=True, text=True)
         assert out.returncode == 0, out.stderr
-        assert out.stdout.startswith("unknown object: not converged: K ≈ 0.07")
+        assert out.stdout.startswith("the estimate: unknown object: not converged: K ≈ 0.07")  # then two diagnostics
     finally:
         emulator.terminate()
         emulator.wait(timeout=10)

@@ -216,7 +216,7 @@ def report(calibration: Calibration):
 
 
 def calibrate(scenario: Scenario, config=None, reference_stiffness_n_per_mm=None, reference_object=None,
-              settings=SweepSettings(), before_reference=None):
+              settings=SweepSettings(), before_reference=None, reference_tolerance_percent=0.0):
     """Runs the sweeps and fits them, then the press of nothing (``calibration.presses``); then, if a
     reference is given, presses it to fix the scale.
 
@@ -229,6 +229,8 @@ def calibrate(scenario: Scenario, config=None, reference_stiffness_n_per_mm=None
         before_reference: called once the finger is done in free space, before the reference press
             (on a hand: to have the object placed, torque off; the command line asks).
         settings: the sweeps (``SweepSettings``; ``calibrate --sweeps`` sets their time), checked first.
+        reference_tolerance_percent: how well the reference's stiffness is known, % of it (95 %): it
+            fixes every later estimate's scale, so it joins the scale's uncertainty (in quadrature).
 
     Returns:
         (Calibration, sweep data, hand time in s).
@@ -238,6 +240,8 @@ def calibrate(scenario: Scenario, config=None, reference_stiffness_n_per_mm=None
     if reference_stiffness_n_per_mm is not None and not (np.isfinite(reference_stiffness_n_per_mm)
                                                          and reference_stiffness_n_per_mm > 0):
         raise ValueError(f"reference stiffness must be a positive number of N/mm, got {reference_stiffness_n_per_mm}")
+    if not (np.isfinite(reference_tolerance_percent) and 0.0 <= reference_tolerance_percent <= 30.0):
+        raise ValueError(f"reference tolerance must be 0 to 30 % of the reference's stiffness, got {reference_tolerance_percent}")
     settings.check()
     if config is None:
         data = run_sweeps(scenario, settings=settings)
@@ -253,6 +257,8 @@ def calibrate(scenario: Scenario, config=None, reference_stiffness_n_per_mm=None
             before_reference()
         estimated, uncertainty, subtracted, seconds = reference_press(scenario, config, calibration,
                                                                       reference_stiffness_n_per_mm, reference_object)
+        if uncertainty is not None:
+            uncertainty = float(np.hypot(uncertainty, 1e-2 * reference_tolerance_percent))
         calibration = with_reference(calibration, reference_stiffness_n_per_mm, estimated, uncertainty, subtracted)
         hand_time += seconds
     return calibration, data, hand_time

@@ -31,7 +31,8 @@ def cmd_calibrate(args):
     scenario = scenario_from_args(args, hardware=config is not None)
     calibration, data, hand_seconds = calibrate(scenario, config=config, reference_stiffness_n_per_mm=args.reference_stiffness,
                                                 reference_object=args.reference_object,
-                                                before_reference=reference_prompt(config), settings=sweep_settings(args))
+                                                before_reference=reference_prompt(config), settings=sweep_settings(args),
+                                                reference_tolerance_percent=args.reference_tolerance)
     print(report(calibration), flush=True)  # first: what the hand time found is never lost to a failed save
     try:
         save_calibration(calibration, args.calibration_output)
@@ -70,6 +71,8 @@ def add_calibrate_parser(sub):
     p.add_argument("-o", "--output", dest="calibration_output", required=True, help="calibration YAML to write")
     p.add_argument("--reference-stiffness", type=float, help="then press an object of this known stiffness, N/mm")
     p.add_argument("--reference-object", help="simulation: press this Table I object as the reference")
+    p.add_argument("--reference-tolerance", type=float, default=0.0, metavar="P",
+                   help="how well the reference's stiffness is known, %% of it (95 %%; default 0): every later interval takes it")
     p.add_argument("--plot", help="draw measured torque against the fitted model to this image")
     from drake_leap.calibration.sweeps import SweepSettings
 

@@ -15,6 +15,7 @@ import sys
 
 from drake_leap.cli.bench import add_bench_parser
 from drake_leap.cli.calibrate import add_calibrate_parser
+from drake_leap.cli.check import add_check_parser
 from drake_leap.cli.emulate import add_emulate_parser
 from drake_leap.cli.logs import add_log_commands
 from drake_leap.cli.models import add_models_parser
@@ -42,6 +43,7 @@ def make_parser():
     add_emulate_parser(sub)
     add_run_parser(sub)
     add_calibrate_parser(sub)
+    add_check_parser(sub)
     add_models_parser(sub)
     add_log_commands(sub)
     add_sweep_commands(sub)

@@ -20,7 +20,7 @@ import dynamixel_sdk as dxl
 import numpy as np
 
 from drake_leap.hardware.config import HardwareConfig
-from drake_leap.hardware.startup import configure, ping_all
+from drake_leap.hardware.startup import configure, ping_all, warn_if_slow_adapter
 from drake_leap.hardware.transport import HardwareFault, Transport, open_error_reason, sync_read_group
 from drake_leap.hardware.units import (
     ADDR_BUS_WATCHDOG, ADDR_GOAL_CURRENT, ADDR_HARDWARE_ERROR_STATUS, ADDR_PRESENT_CURRENT, ADDR_TORQUE_ENABLE,
@@ -82,8 +82,7 @@ class DynamixelBus:
             ValueError: on a bad config (naming the key).
         """
         config.validate()
-        self.config = config
-        self.rate_hz = rate_hz
+        self.config, self.rate_hz = config, rate_hz
         self.lock_step_rate_hz = None  # once open: the lock-step emulator's rate, Hz (None: a hand, or in real time)
         self._io = Transport(config)
         self._port = self._io.port
@@ -117,8 +116,8 @@ class DynamixelBus:
     def open(self) -> None:
         """Opens the port and brings the motors up.
 
-        Pings every ID (model 1200 required), switches torque off, tells the lock-step emulator its
-        rate (``startup.tell_emulator_rate``), refuses a motor with a Hardware
+        Says if the USB adapter is slow, pings every ID (model 1200 required), switches torque off,
+        tells the lock-step emulator its rate (``startup.tell_emulator_rate``), refuses a motor with a Hardware
         Error Status bit or a Current Limit register below the configured limits, sets the pressing
         motors to current control (mode 0) with Goal Current 0, the held motors to current-based
         position control (mode 5) with Goal Current = the held cap and Goal Position =
@@ -128,8 +127,8 @@ class DynamixelBus:
         motors are switched off again and the port closed.
 
         Raises:
-            HardwareFault: the port cannot be opened, no motor answers, or a motor is missing, of the
-                wrong model, faulty or refuses a setting (one line naming it).
+            HardwareFault: the port cannot be opened, no motor answers, or a motor is missing, of the wrong
+                model, faulty or refuses a setting (one line naming it).
         """
         if self._open:
             return
@@ -150,6 +149,7 @@ class DynamixelBus:
                 self._port.closePort()
             self._port.is_using, self._open = False, False
             raise
+        warn_if_slow_adapter(path)
         try:
             ping_all(self._io, self.config, self._answered)
             self.lock_step_rate_hz = configure(self._io, self.config, self._error_read, self.rate_hz)

@@ -4,6 +4,9 @@ Each step is a sequence of ``Transport`` transfers; the checks between them are 
 """
 
 import math
+import os
+import sys
+from pathlib import Path
 
 from drake_leap.hardware.config import HardwareConfig
 from drake_leap.hardware.transport import HardwareFault, Transport
@@ -12,6 +15,32 @@ from drake_leap.hardware.units import (
     ADDR_RETURN_DELAY_TIME, ADDR_TORQUE_ENABLE, MODE_CURRENT, MODE_CURRENT_BASED_POSITION,
     RAD_PER_COUNT, RETURN_DELAY_UNIT_US, WATCHDOG_MAX, decode_signed,
 )
+
+
+USB_SERIAL_SYSFS = "/sys/bus/usb-serial/devices"  # where Linux shows an FTDI adapter's latency timer
+MAX_LATENCY_TIMER_MS = 2
+
+
+def latency_timer_warning(port, sysfs=USB_SERIAL_SYSFS):
+    """One line naming the fix when the port's USB-serial adapter holds each reply back for more than
+    ``MAX_LATENCY_TIMER_MS`` (the FTDI default is 16 ms: a 50 Hz loop's reads would wait most of a
+    period); None where Linux shows no latency timer (a pty, another adapter) or it is low."""
+    path = Path(sysfs, os.path.basename(os.path.realpath(port)), "latency_timer")
+    try:
+        ms = int(path.read_text().strip())
+    except (OSError, ValueError):
+        return None
+    if ms <= MAX_LATENCY_TIMER_MS:
+        return None
+    return (f"warning: port {port}: the USB adapter's latency timer is {ms} ms, so each reply may wait that long; "
+            f"set it to 1 ms: echo 1 | sudo tee {path}")
+
+
+def warn_if_slow_adapter(port):
+    """Prints ``latency_timer_warning``'s line on stderr, if it has one."""
+    warning = latency_timer_warning(port)
+    if warning is not None:
+        print(warning, file=sys.stderr, flush=True)
 
 
 def ping_all(transport: Transport, config: HardwareConfig, answered: list) -> None:

@@ -188,3 +188,15 @@ def test_torque_off_leaves_motors_outside_the_config_alone():
             bus.write_torques([0.0, 0.0, 0.0])
         assert not any(emulator.motors[i].torque_enabled for i in ALL_IDS)
         assert emulator.motors[4].torque_enabled
+
+
+def test_a_slow_usb_adapter_is_named_with_the_command_that_fixes_it(tmp_path):
+    from drake_leap.hardware.startup import latency_timer_warning
+
+    (tmp_path / "ttyUSB0").mkdir()
+    (tmp_path / "ttyUSB0" / "latency_timer").write_text("16\n")
+    warning = latency_timer_warning("/dev/ttyUSB0", sysfs=tmp_path)
+    assert "latency timer is 16 ms" in warning and warning.endswith(f"echo 1 | sudo tee {tmp_path}/ttyUSB0/latency_timer")
+    (tmp_path / "ttyUSB0" / "latency_timer").write_text("1\n")
+    assert latency_timer_warning("/dev/ttyUSB0", sysfs=tmp_path) is None
+    assert latency_timer_warning("/dev/pts/3", sysfs=tmp_path) is None  # no adapter: nothing to say
