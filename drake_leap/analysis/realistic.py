@@ -15,6 +15,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from drake_leap.analysis.experiments import fmt
 from drake_leap.analysis.results import records
 from drake_leap.analysis.sweep import IN_PROCESS_BELOW, dask_client, run_sweep, summary_view
 from drake_leap.scenario import REAL_MOTOR_SETTINGS, Scenario, real_motor_scenario
@@ -137,11 +138,15 @@ def _figures(results, seeds, objects, base, hand_times):
             walls["ideal"].append(results[seed, name, "ideal"]["wall_time_s"] / end_time)
     summary = {}
     for key in METHODS:
-        errors = np.abs([r[key] for r in rows])
+        # A trial with no estimate (its status says why) counts as outside every share; the worst and
+        # the median are of the estimates given.
+        errors = np.abs([r[key] for r in rows if r[key] is not None])
+        given = np.concatenate([errors, np.full(len(rows) - len(errors), np.inf)])
         # The shares within 1, 3 and 5 %: with the median, the figures a draw of the noise moves least.
-        summary[key] = {"worst_percent": float(np.max(errors)), "median_percent": float(np.median(errors)),
-                        "within_percent": {f"{t:g}": float(100.0 * np.mean(errors <= t)) for t in WITHIN_PERCENT},
-                        "stopped": sum(key + "_stopped" in r for r in rows)}
+        summary[key] = {"worst_percent": float(np.max(errors)) if len(errors) else None,
+                        "median_percent": float(np.median(errors)) if len(errors) else None,
+                        "within_percent": {f"{t:g}": float(100.0 * np.mean(given <= t)) for t in WITHIN_PERCENT},
+                        "stopped": sum(key + "_stopped" in r for r in rows), "no_estimate": len(rows) - len(errors)}
     wall_real, wall_ideal = float(np.median(walls["realistic"])), float(np.median(walls["ideal"]))
     return {"rows": rows, "summary": summary, "coverage": coverage_figures(rows), "calibration_hand_time_s": float(np.max(hand_times)),
             "realistic_real_time_factor": 1.0 / wall_real, "ideal_real_time_factor": 1.0 / wall_ideal,
@@ -199,8 +204,9 @@ def realistic_grid_text(result, by_object=False):
     for key, name in names.items():
         s = result["summary"][key]
         within = " / ".join(f"{share:.0f}" for share in s["within_percent"].values())
-        lines.append(f"  {name:<44} worst {s['worst_percent']:7.2f}   median {s['median_percent']:6.2f}"
-                     f"   within {' / '.join(s['within_percent'])} %: {within} %   ({s['stopped']} stopped at a safety limit)")
+        lines.append(f"  {name:<44} worst {fmt(s['worst_percent'], '7.2f')}   median {fmt(s['median_percent'], '6.2f')}"
+                     f"   within {' / '.join(s['within_percent'])} %: {within} %   ({s['stopped']} stopped at a safety limit"
+                     f", {s.get('no_estimate', 0)} with no estimate)")
     lines += coverage_text(result, by_object)
     lines.append(f"  trial: {result['realistic_real_time_factor']:.1f}x real time (ideal {result['ideal_real_time_factor']:.1f}x, "
                  f"wall ratio {result['realistic_over_ideal_wall']:.2f}); calibration {result['calibration_hand_time_s']:.1f} s of hand time "
