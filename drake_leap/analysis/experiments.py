@@ -5,10 +5,10 @@ each. Table II's six trials run in this process (a local cluster's start-up woul
 saves); the studies use a local Dask cluster once they have enough trials (``sweep.IN_PROCESS_BELOW``).
 """
 
-import re
 from dataclasses import replace
 
 from drake_leap.analysis.results import records
+from drake_leap.analysis.report import fmt
 from drake_leap.analysis.spec import expand
 from drake_leap.analysis.sweep import run_sweep, summary_view
 from drake_leap.scenario import Scenario
@@ -81,14 +81,6 @@ def record_log(scenario: Scenario, path):
     """Simulates ``scenario`` writing its run log to ``path``; returns the path."""
     simulate(scenario, log_path=path)
     return path
-
-
-def fmt(value, spec):
-    """``format(value, spec)``, or a dash for None (a value not measured), as wide as the spec asks."""
-    if value is None:
-        align, width = re.match(r"([<>^]?)(\d*)", spec).groups()
-        return format("—", f"{align or '>'}{width}")
-    return format(value, spec)
 
 
 def table_text(rows):

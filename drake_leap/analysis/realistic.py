@@ -15,7 +15,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from drake_leap.analysis.experiments import fmt
+from drake_leap.analysis.report import fmt
 from drake_leap.analysis.results import records
 from drake_leap.analysis.sweep import IN_PROCESS_BELOW, dask_client, run_sweep, summary_view
 from drake_leap.scenario import REAL_MOTOR_SETTINGS, Scenario, real_motor_scenario

@@ -10,6 +10,7 @@ ended in each status. A hand's ``seed`` is a name, not a quantity: it is grouped
 plotted against.
 """
 
+import re
 from dataclasses import fields
 from pathlib import Path
 
@@ -22,6 +23,14 @@ from drake_leap.scenario import Scenario
 MAX_GROUP_VALUES = 12  # a swept field with more distinct values is a continuous parameter
 CATEGORICAL = ("seed",)  # numbers that name things: another seed is another hand, not a larger one
 INTERVAL = "stiffness_interval_n_per_mm"  # the summary's [low, high]
+
+
+def fmt(value, spec):
+    """``format(value, spec)``, or a dash for None (a value not measured), as wide as the spec asks."""
+    if value is None:
+        align, width = re.match(r"([<>^]?)(\d*)", spec).groups()
+        return format("—", f"{align or '>'}{width}")
+    return format(value, spec)
 
 
 def _key(value):
