@@ -226,7 +226,8 @@ def summarize(station: Station, logs, wall_time, stop_reason=None):
         "estimator": "cycle" if "cycle_stiffness" in logs else "rls",
         "rls_estimate_n_per_mm": rls_estimate,
         **free_space_summary(station.calibration, s, "cycle_stiffness" in logs),
-        **lateness_summary(logs, s.period),
+        **lateness_summary(logs, s.period, getattr(station.finger, "ticks", None),
+                           getattr(station.finger, "max_lateness_s", None)),
     } | honest_ends(estimate, float(np.max(x)), s, real_motors=getattr(station.finger, "real_motors", False))
 
 
@@ -373,10 +374,16 @@ def with_relaxation_check(estimate, times, x, force, s: Scenario):
                        "status": "not_converged", "model_note": note}
 
 
-def lateness_summary(logs, period):
-    """On hardware: ticks that ran more than half a period late, and the largest lateness, ms."""
+def lateness_summary(logs, period, ticks=None, limit_s=None):
+    """On hardware: the ticks that ran late (by more than the run's stop limit ``limit_s``, else half a
+    period), the largest lateness, and the mean and worst interval between ticks, ms; from the block's
+    own record of every tick (``ticks``: (wall clock, lateness) s) where it has one, so that the
+    figures are those a lateness stop saw, its last ticks included."""
     if "lateness" not in logs:
         return {}
-    late = logs["lateness"][:, 0]
-    return {"late_ticks": int(np.sum(late > 0.5 * period)),
-            "max_lateness_ms": float(np.max(late, initial=0.0) * 1e3)}
+    late = logs["lateness"][:, 0] if not ticks else np.array([lateness for _, lateness in ticks])
+    intervals = np.diff([wall for wall, _ in ticks]) if ticks and len(ticks) > 1 else np.array([])
+    return {"late_ticks": int(np.sum(late > (0.5 * period if limit_s is None else limit_s))),
+            "max_lateness_ms": float(np.max(late, initial=0.0) * 1e3),
+            "mean_tick_interval_ms": float(np.mean(intervals) * 1e3) if intervals.size else None,
+            "worst_tick_interval_ms": float(np.max(intervals) * 1e3) if intervals.size else None}

@@ -344,3 +344,30 @@ def test_a_client_at_another_rate_sets_it_even_after_one_killed_with_torque_on()
         with DynamixelBus(config, rate_hz=250.0) as bus:
             assert bus.lock_step_rate_hz == 250.0 and not bus.paced
         assert emulator.period == pytest.approx(0.004) and physics.period == pytest.approx(0.004)
+
+
+def test_the_summary_of_a_late_run_counts_the_ticks_the_stop_counted_and_the_ticks_intervals():
+    """A bus that stalls (a busy computer, a slow USB adapter) stops a paced run as late; its summary's
+    late ticks are at least those the stop named, and it reports the mean and worst tick interval."""
+    from drake_leap.emulator.hand import make_emulated_hand
+    from drake_leap.hardware import DynamixelBus
+
+    class StallingBus(DynamixelBus):
+        reads = 0
+
+        def read_state(self):
+            StallingBus.reads += 1
+            if StallingBus.reads > 15:
+                time.sleep(0.06)  # three periods at 50 Hz, every tick from here on
+            return super().read_state()
+
+    scenario = replace(hardware_scenario(), object="lemon", duration_s=2.0, hold_s=0.1, depth_mm=2.0)
+    config = HardwareConfig(max_lateness_periods=1.0)
+    emulator, _, _ = make_emulated_hand(scenario, config, lockstep=False)
+    with emulator:
+        config.port = emulator.port_path
+        with pytest.raises(RunStopped, match="3 ticks in a row more than 20 ms behind") as stop:
+            run_on_hand(scenario, config, realtime=True, bus_class=StallingBus)
+    summary = stop.value.summary
+    assert summary["late_ticks"] >= 3 and summary["max_lateness_ms"] > 20.0
+    assert summary["worst_tick_interval_ms"] > 50.0 and 15.0 < summary["mean_tick_interval_ms"] < summary["worst_tick_interval_ms"]

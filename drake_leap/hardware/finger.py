@@ -76,8 +76,11 @@ class HardwareFinger(LeafSystem):
         self.DeclareStateOutputPort("state", self._state_index)
         self.DeclareStateOutputPort("torque_measured", self._torque_index)
         self.DeclareStateOutputPort("lateness", self._lateness_index)
-        self._max_lateness, self._late_ticks, self._late_in_a_row = max_lateness_s, int(late_ticks), 0
+        self.max_lateness_s, self._late_ticks, self._late_in_a_row = max_lateness_s, int(late_ticks), 0
         self._start = None  # the schedule: wall clock at simulated time 0
+        # Every tick's (wall clock, lateness), the last ones too that a LateLoop stop keeps from the
+        # log: the summary's lateness and tick intervals are those the stop saw.
+        self.ticks = []
         self.DeclareInitializationUnrestrictedUpdateEvent(self._read)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._read)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._write)
@@ -104,12 +107,14 @@ class HardwareFinger(LeafSystem):
         # Measured against the best start seen so far: the pacing never runs ahead of the wall
         # clock, so the smallest (wall - simulated) offset is the schedule; a slow start-up tick
         # (the first commands, the first calls into the SDK) does not count as lateness later.
-        offset = time.monotonic() - t
+        now = time.monotonic()
+        offset = now - t
         if t == 0.0:
             return 0.0  # the start-up tick sets no schedule (the run's clock starts after it)
         self._start = offset if self._start is None else min(self._start, offset)
         late = offset - self._start
-        limit = self._max_lateness
+        self.ticks.append((now, late))
+        limit = self.max_lateness_s
         self._late_in_a_row = self._late_in_a_row + 1 if limit is not None and late > limit else 0
         if self._late_in_a_row >= self._late_ticks:
             raise LateLoop(f"the control loop is late: {self._late_ticks} ticks in a row more than "
