@@ -60,8 +60,11 @@ def test_table2_notebook_matches_the_command_line():
 def test_sensitivity_notebook_runs():
     namespace = run_notebook(
         "sensitivity.ipynb", OBJECTS=("mango",), DURATION_S=1.0, HOLD_S=0.2, FORGETTING_VALUES=[0.5, 0.95],
-        OBSERVER_GAIN_VALUES=[10.0, 25.0], RATE_VALUES=[50.0, 100.0], KP_VALUES=[400.0, 900.0], COMPENSATION_VALUES=[True, False])
+        OBSERVER_GAIN_VALUES=[10.0, 25.0], RATE_VALUES=[50.0, 100.0], KP_VALUES=[400.0, 900.0], COMPENSATION_VALUES=[True, False],
+        REAL_OBJECTS=("mango",), DEPTH_VALUES=[5.0], DURATION_VALUES=[2.0], REAL_OBSERVER_GAIN_VALUES=[50.0])
     assert len(namespace["rows"]) == 2
+    real = namespace["real_results"]  # the calibrated realistic hand, its own press: within a few percent
+    assert all(abs(r["error_percent"]) < 5.0 for rows in real.values() for r in rows)
 
 
 def test_log_analysis_notebook_runs(tmp_path):

@@ -151,6 +151,30 @@ def plot_objects(logs: dict):
     return fig
 
 
+def plot_sweep_estimates(rows, parameter, title=None):
+    """Each estimate over its truth, with its 95 % interval as a bar, against one scenario parameter
+    (rows from ``experiments.studies``), per object; a row with no estimate is left out."""
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    names = list(dict.fromkeys(r["object"] for r in rows))
+    for i, name in enumerate(names):
+        mine = [r for r in rows if r["object"] == name and r["estimated_stiffness_n_per_mm"] is not None]
+        k_true = np.array([r["true_stiffness_n_per_mm"] for r in mine])
+        k = np.array([r["estimated_stiffness_n_per_mm"] for r in mine])
+        low, high = (np.array([np.nan if b is None else b for b in bounds], float)
+                     for bounds in zip(*[r["stiffness_interval_n_per_mm"] for r in mine]))
+        x = np.array([r[parameter] for r in mine], float) * (1 + 0.01 * (i - len(names) / 2))  # side by side
+        ax.errorbar(x, k / k_true, yerr=np.abs(np.vstack([k - low, high - k])) / k_true, fmt="o", ms=3,
+                    capsize=2, label=name.replace("_", " "))
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.set_xlabel(PARAMETER_LABELS.get(parameter, parameter))
+    ax.set_ylabel("estimate / truth (bars: 95 %)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title or f"estimates against {PARAMETER_LABELS.get(parameter, parameter)}")
+    fig.tight_layout()
+    return fig
+
+
 def plot_sweep(rows, parameter, title=None, settle=True):
     """Final error and (with ``settle``) the deformation at which the estimate settled within 2 %,
     against one scenario parameter (rows from ``experiments.sweep``), per object."""
