@@ -217,7 +217,7 @@ def summarize(station: Station, logs, wall_time, stop_reason=None):
         "true_stiffness_n_per_mm": k_true,
         **estimate,
         "error_percent": None if k_true is None else 100.0 * (k_est - k_true) / k_true,
-        "max_deformation_mm": float(np.max(x) * 1e3),
+        "deepest_deformation_mm": float(np.max(x) * 1e3),
         "peak_true_force_n": None if true_force is None else float(np.max(true_force)),
         "settle_time_s": t_settle,
         "settle_deformation_mm": None if x_settle is None else x_settle * 1e3,

@@ -12,7 +12,7 @@ from conftest import CLI, PACKAGE_ROOT
 from drake_leap.runlog import COLUMNS
 
 KEYS = {"object", "true_stiffness_n_per_mm", "estimated_stiffness_n_per_mm", "error_percent",
-        "max_deformation_mm", "settle_time_s", "settle_deformation_mm", "wall_time_s"}
+        "deepest_deformation_mm", "settle_time_s", "settle_deformation_mm", "wall_time_s"}
 
 
 def run(*args, cwd):
@@ -42,7 +42,7 @@ def test_simulate_json_and_log(tmp_path):
     column = {name: data[:, i] for i, name in enumerate(COLUMNS)}
     assert np.all(np.diff(column["time_s"]) > 0)
     assert column["stiffness_n_per_m"][-1] * 1e-3 == pytest.approx(result["estimated_stiffness_n_per_mm"], rel=1e-9)
-    assert column["deformation_m"].max() * 1e3 == pytest.approx(result["max_deformation_mm"], rel=1e-9)
+    assert column["deformation_m"].max() * 1e3 == pytest.approx(result["deepest_deformation_mm"], rel=1e-9)
     assert np.all(np.isfinite(column["true_force_n"]))
 
 

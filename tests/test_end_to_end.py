@@ -31,12 +31,12 @@ def test_settles_within_1_mm_and_1_s_of_contact(table, name):
 
 @pytest.mark.parametrize("name", list(OBJECTS))
 def test_finger_reaches_the_commanded_depth(table, name):
-    assert table[name]["max_deformation_mm"] == pytest.approx(5.0, abs=0.1)
+    assert table[name]["deepest_deformation_mm"] == pytest.approx(5.0, abs=0.1)
 
 
 def test_without_compensation_the_finger_presses_less_but_estimates_alike():
     r, _, _ = simulate(Scenario(object="potato", compensation=False))
-    assert r["max_deformation_mm"] < 2.5  # joint stiffness M·kp (armature included) is soft against 119 N/m: 2.15 mm of 5
+    assert r["deepest_deformation_mm"] < 2.5  # joint stiffness M·kp (armature included) is soft against 119 N/m: 2.15 mm of 5
     assert abs(r["error_percent"]) < 0.1
 
 

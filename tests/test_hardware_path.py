@@ -57,7 +57,7 @@ def test_each_object_within_2_percent_on_the_hardware_path(hardware_table, name)
     k_true = physics.target.stiffness_n_per_mm
     assert result["true_stiffness_n_per_mm"] == k_true
     assert abs(result["error_percent"]) < 2.0, result
-    assert result["max_deformation_mm"] > 3.0
+    assert result["deepest_deformation_mm"] > 3.0
     assert not any(torque_on), "torque must end off"
 
 

@@ -70,7 +70,7 @@ def test_a_log_that_cannot_be_written_stops_the_run_after_the_summary(tmp_path):
     assert out.returncode == 1, out.stderr
     assert out.stderr.strip() == "drake-leap: stopped: log run.csv: File too large"
     summary = json.loads(out.stdout)
-    assert summary["object"] == "mango" and summary["max_deformation_mm"] >= 0
+    assert summary["object"] == "mango" and summary["deepest_deformation_mm"] >= 0
     assert read_log(tmp_path / "run.csv")["time_s"][-1] < 1000
 
 

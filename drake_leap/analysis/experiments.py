@@ -178,12 +178,14 @@ def summary_line(r, wall=True):
                      f"{r['known_at_force_n']:.3f} N")
     if r["true_stiffness_n_per_mm"] is not None:
         numbered = r["status"] in ("converged", "not_converged") and r["error_percent"] is not None
-        parts.append(f"true {r['true_stiffness_n_per_mm']:g}" + (f", error {r['error_percent']:+.3f} %" if numbered else ""))
+        model = r.get("object_model")
+        why = "" if model in (None, "spring") else f" (the {model.replace('_', ' ')} object's quasi-static stiffness at the depth reached)"
+        parts.append(f"true {r['true_stiffness_n_per_mm']:g}{why}" + (f", error {r['error_percent']:+.3f} %" if numbered else ""))
         if numbered:  # settling means something only of an estimate given as a number
             parts.append(f"settled within 2 % {fmt(r['settle_time_s'], '.2f')} s after contact, at "
                          f"{fmt(r['settle_deformation_mm'], '.2f')} mm" if r["settle_time_s"] is not None
                          else "never settled within 2 %")
-    parts.append(f"max deformation {r['max_deformation_mm']:.2f} mm")
+    parts.append(f"max deformation {r['deepest_deformation_mm']:.2f} mm")
     if r.get("free_space_subtracted") is False:
         parts.append("the calibration's press of nothing was another press: its stiffness not subtracted, its size in the interval")
     if r.get("note"):

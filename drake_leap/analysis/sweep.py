@@ -81,7 +81,7 @@ def execute(trial_fn, scenario, keep_log=False):
 
 def result_row(trial, scenario, outcome, text=None):
     """One row: trial number and key, the scenario's fields, the summary's keys (a key that is also a
-    field, as ``max_deformation_mm``, the measured maximum, gets the prefix ``result_``), the error,
+    field, as ``object``, gets the prefix ``result_``), the error,
     the worker and the scenario's YAML (``text``, if already made)."""
     summary, _, error, worker = outcome
     names, text = set(field_names()), text or scenario_yaml(scenario)
