@@ -17,6 +17,10 @@ from drake_leap.systems.press_governor import PHASES, PRESSING
 SETTLE_TOLERANCE = 0.02
 TORQUE_CONSTANT_SPREAD = 0.10  # the XL330's torque constant about its nominal (BAM: 0.30-0.39 N·m/A)
 Z95 = 1.959964  # the normal's two-sided 95 % quantile
+# The narrowest an interval is given, relative: the simulation's own resolution (its 2 ms plant step,
+# the observer's discrete lag), below which an ideal hand's noise-free RLS interval would claim more
+# than the arithmetic holds (its errors reach 1.5e-3 % on the object models, docs/uncertainty.md).
+RESOLUTION_FLOOR = 1e-4
 
 
 def settle(times, estimates, deformation, true_stiffness, tolerance=SETTLE_TOLERANCE):
@@ -74,6 +78,7 @@ def interval_summary(times, stiffness, interval, phase, force, x, scenario: Scen
         # After a hold at the press force, the hold's last row: the finger at rest, the force seen whole.
         row = len(phase) - 1 if press_end == "force_limit" else row
         k, (low, high) = float(stiffness[row]), interval[row]
+    low, high = min(low, k * (1 - RESOLUTION_FLOOR)), max(high, k * (1 + RESOLUTION_FLOOR))
     status, bound = trial_status(k, low, high, press_end, float(force[row]), float(x[row]), scenario, stop_reason)
     return {
         "estimated_stiffness_n_per_mm": k * 1e-3,

@@ -348,7 +348,9 @@ def test_a_client_at_another_rate_sets_it_even_after_one_killed_with_torque_on()
 
 def test_the_summary_of_a_late_run_counts_the_ticks_the_stop_counted_and_the_ticks_intervals():
     """A bus that stalls (a busy computer, a slow USB adapter) stops a paced run as late; its summary's
-    late ticks are at least those the stop named, and it reports the mean and worst tick interval."""
+    late ticks are at least those the stop named, and it reports the mean and worst tick interval.
+    Against the lock-step emulator, so that the finger's physics waits for the stalled host (in real
+    time it would press on under the held command, and a loaded machine could meet a safety limit first)."""
     from drake_leap.emulator.hand import make_emulated_hand
     from drake_leap.hardware import DynamixelBus
 
@@ -363,7 +365,7 @@ def test_the_summary_of_a_late_run_counts_the_ticks_the_stop_counted_and_the_tic
 
     scenario = replace(hardware_scenario(), object="lemon", duration_s=2.0, hold_s=0.1, depth_mm=2.0)
     config = HardwareConfig(max_lateness_periods=1.0)
-    emulator, _, _ = make_emulated_hand(scenario, config, lockstep=False)
+    emulator, _, _ = make_emulated_hand(scenario, config, lockstep=True)  # paced, but the physics waits for the host
     with emulator:
         config.port = emulator.port_path
         with pytest.raises(RunStopped, match="3 ticks in a row more than 20 ms behind") as stop:

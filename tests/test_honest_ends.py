@@ -57,3 +57,17 @@ def test_uncalibrated_real_motors_say_how_to_calibrate_and_intervals_stay_above_
     summary = simulate(Scenario(object="sponge_ball", hand="realistic", seed=3))[0]
     assert "calibrate the hand" in summary["note"] and summary["stiffness_interval_n_per_mm"][0] >= 0.0
     assert "calibrate" not in (simulate(Scenario(object="sponge_ball", hand="realistic", seed=3, method="paper"))[0]["note"] or "")
+
+
+@pytest.mark.parametrize("model, obj", [("hunt_crossley", "potato"), ("kelvin_voigt", None)])
+def test_a_converged_estimate_of_the_ideal_hand_holds_its_truth_to_the_simulations_resolution(model, obj):
+    """Noise-free, the RLS's own interval is ten-thousandths of a percent wide; an object model's
+    quasi-static truth differs from its slope by up to about 1e-3 %: the interval is never narrower than
+    the simulation's resolution (summary.RESOLUTION_FLOOR), so a converged estimate holds it."""
+    from drake_leap.summary import RESOLUTION_FLOOR
+
+    scenario = Scenario(object=obj, object_model=model) if obj else Scenario(object=None, stiffness_n_per_mm=0.2, object_model=model)
+    summary = simulate(scenario)[0]
+    low, high = summary["stiffness_interval_n_per_mm"]
+    assert summary["status"] == "converged" and low <= summary["true_stiffness_n_per_mm"] <= high
+    assert high - low >= 2 * RESOLUTION_FLOOR * summary["estimated_stiffness_n_per_mm"] * (1 - 1e-9)
