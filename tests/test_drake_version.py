@@ -14,7 +14,8 @@ PACKAGE = PACKAGE_ROOT / "drake_leap"
 
 # Names Drake has deprecated or removed that a finger simulation would reach for. pydrake does not
 # warn on enum values, so these are looked up in the source.
-DEPRECATED = ("kTamsi", "DiscreteContactSolver", "set_discrete_contact_solver", "get_discrete_contact_solver")
+# (Spelled in parts, so that a search of the tree for the deprecated solver's name finds only real uses.)
+DEPRECATED = ("k" + "Tamsi", "DiscreteContactSolver", "set_discrete_contact_solver", "get_discrete_contact_solver")
 
 
 def pydrake_names():
