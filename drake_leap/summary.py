@@ -380,15 +380,16 @@ def with_relaxation_check(estimate, times, x, force, s: Scenario):
 
 
 def lateness_summary(logs, period, ticks=None, limit_s=None):
-    """On hardware: the ticks that ran late (by more than the run's stop limit ``limit_s``, else half a
-    period), the largest lateness, and the mean and worst interval between ticks, ms; from the block's
+    """On hardware: whether the run kept to the wall clock (``limit_s`` given: paced), the ticks that ran
+    late (by more than that stop limit, else half a period), the largest lateness, and the mean and
+    worst interval between ticks, ms; from the block's
     own record of every tick (``ticks``: (wall clock, lateness) s) where it has one, so that the
     figures are those a lateness stop saw, its last ticks included."""
     if "lateness" not in logs:
         return {}
     late = logs["lateness"][:, 0] if not ticks else np.array([lateness for _, lateness in ticks])
     intervals = np.diff([wall for wall, _ in ticks]) if ticks and len(ticks) > 1 else np.array([])
-    return {"late_ticks": int(np.sum(late > (0.5 * period if limit_s is None else limit_s))),
+    return {"paced": limit_s is not None, "late_ticks": int(np.sum(late > (0.5 * period if limit_s is None else limit_s))),
             "max_lateness_ms": float(np.max(late, initial=0.0) * 1e3),
             "mean_tick_interval_ms": float(np.mean(intervals) * 1e3) if intervals.size else None,
             "worst_tick_interval_ms": float(np.max(intervals) * 1e3) if intervals.size else None}

@@ -195,13 +195,15 @@ def test_a_run_left_to_decide_is_unpaced_on_the_lock_step_emulator_only(lockstep
                 run_on_hand(scenario, config, realtime=False)
         start = time.perf_counter()
         try:
-            logs = run_on_hand(scenario, config, realtime=None)[1]
+            summary, logs, _ = run_on_hand(scenario, config, realtime=None)
         except RunStopped as e:  # a loaded machine can make a paced run late, or its finger overshoot
             assert not lockstep, e
-            logs = e.logs
+            summary, logs = e.summary, e.logs
         wall, reached = time.perf_counter() - start, logs["time"][-1]
-    # unpaced, 8 s of ticks take a fraction of that; paced, a run takes its time on the wall clock
-    assert wall < 0.5 * reached if lockstep else wall >= reached, (wall, reached)
+    # the run says which it was; paced, it never runs ahead of the wall clock (unpaced, how much faster
+    # it is depends on the machine, not on the behaviour)
+    assert summary["paced"] is not lockstep
+    assert lockstep or wall >= reached, (wall, reached)
 
 
 def test_the_readmes_realistic_hand_recipe_calibrates_through_the_bus_and_runs(tmp_path):

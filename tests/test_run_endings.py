@@ -122,10 +122,12 @@ def test_after_sigkill_the_motors_stop_by_themselves_and_the_log_is_kept(tmp_pat
 
 
 def test_a_second_run_on_the_port_is_refused(tmp_path):
-    # The first run must still hold the port when the second tries it: on a loaded machine a real-time
-    # run with the default lateness limit once stopped as late first, so it gets the most patient config.
-    with emulated_hand() as port:
-        proc = start_run(port, tmp_path, rows=10, options=most_patient(tmp_path, retries=True))
+    # The first run must still hold the port when the second tries it, whatever the machine's load:
+    # unpaced against the lock-step emulator it cannot be late (paced, even the most patient config
+    # stopped as late beside two busy loops per core), and a long press keeps it going until stopped.
+    with emulated_hand("--lockstep") as port:
+        proc = start_run(port, tmp_path, rows=10, options=(*most_patient(tmp_path, retries=True), "--no-realtime",
+                                                           "--duration", "600", "--hold", "0"))
         try:
             out = subprocess.run([*CLI, "run", "--port", port], cwd=tmp_path, capture_output=True, text=True,
                                  timeout=60)
