@@ -132,11 +132,13 @@ def plot_force_deformation(log: RunLog, fit=None, title=None):
 
 
 def plot_objects(logs: dict):
-    """Fig. 7: fingertip deformation and stiffness estimate over time, one curve per object."""
+    """Fig. 7: fingertip deformation and stiffness estimate over time, one curve per object, each
+    estimate with its 95 % band."""
     fig, (ax_x, ax_k) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
     for name, log in logs.items():
         line, = ax_x.plot(log["time_s"], log["deformation_m"] * 1e3, label=name)
         ax_k.plot(log["time_s"], estimate_n_per_mm(log), color=line.get_color())
+        ax_k.fill_between(log["time_s"], *interval_band_n_per_mm(log), color=line.get_color(), alpha=0.15)
         k_true = _true_stiffness_n_per_mm(log)
         if k_true is not None:
             ax_k.axhline(k_true, color=line.get_color(), ls=":", lw=0.8)
@@ -175,21 +177,31 @@ def plot_sweep_estimates(rows, parameter, title=None):
     return fig
 
 
+def half_width_percent(row):
+    """A summary's 95 % half-width, % of its estimate; nan without a two-sided interval."""
+    low, high = row["stiffness_interval_n_per_mm"]
+    k = row["estimated_stiffness_n_per_mm"]
+    return np.nan if None in (low, high, k) or not k else 100 * 0.5 * (high - low) / abs(k)
+
+
 def plot_sweep(rows, parameter, title=None, settle=True):
-    """Final error and (with ``settle``) the deformation at which the estimate settled within 2 %,
-    against one scenario parameter (rows from ``experiments.sweep``), per object."""
+    """Final error, beside the 95 % interval's half-width (dotted), and (with ``settle``) the deformation
+    at which the estimate settled within 2 %, against one scenario parameter (rows from
+    ``experiments.sweep``), per object."""
     label = PARAMETER_LABELS.get(parameter, parameter)
     fig, axes = plt.subplots(1, 2 if settle else 1, figsize=(9, 3.5) if settle else (5, 3.5), squeeze=False)
     ax_e = axes[0, 0]
     for name in dict.fromkeys(r["object"] for r in rows):
         mine = [r for r in rows if r["object"] == name]
         values = [r[parameter] for r in mine]
-        ax_e.plot(values, [abs(r["error_percent"]) for r in mine], "o-", label=name.replace("_", " "))
+        line, = ax_e.plot(values, [np.nan if r["error_percent"] is None else abs(r["error_percent"]) for r in mine], "o-",
+                          label=name.replace("_", " "))
+        ax_e.plot(values, [half_width_percent(r) for r in mine], ":", color=line.get_color())  # what the interval allows
         if settle:
             axes[0, 1].plot(values, [np.nan if r["settle_deformation_mm"] is None else r["settle_deformation_mm"]
                                      for r in mine], "o-")
     ax_e.set_yscale("log")
-    ax_e.set_ylabel("|final error| (%)")
+    ax_e.set_ylabel("|final error| (%); dotted: the 95 % half-width")
     if settle:
         axes[0, 1].set_ylabel("deformation when settled within 2 % (mm)")
     for ax in axes[0]:
