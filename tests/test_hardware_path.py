@@ -375,3 +375,21 @@ def test_the_summary_of_a_late_run_counts_the_ticks_the_stop_counted_and_the_tic
     summary = stop.value.summary
     assert summary["late_ticks"] >= 3 and summary["max_lateness_ms"] > 20.0
     assert summary["worst_tick_interval_ms"] > 50.0 and 15.0 < summary["mean_tick_interval_ms"] < summary["worst_tick_interval_ms"]
+
+
+def test_a_new_rate_after_a_run_is_built_before_the_rate_write_is_answered():
+    """The emulator rebuilds its physics for a new rate while the client waits on that write's reply,
+    never in the next run's first tick, whose reads would time out (their late replies were once
+    taken for the next read's, a false hardware error)."""
+    from drake_leap.hardware import DynamixelBus
+
+    scenario = replace(hardware_scenario(), object="lemon", duration_s=0.3, hold_s=0.0, depth_mm=1.0)
+    config = HardwareConfig()
+    emulator, physics = emulated_hand(scenario, config)
+    with emulator:
+        config.port = emulator.port_path
+        run_on_hand(scenario, config, realtime=False)
+        assert physics.run_ticks > 0
+        with DynamixelBus(config, rate_hz=250.0) as bus:
+            assert bus.lock_step_rate_hz == 250.0
+            assert physics.period == pytest.approx(0.004)  # built already: no tick has come yet

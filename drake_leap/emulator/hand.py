@@ -49,25 +49,29 @@ class FingerPhysics:
             time_step=scenario.plant_time_step_s, retardation_time=self.target.retardation_time_s,
             object_model=None if free_space else scenario.true_model(), hand=hand)
         self._q0 = q0
-        self.period, self._wanted = None, period
+        self.period = None
+        self._build(period)
         self._reset()
 
     def set_period(self, period):
         """A lock-step client's control ``period``, s, told between runs: the finger block is built
-        for it (its motors hold each command for one period) when the run that ended has been seen
-        out, at once if none has run since."""
-        self._wanted = period
+        for it (its motors hold each command for one period) now, inside the rate write the client
+        waits on, never in a tick it would time out on; the run that ended is seen out first."""
+        self._build(period)
         if not self._ticks:
             self._reset()
 
+    def _build(self, period):
+        if period != self.period:
+            self.finger, self.plant = self._make(period)
+            self._actuation, self.period = self.finger.GetInputPort("actuation"), period
+
     def _reset(self):
-        if self._wanted != self.period:
-            self.finger, self.plant = self._make(self._wanted)
-            self._actuation, self.period = self.finger.GetInputPort("actuation"), self._wanted
         self.simulator = Simulator(self.finger)
         self._context = self.simulator.get_mutable_context()
         self._actuation.FixValue(self._context, np.zeros(3))
         self._ticks = 0
+        self._run_period = self.period
 
     @property
     def run_ticks(self):
@@ -98,7 +102,7 @@ class FingerPhysics:
         # off, or a rate taken with no torque-off step seen since) the hand is set up again, so each
         # run starts in contact.
         driving = all(motors[i].torque_enabled for i in c.pressing_ids)
-        if self._ticks and (not driving or self._wanted != self.period):
+        if self._ticks and (not driving or self._run_period != self.period):
             self._reset()
             self.initialize(motors)
         if not driving:

@@ -19,6 +19,7 @@ from drake_leap.hardware.units import (
 
 USB_SERIAL_SYSFS = "/sys/bus/usb-serial/devices"  # where Linux shows an FTDI adapter's latency timer
 MAX_LATENCY_TIMER_MS = 2
+EMULATOR_REBUILD_S = 30.0  # the longest the emulator may take to answer a new rate (a realistic hand, a loaded machine)
 
 
 def latency_timer_warning(port, sysfs=USB_SERIAL_SYSFS):
@@ -92,8 +93,9 @@ def tell_emulator_rate(transport: Transport, config: HardwareConfig, rate_hz) ->
     told = int.from_bytes(transport.sync_read_once(ADDR_EMULATOR_RATE, 4, [motor])[motor], "little")
     wanted = None if rate_hz is None else round(1000.0 * rate_hz)
     if told and wanted is not None and told != wanted:
+        # It rebuilds its physics for the rate before it answers.
         try:
-            transport.write(motor, ADDR_EMULATOR_RATE, 4, wanted)
+            transport.slow_write(motor, ADDR_EMULATOR_RATE, 4, wanted, limit_s=EMULATOR_REBUILD_S)
         except HardwareFault as e:
             raise ValueError(f"the emulator on {config.port} ticks at {told / 1000:g} Hz and did not take {rate_hz:g} Hz "
                              f"(it takes 1 to 1000 Hz): {e}") from None

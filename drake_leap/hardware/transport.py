@@ -6,6 +6,7 @@ send and run every transfer through it. The SDK is used only here and in ``bus``
 
 import os
 import termios
+import time
 
 import dynamixel_sdk as dxl
 
@@ -30,6 +31,10 @@ _RESULTS = {
     dxl.COMM_RX_CORRUPT: "corrupt reply",
 }
 _TX_RESULTS = (dxl.COMM_PORT_BUSY, dxl.COMM_TX_FAIL, dxl.COMM_TX_ERROR)
+# A failed transfer's late replies are waited out for this long of silence before a retry: Protocol 2.0
+# replies carry no sequence number, so a retry would take a late reply of the failed transfer (of the
+# same motor, perhaps to another instruction) for its own.
+QUIET_S = 0.005
 
 
 class HardwareFault(RuntimeError):
@@ -91,6 +96,18 @@ class Transport:
         finally:
             self.port.is_using = False
 
+    def drain(self, quiet_s=QUIET_S, limit_s=0.5) -> None:
+        """Discards every byte that arrives until the line has been silent for ``quiet_s`` (at most
+        ``limit_s`` in all): what is left of a failed transfer's replies, or a late one."""
+        self.call(self.port.clearPort)
+        start = last = time.monotonic()
+        while (now := time.monotonic()) - last < quiet_s and now - start < limit_s:
+            time.sleep(0.001)
+            waiting = self.call(self.port.getBytesAvailable)
+            if waiting:
+                self.call(self.port.readPort, waiting)
+                last = time.monotonic()
+
     def result_text(self, result) -> str:
         """A short name of an SDK result code, e.g. "no reply"."""
         return _RESULTS.get(result) or self.packet.getTxRxResult(result) or f"result {result}"
@@ -122,7 +139,7 @@ class Transport:
             else:
                 text = self.result_text(result) if result != dxl.COMM_SUCCESS else "reply without data"
                 problem = f"motor {short[0] if short else ids[0]}: {text}"
-            self.call(self.port.clearPort)  # drop the rest of a failed transfer's replies
+            self.drain()
         raise HardwareFault(f"{problem} (persistent)")
 
     def sync_read_once(self, address, length, ids) -> dict:
@@ -150,6 +167,11 @@ class Transport:
             hint: appended to each motor's fault text.
         """
         errors = self.sync_read(error_read, ids, 1)
+        if any(e[0] for e in errors.values()):
+            # A hardware error latches until reboot, so a real one reads again; a byte of a stray late
+            # reply does not, and no motor is blamed for it.
+            self.drain()
+            errors = self.sync_read(error_read, ids, 1)
         faults = [f"motor {i}: hardware error: {hardware_error_text(e[0])}{hint}"
                   for i, e in errors.items() if e[0]]
         if faults:
@@ -169,7 +191,28 @@ class Transport:
                     raise HardwareFault(f"motor {motor_id}: writing {value} to {name} refused: "
                                         f"{_PACKET_ERRORS.get(error, f'error {error}')}")
                 return
+            self.drain()
         raise HardwareFault(f"motor {motor_id}: writing {name}: {self.result_text(result)} (persistent)")
+
+    def slow_write(self, motor_id, address, size, value, limit_s) -> None:
+        """A confirmed write whose reply may take up to ``limit_s`` (the emulator rebuilding its
+        physics for a new rate): sent once and its reply waited for, since a retry would leave a
+        second, late reply on the line to answer a later read.
+
+        Raises:
+            HardwareFault: no reply within ``limit_s``, the reply carries an error, or the port is gone.
+        """
+        fn = {1: self.packet.write1ByteTxOnly, 2: self.packet.write2ByteTxOnly, 4: self.packet.write4ByteTxOnly}[size]
+        name = f"{ADDRESS_NAMES.get(address, 'address')} ({address})"
+        result = self.call(fn, self.port, motor_id, address, value & ((1 << 8 * size) - 1))
+        if result == dxl.COMM_SUCCESS:
+            self.call(self.port.setPacketTimeoutMillis, 1e3 * limit_s)
+            _, result, error = self.call(self.packet.readRx, self.port, motor_id, 0)
+        if result != dxl.COMM_SUCCESS:
+            raise HardwareFault(f"motor {motor_id}: writing {name}: {self.result_text(result)} within {limit_s:g} s")
+        if error & 0x7F:
+            raise HardwareFault(f"motor {motor_id}: writing {value} to {name} refused: "
+                                f"{_PACKET_ERRORS.get(error & 0x7F, f'error {error}')}")
 
     def best_effort_write(self, ids, address, value) -> list:
         """A confirmed 1-byte write to each of ``ids`` (with retries) that never raises (shutdown).

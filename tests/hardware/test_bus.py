@@ -3,6 +3,7 @@ the control loop's read and write in the model's units."""
 
 import math
 import os
+import time
 
 import numpy as np
 import pytest
@@ -127,6 +128,37 @@ def test_read_state_converts_to_model_units(emu):
         np.testing.assert_allclose(state[3:], np.array([10, 20, 0]) * 0.229 * 2 * math.pi / 60, rtol=1e-12)
         np.testing.assert_allclose(torque, np.array([0.100, 0.050, 0.017]) * KT, rtol=1e-12)
         assert not bus.port_handler.is_using
+
+
+def test_a_late_state_reply_is_never_taken_for_a_hardware_error():
+    # A state read's replies come late (a busy machine): the client times out and its retry is answered;
+    # the late replies then arrive just before the next Hardware Error Status read's, and answer it
+    # first. Their first byte (present current) once read as "hardware error: ... unknown bits 0x80".
+    emu = MotorChainEmulator(ALL_IDS, physics=lambda motors, dt: None)  # the currents stay as set
+    send, held, state_replies = emu._send, [], []
+
+    def late(replies):
+        if replies and len(replies[0]) == 21:  # a reply with 10 bytes of data: the state read's
+            state_replies.append(replies)
+            if len(state_replies) == 5:
+                held.extend(replies)
+                return
+        if held and replies and len(replies[0]) == 12:  # a reply with 1 byte of data: the health read's
+            replies = held + replies
+            held.clear()
+        send(replies)
+
+    emu._send = late
+    with emu, short_timeouts(), DynamixelBus(config_for(emu)) as bus:
+        for i in PRESSING:
+            emu.motors[i].present_current = 0xA1  # error bits input voltage, overload and 0x80
+        for _ in range(10):
+            bus.read_state()
+            bus.write_torques(np.zeros(3))
+        assert len(state_replies) == 11 and not held  # the 5th was retried, its late replies sent
+        emu.set_hardware_error(PRESSING[0], HW_ERROR_OVERLOAD)  # while a real one is still named
+        with pytest.raises(HardwareFault, match=rf"^motor {PRESSING[0]}: hardware error: overload"):
+            bus.read_state()
 
 
 def test_write_torques_converts_and_clamps(emu):
