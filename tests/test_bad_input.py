@@ -163,6 +163,9 @@ CASES = [
     (["emulate", "--hand", "realistic", "--seed", "3", "--then-reference", "0.05"], "only with --free-space"),
     (["emulate", "--free-space", "--then-reference", "nan"], "--then-reference nan: a positive stiffness in N/mm"),
     (["emulate", "--free-space", "--then-reference", "-1"], "--then-reference -1: a positive stiffness in N/mm"),
+    (["emulate", "--usb-latency-ms", "-1"], "--usb-latency-ms -1: a delay in milliseconds from 0 to 100"),
+    (["emulate", "--usb-jitter-ms", "nan"], "--usb-jitter-ms nan: a delay in milliseconds from 0 to 100"),
+    (["emulate", "--usb-latency-ms", "1e9"], "--usb-latency-ms 1e+09: a delay in milliseconds from 0 to 100"),
 ]
 
 

@@ -17,11 +17,14 @@ def cmd_emulate(args):
     if args.then_reference is not None and not (args.free_space and args.then_reference > 0):  # NaN is refused too
         raise ValueError(f"--then-reference {args.then_reference:g}: a positive stiffness in N/mm, and only with --free-space")
     emulator, physics, schedule = make_emulated_hand(scenario, config, args.lockstep, faults, free_space=args.free_space,
-                                                     then_reference_n_per_mm=args.then_reference)
+                                                     then_reference_n_per_mm=args.then_reference,
+                                                     usb_latency_ms=args.usb_latency_ms, usb_jitter_ms=args.usb_jitter_ms)
     with emulator:
         print(emulator.port_path, flush=True)
         timing = (f"lock-step, {scenario.rate_hz:g} Hz until a client sets its own" if args.lockstep
                   else f"real time, physics every {emulator.period * 1e3:g} ms")
+        if args.usb_latency_ms or args.usb_jitter_ms:
+            timing += f", replies {args.usb_latency_ms:g} ms late (+ up to {args.usb_jitter_ms:g} ms) as through a USB adapter"
         print(f"emulating {emulated_hand_words(scenario, config, physics.target, args.free_space, args.then_reference is not None)}, "
               f"{timing}" + "".join(f"; fault {f}" for f in faults) + "; Ctrl-C to stop", file=sys.stderr, flush=True)
         while emulator.failure() is None and not schedule.vanish_requested.wait(0.1):
@@ -64,6 +67,10 @@ def add_emulate_parser(sub):
     p.add_argument("--free-space", action="store_true", help="the hand holds nothing, the thumb out of the way (to calibrate)")
     p.add_argument("--then-reference", type=float, metavar="K", help="with --free-space: after the first two runs (the sweeps, the free-space press), "
                    "hold a reference object of K N/mm (for calibrate --port --reference-stiffness K)")
+    p.add_argument("--usb-latency-ms", type=float, default=0.0, metavar="L",
+                   help="deliver each reply L ms late, as a USB-serial adapter with that latency timer (FTDI default 16; 0 to 100)")
+    p.add_argument("--usb-jitter-ms", type=float, default=0.0, metavar="J",
+                   help="plus a random delay of up to J ms on each reply (0 to 100; seeded by --seed)")
     p.add_argument("--fault", type=fault, action="append", metavar="KIND[:ARG]@SECONDS",
                    help="inject a fault that many seconds into a run (repeatable): drop:N, corrupt:N (the next N "
                         "replies lost or with a bad CRC), silent:ID, overload:ID (a motor), vanish (the port)")

@@ -4,6 +4,19 @@ under its lock, and ``_send`` applies the reply faults as status packets go out.
 
 from __future__ import annotations
 
+import math
+import random
+import time
+
+MAX_USB_DELAY_MS = 100.0
+
+
+def check_usb_delay(latency_ms: float, jitter_ms: float) -> None:
+    """Refuses a USB adapter delay outside 0..``MAX_USB_DELAY_MS`` ms, in one line naming the option."""
+    for name, value in (("--usb-latency-ms", latency_ms), ("--usb-jitter-ms", jitter_ms)):
+        if not (math.isfinite(value) and 0.0 <= value <= MAX_USB_DELAY_MS):
+            raise ValueError(f"{name} {value:g}: a delay in milliseconds from 0 to {MAX_USB_DELAY_MS:g}")
+
 
 class Faults:
     """The fault-injection half of ``MotorChainEmulator`` (which owns the state used here: ``_lock``,
@@ -40,6 +53,13 @@ class Faults:
             if motor.in_shutdown:
                 motor.torque_enabled = False
 
+    def set_usb_adapter(self, latency_ms: float, jitter_ms: float = 0.0, seed: int = 0) -> None:
+        """Deliver each instruction's replies as a USB-serial adapter with that latency timer would:
+        ``latency_ms`` after they were sent, plus a uniform random ``jitter_ms`` at most (the host's
+        scheduling, other USB traffic); seeded, so a run's delays repeat."""
+        check_usb_delay(latency_ms, jitter_ms)
+        self._usb_delay = (1e-3 * latency_ms, 1e-3 * jitter_ms, random.Random(seed))
+
     def vanish(self) -> None:
         """The port disappears: the pty is closed, so the SDK's reads and writes fail."""
         self._vanish.set()
@@ -50,7 +70,12 @@ class Faults:
         self._close_pty()
 
     def _send(self, replies: list[bytes]) -> None:
-        """Write status packets to the bus, applying injected drop/corrupt faults."""
+        """Write status packets to the bus, applying injected drop/corrupt faults and the USB
+        adapter's delay (one per instruction's replies: the adapter sends its buffer at once)."""
+        delay = getattr(self, "_usb_delay", None)
+        if delay is not None and replies:
+            latency, jitter, rng = delay
+            time.sleep(latency + jitter * rng.random())
         for reply in replies:
             with self._lock:
                 if self._drop:

@@ -168,7 +168,7 @@ class ReferencePlaced:
 
 
 def make_emulated_hand(scenario: Scenario, config: HardwareConfig, lockstep=True, faults=(), free_space=False,
-                       then_reference_n_per_mm=None):
+                       then_reference_n_per_mm=None, usb_latency_ms=0.0, usb_jitter_ms=0.0):
     """The emulated hand ``drake-leap emulate`` serves: the chain of the config's motors on a pty, its
     physics this module's finger, and ``faults`` (``fault_schedule.Fault``) on their schedule.
 
@@ -181,7 +181,8 @@ def make_emulated_hand(scenario: Scenario, config: HardwareConfig, lockstep=True
     ``free_space``: the hand holds nothing, the thumb out of the way (to calibrate through the bus);
     with ``then_reference_n_per_mm``, only for the first two runs (the sweeps, the free-space press):
     then it holds a reference object of that stiffness (a custom spring, the default diameter) for the
-    reference press (``ReferencePlaced``).
+    reference press (``ReferencePlaced``). ``usb_latency_ms``, ``usb_jitter_ms``: each reply delivered
+    as through a USB adapter with that latency timer, plus random jitter (``Faults.set_usb_adapter``).
 
     Returns:
         (MotorChainEmulator, FingerPhysics or ReferencePlaced, FaultSchedule), not yet started.
@@ -196,5 +197,7 @@ def make_emulated_hand(scenario: Scenario, config: HardwareConfig, lockstep=True
         physics = ReferencePlaced(physics, FingerPhysics(reference, config, step), config.pressing_ids)
     schedule = FaultSchedule(physics, faults)
     schedule.emulator = MotorChainEmulator(config.all_ids, physics=schedule, lockstep=lockstep, period=step)
+    if usb_latency_ms or usb_jitter_ms:
+        schedule.emulator.set_usb_adapter(usb_latency_ms, usb_jitter_ms, seed=scenario.seed)
     physics.initialize(schedule.emulator.motors)
     return schedule.emulator, physics, schedule

@@ -191,3 +191,26 @@ def test_sync_read_round_trip_time(bus):
     median_ms = statistics.median(times) * 1e3
     print(f"sync read 10 B x 3 IDs: median {median_ms:.3f} ms, max {max(times) * 1e3:.3f} ms")
     assert median_ms < 5.0  # ~0.2 ms expected; 500 Hz control needs well under 2 ms
+
+
+def test_a_usb_adapter_delays_each_instructions_replies_by_its_latency_and_jitter(bus):
+    group = dxl.GroupSyncRead(bus.port, bus.ph, ADDR_PRESENT_CURRENT, 10)
+    for motor_id in (0, 1, 2):
+        group.addParam(motor_id)
+
+    def round_trips(n=20):
+        times = []
+        for _ in range(n):
+            start = time.perf_counter()
+            assert group.txRxPacket() == OK
+            times.append(time.perf_counter() - start)
+        return times
+
+    bus.emu.set_usb_adapter(8.0, 4.0, seed=3)
+    delayed = round_trips()
+    assert min(delayed) >= 0.008  # the three replies come in one batch: one delay, not three
+    assert max(delayed) - min(delayed) > 0.001 and statistics.median(delayed) < 0.012 + 0.010
+    bus.emu.set_usb_adapter(0.0)
+    assert statistics.median(round_trips()) < 0.005
+    with pytest.raises(ValueError, match=r"^--usb-latency-ms -1: a delay in milliseconds from 0 to 100$"):
+        bus.emu.set_usb_adapter(-1.0)
