@@ -223,7 +223,7 @@ def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_cl
     check_log_path(log_path, overwrite)
     check_hand_calibration(scenario)
     start = time.perf_counter()
-    with (bus_class or DynamixelBus)(config, rate_hz=scenario.rate_hz) as bus:
+    with (bus_class or DynamixelBus)(config, rate_hz=scenario.rate_hz, check_read_time=True) as bus:
         state, _ = bus.read_state()
         if realtime is False and bus.paced:  # a pty, but the emulator in real time: its physics would be left behind
             raise ValueError(f"an unpaced run is for the lock-step emulator only: the emulator on {config.port} runs in real time")

@@ -15,13 +15,14 @@ still turns torque off::
 
 import contextlib
 import fcntl
+import functools
 
 import dynamixel_sdk as dxl
 import numpy as np
 
 from drake_leap.hardware.config import HardwareConfig
-from drake_leap.hardware.startup import configure, ping_all, warn_if_slow_adapter
-from drake_leap.hardware.transport import HardwareFault, Transport, open_error_reason, sync_read_group
+from drake_leap.hardware.startup import check_read_time, configure, ping_all, warn_if_slow_adapter
+from drake_leap.hardware.transport import HardwareFault, Transport, bulk_read_group, open_error_reason, sync_read_group
 from drake_leap.hardware.units import (
     ADDR_BUS_WATCHDOG, ADDR_GOAL_CURRENT, ADDR_HARDWARE_ERROR_STATUS, ADDR_PRESENT_CURRENT, ADDR_TORQUE_ENABLE,
     STATE_READ_LENGTH, counts_to_model, current_to_torque, decode_state, torque_to_current, velocity_to_model,
@@ -29,6 +30,26 @@ from drake_leap.hardware.units import (
 )
 
 __all__ = ["DynamixelBus", "HardwareFault"]
+
+STATE_OFFSET = ADDR_PRESENT_CURRENT - ADDR_HARDWARE_ERROR_STATUS  # the state's bytes in a tick's read
+TICK_READ_LENGTH = STATE_OFFSET + STATE_READ_LENGTH  # 70 to 135: error status, then current, velocity, position
+
+
+def tick_state(raw, signs, offsets, torque_constant):
+    """(state [q, v] in rad and rad/s (6), torque N·m (3)) from the pressing motors' raw state bytes
+    (current, velocity, position each), model sign convention."""
+    decoded = [decode_state(r) for r in raw]
+    q = [counts_to_model(p, s, o) for (_, _, p), s, o in zip(decoded, signs, offsets)]
+    v = [velocity_to_model(w, s) for (_, w, _), s in zip(decoded, signs)]
+    tau = [current_to_torque(c, s, torque_constant) for (c, _, _), s in zip(decoded, signs)]
+    return np.array(q + v, float), np.array(tau, float)
+
+
+def _tick_read(transport: Transport, config: HardwareConfig):
+    """(group, ids, {id: bytes}) of a tick's one bulk read (each read waits out the USB adapter's latency):
+    Hardware Error Status of every motor, for the pressing ones on through current, velocity, position."""
+    lengths = {i: TICK_READ_LENGTH if i in config.pressing_ids else 1 for i in config.all_ids}
+    return bulk_read_group(transport, {i: (ADDR_HARDWARE_ERROR_STATUS, n) for i, n in lengths.items()}), config.all_ids, lengths
 
 
 def _sync_write(transport: Transport, address, ids, data: list) -> dxl.GroupSyncWrite:
@@ -70,26 +91,28 @@ class DynamixelBus:
     from a fully successful transfer.
     """
 
-    def __init__(self, config: HardwareConfig, rate_hz=None):
+    def __init__(self, config: HardwareConfig, rate_hz=None, check_read_time=False):
         """Checks the config; no I/O until ``open``.
 
         Args:
             config: the hardware config.
             rate_hz: the control rate the bus will be driven at; on the lock-step emulator (a pty)
                 ``open`` tells it this rate (``startup.tell_emulator_rate``).
+            check_read_time: ``open`` refuses a paced bus too slow for the loop (``startup.check_read_time``).
 
         Raises:
             ValueError: on a bad config (naming the key).
         """
         config.validate()
-        self.config, self.rate_hz = config, rate_hz
+        self.config, self.rate_hz, self._check_read = config, rate_hz, check_read_time
         self.lock_step_rate_hz = None  # once open: the lock-step emulator's rate, Hz (None: a hand, or in real time)
+        self.read_time_s = None  # once open, if checked: the median time a tick's read took, s
         self._io = Transport(config)
         self._port = self._io.port
         self._open = False
         self._answered: list[int] = []  # IDs that answered the start-up ping
         # The control loop's groups are built once: a tick only refreshes their data.
-        self._state_read = sync_read_group(self._io, ADDR_PRESENT_CURRENT, STATE_READ_LENGTH, config.pressing_ids)
+        self._read_tick = functools.partial(self._io.sync_read, *_tick_read(self._io, config))  # () -> {id: bytes}
         self._error_read = sync_read_group(self._io, ADDR_HARDWARE_ERROR_STATUS, 1, config.all_ids)
         self._goal_write = _sync_write(self._io, ADDR_GOAL_CURRENT, config.pressing_ids, _goal_current_bytes(0))
         self._torque_off_write = _sync_write(self._io, ADDR_TORQUE_ENABLE, config.all_ids, [0])
@@ -123,8 +146,8 @@ class DynamixelBus:
         position control (mode 5) with Goal Current = the held cap and Goal Position =
         ``hold_positions_rad`` or where they are, then switches the held motors' torque on. The
         pressing motors' torque goes on with the first command (``write_torques``), so that nothing
-        drives them between the start pose being read and the first control tick. On any failure the
-        motors are switched off again and the port closed.
+        drives them between the start pose being read and the first control tick; then, if asked, refuses
+        a bus too slow for the loop. On any failure the motors are switched off and the port closed.
 
         Raises:
             HardwareFault: the port cannot be opened, no motor answers, or a motor is missing, of the wrong
@@ -154,6 +177,8 @@ class DynamixelBus:
             ping_all(self._io, self.config, self._answered)
             self.lock_step_rate_hz = configure(self._io, self.config, self._error_read, self.rate_hz)
             self._pressing_torque_on = False
+            if self._check_read and self.paced and self.rate_hz:
+                self.read_time_s = check_read_time(self.config, self.rate_hz, self._read_tick)
         except BaseException:
             self.close()
             raise
@@ -203,9 +228,8 @@ class DynamixelBus:
     def read_state(self):
         """Reads the pressing joints' sensors, in the model's units; checks every motor's health.
 
-        Two sync reads: Hardware Error Status (70, 1 byte) of every motor (the SDK drops a sync
-        read's error byte, hence the alert bit, so it is polled; this also finds a silent held
-        motor), then 10 bytes at 126 (current, velocity, position) of the pressing motors.
+        One bulk read (``_tick_read``): Hardware Error Status polled (the SDK drops a read's error byte,
+        hence the alert bit; this also finds a silent held motor), believed when a second read shows it.
 
         Returns:
             (state, torque_measured): [q (3), v (3)] in rad and rad/s, and present current × torque
@@ -216,15 +240,12 @@ class DynamixelBus:
         """
         self._require_open()
         cfg = self.config
-        self._io.check_health(self._error_read, cfg.all_ids)
-        data = self._io.sync_read(self._state_read, cfg.pressing_ids, STATE_READ_LENGTH)
-        q, v, tau = np.zeros(3), np.zeros(3), np.zeros(3)
-        for j, i in enumerate(cfg.pressing_ids):
-            current, velocity, position = decode_state(data[i])
-            q[j] = counts_to_model(position, self._signs[j], self._offsets[j])
-            v[j] = velocity_to_model(velocity, self._signs[j])
-            tau[j] = current_to_torque(current, self._signs[j], cfg.torque_constant_nm_per_a)
-        return np.concatenate([q, v]), tau
+        data = self._read_tick()
+        if any(d[0] for d in data.values()):
+            self._io.check_health(self._error_read, cfg.all_ids)  # raises if it reads again
+            data = self._read_tick()
+        return tick_state([data[i][STATE_OFFSET:] for i in cfg.pressing_ids], self._signs, self._offsets,
+                          cfg.torque_constant_nm_per_a)
 
     def write_torques(self, torques) -> np.ndarray:
         """Writes model joint torques as Goal Current of the pressing motors, in one sync write.

@@ -44,6 +44,10 @@ class HardwareConfig:
             µs, 2 µs steps). The factory 500 µs per reply caps the loop near 180 Hz: 0 is advised.
         max_lateness_periods: a real-time run stops when 3 ticks in a row run later than this many
             control periods behind the wall clock (0 < value ≤ 2: well inside the watchdog).
+        max_read_delay_periods: a paced run is refused at start-up when a tick's read takes longer
+            than this many control periods (median of 5): the loop would act on readings that old.
+            0.3 (6 ms at 50 Hz): with the paper's gains the press went unstable from about 8 ms of
+            delay, on the emulator with ``--usb-latency-ms`` (docs/hardware.md). 0 < value ≤ 1.
     """
 
     port: str = "/dev/ttyUSB0"
@@ -71,6 +75,7 @@ class HardwareConfig:
     bus_watchdog_ms: float = 100.0
     return_delay_time_us: Optional[float] = None
     max_lateness_periods: float = 0.5
+    max_read_delay_periods: float = 0.3
 
     @property
     def all_ids(self) -> List[int]:
@@ -126,6 +131,9 @@ class HardwareConfig:
         late = self.max_lateness_periods
         if not (isinstance(late, (int, float)) and math.isfinite(late) and 0 < late <= 2):
             raise ValueError(f"max_lateness_periods: must be in (0, 2] control periods, got {late}")
+        most_delay = self.max_read_delay_periods
+        if not (isinstance(most_delay, (int, float)) and math.isfinite(most_delay) and 0 < most_delay <= 1):
+            raise ValueError(f"max_read_delay_periods: must be in (0, 1] control periods, got {most_delay}")
         delay = self.return_delay_time_us
         if delay is not None and not (math.isfinite(delay) and 0 <= delay <= RETURN_DELAY_MAX * RETURN_DELAY_UNIT_US):
             raise ValueError(f"return_delay_time_us: must be in 0..{RETURN_DELAY_MAX * RETURN_DELAY_UNIT_US} µs, got {delay}")

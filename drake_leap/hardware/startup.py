@@ -6,7 +6,10 @@ Each step is a sequence of ``Transport`` transfers; the checks between them are 
 import math
 import os
 import sys
+import time
 from pathlib import Path
+
+import numpy as np
 
 from drake_leap.hardware.config import HardwareConfig
 from drake_leap.hardware.transport import HardwareFault, Transport
@@ -22,11 +25,22 @@ MAX_LATENCY_TIMER_MS = 2
 EMULATOR_REBUILD_S = 30.0  # the longest the emulator may take to answer a new rate (a realistic hand, a loaded machine)
 
 
+def latency_timer_path(port, sysfs=USB_SERIAL_SYSFS) -> Path:
+    """Where Linux shows the latency timer of ``port``'s USB-serial adapter (the file may not exist)."""
+    return Path(sysfs, os.path.basename(os.path.realpath(port)), "latency_timer")
+
+
+def latency_timer_fix(port, sysfs=USB_SERIAL_SYSFS) -> str:
+    """The command that sets ``port``'s latency timer to 1 ms, or where Linux shows it if it shows none for this port."""
+    path = latency_timer_path(port, sysfs)
+    return f"echo 1 | sudo tee {path}" if path.exists() else f"Linux shows it at {sysfs}/ttyUSBn/latency_timer"
+
+
 def latency_timer_warning(port, sysfs=USB_SERIAL_SYSFS):
     """One line naming the fix when the port's USB-serial adapter holds each reply back for more than
     ``MAX_LATENCY_TIMER_MS`` (the FTDI default is 16 ms: a 50 Hz loop's reads would wait most of a
     period); None where Linux shows no latency timer (a pty, another adapter) or it is low."""
-    path = Path(sysfs, os.path.basename(os.path.realpath(port)), "latency_timer")
+    path = latency_timer_path(port, sysfs)
     try:
         ms = int(path.read_text().strip())
     except (OSError, ValueError):
@@ -101,6 +115,28 @@ def tell_emulator_rate(transport: Transport, config: HardwareConfig, rate_hz) ->
                              f"(it takes 1 to 1000 Hz): {e}") from None
         told = wanted
     return told / 1000.0 if told else None
+
+
+def check_read_time(config: HardwareConfig, rate_hz, read, reads=5) -> float:
+    """The median time ``read()`` (a tick's read) takes, s, over ``reads``; refuses a bus slower than
+    ``config.max_read_delay_periods`` of the control period: the loop would act on readings that old.
+
+    Raises:
+        HardwareFault: one line naming the time, the bound and the fix.
+    """
+    times = []
+    for _ in range(reads):
+        start = time.perf_counter()
+        read()
+        times.append(time.perf_counter() - start)
+    median, period = float(np.median(times)), 1.0 / rate_hz
+    if median > config.max_read_delay_periods * period:
+        raise HardwareFault(
+            f"port {config.port}: a read takes {1e3 * median:.1f} ms, {100 * median / period:.0f} % of the "
+            f"{1e3 * period:g} ms control period (max_read_delay_periods {config.max_read_delay_periods:g}): the "
+            f"loop would act on readings that old; set the USB adapter's latency timer to 1 ms "
+            f"({latency_timer_fix(config.port)}) or run at a lower --rate")
+    return median
 
 
 def check_current_limits(config: HardwareConfig, limits: dict) -> None:

@@ -58,6 +58,14 @@ def open_error_reason(e: OSError) -> str:
     return f"not a serial port: {os_error_reason(e)}"
 
 
+def bulk_read_group(transport: "Transport", reads) -> dxl.GroupBulkRead:
+    """A bulk read of ``reads`` = {id: (address, length)}: each motor its own item, one transfer."""
+    group = dxl.GroupBulkRead(transport.port, transport.packet)
+    for i, (address, length) in reads.items():
+        group.addParam(i, address, length)
+    return group
+
+
 def sync_read_group(transport: "Transport", address, length, ids) -> dxl.GroupSyncRead:
     """A sync read of ``length`` bytes at ``address`` of ``ids`` (no I/O until it is sent)."""
     group = dxl.GroupSyncRead(transport.port, transport.packet, address, length)
@@ -123,17 +131,20 @@ class Transport:
     def sync_read(self, group, ids, length) -> dict:
         """One sync read with retries: {id: data bytes}, all from the same successful transfer.
 
+        ``length``: the bytes each motor's reply carries, or {id: bytes} (a bulk read's group).
+
         Raises:
             HardwareFault: naming the motor whose reply was missing, corrupt or without data.
         """
         problem = ""
+        lengths = length if isinstance(length, dict) else dict.fromkeys(ids, length)
         for _ in range(1 + self.config.retries):
             result = self.call(group.txRxPacket)
             # On a failed reply the SDK stores [] for that motor and stops there; the motors before
-            # it hold fresh data, so the first ID without `length` bytes is the one that failed.
-            short = [i for i in ids if len(group.data_dict[i]) != length]
+            # it hold fresh data, so the first ID without its bytes is the one that failed.
+            short = [i for i in ids if len(self._data_of(group, i)) != lengths[i]]
             if result == dxl.COMM_SUCCESS and not short:
-                return {i: bytes(group.data_dict[i]) for i in ids}
+                return {i: bytes(self._data_of(group, i)) for i in ids}
             if result in _TX_RESULTS:
                 problem = f"port {self.config.port}: {self.result_text(result)}"
             else:
@@ -141,6 +152,12 @@ class Transport:
                 problem = f"motor {short[0] if short else ids[0]}: {text}"
             self.drain()
         raise HardwareFault(f"{problem} (persistent)")
+
+    @staticmethod
+    def _data_of(group, motor_id):
+        """A read group's data of one motor (a bulk read's rows are [data, address, length])."""
+        data = group.data_dict[motor_id]
+        return data[0] if isinstance(group, dxl.GroupBulkRead) else data
 
     def sync_read_once(self, address, length, ids) -> dict:
         """A sync read of any item (start-up only), with retries."""

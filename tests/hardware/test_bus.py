@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from drake_leap.emulator import HW_ERROR_OVERLOAD, MotorChainEmulator
-from drake_leap.hardware.bus import DynamixelBus, HardwareFault
+from drake_leap.emulator.protocol import build_status
+from drake_leap.hardware.bus import TICK_READ_LENGTH, DynamixelBus, HardwareFault
 from drake_leap.hardware.config import HardwareConfig
 from drake_leap.hardware.units import RAD_PER_COUNT
 from hardware_helpers import (  # noqa: F401 (emu: a fixture)
@@ -130,35 +131,45 @@ def test_read_state_converts_to_model_units(emu):
         assert not bus.port_handler.is_using
 
 
-def test_a_late_state_reply_is_never_taken_for_a_hardware_error():
-    # A state read's replies come late (a busy machine): the client times out and its retry is answered;
-    # the late replies then arrive just before the next Hardware Error Status read's, and answer it
-    # first. Their first byte (present current) once read as "hardware error: ... unknown bits 0x80".
-    emu = MotorChainEmulator(ALL_IDS, physics=lambda motors, dt: None)  # the currents stay as set
-    send, held, state_replies = emu._send, [], []
+def test_a_tick_reads_once_and_believes_an_error_bit_only_when_it_reads_twice(emu):
+    # One bulk read a tick: each read waits out the USB adapter's latency once. A byte that reads as
+    # error bits once (a late reply of another request answering this one, once "hardware error: input
+    # voltage, overload, unknown bits 0x80") blames no motor; a real error latches and is named.
+    send, batches = emu._send, []
 
-    def late(replies):
-        if replies and len(replies[0]) == 21:  # a reply with 10 bytes of data: the state read's
-            state_replies.append(replies)
-            if len(state_replies) == 5:
-                held.extend(replies)
-                return
-        if held and replies and len(replies[0]) == 12:  # a reply with 1 byte of data: the health read's
-            replies = held + replies
-            held.clear()
+    def stray(replies):
+        if replies and len(replies[0]) == 11 + TICK_READ_LENGTH:  # a tick's read: a pressing motor's first
+            batches.append(replies)
+            if len(batches) == 5:
+                data = bytes([0xA1]) + replies[0][10:9 + TICK_READ_LENGTH]  # its first data byte, at 9
+                replies = [build_status(PRESSING[0], 0, data)] + replies[1:]
         send(replies)
 
-    emu._send = late
-    with emu, short_timeouts(), DynamixelBus(config_for(emu)) as bus:
-        for i in PRESSING:
-            emu.motors[i].present_current = 0xA1  # error bits input voltage, overload and 0x80
+    emu._send = stray
+    with DynamixelBus(config_for(emu)) as bus:
         for _ in range(10):
-            bus.read_state()
+            state, _ = bus.read_state()
             bus.write_torques(np.zeros(3))
-        assert len(state_replies) == 11 and not held  # the 5th was retried, its late replies sent
-        emu.set_hardware_error(PRESSING[0], HW_ERROR_OVERLOAD)  # while a real one is still named
+        assert len(batches) == 11 and np.all(np.isfinite(state))  # 10 ticks, the 5th read again
+        emu.set_hardware_error(PRESSING[0], HW_ERROR_OVERLOAD)
         with pytest.raises(HardwareFault, match=rf"^motor {PRESSING[0]}: hardware error: overload"):
             bus.read_state()
+
+
+def test_a_bus_too_slow_for_the_loop_is_refused_at_start_up_naming_the_fix():
+    # In real time (paced), as a hand: replies 16 ms late (the FTDI default) are 80 % of a 50 Hz period.
+    with MotorChainEmulator(ALL_IDS, lockstep=False, period=0.001) as emulator:
+        with DynamixelBus(config_for(emulator), rate_hz=50.0, check_read_time=True) as bus:
+            assert bus.paced and bus.read_time_s < 0.3 * 0.020
+        emulator.set_usb_adapter(16.0)
+        with pytest.raises(HardwareFault, match=r"^port /dev/pts/\d+: a read takes 1\d\.\d ms, \d+ % of the 20 ms control "
+                                                r"period \(max_read_delay_periods 0.3\): .*latency timer to 1 ms .* or run "
+                                                r"at a lower --rate$"):
+            with DynamixelBus(config_for(emulator), rate_hz=50.0, check_read_time=True):
+                pass
+        assert not any(m.torque_enabled for m in emulator.motors.values())
+        with DynamixelBus(config_for(emulator, max_read_delay_periods=1.0), rate_hz=50.0, check_read_time=True) as bus:
+            assert 0.016 <= bus.read_time_s < 0.020  # the user's own bound
 
 
 def test_write_torques_converts_and_clamps(emu):

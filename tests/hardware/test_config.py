@@ -36,6 +36,9 @@ def test_config_loads_from_yaml_with_defaults(tmp_path):
     ("torque_constant_nm_per_a: -0.1", "torque_constant_nm_per_a"),
     ("retries: -1", "retries"),
     ("retries: 1.5", "retries"),
+    ("max_read_delay_periods: 0", "max_read_delay_periods"),
+    ("max_read_delay_periods: 1.5", "max_read_delay_periods"),
+    ("max_read_delay_periods: .nan", "max_read_delay_periods"),
 ])
 def test_config_errors_name_the_file_and_key(tmp_path, text, key):
     path = tmp_path / "hand.yaml"
