@@ -404,6 +404,14 @@ def test_a_check_in_the_session_tells_a_hand_that_changed_from_one_that_did_not(
     assert changed["status"] == "check_calibration" and abs(changed["shift_n_per_m"]) > changed["shift_half_width_n_per_m"]
     for effects in ({"friction_scale": 3.0}, {"torque_constant_scale": 0.9}):
         assert check_calibration(replace(hand, hand_effects=effects), calibration)["status"] == "check_calibration", effects
+    # A hand whose friction level beyond the model's is not the one its calibration recorded (here the
+    # record moved by three of its half-widths) is named by that, its stiffness unmoved.
+    moved = replace(calibration, free_space_friction_n=calibration.free_space_friction_n
+                    + 3 * calibration.free_space_friction_half_width_n)
+    other = check_calibration(hand, moved)
+    assert abs(other["shift_n_per_m"]) <= other["shift_half_width_n_per_m"]
+    assert other["status"] == "check_calibration" and other["reason"] == "its friction with nothing to press moved"
+    assert abs(same["friction_shift_n"]) <= same["friction_shift_half_width_n"]
     save_calibration(calibration, tmp_path / "cal.yaml")
     out = subprocess.run([*CLI, "check", "--hand", "realistic", "--seed", "6", "--calibration", str(tmp_path / "cal.yaml"),
                           "--hand-effect", "friction_scale=3"], capture_output=True, text=True, timeout=300)

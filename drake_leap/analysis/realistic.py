@@ -59,6 +59,16 @@ def stopped_or_not(scenario: Scenario, keep_log=False):
         return e.summary, None
 
 
+def check_trial(scenario: Scenario, keep_log=False):
+    """The engine's trial for the in-session check (``calibration.check``): the press of nothing again
+    on ``scenario``'s hand as it is now, through its calibration; (summary: its status and why, no log)."""
+    from drake_leap.calibration.check import check_calibration
+    from drake_leap.calibration.file import load_calibration
+
+    report = check_calibration(scenario, load_calibration(scenario.calibration))
+    return {"check_status": report["status"], "check_reason": report["reason"]}, None
+
+
 def _rows(table):
     """The table's summaries in trial order; a failed trial raises its error (the figures need all)."""
     rows = [summary_view(row) for row in records(table)]
@@ -84,12 +94,13 @@ def _grid(base, seeds, objects, paths, hand_effects=None):
 
 
 def realistic_grid(seeds=range(1, 21), objects=tuple(OBJECTS), base: Scenario = None, progress=False, workers=None,
-                   sweeps=None, hand_effects=None):
+                   sweeps=None, hand_effects=None, check=False):
     """The realistic-hand figures: for each seed, a free-space calibration and one with a reference
     press (a 0.05 N/mm object), then each object with (a) both, (b) free space only, (c) the paper's
     method, and the ideal hand's trial. ``progress``: the engine's progress bar (a terminal's stderr);
     ``workers`` as ``sweep.run_sweep``'s; ``sweeps``: the calibrations' ``SweepSettings`` (default its own);
-    ``hand_effects``: how each hand changed between its calibration and its trials (``hands.HAND_EFFECTS``).
+    ``hand_effects``: how each hand changed between its calibration and its trials (``hands.HAND_EFFECTS``);
+    ``check``: the in-session check on each hand as its trials find it, before them (``check_trial``).
 
     Returns:
         dict: rows (one per seed and object, errors in %), per-method worst and median |error|, the
@@ -113,16 +124,24 @@ def realistic_grid(seeds=range(1, 21), objects=tuple(OBJECTS), base: Scenario = 
                 f.write(row["calibration_yaml"])
         trials, keys = _grid(base, seeds, objects, paths, hand_effects)
         results = dict(zip(keys, _rows(run_sweep(trials, trial_fn=stopped_or_not, **engine))))
-    figures = _figures(results, seeds, objects, base, [row["hand_time_s"] for row in calibrations])
+        checks = None
+        if check:
+            hands = [replace(base, hand="realistic", seed=seed, object=None, calibration=paths[seed, "reference"],
+                             hand_effects=dict(hand_effects or {})) for seed in seeds]
+            checks = dict(zip(seeds, _rows(run_sweep(hands, trial_fn=check_trial, **engine))))
+    figures = _figures(results, seeds, objects, base, [row["hand_time_s"] for row in calibrations], checks)
     return figures | {"sweeps_s": sweeps.duration, "sweeps_rate_hz": sweeps.rate_hz, "hand_effects": dict(hand_effects or {})}
 
 
-def _figures(results, seeds, objects, base, hand_times):
-    """The rows and summary of ``realistic_grid`` from its trials' summaries {(seed, object, method): summary}."""
+def _figures(results, seeds, objects, base, hand_times, checks=None):
+    """The rows and summary of ``realistic_grid`` from its trials' summaries {(seed, object, method): summary}
+    (and the checks' {seed: summary}, if run)."""
     rows, walls = [], {"realistic": [], "ideal": []}
     for seed in seeds:
         for name in objects:
             row = {"seed": seed, "object": name, "true_stiffness_n_per_mm": results[seed, name, "paper"]["true_stiffness_n_per_mm"]}
+            if checks is not None:
+                row["check_status"] = checks[seed]["check_status"]
             for key in METHODS:
                 result = results[seed, name, key]
                 row[key] = result["error_percent"]
@@ -148,9 +167,26 @@ def _figures(results, seeds, objects, base, hand_times):
                         "within_percent": {f"{t:g}": float(100.0 * np.mean(given <= t)) for t in WITHIN_PERCENT},
                         "stopped": sum(key + "_stopped" in r for r in rows), "no_estimate": len(rows) - len(errors)}
     wall_real, wall_ideal = float(np.median(walls["realistic"])), float(np.median(walls["ideal"]))
-    return {"rows": rows, "summary": summary, "coverage": coverage_figures(rows), "calibration_hand_time_s": float(np.max(hand_times)),
+    checked = None if checks is None else checked_figures(rows, checks)
+    return {"rows": rows, "summary": summary, "coverage": coverage_figures(rows), "checked": checked,
+            "calibration_hand_time_s": float(np.max(hand_times)),
             "realistic_real_time_factor": 1.0 / wall_real, "ideal_real_time_factor": 1.0 / wall_ideal,
             "realistic_over_ideal_wall": wall_real / wall_ideal, "seeds": seeds, "objects": list(objects)}
+
+
+def checked_figures(rows, checks):
+    """What the in-session check did: how many hands it flagged, and the calibrated trials of the hands
+    it passed (worst and median |error|, coverage and the converged shares, as ``coverage_figures``)."""
+    from drake_leap.analysis.report import coverage, interval_figures
+
+    flagged = sorted(seed for seed, c in checks.items() if c["check_status"] != "consistent")
+    passed = [r for r in rows if r["seed"] not in flagged]
+    errors = np.abs([r["calibrated"] for r in passed if r["calibrated"] is not None])
+    table = method_table(passed, "calibrated")
+    return {"hands": len(checks), "flagged": len(flagged), "flagged_seeds": flagged, "trials_passed": len(passed),
+            "worst_percent": float(np.max(errors)) if len(errors) else None,
+            "median_percent": float(np.median(errors)) if len(errors) else None,
+            "coverage": coverage(table) if passed else None, **(interval_figures(table) if passed else {})}
 
 
 def method_table(rows, method):
@@ -208,6 +244,15 @@ def realistic_grid_text(result, by_object=False):
                      f"   within {' / '.join(s['within_percent'])} %: {within} %   ({s['stopped']} stopped at a safety limit"
                      f", {s.get('no_estimate', 0)} with no estimate)")
     lines += coverage_text(result, by_object)
+    c = result.get("checked")
+    if c is not None:
+        def pct(v):
+            return "—" if v is None else f"{100 * v:.1f} %"
+        lines.append(f"  the in-session check (drake-leap check) before the trials: {c['flagged']} of {c['hands']} hands "
+                     f"check_calibration; the calibrated trials of the {c['hands'] - c['flagged']} it passed ({c['trials_passed']}): "
+                     f"worst {fmt(c['worst_percent'], '.2f')}, median {fmt(c['median_percent'], '.2f')} %, truth inside "
+                     f"{pct(c['coverage'])} [{pct(c.get('coverage_wilson_low'))}, {pct(c.get('coverage_wilson_high'))}], "
+                     f"converged {pct(c.get('converged_share'))}, of which wrong {pct(c.get('converged_wrong_share'))}")
     lines.append(f"  trial: {result['realistic_real_time_factor']:.1f}x real time (ideal {result['ideal_real_time_factor']:.1f}x, "
                  f"wall ratio {result['realistic_over_ideal_wall']:.2f}); calibration {result['calibration_hand_time_s']:.1f} s of hand time "
                  f"({result['sweeps_s']:g} s of sweeps at {result['sweeps_rate_hz']:g} Hz)")

@@ -1,9 +1,10 @@
 """The calibration checked in the session, before a batch of trials: the calibration's press of
 nothing again, through the calibration, on the hand as it is now (7 s of hand time with the
 real-motor loop). A hand that warmed or wore since it was calibrated may show another stiffness with
-nothing to press, or fit the calibrated model far worse (its half-width grows with the friction the
-model does not predict). The check measures both, and says whether the stiffness moved beyond both
-measurements' own uncertainty or its half-width grew past ``MAX_WIDTH_GROWTH`` times; it corrects nothing (friction that changed acts on an object's press through the load
+nothing to press, another friction level beyond the model's (the fit's coefficient of the motion's
+sign), or fit the calibrated model far worse (its half-width grows with the friction the model does
+not predict). The check measures all three, and says whether the stiffness or the friction level
+moved beyond both measurements' own uncertainty or the half-width grew past ``MAX_WIDTH_GROWTH`` times; it corrects nothing (friction that changed acts on an object's press through the load
 as well, which a press of nothing cannot see: docs/decisions.md), so a hand that fails it is
 calibrated again."""
 
@@ -23,16 +24,18 @@ def check_calibration(scenario, calibration: Calibration, config=None):
 
     Returns:
         a report dict: ``calibrated_n_per_m`` and ``now_n_per_m`` (each with its 95 % half-width),
-        their ``shift_n_per_m`` and its half-width, ``hand_time_s``, ``status``: ``consistent``, or
-        ``check_calibration`` (the hand is not what the calibration saw: calibrate again) when the shift
-        is beyond its half-width, the half-width grew more than ``MAX_WIDTH_GROWTH`` times, or the press
-        of nothing stopped at a safety limit; and ``reason``.
+        their ``shift_n_per_m`` and its half-width, the friction level's ``friction_shift_n`` and its
+        half-width (None if the calibration did not record it), ``hand_time_s``, ``status``:
+        ``consistent``, or ``check_calibration`` (the hand is not what the calibration saw: calibrate
+        again) when either shift is beyond its half-width, the half-width grew more than
+        ``MAX_WIDTH_GROWTH`` times, or the press of nothing stopped at a safety limit; and ``reason``.
     """
     from drake_leap.trials import RunStopped
 
     if calibration.free_space_stiffness_n_per_m is None:
         raise ValueError("the calibration has no press of nothing to check against: calibrate again (drake-leap calibrate)")
-    bare = replace(calibration, free_space_stiffness_n_per_m=None, free_space_half_width=0.0)
+    bare = replace(calibration, free_space_stiffness_n_per_m=None, free_space_half_width=0.0, free_space_friction_n=None,
+                   free_space_friction_half_width_n=None)
     before, h_before = calibration.free_space_stiffness_n_per_m, calibration.free_space_half_width
     report = {"calibrated_n_per_m": before, "calibrated_half_width_n_per_m": h_before, "now_n_per_m": None,
               "now_half_width_n_per_m": None, "shift_n_per_m": None, "shift_half_width_n_per_m": None,
@@ -44,13 +47,25 @@ def check_calibration(scenario, calibration: Calibration, config=None):
     after, h_after = now.free_space_stiffness_n_per_m, now.free_space_half_width
     half = float(np.hypot(h_before, h_after))
     report |= {"now_n_per_m": after, "now_half_width_n_per_m": h_after, "shift_n_per_m": after - before,
-               "shift_half_width_n_per_m": half, "hand_time_s": seconds}
+               "shift_half_width_n_per_m": half, "hand_time_s": seconds} | friction_shift(calibration, now)
     if abs(after - before) > half:
         return report | {"status": "check_calibration", "reason": "its stiffness with nothing to press moved"}
+    if report["friction_shift_n"] is not None and abs(report["friction_shift_n"]) > report["friction_shift_half_width_n"]:
+        return report | {"status": "check_calibration", "reason": "its friction with nothing to press moved"}
     if h_after > MAX_WIDTH_GROWTH * max(h_before, 1e-9):
         return report | {"status": "check_calibration",
                          "reason": f"it fits the calibration {h_after / max(h_before, 1e-9):.1f} times worse"}
     return report | {"status": "consistent", "reason": None}
+
+
+def friction_shift(before: Calibration, now: Calibration):
+    """How far the friction level beyond the model's moved between two presses of nothing, N, with the
+    95 % half-width of the difference; None where either press did not record it."""
+    if before.free_space_friction_n is None or now.free_space_friction_n is None:
+        return {"friction_shift_n": None, "friction_shift_half_width_n": None}
+    return {"friction_shift_n": now.free_space_friction_n - before.free_space_friction_n,
+            "friction_shift_half_width_n": float(np.hypot(before.free_space_friction_half_width_n,
+                                                          now.free_space_friction_half_width_n))}
 
 
 def check_text(report):
@@ -60,7 +75,10 @@ def check_text(report):
         return f"check_calibration: {r['reason']}; the hand has changed since it was calibrated: calibrate it again"
     words = (f"the hand shows {r['now_n_per_m']:+.3f} ± {r['now_half_width_n_per_m']:.3f} N/m with nothing to press, where "
              f"its calibration measured {r['calibrated_n_per_m']:+.3f} ± {r['calibrated_half_width_n_per_m']:.3f}: "
-             f"a shift of {r['shift_n_per_m']:+.3f} ± {r['shift_half_width_n_per_m']:.3f} N/m ({r['hand_time_s']:.1f} s of hand time)")
+             f"a shift of {r['shift_n_per_m']:+.3f} ± {r['shift_half_width_n_per_m']:.3f} N/m")
+    if r.get("friction_shift_n") is not None:
+        words += f", and its friction beyond the model's by {1e3 * r['friction_shift_n']:+.1f} ± {1e3 * r['friction_shift_half_width_n']:.1f} mN"
+    words += f" ({r['hand_time_s']:.1f} s of hand time)"
     if r["status"] == "consistent":
         return f"consistent: {words}"
     return f"check_calibration: {words}; {r['reason']}: the hand has changed since it was calibrated, calibrate it again"

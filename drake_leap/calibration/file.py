@@ -42,6 +42,8 @@ FREE_SPACE_KEYS = ("free_space_stiffness_n_per_m", "free_space_half_width", "fre
 # What a hand may show as stiffness with nothing to press, N/m: the realistic hands show -2 to +2, the
 # softest object allowed is 1 N/m; beyond 20 N/m a calibration would swamp the objects it is for.
 MAX_FREE_SPACE_N_PER_M = 20.0
+# And as friction beyond the model's, N: the realistic hands show ±0.03; the objects push back with 0.1-0.6.
+MAX_FREE_SPACE_FRICTION_N = 0.5
 
 def free_space_press_of(scenario):
     """What must match for a press to take the free-space stiffness: [depth mm, duration s, rate Hz, kp,
@@ -79,6 +81,9 @@ class Calibration:
             N/m (module docstring; None: not measured); free_space_half_width its 95 % half-width, N/m.
         free_space_press: that press (``free_space_press_of``); free_space_pose_rad its start pose;
             free_space_in_reference: whether the reference press had it subtracted.
+        free_space_friction_n: the friction level that press's fit found beyond the model's, N (the
+            coefficient of the motion's sign; None: not recorded), free_space_friction_half_width_n its
+            95 % half-width: what a check compares (friction that changed moves it).
     """
 
     hand: str = ""
@@ -108,6 +113,8 @@ class Calibration:
     free_space_press: List[float] = field(default_factory=lambda: [0.0] * 7)
     free_space_pose_rad: List[float] = _three()
     free_space_in_reference: bool = False
+    free_space_friction_n: Optional[float] = None
+    free_space_friction_half_width_n: Optional[float] = None
 
     def validate(self):
         """Raises ValueError naming the first problem (one line)."""
@@ -143,6 +150,12 @@ class Calibration:
                     and self.free_space_half_width >= 0.0):
                 raise ValueError(f"free-space stiffness {self.free_space_stiffness_n_per_m} ± {self.free_space_half_width} N/m "
                                  "is not a number with a half-width ≥ 0")
+            friction = (self.free_space_friction_n, self.free_space_friction_half_width_n)
+            if (friction[0] is None) != (friction[1] is None) or (
+                    friction[0] is not None and not (all(map(math.isfinite, friction)) and friction[1] >= 0.0
+                                                     and abs(friction[0]) < MAX_FREE_SPACE_FRICTION_N)):
+                raise ValueError(f"free-space friction {friction[0]} ± {friction[1]} N is not a force within "
+                                 f"±{MAX_FREE_SPACE_FRICTION_N:g} N with a half-width ≥ 0 (recalibrate)")
             if abs(self.free_space_stiffness_n_per_m) + self.free_space_half_width > MAX_FREE_SPACE_N_PER_M:
                 raise ValueError(f"free_space_stiffness_n_per_m {self.free_space_stiffness_n_per_m:g} ± {self.free_space_half_width:g}"
                                  f" is implausible: a hand with nothing to press shows at most ±{MAX_FREE_SPACE_N_PER_M:g} N/m "

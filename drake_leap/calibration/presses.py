@@ -12,7 +12,8 @@ from dataclasses import replace
 import numpy as np
 
 from drake_leap.calibration.file import Calibration, free_space_press_of, save_calibration
-from drake_leap.summary import cycle_half_width
+from drake_leap.summary import Z95, cycle_half_width
+from drake_leap.systems.cycle_estimator import hac_friction
 from drake_leap.trials import run_on_hand, simulate
 
 SCALED_BY_REFERENCE = ("gain_drive", "gain_drive_sd", "gain_backdrive", "gain_backdrive_sd", "coulomb_nm", "coulomb_sd",
@@ -33,6 +34,9 @@ def with_reference(calibration: Calibration, known_n_per_mm, estimated_n_per_mm,
     if calibration.free_space_stiffness_n_per_m is not None:  # a force per deformation, of the true torques too
         scaled |= {"free_space_stiffness_n_per_m": g * calibration.free_space_stiffness_n_per_m,
                    "free_space_half_width": g * calibration.free_space_half_width}
+    if calibration.free_space_friction_n is not None:  # a force, of the true torques too
+        scaled |= {"free_space_friction_n": g * calibration.free_space_friction_n,
+                   "free_space_friction_half_width_n": g * calibration.free_space_friction_half_width_n}
     out = replace(calibration, **scaled, reference_scale=f, reference_stiffness_n_per_mm=float(known_n_per_mm),
                   reference_uncertainty=None if uncertainty is None else float(uncertainty),
                   free_space_in_reference=bool(free_space_subtracted))
@@ -64,8 +68,12 @@ def with_free_space_press(scenario, config, calibration):
     k, half = float(logs["cycle_stiffness"][-1, 0]), cycle_half_width(logs)
     if not (np.isfinite(k) and np.isfinite(half)):
         raise ValueError(f"the free-space press gave no estimate ({k:g} ± {half:g} N/m): did the finger move?")
+    # The friction level its fit finds beyond the model's, what a check compares (none without a release).
+    friction, se = hac_friction(logs["cycle_sample"])
+    friction, friction_half = (float(friction), Z95 * se) if np.isfinite(friction) and np.isfinite(se) else (None, None)
     known = station.scenario  # the press as the hand knows it: its start pose as read
     return replace(calibration, free_space_stiffness_n_per_m=float(k), free_space_half_width=float(half),
+                   free_space_friction_n=friction, free_space_friction_half_width_n=friction_half,
                    free_space_press=free_space_press_of(known),
                    free_space_pose_rad=[float(q) for q in known.contact_configuration_rad]), known.end_time
 

@@ -16,6 +16,8 @@ def add_bench_parser(sub, repeats, max_repeats):
     p.add_argument("--coverage", action="store_true", help="with --realistic: the intervals' coverage by object too")
     p.add_argument("--hand-effect", action="append", metavar="KEY=VALUE", default=[],
                    help="with --realistic: how each hand changed between its calibration and its trials (repeatable)")
+    p.add_argument("--check", action="store_true",
+                   help="with --realistic: the in-session check on each hand before its trials, and the trials of the hands it passed")
     from drake_leap.calibration.sweeps import SweepSettings
 
     p.add_argument("--sweeps", type=float, metavar="SECONDS",
@@ -34,7 +36,7 @@ def add_bench_parser(sub, repeats, max_repeats):
 
 def cmd_bench(args):
     for given, option in ((args.sweeps, "--sweeps"), (args.sweeps_rate, "--sweeps-rate"), (args.coverage or None, "--coverage"),
-                          (args.hand_effect or None, "--hand-effect")):
+                          (args.hand_effect or None, "--hand-effect"), (args.check or None, "--check")):
         if given is not None and not args.realistic:
             raise ValueError(f"{option} is for bench --realistic (the calibrations' sweeps)")
     if args.realistic:
@@ -64,7 +66,8 @@ def bench_realistic(args):
 
     effects = object_parameters(args.hand_effect, "--hand-effect")
     check_hand_effects(effects)
-    result = realistic_grid(seeds=range(1, _seeds(args, 20) + 1), progress=True, sweeps=sweep_settings(args), hand_effects=effects)
+    result = realistic_grid(seeds=range(1, _seeds(args, 20) + 1), progress=True, sweeps=sweep_settings(args), hand_effects=effects,
+                             check=args.check)
     print(to_json(result) if args.json else realistic_grid_text(result, by_object=args.coverage))
 
 

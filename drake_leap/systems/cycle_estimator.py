@@ -87,18 +87,18 @@ def bias_bound(normal, sums, min_samples=5):
     return float(sss / det * sums[0] + abs(sxs) / det * sums[1]) if both else float(sums[0] / sxx)
 
 
-def hac_standard_error(samples, min_samples=5):
-    """K's standard error (N/m) from the learnt samples, rows [φ (m), σ, F (N), learnt] as the estimator
-    logs them, with coloured residuals: least squares on [φ, σ] (on one branch [φ]), the long-run
+def hac_fit(samples, min_samples=5):
+    """(β, covariance) of the least squares of F on [φ, σ] (on one branch [φ]) over the learnt samples,
+    rows [φ (m), σ, F (N), learnt] as the estimator logs them, with coloured residuals: the long-run
     variance of its scores by Andrews and Monahan's prewhitened HAC (a VAR(1) of the scores taken out,
     Newey–West on what is left with Andrews' AR(1) bandwidth, the VAR put back: residuals as strongly
-    correlated as stick-slip and the observer's lag make them need it). NaN before ``min_samples``.
-    On white residuals it is the ordinary standard error."""
+    correlated as stick-slip and the observer's lag make them need it). None before ``min_samples``.
+    On white residuals the covariance is the ordinary one."""
     rows = np.asarray(samples, float)
     rows = rows[rows[:, 3] > 0.5] if rows.size else rows.reshape(0, 4)
     n = len(rows)
     if n < min_samples:
-        return float("nan")
+        return None
     both = abs(rows[:, 1].sum()) < n - 0.5
     X = rows[:, :2] if both else rows[:, :1]
     beta, *_ = np.linalg.lstsq(X, rows[:, 2], rcond=None)
@@ -108,8 +108,22 @@ def hac_standard_error(samples, min_samples=5):
     recolour = np.linalg.inv(np.eye(len(A)) - A)
     S = recolour @ newey_west(v) @ recolour.T * n / (n - 1)
     inverse = np.linalg.inv(X.T @ X)
-    cov = inverse @ S @ inverse * n / max(n - X.shape[1], 1)
-    return float(np.sqrt(max(cov[0, 0], 0.0)))
+    return beta, inverse @ S @ inverse * n / max(n - X.shape[1], 1)
+
+
+def hac_standard_error(samples, min_samples=5):
+    """K's standard error (N/m) from the learnt samples (``hac_fit``); NaN before ``min_samples``."""
+    fit = hac_fit(samples, min_samples)
+    return float("nan") if fit is None else float(np.sqrt(max(fit[1][0, 0], 0.0)))
+
+
+def hac_friction(samples, min_samples=5):
+    """(f, its standard error), N: the friction level the fit finds on top of the model's, the
+    coefficient of σ (``hac_fit``); NaNs before both branches have samples."""
+    fit = hac_fit(samples, min_samples)
+    if fit is None or len(fit[0]) < 2:
+        return float("nan"), float("nan")
+    return float(fit[0][1]), float(np.sqrt(max(fit[1][1, 1], 0.0)))
 
 
 def prewhitening(u, most=0.97):

@@ -83,3 +83,16 @@ def test_the_hac_standard_error_is_the_ordinary_one_on_white_residuals_and_cover
     padded = np.vstack([white, np.zeros((50, 4))])
     assert hac_standard_error(padded) == hac_standard_error(white)
     assert np.isnan(hac_standard_error(white[:3]))
+
+
+def test_the_friction_level_beyond_the_model_comes_with_an_error_that_covers_it():
+    from drake_leap.systems.cycle_estimator import hac_friction
+
+    rng = np.random.default_rng(11)
+    inside = []
+    for f in rng.uniform(-0.08, 0.08, 200):
+        estimate, se = hac_friction(_samples(rng, 400, 0.8, f=f))
+        inside.append(abs(estimate - f) <= 1.96 * se)
+    assert 0.88 <= np.mean(inside) <= 0.99
+    one_branch = _samples(rng, 400, 0.0)
+    assert all(np.isnan(hac_friction(one_branch[one_branch[:, 1] > 0])))  # a press alone: no level to tell from K
