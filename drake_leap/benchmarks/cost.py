@@ -289,9 +289,10 @@ def report_text(result):
     if "speedup_2_workers" in result:
         return sweep_text(result)
     if "counts" in result:
-        return ("{pairs} real-time emulate + run pairs{busy}: ".format(
-            pairs=result["pairs"], busy=", one core kept busy" if result["busy_core"] else "")
-            + ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in result["counts"].items()))
+        usb = (f", replies {result['usb_latency_ms']:g} ms late (+ up to {result['usb_jitter_ms']:g} ms)"
+               if result["usb_latency_ms"] or result["usb_jitter_ms"] else "")
+        return (f"{result['pairs']} real-time emulate + run pairs, {result['busy_loops']} busy loops beside them{usb}: "
+                + ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in result["counts"].items()))
     r, tick, loop, real = result, result["control_tick_cost_us"], result["hardware_loop"], result["realistic_trial"]
     return "\n".join([
         f"one 5 s trial (mango): {r['trial_real_time_factor']:.1f}x real time "
@@ -311,26 +312,31 @@ def report_text(result):
     ])
 
 
-def realtime_pairs(pairs=20, objects=("tomato", "lemon", "mango", "orange", "potato", "sponge_ball"), busy=True):
-    """``emulate`` (real time) + ``run`` pairs, as a user runs them, optionally while another process
-    keeps one core busy; each pair's outcome: its error, or the line it stopped with.
+def realtime_pairs(pairs=20, objects=("tomato", "lemon", "mango", "orange", "potato", "sponge_ball"), busy=1,
+                   usb_ms=(0.0, 0.0)):
+    """``emulate`` (real time) + ``run`` pairs, as a user runs them, beside ``busy`` processes that each
+    keep a core busy (``while True: pass``), the emulator's replies ``usb_ms`` = (latency, jitter) late;
+    each pair's outcome: its error, or the line it stopped with (or was refused with at start-up).
 
     Returns:
-        dict: counts (within 2 %, beyond 2 %, stopped late, stopped at a safety limit, other) and per
-        pair the object, error % or stop line, late ticks and the largest lateness, ms.
+        dict: counts (within 2 %, beyond 2 %, refused at start-up, stopped late, stopped at a safety
+        limit, other) and per pair the object, error % or stop line, late ticks and the largest lateness, ms.
     """
     import json
     import subprocess
     import sys
 
+    from tqdm import tqdm
+
     command = [sys.executable, "-m", "drake_leap"]
-    burner = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if busy else None
+    usb = ["--usb-latency-ms", f"{usb_ms[0]:g}", "--usb-jitter-ms", f"{usb_ms[1]:g}"]
+    burners = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(int(busy))]
     outcomes = []
     try:
-        for k in range(pairs):
+        for k in tqdm(range(pairs), unit="pair", file=sys.stderr, disable=None):
             name = objects[k % len(objects)]
-            emulator = subprocess.Popen([*command, "emulate", "--object", name], stdout=subprocess.PIPE,
-                                        stderr=subprocess.DEVNULL, text=True)
+            emulator = subprocess.Popen([*command, "emulate", "--object", name, "--seed", str(k), *usb],
+                                        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
             try:
                 port = emulator.stdout.readline().strip()
                 out = subprocess.run([*command, "run", "--port", port, "--object", name, "--json"],
@@ -343,46 +349,19 @@ def realtime_pairs(pairs=20, objects=("tomato", "lemon", "mango", "orange", "pot
                              "late_ticks": summary.get("late_ticks"), "max_lateness_ms": summary.get("max_lateness_ms"),
                              "stopped": out.stderr.strip() or None})
     finally:
-        if burner is not None:
+        for burner in burners:
             burner.kill()
             burner.wait()
 
     def kind(o):
         if o["stopped"] is None:
             return "within_2_percent" if abs(o["error_percent"]) <= 2.0 else "beyond_2_percent"
+        if "a read takes" in o["stopped"]:
+            return "refused_at_start_up"
         return "late" if "late" in o["stopped"] else "safety_limit" if "limit" in o["stopped"] else "other"
 
-    counts = {key: 0 for key in ("within_2_percent", "beyond_2_percent", "late", "safety_limit", "other")}
+    counts = {key: 0 for key in ("within_2_percent", "beyond_2_percent", "refused_at_start_up", "late", "safety_limit", "other")}
     for o in outcomes:
         counts[kind(o)] += 1
-    return {"pairs": pairs, "busy_core": busy, "counts": counts, "outcomes": outcomes}
-
-
-def object_model_cost(repeats=5, scenario=None):
-    """Per object model: the median wall time of one simulated trial (estimated as the paper's spring,
-    so that only the simulation differs), its ratio to the spring's, the plant step it ran at, and the
-    median time of the matching model fit over the trial's ticks."""
-    from drake_leap.systems.model_fits import fit
-    from drake_leap.systems.model_selection import make_series
-    from drake_leap.systems.object_models import MODELS
-
-    scenario = scenario or Scenario()
-    out = {}
-    for model in MODELS:
-        s = replace(scenario, object_model=model, estimate_model="spring")
-        walls, fits = [], []
-        for _ in range(repeats):
-            summary, logs, station = simulate(s)
-            walls.append(summary["wall_time_s"])
-            settings = s.estimator_settings()
-            series = make_series(logs["deformation"][:, 0], -(logs["tip_force"] @ station.squeeze_axis), settings.period,
-                                 settings.observer_gain, settings.min_deformation)
-            start = time.perf_counter()
-            fit(model, series)
-            fits.append(time.perf_counter() - start)
-        plant = station.finger.GetSubsystemByName("plant")
-        out[model] = {"trial_wall_s": statistics.median(walls), "plant_step_s": plant.time_step(),
-                      "fit_wall_s": statistics.median(fits)}
-    for model in MODELS:
-        out[model]["ratio_to_spring"] = out[model]["trial_wall_s"] / out["spring"]["trial_wall_s"]
-    return out
+    return {"pairs": pairs, "busy_loops": int(busy), "usb_latency_ms": usb_ms[0], "usb_jitter_ms": usb_ms[1],
+            "counts": counts, "outcomes": outcomes}

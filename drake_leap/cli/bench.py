@@ -2,6 +2,8 @@
 
 from drake_leap.cli.options import to_json
 
+MAX_BUSY_LOOPS = 16
+
 
 def add_bench_parser(sub, repeats, max_repeats):
     """The ``bench`` command; ``repeats`` parses a count (1 to ``max_repeats``)."""
@@ -10,7 +12,11 @@ def add_bench_parser(sub, repeats, max_repeats):
     p.add_argument("--repeats", type=repeats, default=5, help=f"trials and tables to time, 1 to {max_repeats} (default 5)")
     p.add_argument("--realtime-pairs", type=repeats, metavar="N",
                    help="instead: N real-time emulate + run pairs, one core kept busy; their outcomes")
-    p.add_argument("--idle", action="store_true", help="with --realtime-pairs: no busy core")
+    p.add_argument("--idle", action="store_true", help="with --realtime-pairs: no busy core (--busy 0)")
+    p.add_argument("--busy", type=int, metavar="LOOPS",
+                   help=f"with --realtime-pairs: this many busy loops beside the pairs, 0 to {MAX_BUSY_LOOPS} (default 1)")
+    p.add_argument("--usb-latency-ms", type=float, metavar="L", help="with --realtime-pairs: the emulator's replies L ms late")
+    p.add_argument("--usb-jitter-ms", type=float, metavar="J", help="with --realtime-pairs: plus up to J ms at random")
     p.add_argument("--sweep", action="store_true", help="instead: the sweep engine (2 workers against 1, cost per trial, memory)")
     p.add_argument("--realistic", action="store_true", help="instead: the realistic-hand grid (6 objects x seeds)")
     p.add_argument("--coverage", action="store_true", help="with --realistic: the intervals' coverage by object too")
@@ -45,8 +51,20 @@ def cmd_bench(args):
         return bench_parity(args)
     from drake_leap.benchmarks.cost import measure_all, realtime_pairs, report_text, sweep_figures
 
+    pairs_only = ((args.idle or None, "--idle"), (args.busy, "--busy"), (args.usb_latency_ms, "--usb-latency-ms"),
+                  (args.usb_jitter_ms, "--usb-jitter-ms"))
+    for given, option in pairs_only:
+        if given is not None and not args.realtime_pairs:
+            raise ValueError(f"{option} is for bench --realtime-pairs")
     if args.realtime_pairs:
-        result = realtime_pairs(args.realtime_pairs, busy=not args.idle)
+        from drake_leap.emulator.faults import check_usb_delay
+
+        busy = (0 if args.idle else 1) if args.busy is None else args.busy
+        if not 0 <= busy <= MAX_BUSY_LOOPS or (args.idle and busy):
+            raise ValueError(f"--busy {busy}: give 0 to {MAX_BUSY_LOOPS} busy loops (--idle is --busy 0)")
+        usb = (args.usb_latency_ms or 0.0, args.usb_jitter_ms or 0.0)
+        check_usb_delay(*usb)
+        result = realtime_pairs(args.realtime_pairs, busy=busy, usb_ms=usb)
     elif args.sweep:
         result = sweep_figures(args.repeats)
     else:
