@@ -44,7 +44,7 @@ def cmd_bench(args):
     for given, option in ((args.sweeps, "--sweeps"), (args.sweeps_rate, "--sweeps-rate"), (args.coverage or None, "--coverage"),
                           (args.hand_effect or None, "--hand-effect"), (args.check or None, "--check")):
         if given is not None and not args.realistic:
-            raise ValueError(f"{option} is for bench --realistic (the calibrations' sweeps)")
+            raise ValueError(f"{option} is for bench --realistic" + (" (the calibrations' sweeps)" if "sweeps" in option else ""))
     if args.realistic:
         return bench_realistic(args)
     if args.emulator_parity:
