@@ -417,3 +417,21 @@ def test_a_check_in_the_session_tells_a_hand_that_changed_from_one_that_did_not(
                           "--hand-effect", "friction_scale=3"], capture_output=True, text=True, timeout=300)
     assert out.returncode == 1 and out.stdout.startswith("check_calibration: ") and "calibrate it again" in out.stdout
     assert out.stdout.count("\n") == 1
+
+
+def test_a_pose_in_which_gravity_does_not_load_the_finger_is_refused_before_any_hand_time(monkeypatch):
+    """The calibration identifies the motors from gravity on the finger: with the finger's plane
+    horizontal (gravity along the joint axes) there is none, and it says so in one line, before a sweep."""
+    from drake_leap.calibration import routine
+    from drake_leap.scenario import real_motor_scenario
+
+    def no_sweep(*args, **kwargs):
+        raise AssertionError("a sweep ran")
+
+    monkeypatch.setattr(routine, "run_sweeps", no_sweep)
+    for rpy in ([0.0, 0.0, 0.0], [180.0, 0.0, 0.0], [0.0, 180.0, 90.0]):
+        with pytest.raises(ValueError, match=r"^hand_rpy_deg \[.*\]: gravity loads the finger's joints at 0 % of what it "
+                                             r"does palm down, .*calibrate in a pose where gravity acts in the finger's plane$"):
+            routine.calibrate(real_motor_scenario(seed=4, object=None, hand_rpy_deg=rpy))
+    with pytest.raises(AssertionError, match="a sweep ran"):  # palm down it goes on to the sweeps
+        routine.calibrate(real_motor_scenario(seed=4, object=None))

@@ -130,7 +130,8 @@ def realistic_grid(seeds=range(1, 21), objects=tuple(OBJECTS), base: Scenario = 
                              hand_effects=dict(hand_effects or {})) for seed in seeds]
             checks = dict(zip(seeds, _rows(run_sweep(hands, trial_fn=check_trial, **engine))))
     figures = _figures(results, seeds, objects, base, [row["hand_time_s"] for row in calibrations], checks)
-    return figures | {"sweeps_s": sweeps.duration, "sweeps_rate_hz": sweeps.rate_hz, "hand_effects": dict(hand_effects or {})}
+    return figures | {"sweeps_s": sweeps.duration, "sweeps_rate_hz": sweeps.rate_hz, "hand_effects": dict(hand_effects or {}),
+                      "hand_rpy_deg": base.hand_rpy_deg}
 
 
 def _figures(results, seeds, objects, base, hand_times, checks=None):
@@ -233,8 +234,10 @@ def coverage_text(result, by_object=False):
 def realistic_grid_text(result, by_object=False):
     """The realistic-hand figures as text."""
     effects = ", ".join(f"{k}={v:g}" for k, v in result.get("hand_effects", {}).items())
+    pose = result.get("hand_rpy_deg")
     lines = [f"realistic hand, {len(result['objects'])} objects x seeds {result['seeds'][0]}..{result['seeds'][-1]}: |error| %"
-             + (f" (the hands changed since their calibration: {effects})" if effects else "")]
+             + (f" (the hands changed since their calibration: {effects})" if effects else "")
+             + (f" (palm roll-pitch-yaw {', '.join(f'{a:g}' for a in pose)} degrees)" if pose else "")]
     names = {"calibrated": "calibrated (free space + reference press)", "free_space": "free-space calibration only",
              "paper": "the paper's method"}
     for key, name in names.items():

@@ -57,6 +57,22 @@ def gravity_regressors(scenario: Scenario, q):
     return out
 
 
+MIN_GRAVITY_SHARE = 0.05  # of the palm-down pose's gravity torques: below, gravity identifies nothing
+
+
+def check_gravity_loads(scenario: Scenario):
+    """Refuses a pose in which gravity (the calibration's known load) barely loads the flexion joints:
+    the finger plane horizontal, gravity along the joint axes. One line naming the pose."""
+    q0 = np.asarray(scenario.contact_configuration_rad, float)
+    poses = [q0 + d for d in (-0.3, 0.0, 0.3)]
+    here = np.abs(gravity_regressors(scenario, poses)).sum()
+    down = np.abs(gravity_regressors(replace(scenario, hand_rpy_deg=None), poses)).sum()
+    if here < MIN_GRAVITY_SHARE * down:
+        raise ValueError(f"hand_rpy_deg {list(scenario.hand_rpy_deg)}: gravity loads the finger's joints at "
+                         f"{100 * here / down:.0f} % of what it does palm down, and the calibration identifies the "
+                         "motors from that load: calibrate in a pose where gravity acts in the finger's plane")
+
+
 def joint_regressors(y, g, v, drive, kappa):
     """The columns of ``fit_joint``'s model for one ratio κ of the gains: w·[γ, sgn v, v], 1, with
     w = 1 where the motor drives the joint (``drive``) and κ where it is back-driven."""
@@ -243,6 +259,7 @@ def calibrate(scenario: Scenario, config=None, reference_stiffness_n_per_mm=None
     if not (np.isfinite(reference_tolerance_percent) and 0.0 <= reference_tolerance_percent <= 30.0):
         raise ValueError(f"reference tolerance must be 0 to 30 % of the reference's stiffness, got {reference_tolerance_percent}")
     settings.check()
+    check_gravity_loads(scenario)
     if config is None:
         data = run_sweeps(scenario, settings=settings)
         fitted, label = replace(scenario, contact_configuration_rad=data["start_pose"]), scenario.hand_label

@@ -22,6 +22,8 @@ def add_bench_parser(sub, repeats, max_repeats):
     p.add_argument("--coverage", action="store_true", help="with --realistic: the intervals' coverage by object too")
     p.add_argument("--hand-effect", action="append", metavar="KEY=VALUE", default=[],
                    help="with --realistic: how each hand changed between its calibration and its trials (repeatable)")
+    p.add_argument("--hand-rpy-deg", type=float, nargs=3, metavar=("ROLL", "PITCH", "YAW"),
+                   help="with --realistic: the palm's orientation for calibrations and trials alike (default: pressing straight down)")
     p.add_argument("--check", action="store_true",
                    help="with --realistic: the in-session check on each hand before its trials, and the trials of the hands it passed")
     from drake_leap.calibration.sweeps import SweepSettings
@@ -42,7 +44,8 @@ def add_bench_parser(sub, repeats, max_repeats):
 
 def cmd_bench(args):
     for given, option in ((args.sweeps, "--sweeps"), (args.sweeps_rate, "--sweeps-rate"), (args.coverage or None, "--coverage"),
-                          (args.hand_effect or None, "--hand-effect"), (args.check or None, "--check")):
+                          (args.hand_effect or None, "--hand-effect"), (args.check or None, "--check"),
+                          (args.hand_rpy_deg, "--hand-rpy-deg")):
         if given is not None and not args.realistic:
             raise ValueError(f"{option} is for bench --realistic" + (" (the calibrations' sweeps)" if "sweeps" in option else ""))
     if args.realistic:
@@ -82,10 +85,18 @@ def bench_realistic(args):
     from drake_leap.cli.options import object_parameters
     from drake_leap.systems.hands import check_hand_effects
 
+    from drake_leap.scenario import real_motor_scenario
+
     effects = object_parameters(args.hand_effect, "--hand-effect")
     check_hand_effects(effects)
-    result = realistic_grid(seeds=range(1, _seeds(args, 20) + 1), progress=True, sweeps=sweep_settings(args), hand_effects=effects,
-                             check=args.check)
+    base = real_motor_scenario(hand="ideal", hand_rpy_deg=args.hand_rpy_deg)
+    base.validate(require_object=False)
+    if args.hand_rpy_deg is not None:
+        from drake_leap.calibration.routine import check_gravity_loads
+
+        check_gravity_loads(base)
+    result = realistic_grid(seeds=range(1, _seeds(args, 20) + 1), base=base, progress=True, sweeps=sweep_settings(args),
+                            hand_effects=effects, check=args.check)
     print(to_json(result) if args.json else realistic_grid_text(result, by_object=args.coverage))
 
 
