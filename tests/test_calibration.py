@@ -160,6 +160,28 @@ def test_the_grid_calibrates_with_the_sweeps_asked_through_the_engine():
     assert abs(result["rows"][0]["calibrated"]) < 5.0
 
 
+def test_a_hand_whose_calibration_is_refused_is_counted_and_the_grid_goes_on(monkeypatch):
+    """A calibration the fit refuses (a pose or a hand it does not describe) is named in the grid's
+    figures with its reason, that hand's trials not run; the others are measured as ever."""
+    from drake_leap.analysis import realistic
+    from drake_leap.calibration import routine
+    from drake_leap.calibration.sweeps import SweepSettings
+
+    calibrate = routine.calibrate
+
+    def refusing(scenario, **kwargs):
+        if scenario.seed == 7:
+            raise ValueError("joint pip: gains 0.6/2.2 (drive/back-driven) or mass scale 0.8 is implausible (outside 0.5..2)")
+        return calibrate(scenario, **kwargs)
+
+    monkeypatch.setattr(routine, "calibrate", refusing)
+    result = realistic.realistic_grid(seeds=[7, 19], objects=("mango",), sweeps=SweepSettings(duration=8.0), workers=0)
+    assert result["seeds"] == [19] and [r["seed"] for r in result["rows"]] == [19]
+    assert result["refused_calibrations"] == {7: "free_space: joint pip: gains 0.6/2.2 (drive/back-driven) or mass scale 0.8 "
+                                                 "is implausible (outside 0.5..2)"}
+    assert "calibration refused on 1 of 2 hands, their trials not run: seed 7 (free_space: joint pip" in realistic.realistic_grid_text(result)
+
+
 def test_a_referenced_calibration_gives_an_interval_that_holds_the_truth_and_says_something(tmp_path):
     """The reference press records how far its own estimate may be off (the scale's uncertainty); a
     calibrated estimate's interval is then statistical (docs/uncertainty.md), not the XL330's Coulomb

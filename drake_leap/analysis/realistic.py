@@ -33,14 +33,18 @@ PAPER = {"method": "paper", **{key: getattr(Scenario(), key) for key in REAL_MOT
 def calibration_trial(scenario: Scenario, keep_log=False, sweeps=None):
     """The engine's trial for a calibration: ``scenario``'s hand calibrated in free space (``sweeps``:
     ``calibration.SweepSettings``, default its own), then with a reference press on
-    ``stiffness_n_per_mm`` if given; (summary: the calibration's YAML text and its hand time, no log)."""
+    ``stiffness_n_per_mm`` if given; (summary: the calibration's YAML text and its hand time, or why it
+    was refused, no log)."""
     from drake_leap.calibration.routine import calibrate
     from drake_leap.calibration.sweeps import SweepSettings
     from drake_leap.calibration.file import save_calibration
 
-    calibration, _, hand_time = calibrate(replace(scenario, stiffness_n_per_mm=None),
-                                          reference_stiffness_n_per_mm=scenario.stiffness_n_per_mm,
-                                          settings=sweeps or SweepSettings())
+    try:
+        calibration, _, hand_time = calibrate(replace(scenario, stiffness_n_per_mm=None),
+                                              reference_stiffness_n_per_mm=scenario.stiffness_n_per_mm,
+                                              settings=sweeps or SweepSettings())
+    except ValueError as e:  # refused (the fit does not describe this hand): counted, not fatal to the grid
+        return {"calibration_yaml": None, "hand_time_s": None, "refused": str(e)}, None
     with tempfile.TemporaryDirectory() as folder:
         path = os.path.join(folder, "calibration.yaml")
         save_calibration(calibration, path)
@@ -103,7 +107,8 @@ def realistic_grid(seeds=range(1, 21), objects=tuple(OBJECTS), base: Scenario = 
     ``check``: the in-session check on each hand as its trials find it, before them (``check_trial``).
 
     Returns:
-        dict: rows (one per seed and object, errors in %), per-method worst and median |error|, the
+        dict: rows (one per seed and object, errors in %; none for a hand whose calibration was refused,
+        ``refused_calibrations`` says why), per-method worst and median |error|, the
         calibrations' hand time and sweeps' time and rate (``sweeps_s``, ``sweeps_rate_hz``), and the wall time of realistic trials
         over ideal ones.
     """
@@ -116,12 +121,18 @@ def realistic_grid(seeds=range(1, 21), objects=tuple(OBJECTS), base: Scenario = 
     with (dask_client(workers) if large else contextlib.nullcontext()) as client, tempfile.TemporaryDirectory() as folder:
         engine = {"client": client, "workers": None if large else 0, "progress": progress}
         trial_fn = functools.partial(calibration_trial, sweeps=sweeps)
-        calibrations, paths = _rows(run_sweep(hands, trial_fn=trial_fn, **engine)), {}
+        calibrations, paths, refused = _rows(run_sweep(hands, trial_fn=trial_fn, **engine)), {}, {}
         for n, row in enumerate(calibrations):
             seed, (key, _) = seeds[n // 2], CALIBRATIONS[n % 2]
+            if row.get("calibration_yaml") is None:
+                refused.setdefault(seed, f"{key}: {row['refused']}")
+                continue
             paths[seed, key] = os.path.join(folder, f"{key}_{seed}.yaml")
             with open(paths[seed, key], "w") as f:
                 f.write(row["calibration_yaml"])
+        seeds = [seed for seed in seeds if seed not in refused]  # a hand whose calibration was refused has no trials
+        if not seeds:
+            raise ValueError(f"every hand's calibration was refused, e.g. seed {next(iter(refused))}'s: {next(iter(refused.values()))}")
         trials, keys = _grid(base, seeds, objects, paths, hand_effects)
         results = dict(zip(keys, _rows(run_sweep(trials, trial_fn=stopped_or_not, **engine))))
         checks = None
@@ -129,8 +140,8 @@ def realistic_grid(seeds=range(1, 21), objects=tuple(OBJECTS), base: Scenario = 
             hands = [replace(base, hand="realistic", seed=seed, object=None, calibration=paths[seed, "reference"],
                              hand_effects=dict(hand_effects or {})) for seed in seeds]
             checks = dict(zip(seeds, _rows(run_sweep(hands, trial_fn=check_trial, **engine))))
-    figures = _figures(results, seeds, objects, base, [row["hand_time_s"] for row in calibrations], checks)
-    return figures | {"sweeps_s": sweeps.duration, "sweeps_rate_hz": sweeps.rate_hz, "hand_effects": dict(hand_effects or {}),
+    figures = _figures(results, seeds, objects, base, [r["hand_time_s"] for r in calibrations if r["hand_time_s"] is not None], checks)
+    return figures | {"refused_calibrations": refused, "sweeps_s": sweeps.duration, "sweeps_rate_hz": sweeps.rate_hz, "hand_effects": dict(hand_effects or {}),
                       "hand_rpy_deg": base.hand_rpy_deg}
 
 
@@ -246,6 +257,10 @@ def realistic_grid_text(result, by_object=False):
         lines.append(f"  {name:<44} worst {fmt(s['worst_percent'], '7.2f')}   median {fmt(s['median_percent'], '6.2f')}"
                      f"   within {' / '.join(s['within_percent'])} %: {within} %   ({s['stopped']} stopped at a safety limit"
                      f", {s.get('no_estimate', 0)} with no estimate)")
+    refused = result.get("refused_calibrations") or {}
+    if refused:
+        lines.append(f"  calibration refused on {len(refused)} of {len(refused) + len(result['seeds'])} hands, their trials not run: "
+                     + "; ".join(f"seed {seed} ({reason})" for seed, reason in refused.items()))
     lines += coverage_text(result, by_object)
     c = result.get("checked")
     if c is not None:
