@@ -457,3 +457,20 @@ def test_a_pose_in_which_gravity_does_not_load_the_finger_is_refused_before_any_
             routine.calibrate(real_motor_scenario(seed=4, object=None, hand_rpy_deg=rpy))
     with pytest.raises(AssertionError, match="a sweep ran"):  # palm down it goes on to the sweeps
         routine.calibrate(real_motor_scenario(seed=4, object=None))
+
+
+def test_a_reference_stiffer_than_declared_moves_every_scale_by_as_much_and_its_tolerance_widens_it():
+    """A study of an imperfect reference (simulation only): the calibration, told only the declared
+    stiffness, scales every torque down by the error; the tolerance it is told joins the scale's uncertainty."""
+    from drake_leap.calibration.routine import calibrate
+    from drake_leap.calibration.sweeps import SweepSettings
+
+    hand, sweeps = real_motor_scenario(seed=6, object=None), SweepSettings(duration=8.0)
+    exact = calibrate(hand, reference_stiffness_n_per_mm=0.05, settings=sweeps)[0]
+    off = calibrate(hand, reference_stiffness_n_per_mm=0.05, settings=sweeps, reference_error_percent=5.0,
+                    reference_tolerance_percent=5.0)[0]
+    assert off.reference_stiffness_n_per_mm == exact.reference_stiffness_n_per_mm == 0.05
+    assert off.reference_scale / exact.reference_scale == pytest.approx(1 / 1.05, rel=0.01)  # it reads 5 % stiff
+    assert off.reference_uncertainty == pytest.approx(exact.reference_uncertainty + 0.05, rel=0.05)  # a bound: added
+    with pytest.raises(ValueError, match="^a reference error is for a simulated custom reference only"):
+        calibrate(hand, reference_object="mango", settings=sweeps, reference_error_percent=5.0)

@@ -30,10 +30,12 @@ METHODS = ("calibrated", "free_space", "paper")
 PAPER = {"method": "paper", **{key: getattr(Scenario(), key) for key in REAL_MOTOR_SETTINGS}}
 
 
-def calibration_trial(scenario: Scenario, keep_log=False, sweeps=None):
+def calibration_trial(scenario: Scenario, keep_log=False, sweeps=None, reference_error_percent=0.0,
+                      reference_tolerance_percent=0.0):
     """The engine's trial for a calibration: ``scenario``'s hand calibrated in free space (``sweeps``:
     ``calibration.SweepSettings``, default its own), then with a reference press on
-    ``stiffness_n_per_mm`` if given; (summary: the calibration's YAML text and its hand time, or why it
+    ``stiffness_n_per_mm`` if given, declared so but ``reference_error_percent`` stiffer, and known to
+    ``reference_tolerance_percent``; (summary: the calibration's YAML text and its hand time, or why it
     was refused, no log)."""
     from drake_leap.calibration.routine import calibrate
     from drake_leap.calibration.sweeps import SweepSettings
@@ -42,7 +44,9 @@ def calibration_trial(scenario: Scenario, keep_log=False, sweeps=None):
     try:
         calibration, _, hand_time = calibrate(replace(scenario, stiffness_n_per_mm=None),
                                               reference_stiffness_n_per_mm=scenario.stiffness_n_per_mm,
-                                              settings=sweeps or SweepSettings())
+                                              settings=sweeps or SweepSettings(),
+                                              reference_error_percent=reference_error_percent if scenario.stiffness_n_per_mm else 0.0,
+                                              reference_tolerance_percent=reference_tolerance_percent)
     except ValueError as e:  # refused (the fit does not describe this hand): counted, not fatal to the grid
         return {"calibration_yaml": None, "hand_time_s": None, "refused": str(e)}, None
     with tempfile.TemporaryDirectory() as folder:
@@ -98,13 +102,14 @@ def _grid(base, seeds, objects, paths, hand_effects=None):
 
 
 def realistic_grid(seeds=range(1, 21), objects=tuple(OBJECTS), base: Scenario = None, progress=False, workers=None,
-                   sweeps=None, hand_effects=None, check=False):
+                   sweeps=None, hand_effects=None, check=False, reference_error_percent=0.0, reference_tolerance_percent=0.0):
     """The realistic-hand figures: for each seed, a free-space calibration and one with a reference
     press (a 0.05 N/mm object), then each object with (a) both, (b) free space only, (c) the paper's
     method, and the ideal hand's trial. ``progress``: the engine's progress bar (a terminal's stderr);
     ``workers`` as ``sweep.run_sweep``'s; ``sweeps``: the calibrations' ``SweepSettings`` (default its own);
     ``hand_effects``: how each hand changed between its calibration and its trials (``hands.HAND_EFFECTS``);
-    ``check``: the in-session check on each hand as its trials find it, before them (``check_trial``).
+    ``check``: the in-session check on each hand as its trials find it, before them (``check_trial``);
+    ``reference_error_percent``, ``reference_tolerance_percent``: an imperfect reference (``calibration_trial``).
 
     Returns:
         dict: rows (one per seed and object, errors in %; none for a hand whose calibration was refused,
@@ -120,7 +125,8 @@ def realistic_grid(seeds=range(1, 21), objects=tuple(OBJECTS), base: Scenario = 
     large = workers != 0 and (workers is not None or len(seeds) * len(objects) * 4 >= IN_PROCESS_BELOW)
     with (dask_client(workers) if large else contextlib.nullcontext()) as client, tempfile.TemporaryDirectory() as folder:
         engine = {"client": client, "workers": None if large else 0, "progress": progress}
-        trial_fn = functools.partial(calibration_trial, sweeps=sweeps)
+        trial_fn = functools.partial(calibration_trial, sweeps=sweeps, reference_error_percent=reference_error_percent,
+                                     reference_tolerance_percent=reference_tolerance_percent)
         calibrations, paths, refused = _rows(run_sweep(hands, trial_fn=trial_fn, **engine)), {}, {}
         for n, row in enumerate(calibrations):
             seed, (key, _) = seeds[n // 2], CALIBRATIONS[n % 2]
@@ -141,7 +147,8 @@ def realistic_grid(seeds=range(1, 21), objects=tuple(OBJECTS), base: Scenario = 
                              hand_effects=dict(hand_effects or {})) for seed in seeds]
             checks = dict(zip(seeds, _rows(run_sweep(hands, trial_fn=check_trial, **engine))))
     figures = _figures(results, seeds, objects, base, [r["hand_time_s"] for r in calibrations if r["hand_time_s"] is not None], checks)
-    return figures | {"refused_calibrations": refused, "sweeps_s": sweeps.duration, "sweeps_rate_hz": sweeps.rate_hz, "hand_effects": dict(hand_effects or {}),
+    return figures | {"refused_calibrations": refused, "reference_error_percent": reference_error_percent,
+                      "reference_tolerance_percent": reference_tolerance_percent, "sweeps_s": sweeps.duration, "sweeps_rate_hz": sweeps.rate_hz, "hand_effects": dict(hand_effects or {}),
                       "hand_rpy_deg": base.hand_rpy_deg}
 
 
@@ -248,7 +255,10 @@ def realistic_grid_text(result, by_object=False):
     pose = result.get("hand_rpy_deg")
     lines = [f"realistic hand, {len(result['objects'])} objects x seeds {result['seeds'][0]}..{result['seeds'][-1]}: |error| %"
              + (f" (the hands changed since their calibration: {effects})" if effects else "")
-             + (f" (palm roll-pitch-yaw {', '.join(f'{a:g}' for a in pose)} degrees)" if pose else "")]
+             + (f" (palm roll-pitch-yaw {', '.join(f'{a:g}' for a in pose)} degrees)" if pose else "")
+             + (f" (the reference {result['reference_error_percent']:+g} % off what it was declared, known to "
+                f"±{result['reference_tolerance_percent']:g} %)" if result.get("reference_error_percent") or
+                result.get("reference_tolerance_percent") else "")]
     names = {"calibrated": "calibrated (free space + reference press)", "free_space": "free-space calibration only",
              "paper": "the paper's method"}
     for key, name in names.items():

@@ -232,7 +232,7 @@ def report(calibration: Calibration):
 
 
 def calibrate(scenario: Scenario, config=None, reference_stiffness_n_per_mm=None, reference_object=None,
-              settings=SweepSettings(), before_reference=None, reference_tolerance_percent=0.0):
+              settings=SweepSettings(), before_reference=None, reference_tolerance_percent=0.0, reference_error_percent=0.0):
     """Runs the sweeps and fits them, then the press of nothing (``calibration.presses``); then, if a
     reference is given, presses it to fix the scale.
 
@@ -245,8 +245,10 @@ def calibrate(scenario: Scenario, config=None, reference_stiffness_n_per_mm=None
         before_reference: called once the finger is done in free space, before the reference press
             (on a hand: to have the object placed, torque off; the command line asks).
         settings: the sweeps (``SweepSettings``; ``calibrate --sweeps`` sets their time), checked first.
-        reference_tolerance_percent: how well the reference's stiffness is known, % of it (95 %): it
-            fixes every later estimate's scale, so it joins the scale's uncertainty (in quadrature).
+        reference_tolerance_percent: how well the reference's stiffness is known, % of it, a bound: it
+            fixes every later estimate's scale, so it adds to the scale's uncertainty.
+        reference_error_percent: simulation only: the simulated reference is this much stiffer than
+            declared, % (a study of an imperfect reference; the calibration is told only the declared).
 
     Returns:
         (Calibration, sweep data, hand time in s).
@@ -272,10 +274,15 @@ def calibrate(scenario: Scenario, config=None, reference_stiffness_n_per_mm=None
     if reference_stiffness_n_per_mm is not None:
         if before_reference is not None:
             before_reference()
+        if reference_error_percent and (config is not None or reference_object is not None):
+            raise ValueError("a reference error is for a simulated custom reference only (a study)")
+        truth = reference_stiffness_n_per_mm * (1.0 + 1e-2 * reference_error_percent)
         estimated, uncertainty, subtracted, seconds = reference_press(scenario, config, calibration,
-                                                                      reference_stiffness_n_per_mm, reference_object)
+                                                                      reference_stiffness_n_per_mm, reference_object, truth)
         if uncertainty is not None:
-            uncertainty = float(np.hypot(uncertainty, 1e-2 * reference_tolerance_percent))
+            # A tolerance is a bound on the reference's stiffness, not a spread: it adds to the press's own
+            # half-width, so a reference off by all of it still lies inside every later interval.
+            uncertainty = float(uncertainty + 1e-2 * reference_tolerance_percent)
         calibration = with_reference(calibration, reference_stiffness_n_per_mm, estimated, uncertainty, subtracted)
         hand_time += seconds
     return calibration, data, hand_time

@@ -1,5 +1,7 @@
 """``drake-leap bench``: its options and what it prints (the measurements are in ``benchmarks``)."""
 
+import math
+
 from drake_leap.cli.options import to_json
 
 MAX_BUSY_LOOPS = 16
@@ -24,6 +26,10 @@ def add_bench_parser(sub, repeats, max_repeats):
                    help="with --realistic: how each hand changed between its calibration and its trials (repeatable)")
     p.add_argument("--hand-rpy-deg", type=float, nargs=3, metavar=("ROLL", "PITCH", "YAW"),
                    help="with --realistic: the palm's orientation for calibrations and trials alike (default: pressing straight down)")
+    p.add_argument("--reference-error", type=float, metavar="P",
+                   help="with --realistic: each calibration's reference P %% stiffer than declared (a study; -30 to 30)")
+    p.add_argument("--reference-tolerance", type=float, metavar="P",
+                   help="with --realistic: the calibrations told the reference is known to ±P %% (calibrate --reference-tolerance)")
     p.add_argument("--check", action="store_true",
                    help="with --realistic: the in-session check on each hand before its trials, and the trials of the hands it passed")
     from drake_leap.calibration.sweeps import SweepSettings
@@ -45,7 +51,8 @@ def add_bench_parser(sub, repeats, max_repeats):
 def cmd_bench(args):
     for given, option in ((args.sweeps, "--sweeps"), (args.sweeps_rate, "--sweeps-rate"), (args.coverage or None, "--coverage"),
                           (args.hand_effect or None, "--hand-effect"), (args.check or None, "--check"),
-                          (args.hand_rpy_deg, "--hand-rpy-deg")):
+                          (args.hand_rpy_deg, "--hand-rpy-deg"), (args.reference_error, "--reference-error"),
+                          (args.reference_tolerance, "--reference-tolerance")):
         if given is not None and not args.realistic:
             raise ValueError(f"{option} is for bench --realistic" + (" (the calibrations' sweeps)" if "sweeps" in option else ""))
     if args.realistic:
@@ -95,8 +102,14 @@ def bench_realistic(args):
         from drake_leap.calibration.routine import check_gravity_loads
 
         check_gravity_loads(base)
+    error, tolerance = args.reference_error or 0.0, args.reference_tolerance or 0.0
+    if not (math.isfinite(error) and abs(error) <= 30.0):
+        raise ValueError(f"--reference-error {error:g}: a percentage from -30 to 30")
+    if not (math.isfinite(tolerance) and 0.0 <= tolerance <= 30.0):
+        raise ValueError(f"--reference-tolerance {tolerance:g}: a percentage from 0 to 30")
     result = realistic_grid(seeds=range(1, _seeds(args, 20) + 1), base=base, progress=True, sweeps=sweep_settings(args),
-                            hand_effects=effects, check=args.check)
+                            hand_effects=effects, check=args.check, reference_error_percent=error,
+                            reference_tolerance_percent=tolerance)
     print(to_json(result) if args.json else realistic_grid_text(result, by_object=args.coverage))
 
 

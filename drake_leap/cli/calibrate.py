@@ -72,7 +72,7 @@ def add_calibrate_parser(sub):
     p.add_argument("--reference-stiffness", type=float, help="then press an object of this known stiffness, N/mm")
     p.add_argument("--reference-object", help="simulation: press this Table I object as the reference")
     p.add_argument("--reference-tolerance", type=float, default=0.0, metavar="P",
-                   help="how well the reference's stiffness is known, %% of it (95 %%; default 0): every later interval takes it")
+                   help="how well the reference's stiffness is known, ± %% of it (a bound; default 0): every later interval takes it")
     p.add_argument("--plot", help="draw measured torque against the fitted model to this image")
     from drake_leap.calibration.sweeps import SweepSettings
 
