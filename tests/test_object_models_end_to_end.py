@@ -130,3 +130,12 @@ def test_yaml_numbers_in_the_parameters_read_as_numbers(tmp_path):
     path = tmp_path / "s.yaml"
     path.write_text("object_model: hunt_crossley\nobject_parameters: {damping_s_per_m: 5e0}\n")
     assert load_scenario(path).true_model()["damping_s_per_m"] == 5.0
+
+
+def test_the_cost_of_each_object_model_is_measured_against_the_spring():
+    """``drake-leap models --cost``: a trial per object model, its wall time over the spring's."""
+    out = subprocess.run([*CLI, "models", "--cost", "--repeats", "1", "--json"], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout)
+    assert set(result) == set(MODELS) and result["spring"]["ratio_to_spring"] == 1.0
+    assert all(r["trial_wall_s"] > 0 and r["fit_wall_s"] >= 0 for r in result.values())

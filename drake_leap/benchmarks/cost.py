@@ -365,3 +365,33 @@ def realtime_pairs(pairs=20, objects=("tomato", "lemon", "mango", "orange", "pot
         counts[kind(o)] += 1
     return {"pairs": pairs, "busy_loops": int(busy), "usb_latency_ms": usb_ms[0], "usb_jitter_ms": usb_ms[1],
             "counts": counts, "outcomes": outcomes}
+
+
+def object_model_cost(repeats=5, scenario=None):
+    """Per object model: the median wall time of one simulated trial (estimated as the paper's spring,
+    so that only the simulation differs), its ratio to the spring's, the plant step it ran at, and the
+    median time of the matching model fit over the trial's ticks."""
+    from drake_leap.systems.model_fits import fit
+    from drake_leap.systems.model_selection import make_series
+    from drake_leap.systems.object_models import MODELS
+
+    scenario = scenario or Scenario()
+    out = {}
+    for model in MODELS:
+        s = replace(scenario, object_model=model, estimate_model="spring")
+        walls, fits = [], []
+        for _ in range(repeats):
+            summary, logs, station = simulate(s)
+            walls.append(summary["wall_time_s"])
+            settings = s.estimator_settings()
+            series = make_series(logs["deformation"][:, 0], -(logs["tip_force"] @ station.squeeze_axis), settings.period,
+                                 settings.observer_gain, settings.min_deformation)
+            start = time.perf_counter()
+            fit(model, series)
+            fits.append(time.perf_counter() - start)
+        plant = station.finger.GetSubsystemByName("plant")
+        out[model] = {"trial_wall_s": statistics.median(walls), "plant_step_s": plant.time_step(),
+                      "fit_wall_s": statistics.median(fits)}
+    for model in MODELS:
+        out[model]["ratio_to_spring"] = out[model]["trial_wall_s"] / out["spring"]["trial_wall_s"]
+    return out
