@@ -233,6 +233,11 @@ def coverage_figures(rows):
     return out
 
 
+def _pct(share):
+    """A share as a percentage, or a dash where there is none."""
+    return "—" if share is None else f"{100 * share:.1f} %"
+
+
 def coverage_text(result, by_object=False):
     """``coverage_figures`` as lines: one per method (and, ``by_object``, per object under it)."""
     lines = ["  intervals: truth inside the 95 % interval (Wilson 95 %), median half-width, converged, converged but wrong"]
@@ -241,11 +246,9 @@ def coverage_text(result, by_object=False):
             if name != "all" and not by_object:
                 continue
             label = method if name == "all" else f"  {name}"
-            def pct(v):
-                return "—" if v is None else f"{100 * v:.1f} %"
-            lines.append(f"    {label:<14} {pct(c['coverage'])} [{pct(c['coverage_wilson_low'])}, {pct(c['coverage_wilson_high'])}]"
+            lines.append(f"    {label:<14} {_pct(c['coverage'])} [{_pct(c['coverage_wilson_low'])}, {_pct(c['coverage_wilson_high'])}]"
                          f" of {c['trials']}, half-width {'—' if c['median_half_width_percent'] is None else format(c['median_half_width_percent'], '.2f') + ' %'},"
-                         f" converged {pct(c['converged_share'])}, of which wrong {pct(c['converged_wrong_share'])}")
+                         f" converged {_pct(c['converged_share'])}, of which wrong {_pct(c['converged_wrong_share'])}")
     return lines
 
 
@@ -274,13 +277,11 @@ def realistic_grid_text(result, by_object=False):
     lines += coverage_text(result, by_object)
     c = result.get("checked")
     if c is not None:
-        def pct(v):
-            return "—" if v is None else f"{100 * v:.1f} %"
         lines.append(f"  the in-session check (drake-leap check) before the trials: {c['flagged']} of {c['hands']} hands "
                      f"check_calibration; the calibrated trials of the {c['hands'] - c['flagged']} it passed ({c['trials_passed']}): "
                      f"worst {fmt(c['worst_percent'], '.2f')}, median {fmt(c['median_percent'], '.2f')} %, truth inside "
-                     f"{pct(c['coverage'])} [{pct(c.get('coverage_wilson_low'))}, {pct(c.get('coverage_wilson_high'))}], "
-                     f"converged {pct(c.get('converged_share'))}, of which wrong {pct(c.get('converged_wrong_share'))}")
+                     f"{_pct(c['coverage'])} [{_pct(c.get('coverage_wilson_low'))}, {_pct(c.get('coverage_wilson_high'))}], "
+                     f"converged {_pct(c.get('converged_share'))}, of which wrong {_pct(c.get('converged_wrong_share'))}")
     lines.append(f"  trial: {result['realistic_real_time_factor']:.1f}x real time (ideal {result['ideal_real_time_factor']:.1f}x, "
                  f"wall ratio {result['realistic_over_ideal_wall']:.2f}); calibration {result['calibration_hand_time_s']:.1f} s of hand time "
                  f"({result['sweeps_s']:g} s of sweeps at {result['sweeps_rate_hz']:g} Hz)")

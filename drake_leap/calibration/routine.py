@@ -260,6 +260,8 @@ def calibrate(scenario: Scenario, config=None, reference_stiffness_n_per_mm=None
         raise ValueError(f"reference stiffness must be a positive number of N/mm, got {reference_stiffness_n_per_mm}")
     if not (np.isfinite(reference_tolerance_percent) and 0.0 <= reference_tolerance_percent <= 30.0):
         raise ValueError(f"reference tolerance must be 0 to 30 % of the reference's stiffness, got {reference_tolerance_percent}")
+    if reference_error_percent and (config is not None or reference_object is not None):
+        raise ValueError("a reference error is for a simulated custom reference only (a study)")
     settings.check()
     check_gravity_loads(scenario)
     if config is None:
@@ -274,8 +276,6 @@ def calibrate(scenario: Scenario, config=None, reference_stiffness_n_per_mm=None
     if reference_stiffness_n_per_mm is not None:
         if before_reference is not None:
             before_reference()
-        if reference_error_percent and (config is not None or reference_object is not None):
-            raise ValueError("a reference error is for a simulated custom reference only (a study)")
         truth = reference_stiffness_n_per_mm * (1.0 + 1e-2 * reference_error_percent)
         estimated, uncertainty, subtracted, seconds = reference_press(scenario, config, calibration,
                                                                       reference_stiffness_n_per_mm, reference_object, truth)

@@ -111,8 +111,8 @@ class MotorChainEmulator(Faults):
         self.ignored = 0
         self._lock = threading.RLock()
         self._last_packet = time.monotonic()
-        self._drop = 0  # the faults' state: see ``Faults``
-        self._corrupt = 0
+        self._drop = self._corrupt = 0  # the faults' state: see ``Faults``
+        self._usb_delay = None  # (latency s, jitter s, rng): ``Faults.set_usb_adapter``
         self._silent: set[int] = set()
         self._errors: list[BaseException] = []
         self._threads: list[threading.Thread] = []

@@ -20,7 +20,7 @@ def check_usb_delay(latency_ms: float, jitter_ms: float) -> None:
 
 class Faults:
     """The fault-injection half of ``MotorChainEmulator`` (which owns the state used here: ``_lock``,
-    ``motors``, ``_drop``, ``_corrupt``, ``_silent``, ``_vanish``, ``_threads``, ``_port``)."""
+    ``motors``, ``_drop``, ``_corrupt``, ``_usb_delay``, ``_silent``, ``_vanish``, ``_threads``, ``_port``)."""
 
     def drop_next_replies(self, n: int = 1) -> None:
         """Swallow the next ``n`` status packets (a FAST_SYNC_READ reply counts as one)."""
@@ -72,9 +72,8 @@ class Faults:
     def _send(self, replies: list[bytes]) -> None:
         """Write status packets to the bus, applying injected drop/corrupt faults and the USB
         adapter's delay (one per instruction's replies: the adapter sends its buffer at once)."""
-        delay = getattr(self, "_usb_delay", None)
-        if delay is not None and replies:
-            latency, jitter, rng = delay
+        if self._usb_delay is not None and replies:
+            latency, jitter, rng = self._usb_delay
             time.sleep(latency + jitter * rng.random())
         for reply in replies:
             with self._lock:

@@ -58,6 +58,13 @@ def open_error_reason(e: OSError) -> str:
     return f"not a serial port: {os_error_reason(e)}"
 
 
+def _check_write_reply(motor_id, value, name, error) -> None:
+    """Refuses a write whose reply carries an error (the alert bit, 0x80, is a hardware error, checked separately)."""
+    error &= 0x7F
+    if error:
+        raise HardwareFault(f"motor {motor_id}: writing {value} to {name} refused: {_PACKET_ERRORS.get(error, f'error {error}')}")
+
+
 def bulk_read_group(transport: "Transport", reads) -> dxl.GroupBulkRead:
     """A bulk read of ``reads`` = {id: (address, length)}: each motor its own item, one transfer."""
     group = dxl.GroupBulkRead(transport.port, transport.packet)
@@ -203,10 +210,7 @@ class Transport:
         for _ in range(1 + self.config.retries):
             result, error = self.call(fn, self.port, motor_id, address, raw)
             if result == dxl.COMM_SUCCESS:
-                error &= 0x7F  # the alert bit (0x80) is a hardware error, checked separately
-                if error:
-                    raise HardwareFault(f"motor {motor_id}: writing {value} to {name} refused: "
-                                        f"{_PACKET_ERRORS.get(error, f'error {error}')}")
+                _check_write_reply(motor_id, value, name, error)
                 return
             self.drain()
         raise HardwareFault(f"motor {motor_id}: writing {name}: {self.result_text(result)} (persistent)")
@@ -227,9 +231,7 @@ class Transport:
             _, result, error = self.call(self.packet.readRx, self.port, motor_id, 0)
         if result != dxl.COMM_SUCCESS:
             raise HardwareFault(f"motor {motor_id}: writing {name}: {self.result_text(result)} within {limit_s:g} s")
-        if error & 0x7F:
-            raise HardwareFault(f"motor {motor_id}: writing {value} to {name} refused: "
-                                f"{_PACKET_ERRORS.get(error & 0x7F, f'error {error}')}")
+        _check_write_reply(motor_id, value, name, error)
 
     def best_effort_write(self, ids, address, value) -> list:
         """A confirmed 1-byte write to each of ``ids`` (with retries) that never raises (shutdown).
