@@ -32,6 +32,8 @@ REAL_MOTOR_SETTINGS = {**REAL_MOTOR_LOOP, **REAL_MOTOR_PRESS}
 # The paper's loop and press: the ideal hand's, the paper's method's and the hardware commands' defaults.
 PAPER_LOOP, PAPER_PRESS = {"rate_hz": 50.0, "kp": 900.0, "kd": 60.0}, {"duration_s": 4.0, "hold_s": 1.0}
 PAPER_SETTINGS = {**PAPER_LOOP, **PAPER_PRESS}
+# Cycles of the protocols that have them: rising's steps are a fifth of the depth (1 mm of 5).
+PROTOCOL_CYCLES = {"press_release": 2, "rising": 5}
 
 
 
@@ -72,9 +74,11 @@ class Scenario:
         hand: "ideal" (the model itself) or "realistic" (real motors drawn from ``seed``; their truth stays in the finger block).
         seed: which realistic hand (each seed a different draw of motors and links).
         motor: "xl330" (LEAP Hand Lite, XL330-M288-T) or "xc330" (full LEAP Hand, XC330-M288-T).
-        protocol: "press" (press to depth, hold) or "press_release" (press, hold, release part way,
-            hold); None is the method's default (press for the paper's method and the ideal hand).
-        cycles: press_release's cycles: each after the first presses back to depth, holds, releases, holds.
+        protocol: "press" (press to depth, hold), "press_release" (press, hold, release part way,
+            hold) or "rising" (press and release cycles to depths rising to ``depth_mm``); None is the
+            method's default: press for the paper's method and the ideal hand, else press_release.
+        cycles: cycles of press_release (each after the first presses back to depth, holds, releases,
+            holds) or of rising; None: ``PROTOCOL_CYCLES``.
         method: "project" (calibrated friction and torque map; on press_release the cycle estimate) or
             "paper" (press only, λ = 0.5, linear torque constant, no friction model: as published).
         calibration: a calibration YAML (``drake-leap calibrate``) for the observer, or None.
@@ -115,7 +119,7 @@ class Scenario:
     seed: int = 0
     motor: str = "xl330"
     protocol: Optional[str] = None
-    cycles: int = 2
+    cycles: Optional[int] = None
     method: str = "project"
     calibration: Optional[str] = None
     object_model: str = "spring"
@@ -160,6 +164,11 @@ class Scenario:
         return "press_release" if self.on_real_motors else "press"
 
     @property
+    def press_cycles(self):
+        """The cycles run: ``cycles``, else the protocol's default (``PROTOCOL_CYCLES``)."""
+        return PROTOCOL_CYCLES.get(self.press_protocol, 1) if self.cycles is None else self.cycles
+
+    @property
     def press_force_limit_n(self):
         return PRESS_FORCE_SHARE * self.max_force_n if self.press_force_n is None else self.press_force_n
 
@@ -168,7 +177,7 @@ class Scenario:
 
     @property
     def end_time(self):
-        return protocol_end_time(self.press_protocol, self.duration_s, self.hold_s, self.cycles)
+        return protocol_end_time(self.press_protocol, self.duration_s, self.hold_s, self.press_cycles)
 
     @property
     def hand_label(self):

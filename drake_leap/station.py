@@ -168,7 +168,7 @@ def add_press(builder, press, scenario: Scenario, q0, geometry):
     if press is None:
         return builder.AddSystem(make_squeeze_trajectory(
             contact_configuration=q0, depth=scenario.depth_mm * 1e-3, duration=scenario.duration_s, hold=scenario.hold_s,
-            geometry=geometry, knot_period=scenario.period, protocol=scenario.press_protocol, cycles=scenario.cycles))
+            geometry=geometry, knot_period=scenario.period, protocol=scenario.press_protocol, cycles=scenario.press_cycles))
     if isinstance(press, str):
         if press != "input":
             raise ValueError(f"press must be None, a system or 'input', got {press!r}")
@@ -213,7 +213,7 @@ def check_contract(finger):
 
 def estimates_by_cycle(scenario: Scenario):
     """Whether the diagram's estimate is the cycle estimator's (the project's method on press and release)."""
-    return scenario.press_protocol == "press_release" and scenario.method == "project"
+    return scenario.press_protocol in ("press_release", "rising") and scenario.method == "project"
 
 
 def connect_loop(builder, finger, controller, observer, estimator):

@@ -229,11 +229,12 @@ def test_the_free_space_stiffness_is_subtracted_only_from_the_press_it_was_measu
                                                       {"observer_gain": 25.0}, {"contact_configuration_rad": [0.4, 0.5, 0.46]})]
     assert not any(calibration.free_space_applies(other) for other in others)
     assert calibration.free_space_applies(replace(same, hold_s=0.5))  # nothing is learnt in a hold
-    assert not calibration.free_space_applies(replace(same, cycles=same.cycles + 1))
+    assert not calibration.free_space_applies(replace(same, cycles=same.press_cycles + 1))
+    assert not calibration.free_space_applies(replace(same, protocol="rising", cycles=same.press_cycles))
     # a file from before cycles were recorded (six numbers) pressed one cycle
     path = tmp_path / "older.yaml"
     save_calibration(replace(calibration, free_space_press=free_space_press_of(replace(same, cycles=1))), path)
-    path.write_text("".join(line.replace(", 1.0]", "]") if line.startswith("free_space_press:") else line
+    path.write_text("".join(line.replace(", 1.0, 1.0]", "]") if line.startswith("free_space_press:") else line
                             for line in path.read_text().splitlines(keepends=True)))
     assert [line.count(",") for line in path.read_text().splitlines() if line.startswith("free_space_press:")] == [5]
     older = load_calibration(path)
@@ -262,7 +263,7 @@ def test_the_free_space_stiffness_is_subtracted_only_from_the_press_it_was_measu
 @pytest.mark.parametrize("overrides, message", [
     ({"free_space_stiffness_n_per_m": float("nan")}, "free-space stiffness nan"),
     ({"free_space_half_width": -1.0}, "half-width ≥ 0"),
-    ({"free_space_press": [5.0, 2.0, 100.0]}, "free_space_press: need 7 numbers"),
+    ({"free_space_press": [5.0, 2.0, 100.0]}, "free_space_press: need 8 numbers"),
     ({"free_space_pose_rad": [0.4, float("inf"), 0.4]}, "free_space_pose_rad: need 3 numbers"),
 ])
 def test_a_broken_free_space_stiffness_is_refused(overrides, message):

@@ -10,7 +10,7 @@ And the stiffness the hand shows with nothing to press: the cycle estimate of a 
 free space. What the gravity and gain model still gets wrong changes with the pose along the press,
 and the estimator reads it as a stiffness added to every object's (measured on the realistic hands:
 −1 to +2.4 N/m, which is 10 % of the sponge ball's). Subtracted from the cycle estimate of the same
-press (``free_space_press_of``: depth, duration, rate, gains, observer gain and cycles; from a start pose
+press (``free_space_press_of``: depth, duration, rate, gains, observer gain, cycles and protocol; from a start pose
 within ``POSE_TOLERANCE_RAD``), its half-width
 taken into the interval (``summary.free_space_half_width``); for another press it is not subtracted
 and the interval takes its size too.
@@ -26,6 +26,7 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_data, yaml_load_typed
 
 from drake_leap.systems.finger_model import JOINTS
 from drake_leap.systems.torque_model import TorqueModel
+from drake_leap.systems.trajectory import PROTOCOLS
 from drake_leap.typed_yaml import check_unique_keys, read_text_file, yaml_problem
 
 PER_JOINT = ("gain_drive", "gain_drive_sd", "gain_backdrive", "gain_backdrive_sd", "offset_nm", "offset_sd",
@@ -47,9 +48,11 @@ MAX_FREE_SPACE_FRICTION_N = 0.5
 
 def free_space_press_of(scenario):
     """What must match for a press to take the free-space stiffness: [depth mm, duration s, rate Hz, kp,
-    kd, observer gain 1/s, cycles] of a scenario (the holds are not in it: nothing is learnt in a hold)."""
+    kd, observer gain 1/s, cycles, protocol (its index in ``PROTOCOLS``)] of a scenario (the holds are
+    not in it: nothing is learnt in a hold)."""
     return [float(scenario.depth_mm), float(scenario.duration_s), float(scenario.rate_hz), float(scenario.kp),
-            float(scenario.kd), float(scenario.observer_gain_per_s), float(scenario.cycles)]
+            float(scenario.kd), float(scenario.observer_gain_per_s), float(scenario.press_cycles),
+            float(PROTOCOLS.index(scenario.press_protocol))]
 
 
 def _three():
@@ -110,7 +113,7 @@ class Calibration:
     reference_uncertainty: Optional[float] = None
     free_space_stiffness_n_per_m: Optional[float] = None
     free_space_half_width: float = 0.0
-    free_space_press: List[float] = field(default_factory=lambda: [0.0] * 7)
+    free_space_press: List[float] = field(default_factory=lambda: [0.0] * 8)
     free_space_pose_rad: List[float] = _three()
     free_space_in_reference: bool = False
     free_space_friction_n: Optional[float] = None
@@ -143,7 +146,7 @@ class Calibration:
             raise ValueError(f"reference_uncertainty {self.reference_uncertainty:.3g}: the reference press's estimate is "
                              "too uncertain to fix a scale (it needs ±50 % or better: press deeper, or a stiffer object)")
         if self.free_space_stiffness_n_per_m is not None:
-            for key, n in (("free_space_press", 7), ("free_space_pose_rad", 3)):
+            for key, n in (("free_space_press", 8), ("free_space_pose_rad", 3)):
                 if len(getattr(self, key)) != n or not all(map(math.isfinite, getattr(self, key))):
                     raise ValueError(f"{key}: need {n} numbers, got {getattr(self, key)}")
             if not (math.isfinite(self.free_space_stiffness_n_per_m) and math.isfinite(self.free_space_half_width)
@@ -204,8 +207,10 @@ def load_calibration(path) -> Calibration:
         calibration = yaml_load_typed(schema=Calibration, data=text, defaults=Calibration(), allow_schema_with_no_yaml=True)
     except (RuntimeError, ValueError, TypeError) as e:
         raise ValueError(f"calibration {path}: {(str(e) or type(e).__name__).splitlines()[0]}") from None
-    if len(calibration.free_space_press) == 6:  # written before the cycles were recorded: it pressed one
-        calibration.free_space_press = [*calibration.free_space_press, 1.0]
+    # Written before the cycles were recorded, it pressed one; before the protocol was, press_release.
+    older = [1.0, float(PROTOCOLS.index("press_release"))]
+    if len(calibration.free_space_press) in (6, 7):
+        calibration.free_space_press = [*calibration.free_space_press, *older[len(calibration.free_space_press) - 6:]]
     try:
         calibration.validate()
     except ValueError as e:

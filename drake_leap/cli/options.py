@@ -210,10 +210,10 @@ def add_motor_options(parser, hand_only=False, simulated=True, estimating=True):
     parser.add_argument("--motor", choices=("xl330", "xc330"), help="motor type: xl330 (LEAP Lite; default) or xc330 (full LEAP)")
     if hand_only:
         return
-    parser.add_argument("--protocol", choices=("press", "press_release"), help="press_release (default on real motors): "
-                        "press, hold, release half way, hold")
-    parser.add_argument("--cycles", type=int, help="press_release's cycles (default 2): each after the first presses "
-                        "back to depth, holds, releases half way again and holds")
+    parser.add_argument("--protocol", choices=("press", "press_release", "rising"), help="press_release (default on real motors): "
+                        "press, hold, release half way, hold; rising: cycles to depths rising in equal steps to --depth")
+    parser.add_argument("--cycles", type=int, help="cycles of press_release (default 2: each after the first presses "
+                        "back to depth, holds, releases half way again and holds) or of rising (default 5)")
     if estimating:
         parser.add_argument("--method", choices=("project", "paper"), help="paper: press only, λ 0.5, no calibration")
         parser.add_argument("--calibration", help="calibration YAML (drake-leap calibrate) for the observer")

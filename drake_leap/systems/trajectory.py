@@ -1,8 +1,9 @@
 """The squeeze: cubic task-space moves along the squeeze axis and holds, in joint space by closed-form IK.
 
-Protocols: ``press`` (press to depth over the duration, then hold) and ``press_release`` (press, hold,
-release to ``RELEASE_FRACTION`` of the depth over half the duration, hold again; with more cycles,
-each presses back to depth over half the duration, holds, releases and holds again). On a real
+Protocols (``protocol_moves``): ``press`` (press to depth over the duration, then hold),
+``press_release`` (press, hold, release to ``RELEASE_FRACTION`` of the depth over half the duration,
+hold again; with more cycles, each presses back to depth over half the duration, holds, releases and
+holds again) and ``rising`` (press and release cycles to depths rising to the depth). On a real
 gearbox the friction stuck in a hold is unknown but takes opposite signs after pressing and after
 releasing; the cycle estimator uses both branches. Every cycle after the first covers the same
 deformations pressing and releasing, so the branches weigh alike; and the moves are what it learns from.
@@ -25,28 +26,48 @@ from drake_leap.systems.finger_model import (
 )
 
 
-PROTOCOLS = ("press", "press_release")
+PROTOCOLS = ("press", "press_release", "rising")
 RELEASE_FRACTION = 0.5
 
 
+def protocol_moves(protocol, depth, duration, cycles=1):
+    """The protocol as moves, each followed by a hold: [(from, to, time)], m, m, s.
+
+    ``press``: to depth over the duration. ``press_release``: that, then releases to
+    ``RELEASE_FRACTION`` of the depth and presses back, each over half the duration. ``rising``: cycles
+    at depths rising in equal steps to the depth, each pressing to its depth and releasing to that
+    fraction of it, at the press's mean speed (docs/decisions.md: what its cycles showed of an
+    estimate at shallow depth)."""
+    if protocol == "press":
+        return [(0.0, depth, duration)]
+    if protocol == "press_release":
+        low = RELEASE_FRACTION * depth
+        return [(0.0, depth, duration)] + [(depth, low, 0.5 * duration) if i % 2 == 0 else (low, depth, 0.5 * duration)
+                                           for i in range(2 * cycles - 1)]
+    moves, start = [], 0.0
+    for i in range(1, cycles + 1):
+        top = depth * i / cycles
+        moves += [(start, top, duration * (top - start) / depth),
+                  (top, RELEASE_FRACTION * top, duration * (1.0 - RELEASE_FRACTION) * top / depth)]
+        start = RELEASE_FRACTION * top
+    return moves
+
+
 def protocol_end_time(protocol, duration, hold, cycles=1):
-    """Length of the protocol, s (``cycles``: of press_release)."""
-    if protocol != "press_release":
-        return duration + hold
-    return duration + hold + (0.5 * duration + hold) * (2 * cycles - 1)
+    """Length of the protocol, s (``cycles``: of press_release and rising; the times do not depend on the depth)."""
+    return sum(time + hold for _, _, time in protocol_moves(protocol, 1.0, duration, cycles))
 
 
 def squeeze_profile(t, protocol, depth, duration, hold, cycles=1):
     """Desired displacement along the squeeze axis for the protocol: (s, ṡ, s̈), m, m/s, m/s²."""
-    if protocol == "press" or t < duration + hold:
-        return cubic(t, depth, duration)
-    # Then moves of half the duration between depth and the release depth, each followed by a hold.
-    move = min(int((t - duration - hold) // (0.5 * duration + hold)), 2 * cycles - 2)
-    start = duration + hold + move * (0.5 * duration + hold)
-    s, sd, sdd = cubic(t - start, (1.0 - RELEASE_FRACTION) * depth, 0.5 * duration)
-    if move % 2:  # pressing back to depth from the release depth
-        return RELEASE_FRACTION * depth + s, sd, sdd
-    return depth - s, -sd, -sdd
+    start = 0.0
+    moves = protocol_moves(protocol, depth, duration, cycles)
+    for i, (a, b, time) in enumerate(moves):
+        if t < start + time + hold or i == len(moves) - 1:
+            s, sd, sdd = cubic(t - start, b - a, time)
+            return a + s, sd, sdd
+        start += time + hold
+    raise AssertionError("unreachable")
 
 
 def cubic(t, depth, duration):

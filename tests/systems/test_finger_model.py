@@ -156,6 +156,24 @@ def test_press_release_cycles_press_back_to_depth_and_release_again(geometry):
     assert speed.value(9.0)[0, 0] == pytest.approx(1.5 * 0.0025 / 2.0) and speed.value(12.0)[0, 0] == pytest.approx(-1.5 * 0.0025 / 2.0)
     assert speed.value(10.5)[0, 0] == 0.0 and speed.value(13.5)[0, 0] == 0.0
 
+
+def test_rising_cycles_press_to_depths_rising_to_the_depth_at_the_press_speed(geometry):
+    """Three cycles to a third, two thirds and all of 5 mm, each released half way; every move at the
+    first press's mean speed, so its peak speed (mid-move, 1.5 × the mean) is the same in each."""
+    positions, _, speed = squeeze_trajectory(contact_configuration=Q0, depth=0.005, duration=3.0, hold=1.0,
+                                             geometry=geometry, knot_period=0.01, protocol="rising", cycles=3)
+    tip0, n = forward_kinematics(Q0, geometry), squeeze_axis(Q0)
+    depth_at = lambda t: (forward_kinematics(positions.value(t)[:, 0], geometry) - tip0) @ n
+    assert protocol_end_time("rising", 3.0, 1.0, cycles=3) == pytest.approx(13.5)
+    assert 13.5 <= positions.end_time() <= 13.5 + 0.01 + 1e-9  # to the knot at or after the end
+    top = 0.005 / 3
+    for t, d in ((1.5, top), (2.5, top / 2), (5.0, 2 * top), (7.0, top), (10.0, 3 * top), (12.5, 1.5 * top), (13.5, 1.5 * top)):
+        assert depth_at(t) == pytest.approx(d, abs=1e-9)
+    peak = 1.5 * 0.005 / 3.0
+    for t, sign in ((0.5, 1), (2.25, -1), (4.25, 1), (11.75, -1)):
+        assert speed.value(t)[0, 0] == pytest.approx(sign * peak, rel=1e-6)
+
+
 def test_dynamics_terms(plant):
     """p = M v; β = Cᵀv + τ_g, with Cᵀv = ∂T/∂q checked by AutoDiff of the kinetic energy (exact) at
     speeds from creeping to fast; J is the fingertip's planar Jacobian."""
