@@ -74,11 +74,9 @@ class Scenario:
         hand: "ideal" (the model itself) or "realistic" (real motors drawn from ``seed``; their truth stays in the finger block).
         seed: which realistic hand (each seed a different draw of motors and links).
         motor: "xl330" (LEAP Hand Lite, XL330-M288-T) or "xc330" (full LEAP Hand, XC330-M288-T).
-        protocol: "press" (press to depth, hold), "press_release" (press, hold, release part way,
-            hold) or "rising" (press and release cycles to depths rising to ``depth_mm``); None is the
-            method's default: press for the paper's method and the ideal hand, else press_release.
-        cycles: cycles of press_release (each after the first presses back to depth, holds, releases,
-            holds) or of rising; None: ``PROTOCOL_CYCLES``.
+        protocol: "press" (to depth, hold), "press_release" (then release part way and press back) or "rising"
+            (cycles to depths rising to ``depth_mm``); None: press for the paper's method and the ideal hand, else press_release.
+        cycles: of press_release or rising (``protocol_moves``); None: the protocol's (``PROTOCOL_CYCLES``).
         method: "project" (calibrated friction and torque map; on press_release the cycle estimate) or
             "paper" (press only, λ = 0.5, linear torque constant, no friction model: as published).
         calibration: a calibration YAML (``drake-leap calibrate``) for the observer, or None.
@@ -133,7 +131,9 @@ class Scenario:
         return Scenario(**{**{f.name: self.__dict__[f.name] for f in fields(self)}, **changes})
 
     def default_of(self, name):
-        """The value a loop or press setting left unset (None) takes on this scenario's hand."""
+        """The value a loop or press setting left unset (None) takes on this scenario's hand (cycles: its protocol's)."""
+        if name == "cycles":
+            return PROTOCOL_CYCLES.get(self.press_protocol, 1)
         if name in REAL_MOTOR_LOOP:
             given = any(self.__dict__.get(key) is not None for key in REAL_MOTOR_LOOP)  # the loop: all or none
             return (REAL_MOTOR_LOOP if self.on_real_motors and not given else PAPER_LOOP)[name]
@@ -164,11 +164,6 @@ class Scenario:
         return "press_release" if self.on_real_motors else "press"
 
     @property
-    def press_cycles(self):
-        """The cycles run: ``cycles``, else the protocol's default (``PROTOCOL_CYCLES``)."""
-        return PROTOCOL_CYCLES.get(self.press_protocol, 1) if self.cycles is None else self.cycles
-
-    @property
     def press_force_limit_n(self):
         return PRESS_FORCE_SHARE * self.max_force_n if self.press_force_n is None else self.press_force_n
 
@@ -177,7 +172,7 @@ class Scenario:
 
     @property
     def end_time(self):
-        return protocol_end_time(self.press_protocol, self.duration_s, self.hold_s, self.press_cycles)
+        return protocol_end_time(self.press_protocol, self.duration_s, self.hold_s, self.cycles)
 
     @property
     def hand_label(self):
@@ -214,9 +209,6 @@ class Scenario:
         Args:
             require_object: the finger is simulated (simulation, the emulator): the object must be
                 known, and the plant steps are counted.
-
-        Returns:
-            None; ``target()`` is the object pressed.
         """
         check_field_types(self)
         target = self.target()
@@ -259,7 +251,7 @@ def _hand_default(name):
     return property(get, set, doc=f"{name}, or the hand's default if left None")
 
 
-for _name in PAPER_SETTINGS:
+for _name in (*PAPER_SETTINGS, "cycles"):
     setattr(Scenario, _name, _hand_default(_name))
 
 

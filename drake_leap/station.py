@@ -168,7 +168,7 @@ def add_press(builder, press, scenario: Scenario, q0, geometry):
     if press is None:
         return builder.AddSystem(make_squeeze_trajectory(
             contact_configuration=q0, depth=scenario.depth_mm * 1e-3, duration=scenario.duration_s, hold=scenario.hold_s,
-            geometry=geometry, knot_period=scenario.period, protocol=scenario.press_protocol, cycles=scenario.press_cycles))
+            geometry=geometry, knot_period=scenario.period, protocol=scenario.press_protocol, cycles=scenario.cycles))
     if isinstance(press, str):
         if press != "input":
             raise ValueError(f"press must be None, a system or 'input', got {press!r}")

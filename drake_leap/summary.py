@@ -4,6 +4,7 @@ hardware's lateness; as a JSON-ready dict (stiffness in N/mm, lengths in mm)."""
 
 import numpy as np
 
+from drake_leap.consistency import disagreement_note, friction_agreement, with_relaxation_check
 from drake_leap.scenario import Scenario, friction_force_bound_n
 from drake_leap.station import Station
 from drake_leap.systems.cycle_estimator import hac_standard_error
@@ -170,12 +171,17 @@ def cycle_summary(k, standard_error, depth, scenario: Scenario, calibration=None
 def with_cycle_estimate(estimate, logs, scenario: Scenario, stop_reason, calibration=None):
     """(the estimate, its per-tick stiffness series in N/mm): on press and release the cycle estimate
     (the log's last row, with the station's ``calibration``) in place of the RLS's ``estimate``, else
-    the RLS's own."""
+    the RLS's own. A calibrated cycle estimate whose friction level disagrees with the calibration's
+    (``consistency.friction_agreement``) is ``check_calibration``, with a note."""
     if "cycle_stiffness" not in logs:
         return estimate, logs["stiffness"][:, 0] * 1e-3
     series = logs["cycle_stiffness"][:, 0] * 1e-3
     estimate = estimate | cycle_summary(float(series[-1]), cycle_standard_error(logs) * 1e-3,
                                         float(np.max(logs["deformation"][:, 0])), scenario, calibration)
+    agreement = friction_agreement(logs["cycle_sample"], calibration)
+    estimate |= {key: None if agreement is None else agreement[key] for key in ("friction_change_n", "friction_tolerance_n")}
+    if agreement is not None and not agreement["agrees"]:
+        estimate |= {"status": "check_calibration", "model_note": disagreement_note(agreement)}
     estimate["status"] = "stopped" if stop_reason is not None else estimate["status"]
     return estimate, series
 
@@ -347,36 +353,6 @@ def model_summary(scenario: Scenario, x, force, estimate):
                known_at_deformation_mm=depth * 1e3,
                model_fits=reports if scenario.estimate_model == "auto" else None)
     return out
-
-
-def hold_relaxation(times, x, force, s: Scenario):
-    """How the object behaved in the hold after a press to depth, where a spring holds its force:
-    (relative change of force over the hold, F/x at its start and at its end, N/mm), the first
-    5/K_O of the hold skipped (the observer catching up); None without such a hold (0.2 s at least)."""
-    start = s.duration_s + 5.0 / s.observer_gain_per_s
-    rows = np.flatnonzero(times >= start)
-    if s.press_protocol != "press" or rows.size < 2 or times[-1] - start < 0.2 or x[rows[0]] <= 0:
-        return None
-    first, last = rows[0], rows[-1]
-    if force[first] <= 0 or x[last] <= 0:
-        return None
-    k_start, k_end = force[first] / x[first] * 1e-3, force[last] / x[last] * 1e-3
-    return float(force[last] / force[first] - 1.0), float(k_start), float(k_end)
-
-
-def with_relaxation_check(estimate, times, x, force, s: Scenario):
-    """The spring estimate, honest about an object that is not a spring: when its force relaxed in the
-    hold by more than half the precision (a viscoelastic object), the interval widens to take the
-    stiffness at the hold's start and end, the status is at most ``not_converged`` and a note says so."""
-    relaxed = hold_relaxation(times, x, force, s)
-    if relaxed is None or abs(relaxed[0]) <= 0.5e-2 * s.precision_percent or estimate["status"] not in ("converged", "not_converged"):
-        return estimate
-    change, k_start, k_end = relaxed
-    low, high = estimate["stiffness_interval_n_per_mm"]
-    note = (f"the force changed by {100 * change:+.1f} % in the hold, where a spring holds it: the object is not a spring "
-            "(viscoelastic?); the interval takes the stiffness at the hold's start and end (try --estimate-model auto)")
-    return estimate | {"stiffness_interval_n_per_mm": [min(low, k_start, k_end), max(high, k_start, k_end)],
-                       "status": "not_converged", "model_note": note}
 
 
 def lateness_summary(logs, period, ticks=None, limit_s=None):

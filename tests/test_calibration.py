@@ -229,8 +229,8 @@ def test_the_free_space_stiffness_is_subtracted_only_from_the_press_it_was_measu
                                                       {"observer_gain": 25.0}, {"contact_configuration_rad": [0.4, 0.5, 0.46]})]
     assert not any(calibration.free_space_applies(other) for other in others)
     assert calibration.free_space_applies(replace(same, hold_s=0.5))  # nothing is learnt in a hold
-    assert not calibration.free_space_applies(replace(same, cycles=same.press_cycles + 1))
-    assert not calibration.free_space_applies(replace(same, protocol="rising", cycles=same.press_cycles))
+    assert not calibration.free_space_applies(replace(same, cycles=same.cycles + 1))
+    assert not calibration.free_space_applies(replace(same, protocol="rising", cycles=same.cycles))
     # a file from before cycles were recorded (six numbers) pressed one cycle
     path = tmp_path / "older.yaml"
     save_calibration(replace(calibration, free_space_press=free_space_press_of(replace(same, cycles=1))), path)

@@ -158,6 +158,8 @@ def _estimate_words(r):
     if status == "stiffer_than_measurable":
         return (f"stiffer than measurable: K ≥ {r['stiffness_lower_bound_n_per_mm']:.5f} N/mm "
                 f"(the press force came first, at {r['known_at_deformation_mm']:.3f} mm)")
+    if status == "check_calibration":
+        return f"check calibration: K ≈ {k:.5f} N/mm, {interval}, which assumes the hand the calibration saw"
     if status == "stopped":
         last = "no estimate yet" if k is None else f"last estimate {k:.5f} N/mm, not converged"
         return f"STOPPED ({r['stop_reason']}); {last}"

@@ -51,7 +51,7 @@ def free_space_press_of(scenario):
     kd, observer gain 1/s, cycles, protocol (its index in ``PROTOCOLS``)] of a scenario (the holds are
     not in it: nothing is learnt in a hold)."""
     return [float(scenario.depth_mm), float(scenario.duration_s), float(scenario.rate_hz), float(scenario.kp),
-            float(scenario.kd), float(scenario.observer_gain_per_s), float(scenario.press_cycles),
+            float(scenario.kd), float(scenario.observer_gain_per_s), float(scenario.cycles),
             float(PROTOCOLS.index(scenario.press_protocol))]
 
 

@@ -1,0 +1,77 @@
+"""A trial's own data checked against what its estimate assumes: that the object holds its force
+like a spring in a hold (``with_relaxation_check``), and that the hand is what its calibration saw
+(``friction_agreement``).
+
+The cycle estimate fits F = K x + f sgn ẋ; f is the friction the calibrated torque model left, seen
+as a pressing force. The calibration's free-space press measured the same level with nothing to
+press (``free_space_friction_n``, with its half-width). A hand whose gearboxes changed since (worn,
+warm, another lubricant) shows another f under every press, and its estimates are off by what the
+calibration no longer describes; the trial sees it without a press of nothing.
+
+The comparison allows for both half-widths (in quadrature: independent presses) and for friction
+growing with the load the gearboxes carry, which the calibration's free-space press does not load:
+``LOAD_FRICTION_SHARE`` of the trial's largest pressing force. That share is what the realistic hands
+of seeds 1–4 showed unchanged (at most 0.7 % of the force beyond the half-widths), rounded up; seeds
+5–14 and drifted hands measure it (docs/uncertainty.md).
+"""
+
+import numpy as np
+
+from drake_leap.scenario import Scenario
+from drake_leap.systems.cycle_estimator import hac_friction
+
+Z95 = 1.959964
+LOAD_FRICTION_SHARE = 0.01
+
+
+def friction_agreement(samples, calibration):
+    """The trial's friction level against its calibration's: {"friction_change_n": f − f_free,
+    "friction_tolerance_n": what it may be, "agrees": whether it is within}, N; None when either is
+    missing (no release in the trial, or a calibration without a free-space friction)."""
+    if calibration is None or calibration.free_space_friction_n is None:
+        return None
+    f, se = hac_friction(samples)
+    if not (np.isfinite(f) and np.isfinite(se)):
+        return None
+    rows = np.asarray(samples, float)
+    peak = float(np.max(rows[rows[:, 3] > 0.5, 2]))
+    change = f - calibration.free_space_friction_n
+    tolerance = float(np.hypot(Z95 * se, calibration.free_space_friction_half_width_n)) + LOAD_FRICTION_SHARE * max(peak, 0.0)
+    return {"friction_change_n": float(change), "friction_tolerance_n": tolerance, "agrees": bool(abs(change) <= tolerance)}
+
+
+def disagreement_note(agreement):
+    """One line saying what the trial saw and what to do."""
+    return (f"check_calibration: the gearboxes' friction level moved by {agreement['friction_change_n']:+.4f} N since the "
+            f"calibration (it may move {agreement['friction_tolerance_n']:.4f} N): the hand is not what the calibration saw, "
+            "and the interval does not allow for that; calibrate it again (drake-leap calibrate), or check it (drake-leap check)")
+
+
+def hold_relaxation(times, x, force, s: Scenario):
+    """How the object behaved in the hold after a press to depth, where a spring holds its force:
+    (relative change of force over the hold, F/x at its start and at its end, N/mm), the first
+    5/K_O of the hold skipped (the observer catching up); None without such a hold (0.2 s at least)."""
+    start = s.duration_s + 5.0 / s.observer_gain_per_s
+    rows = np.flatnonzero(times >= start)
+    if s.press_protocol != "press" or rows.size < 2 or times[-1] - start < 0.2 or x[rows[0]] <= 0:
+        return None
+    first, last = rows[0], rows[-1]
+    if force[first] <= 0 or x[last] <= 0:
+        return None
+    k_start, k_end = force[first] / x[first] * 1e-3, force[last] / x[last] * 1e-3
+    return float(force[last] / force[first] - 1.0), float(k_start), float(k_end)
+
+
+def with_relaxation_check(estimate, times, x, force, s: Scenario):
+    """The spring estimate, honest about an object that is not a spring: when its force relaxed in the
+    hold by more than half the precision (a viscoelastic object), the interval widens to take the
+    stiffness at the hold's start and end, the status is at most ``not_converged`` and a note says so."""
+    relaxed = hold_relaxation(times, x, force, s)
+    if relaxed is None or abs(relaxed[0]) <= 0.5e-2 * s.precision_percent or estimate["status"] not in ("converged", "not_converged"):
+        return estimate
+    change, k_start, k_end = relaxed
+    low, high = estimate["stiffness_interval_n_per_mm"]
+    note = (f"the force changed by {100 * change:+.1f} % in the hold, where a spring holds it: the object is not a spring "
+            "(viscoelastic?); the interval takes the stiffness at the hold's start and end (try --estimate-model auto)")
+    return estimate | {"stiffness_interval_n_per_mm": [min(low, k_start, k_end), max(high, k_start, k_end)],
+                       "status": "not_converged", "model_note": note}

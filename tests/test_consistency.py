@@ -1,0 +1,51 @@
+"""A trial's own data against its calibration: the friction level its cycle fit finds."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from drake_leap.calibration.file import Calibration, save_calibration
+from drake_leap.consistency import LOAD_FRICTION_SHARE, friction_agreement
+
+
+def samples(friction_n, n=400, stiffness=100.0, noise_n=1e-3, seed=0):
+    """Cycle samples [φ m, σ, F N, learnt] of a spring with friction, pressing then releasing."""
+    rng = np.random.default_rng(seed)
+    x = np.concatenate([np.linspace(1e-4, 5e-3, n // 2), np.linspace(5e-3, 2.5e-3, n // 2)])
+    sign = np.concatenate([np.ones(n // 2), -np.ones(n // 2)])
+    force = stiffness * x + friction_n * sign + noise_n * rng.standard_normal(n)
+    return np.column_stack([x, sign, force, np.ones(n)])
+
+
+def test_a_trial_agrees_with_the_friction_its_calibration_saw_and_not_with_another():
+    seen = replace(Calibration(), free_space_friction_n=0.02, free_space_friction_half_width_n=1e-3)
+    same = friction_agreement(samples(0.02), seen)
+    assert same["agrees"] and abs(same["friction_change_n"]) < 1e-3
+    # the load allowance: a share of the largest pressing force (0.5 N here), beyond both half-widths
+    assert same["friction_tolerance_n"] == pytest.approx(LOAD_FRICTION_SHARE * 0.5, abs=2e-3)
+    moved = friction_agreement(samples(0.02 + 2 * same["friction_tolerance_n"]), seen)
+    assert not moved["agrees"] and moved["friction_change_n"] == pytest.approx(2 * same["friction_tolerance_n"], rel=0.1)
+    # nothing to compare: a calibration without the free-space friction, or a press with no release
+    assert friction_agreement(samples(0.02), Calibration()) is None
+    assert friction_agreement(samples(0.02)[:200], seen) is None
+
+
+def test_a_hand_whose_friction_grew_since_its_calibration_is_told_to_check_it(tmp_path):
+    """A realistic hand calibrated, then its gearboxes' friction half as large again: its trial says
+    check_calibration, with the one line of what to do; the unchanged hand's does not."""
+    from drake_leap.analysis.experiments import summary_line
+    from drake_leap.calibration.routine import calibrate
+    from drake_leap.scenario import real_motor_scenario
+    from drake_leap.trials import simulate
+
+    hand = real_motor_scenario(seed=23, object=None)
+    calibration, _, _ = calibrate(hand, reference_stiffness_n_per_mm=0.05)
+    save_calibration(calibration, tmp_path / "cal.yaml")
+    trial = replace(hand, object="orange", calibration=str(tmp_path / "cal.yaml"))
+    unchanged, *_ = simulate(trial)
+    assert unchanged["status"] != "check_calibration"
+    assert abs(unchanged["friction_change_n"]) <= unchanged["friction_tolerance_n"]
+    drifted, *_ = simulate(replace(trial, hand_effects={"friction_scale": 1.5}))
+    assert drifted["status"] == "check_calibration" and abs(drifted["friction_change_n"]) > drifted["friction_tolerance_n"]
+    assert "calibrate it again" in drifted["note"] and summary_line(drifted).startswith("orange: check calibration: K ≈")
