@@ -17,10 +17,10 @@ of seeds 1–4 showed unchanged (at most 0.7 % of the force beyond the half-widt
 
 import numpy as np
 
+from drake_leap.calibration.interval import Z95
 from drake_leap.scenario import Scenario
 from drake_leap.systems.cycle_estimator import hac_friction
 
-Z95 = 1.959964
 LOAD_FRICTION_SHARE = 0.01
 
 
@@ -47,13 +47,15 @@ def disagreement_note(agreement):
             "and the interval does not allow for that; calibrate it again (drake-leap calibrate), or check it (drake-leap check)")
 
 
-def hold_relaxation(times, x, force, s: Scenario):
+def hold_relaxation(times, x, force, s: Scenario, latched_at=None):
     """How the object behaved in the hold after a press to depth, where a spring holds its force:
     (relative change of force over the hold, F/x at its start and at its end, N/mm), the first
-    5/K_O of the hold skipped (the observer catching up); None without such a hold (0.2 s at least)."""
-    start = s.duration_s + 5.0 / s.observer_gain_per_s
-    rows = np.flatnonzero(times >= start)
-    if s.press_protocol != "press" or rows.size < 2 or times[-1] - start < 0.2 or x[rows[0]] <= 0:
+    5/K_O of the hold skipped (the observer catching up); None without such a hold (0.2 s at least).
+    ``latched_at``: the press ended early then (s), and its hold is the governor's settle."""
+    hold = (s.duration_s, times[-1]) if latched_at is None else (latched_at, latched_at + s.governor_settings().settle)
+    start = hold[0] + 5.0 / s.observer_gain_per_s
+    rows = np.flatnonzero((times >= start) & (times <= hold[1] + 1e-9))
+    if s.press_protocol != "press" or rows.size < 2 or times[rows[-1]] - start < 0.2 - 1e-9 or x[rows[0]] <= 0:
         return None
     first, last = rows[0], rows[-1]
     if force[first] <= 0 or x[last] <= 0:
@@ -62,11 +64,11 @@ def hold_relaxation(times, x, force, s: Scenario):
     return float(force[last] / force[first] - 1.0), float(k_start), float(k_end)
 
 
-def with_relaxation_check(estimate, times, x, force, s: Scenario):
+def with_relaxation_check(estimate, times, x, force, s: Scenario, latched_at=None):
     """The spring estimate, honest about an object that is not a spring: when its force relaxed in the
     hold by more than half the precision (a viscoelastic object), the interval widens to take the
     stiffness at the hold's start and end, the status is at most ``not_converged`` and a note says so."""
-    relaxed = hold_relaxation(times, x, force, s)
+    relaxed = hold_relaxation(times, x, force, s, latched_at)
     if relaxed is None or abs(relaxed[0]) <= 0.5e-2 * s.precision_percent or estimate["status"] not in ("converged", "not_converged"):
         return estimate
     change, k_start, k_end = relaxed

@@ -85,8 +85,8 @@ def check_numbers(s, target):
                          f"({s.period:g} s at {s.rate_hz:g} Hz)")
     if not (math.isfinite(s.hold_s) and s.hold_s >= 0):
         raise ValueError(f"hold must be zero or positive, got {s.hold_s:g}")
-    if s.cycles < 1:
-        raise ValueError(f"cycles must be a whole number >= 1, got {s.cycles}")
+    if s.press_cycles < 1:
+        raise ValueError(f"cycles must be a whole number >= 1, got {s.press_cycles}")
     if s.depth_mm < MIN_DEPTH_MM:
         raise ValueError(f"depth {s.depth_mm:g} mm is below {MIN_DEPTH_MM:g} mm: too little to estimate "
                          "from (the estimator learns above 0.05 mm)")

@@ -75,8 +75,9 @@ class Scenario:
         seed: which realistic hand (each seed a different draw of motors and links).
         motor: "xl330" (LEAP Hand Lite, XL330-M288-T) or "xc330" (full LEAP Hand, XC330-M288-T).
         protocol: "press" (to depth, hold), "press_release" (then release part way and press back) or "rising"
-            (cycles to depths rising to ``depth_mm``); None: press for the paper's method and the ideal hand, else press_release.
-        cycles: of press_release or rising (``protocol_moves``); None: the protocol's (``PROTOCOL_CYCLES``).
+            (cycles to depths rising to ``depth_mm``); None: press for the paper's method and the ideal hand, else press_release
+            (rising when stopping at the precision).
+        cycles: of press_release or rising (``protocol_moves``); None: the protocol's (``PROTOCOL_CYCLES``, ``press_cycles``).
         method: "project" (calibrated friction and torque map; on press_release the cycle estimate) or
             "paper" (press only, λ = 0.5, linear torque constant, no friction model: as published).
         calibration: a calibration YAML (``drake-leap calibrate``) for the observer, or None.
@@ -131,9 +132,7 @@ class Scenario:
         return Scenario(**{**{f.name: self.__dict__[f.name] for f in fields(self)}, **changes})
 
     def default_of(self, name):
-        """The value a loop or press setting left unset (None) takes on this scenario's hand (cycles: its protocol's)."""
-        if name == "cycles":
-            return PROTOCOL_CYCLES.get(self.press_protocol, 1)
+        """The value a loop or press setting left unset (None) takes on this scenario's hand."""
         if name in REAL_MOTOR_LOOP:
             given = any(self.__dict__.get(key) is not None for key in REAL_MOTOR_LOOP)  # the loop: all or none
             return (REAL_MOTOR_LOOP if self.on_real_motors and not given else PAPER_LOOP)[name]
@@ -158,21 +157,27 @@ class Scenario:
 
     @property
     def press_protocol(self):
-        """The protocol run: press for the paper's method, else the given one, else press_release on real motors."""
+        """The protocol run: press for the paper's method, else the given one, else on real motors press_release (rising to stop at the precision)."""
         if self.method == "paper" or self.protocol is not None:
             return "press" if self.method == "paper" else self.protocol
-        return "press_release" if self.on_real_motors else "press"
+        return ("rising" if self.stop_at_precision else "press_release") if self.on_real_motors else "press"
+
+    @property
+    def press_cycles(self):  # a property, not a field's default: ``replace`` would fix it to the protocol it copies from
+        return PROTOCOL_CYCLES.get(self.press_protocol, 1) if self.cycles is None else self.cycles
 
     @property
     def press_force_limit_n(self):
         return PRESS_FORCE_SHARE * self.max_force_n if self.press_force_n is None else self.press_force_n
 
     def governor_settings(self):
-        return GovernorSettings(self.press_force_limit_n, self.precision_percent / 100.0 if self.stop_at_precision else None)
+        # The settle after a precision stop: long enough for the hold's relaxation check (consistency.hold_relaxation).
+        return GovernorSettings(self.press_force_limit_n, self.precision_percent / 100.0 if self.stop_at_precision else None,
+                                settle=5.0 / self.observer_gain_per_s + 0.2)
 
     @property
     def end_time(self):
-        return protocol_end_time(self.press_protocol, self.duration_s, self.hold_s, self.cycles)
+        return protocol_end_time(self.press_protocol, self.duration_s, self.hold_s, self.press_cycles)
 
     @property
     def hand_label(self):
@@ -184,8 +189,7 @@ class Scenario:
         return with_effects(make_hand(self.hand, self.seed, self.motor), self.hand_effects)
 
     def target(self) -> Optional[SpringObject]:
-        """The object pressed (its name, true stiffness and diameter); None if neither is given (on a
-        real hand the object may be unknown)."""
+        """The object pressed (name, true stiffness, diameter); None if neither is given (a real hand's may be unknown)."""
         if self.stiffness_n_per_mm is not None:
             k = check_custom_stiffness(self.stiffness_n_per_mm)
             diameter = DEFAULT_DIAMETER_MM if self.diameter_mm is None else self.diameter_mm
@@ -251,7 +255,7 @@ def _hand_default(name):
     return property(get, set, doc=f"{name}, or the hand's default if left None")
 
 
-for _name in (*PAPER_SETTINGS, "cycles"):
+for _name in PAPER_SETTINGS:
     setattr(Scenario, _name, _hand_default(_name))
 
 

@@ -4,6 +4,7 @@ The finger block is the one swappable part: ``make_diagram(scenario)`` builds th
 ``make_diagram(scenario, finger=block)`` wires any block with the same ports (the swap contract).
 """
 
+import functools
 import weakref
 from dataclasses import dataclass, replace
 
@@ -13,7 +14,9 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, PassThrough
 
 from drake_leap.calibration.file import load_calibration
+from drake_leap.calibration.interval import estimate_at_cycle
 from drake_leap.scenario import Scenario, stuck_friction_bound_nm
+from drake_leap.systems.cycle_checkpoint import CycleCheckpoint
 from drake_leap.systems.cycle_estimator import CycleEstimator
 from drake_leap.systems.controller import make_controller
 from drake_leap.systems.estimator import StiffnessEstimator
@@ -26,7 +29,7 @@ from drake_leap.systems.observer import MomentumObserver
 from drake_leap.systems.press_governor import PressGovernor
 from drake_leap.systems.simulated_finger import actuation_delay, make_simulated_finger, start_pose
 from drake_leap.systems.spring_object import SpringObject
-from drake_leap.systems.trajectory import make_squeeze_trajectory
+from drake_leap.systems.trajectory import cycle_end_times, make_squeeze_trajectory
 
 # The contract's outputs, then simulation's cheat ports (truth, for tests and reports only) and the
 # hardware block's lateness of each tick.
@@ -127,12 +130,10 @@ def make_diagram(scenario: Scenario, finger=None, press=None, meshcat=None, torq
     if meshcat is not None and target is not None and finger.HasOutputPort("query_object"):
         draw(builder, finger, meshcat, target, truth.hand_pose(), truth.contact_configuration_rad, geometry)
     state = finger.GetOutputPort("state")
-    connect_governor(builder, governor, trajectory, controller, state, observer, estimator)
     connect_loop(builder, finger, controller, observer, estimator)
 
-    extra = {}
-    if estimates_by_cycle(scenario):
-        extra = cycle_outputs(add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory, calibration))
+    extra, watched = add_cycle_estimates(builder, scenario, geometry, state, observer, trajectory, calibration, press is None)
+    connect_governor(builder, governor, trajectory, controller, state, observer, watched or estimator)
     loggers = export_and_log(builder, finger, observer, estimator, governor, h, extra)
     for model, estimator_class in (("hunt_crossley", HuntCrossleyEstimator), ("kelvin_voigt", KelvinVoigtEstimator)):
         if scenario.estimate_model in (model, "auto"):
@@ -168,7 +169,7 @@ def add_press(builder, press, scenario: Scenario, q0, geometry):
     if press is None:
         return builder.AddSystem(make_squeeze_trajectory(
             contact_configuration=q0, depth=scenario.depth_mm * 1e-3, duration=scenario.duration_s, hold=scenario.hold_s,
-            geometry=geometry, knot_period=scenario.period, protocol=scenario.press_protocol, cycles=scenario.cycles))
+            geometry=geometry, knot_period=scenario.period, protocol=scenario.press_protocol, cycles=scenario.press_cycles))
     if isinstance(press, str):
         if press != "input":
             raise ValueError(f"press must be None, a system or 'input', got {press!r}")
@@ -318,8 +319,40 @@ def add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory
     return cycle
 
 
+def add_cycle_estimates(builder, scenario, geometry, state, observer, trajectory, calibration, own_press):
+    """On press and release, the cycle estimator and (stopping at the precision on the scenario's own
+    press, ``stops_at_cycles``) its checkpoint: (their outputs to export and log, the checkpoint or None)."""
+    if not estimates_by_cycle(scenario):
+        return {}, None
+    cycle = add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory, calibration)
+    if not (own_press and stops_at_cycles(scenario, calibration)):
+        return cycle_outputs(cycle), None
+    checkpoint = add_checkpoint(builder, scenario, calibration, cycle)
+    return cycle_outputs(cycle) | {"checkpoint_stiffness": checkpoint.GetOutputPort("stiffness"),
+                                   "checkpoint_interval": checkpoint.GetOutputPort("stiffness_interval")}, checkpoint
+
+
+def stops_at_cycles(scenario, calibration):
+    """Whether a press that is to end at the precision can on real motors: its calibration was made on
+    this press and recorded its cycles (``Calibration.at_cycle``)."""
+    return (scenario.stop_at_precision and calibration is not None and calibration.free_space_applies(scenario)
+            and calibration.at_cycle(1) is not None)
+
+
+def add_checkpoint(builder, scenario, calibration, cycle):
+    """The cycle checkpoint on the cycle estimator's samples, with the calibration's records of its
+    presses' cycles; returns it."""
+    ends = cycle_end_times(scenario.press_protocol, scenario.duration_s, scenario.hold_s, scenario.press_cycles)
+    checkpoint = builder.AddNamedSystem("cycle_checkpoint", CycleCheckpoint(
+        end_times=ends, capacity=int(np.ceil(scenario.end_time / scenario.period)) + 2, period=scenario.period,
+        estimate_at=functools.partial(estimate_at_cycle, scenario=scenario, calibration=calibration)))
+    builder.Connect(cycle.GetOutputPort("learnt_sample"), checkpoint.GetInputPort("learnt_sample"))
+    return checkpoint
+
+
 def connect_governor(builder, governor, trajectory, controller, state, observer, estimator):
-    """The press governor between the trajectory and the controller, with what it watches."""
+    """The press governor between the trajectory and the controller, with what it watches (the RLS, or
+    on real motors stopping at the precision the cycle checkpoint: ``estimator``)."""
     builder.Connect(trajectory.GetOutputPort("desired_state"), governor.GetInputPort("planned_state"))
     builder.Connect(trajectory.GetOutputPort("desired_acceleration"), governor.GetInputPort("planned_acceleration"))
     builder.Connect(state, governor.GetInputPort("state"))

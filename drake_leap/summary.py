@@ -4,11 +4,11 @@ hardware's lateness; as a JSON-ready dict (stiffness in N/mm, lengths in mm)."""
 
 import numpy as np
 
+from drake_leap.calibration.interval import Z95, cycle_summary, within_precision
 from drake_leap.consistency import disagreement_note, friction_agreement, with_relaxation_check
-from drake_leap.scenario import Scenario, friction_force_bound_n
+from drake_leap.scenario import Scenario
 from drake_leap.station import Station
 from drake_leap.systems.cycle_estimator import hac_standard_error
-from drake_leap.systems.estimator import relative_half_width
 from drake_leap.systems.finger_model import planar_jacobian
 from drake_leap.systems.model_selection import make_series, model_estimate
 from drake_leap.systems.object_models import PARAMETERS, quasi_static_stiffness
@@ -16,8 +16,6 @@ from drake_leap.systems.observer import lagged_tip_force
 from drake_leap.systems.press_governor import PHASES, PRESSING
 
 SETTLE_TOLERANCE = 0.02
-TORQUE_CONSTANT_SPREAD = 0.10  # the XL330's torque constant about its nominal (BAM: 0.30-0.39 N·m/A)
-Z95 = 1.959964  # the normal's two-sided 95 % quantile
 # The narrowest an interval is given, relative: the simulation's own resolution (its 2 ms plant step,
 # the observer's discrete lag), below which an ideal hand's noise-free RLS interval would claim more
 # than the arithmetic holds (its errors reach 1.5e-3 % on the object models, docs/uncertainty.md).
@@ -49,11 +47,6 @@ def decisive_row(phase):
     if latched.size == 0:
         return len(phase) - 1, "depth"
     return max(latched[0] - 1, 0), PHASES[phase[latched[0]]]
-
-
-def within_precision(k, low, high, scenario: Scenario):
-    """Whether the interval [low, high] of a positive estimate k is within the scenario's precision."""
-    return relative_half_width(k, low, high) <= scenario.precision_percent / 100.0
 
 
 def trial_status(k, low, high, press_end, force, x, scenario: Scenario, stop_reason=None):
@@ -95,13 +88,6 @@ def interval_summary(times, stiffness, interval, phase, force, x, scenario: Scen
     }
 
 
-def scale_uncertainty(calibration):
-    """How far a calibration's force scale may be off, relative: its reference press's own uncertainty,
-    else (none pressed, or a file from before it was recorded) the torque constant's spread."""
-    spread = calibration.reference_uncertainty
-    return TORQUE_CONSTANT_SPREAD if spread is None else spread
-
-
 def free_space_summary(calibration, scenario: Scenario, cycle):
     """What the calibration's free-space stiffness did to the cycle estimate: its value, N/mm, and
     whether it was subtracted (None, None without one or without a cycle estimate)."""
@@ -109,26 +95,6 @@ def free_space_summary(calibration, scenario: Scenario, cycle):
         return {"free_space_stiffness_n_per_mm": None, "free_space_subtracted": None}
     return {"free_space_stiffness_n_per_mm": 1e-3 * calibration.free_space_stiffness_n_per_m,
             "free_space_subtracted": calibration.free_space_applies(scenario)}
-
-
-def free_space_half_width(calibration, scenario: Scenario, k):
-    """What the calibration's free-space stiffness â (half-width h, N/m) may have put the cycle estimate
-    ``k`` (N/mm) off, N/mm, with r = K/K_ref. Its error e moves an estimate it was subtracted from by e,
-    and, through a reference press it was subtracted from too, by e·r the other way: h·|1 − r| when
-    both took it. A press it was not subtracted from has a stiffness of its own, unknown, taken as
-    large as |â| + h; through the reference press, which fixed the scale, that press's part enters
-    times r. Without a reference: h subtracted, |â| + h not."""
-    c = calibration
-    if c.free_space_stiffness_n_per_m is None:
-        return 0.0
-    h, applies = c.free_space_half_width, c.free_space_applies(scenario)
-    size = abs(c.free_space_stiffness_n_per_m) + h
-    if c.reference_stiffness_n_per_mm is None:
-        return 1e-3 * (h if applies else size)
-    ratio = abs(k) / c.reference_stiffness_n_per_mm
-    if applies and c.free_space_in_reference:
-        return 1e-3 * h * abs(1.0 - ratio)
-    return 1e-3 * ((h if applies else size) + ratio * (h if c.free_space_in_reference else size))
 
 
 def cycle_standard_error(logs):
@@ -145,45 +111,31 @@ def cycle_half_width(logs):
     return Z95 * cycle_standard_error(logs)
 
 
-def cycle_summary(k, standard_error, depth, scenario: Scenario, calibration=None):
-    """The cycle estimate's part of a summary (N/mm): its 95 % interval and status (docs/uncertainty.md).
-
-    With a ``calibration`` (the station's) the interval is statistical: 1.96 standard deviations of the
-    sum of three independent errors, each measured: the trial's fit (``standard_error``, N/mm:
-    Newey–West over its samples), the force scale's (its reference press's own, relative u at 95 %, as
-    K̂·u/(1 − u)) and the free-space stiffness's (``free_space_half_width``, at 95 %). Uncalibrated, the
-    fit cannot see friction that is not one level times the sign of the motion, nor the torque
-    constant, so the interval stays a bound however wide: 1.96 standard errors plus the scenario's
-    friction force bound at every joint over the deepest deformation ``depth`` (m), plus the torque
-    constant's spread (±10 % of the nominal on the XL330)."""
-    friction = friction_force_bound_n(scenario)
-    if calibration is not None:
-        u = scale_uncertainty(calibration)  # of the reference's estimate: the true K is within K̂/(1 ± u)
-        parts = (standard_error, u / (1.0 - u) * abs(k) / Z95, free_space_half_width(calibration, scenario, k) / Z95)
-        half = Z95 * float(np.sqrt(sum(p * p for p in parts)))
-    else:
-        bias = friction / max(depth, 1e-4) * 1e-3 + (TORQUE_CONSTANT_SPREAD * abs(k) if friction > 0 else 0.0)
-        half = Z95 * standard_error + bias
-    return {"estimated_stiffness_n_per_mm": k, "stiffness_interval_n_per_mm": [k - half, k + half],
-            "status": "converged" if within_precision(k, k - half, k + half, scenario) else "not_converged"}
-
-
 def with_cycle_estimate(estimate, logs, scenario: Scenario, stop_reason, calibration=None):
     """(the estimate, its per-tick stiffness series in N/mm): on press and release the cycle estimate
     (the log's last row, with the station's ``calibration``) in place of the RLS's ``estimate``, else
-    the RLS's own. A calibrated cycle estimate whose friction level disagrees with the calibration's
+    the RLS's own; a press ended at the precision gives the cycle checkpoint's estimate it ended on. A
+    calibrated cycle estimate whose friction level disagrees with the calibration's
     (``consistency.friction_agreement``) is ``check_calibration``, with a note."""
     if "cycle_stiffness" not in logs:
         return estimate, logs["stiffness"][:, 0] * 1e-3
     series = logs["cycle_stiffness"][:, 0] * 1e-3
     estimate = estimate | cycle_summary(float(series[-1]), cycle_standard_error(logs) * 1e-3,
                                         float(np.max(logs["deformation"][:, 0])), scenario, calibration)
+    row, press_end = decisive_row(logs["press_phase"][:, 0])
+    if press_end == "precision" and "checkpoint_stiffness" in logs:  # the estimate the press ended on, not one after it
+        k, (low, high) = 1e-3 * float(logs["checkpoint_stiffness"][row, 0]), 1e-3 * logs["checkpoint_interval"][row]
+        estimate |= {"estimated_stiffness_n_per_mm": k, "stiffness_interval_n_per_mm": [float(low), float(high)],
+                     "status": "converged" if within_precision(k, low, high, scenario) else "not_converged"}
+    notes = [] if not scenario.stop_at_precision or "checkpoint_stiffness" in logs else [
+        "the press could not end at the precision: on real motors that needs a calibration of this press that recorded "
+        f"its cycles (drake-leap calibrate with the same --protocol {scenario.press_protocol}, --depth, --cycles and loop)"]
     agreement = friction_agreement(logs["cycle_sample"], calibration)
     estimate |= {key: None if agreement is None else agreement[key] for key in ("friction_change_n", "friction_tolerance_n")}
     if agreement is not None and not agreement["agrees"]:
-        estimate |= {"status": "check_calibration", "model_note": disagreement_note(agreement)}
+        estimate["status"], notes = "check_calibration", [disagreement_note(agreement)] + notes
     estimate["status"] = "stopped" if stop_reason is not None else estimate["status"]
-    return estimate, series
+    return estimate | ({"model_note": "; ".join(notes)} if notes else {}), series
 
 
 def summarize(station: Station, logs, wall_time, stop_reason=None):
@@ -213,8 +165,10 @@ def summarize(station: Station, logs, wall_time, stop_reason=None):
     t_settle = x_settle = None
     if k_true is not None:
         t_settle, x_settle = settle(logs["time"], series, x, k_true)
-    if "cycle_stiffness" not in logs and s.estimate_model == "spring":
-        estimate = with_relaxation_check(estimate, logs["time"], x, force, s)
+    if "cycle_stiffness" not in logs and s.estimate_model == "spring":  # after a precision stop, in its settle
+        row, press_end = decisive_row(logs["press_phase"][:, 0])
+        latched_at = float(logs["time"][row + 1]) if press_end == "precision" else None
+        estimate = with_relaxation_check(estimate, logs["time"], x, force, s, latched_at)
     fits_force = force if s.estimate_model == "spring" else fit_force(logs, s, station.squeeze_axis)  # spring: no fit
     estimate = model_summary(s, x, fits_force, estimate) | {
         "true_parameters": None if true_model is None else dict(true_model.parameters)}

@@ -220,7 +220,7 @@ def free_space_calibration(**overrides):
 
 def test_the_free_space_stiffness_is_subtracted_only_from_the_press_it_was_measured_on(tmp_path):
     from drake_leap.scenario import real_motor_scenario
-    from drake_leap.summary import free_space_half_width
+    from drake_leap.calibration.interval import free_space_half_width
 
     calibration, same = free_space_calibration(), real_motor_scenario(seed=1)
     assert calibration.free_space_applies(replace(same, contact_configuration_rad=[0.44, 0.5, 0.4]))
@@ -229,8 +229,8 @@ def test_the_free_space_stiffness_is_subtracted_only_from_the_press_it_was_measu
                                                       {"observer_gain": 25.0}, {"contact_configuration_rad": [0.4, 0.5, 0.46]})]
     assert not any(calibration.free_space_applies(other) for other in others)
     assert calibration.free_space_applies(replace(same, hold_s=0.5))  # nothing is learnt in a hold
-    assert not calibration.free_space_applies(replace(same, cycles=same.cycles + 1))
-    assert not calibration.free_space_applies(replace(same, protocol="rising", cycles=same.cycles))
+    assert not calibration.free_space_applies(replace(same, cycles=same.press_cycles + 1))
+    assert not calibration.free_space_applies(replace(same, protocol="rising", cycles=same.press_cycles))
     # a file from before cycles were recorded (six numbers) pressed one cycle
     path = tmp_path / "older.yaml"
     save_calibration(replace(calibration, free_space_press=free_space_press_of(replace(same, cycles=1))), path)
@@ -276,7 +276,7 @@ def test_the_station_subtracts_the_free_space_stiffness_and_widens_the_interval_
     difference (nothing downstream of the cycle estimate feeds back), the interval by the half-width's;
     for another press nothing is subtracted and the interval takes its size too."""
     from drake_leap.scenario import real_motor_scenario
-    from drake_leap.summary import scale_uncertainty
+    from drake_leap.calibration.interval import scale_uncertainty
     from drake_leap.trials import simulate
 
     scenario = real_motor_scenario(seed=4, object="potato")

@@ -162,6 +162,6 @@ def test_real_motors_get_the_real_motor_loop_unless_told_otherwise():
     assert scenario("--hand", "realistic", "--method", "paper").rate_hz == Scenario().rate_hz
     assert scenario().rate_hz == Scenario().rate_hz
     # the press and release runs two cycles unless told otherwise; the holds are the real-motor press's
-    assert (real.press_protocol, real.cycles, real.hold_s, real.end_time) == ("press_release", 2, 0.5, 7.0)
+    assert (real.press_protocol, real.press_cycles, real.hold_s, real.end_time) == ("press_release", 2, 0.5, 7.0)
     one = scenario("--hand", "realistic", "--cycles", "1", "--hold", "1")
-    assert (one.cycles, one.end_time) == (1, 5.0)
+    assert (one.press_cycles, one.end_time) == (1, 5.0)

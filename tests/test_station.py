@@ -107,4 +107,4 @@ def _trajectory_of(scenario):
     q0 = np.asarray(scenario.contact_configuration_rad)
     return make_squeeze_trajectory(contact_configuration=q0, depth=scenario.depth_mm * 1e-3, duration=scenario.duration_s,
                                    hold=scenario.hold_s, geometry=scenario.geometry(), knot_period=scenario.period,
-                                   protocol=scenario.press_protocol, cycles=scenario.cycles)
+                                   protocol=scenario.press_protocol, cycles=scenario.press_cycles)

@@ -175,7 +175,9 @@ def summary_line(r, wall=True):
     model = model_words(r)
     if model is not None:
         parts.append(model)
-    if r["press_end"] != "depth":
+    if r["press_end"] == "precision":
+        parts.append(f"press ended at the precision, {r['deepest_deformation_mm']:.2f} mm deep at most")
+    elif r["press_end"] != "depth":
         parts.append(f"press ended at the {r['press_end'].replace('_', ' ')}: {r['known_at_deformation_mm']:.2f} mm, "
                      f"{r['known_at_force_n']:.3f} N")
     if r["true_stiffness_n_per_mm"] is not None:

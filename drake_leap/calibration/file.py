@@ -18,7 +18,7 @@ and the interval takes its size too.
 
 import math
 import os
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from typing import List, Optional
 
 import yaml
@@ -36,6 +36,7 @@ PER_JOINT = ("gain_drive", "gain_drive_sd", "gain_backdrive", "gain_backdrive_sd
 MAX_RESIDUAL_OVER_NOISE = 4.0
 # How far a press may start from the free-space press's pose for its stiffness to apply, rad per joint.
 POSE_TOLERANCE_RAD = 0.05
+BY_CYCLE_KEYS = ("free_space_by_cycle", "free_space_half_width_by_cycle", "reference_by_cycle", "reference_uncertainty_by_cycle")
 FREE_SPACE_KEYS = ("free_space_stiffness_n_per_m", "free_space_half_width", "free_space_press", "free_space_pose_rad",
                    "free_space_in_reference")
 
@@ -51,7 +52,7 @@ def free_space_press_of(scenario):
     kd, observer gain 1/s, cycles, protocol (its index in ``PROTOCOLS``)] of a scenario (the holds are
     not in it: nothing is learnt in a hold)."""
     return [float(scenario.depth_mm), float(scenario.duration_s), float(scenario.rate_hz), float(scenario.kp),
-            float(scenario.kd), float(scenario.observer_gain_per_s), float(scenario.cycles),
+            float(scenario.kd), float(scenario.observer_gain_per_s), float(scenario.press_cycles),
             float(PROTOCOLS.index(scenario.press_protocol))]
 
 
@@ -87,6 +88,11 @@ class Calibration:
         free_space_friction_n: the friction level that press's fit found beyond the model's, N (the
             coefficient of the motion's sign; None: not recorded), free_space_friction_half_width_n its
             95 % half-width: what a check compares (friction that changed moves it).
+        free_space_by_cycle, free_space_half_width_by_cycle: the free-space stiffness and its half-width
+            from that press's cycles so far, at the end of each, N/m; reference_by_cycle: the reference
+            press's estimate from its cycles so far over its whole estimate, both less those, and
+            reference_uncertainty_by_cycle their relative half-widths (empty: not recorded). What an
+            estimate taken at the end of a cycle needs (``at_cycle``): shallower, it is not the same.
     """
 
     hand: str = ""
@@ -118,6 +124,10 @@ class Calibration:
     free_space_in_reference: bool = False
     free_space_friction_n: Optional[float] = None
     free_space_friction_half_width_n: Optional[float] = None
+    free_space_by_cycle: List[float] = field(default_factory=list)
+    free_space_half_width_by_cycle: List[float] = field(default_factory=list)
+    reference_by_cycle: List[float] = field(default_factory=list)
+    reference_uncertainty_by_cycle: List[float] = field(default_factory=list)
 
     def validate(self):
         """Raises ValueError naming the first problem (one line)."""
@@ -163,6 +173,9 @@ class Calibration:
                 raise ValueError(f"free_space_stiffness_n_per_m {self.free_space_stiffness_n_per_m:g} ± {self.free_space_half_width:g}"
                                  f" is implausible: a hand with nothing to press shows at most ±{MAX_FREE_SPACE_N_PER_M:g} N/m "
                                  "(recalibrate)")
+        for key in BY_CYCLE_KEYS:
+            if not all(map(math.isfinite, getattr(self, key))):
+                raise ValueError(f"{key}: not a number in {getattr(self, key)}")
 
     def free_space_applies(self, scenario):
         """Whether the free-space stiffness was measured on the scenario's press (``free_space_press_of``),
@@ -170,6 +183,17 @@ class Calibration:
         return self.free_space_stiffness_n_per_m is not None and (
             all(math.isclose(a, b, rel_tol=1e-9) for a, b in zip(self.free_space_press, free_space_press_of(scenario)))
             and all(abs(a - b) <= POSE_TOLERANCE_RAD for a, b in zip(self.free_space_pose_rad, scenario.contact_configuration_rad)))
+
+    def at_cycle(self, cycle):
+        """(the calibration as an estimate taken at the end of ``cycle`` (1, 2, ...) of its presses'
+        protocol sees it, the factor the reference press's estimate then had over its whole one); None
+        where that was not recorded, or the reference's estimate was not positive by then."""
+        recorded = (self.free_space_by_cycle, self.free_space_half_width_by_cycle, self.reference_by_cycle,
+                    self.reference_uncertainty_by_cycle)
+        if not 1 <= cycle <= min(map(len, recorded)) or self.reference_by_cycle[cycle - 1] <= 0:
+            return None
+        a, h, ratio, u = (values[cycle - 1] for values in recorded)
+        return replace(self, free_space_stiffness_n_per_m=a, free_space_half_width=h, reference_uncertainty=u), ratio
 
     def torque_model(self) -> TorqueModel:
         return TorqueModel(tuple(self.gain_drive), tuple(self.gain_backdrive), tuple(self.offset_nm),
@@ -195,10 +219,10 @@ def load_calibration(path) -> Calibration:
         raise ValueError(f"calibration {path}: not valid YAML: {yaml_problem(e)}") from None
     if not isinstance(document, dict):
         raise ValueError(f"calibration {path}: its top level is not a mapping of keys")
-    # Every key is needed but the optional ones (the dumper leaves out a None) and those a file from
-    # before the free-space press lacks (it then has none).
+    # Every key is needed but the optional ones (the dumper leaves out a None), those a file from before
+    # the free-space press lacks (it then has none) and its cycles' records (none: ``at_cycle`` has none).
     missing = [f.name for f in fields(Calibration)
-               if f.name not in document and f.default is not None and f.name not in FREE_SPACE_KEYS]
+               if f.name not in document and f.default is not None and f.name not in FREE_SPACE_KEYS + BY_CYCLE_KEYS]
     if "free_space_stiffness_n_per_m" in document:  # then all that goes with it
         missing += [key for key in FREE_SPACE_KEYS if key not in document]
     if missing:

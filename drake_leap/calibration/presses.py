@@ -12,8 +12,10 @@ from dataclasses import replace
 import numpy as np
 
 from drake_leap.calibration.file import Calibration, free_space_press_of, save_calibration
-from drake_leap.summary import Z95, cycle_half_width
-from drake_leap.systems.cycle_estimator import hac_friction
+from drake_leap.calibration.interval import Z95
+from drake_leap.summary import cycle_half_width
+from drake_leap.systems.cycle_estimator import hac_fit, hac_friction
+from drake_leap.systems.trajectory import cycle_end_times
 from drake_leap.trials import run_on_hand, simulate
 
 SCALED_BY_REFERENCE = ("gain_drive", "gain_drive_sd", "gain_backdrive", "gain_backdrive_sd", "coulomb_nm", "coulomb_sd",
@@ -34,6 +36,7 @@ def with_reference(calibration: Calibration, known_n_per_mm, estimated_n_per_mm,
     if calibration.free_space_stiffness_n_per_m is not None:  # a force per deformation, of the true torques too
         scaled |= {"free_space_stiffness_n_per_m": g * calibration.free_space_stiffness_n_per_m,
                    "free_space_half_width": g * calibration.free_space_half_width}
+        scaled |= {key: [g * x for x in getattr(calibration, key)] for key in ("free_space_by_cycle", "free_space_half_width_by_cycle")}
     if calibration.free_space_friction_n is not None:  # a force, of the true torques too
         scaled |= {"free_space_friction_n": g * calibration.free_space_friction_n,
                    "free_space_friction_half_width_n": g * calibration.free_space_friction_half_width_n}
@@ -72,7 +75,9 @@ def with_free_space_press(scenario, config, calibration):
     friction, se = hac_friction(logs["cycle_sample"])
     friction, friction_half = (float(friction), Z95 * se) if np.isfinite(friction) and np.isfinite(se) else (None, None)
     known = station.scenario  # the press as the hand knows it: its start pose as read
+    by_cycle = cumulative_fits(logs, known)
     return replace(calibration, free_space_stiffness_n_per_m=float(k), free_space_half_width=float(half),
+                   free_space_by_cycle=[a for a, _ in by_cycle], free_space_half_width_by_cycle=[h for _, h in by_cycle],
                    free_space_friction_n=friction, free_space_friction_half_width_n=friction_half,
                    free_space_press=free_space_press_of(known),
                    free_space_pose_rad=[float(q) for q in known.contact_configuration_rad]), known.end_time
@@ -93,5 +98,28 @@ def reference_press(scenario, config, calibration, known, reference_object, trut
     _, logs, station = _press(press, config, calibration)
     k = 1e-3 * float(logs["cycle_stiffness"][-1, 0])
     half = 1e-3 * cycle_half_width(logs)
-    return (k, (float(half / k) if np.isfinite(half) and k > 0 else None), calibration.free_space_applies(station.scenario),
-            station.scenario.end_time)
+    subtracted = calibration.free_space_applies(station.scenario)
+    return (k, (float(half / k) if np.isfinite(half) and k > 0 else None), subtracted, station.scenario.end_time,
+            reference_by_cycle(cumulative_fits(logs, station.scenario), calibration if subtracted else None))
+
+
+def cumulative_fits(logs, scenario):
+    """The cycle fit of a press's samples up to the end of each of its cycles (``cycle_end_times``):
+    [(K, its 95 % half-width)], N/m; NaNs where a cycle gave no fit of both branches."""
+    ends = cycle_end_times(scenario.press_protocol, scenario.duration_s, scenario.hold_s, scenario.press_cycles)
+    fits = [hac_fit(logs["cycle_sample"][logs["time"] <= end + 1e-9]) for end in ends]
+    return [(float(f[0][0]), float(Z95 * np.sqrt(max(f[1][0, 0], 0.0)))) if f is not None and len(f[0]) == 2
+            else (float("nan"), float("nan")) for f in fits]
+
+
+def reference_by_cycle(fits, free_space=None):
+    """The reference press's estimate from its cycles so far over its whole one, and their relative
+    half-widths (``Calibration.reference_by_cycle``), from ``cumulative_fits``, each less the
+    free-space stiffness of as many cycles where it was subtracted (``free_space``: the calibration
+    that measured it). A cycle with no positive estimate gets a ratio of 0 and an uncertainty of 1."""
+    offsets = free_space.free_space_by_cycle if free_space is not None else [0.0] * len(fits)
+    estimates = [k - a for (k, _), a in zip(fits, offsets)]
+    whole = estimates[-1] if estimates else float("nan")
+    usable = [np.isfinite(k) and k > 0 and np.isfinite(whole) and whole > 0 for k in estimates]
+    return ([float(k / whole) if ok else 0.0 for k, ok in zip(estimates, usable)],
+            [float(h / k) if ok else 1.0 for k, (_, h), ok in zip(estimates, fits, usable)])

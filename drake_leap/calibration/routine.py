@@ -277,13 +277,14 @@ def calibrate(scenario: Scenario, config=None, reference_stiffness_n_per_mm=None
         if before_reference is not None:
             before_reference()
         truth = reference_stiffness_n_per_mm * (1.0 + 1e-2 * reference_error_percent)
-        estimated, uncertainty, subtracted, seconds = reference_press(scenario, config, calibration,
-                                                                      reference_stiffness_n_per_mm, reference_object, truth)
-        if uncertainty is not None:
-            # A tolerance is a bound on the reference's stiffness, not a spread: it adds to the press's own
-            # half-width, so a reference off by all of it still lies inside every later interval.
-            uncertainty = float(uncertainty + 1e-2 * reference_tolerance_percent)
-        calibration = with_reference(calibration, reference_stiffness_n_per_mm, estimated, uncertainty, subtracted)
+        estimated, uncertainty, subtracted, seconds, (ratios, spreads) = reference_press(
+            scenario, config, calibration, reference_stiffness_n_per_mm, reference_object, truth)
+        # A tolerance is a bound on the reference's stiffness, not a spread: it adds to the press's own
+        # half-width, so a reference off by all of it still lies inside every later interval.
+        tolerance = 1e-2 * reference_tolerance_percent
+        uncertainty = None if uncertainty is None else float(uncertainty + tolerance)
+        calibration = replace(with_reference(calibration, reference_stiffness_n_per_mm, estimated, uncertainty, subtracted),
+                              reference_by_cycle=ratios, reference_uncertainty_by_cycle=[u + tolerance for u in spreads])
         hand_time += seconds
     return calibration, data, hand_time
 

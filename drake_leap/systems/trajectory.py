@@ -58,6 +58,15 @@ def protocol_end_time(protocol, duration, hold, cycles=1):
     return sum(time + hold for _, _, time in protocol_moves(protocol, 1.0, duration, cycles))
 
 
+def cycle_end_times(protocol, duration, hold, cycles=1):
+    """When each press-and-release cycle's last hold ends, s: the moments an estimate of the cycles so
+    far can be taken with both branches alike (none for ``press``)."""
+    if protocol == "press":
+        return []
+    ends = np.cumsum([time + hold for _, _, time in protocol_moves(protocol, 1.0, duration, cycles)])
+    return [float(t) for t in ends[1::2]]
+
+
 def squeeze_profile(t, protocol, depth, duration, hold, cycles=1):
     """Desired displacement along the squeeze axis for the protocol: (s, ṡ, s̈), m, m/s, m/s²."""
     start = 0.0
