@@ -87,3 +87,19 @@ def test_without_the_cycles_recorded_the_press_runs_to_depth_and_says_why(rising
     assert load_calibration(older).at_cycle(1) is None
     result, *_ = simulate(replace(hand, object="orange", calibration=str(older), stop_at_precision=True, precision_percent=5.0))
     assert result["press_end"] == "depth" and "could not end at the precision" in result["note"]
+
+
+def test_the_realistic_grid_measures_where_the_presses_end():
+    """bench --realistic --precision P: calibrated on the rising press, each trial stopping at P; the
+    figures say how many ended early and how deep the presses went."""
+    from drake_leap.analysis.realistic import realistic_grid, realistic_grid_text
+
+    base = replace(real_motor_scenario(hand="ideal"), stop_at_precision=True, precision_percent=5.0)
+    result = realistic_grid(seeds=[33], objects=("orange",), base=base, workers=0)
+    calibrated = result["summary"]["calibrated"]
+    row = result["rows"][0]
+    assert row["calibrated_press_end"] == "precision" and calibrated["ended_at_precision"] == 1
+    assert calibrated["median_deepest_mm"] == pytest.approx(row["calibrated_deepest_mm"])
+    assert row["calibrated_deepest_mm"] < base.depth_mm - 0.5
+    assert result["summary"]["paper"]["ended_at_precision"] == 0  # its worst-case interval never gets there
+    assert "each press to end once within ±5 % (of 5 mm): calibrated 1 ended early" in realistic_grid_text(result)

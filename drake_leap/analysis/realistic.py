@@ -167,6 +167,7 @@ def _figures(results, seeds, objects, base, hand_times, checks=None):
                 row[key + "_estimate"] = result["estimated_stiffness_n_per_mm"]
                 row[key + "_interval"] = result["stiffness_interval_n_per_mm"]
                 row[key + "_status"] = result["status"]
+                row[key + "_deepest_mm"], row[key + "_press_end"] = result["deepest_deformation_mm"], result["press_end"]
                 if result["stop_reason"] is not None:
                     row[key + "_stopped"] = result["stop_reason"]
             rows.append(row)
@@ -184,16 +185,19 @@ def _figures(results, seeds, objects, base, hand_times, checks=None):
         summary[key] = {"worst_percent": float(np.max(errors)) if len(errors) else None,
                         "median_percent": float(np.median(errors)) if len(errors) else None,
                         "within_percent": {f"{t:g}": float(100.0 * np.mean(given <= t)) for t in WITHIN_PERCENT},
-                        "stopped": sum(key + "_stopped" in r for r in rows), "no_estimate": len(rows) - len(errors)}
+                        "stopped": sum(key + "_stopped" in r for r in rows), "no_estimate": len(rows) - len(errors),
+                        "ended_at_precision": sum(r[key + "_press_end"] == "precision" for r in rows),
+                        "median_deepest_mm": float(np.median([r[key + "_deepest_mm"] for r in rows]))}
     wall_real, wall_ideal = float(np.median(walls["realistic"])), float(np.median(walls["ideal"]))
-    checked = None if checks is None else checked_figures(rows, checks)
-    return {"rows": rows, "summary": summary, "coverage": coverage_figures(rows), "checked": checked,
+    checked = None if checks is None else checked_figures(rows, checks, base.precision_percent)
+    return {"rows": rows, "summary": summary, "coverage": coverage_figures(rows, base.precision_percent), "checked": checked,
+            "stop_at_precision": base.stop_at_precision, "precision_percent": base.precision_percent, "depth_mm": base.depth_mm,
             "calibration_hand_time_s": float(np.max(hand_times)),
             "realistic_real_time_factor": 1.0 / wall_real, "ideal_real_time_factor": 1.0 / wall_ideal,
             "realistic_over_ideal_wall": wall_real / wall_ideal, "seeds": seeds, "objects": list(objects)}
 
 
-def checked_figures(rows, checks):
+def checked_figures(rows, checks, precision_percent=2.0):
     """What the in-session check did: how many hands it flagged, and the calibrated trials of the hands
     it passed (worst and median |error|, coverage and the converged shares, as ``coverage_figures``)."""
     from drake_leap.analysis.report import coverage, interval_figures
@@ -201,14 +205,14 @@ def checked_figures(rows, checks):
     flagged = sorted(seed for seed, c in checks.items() if c["check_status"] != "consistent")
     passed = [r for r in rows if r["seed"] not in flagged]
     errors = np.abs([r["calibrated"] for r in passed if r["calibrated"] is not None])
-    table = method_table(passed, "calibrated")
+    table = method_table(passed, "calibrated", precision_percent)
     return {"hands": len(checks), "flagged": len(flagged), "flagged_seeds": flagged, "trials_passed": len(passed),
             "worst_percent": float(np.max(errors)) if len(errors) else None,
             "median_percent": float(np.median(errors)) if len(errors) else None,
             "coverage": coverage(table) if passed else None, **(interval_figures(table) if passed else {})}
 
 
-def method_table(rows, method):
+def method_table(rows, method, precision_percent=2.0):
     """The grid's rows of one method as a results table (the columns ``analysis.report`` reads)."""
     import pandas as pd
 
@@ -217,17 +221,17 @@ def method_table(rows, method):
                          "estimated_stiffness_n_per_mm": [r[method + "_estimate"] for r in rows],
                          "stiffness_interval_n_per_mm": [r[method + "_interval"] for r in rows],
                          "status": [r[method + "_status"] for r in rows], "error_percent": [r[method] for r in rows],
-                         "precision_percent": [2.0] * len(rows)})
+                         "precision_percent": [precision_percent] * len(rows)})
 
 
-def coverage_figures(rows):
+def coverage_figures(rows, precision_percent=2.0):
     """By method, over all objects and by object: coverage with its Wilson 95 % interval, median
     half-width, the share converged and the share converged but wrong (``report.interval_figures``)."""
     from drake_leap.analysis.report import coverage, interval_figures
 
     out = {}
     for method in METHODS:
-        table = method_table(rows, method)
+        table = method_table(rows, method, precision_percent)
         groups = {"all": table, **{name: rows_ for name, rows_ in table.groupby("object", sort=False)}}
         out[method] = {name: {"trials": len(g), "coverage": coverage(g), **interval_figures(g)} for name, g in groups.items()}
     return out
@@ -270,6 +274,10 @@ def realistic_grid_text(result, by_object=False):
         lines.append(f"  {name:<44} worst {fmt(s['worst_percent'], '7.2f')}   median {fmt(s['median_percent'], '6.2f')}"
                      f"   within {' / '.join(s['within_percent'])} %: {within} %   ({s['stopped']} stopped at a safety limit"
                      f", {s.get('no_estimate', 0)} with no estimate)")
+    if result.get("stop_at_precision"):
+        lines.append(f"  each press to end once within ±{result['precision_percent']:g} % (of {result['depth_mm']:g} mm): "
+                     + "; ".join(f"{key.replace('_', ' ')} {result['summary'][key]['ended_at_precision']} ended early, median "
+                                 f"deepest {result['summary'][key]['median_deepest_mm']:.2f} mm" for key in METHODS))
     refused = result.get("refused_calibrations") or {}
     if refused:
         lines.append(f"  calibration refused on {len(refused)} of {len(refused) + len(result['seeds'])} hands, their trials not run: "

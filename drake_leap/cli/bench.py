@@ -1,6 +1,7 @@
 """``drake-leap bench``: its options and what it prints (the measurements are in ``benchmarks``)."""
 
 import math
+from dataclasses import replace
 
 from drake_leap.cli.options import to_json
 
@@ -30,6 +31,8 @@ def add_bench_parser(sub, repeats, max_repeats):
                    help="with --realistic: each calibration's reference P %% stiffer than declared (a study; -30 to 30)")
     p.add_argument("--reference-tolerance", type=float, metavar="P",
                    help="with --realistic: the calibrations told the reference is known to ±P %% (calibrate --reference-tolerance)")
+    p.add_argument("--precision", type=float, metavar="P",
+                   help="with --realistic: each press ends once its 95 %% interval is within ±P %% (calibrated on the rising press)")
     p.add_argument("--check", action="store_true",
                    help="with --realistic: the in-session check on each hand before its trials, and the trials of the hands it passed")
     from drake_leap.calibration.sweeps import SweepSettings
@@ -52,7 +55,7 @@ def cmd_bench(args):
     for given, option in ((args.sweeps, "--sweeps"), (args.sweeps_rate, "--sweeps-rate"), (args.coverage or None, "--coverage"),
                           (args.hand_effect or None, "--hand-effect"), (args.check or None, "--check"),
                           (args.hand_rpy_deg, "--hand-rpy-deg"), (args.reference_error, "--reference-error"),
-                          (args.reference_tolerance, "--reference-tolerance")):
+                          (args.reference_tolerance, "--reference-tolerance"), (args.precision, "--precision")):
         if given is not None and not args.realistic:
             raise ValueError(f"{option} is for bench --realistic" + (" (the calibrations' sweeps)" if "sweeps" in option else ""))
     if args.realistic:
@@ -97,6 +100,8 @@ def bench_realistic(args):
     effects = object_parameters(args.hand_effect, "--hand-effect")
     check_hand_effects(effects)
     base = real_motor_scenario(hand="ideal", hand_rpy_deg=args.hand_rpy_deg)
+    if args.precision is not None:
+        base = replace(base, precision_percent=args.precision, stop_at_precision=True)
     base.validate(require_object=False)
     if args.hand_rpy_deg is not None:
         from drake_leap.calibration.routine import check_gravity_loads
