@@ -103,3 +103,15 @@ def test_the_realistic_grid_measures_where_the_presses_end():
     assert row["calibrated_deepest_mm"] < base.depth_mm - 0.5
     assert result["summary"]["paper"]["ended_at_precision"] == 0  # its worst-case interval never gets there
     assert "each press to end once within ±5 % (of 5 mm): calibrated 1 ended early" in realistic_grid_text(result)
+
+
+def test_the_estimators_cost_is_measured_block_by_block(rising_calibration):
+    """bench --estimators: each block's update timed, and the checkpoint's fit at a cycle's end over
+    every sample of the press (its cost is the press's samples', not a constant)."""
+    from drake_leap.benchmarks.estimators import estimator_cost_text, estimator_tick_cost
+
+    _, path = rising_calibration
+    cost = estimator_tick_cost(ticks=20, seed=31, calibration_path=str(path))
+    assert all(cost[key] > 0 for key in ("rls", "cycle", "checkpoint", "checkpoint_at_cycle_end"))
+    assert cost["over_rls"] > 1.0 and cost["learnt_samples"] > 100
+    assert "x the RLS alone" in estimator_cost_text(cost)

@@ -12,7 +12,7 @@ and the estimator reads it as a stiffness added to every object's (measured on t
 −1 to +2.4 N/m, which is 10 % of the sponge ball's). Subtracted from the cycle estimate of the same
 press (``free_space_press_of``: depth, duration, rate, gains, observer gain, cycles and protocol; from a start pose
 within ``POSE_TOLERANCE_RAD``), its half-width
-taken into the interval (``summary.free_space_half_width``); for another press it is not subtracted
+taken into the interval (``calibration.interval.free_space_half_width``); for another press it is not subtracted
 and the interval takes its size too.
 """
 

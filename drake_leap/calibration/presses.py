@@ -88,7 +88,7 @@ def with_free_space_press(scenario, config, calibration):
 def reference_press(scenario, config, calibration, known, reference_object, truth=None):
     """The estimate of the reference object (the trials' press) with the free-space calibration, N/mm, how far it may be off
     relative to itself (``cycle_half_width``: not the scale it fixes, nor the free-space stiffness,
-    which the estimates' intervals take with it: ``summary.free_space_half_width``), whether that
+    which the estimates' intervals take with it: ``calibration.interval.free_space_half_width``), whether that
     stiffness was subtracted from it (the press from the free-space press's pose), and its hand time.
     ``truth``: simulation only, the simulated reference's stiffness when it is not the ``known`` one
     declared (a study of an imperfect reference)."""

@@ -21,6 +21,8 @@ def add_bench_parser(sub, repeats, max_repeats):
     p.add_argument("--usb-latency-ms", type=float, metavar="L", help="with --realtime-pairs: the emulator's replies L ms late")
     p.add_argument("--usb-jitter-ms", type=float, metavar="J", help="with --realtime-pairs: plus up to J ms at random")
     p.add_argument("--sweep", action="store_true", help="instead: the sweep engine (2 workers against 1, cost per trial, memory)")
+    p.add_argument("--estimators", action="store_true",
+                   help="instead: what estimation costs a control tick on a calibrated realistic hand (RLS, cycle estimator, checkpoint)")
     p.add_argument("--realistic", action="store_true", help="instead: the realistic-hand grid (6 objects x seeds)")
     p.add_argument("--coverage", action="store_true", help="with --realistic: the intervals' coverage by object too")
     p.add_argument("--hand-effect", action="append", metavar="KEY=VALUE", default=[],
@@ -62,6 +64,12 @@ def cmd_bench(args):
         return bench_realistic(args)
     if args.emulator_parity:
         return bench_parity(args)
+    if args.estimators:
+        from drake_leap.benchmarks.estimators import estimator_cost_text, estimator_tick_cost
+
+        result = estimator_tick_cost()
+        print(to_json(result) if args.json else estimator_cost_text(result))
+        return None
     from drake_leap.benchmarks.cost import measure_all, realtime_pairs, report_text, sweep_figures
 
     pairs_only = ((args.idle or None, "--idle"), (args.busy, "--busy"), (args.usb_latency_ms, "--usb-latency-ms"),
