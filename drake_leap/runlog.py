@@ -7,7 +7,9 @@ kinematics of the measured angles); stiffness_n_per_m (online estimate); covaria
 true_deformation_m (simulation only; nan otherwise); stiffness_se_n_per_m, stiffness_low_n_per_m,
 stiffness_high_n_per_m (the estimate's standard error and 95 % interval; inf before it has learnt);
 press_phase (0 pressing, 1 held at the press force, 2 stopped at the precision); lateness_s (on
-hardware: how late the tick ran against the wall clock; nan otherwise). Two header lines start with '#' (the format, then
+hardware: how late the tick ran against the wall clock; nan otherwise); reading_interval_s (on
+hardware: the wall-clock time from the last tick's reading, which the observer integrated over; nan
+otherwise). Two header lines start with '#' (the format, then
 ``# scenario: {...}`` the scenario as JSON), then the column names, then one row per control tick.
 Each row holds what the ports showed at that tick, before the tick's discrete updates: the observer's
 outputs (force) and the estimate are those of the previous tick; state, torque and deformation are now.
@@ -29,8 +31,10 @@ COLUMNS_V1 = (
        "true_force_n", "true_deformation_m"]
 )
 # v2: the estimate's interval, the press phase and the hardware's lateness of each tick.
-COLUMNS = COLUMNS_V1 + ["stiffness_se_n_per_m", "stiffness_low_n_per_m", "stiffness_high_n_per_m", "press_phase",
-                        "lateness_s"]
+COLUMNS_V2 = COLUMNS_V1 + ["stiffness_se_n_per_m", "stiffness_low_n_per_m", "stiffness_high_n_per_m", "press_phase",
+                           "lateness_s"]
+# v3: the hardware's measured interval between readings.
+COLUMNS = COLUMNS_V2 + ["reading_interval_s"]
 
 
 def log_table(logs, squeeze_axis_H):
@@ -43,11 +47,13 @@ def log_table(logs, squeeze_axis_H):
         logs["deformation"], logs["stiffness"], logs["covariance"],
         logs.get("true_contact_force", nan), logs.get("true_deformation", nan),
         logs["stiffness_standard_error"], logs["stiffness_interval"], logs["press_phase"], logs.get("lateness", nan),
+        logs.get("reading_interval", nan),
     ])
 
 
-HEADER = "# drake_leap run log v2"
-FORMATS = {"# drake_leap run log v1": COLUMNS_V1, HEADER: COLUMNS}  # v1 logs read with nan for the rest
+HEADER = "# drake_leap run log v3"
+# Older logs read with nan for the rest.
+FORMATS = {"# drake_leap run log v1": COLUMNS_V1, "# drake_leap run log v2": COLUMNS_V2, HEADER: COLUMNS}
 
 
 @dataclass
@@ -134,7 +140,7 @@ MAX_ROWS = 50_001  # one row per control tick and the first: limits.MAX_TICKS + 
 MAX_LINE_BYTES = 1 << 16
 # nan where there is nothing to record (no truth on hardware, no lateness in simulation); the
 # interval infinite before anything is learnt; every other value of a log is finite.
-MAYBE_NAN = ("true_force_n", "true_deformation_m", "lateness_s")
+MAYBE_NAN = ("true_force_n", "true_deformation_m", "lateness_s", "reading_interval_s")
 MAYBE_INFINITE = ("stiffness_se_n_per_m", "stiffness_low_n_per_m", "stiffness_high_n_per_m")
 
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, PassThrough
+from pydrake.systems.primitives import LogVectorOutput
 
 from drake_leap.calibration.file import load_calibration
 from drake_leap.calibration.interval import estimate_at_cycle
@@ -29,11 +29,11 @@ from drake_leap.systems.observer import MomentumObserver
 from drake_leap.systems.press_governor import PressGovernor
 from drake_leap.systems.simulated_finger import actuation_delay, make_simulated_finger, start_pose
 from drake_leap.systems.spring_object import SpringObject
-from drake_leap.systems.trajectory import cycle_end_times, make_squeeze_trajectory
+from drake_leap.systems.trajectory import PRESS_PORTS, cycle_end_times, make_squeeze_trajectory, press_pass_through
 
 # The contract's outputs, then simulation's cheat ports (truth, for tests and reports only) and the
 # hardware block's lateness of each tick.
-FINGER_OUTPUTS = ("state", "torque_measured", "true_contact_force", "true_deformation", "lateness")
+FINGER_OUTPUTS = ("state", "torque_measured", "true_contact_force", "true_deformation", "lateness", "reading_interval")
 ESTIMATOR_OUTPUTS = ("stiffness", "covariance", "deformation", "stiffness_standard_error", "stiffness_interval")
 # The cycle estimator learns where the protocol's speed is above this fraction of the press's peak
 # (1.5 depth / duration): the joints slide there; near the ends of a move they stick.
@@ -75,7 +75,7 @@ class Station:
         lag = getattr(self.finger, "sensor_lag_ticks", 0)
         out = {"time": next(iter(found.values())).sample_times()[: n - lag]}
         for name, log in found.items():
-            shift = lag if name in ("state", "torque_measured", "deformation") else 0
+            shift = lag if name in ("state", "torque_measured", "deformation", "reading_interval") else 0
             out[name] = log.data().T[shift: n - lag + shift]
         return out
 
@@ -135,6 +135,7 @@ def make_diagram(scenario: Scenario, finger=None, press=None, meshcat=None, torq
     extra, watched = add_cycle_estimates(builder, scenario, geometry, state, observer, trajectory, calibration, press is None)
     connect_governor(builder, governor, trajectory, controller, state, observer, watched or estimator)
     loggers = export_and_log(builder, finger, observer, estimator, governor, h, extra)
+    connect_reading_interval(builder, finger)
     for model, estimator_class in (("hunt_crossley", HuntCrossleyEstimator), ("kelvin_voigt", KelvinVoigtEstimator)):
         if scenario.estimate_model in (model, "auto"):
             loggers |= add_online_estimator(builder, estimator_class, f"{model}_parameters", scenario, geometry, state, observer)
@@ -158,7 +159,6 @@ def finger_block(scenario: Scenario, finger, drawable, free_space):
     return (*simulated_block(scenario, target, drawable), target)
 
 
-PRESS_PORTS = ("desired_state", "desired_acceleration", "desired_squeeze_speed")
 
 
 def add_press(builder, press, scenario: Scenario, q0, geometry):
@@ -181,19 +181,6 @@ def add_press(builder, press, scenario: Scenario, q0, geometry):
         if not press.HasOutputPort(name):
             raise ValueError(f"the press system {press.get_name()} has no output port '{name}' (make_diagram's press)")
     return builder.AddSystem(press)
-
-
-def press_pass_through(n):
-    """The press ports (``PRESS_PORTS``: joint state 2n, acceleration n, squeeze speed 1) passed
-    through, for a command source outside the diagram."""
-    builder = DiagramBuilder()
-    for name, size in zip(PRESS_PORTS, (2 * n, n, 1)):
-        through = builder.AddNamedSystem(name, PassThrough(size))
-        builder.ExportInput(through.get_input_port(), name)
-        builder.ExportOutput(through.get_output_port(), name)
-    diagram = builder.Build()
-    diagram.set_name("press_input")
-    return diagram
 
 
 def check_contract(finger):
@@ -227,6 +214,15 @@ def connect_loop(builder, finger, controller, observer, estimator):
     builder.Connect(observer.GetOutputPort("external_torque"), controller.GetInputPort("external_torque"))
     builder.Connect(state, estimator.GetInputPort("state"))
     builder.Connect(observer.GetOutputPort("tip_force"), estimator.GetInputPort("tip_force"))
+
+
+def connect_reading_interval(builder, finger):
+    """A finger block that measures the time between its readings (the hardware) feeds it to every
+    block that integrates over a tick (``reading_interval`` inputs); otherwise they take the period."""
+    if finger.HasOutputPort("reading_interval"):
+        for system in builder.GetSystems():
+            if system.HasInputPort("reading_interval") and not builder.IsConnectedOrExported(system.GetInputPort("reading_interval")):
+                builder.Connect(finger.GetOutputPort("reading_interval"), system.GetInputPort("reading_interval"))
 
 
 def with_actuation_delay(scenario: Scenario, finger):

@@ -191,8 +191,7 @@ def summarize(station: Station, logs, wall_time, stop_reason=None):
         "estimator": "cycle" if "cycle_stiffness" in logs else "rls",
         "rls_estimate_n_per_mm": rls_estimate,
         **free_space_summary(station.calibration, s, "cycle_stiffness" in logs),
-        **lateness_summary(logs, s.period, getattr(station.finger, "ticks", None),
-                           getattr(station.finger, "max_lateness_s", None)),
+        **lateness_summary(logs, s.period, station.finger),
     } | honest_ends(estimate, float(np.max(x)), s, real_motors=getattr(station.finger, "real_motors", False))
 
 
@@ -309,17 +308,21 @@ def model_summary(scenario: Scenario, x, force, estimate):
     return out
 
 
-def lateness_summary(logs, period, ticks=None, limit_s=None):
-    """On hardware: whether the run kept to the wall clock (``limit_s`` given: paced), the ticks that ran
-    late (by more than that stop limit, else half a period), the largest lateness, and the mean and
-    worst interval between ticks, ms; from the block's
-    own record of every tick (``ticks``: (wall clock, lateness) s) where it has one, so that the
-    figures are those a lateness stop saw, its last ticks included."""
+def lateness_summary(logs, period, finger=None):
+    """On hardware: whether the run kept to the wall clock (paced), the ticks that ran late (by more
+    than the sweeps' stop limit, else half a period), the largest lateness, the longest the motors
+    held a command, and the mean and worst interval between ticks, ms; from the block's own record of
+    every tick (``finger.ticks``: (wall clock, lateness) s) where it has one, so that the figures are
+    those a stop saw, its last ticks included."""
     if "lateness" not in logs:
         return {}
+    ticks, limit_s = getattr(finger, "ticks", None), getattr(finger, "max_lateness_s", None)
+    ages = getattr(finger, "command_ages", None)
     late = logs["lateness"][:, 0] if not ticks else np.array([lateness for _, lateness in ticks])
     intervals = np.diff([wall for wall, _ in ticks]) if ticks and len(ticks) > 1 else np.array([])
-    return {"paced": limit_s is not None, "late_ticks": int(np.sum(late > (0.5 * period if limit_s is None else limit_s))),
+    return {"paced": bool(getattr(finger, "paced", limit_s is not None)),
+            "late_ticks": int(np.sum(late > (0.5 * period if limit_s is None else limit_s))),
             "max_lateness_ms": float(np.max(late, initial=0.0) * 1e3),
+            "max_command_age_ms": float(np.max(ages) * 1e3) if ages else None,
             "mean_tick_interval_ms": float(np.mean(intervals) * 1e3) if intervals.size else None,
             "worst_tick_interval_ms": float(np.max(intervals) * 1e3) if intervals.size else None}

@@ -235,10 +235,11 @@ def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_cl
             scenario = replace(scenario, joint_friction_bound_nm=XL330_COULOMB_FRICTION_NM)
         # The controller knows the motors' real limit: the current limit, not the URDF's stall torque.
         limit = config.current_limit_ma * 1e-3 * config.torque_constant_nm_per_a
-        # Late by more than max_lateness_periods for 3 ticks in a row stops it: the motors' watchdog
-        # (bus_watchdog_ms) should never be what notices a stalled loop.
+        # A late tick is absorbed (the observer integrates over the time it really took); a command held
+        # longer than max_command_age_ms stops it: the motors' watchdog should never be what notices.
         finger = HardwareFinger(bus, scenario.period, guard=deformation_guard(scenario),
-                                max_lateness_s=config.max_lateness_periods * scenario.period if realtime else None)
+                                max_command_age_s=1e-3 * config.max_command_age_ms if realtime else None)
+        finger.paced = bool(realtime)
         finger.target = scenario.target()  # what the user says the hand holds, only to report an error against
         station = make_diagram(scenario, finger=finger, torque_limit=limit)
         simulator = make_simulator(station)

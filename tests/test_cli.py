@@ -34,7 +34,7 @@ def test_simulate_json_and_log(tmp_path):
     assert result["object"] == "tomato" and result["true_stiffness_n_per_mm"] == 0.036
     assert abs(result["error_percent"]) < 0.1
     lines = (tmp_path / "run.csv").read_text().splitlines()
-    assert lines[0] == "# drake_leap run log v2" and lines[1].startswith("# scenario: ")
+    assert lines[0] == "# drake_leap run log v3" and lines[1].startswith("# scenario: ")
     assert json.loads(lines[1].split("scenario: ", 1)[1])["object"] == "tomato"
     assert lines[2].split(",") == COLUMNS
     data = np.loadtxt(tmp_path / "run.csv", delimiter=",", skiprows=3)
@@ -140,7 +140,7 @@ def test_overwrite_replaces_a_log(tmp_path):
     (tmp_path / "old.csv").write_text("a log\n")
     out = run("simulate", "--duration", "0.5", "--hold", "0", "--log", "old.csv", "--overwrite", cwd=tmp_path)
     assert out.returncode == 0, out.stderr
-    assert (tmp_path / "old.csv").read_text().startswith("# drake_leap run log v2")
+    assert (tmp_path / "old.csv").read_text().startswith("# drake_leap run log v3")
 
 
 def test_real_motors_get_the_real_motor_loop_unless_told_otherwise():

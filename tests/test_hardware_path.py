@@ -1,8 +1,8 @@
 """The whole hardware path on a laptop: the real dynamixel-sdk, over a pty, to the emulated XL330 chain
 whose motors are the project's Drake finger pressing an object (lock-step, real motor resolution)."""
 
-import re
 import json
+import re
 import subprocess
 import time
 from dataclasses import replace
@@ -349,8 +349,9 @@ def test_a_client_at_another_rate_sets_it_even_after_one_killed_with_torque_on()
 
 
 def test_the_summary_of_a_late_run_counts_the_ticks_the_stop_counted_and_the_ticks_intervals():
-    """A bus that stalls (a busy computer, a slow USB adapter) stops a paced run as late; its summary's
-    late ticks are at least those the stop named, and it reports the mean and worst tick interval.
+    """A bus that stalls (a busy computer, a slow USB adapter) for longer than the motors may hold a
+    command stops a paced run as late; its summary reports the longest command held (beyond the limit
+    the stop named), the late ticks and the mean and worst tick interval.
     Against the lock-step emulator, so that the finger's physics waits for the stalled host (in real
     time it would press on under the held command, and a loaded machine could meet a safety limit first)."""
     from drake_leap.emulator.hand import make_emulated_hand
@@ -366,15 +367,16 @@ def test_the_summary_of_a_late_run_counts_the_ticks_the_stop_counted_and_the_tic
             return super().read_state()
 
     scenario = replace(hardware_scenario(), object="lemon", duration_s=2.0, hold_s=0.1, depth_mm=2.0)
-    config = HardwareConfig(max_lateness_periods=1.0)
+    config = HardwareConfig(max_command_age_ms=50.0)
     emulator, _, _ = make_emulated_hand(scenario, config, lockstep=True)  # paced, but the physics waits for the host
     with emulator:
         config.port = emulator.port_path
-        with pytest.raises(RunStopped, match="3 ticks in a row more than 20 ms behind") as stop:
+        with pytest.raises(RunStopped, match=r"the motors held a command \d+ ms, more than max_command_age_ms 50") as stop:
             run_on_hand(scenario, config, realtime=True, bus_class=StallingBus)
     summary = stop.value.summary
-    assert summary["late_ticks"] >= 3 and summary["max_lateness_ms"] > 20.0
-    assert summary["worst_tick_interval_ms"] > 50.0 and 15.0 < summary["mean_tick_interval_ms"] < summary["worst_tick_interval_ms"]
+    named = float(re.search(r"held a command (\d+) ms", str(stop.value)).group(1))
+    assert summary["max_command_age_ms"] > 50.0 and abs(summary["max_command_age_ms"] - named) <= 1.0  # the stop's own figure
+    assert 15.0 < summary["mean_tick_interval_ms"] <= summary["worst_tick_interval_ms"]
 
 
 def test_a_new_rate_after_a_run_is_built_before_the_rate_write_is_answered():

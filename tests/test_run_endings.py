@@ -57,9 +57,11 @@ def registers(port, address, size, ids):
 
 
 def most_patient(tmp_path, retries=False):
-    """``--config`` options for the most lateness a config allows (2 periods), and with ``retries`` the
-    most retries: a machine's stall of a few ticks must not end a run before the test is done with it."""
-    (tmp_path / "patient.yaml").write_text("max_lateness_periods: 2.0\n" + ("retries: 10\n" if retries else ""))
+    """``--config`` options for the most lateness a config allows (2 periods; a command held as long as
+    the watchdog), and with ``retries`` the most retries: a machine's stall of a few ticks must not end
+    a run before the test is done with it."""
+    (tmp_path / "patient.yaml").write_text("max_lateness_periods: 2.0\nmax_command_age_ms: 100.0\n"
+                                           + ("retries: 10\n" if retries else ""))
     return "--config", "patient.yaml"
 
 

@@ -88,7 +88,10 @@ def cycle_estimate_n_per_mm(log: RunLog, calibration=None):
 def replay_diagram(log: RunLog, scenario: Scenario):
     """The log through the online diagram (``station.make_diagram``), its finger block the recording:
     (the station, its logs), row for row the log's ticks."""
-    finger = RecordedFinger(_columns(log, STATE_COLUMNS), _columns(log, TORQUE_COLUMNS), scenario.period)
+    intervals = log.columns.get("reading_interval_s")
+    recorded = intervals is not None and np.all(np.isfinite(intervals))  # a hand's run: what its observer integrated over
+    finger = RecordedFinger(_columns(log, STATE_COLUMNS), _columns(log, TORQUE_COLUMNS), scenario.period,
+                            intervals if recorded else None)
     station = make_diagram(scenario, finger=finger)
     simulator = make_simulator(station)
     simulator.AdvanceTo(finger.end_time)

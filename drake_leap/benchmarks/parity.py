@@ -117,7 +117,7 @@ def calibration_difference(simulated, emulated):
 
 # What a summary may differ in between the paths: the wall clock (the run's time, a hand's lateness),
 # the calibration file's name, and simulation's truth ports (a hand has none).
-NOT_COMPARED = ("wall_time_s", "paced", "late_ticks", "max_lateness_ms", "mean_tick_interval_ms", "worst_tick_interval_ms", "calibration",
+NOT_COMPARED = ("wall_time_s", "paced", "late_ticks", "max_lateness_ms", "max_command_age_ms", "mean_tick_interval_ms", "worst_tick_interval_ms", "calibration",
                 "peak_true_force_n")
 
 

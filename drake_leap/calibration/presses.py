@@ -53,9 +53,9 @@ def _press(press, config, calibration, free_space=False):
     with tempfile.TemporaryDirectory() as folder:
         path = os.path.join(folder, "calibration.yaml")
         save_calibration(calibration, path)
+        press = replace(press, calibration=path, method="project")
         # The whole press, never ended early, whatever the trials are to do.
-        press = replace(press, calibration=path, method="project", protocol=press.press_protocol, cycles=press.press_cycles,
-                        stop_at_precision=False)
+        press = replace(press, protocol=press.press_protocol, cycles=press.press_cycles, stop_at_precision=False)
         if config is None:
             return simulate(press, free_space=free_space)
         return run_on_hand(press, config, realtime=None)  # unpaced on the lock-step emulator only

@@ -42,8 +42,11 @@ class HardwareConfig:
             cleared at the end. Several control periods, so that one late tick does not trip it.
         return_delay_time_us: written to each motor's Return Delay Time at start-up if given (0..508
             µs, 2 µs steps). The factory 500 µs per reply caps the loop near 180 Hz: 0 is advised.
-        max_lateness_periods: a real-time run stops when 3 ticks in a row run later than this many
-            control periods behind the wall clock (0 < value ≤ 2: well inside the watchdog).
+        max_lateness_periods: the calibration's sweeps (excitation scheduled at their rate) stop when
+            3 ticks in a row run later than this many control periods behind the wall clock (0 < value ≤ 2).
+        max_command_age_ms: a real-time run stops when the motors have held a command this long (a
+            stalled computer): later ticks are absorbed, the observer integrating over the time each
+            really took. Below the Bus Watchdog (when on), so that the run, not the watchdog, stops them.
         max_read_delay_periods: a paced run is refused at start-up when a tick's read takes longer
             than this many control periods (median of 5): the loop would act on readings that old.
             0.3 (6 ms at 50 Hz): with the paper's gains the press went unstable from about 8 ms of
@@ -75,6 +78,7 @@ class HardwareConfig:
     bus_watchdog_ms: float = 100.0
     return_delay_time_us: Optional[float] = None
     max_lateness_periods: float = 0.5
+    max_command_age_ms: float = 60.0
     max_read_delay_periods: float = 0.3
 
     @property
@@ -131,6 +135,10 @@ class HardwareConfig:
         late = self.max_lateness_periods
         if not (isinstance(late, (int, float)) and math.isfinite(late) and 0 < late <= 2):
             raise ValueError(f"max_lateness_periods: must be in (0, 2] control periods, got {late}")
+        age = self.max_command_age_ms
+        if not (isinstance(age, (int, float)) and math.isfinite(age) and 0 < age <= (self.bus_watchdog_ms or most)):
+            raise ValueError(f"max_command_age_ms: must be in (0, {self.bus_watchdog_ms or most:g}] ms "
+                             f"(at most bus_watchdog_ms, when it is on), got {age}")
         most_delay = self.max_read_delay_periods
         if not (isinstance(most_delay, (int, float)) and math.isfinite(most_delay) and 0 < most_delay <= 1):
             raise ValueError(f"max_read_delay_periods: must be in (0, 1] control periods, got {most_delay}")

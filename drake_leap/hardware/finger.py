@@ -9,6 +9,7 @@ contract ports (the hardware half of the swap contract, docs/architecture.md)::
     - state
     - torque_measured
     - lateness (not in the contract: how late each tick ran against the wall clock)
+    - reading_interval (not in the contract: the wall-clock time between this tick's reading and the last)
 
 Each control tick it reads the sensors (unrestricted update) and then writes the controller's command
 computed from them (discrete update at the same time), through a ``DynamixelBus`` the caller owns.
@@ -36,6 +37,10 @@ class HardwareFinger(LeafSystem):
         torque_measured (output): present current × torque constant, N·m (3).
         lateness (output): how far behind its deadline (start + simulated time) the tick's reading
             ran, s (1); negative when ahead, as in an unpaced run.
+        reading_interval (output): wall-clock time from the last tick's reading to this one's, s (1;
+            the period at the first, and on a lock-step bus, whose motors advance one period a tick):
+            what the observer integrates over, so that a late tick, and the ones run back to back
+            after it to catch up, add noise and no bias.
 
     Each tick (``period``, offset 0) a periodic unrestricted update reads the sensors into the state;
     then a periodic discrete update at the same time (Drake runs unrestricted updates before discrete
@@ -53,7 +58,8 @@ class HardwareFinger(LeafSystem):
     sensor_lag_ticks = 1
     real_motors = True  # whatever hand a scenario names: a summary's calibration hint reads it
 
-    def __init__(self, bus: DynamixelBus, period: float, guard=None, max_lateness_s=None, late_ticks=3):
+    def __init__(self, bus: DynamixelBus, period: float, guard=None, max_lateness_s=None, late_ticks=3,
+                 max_command_age_s=None):
         """
         Args:
             bus: the motors (opened by the caller before the simulation starts).
@@ -61,7 +67,10 @@ class HardwareFinger(LeafSystem):
             guard: called with (state, torque_measured) right after each read and before anything
                 is written; it raises to stop the run (a safety limit) within the same tick.
             max_lateness_s: a real-time run stops (``LateLoop``) when ``late_ticks`` ticks in a row
-                run later than this behind their deadline; None never stops (unpaced runs).
+                run later than this behind their deadline (the sweeps, whose excitation is scheduled at
+                their rate); None never stops.
+            max_command_age_s: a real-time run stops (``LateLoop``) when a tick comes this long after
+                the last command was written (the motors held it that long); None never stops.
         """
         super().__init__()
         if not (math.isfinite(period) and period > 0):
@@ -76,7 +85,12 @@ class HardwareFinger(LeafSystem):
         self.DeclareStateOutputPort("state", self._state_index)
         self.DeclareStateOutputPort("torque_measured", self._torque_index)
         self.DeclareStateOutputPort("lateness", self._lateness_index)
+        self._interval_index = self.DeclareDiscreteState([float(period)])
+        self.DeclareStateOutputPort("reading_interval", self._interval_index)
         self.max_lateness_s, self._late_ticks, self._late_in_a_row = max_lateness_s, int(late_ticks), 0
+        self.max_command_age_s, self._period = max_command_age_s, float(period)
+        self._last_read = self._last_write = None  # wall clock, s
+        self.command_ages = []  # how long the motors held each command before the next tick, s
         self._start = None  # the schedule: wall clock at simulated time 0
         # Every tick's (wall clock, lateness), the last ones too that a LateLoop stop keeps from the
         # log: the summary's lateness and tick intervals are those the stop saw.
@@ -92,10 +106,16 @@ class HardwareFinger(LeafSystem):
 
     def _read(self, context, state):
         late = self._lateness(context.get_time())
+        before = time.monotonic()
         x, tau = self._bus.read_state()
+        read_at = 0.5 * (before + time.monotonic())  # the motors sample between request and reply
+        # Lock-step, the motors' physics advance one period a tick, whatever the wall clock did.
+        interval = read_at - self._last_read if self._bus.paced and self._last_read is not None else self._period
+        self._last_read = read_at
         if self._guard is not None:
             self._guard(x, tau)
         discrete = state.get_mutable_discrete_state()
+        discrete.get_mutable_vector(self._interval_index).SetAtIndex(0, interval)
         discrete.get_mutable_vector(self._state_index).SetFromVector(x)
         discrete.get_mutable_vector(self._torque_index).SetFromVector(tau)
         discrete.get_mutable_vector(self._lateness_index).SetAtIndex(0, late)
@@ -121,6 +141,21 @@ class HardwareFinger(LeafSystem):
                            f"{limit * 1e3:.0f} ms behind the wall clock (the last by {late * 1e3:.0f} ms, at t = {t:.2f} s)")
         return late
 
+    def _check_command_age(self, now, t):
+        """Raises ``LateLoop`` when the motors have held the last command longer than ``max_command_age_s``
+        by the time the next one is ready."""
+        if self._last_write is None:
+            return
+        age = now - self._last_write
+        self.command_ages.append(age)
+        limit = self.max_command_age_s
+        if limit is not None and age > limit:
+            raise LateLoop(f"the control loop is late: the motors held a command {age * 1e3:.0f} ms, more than "
+                           f"max_command_age_ms {limit * 1e3:.0f} (at t = {t:.2f} s): the computer fell behind")
+
     def _write(self, context, discrete_state):
-        ma = self._bus.write_torques(self._actuation.Eval(context))
+        command = self._actuation.Eval(context)
+        self._check_command_age(time.monotonic(), context.get_time())
+        ma = self._bus.write_torques(command)
+        self._last_write = time.monotonic()
         discrete_state.get_mutable_vector(self._current_index).SetFromVector(ma.astype(float))

@@ -214,7 +214,7 @@ class CycleEstimator(ContactEstimator):
             normal = accumulate(normal, phi, direction, force)
             bound = float(self._bound.Eval(context)[0])
             sums = sums + np.array([phi * bound, bound])
-        s = self._settings
+        s = self.tick_settings(context)
         new_phi = lag_step(phi, x, x_prev, s.observer_gain, s.period) if started else 0.0
         new_direction = float(np.sign(speed)) if abs(speed) >= self._min_speed else 0.0
         state.get_mutable_vector(self._normal).SetFromVector(normal)

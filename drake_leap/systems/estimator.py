@@ -35,7 +35,7 @@ friction stuck at zero velocity, which no model predicts; it biases K̂ by up to
     - stiffness_interval
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem
@@ -165,6 +165,8 @@ class ContactEstimator(LeafSystem):
         state (input): [q, v], rad, rad/s (6); q gives the deformation.
         tip_force (input): observer's force of the object on the fingertip, finger plane of H, N (2);
             or, where ``FORCE_INPUT`` says so, pressing_force: the observer's along the squeeze axis, N (1).
+        reading_interval (input, optional): the time since the last tick's reading, s (1), for the lag
+            matched to the observer's (``MomentumObserver.tick``); unconnected, the period.
     """
 
     FORCE_INPUT = "tip_force"
@@ -178,6 +180,15 @@ class ContactEstimator(LeafSystem):
         self._tip0 = forward_kinematics(self._q0, geometry)  # ``deformation``'s, once
         self._state = self.DeclareVectorInputPort("state", 6)
         self._force = self.DeclareVectorInputPort(self.FORCE_INPUT, 2 if self.FORCE_INPUT == "tip_force" else 1)
+        self._reading_interval = self.DeclareVectorInputPort("reading_interval", 1)
+
+    def tick_settings(self, context):
+        """The settings with this tick's measured interval as the period, where one is connected (as the
+        observer takes it: within (0, 1/K_O]), else the settings themselves."""
+        if not self._reading_interval.HasValue(context):
+            return self._settings
+        h = min(max(float(self._reading_interval.Eval(context)[0]), 1e-4), 1.0 / self._settings.observer_gain)
+        return replace(self._settings, period=h)
 
     def deformation_now(self, context):
         """The deformation at the tick, m (``deformation``)."""
@@ -243,7 +254,7 @@ class StiffnessEstimator(ContactEstimator):
             context.get_discrete_state(self._theta).value(), context.get_discrete_state(self._P).value().reshape(1, 1),
             context.get_discrete_state(self._phi).value(), context.get_discrete_state(self._stats).value(),
             context.get_discrete_state(self._interval).value(), context.get_discrete_state(self._x).GetAtIndex(0),
-            x, self.pressing_force(context), self._settings,
+            x, self.pressing_force(context), self.tick_settings(context),
         )
         state.get_mutable_vector(self._theta).SetFromVector(np.ravel(theta))
         state.get_mutable_vector(self._P).SetFromVector(np.ravel(P))

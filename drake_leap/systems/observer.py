@@ -42,6 +42,7 @@ components are not fitted).
     input_ports:
     - state
     - torque_measured
+    - reading_interval (optional)
     output_ports:
     - external_torque
     - tip_force
@@ -167,6 +168,9 @@ class MomentumObserver(LeafSystem):
             ``torque_model`` (a calibration) turned into the torque on the joints
             (``torque_model.joint_torque``); each taken to act ``actuation_delay`` s after its tick
             (``held_torque``).
+        reading_interval (input, optional): the time since the last tick's reading, s (1): on a hand
+            the wall clock's (``HardwareFinger``), which a busy computer makes uneven; unconnected,
+            every tick is the period (the simulated finger).
         external_torque (output): τ̂_ext, N·m (3).
         tip_force (output): force of the environment on the fingertip, in the finger plane (x, y of the
             hand frame), N (2).
@@ -190,6 +194,7 @@ class MomentumObserver(LeafSystem):
         self._gain, self._period = float(gain), float(period)
         self._state = self.DeclareVectorInputPort("state", 6)
         self._torque = self.DeclareVectorInputPort("torque_measured", 3)
+        self._reading_interval = self.DeclareVectorInputPort("reading_interval", 1)
         self._r = self.DeclareDiscreteState(3)
         self._force = self.DeclareDiscreteState(2)
         self._memory = self.DeclareDiscreteState(9)  # momentum, β and the measured torque at the previous tick
@@ -209,8 +214,16 @@ class MomentumObserver(LeafSystem):
         # bit-identical times and see the same context; the first tick only remembers p, β and τ.
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
 
+    def tick(self, context):
+        """The tick just ended, s: the measured interval where one is connected, within (0, 1/K_O] (the
+        residual's lag 1 − K_O·h stays non-negative however late a tick was), else the period."""
+        if not self._reading_interval.HasValue(context):
+            return self._period
+        return float(min(max(self._reading_interval.Eval(context)[0], 1e-4), 1.0 / self._gain))
+
     def _update(self, context, state):
         x = self._state.Eval(context)
+        h = self.tick(context)
         p, beta, J = self._dynamics.terms(x[:3], x[3:])
         measured = self._torque.Eval(context)
         started = context.get_discrete_state(self._started).GetAtIndex(0)
@@ -222,17 +235,17 @@ class MomentumObserver(LeafSystem):
         # Over the first tick the previous command is no one's: a simulated hand starts holding the first
         # command, a real one reads its standby current at start-up. The delay counts from the second.
         mixed = self._delay and started > 1
-        reading = held_torque(measured, memory[6:], self._delay, self._period) if mixed else measured
+        reading = held_torque(measured, memory[6:], min(self._delay, h), h) if mixed else measured
         torque, spread = reading, np.zeros(3)
         if self._torque_model is not None:
             model = self._torque_model
             torque = joint_torque(reading, x[3:], model)
             sd, band = joint_torque_spread(reading, x[3:], model)
             spread, lagged = residual_spread(band, context.get_discrete_state(self._band).value(), sd,
-                                             model.gain_at_rest * np.asarray(model.noise), self._gain, self._period)
+                                             model.gain_at_rest * np.asarray(model.noise), self._gain, h)
             state.get_mutable_vector(self._band).SetFromVector(lagged)
         r = observer_step(context.get_discrete_state(self._r).value(), p, memory[:3], torque, beta, memory[3:6],
-                          self._gain, self._period)
+                          self._gain, h)
         state.get_mutable_vector(self._r).SetFromVector(r)
         state.get_mutable_vector(self._force).SetFromVector(tip_force(r, J))
         state.get_mutable_vector(self._spread).SetFromVector(spread)
@@ -241,6 +254,6 @@ class MomentumObserver(LeafSystem):
             state.get_mutable_vector(self._pressing).SetAtIndex(0, float(c @ r))
             if self._torque_model is not None:  # stuck friction through the lag, as r holds it
                 stuck = through_lag(context.get_discrete_state(self._stuck).value(), stuck_bound(
-                    reading, x[3:], self._torque_model, self._stuck_friction_bound), self._gain, self._period)
+                    reading, x[3:], self._torque_model, self._stuck_friction_bound), self._gain, h)
                 state.get_mutable_vector(self._stuck).SetFromVector(stuck)
                 state.get_mutable_vector(self._pressing_bound).SetAtIndex(0, float(np.abs(c) @ stuck))

@@ -18,7 +18,7 @@ deformations pressing and releasing, so the branches weigh alike; and the moves 
 
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import TrajectorySource
+from pydrake.systems.primitives import PassThrough, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_leap.systems.finger_model import (
@@ -27,6 +27,7 @@ from drake_leap.systems.finger_model import (
 
 
 PROTOCOLS = ("press", "press_release", "rising")
+PRESS_PORTS = ("desired_state", "desired_acceleration", "desired_squeeze_speed")  # what a press source outputs
 RELEASE_FRACTION = 0.5
 
 
@@ -166,4 +167,17 @@ def make_joint_trajectory(positions, accelerations, name, extra=None):
         builder.ExportOutput(builder.AddNamedSystem(key, source).get_output_port(), key)
     diagram = builder.Build()
     diagram.set_name(name)
+    return diagram
+
+
+def press_pass_through(n):
+    """The press ports (``PRESS_PORTS``: joint state 2n, acceleration n, squeeze speed 1) passed
+    through, for a command source outside the diagram."""
+    builder = DiagramBuilder()
+    for name, size in zip(PRESS_PORTS, (2 * n, n, 1)):
+        through = builder.AddNamedSystem(name, PassThrough(size))
+        builder.ExportInput(through.get_input_port(), name)
+        builder.ExportOutput(through.get_output_port(), name)
+    diagram = builder.Build()
+    diagram.set_name("press_input")
     return diagram

@@ -124,7 +124,7 @@ def test_a_last_line_cut_by_a_kill_is_left_out(sim_log, tmp_path):
     (lambda lines: lines[:1] + ["# scenario: {oops"] + lines[2:], "line 2: unreadable scenario"),
     (lambda lines: lines[:2] + ["a,b,c"] + lines[3:], "line 3: columns"),
     (lambda lines: lines[:3], "no samples"),
-    (lambda lines: lines[:50] + [lines[50][:20]], "line 51: 2 of 23 values (truncated?)"),
+    (lambda lines: lines[:50] + [lines[50][:20]], "line 51: 2 of 24 values (truncated?)"),
     (lambda lines: lines[:10] + [lines[10].replace(",", ",x", 1)] + lines[11:], "line 11: a value is not a number"),
     (lambda lines: lines[:10] + [lines[9]] + lines[10:], "times do not increase"),
 ])

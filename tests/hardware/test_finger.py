@@ -53,9 +53,10 @@ def test_hardware_block_has_exactly_the_simulated_blocks_contract_ports():
     assert contract == CONTRACT
     finger = HardwareFinger(DynamixelBus(HardwareConfig()), PERIOD)  # built without I/O
     inputs, outputs = ports(finger)
-    # the contract exactly, plus its own diagnostic (as simulation adds its truth)
-    assert (inputs, {k: v for k, v in outputs.items() if k != "lateness"}) == contract
-    assert outputs["lateness"] == 1
+    # the contract exactly, plus its own diagnostic (as simulation adds its truth) and the measured
+    # time between readings, which the observer and estimators take where a block offers it
+    assert (inputs, {k: v for k, v in outputs.items() if k not in ("lateness", "reading_interval")}) == contract
+    assert outputs["lateness"] == outputs["reading_interval"] == 1
     assert finger.get_name() == "hardware_finger"
     assert not finger.HasAnyDirectFeedthrough()  # state output ports: no algebraic loop
     # and it wires into the one factory in place of the simulated block
