@@ -197,3 +197,46 @@ def test_the_fits_force_is_the_lag_of_the_tick_mean_force_while_the_finger_turns
         lagged[k] = (1 - a) * lagged[k - 1] + a * 0.5 * (F[k] + F[k - 1])
     np.testing.assert_allclose(lagged_tip_force(residuals, J, gain, PERIOD), lagged, atol=1e-12)
     assert np.max(np.abs(np.array([tip_force(r, j) for r, j in zip(residuals, J)]) - lagged)) > 1e-3
+
+
+def test_uneven_ticks_integrated_over_their_measured_time_leave_no_bias():
+    """A hand's ticks are uneven on a busy computer (late, then back to back). Sampling the moving
+    finger at uneven times, the observer fed each tick's measured interval recovers the external
+    torque within 1 %; taking every tick to be the period, it is off by the momentum's change times the
+    error in time, here ten times as much."""
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlantSceneGraph(builder, time_step=1e-3)
+    add_finger(plant, X_WH)
+    plant.Finalize()
+    plant.SetDefaultPositions(Q0)
+    model = make_finger_plant(X_WH)
+    context = model.CreateDefaultContext()
+    model.SetPositions(context, Q0)
+    tau_ext = np.array([0.004, -0.003, 0.001])
+    motor = -model.CalcGravityGeneralizedForces(context) - tau_ext + np.array([0.0036, -0.0024, 0.0012])
+    builder.Connect(builder.AddSystem(ConstantVectorSource(motor)).get_output_port(), plant.get_actuation_input_port())
+    builder.Connect(builder.AddSystem(ConstantVectorSource(tau_ext)).get_output_port(),
+                    plant.get_applied_generalized_force_input_port())
+    simulator = Simulator(builder.Build())
+    plant_context = plant.GetMyContextFromRoot(simulator.get_mutable_context())
+    rng = np.random.default_rng(3)
+    intervals = PERIOD * rng.choice([0.5, 1.0, 2.0], size=14)  # late ticks and those run to catch up
+    times = np.concatenate([[0.0], np.cumsum(intervals)])
+    states = []
+    for t in times:
+        simulator.AdvanceTo(t)
+        states.append(plant.GetPositionsAndVelocities(plant_context).copy())
+
+    def observe(measured):
+        observer = MomentumObserver(model, gain=1.0 / (2 * PERIOD), period=PERIOD)  # K_O·h ≤ 1 for every tick
+        c = observer.CreateDefaultContext()
+        observer.GetInputPort("torque_measured").FixValue(c, motor)
+        for k, x in enumerate(states):
+            observer.GetInputPort("state").FixValue(c, x)
+            if measured:
+                observer.GetInputPort("reading_interval").FixValue(c, [intervals[k - 1] if k else PERIOD])
+            c.SetDiscreteState(observer.EvalUniquePeriodicDiscreteUpdate(c))
+        return observer.GetOutputPort("external_torque").Eval(c)
+
+    measured, assumed = (np.linalg.norm(observe(m) - tau_ext) / np.linalg.norm(tau_ext) for m in (True, False))
+    assert measured < 0.01 and assumed > 5 * measured  # 0.6 % against 6.2 % (seeded)
