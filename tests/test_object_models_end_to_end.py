@@ -139,3 +139,16 @@ def test_the_cost_of_each_object_model_is_measured_against_the_spring():
     result = json.loads(out.stdout)
     assert set(result) == set(MODELS) and result["spring"]["ratio_to_spring"] == 1.0
     assert all(r["trial_wall_s"] > 0 and r["fit_wall_s"] >= 0 for r in result.values())
+
+
+def test_the_spring_estimator_is_never_confidently_wrong_on_a_viscoelastic_object():
+    """models --spring, reduced: on every model the default estimator's converged estimates hold the
+    quasi-static stiffness; the relaxing objects (standard linear solid, Burgers) are never converged."""
+    from drake_leap.analysis.model_study import spring_honesty, spring_honesty_text
+
+    counts = spring_honesty(objects=("lemon",), extra=False)
+    assert set(counts) == {"spring", "kelvin_voigt", "hunt_crossley", "standard_linear_solid", "burgers"}
+    assert all(c["converged_inside"] == c["converged"] for c in counts.values())
+    assert counts["spring"]["converged"] == 1
+    assert counts["standard_linear_solid"]["converged"] == counts["burgers"]["converged"] == 0
+    assert "0 of 1 converged" in spring_honesty_text(counts)

@@ -207,3 +207,27 @@ def demo_text(rows):
                      f"model {k_model:.5f} ({100 * (k_model - k_true) / k_true:+.3f} %)")
         lines.append("    " + ", ".join(f"{key} {err:+.3f}" for key, err in errors.items()) + f"; truth inside the intervals: {inside}")
     return "\n".join(lines)
+
+
+def spring_honesty(base: Scenario = None, runner=simulate, extra=True, objects=None):
+    """The default spring estimator on every model and object of the study: per model, the trials,
+    those ``converged``, and of those the ones whose interval holds the truth (the object's
+    quasi-static stiffness at the depth reached); a viscoelastic object must not be confidently wrong."""
+    out = {}
+    for _, scenario in study_scenarios(base, objects=objects, extra=extra):
+        summary = runner(replace(scenario, estimate_model="spring"))[0]
+        low, high = summary["stiffness_interval_n_per_mm"]
+        k = summary["true_stiffness_n_per_mm"]
+        inside = (low is None or low <= k) and (high is None or k <= high)
+        counts = out.setdefault(scenario.object_model, {"trials": 0, "converged": 0, "converged_inside": 0})
+        counts["trials"] += 1
+        counts["converged"] += summary["status"] == "converged"
+        counts["converged_inside"] += summary["status"] == "converged" and inside
+    return out
+
+
+def spring_honesty_text(counts):
+    lines = ["the default spring estimator on each object model: converged, and of those the truth inside the interval"]
+    for model, c in counts.items():
+        lines.append(f"  {model:<22} {c['converged']} of {c['trials']} converged, {c['converged_inside']} of those with the truth inside")
+    return "\n".join(lines)

@@ -24,6 +24,12 @@ def cmd_models(args, scenario):
 
     if args.cost:
         return models_cost(args)
+    if args.spring:
+        from drake_leap.analysis.model_study import spring_honesty, spring_honesty_text
+
+        counts = spring_honesty(scenario, extra=not args.catalogue_only)
+        print(to_json(counts) if args.json else spring_honesty_text(counts))
+        return None
     if args.calibrate and scenario.hand == "ideal":
         raise ValueError("--calibrate is for a simulated hand with real motors: add --hand realistic")
     if args.calibrate and args.emulated:
@@ -71,6 +77,8 @@ def add_models_parser(sub):
     p.add_argument("--emulated", action="store_true",
                    help="each trial through the hardware path to the lock-step emulated hand (real motor resolution)")
     p.add_argument("--cost", action="store_true", help="instead: the cost of one trial with each object model")
+    p.add_argument("--spring", action="store_true",
+                   help="instead: the default spring estimator on every model and object: converged, and the truth inside")
     p.add_argument("--repeats", type=int, default=5, help="with --cost: trials per model (medians)")
     p.add_argument("--json", action="store_true", help="print one JSON object (rows, worst errors, confusion)")
     p.set_defaults(func=lambda args: cmd_models(args, scenario_from_args(args, object_name="mango")), inputs=("scenario",))
