@@ -13,7 +13,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
-from drake_leap.calibration.file import load_calibration
+from drake_leap.calibration.file import gravity_in_hand, load_calibration
 from drake_leap.calibration.interval import estimate_at_cycle
 from drake_leap.scenario import Scenario, stuck_friction_bound_nm
 from drake_leap.systems.cycle_checkpoint import CycleCheckpoint
@@ -283,7 +283,7 @@ def scenario_calibration(scenario: Scenario, simulated):
     if scenario.calibration is None or scenario.method != "project":
         return None
     calibration = load_calibration(scenario.calibration)
-    calibration.check_for(scenario.hand_label if simulated else None, scenario.motor)
+    calibration.check_for(scenario.hand_label if simulated else None, scenario.motor, gravity_in_hand(scenario))
     return calibration
 
 

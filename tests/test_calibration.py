@@ -475,3 +475,24 @@ def test_a_reference_stiffer_than_declared_moves_every_scale_by_as_much_and_its_
     assert off.reference_uncertainty == pytest.approx(exact.reference_uncertainty + 0.05, rel=0.05)  # a bound: added
     with pytest.raises(ValueError, match="^a reference error is for a simulated custom reference only"):
         calibrate(hand, reference_object="mango", settings=sweeps, reference_error_percent=5.0)
+
+
+def test_a_calibration_carries_its_palm_pose_and_is_refused_in_another(tmp_path):
+    """The sweeps' fit is gravity's as the calibration's pose saw it: the file records gravity's
+    direction in the hand frame, and a trial with the palm turned further than the tolerance is refused
+    in one line; a file from before it was recorded loads and is not checked."""
+    from drake_leap.calibration.file import POSE_TOLERANCE_DEG, gravity_in_hand
+    from drake_leap.trials import simulate
+
+    down = real_motor_scenario(seed=2, object=None)
+    calibration = replace(Calibration(hand=down.hand_label), gravity_in_hand=gravity_in_hand(down))
+    path = tmp_path / "cal.yaml"
+    save_calibration(calibration, path)
+    assert load_calibration(path).gravity_in_hand == pytest.approx(gravity_in_hand(down))
+    turned = replace(down, object="lemon", calibration=str(path), hand_rpy_deg=[0.0, 0.0, 0.0])
+    angle = np.degrees(np.arccos(np.dot(gravity_in_hand(down), gravity_in_hand(turned))))
+    assert angle > POSE_TOLERANCE_DEG
+    with pytest.raises(ValueError, match=r"^calibration was made in another palm pose \(gravity \d+° from this one's"):
+        simulate(turned)
+    older = replace(calibration, gravity_in_hand=[])
+    older.check_for(down.hand_label, down.motor, gravity_in_hand(turned))  # not recorded: not checked

@@ -21,6 +21,7 @@ import os
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import List, Optional
 
+import numpy as np
 import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_data, yaml_load_typed
 
@@ -34,6 +35,8 @@ PER_JOINT = ("gain_drive", "gain_drive_sd", "gain_backdrive", "gain_backdrive_sd
              "residual_rms_nm", "noise_nm")
 # A fit whose residual is this many times the reading's noise does not describe the joint.
 MAX_RESIDUAL_OVER_NOISE = 4.0
+# How far the palm may be turned from the calibration's pose, as gravity's direction in the hand frame.
+POSE_TOLERANCE_DEG = 5.0
 # How far a press may start from the free-space press's pose for its stiffness to apply, rad per joint.
 POSE_TOLERANCE_RAD = 0.05
 BY_CYCLE_KEYS = ("free_space_by_cycle", "free_space_half_width_by_cycle", "reference_by_cycle", "reference_uncertainty_by_cycle")
@@ -46,6 +49,11 @@ FREE_SPACE_KEYS = ("free_space_stiffness_n_per_m", "free_space_half_width", "fre
 MAX_FREE_SPACE_N_PER_M = 20.0
 # And as friction beyond the model's, N: the realistic hands show ±0.03; the objects push back with 0.1-0.6.
 MAX_FREE_SPACE_FRICTION_N = 0.5
+
+def gravity_in_hand(scenario):
+    """Gravity's direction in the hand frame of the scenario's palm pose (unit 3-vector, a list)."""
+    return [float(g) for g in scenario.hand_pose().rotation().inverse().multiply([0.0, 0.0, -1.0])]
+
 
 def free_space_press_of(scenario):
     """What must match for a press to take the free-space stiffness: [depth mm, duration s, rate Hz, kp,
@@ -93,6 +101,8 @@ class Calibration:
             press's estimate from its cycles so far over its whole estimate, both less those, and
             reference_uncertainty_by_cycle their relative half-widths (empty: not recorded). What an
             estimate taken at the end of a cycle needs (``at_cycle``): shallower, it is not the same.
+        gravity_in_hand: gravity's direction in the hand frame in the calibration's pose (unit; empty:
+            not recorded): the sweeps' fit is gravity's as that pose saw it (``check_for``).
     """
 
     hand: str = ""
@@ -128,6 +138,7 @@ class Calibration:
     free_space_half_width_by_cycle: List[float] = field(default_factory=list)
     reference_by_cycle: List[float] = field(default_factory=list)
     reference_uncertainty_by_cycle: List[float] = field(default_factory=list)
+    gravity_in_hand: List[float] = field(default_factory=list)
 
     def validate(self):
         """Raises ValueError naming the first problem (one line)."""
@@ -173,6 +184,8 @@ class Calibration:
                 raise ValueError(f"free_space_stiffness_n_per_m {self.free_space_stiffness_n_per_m:g} ± {self.free_space_half_width:g}"
                                  f" is implausible: a hand with nothing to press shows at most ±{MAX_FREE_SPACE_N_PER_M:g} N/m "
                                  "(recalibrate)")
+        if self.gravity_in_hand and not (len(self.gravity_in_hand) == 3 and abs(np.linalg.norm(self.gravity_in_hand) - 1) < 1e-6):
+            raise ValueError(f"gravity_in_hand: need a unit 3-vector, got {self.gravity_in_hand}")
         for key in BY_CYCLE_KEYS:
             if not all(map(math.isfinite, getattr(self, key))):
                 raise ValueError(f"{key}: not a number in {getattr(self, key)}")
@@ -200,8 +213,14 @@ class Calibration:
                            tuple(self.coulomb_nm), tuple(self.viscous_nm_s_per_rad), tuple(self.gain_drive_sd),
                            tuple(self.gain_backdrive_sd), tuple(self.coulomb_sd), tuple(self.noise_nm))
 
-    def check_for(self, hand_label, motor):
-        """Refuses a calibration of another hand or motor type."""
+    def check_for(self, hand_label, motor, gravity=None):
+        """Refuses a calibration of another hand or motor type, or (``gravity``: its direction in the
+        hand frame of the trials' pose) of another palm pose, where the file recorded its own."""
+        if gravity is not None and len(self.gravity_in_hand) == 3:
+            angle = math.degrees(math.acos(max(-1.0, min(1.0, float(np.dot(self.gravity_in_hand, gravity))))))
+            if angle > POSE_TOLERANCE_DEG:
+                raise ValueError(f"calibration was made in another palm pose (gravity {angle:.0f}° from this one's, at most "
+                                 f"{POSE_TOLERANCE_DEG:g}°): calibrate in the trials' pose (--hand-rpy-deg)")
         if motor != self.motor:
             raise ValueError(f"calibration is for {self.motor} motors, not {motor}")
         if hand_label is not None and self.hand and hand_label != self.hand:
@@ -222,7 +241,7 @@ def load_calibration(path) -> Calibration:
     # Every key is needed but the optional ones (the dumper leaves out a None), those a file from before
     # the free-space press lacks (it then has none) and its cycles' records (none: ``at_cycle`` has none).
     missing = [f.name for f in fields(Calibration)
-               if f.name not in document and f.default is not None and f.name not in FREE_SPACE_KEYS + BY_CYCLE_KEYS]
+               if f.name not in document and f.default is not None and f.name not in FREE_SPACE_KEYS + BY_CYCLE_KEYS + ("gravity_in_hand",)]
     if "free_space_stiffness_n_per_m" in document:  # then all that goes with it
         missing += [key for key in FREE_SPACE_KEYS if key not in document]
     if missing:

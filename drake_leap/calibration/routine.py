@@ -27,7 +27,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from drake_leap.calibration.file import MAX_RESIDUAL_OVER_NOISE, Calibration
+from drake_leap.calibration.file import MAX_RESIDUAL_OVER_NOISE, Calibration, gravity_in_hand
 from drake_leap.calibration.presses import reference_press, with_free_space_press, with_reference
 from drake_leap.calibration.sweeps import SweepSettings, run_sweeps, sweeps_on_hand
 from drake_leap.scenario import Scenario
@@ -195,7 +195,7 @@ def fit_calibration(data, scenario: Scenario, hand_label) -> Calibration:
         viscous_nm_s_per_rad=[f["viscous"] / si for f, si in zip(fits, s)], viscous_sd=[f["viscous_sd"] / si for f, si in zip(fits, s)],
         mass_scale=list(rho), mass_scale_sd=list(rho_sd), residual_rms_nm=[f["residual"] for f in fits],
         noise_nm=[f["noise"] for f in fits], samples=[f["samples"] for f in fits],
-        back_driven_samples=[f["back_driven"] for f in fits],
+        back_driven_samples=[f["back_driven"] for f in fits], gravity_in_hand=gravity_in_hand(scenario),
     )
     calibration.validate()
     return calibration
