@@ -138,9 +138,7 @@ class Scenario:
             return (REAL_MOTOR_LOOP if self.on_real_motors and not given else PAPER_LOOP)[name]
         return (REAL_MOTOR_PRESS if self.on_real_motors else PAPER_PRESS)[name]
 
-    @property
-    def period(self):
-        return 1.0 / self.rate_hz
+    period = property(lambda self: 1.0 / self.rate_hz)
 
     @property
     def observer_gain_per_s(self):
@@ -170,10 +168,9 @@ class Scenario:
     def press_force_limit_n(self):
         return PRESS_FORCE_SHARE * self.max_force_n if self.press_force_n is None else self.press_force_n
 
-    def governor_settings(self):
-        # The settle after a precision stop: long enough for the hold's relaxation check (consistency.hold_relaxation).
-        return GovernorSettings(self.press_force_limit_n, self.precision_percent / 100.0 if self.stop_at_precision else None,
-                                settle=5.0 / self.observer_gain_per_s + 0.2)
+    def governor_settings(self):  # the settle after a precision stop: long enough for consistency.hold_relaxation
+        precision = self.precision_percent / 100.0 if self.stop_at_precision else None
+        return GovernorSettings(self.press_force_limit_n, precision, settle=5.0 / self.observer_gain_per_s + 0.2)
 
     @property
     def end_time(self):

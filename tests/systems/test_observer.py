@@ -23,14 +23,8 @@ X_WH = hand_pose(squeeze_axis(Q0))
 PERIOD = 0.02
 
 
-def run_observer(tau_ext=None, tip_force_H=None, t_end=0.31, gain=50.0):
-    """A finger with no controller under constant motor torque and a known constant disturbance
-    (ending between ticks: at a tick the plant and observer updates could be split by rounding).
-
-    The motors cancel gravity and the disturbance at the start, plus a small offset so the finger
-    keeps moving (and momentum, Coriolis and gravity terms all change). Deadbeat gain (K_O h = 1):
-    r is the external torque averaged over the last tick, without lag.
-    """
+def finger_without_controller():
+    """(builder, the simulated plant in it at Q0, the observer's model plant, its context at Q0)."""
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlantSceneGraph(builder, time_step=1e-3)
     add_finger(plant, X_WH)
@@ -39,6 +33,18 @@ def run_observer(tau_ext=None, tip_force_H=None, t_end=0.31, gain=50.0):
     model = make_finger_plant(X_WH)
     context = model.CreateDefaultContext()
     model.SetPositions(context, Q0)
+    return builder, plant, model, context
+
+
+def run_observer(tau_ext=None, tip_force_H=None, t_end=0.31, gain=50.0):
+    """A finger with no controller under constant motor torque and a known constant disturbance
+    (ending between ticks: at a tick the plant and observer updates could be split by rounding).
+
+    The motors cancel gravity and the disturbance at the start, plus a small offset so the finger
+    keeps moving (and momentum, Coriolis and gravity terms all change). Deadbeat gain (K_O h = 1):
+    r is the external torque averaged over the last tick, without lag.
+    """
+    builder, plant, model, context = finger_without_controller()
     expected = np.zeros(3) if tau_ext is None else np.asarray(tau_ext, float)
     if tip_force_H is not None:
         from drake_leap.systems.finger_model import FingerDynamics
@@ -204,14 +210,7 @@ def test_uneven_ticks_integrated_over_their_measured_time_leave_no_bias():
     finger at uneven times, the observer fed each tick's measured interval recovers the external
     torque within 1 %; taking every tick to be the period, it is off by the momentum's change times the
     error in time, here ten times as much."""
-    builder = DiagramBuilder()
-    plant, _ = AddMultibodyPlantSceneGraph(builder, time_step=1e-3)
-    add_finger(plant, X_WH)
-    plant.Finalize()
-    plant.SetDefaultPositions(Q0)
-    model = make_finger_plant(X_WH)
-    context = model.CreateDefaultContext()
-    model.SetPositions(context, Q0)
+    builder, plant, model, context = finger_without_controller()
     tau_ext = np.array([0.004, -0.003, 0.001])
     motor = -model.CalcGravityGeneralizedForces(context) - tau_ext + np.array([0.0036, -0.0024, 0.0012])
     builder.Connect(builder.AddSystem(ConstantVectorSource(motor)).get_output_port(), plant.get_actuation_input_port())
