@@ -55,7 +55,8 @@ def hold_relaxation(times, x, force, s: Scenario, latched_at=None):
     hold = (s.duration_s, times[-1]) if latched_at is None else (latched_at, latched_at + s.governor_settings().settle)
     start = hold[0] + 5.0 / s.observer_gain_per_s
     rows = np.flatnonzero((times >= start) & (times <= hold[1] + 1e-9))
-    if s.press_protocol != "press" or rows.size < 2 or times[rows[-1]] - start < 0.2 - 1e-9 or x[rows[0]] <= 0:
+    # At least 0.2 s of it, to within a tick (the settle's end need not fall on one).
+    if s.press_protocol != "press" or rows.size < 2 or times[rows[-1]] - start < 0.2 - s.period - 1e-9 or x[rows[0]] <= 0:
         return None
     first, last = rows[0], rows[-1]
     if force[first] <= 0 or x[last] <= 0:

@@ -4,7 +4,6 @@ The finger block is the one swappable part: ``make_diagram(scenario)`` builds th
 ``make_diagram(scenario, finger=block)`` wires any block with the same ports (the swap contract).
 """
 
-import functools
 import weakref
 from dataclasses import dataclass, replace
 
@@ -14,10 +13,8 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
 from drake_leap.calibration.file import gravity_in_hand, load_calibration
-from drake_leap.calibration.interval import estimate_at_cycle
 from drake_leap.scenario import Scenario, stuck_friction_bound_nm
-from drake_leap.systems.cycle_checkpoint import CycleCheckpoint
-from drake_leap.systems.cycle_estimator import CycleEstimator
+from drake_leap.press_release import add_cycle_estimates, estimates_by_cycle, governor_settings
 from drake_leap.systems.controller import make_controller
 from drake_leap.systems.estimator import StiffnessEstimator
 from drake_leap.systems.hunt_crossley_estimator import HuntCrossleyEstimator
@@ -29,15 +26,12 @@ from drake_leap.systems.observer import MomentumObserver
 from drake_leap.systems.press_governor import PressGovernor
 from drake_leap.systems.simulated_finger import actuation_delay, make_simulated_finger, start_pose
 from drake_leap.systems.spring_object import SpringObject
-from drake_leap.systems.trajectory import PRESS_PORTS, cycle_end_times, make_squeeze_trajectory, press_pass_through
+from drake_leap.systems.trajectory import PRESS_PORTS, make_squeeze_trajectory, press_pass_through
 
 # The contract's outputs, then simulation's cheat ports (truth, for tests and reports only) and the
 # hardware block's lateness of each tick.
 FINGER_OUTPUTS = ("state", "torque_measured", "true_contact_force", "true_deformation", "lateness", "reading_interval")
 ESTIMATOR_OUTPUTS = ("stiffness", "covariance", "deformation", "stiffness_standard_error", "stiffness_interval")
-# The cycle estimator learns where the protocol's speed is above this fraction of the press's peak
-# (1.5 depth / duration): the joints slide there; near the ends of a move they stick.
-CYCLE_GATE = 0.5
 
 
 @dataclass
@@ -125,14 +119,15 @@ def make_diagram(scenario: Scenario, finger=None, press=None, meshcat=None, torq
     estimator = builder.AddNamedSystem("stiffness_estimator", StiffnessEstimator(
         contact_configuration=q0, geometry=geometry, settings=scenario.estimator_settings()))
     governor = builder.AddNamedSystem("press_governor", PressGovernor(
-        contact_configuration=q0, squeeze_axis=squeeze_axis(q0), settings=scenario.governor_settings(), period=h))
+        contact_configuration=q0, squeeze_axis=squeeze_axis(q0), settings=governor_settings(scenario, calibration, press), period=h))
 
     if meshcat is not None and target is not None and finger.HasOutputPort("query_object"):
         draw(builder, finger, meshcat, target, truth.hand_pose(), truth.contact_configuration_rad, geometry)
     state = finger.GetOutputPort("state")
     connect_loop(builder, finger, controller, observer, estimator)
 
-    extra, watched = add_cycle_estimates(builder, scenario, geometry, state, observer, trajectory, calibration, press is None)
+    extra, watched = add_cycle_estimates(builder, scenario, geometry, state, observer, trajectory, governor, calibration,
+                                         press is None)
     connect_governor(builder, governor, trajectory, controller, state, observer, watched or estimator)
     loggers = export_and_log(builder, finger, observer, estimator, governor, h, extra)
     connect_reading_interval(builder, finger)
@@ -157,8 +152,6 @@ def finger_block(scenario: Scenario, finger, drawable, free_space):
         return finger, scenario, getattr(finger, "target", None)
     target = None if free_space else scenario.target()
     return (*simulated_block(scenario, target, drawable), target)
-
-
 
 
 def add_press(builder, press, scenario: Scenario, q0, geometry):
@@ -197,11 +190,6 @@ def check_contract(finger):
         if finger.HasDirectFeedthrough(u, finger.GetOutputPort(port).get_index()):
             raise ValueError(f"the finger block {name} feeds 'actuation' straight through to '{port}': the contract's "
                              "blocks act on a command from the next instant (hold it in discrete state, as a motor does)")
-
-
-def estimates_by_cycle(scenario: Scenario):
-    """Whether the diagram's estimate is the cycle estimator's (the project's method on press and release)."""
-    return scenario.press_protocol in ("press_release", "rising") and scenario.method == "project"
 
 
 def connect_loop(builder, finger, controller, observer, estimator):
@@ -285,65 +273,6 @@ def scenario_calibration(scenario: Scenario, simulated):
     calibration = load_calibration(scenario.calibration)
     calibration.check_for(scenario.hand_label if simulated else None, scenario.motor, gravity_in_hand(scenario))
     return calibration
-
-
-def free_space_offset(calibration, scenario: Scenario):
-    """What to subtract from the scenario's cycle estimate, N/m: the calibration's free-space stiffness
-    if it was measured on this press (``Calibration.free_space_applies``), else 0."""
-    if calibration is None or not calibration.free_space_applies(scenario):
-        return 0.0
-    return calibration.free_space_stiffness_n_per_m
-
-
-def cycle_outputs(cycle):
-    """The cycle estimator's outputs the station exports and logs, by their names there."""
-    return {name: cycle.GetOutputPort(port) for name, port in (
-        ("cycle_stiffness", "stiffness"), ("cycle_standard_error", "stiffness_standard_error"),
-        ("cycle_bias_bound", "stiffness_bias_bound"), ("cycle_sample", "learnt_sample"))}
-
-
-def add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory, calibration=None):
-    """The press-and-release estimator, wired (less ``calibration``'s free-space stiffness); returns it."""
-    cycle = builder.AddNamedSystem("cycle_estimator", CycleEstimator(
-        contact_configuration=scenario.contact_configuration_rad, geometry=geometry, settings=scenario.estimator_settings(),
-        min_speed=CYCLE_GATE * 1.5 * scenario.depth_mm * 1e-3 / scenario.duration_s,
-        stiffness_offset=free_space_offset(calibration, scenario)))
-    builder.Connect(state, cycle.GetInputPort("state"))
-    builder.Connect(observer.GetOutputPort("pressing_force"), cycle.GetInputPort("pressing_force"))
-    builder.Connect(observer.GetOutputPort("pressing_force_bound"), cycle.GetInputPort("pressing_force_bound"))
-    builder.Connect(trajectory.GetOutputPort("desired_squeeze_speed"), cycle.GetInputPort("desired_squeeze_speed"))
-    return cycle
-
-
-def add_cycle_estimates(builder, scenario, geometry, state, observer, trajectory, calibration, own_press):
-    """On press and release, the cycle estimator and (stopping at the precision on the scenario's own
-    press, ``stops_at_cycles``) its checkpoint: (their outputs to export and log, the checkpoint or None)."""
-    if not estimates_by_cycle(scenario):
-        return {}, None
-    cycle = add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory, calibration)
-    if not (own_press and stops_at_cycles(scenario, calibration)):
-        return cycle_outputs(cycle), None
-    checkpoint = add_checkpoint(builder, scenario, calibration, cycle)
-    return cycle_outputs(cycle) | {"checkpoint_stiffness": checkpoint.GetOutputPort("stiffness"),
-                                   "checkpoint_interval": checkpoint.GetOutputPort("stiffness_interval")}, checkpoint
-
-
-def stops_at_cycles(scenario, calibration):
-    """Whether a press that is to end at the precision can on real motors: its calibration was made on
-    this press and recorded its cycles (``Calibration.at_cycle``)."""
-    return (scenario.stop_at_precision and calibration is not None and calibration.free_space_applies(scenario)
-            and calibration.at_cycle(1) is not None)
-
-
-def add_checkpoint(builder, scenario, calibration, cycle):
-    """The cycle checkpoint on the cycle estimator's samples, with the calibration's records of its
-    presses' cycles; returns it."""
-    ends = cycle_end_times(scenario.press_protocol, scenario.duration_s, scenario.hold_s, scenario.press_cycles)
-    checkpoint = builder.AddNamedSystem("cycle_checkpoint", CycleCheckpoint(
-        end_times=ends, capacity=int(np.ceil(scenario.end_time / scenario.period)) + 2, period=scenario.period,
-        estimate_at=functools.partial(estimate_at_cycle, scenario=scenario, calibration=calibration)))
-    builder.Connect(cycle.GetOutputPort("learnt_sample"), checkpoint.GetInputPort("learnt_sample"))
-    return checkpoint
 
 
 def connect_governor(builder, governor, trajectory, controller, state, observer, estimator):

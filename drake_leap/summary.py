@@ -4,7 +4,7 @@ hardware's lateness; as a JSON-ready dict (stiffness in N/mm, lengths in mm)."""
 
 import numpy as np
 
-from drake_leap.calibration.interval import Z95, cycle_summary, within_precision
+from drake_leap.calibration.interval import Z95, cycle_summary, origin_share, within_precision
 from drake_leap.consistency import disagreement_note, friction_agreement, with_relaxation_check
 from drake_leap.scenario import Scenario
 from drake_leap.station import Station
@@ -121,7 +121,8 @@ def with_cycle_estimate(estimate, logs, scenario: Scenario, stop_reason, calibra
         return estimate, logs["stiffness"][:, 0] * 1e-3
     series = logs["cycle_stiffness"][:, 0] * 1e-3
     estimate = estimate | cycle_summary(float(series[-1]), cycle_standard_error(logs) * 1e-3,
-                                        float(np.max(logs["deformation"][:, 0])), scenario, calibration)
+                                        float(np.max(logs["deformation"][:, 0])), scenario, calibration,
+                                        origin_share(logs["cycle_sample"], scenario))
     row, press_end = decisive_row(logs["press_phase"][:, 0])
     if press_end == "precision" and "checkpoint_stiffness" in logs:  # the estimate the press ended on, not one after it
         k, (low, high) = 1e-3 * float(logs["checkpoint_stiffness"][row, 0]), 1e-3 * logs["checkpoint_interval"][row]
@@ -167,7 +168,7 @@ def summarize(station: Station, logs, wall_time, stop_reason=None):
         t_settle, x_settle = settle(logs["time"], series, x, k_true)
     if "cycle_stiffness" not in logs and s.estimate_model == "spring":  # after a precision stop, in its settle
         row, press_end = decisive_row(logs["press_phase"][:, 0])
-        latched_at = float(logs["time"][row + 1]) if press_end == "precision" else None
+        latched_at = float(logs["time"][row]) if press_end == "precision" else None  # the governor's latch time
         estimate = with_relaxation_check(estimate, logs["time"], x, force, s, latched_at)
     fits_force = force if s.estimate_model == "spring" else fit_force(logs, s, station.squeeze_axis)  # spring: no fit
     estimate = model_summary(s, x, fits_force, estimate) | {

@@ -187,7 +187,8 @@ def test_a_referenced_calibration_gives_an_interval_that_holds_the_truth_and_say
     calibrated estimate's interval is then statistical (docs/uncertainty.md), not the XL330's Coulomb
     level stuck at every joint for the whole press (half-widths of 2.2x K before, then 26 % with the
     stuck-friction bound); the free-space stiffness is measured to a half-width well below itself
-    (the hand's own stiffness, not zero)."""
+    (the hand's own stiffness, not zero). Half a count of the encoders on the contact origin, in the
+    trial and in the reference press, is most of what is left at 5 mm (about ±3 % each): under 10 %."""
     from drake_leap.calibration.routine import calibrate
     from drake_leap.scenario import real_motor_scenario
     from drake_leap.trials import simulate
@@ -207,7 +208,7 @@ def test_a_referenced_calibration_gives_an_interval_that_holds_the_truth_and_say
     assert load_calibration(path).reference_uncertainty == calibration.reference_uncertainty
     result = simulate(real_motor_scenario(seed=19, object="sponge_ball", calibration=str(path)))[0]
     (low, high), k = result["stiffness_interval_n_per_mm"], result["true_stiffness_n_per_mm"]
-    assert low <= k <= high and 0.5 * (high - low) < 0.05 * k
+    assert low <= k <= high and 0.5 * (high - low) < 0.10 * k
 
 
 def free_space_calibration(**overrides):
@@ -276,7 +277,7 @@ def test_the_station_subtracts_the_free_space_stiffness_and_widens_the_interval_
     difference (nothing downstream of the cycle estimate feeds back), the interval by the half-width's;
     for another press nothing is subtracted and the interval takes its size too."""
     from drake_leap.scenario import real_motor_scenario
-    from drake_leap.calibration.interval import scale_uncertainty
+    from drake_leap.calibration.interval import Z95, origin_share, scale_uncertainty
     from drake_leap.trials import simulate
 
     scenario = real_motor_scenario(seed=4, object="potato")
@@ -287,7 +288,8 @@ def test_the_station_subtracts_the_free_space_stiffness_and_widens_the_interval_
                               free_space_press=free_space_press_of(replace(scenario, depth_mm=depth)), free_space_pose_rad=list(pose))
         path = tmp_path / f"{name}.yaml"
         save_calibration(calibration, path)
-        summaries[name] = simulate(replace(scenario, calibration=str(path)))[0]
+        summaries[name], logs, station = simulate(replace(scenario, calibration=str(path)))
+        origin = Z95 * origin_share(logs["cycle_sample"], station.scenario) / np.sqrt(3.0)  # the same samples in all
 
     def half_width(s):
         return 0.5 * (s["stiffness_interval_n_per_mm"][1] - s["stiffness_interval_n_per_mm"][0])
@@ -296,13 +298,14 @@ def test_the_station_subtracts_the_free_space_stiffness_and_widens_the_interval_
     assert this["estimated_stiffness_n_per_mm"] == pytest.approx(none["estimated_stiffness_n_per_mm"] - 3e-3, abs=1e-12)
     # the errors add as independent ones (docs/uncertainty.md): the fit's, the force scale's (which
     # follows the estimate) and the free-space stiffness's (its half-width, or for another press its size)
+    # and the contact origin's (which follows the estimate too)
     c = scale_uncertainty(Calibration()) / (1 - scale_uncertainty(Calibration()))
     k_none, k_this = none["estimated_stiffness_n_per_mm"], this["estimated_stiffness_n_per_mm"]
-    fit = half_width(none) ** 2 - (c * k_none) ** 2
-    assert fit > 0
-    assert half_width(this) == pytest.approx(np.sqrt(fit + (c * k_this) ** 2 + 2e-3 ** 2), abs=1e-9)
+    fit = half_width(none) ** 2 - (c * k_none) ** 2 - (origin * k_none) ** 2
+    assert fit > 0 and origin > 0
+    assert half_width(this) == pytest.approx(np.sqrt(fit + (c * k_this) ** 2 + (origin * k_this) ** 2 + 2e-3 ** 2), abs=1e-9)
     assert other["estimated_stiffness_n_per_mm"] == none["estimated_stiffness_n_per_mm"]
-    assert half_width(other) == pytest.approx(np.sqrt(fit + (c * k_none) ** 2 + 5e-3 ** 2), abs=1e-9)
+    assert half_width(other) == pytest.approx(np.sqrt(fit + (c * k_none) ** 2 + (origin * k_none) ** 2 + 5e-3 ** 2), abs=1e-9)
     # each says what was done: the summary's fields, and the one line where nothing was subtracted
     from drake_leap.analysis.experiments import summary_line
 

@@ -17,7 +17,8 @@ from drake_leap.systems.observer import check_observer_gain, force_step, held_to
 from drake_leap.runlog import RunLog
 from drake_leap.systems.torque_model import joint_torque
 from drake_leap.scenario import Scenario
-from drake_leap.station import estimates_by_cycle, make_diagram, make_simulator, scenario_calibration
+from drake_leap.station import make_diagram, make_simulator, scenario_calibration
+from drake_leap.press_release import estimates_by_cycle
 from drake_leap.summary import (
     honest_ends, interval_summary, model_summary, settle, true_stiffness_n_per_mm, with_cycle_estimate,
 )

@@ -25,6 +25,9 @@ from drake_leap.trials import RunStopped, simulate
 REFERENCE_N_PER_MM = 0.05  # the reference press's object: a custom 0.05 N/mm spring, none of the six
 CALIBRATIONS = (("free_space", None), ("reference", REFERENCE_N_PER_MM))
 WITHIN_PERCENT = (1.0, 3.0, 5.0)  # the shares of trials reported within these |errors|
+# How far each object's pose is from the calibration's, per joint (within POSE_TOLERANCE_RAD, so the
+# free-space stiffness still applies; many encoder counts, so the read pose's error is another).
+POSE_SPREAD_RAD = 0.02
 METHODS = ("calibrated", "free_space", "paper")
 # The paper's method as published: its own loop too (50 Hz and its gains), not the real-motor one.
 PAPER = {"method": "paper", **{key: getattr(Scenario(), key) for key in REAL_MOTOR_SETTINGS}}
@@ -86,17 +89,27 @@ def _rows(table):
     return rows
 
 
+def trial_pose(base: Scenario, seed, index):
+    """Where the finger meets object ``index`` of hand ``seed``: the calibration's pose, each joint
+    moved by up to ``POSE_SPREAD_RAD`` (seeded). On a hand every object is met at a pose of its own, so
+    its start pose, read through the encoders, is off by another fraction of a count than the
+    reference's was; pressed all from one pose, the reference press would absorb that error."""
+    rng = np.random.default_rng([seed, index])
+    return [float(q) for q in np.asarray(base.contact_configuration_rad) + rng.uniform(-POSE_SPREAD_RAD, POSE_SPREAD_RAD, 3)]
+
+
 def _grid(base, seeds, objects, paths, hand_effects=None):
     """The trials: per seed and object the three methods (on the hand as ``hand_effects`` changed it
-    since its calibration), then the ideal hand; with their keys."""
+    since its calibration, at the object's own pose, ``trial_pose``), then the ideal hand; with their keys."""
     trials, keys = [], []
     for seed in seeds:
         hand = replace(base, hand="realistic", seed=seed, hand_effects=dict(hand_effects or {}))
-        for name in objects:
+        for index, name in enumerate(objects):
             obj = dict(object=name, stiffness_n_per_mm=None, diameter_mm=None)
             options = {"calibrated": {"calibration": paths[seed, "reference"]},
                        "free_space": {"calibration": paths[seed, "free_space"]}, "paper": PAPER}
-            trials += [replace(hand, **obj, **options[key]) for key in METHODS] + [replace(base, **obj)]
+            met = replace(hand, contact_configuration_rad=trial_pose(base, seed, index))
+            trials += [replace(met, **obj, **options[key]) for key in METHODS] + [replace(base, **obj)]
             keys += [(seed, name, key) for key in METHODS] + [(seed, name, "ideal")]
     return trials, keys
 

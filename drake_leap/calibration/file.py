@@ -186,9 +186,9 @@ class Calibration:
                                  "(recalibrate)")
         if self.gravity_in_hand and not (len(self.gravity_in_hand) == 3 and abs(np.linalg.norm(self.gravity_in_hand) - 1) < 1e-6):
             raise ValueError(f"gravity_in_hand: need a unit 3-vector, got {self.gravity_in_hand}")
-        for key in BY_CYCLE_KEYS:
-            if not all(map(math.isfinite, getattr(self, key))):
-                raise ValueError(f"{key}: not a number in {getattr(self, key)}")
+        for key in BY_CYCLE_KEYS:  # nan: a cycle that gave no fit (``at_cycle`` has none there)
+            if any(map(math.isinf, getattr(self, key))):
+                raise ValueError(f"{key}: an infinite value in {getattr(self, key)}")
 
     def free_space_applies(self, scenario):
         """Whether the free-space stiffness was measured on the scenario's press (``free_space_press_of``),
@@ -203,9 +203,11 @@ class Calibration:
         where that was not recorded, or the reference's estimate was not positive by then."""
         recorded = (self.free_space_by_cycle, self.free_space_half_width_by_cycle, self.reference_by_cycle,
                     self.reference_uncertainty_by_cycle)
-        if not 1 <= cycle <= min(map(len, recorded)) or self.reference_by_cycle[cycle - 1] <= 0:
+        if not 1 <= cycle <= min(map(len, recorded)):
             return None
         a, h, ratio, u = (values[cycle - 1] for values in recorded)
+        if not (all(map(math.isfinite, (a, h, ratio, u))) and ratio > 0 and 0 <= u < 0.5):  # as reference_uncertainty
+            return None
         return replace(self, free_space_stiffness_n_per_m=a, free_space_half_width=h, reference_uncertainty=u), ratio
 
     def torque_model(self) -> TorqueModel:

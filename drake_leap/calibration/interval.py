@@ -5,7 +5,7 @@ worst-case bound that stays."""
 import numpy as np
 
 from drake_leap.scenario import Scenario, friction_force_bound_n
-from drake_leap.systems.cycle_estimator import hac_fit
+from drake_leap.systems.cycle_estimator import hac_fit, origin_sensitivity
 from drake_leap.systems.estimator import relative_half_width
 
 TORQUE_CONSTANT_SPREAD = 0.10  # the XL330's torque constant about its nominal (BAM: 0.30-0.39 N·m/A)
@@ -44,24 +44,34 @@ def free_space_half_width(calibration, scenario: Scenario, k):
     return 1e-3 * ((h if applies else size) + ratio * (h if c.free_space_in_reference else size))
 
 
-def cycle_summary(k, standard_error, depth, scenario: Scenario, calibration=None):
+def origin_share(samples, scenario: Scenario):
+    """How far the contact origin, known to ``deformation_resolution_mm`` (half an encoder count at the
+    tip on real motors; 0 on the ideal hand), may have moved a cycle fit of ``samples``, relative to K."""
+    g = origin_sensitivity(samples)
+    return 1e-3 * scenario.deformation_resolution_mm * abs(g) if np.isfinite(g) else 0.0
+
+
+def cycle_summary(k, standard_error, depth, scenario: Scenario, calibration=None, origin=0.0):
     """The cycle estimate's part of a summary (N/mm): its 95 % interval and status (docs/uncertainty.md).
 
     With a ``calibration`` (the station's) the interval is statistical: 1.96 standard deviations of the
     sum of three independent errors, each measured: the trial's fit (``standard_error``, N/mm:
     Newey–West over its samples), the force scale's (its reference press's own, relative u at 95 %, as
-    K̂·u/(1 − u)) and the free-space stiffness's (``free_space_half_width``, at 95 %). Uncalibrated, the
-    fit cannot see friction that is not one level times the sign of the motion, nor the torque
+    K̂·u/(1 − u)), the free-space stiffness's (``free_space_half_width``, at 95 %) and the contact
+    origin's (``origin``: ``origin_share``, relative, uniform within it: K̂·origin/√3). Uncalibrated,
+    the fit cannot see friction that is not one level times the sign of the motion, nor the torque
     constant, so the interval stays a bound however wide: 1.96 standard errors plus the scenario's
     friction force bound at every joint over the deepest deformation ``depth`` (m), plus the torque
-    constant's spread (±10 % of the nominal on the XL330)."""
+    constant's spread (±10 % of the nominal on the XL330), plus the origin's bound K̂·origin."""
     friction = friction_force_bound_n(scenario)
     if calibration is not None:
         u = scale_uncertainty(calibration)  # of the reference's estimate: the true K is within K̂/(1 ± u)
-        parts = (standard_error, u / (1.0 - u) * abs(k) / Z95, free_space_half_width(calibration, scenario, k) / Z95)
+        parts = (standard_error, u / (1.0 - u) * abs(k) / Z95, free_space_half_width(calibration, scenario, k) / Z95,
+                 abs(k) * origin / np.sqrt(3.0))
         half = Z95 * float(np.sqrt(sum(p * p for p in parts)))
     else:
-        bias = friction / max(depth, 1e-4) * 1e-3 + (TORQUE_CONSTANT_SPREAD * abs(k) if friction > 0 else 0.0)
+        bias = (friction / max(depth, 1e-4) * 1e-3 + (TORQUE_CONSTANT_SPREAD * abs(k) if friction > 0 else 0.0)
+                + abs(k) * origin)
         half = Z95 * standard_error + bias
     return {"estimated_stiffness_n_per_mm": k, "stiffness_interval_n_per_mm": [k - half, k + half],
             "status": "converged" if within_precision(k, k - half, k + half, scenario) else "not_converged"}
@@ -79,5 +89,6 @@ def estimate_at_cycle(cycle, samples, scenario: Scenario, calibration):
     view, ratio = view
     k = (fit[0][0] - view.free_space_stiffness_n_per_m) / ratio
     standard_error = float(np.sqrt(max(fit[1][0, 0], 0.0))) / ratio
-    low, high = cycle_summary(1e-3 * k, 1e-3 * standard_error, float(np.max(samples[:, 0])), scenario, view)["stiffness_interval_n_per_mm"]
+    low, high = cycle_summary(1e-3 * k, 1e-3 * standard_error, float(np.max(samples[:, 0])), scenario, view,
+                              origin_share(samples, scenario))["stiffness_interval_n_per_mm"]
     return float(k), 1e3 * low, 1e3 * high

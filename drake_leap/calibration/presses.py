@@ -12,7 +12,7 @@ from dataclasses import replace
 import numpy as np
 
 from drake_leap.calibration.file import Calibration, free_space_press_of, save_calibration
-from drake_leap.calibration.interval import Z95
+from drake_leap.calibration.interval import Z95, origin_share
 from drake_leap.summary import cycle_half_width
 from drake_leap.systems.cycle_estimator import hac_fit, hac_friction
 from drake_leap.systems.trajectory import cycle_end_times
@@ -79,7 +79,7 @@ def with_free_space_press(scenario, config, calibration):
     known = station.scenario  # the press as the hand knows it: its start pose as read
     by_cycle = cumulative_fits(logs, known)
     return replace(calibration, free_space_stiffness_n_per_m=float(k), free_space_half_width=float(half),
-                   free_space_by_cycle=[a for a, _ in by_cycle], free_space_half_width_by_cycle=[h for _, h in by_cycle],
+                   free_space_by_cycle=[a for a, _, _ in by_cycle], free_space_half_width_by_cycle=[h for _, h, _ in by_cycle],
                    free_space_friction_n=friction, free_space_friction_half_width_n=friction_half,
                    free_space_press=free_space_press_of(known),
                    free_space_pose_rad=[float(q) for q in known.contact_configuration_rad]), known.end_time
@@ -101,27 +101,34 @@ def reference_press(scenario, config, calibration, known, reference_object, trut
     k = 1e-3 * float(logs["cycle_stiffness"][-1, 0])
     half = 1e-3 * cycle_half_width(logs)
     subtracted = calibration.free_space_applies(station.scenario)
-    return (k, (float(half / k) if np.isfinite(half) and k > 0 else None), subtracted, station.scenario.end_time,
+    # The press's own origin, read through encoders, enters as in a trial's interval (uniform, at 95 %).
+    origin = Z95 / np.sqrt(3.0) * origin_share(logs["cycle_sample"], station.scenario)
+    return (k, (float(np.hypot(half / k, origin)) if np.isfinite(half) and k > 0 else None), subtracted,
+            station.scenario.end_time,
             reference_by_cycle(cumulative_fits(logs, station.scenario), calibration if subtracted else None))
 
 
 def cumulative_fits(logs, scenario):
     """The cycle fit of a press's samples up to the end of each of its cycles (``cycle_end_times``):
-    [(K, its 95 % half-width)], N/m; NaNs where a cycle gave no fit of both branches."""
+    [(K, its 95 % half-width, N/m; the origin's share of K, ``origin_share``)]; NaNs where a cycle gave
+    no fit of both branches."""
     ends = cycle_end_times(scenario.press_protocol, scenario.duration_s, scenario.hold_s, scenario.press_cycles)
-    fits = [hac_fit(logs["cycle_sample"][logs["time"] <= end + 1e-9]) for end in ends]
-    return [(float(f[0][0]), float(Z95 * np.sqrt(max(f[1][0, 0], 0.0)))) if f is not None and len(f[0]) == 2
-            else (float("nan"), float("nan")) for f in fits]
+    windows = [logs["cycle_sample"][logs["time"] <= end + 1e-9] for end in ends]
+    fits = [hac_fit(samples) for samples in windows]
+    return [(float(f[0][0]), float(Z95 * np.sqrt(max(f[1][0, 0], 0.0))), origin_share(samples, scenario))
+            if f is not None and len(f[0]) == 2 else (float("nan"), float("nan"), float("nan"))
+            for f, samples in zip(fits, windows)]
 
 
 def reference_by_cycle(fits, free_space=None):
     """The reference press's estimate from its cycles so far over its whole one, and their relative
     half-widths (``Calibration.reference_by_cycle``), from ``cumulative_fits``, each less the
     free-space stiffness of as many cycles where it was subtracted (``free_space``: the calibration
-    that measured it). A cycle with no positive estimate gets a ratio of 0 and an uncertainty of 1."""
+    that measured it), the origin's share with them (uniform, at 95 %). A cycle with no positive
+    estimate gets a ratio of 0 and an uncertainty of 1: ``Calibration.at_cycle`` then has none."""
     offsets = free_space.free_space_by_cycle if free_space is not None else [0.0] * len(fits)
-    estimates = [k - a for (k, _), a in zip(fits, offsets)]
+    estimates = [k - a for (k, _, _), a in zip(fits, offsets)]
     whole = estimates[-1] if estimates else float("nan")
     usable = [np.isfinite(k) and k > 0 and np.isfinite(whole) and whole > 0 for k in estimates]
     return ([float(k / whole) if ok else 0.0 for k, ok in zip(estimates, usable)],
-            [float(h / k) if ok else 1.0 for k, (_, h), ok in zip(estimates, fits, usable)])
+            [float(np.hypot(h / k, Z95 / np.sqrt(3.0) * o)) if ok else 1.0 for k, (_, h, o), ok in zip(estimates, fits, usable)])

@@ -133,7 +133,8 @@ def run_sweeps(scenario: Scenario, finger=None, settings=SweepSettings(), realti
 def sweeps_on_hand(scenario, config, settings):
     """The sweeps on the hand on ``config``'s bus, at their rate: (data, the scenario at the pose read).
     Paced, a loop late by more than ``max_lateness_periods`` for three ticks in a row (a bus that cannot
-    keep the rate) stops (``LateLoop``) saying which option lowers it, as ``run`` stops."""
+    keep the rate) stops (``LateLoop``) saying which option lowers it (a run absorbs late ticks instead:
+    its stops are the hardware finger's command-age and sustained-rate checks)."""
     from drake_leap.hardware import DynamixelBus, HardwareFinger, LateLoop
 
     period = 1.0 / settings.rate_hz

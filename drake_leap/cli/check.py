@@ -6,13 +6,12 @@ from drake_leap.cli.options import add_scenario_options, hardware_config, scenar
 
 def cmd_check(args):
     from drake_leap.calibration.check import check_calibration, check_text
-    from drake_leap.calibration.file import load_calibration
+    from drake_leap.calibration.file import gravity_in_hand, load_calibration
 
     config = hardware_config(args) if args.port or args.config else None
     scenario = scenario_from_args(args, hardware=config is not None)
     calibration = load_calibration(args.calibration)
-    if config is None:
-        calibration.check_for(scenario.hand_label, scenario.motor)
+    calibration.check_for(scenario.hand_label if config is None else None, scenario.motor, gravity_in_hand(scenario))
     report = check_calibration(scenario, calibration, config)
     print(to_json(report) if args.json else check_text(report), flush=True)
     return 0 if report["status"] == "consistent" else 1

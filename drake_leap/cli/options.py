@@ -211,7 +211,8 @@ def add_motor_options(parser, hand_only=False, simulated=True, estimating=True):
     if hand_only:
         return
     parser.add_argument("--protocol", choices=("press", "press_release", "rising"), help="press_release (default on real motors): "
-                        "press, hold, release half way, hold; rising: cycles to depths rising in equal steps to --depth")
+                        "press, hold, release half way, hold; rising (the default with --precision on real motors): cycles to "
+                        "depths rising in equal steps to --depth")
     parser.add_argument("--cycles", type=int, help="cycles of press_release (default 2: each after the first presses "
                         "back to depth, holds, releases half way again and holds) or of rising (default 5)")
     if estimating:

@@ -28,6 +28,11 @@ class LateLoop(RuntimeError):
     """A real-time run whose ticks fell behind the wall clock for several ticks in a row."""
 
 
+# A paced run whose last ticks took, in the median, this many periods keeps a slower rate than its
+# gains were chosen for: it stops, naming the rate it kept.
+SUSTAINED_TICKS, SUSTAINED_RATIO = 25, 1.5
+
+
 class HardwareFinger(LeafSystem):
     """The hardware finger block: exactly the simulated finger's contract ports.
 
@@ -90,12 +95,12 @@ class HardwareFinger(LeafSystem):
         self.max_lateness_s, self._late_ticks, self._late_in_a_row = max_lateness_s, int(late_ticks), 0
         self.max_command_age_s, self._period = max_command_age_s, float(period)
         self._last_read = self._last_write = None  # wall clock, s
-        self.command_ages = []  # how long the motors held each command before the next tick, s
+        self.command_ages, self._intervals = [], []  # each command's hold before the next, s; the last intervals
         self._start = None  # the schedule: wall clock at simulated time 0
         # Every tick's (wall clock, lateness), the last ones too that a LateLoop stop keeps from the
         # log: the summary's lateness and tick intervals are those the stop saw.
         self.ticks = []
-        self.DeclareInitializationUnrestrictedUpdateEvent(self._read)
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._start_run)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._read)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._write)
         self.set_name("hardware_finger")
@@ -103,6 +108,12 @@ class HardwareFinger(LeafSystem):
     def current_written(self, context) -> np.ndarray:
         """Goal Currents written at the last tick, mA (3)."""
         return context.get_discrete_state(self._current_index).get_value().copy()
+
+    def _start_run(self, context, state):
+        """A run (re)starts: its clock and records begin again, then the first reading."""
+        self._start, self._late_in_a_row, self._last_read, self._last_write = None, 0, None, None
+        self.ticks, self.command_ages, self._intervals = [], [], []
+        self._read(context, state)
 
     def _read(self, context, state):
         late = self._lateness(context.get_time())
@@ -112,6 +123,7 @@ class HardwareFinger(LeafSystem):
         # Lock-step, the motors' physics advance one period a tick, whatever the wall clock did.
         interval = read_at - self._last_read if self._bus.paced and self._last_read is not None else self._period
         self._last_read = read_at
+        self._check_rate(interval, context.get_time())
         if self._guard is not None:
             self._guard(x, tau)
         discrete = state.get_mutable_discrete_state()
@@ -140,6 +152,18 @@ class HardwareFinger(LeafSystem):
             raise LateLoop(f"the control loop is late: {self._late_ticks} ticks in a row more than "
                            f"{limit * 1e3:.0f} ms behind the wall clock (the last by {late * 1e3:.0f} ms, at t = {t:.2f} s)")
         return late
+
+    def _check_rate(self, interval, t):
+        """Raises ``LateLoop`` when, paced, the median of the last ``SUSTAINED_TICKS`` intervals exceeds
+        ``SUSTAINED_RATIO`` periods: not a stall but a computer or bus that cannot keep the rate."""
+        if self.max_command_age_s is None:
+            return
+        self._intervals = (self._intervals + [interval])[-SUSTAINED_TICKS:]
+        median = float(np.median(self._intervals))
+        if len(self._intervals) == SUSTAINED_TICKS and median > SUSTAINED_RATIO * self._period:
+            raise LateLoop(f"the control loop is late: its last {SUSTAINED_TICKS} ticks took {median * 1e3:.0f} ms in the "
+                           f"median, {median / self._period:.1f} periods (at t = {t:.2f} s): this computer and bus keep "
+                           f"{1.0 / median:.0f} Hz, not {1.0 / self._period:.0f}; lower --rate")
 
     def _check_command_age(self, now, t):
         """Raises ``LateLoop`` when the motors have held the last command longer than ``max_command_age_s``

@@ -25,6 +25,7 @@ deviations weigh the joints but do not enter the bound), and J changing within t
     - pressing_force
     - desired_squeeze_speed
     - pressing_force_bound
+    - press_phase (optional)
     output_ports:
     - stiffness
     - stiffness_standard_error
@@ -111,6 +112,20 @@ def hac_fit(samples, min_samples=5):
     return beta, inverse @ S @ inverse * n / max(n - X.shape[1], 1)
 
 
+def origin_sensitivity(samples, min_samples=5):
+    """g, 1/m: how far the fit's K moves, relative, per metre the deformation's origin is off (a
+    deformation read ε short adds K ε to every force: ΔK/K = ε [(XᵀX)⁻¹Xᵀ1]₀, X the fit's regressors
+    over the learnt samples, rows as ``hac_fit``'s); NaN before ``min_samples``. A start pose read
+    through encoders is off by up to half a count, differently at every start: at shallow depths
+    that is most of the error (1/g is about the mean deformation learnt)."""
+    rows = np.asarray(samples, float)
+    rows = rows[rows[:, 3] > 0.5] if rows.size else rows.reshape(0, 4)
+    if len(rows) < min_samples:
+        return float("nan")
+    X = rows[:, :2] if abs(rows[:, 1].sum()) < len(rows) - 0.5 else rows[:, :1]
+    return float(np.linalg.lstsq(X, np.ones(len(rows)), rcond=None)[0][0])
+
+
 def hac_standard_error(samples, min_samples=5):
     """K's standard error (N/m) from the learnt samples (``hac_fit``); NaN before ``min_samples``."""
     fit = hac_fit(samples, min_samples)
@@ -164,6 +179,9 @@ class CycleEstimator(ContactEstimator):
         pressing_force (input): observer's force pressing along the squeeze axis, N (1).
         desired_squeeze_speed (input): the protocol's speed along the squeeze axis, m/s (1).
         pressing_force_bound (input): how far stuck friction may have put that force off, N (1).
+        press_phase (input, optional): the press governor's phase (1): once it has ended the press
+            (held at the force limit, or at the precision) nothing more is learnt, since the plan's
+            speed no longer says how the finger moves; unconnected, the plan is followed throughout.
         stiffness (output): K̂, N/m (1), less ``stiffness_offset``; NaN until samples have been learnt.
         stiffness_standard_error (output): its standard error from the fit's residuals, N/m (1).
         stiffness_bias_bound (output): how far those bounds may have moved K̂, N/m (1; ``bias_bound``).
@@ -179,6 +197,7 @@ class CycleEstimator(ContactEstimator):
         self._min_speed, self._offset = float(min_speed), float(stiffness_offset)
         self._speed = self.DeclareVectorInputPort("desired_squeeze_speed", 1)
         self._bound = self.DeclareVectorInputPort("pressing_force_bound", 1)
+        self._phase = self.DeclareVectorInputPort("press_phase", 1)
         self._normal = self.DeclareDiscreteState(8)
         self._sums = self.DeclareDiscreteState(2)  # Σ x b, Σ b
         self._memory = self.DeclareDiscreteState(4)  # x, φ, direction of the previous tick, started
@@ -209,7 +228,8 @@ class CycleEstimator(ContactEstimator):
         normal = context.get_discrete_state(self._normal).value()
         sums = context.get_discrete_state(self._sums).value()
         force = self.pressing_force(context)
-        learnt = bool(started and direction != 0 and phi >= self._settings.min_deformation and np.isfinite(force))
+        pressing = not self._phase.HasValue(context) or self._phase.Eval(context)[0] == 0.0
+        learnt = bool(started and pressing and direction != 0 and phi >= self._settings.min_deformation and np.isfinite(force))
         if learnt:
             normal = accumulate(normal, phi, direction, force)
             bound = float(self._bound.Eval(context)[0])
