@@ -129,7 +129,8 @@ def test_controller_ports_and_feedback_linearisation(plant):
 def test_observer_ports_and_state(plant):
     observer = MomentumObserver(plant, gain=25.0, period=0.02)
     outputs = {"external_torque": 3, "tip_force": 2, "external_torque_uncertainty": 3}
-    assert ports(observer) == ({"state": 6, "torque_measured": 3}, outputs)
+    # reading_interval: optional, the measured time since the last reading where a finger block gives one
+    assert ports(observer) == ({"state": 6, "torque_measured": 3, "reading_interval": 1}, outputs)
     context = observer.CreateDefaultContext()
     assert context.num_discrete_state_groups() == 6 and context.num_continuous_states() == 0
     along = MomentumObserver(plant, gain=25.0, period=0.02, squeeze_axis=squeeze_axis(Q0))
@@ -138,7 +139,7 @@ def test_observer_ports_and_state(plant):
 
 def test_estimator_ports_and_state(geometry):
     estimator = StiffnessEstimator(contact_configuration=Q0, geometry=geometry, settings=EstimatorSettings(0.5, 25.0, 0.02))
-    assert ports(estimator) == ({"state": 6, "tip_force": 2}, {"stiffness": 1, "covariance": 1, "deformation": 1,
+    assert ports(estimator) == ({"state": 6, "tip_force": 2, "reading_interval": 1}, {"stiffness": 1, "covariance": 1, "deformation": 1,
                                                               "stiffness_standard_error": 1, "stiffness_interval": 2})
     context = estimator.CreateDefaultContext()
     assert context.num_discrete_state_groups() == 7 and context.num_continuous_states() == 0
