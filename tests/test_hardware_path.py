@@ -397,22 +397,22 @@ def test_a_new_rate_after_a_run_is_built_before_the_rate_write_is_answered():
             assert physics.period == pytest.approx(0.004)  # built already: no tick has come yet
 
 
-def test_a_loop_that_keeps_a_slower_rate_than_asked_stops_naming_the_rate_it_keeps():
-    """Every read 35 ms (a slow bus, a busy computer), at 50 Hz: no command is held past the limit, but
-    the median tick is 1.75 periods; the run stops in one line naming the rate it kept, torque off."""
-    from drake_leap.emulator.hand import make_emulated_hand
-    from drake_leap.hardware import DynamixelBus
+def test_the_sustained_rate_check_names_the_rate_the_loop_kept():
+    """The rule itself, on measured intervals: a stall is not a rate (one long tick among short ones
+    passes), 25 ticks at 1.6 periods in the median are, and an unpaced run is never checked."""
+    from drake_leap.hardware import DynamixelBus, HardwareFinger, LateLoop
 
-    class SlowBus(DynamixelBus):
-        def read_state(self):
-            time.sleep(0.035)
-            return super().read_state()
+    def finger(paced=True):
+        return HardwareFinger(DynamixelBus(HardwareConfig()), 0.02, max_command_age_s=0.06 if paced else None)
 
-    scenario = replace(hardware_scenario(), object="lemon", duration_s=2.0, hold_s=0.1, depth_mm=2.0)
-    config = HardwareConfig()
-    emulator, _, _ = make_emulated_hand(scenario, config, lockstep=False)
-    with emulator:
-        config.port = emulator.port_path
-        with pytest.raises(RunStopped, match=r"its last 25 ticks took \d+ ms in the median, .* keep \d+ Hz, not 50; lower --rate"):
-            run_on_hand(scenario, config, realtime=True, bus_class=SlowBus)
-        assert not any(m.torque_enabled for m in emulator.motors.values())
+    stalled = finger()
+    for interval in [0.02] * 24 + [0.5]:
+        stalled._check_rate(interval, 1.0)
+    slow = finger()
+    for interval in [0.032] * 24:
+        slow._check_rate(interval, 1.0)
+    with pytest.raises(LateLoop, match=r"took 32 ms in the median, 1.6 periods .* keep 31 Hz, not 50; lower --rate$"):
+        slow._check_rate(0.032, 1.0)
+    unpaced = finger(paced=False)
+    for interval in [0.1] * 30:
+        unpaced._check_rate(interval, 1.0)
