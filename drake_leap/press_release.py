@@ -16,6 +16,8 @@ from drake_leap.systems.trajectory import cycle_end_times
 # The cycle estimator learns where the protocol's speed is above this fraction of the press's peak
 # (1.5 depth / duration): the joints slide there; near the ends of a move they stick.
 CYCLE_GATE = 0.5
+
+
 def estimates_by_cycle(scenario: Scenario):
     """Whether the diagram's estimate is the cycle estimator's (the project's method on press and release)."""
     return scenario.press_protocol in ("press_release", "rising") and scenario.method == "project"
@@ -50,32 +52,34 @@ def add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory
     return cycle
 
 
-def add_cycle_estimates(builder, scenario, geometry, state, observer, trajectory, governor, calibration, own_press):
-    """On press and release, the cycle estimator and (stopping at the precision on the scenario's own
-    press, ``stops_at_cycles``) its checkpoint: (their outputs to export and log, the checkpoint or None)."""
+def add_cycle_estimates(builder, scenario, geometry, state, observer, trajectory, governor, calibration, checkpointed):
+    """On press and release, the cycle estimator and (``checkpointed``: ``stops_at_cycles``) its
+    checkpoint: (their outputs to export and log, the checkpoint or None)."""
     if not estimates_by_cycle(scenario):
         return {}, None
     cycle = add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory, governor, calibration)
-    if not (own_press and stops_at_cycles(scenario, calibration)):
+    if not checkpointed:
         return cycle_outputs(cycle), None
     checkpoint = add_checkpoint(builder, scenario, calibration, cycle)
     return cycle_outputs(cycle) | {"checkpoint_stiffness": checkpoint.GetOutputPort("stiffness"),
                                    "checkpoint_interval": checkpoint.GetOutputPort("stiffness_interval")}, checkpoint
 
 
-def governor_settings(scenario, calibration, press):
+def governor_settings(scenario, checkpointed):
     """The scenario's press governor settings, but on press and release without a cycle checkpoint
-    (``stops_at_cycles``) no precision stop: the RLS's interval there is not the estimate's."""
+    (``checkpointed``: ``stops_at_cycles``) no precision stop: the RLS's interval there is not the estimate's."""
     settings = scenario.governor_settings()
-    if estimates_by_cycle(scenario) and not (press is None and stops_at_cycles(scenario, calibration)):
+    if estimates_by_cycle(scenario) and not checkpointed:
         settings = replace(settings, precision=None)
     return settings
 
 
-def stops_at_cycles(scenario, calibration):
-    """Whether a press that is to end at the precision can on real motors: its calibration was made on
-    this press and recorded its cycles (``Calibration.at_cycle``)."""
-    return (scenario.stop_at_precision and calibration is not None and calibration.free_space_applies(scenario)
+def stops_at_cycles(scenario, calibration, own_press):
+    """Whether the press ends at the precision on real motors, through the cycle checkpoint: on press and
+    release, on the scenario's own press (``own_press``), with a calibration made on this press that
+    recorded its cycles (``Calibration.at_cycle``)."""
+    return (estimates_by_cycle(scenario) and own_press and scenario.stop_at_precision and calibration is not None
+            and calibration.free_space_applies(scenario)
             and any(calibration.at_cycle(c) is not None for c in range(1, len(calibration.reference_by_cycle) + 1)))
 
 

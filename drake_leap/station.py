@@ -14,7 +14,7 @@ from pydrake.systems.primitives import LogVectorOutput
 
 from drake_leap.calibration.file import gravity_in_hand, load_calibration
 from drake_leap.scenario import Scenario, stuck_friction_bound_nm
-from drake_leap.press_release import add_cycle_estimates, estimates_by_cycle, governor_settings
+from drake_leap.press_release import add_cycle_estimates, estimates_by_cycle, governor_settings, stops_at_cycles
 from drake_leap.systems.controller import make_controller
 from drake_leap.systems.estimator import StiffnessEstimator
 from drake_leap.systems.hunt_crossley_estimator import HuntCrossleyEstimator
@@ -118,8 +118,9 @@ def make_diagram(scenario: Scenario, finger=None, press=None, meshcat=None, torq
         squeeze_axis=squeeze_axis(q0), stuck_friction_bound=stuck_friction_bound_nm(scenario)))
     estimator = builder.AddNamedSystem("stiffness_estimator", StiffnessEstimator(
         contact_configuration=q0, geometry=geometry, settings=scenario.estimator_settings()))
+    checkpointed = stops_at_cycles(scenario, calibration, press is None)
     governor = builder.AddNamedSystem("press_governor", PressGovernor(
-        contact_configuration=q0, squeeze_axis=squeeze_axis(q0), settings=governor_settings(scenario, calibration, press), period=h))
+        contact_configuration=q0, squeeze_axis=squeeze_axis(q0), settings=governor_settings(scenario, checkpointed), period=h))
 
     if meshcat is not None and target is not None and finger.HasOutputPort("query_object"):
         draw(builder, finger, meshcat, target, truth.hand_pose(), truth.contact_configuration_rad, geometry)
@@ -127,7 +128,7 @@ def make_diagram(scenario: Scenario, finger=None, press=None, meshcat=None, torq
     connect_loop(builder, finger, controller, observer, estimator)
 
     extra, watched = add_cycle_estimates(builder, scenario, geometry, state, observer, trajectory, governor, calibration,
-                                         press is None)
+                                         checkpointed)
     connect_governor(builder, governor, trajectory, controller, state, observer, watched or estimator)
     loggers = export_and_log(builder, finger, observer, estimator, governor, h, extra)
     connect_reading_interval(builder, finger)

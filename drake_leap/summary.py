@@ -321,7 +321,7 @@ def lateness_summary(logs, period, finger=None):
     ages = getattr(finger, "command_ages", None)
     late = logs["lateness"][:, 0] if not ticks else np.array([lateness for _, lateness in ticks])
     intervals = np.diff([wall for wall, _ in ticks]) if ticks and len(ticks) > 1 else np.array([])
-    return {"paced": bool(getattr(finger, "paced", limit_s is not None)),
+    return {"paced": bool(getattr(finger, "paced", False)),
             "late_ticks": int(np.sum(late > (0.5 * period if limit_s is None else limit_s))),
             "max_lateness_ms": float(np.max(late, initial=0.0) * 1e3),
             "max_command_age_ms": float(np.max(ages) * 1e3) if ages else None,

@@ -239,7 +239,6 @@ def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_cl
         # longer than max_command_age_ms stops it: the motors' watchdog should never be what notices.
         finger = HardwareFinger(bus, scenario.period, guard=deformation_guard(scenario),
                                 max_command_age_s=1e-3 * config.max_command_age_ms if realtime else None)
-        finger.paced = bool(realtime)
         finger.target = scenario.target()  # what the user says the hand holds, only to report an error against
         station = make_diagram(scenario, finger=finger, torque_limit=limit)
         simulator = make_simulator(station)

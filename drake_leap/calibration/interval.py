@@ -51,11 +51,17 @@ def origin_share(samples, scenario: Scenario):
     return 1e-3 * scenario.deformation_resolution_mm * abs(g) if np.isfinite(g) else 0.0
 
 
+def uniform_half_width(bound):
+    """The 95 % half-width a uniform error within ±``bound`` takes among normal ones: 1.96 of its
+    standard deviations, bound/√3."""
+    return Z95 * bound / np.sqrt(3.0)
+
+
 def cycle_summary(k, standard_error, depth, scenario: Scenario, calibration=None, origin=0.0):
     """The cycle estimate's part of a summary (N/mm): its 95 % interval and status (docs/uncertainty.md).
 
     With a ``calibration`` (the station's) the interval is statistical: 1.96 standard deviations of the
-    sum of three independent errors, each measured: the trial's fit (``standard_error``, N/mm:
+    sum of four independent errors, each measured: the trial's fit (``standard_error``, N/mm:
     Newey–West over its samples), the force scale's (its reference press's own, relative u at 95 %, as
     K̂·u/(1 − u)), the free-space stiffness's (``free_space_half_width``, at 95 %) and the contact
     origin's (``origin``: ``origin_share``, relative, uniform within it: K̂·origin/√3). Uncalibrated,
@@ -67,7 +73,7 @@ def cycle_summary(k, standard_error, depth, scenario: Scenario, calibration=None
     if calibration is not None:
         u = scale_uncertainty(calibration)  # of the reference's estimate: the true K is within K̂/(1 ± u)
         parts = (standard_error, u / (1.0 - u) * abs(k) / Z95, free_space_half_width(calibration, scenario, k) / Z95,
-                 abs(k) * origin / np.sqrt(3.0))
+                 uniform_half_width(abs(k) * origin) / Z95)
         half = Z95 * float(np.sqrt(sum(p * p for p in parts)))
     else:
         bias = (friction / max(depth, 1e-4) * 1e-3 + (TORQUE_CONSTANT_SPREAD * abs(k) if friction > 0 else 0.0)

@@ -12,7 +12,7 @@ from dataclasses import replace
 import numpy as np
 
 from drake_leap.calibration.file import Calibration, free_space_press_of, save_calibration
-from drake_leap.calibration.interval import Z95, origin_share
+from drake_leap.calibration.interval import Z95, origin_share, uniform_half_width
 from drake_leap.summary import cycle_half_width
 from drake_leap.systems.cycle_estimator import hac_fit, hac_friction
 from drake_leap.systems.trajectory import cycle_end_times
@@ -102,7 +102,7 @@ def reference_press(scenario, config, calibration, known, reference_object, trut
     half = 1e-3 * cycle_half_width(logs)
     subtracted = calibration.free_space_applies(station.scenario)
     # The press's own origin, read through encoders, enters as in a trial's interval (uniform, at 95 %).
-    origin = Z95 / np.sqrt(3.0) * origin_share(logs["cycle_sample"], station.scenario)
+    origin = uniform_half_width(origin_share(logs["cycle_sample"], station.scenario))
     return (k, (float(np.hypot(half / k, origin)) if np.isfinite(half) and k > 0 else None), subtracted,
             station.scenario.end_time,
             reference_by_cycle(cumulative_fits(logs, station.scenario), calibration if subtracted else None))
@@ -131,4 +131,4 @@ def reference_by_cycle(fits, free_space=None):
     whole = estimates[-1] if estimates else float("nan")
     usable = [np.isfinite(k) and k > 0 and np.isfinite(whole) and whole > 0 for k in estimates]
     return ([float(k / whole) if ok else 0.0 for k, ok in zip(estimates, usable)],
-            [float(np.hypot(h / k, Z95 / np.sqrt(3.0) * o)) if ok else 1.0 for k, (_, h, o), ok in zip(estimates, fits, usable)])
+            [float(np.hypot(h / k, uniform_half_width(o))) if ok else 1.0 for k, (_, h, o), ok in zip(estimates, fits, usable)])

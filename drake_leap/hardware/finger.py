@@ -105,6 +105,11 @@ class HardwareFinger(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._write)
         self.set_name("hardware_finger")
 
+    @property
+    def paced(self):
+        """Whether the block keeps to the wall clock: some stop for time is set (unpaced runs have none)."""
+        return self.max_command_age_s is not None or self.max_lateness_s is not None
+
     def current_written(self, context) -> np.ndarray:
         """Goal Currents written at the last tick, mA (3)."""
         return context.get_discrete_state(self._current_index).get_value().copy()

@@ -42,6 +42,7 @@ from pydrake.systems.framework import LeafSystem
 
 from drake_leap.systems.finger_model import FingerGeometry, forward_kinematics, squeeze_axis
 from drake_leap.systems.lifetime import weak_method
+from drake_leap.systems.observer import measured_tick
 
 
 def rls_update(theta, P, phi, y, forgetting):
@@ -184,11 +185,10 @@ class ContactEstimator(LeafSystem):
 
     def tick_settings(self, context):
         """The settings with this tick's measured interval as the period, where one is connected (as the
-        observer takes it: within (0, 1/K_O]), else the settings themselves."""
+        observer takes it: ``observer.measured_tick``), else the settings themselves."""
         if not self._reading_interval.HasValue(context):
             return self._settings
-        h = min(max(float(self._reading_interval.Eval(context)[0]), 1e-4), 1.0 / self._settings.observer_gain)
-        return replace(self._settings, period=h)
+        return replace(self._settings, period=measured_tick(self._reading_interval.Eval(context)[0], self._settings.observer_gain))
 
     def deformation_now(self, context):
         """The deformation at the tick, m (``deformation``)."""

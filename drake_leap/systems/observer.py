@@ -60,6 +60,12 @@ from drake_leap.systems.finger_model import FingerDynamics
 from drake_leap.systems.torque_model import TorqueModel, joint_torque, joint_torque_spread, stuck_band
 
 
+def measured_tick(interval, gain):
+    """A measured tick's length as the observer integrates over it, s: within (0, 1/K_O], so that the
+    residual's lag 1 − K_O·h stays non-negative however late a tick was (the estimators' lag alike)."""
+    return float(min(max(interval, 1e-4), 1.0 / gain))
+
+
 def observer_step(r, momentum, momentum_prev, torque, beta, beta_prev, gain, period):
     """One update of the momentum residual r (external joint torque estimate), N·m."""
     a = gain * period
@@ -215,11 +221,11 @@ class MomentumObserver(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
 
     def tick(self, context):
-        """The tick just ended, s: the measured interval where one is connected, within (0, 1/K_O] (the
-        residual's lag 1 − K_O·h stays non-negative however late a tick was), else the period."""
+        """The tick just ended, s: the measured interval where one is connected (``measured_tick``), else
+        the period."""
         if not self._reading_interval.HasValue(context):
             return self._period
-        return float(min(max(self._reading_interval.Eval(context)[0], 1e-4), 1.0 / self._gain))
+        return measured_tick(self._reading_interval.Eval(context)[0], self._gain)
 
     def _update(self, context, state):
         x = self._state.Eval(context)
