@@ -24,13 +24,13 @@ from drake_leap.systems.cycle_estimator import hac_friction
 LOAD_FRICTION_SHARE = 0.01
 
 
-def friction_agreement(samples, calibration):
-    """The trial's friction level against its calibration's: {"friction_change_n": f − f_free,
+def friction_agreement(samples, calibration, origin=False):
+    """The trial's friction level (its fit, the origin fitted with ``origin``) against its calibration's: {"friction_change_n": f − f_free,
     "friction_tolerance_n": what it may be, "agrees": whether it is within}, N; None when either is
     missing (no release in the trial, or a calibration without a free-space friction)."""
     if calibration is None or calibration.free_space_friction_n is None:
         return None
-    f, se = hac_friction(samples)
+    f, se = hac_friction(samples, origin=origin)
     if not (np.isfinite(f) and np.isfinite(se)):
         return None
     rows = np.asarray(samples, float)

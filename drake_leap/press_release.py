@@ -7,7 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from drake_leap.calibration.interval import estimate_at_cycle
+from drake_leap.calibration.interval import estimate_at_cycle, origin_fitted
 from drake_leap.scenario import Scenario
 from drake_leap.systems.cycle_checkpoint import CycleCheckpoint
 from drake_leap.systems.cycle_estimator import CycleEstimator
@@ -43,7 +43,7 @@ def add_cycle_estimator(builder, scenario, geometry, state, observer, trajectory
     cycle = builder.AddNamedSystem("cycle_estimator", CycleEstimator(
         contact_configuration=scenario.contact_configuration_rad, geometry=geometry, settings=scenario.estimator_settings(),
         min_speed=CYCLE_GATE * 1.5 * scenario.depth_mm * 1e-3 / scenario.duration_s,
-        stiffness_offset=free_space_offset(calibration, scenario)))
+        stiffness_offset=free_space_offset(calibration, scenario), fit_origin=origin_fitted(scenario)))
     builder.Connect(state, cycle.GetInputPort("state"))
     builder.Connect(observer.GetOutputPort("pressing_force"), cycle.GetInputPort("pressing_force"))
     builder.Connect(observer.GetOutputPort("pressing_force_bound"), cycle.GetInputPort("pressing_force_bound"))

@@ -4,7 +4,7 @@ hardware's lateness; as a JSON-ready dict (stiffness in N/mm, lengths in mm)."""
 
 import numpy as np
 
-from drake_leap.calibration.interval import Z95, cycle_summary, origin_share, within_precision
+from drake_leap.calibration.interval import Z95, cycle_summary, origin_fitted, origin_share, within_precision
 from drake_leap.consistency import disagreement_note, friction_agreement, with_relaxation_check
 from drake_leap.scenario import Scenario
 from drake_leap.station import Station
@@ -97,18 +97,19 @@ def free_space_summary(calibration, scenario: Scenario, cycle):
             "free_space_subtracted": calibration.free_space_applies(scenario)}
 
 
-def cycle_standard_error(logs):
-    """The cycle estimate's standard error at the end of a run, N/m: Newey–West over the samples it
-    learnt (``cycle_estimator.hac_standard_error``); NaN without a cycle estimate."""
+def cycle_standard_error(logs, scenario: Scenario):
+    """The cycle estimate's standard error at the end of a run of ``scenario`` (as the chain knew it),
+    N/m: Newey–West over the samples it learnt (``cycle_estimator.hac_standard_error``); NaN without a
+    cycle estimate."""
     if "cycle_sample" not in logs:
         return float("nan")
-    return hac_standard_error(logs["cycle_sample"])
+    return hac_standard_error(logs["cycle_sample"], origin=origin_fitted(scenario))
 
 
-def cycle_half_width(logs):
+def cycle_half_width(logs, scenario: Scenario):
     """The cycle estimate's 95 % half-width at the end of a calibrated run but for the force scale's
     part, N/m: 1.96 of its standard errors (``cycle_standard_error``; NaN without a cycle estimate)."""
-    return Z95 * cycle_standard_error(logs)
+    return Z95 * cycle_standard_error(logs, scenario)
 
 
 def with_cycle_estimate(estimate, logs, scenario: Scenario, stop_reason, calibration=None):
@@ -120,7 +121,7 @@ def with_cycle_estimate(estimate, logs, scenario: Scenario, stop_reason, calibra
     if "cycle_stiffness" not in logs:
         return estimate, logs["stiffness"][:, 0] * 1e-3
     series = logs["cycle_stiffness"][:, 0] * 1e-3
-    estimate = estimate | cycle_summary(float(series[-1]), cycle_standard_error(logs) * 1e-3,
+    estimate = estimate | cycle_summary(float(series[-1]), cycle_standard_error(logs, scenario) * 1e-3,
                                         float(np.max(logs["deformation"][:, 0])), scenario, calibration,
                                         origin_share(logs["cycle_sample"], scenario))
     row, press_end = decisive_row(logs["press_phase"][:, 0])
@@ -131,7 +132,7 @@ def with_cycle_estimate(estimate, logs, scenario: Scenario, stop_reason, calibra
     notes = [] if not scenario.stop_at_precision or "checkpoint_stiffness" in logs else [
         "the press could not end at the precision: on real motors that needs a calibration of this press that recorded "
         f"its cycles (drake-leap calibrate with the same --protocol {scenario.press_protocol}, --depth, --cycles and loop)"]
-    agreement = friction_agreement(logs["cycle_sample"], calibration)
+    agreement = friction_agreement(logs["cycle_sample"], calibration, origin_fitted(scenario))
     estimate |= {key: None if agreement is None else agreement[key] for key in ("friction_change_n", "friction_tolerance_n")}
     if agreement is not None and not agreement["agrees"]:
         estimate["status"], notes = "check_calibration", [disagreement_note(agreement)] + notes

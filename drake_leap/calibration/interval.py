@@ -44,10 +44,17 @@ def free_space_half_width(calibration, scenario: Scenario, k):
     return 1e-3 * ((h if applies else size) + ratio * (h if c.free_space_in_reference else size))
 
 
+def origin_fitted(scenario: Scenario):
+    """Whether the cycle fit takes the contact origin as unknown and fits it (an intercept): wherever it
+    is known only to ``deformation_resolution_mm`` (read through encoders), not exactly."""
+    return scenario.deformation_resolution_mm > 0
+
+
 def origin_share(samples, scenario: Scenario):
     """How far the contact origin, known to ``deformation_resolution_mm`` (half an encoder count at the
-    tip on real motors; 0 on the ideal hand), may have moved a cycle fit of ``samples``, relative to K."""
-    g = origin_sensitivity(samples)
+    tip on real motors; 0 on the ideal hand), may have moved a cycle fit of ``samples``, relative to K:
+    0 where the fit takes the origin as unknown (``origin_fitted``)."""
+    g = origin_sensitivity(samples, origin=origin_fitted(scenario))
     return 1e-3 * scenario.deformation_resolution_mm * abs(g) if np.isfinite(g) else 0.0
 
 
@@ -89,12 +96,12 @@ def estimate_at_cycle(cycle, samples, scenario: Scenario, calibration):
     stiffness of as many cycles, over what the reference press's estimate then was of its whole one,
     with the interval of those cycles' records (``Calibration.at_cycle``, ``cycle_summary``); NaNs
     before both branches were learnt, or where the calibration recorded no such cycle."""
-    view, fit = calibration.at_cycle(cycle), hac_fit(samples)
-    if view is None or fit is None or len(fit[0]) < 2:
+    view, fit = calibration.at_cycle(cycle), hac_fit(samples, origin=origin_fitted(scenario))
+    if view is None or fit is None or not fit.both:
         return float("nan"), float("nan"), float("nan")
     view, ratio = view
-    k = (fit[0][0] - view.free_space_stiffness_n_per_m) / ratio
-    standard_error = float(np.sqrt(max(fit[1][0, 0], 0.0))) / ratio
+    k = (fit.coefficients[0] - view.free_space_stiffness_n_per_m) / ratio
+    standard_error = float(np.sqrt(max(fit.covariance[0, 0], 0.0))) / ratio
     low, high = cycle_summary(1e-3 * k, 1e-3 * standard_error, float(np.max(samples[:, 0])), scenario, view,
                               origin_share(samples, scenario))["stiffness_interval_n_per_mm"]
     return float(k), 1e3 * low, 1e3 * high

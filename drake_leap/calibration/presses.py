@@ -12,7 +12,7 @@ from dataclasses import replace
 import numpy as np
 
 from drake_leap.calibration.file import Calibration, free_space_press_of, save_calibration
-from drake_leap.calibration.interval import Z95, origin_share, uniform_half_width
+from drake_leap.calibration.interval import Z95, origin_fitted, origin_share, uniform_half_width
 from drake_leap.summary import cycle_half_width
 from drake_leap.systems.cycle_estimator import hac_fit, hac_friction
 from drake_leap.systems.trajectory import cycle_end_times
@@ -70,11 +70,11 @@ def with_free_space_press(scenario, config, calibration):
     _, logs, station = _press(press, config, calibration, free_space=True)
     # The cycle fit as it is: with nothing to press it may be 0 or below, which a summary of an
     # object's estimate would not give as a number.
-    k, half = float(logs["cycle_stiffness"][-1, 0]), cycle_half_width(logs)
+    k, half = float(logs["cycle_stiffness"][-1, 0]), cycle_half_width(logs, station.scenario)
     if not (np.isfinite(k) and np.isfinite(half)):
         raise ValueError(f"the free-space press gave no estimate ({k:g} ± {half:g} N/m): did the finger move?")
     # The friction level its fit finds beyond the model's, what a check compares (none without a release).
-    friction, se = hac_friction(logs["cycle_sample"])
+    friction, se = hac_friction(logs["cycle_sample"], origin=origin_fitted(station.scenario))
     friction, friction_half = (float(friction), Z95 * se) if np.isfinite(friction) and np.isfinite(se) else (None, None)
     known = station.scenario  # the press as the hand knows it: its start pose as read
     by_cycle = cumulative_fits(logs, known)
@@ -99,7 +99,7 @@ def reference_press(scenario, config, calibration, known, reference_object, trut
         press = replace(scenario, object=None, stiffness_n_per_mm=None)
     _, logs, station = _press(press, config, calibration)
     k = 1e-3 * float(logs["cycle_stiffness"][-1, 0])
-    half = 1e-3 * cycle_half_width(logs)
+    half = 1e-3 * cycle_half_width(logs, station.scenario)
     subtracted = calibration.free_space_applies(station.scenario)
     # The press's own origin, read through encoders, enters as in a trial's interval (uniform, at 95 %).
     origin = uniform_half_width(origin_share(logs["cycle_sample"], station.scenario))
@@ -114,9 +114,9 @@ def cumulative_fits(logs, scenario):
     no fit of both branches."""
     ends = cycle_end_times(scenario.press_protocol, scenario.duration_s, scenario.hold_s, scenario.press_cycles)
     windows = [logs["cycle_sample"][logs["time"] <= end + 1e-9] for end in ends]
-    fits = [hac_fit(samples) for samples in windows]
-    return [(float(f[0][0]), float(Z95 * np.sqrt(max(f[1][0, 0], 0.0))), origin_share(samples, scenario))
-            if f is not None and len(f[0]) == 2 else (float("nan"), float("nan"), float("nan"))
+    fits = [hac_fit(samples, origin=origin_fitted(scenario)) for samples in windows]
+    return [(float(f.coefficients[0]), float(Z95 * np.sqrt(max(f.covariance[0, 0], 0.0))), origin_share(samples, scenario))
+            if f is not None and f.both else (float("nan"), float("nan"), float("nan"))
             for f, samples in zip(fits, windows)]
 
 
