@@ -15,7 +15,7 @@ PACKAGE = PACKAGE_ROOT / "drake_leap"
 # What each layer may import of drake_leap (besides itself). The top modules sit in one layer above
 # systems and hardware; emulator and analysis above them; cli and bench on top.
 TOP = {"scenario", "limits", "station", "press_release", "trials", "runlog", "visualization", "signals", "calibration",
-       "summary", "consistency"}
+       "summary", "consistency", "pinch"}
 # Leaf modules under everything (they import nothing of drake_leap): reading YAML files safely.
 BASE = {"typed_yaml"}
 ALLOWED = {

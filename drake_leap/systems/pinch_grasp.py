@@ -1,0 +1,123 @@
+"""The simulated pinch: the LEAP hand and a free sphere held between the index and thumb pads by
+Drake's compliant point contact on SAP, under gravity. Nothing holds the object but the pads (and,
+until ``release_s``, a hand that placed it: ``ObjectSupport``)::
+
+    @system
+    name: pinch_hand
+    input_ports:
+    - actuation
+    output_ports:
+    - state
+    - object_state
+    - contact_results
+    - query_object
+
+The object is its own contact: a sphere of the object's diameter and mass whose point-contact
+stiffness makes its stiffness between the pads K (docs/pinch.md: two contacts in series, so each
+carries 2K), SAP's linear dissipation with the object's retardation time, and the friction
+coefficient against both pads.
+"""
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import AddContactMaterial, ProximityProperties, RoleAssign, Sphere
+from pydrake.math import RigidTransform
+from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.plant import (
+    AddMultibodyPlantSceneGraph, ContactModel, CoulombFriction, DiscreteContactApproximation,
+    ExternallyAppliedSpatialForce,
+)
+from pydrake.multibody.tree import SpatialInertia
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
+
+from drake_leap.systems.leap_hand import PAD_FRAMES, add_leap_hand
+from drake_leap.systems.lifetime import weak_method
+
+PAD_STIFFNESS_N_PER_M = 1e6  # the pads' plastic: in series with the object's 2K, 0.01-0.03 % of it
+PAD_RELAXATION_S = 1e-3
+
+
+def contact_properties(stiffness, relaxation_time, friction):
+    """Proximity properties for point contact on SAP: stiffness N/m, relaxation time s, μ."""
+    properties = ProximityProperties()
+    AddContactMaterial(dissipation=None, point_stiffness=float(stiffness), friction=CoulombFriction(friction, friction),
+                       properties=properties)
+    properties.AddProperty("material", "relaxation_time", float(relaxation_time))
+    return properties
+
+
+def make_pinch_hand(*, X_WH, start_configuration, stiffness, diameter, mass, friction, centre, time_step=1e-3,
+                    retardation_time=0.01, release_s=0.0):
+    """The pinch block: the hand (palm welded at ``X_WH``, its joints at ``start_configuration``, rad)
+    and the object, a sphere of ``diameter`` (m) and ``mass`` (kg) whose stiffness between the pads is
+    ``stiffness`` (N/m), starting at ``centre`` (world, m) and held there until ``release_s``;
+    ``friction``: μ against the pads and the palm. Returns (diagram, plant)."""
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=time_step)
+    plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
+    plant.set_contact_model(ContactModel.kPoint)
+    hand = add_leap_hand(plant, X_WH)
+    instance = plant.AddModelInstance("object")
+    body = plant.AddRigidBody("object", instance, SpatialInertia.SolidSphereWithMass(mass, 0.5 * diameter))
+    # Two contacts in series, each compressed by half the squeeze: each carries 2K for K between the pads.
+    plant.RegisterCollisionGeometry(body, RigidTransform(), Sphere(0.5 * diameter), "object",
+                                    contact_properties(2.0 * stiffness, retardation_time, friction))
+    plant.RegisterVisualGeometry(body, RigidTransform(), Sphere(0.5 * diameter), "object", np.array([0.9, 0.7, 0.1, 1.0]))
+    pads = contact_properties(PAD_STIFFNESS_N_PER_M, PAD_RELAXATION_S, friction)
+    for link in ("palm_lower", *(plant.GetFrameByName(frame, hand).body().name() for frame in PAD_FRAMES.values())):
+        for geometry in plant.GetCollisionGeometriesForBody(plant.GetBodyByName(link, hand)):
+            scene_graph.AssignRole(plant.get_source_id(), geometry, pads, RoleAssign.kReplace)
+    plant.Finalize()
+    plant.SetDefaultPositions(hand, np.asarray(start_configuration, float))
+    # Drake 1.58's name; 1.51 calls it SetDefaultFreeBodyPose.
+    set_pose = getattr(plant, "SetDefaultFloatingBaseBodyPose", None) or plant.SetDefaultFreeBodyPose
+    set_pose(body, RigidTransform(np.asarray(centre, float)))
+    support = builder.AddNamedSystem("object_support", ObjectSupport(plant, body, centre, release_s))
+    builder.Connect(plant.get_body_poses_output_port(), support.GetInputPort("body_poses"))
+    builder.Connect(plant.get_body_spatial_velocities_output_port(), support.GetInputPort("body_velocities"))
+    builder.Connect(support.GetOutputPort("spatial_forces"), plant.get_applied_spatial_force_input_port())
+    builder.ExportInput(plant.get_actuation_input_port(hand), "actuation")
+    builder.ExportOutput(plant.get_state_output_port(hand), "state")
+    builder.ExportOutput(plant.get_state_output_port(instance), "object_state")
+    builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
+    builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
+    diagram = builder.Build()
+    diagram.set_name("pinch_hand")
+    return diagram, plant
+
+
+class ObjectSupport(LeafSystem):
+    """The hand that placed the object: until ``release_s`` a stiff, damped spring holds it at
+    ``centre`` and carries its weight, then nothing (the pads alone hold it).
+
+    Ports:
+        body_poses (input): the plant's body poses.
+        body_velocities (input): the plant's body spatial velocities.
+        spatial_forces (output): the force on the object, world frame, N (a list of one, or none).
+    """
+
+    def __init__(self, plant, body, centre, release_s, stiffness=200.0, damping_ratio=1.0):
+        super().__init__()
+        self._index, self._centre, self._release = body.index(), np.asarray(centre, float), float(release_s)
+        self._mass = float(body.default_mass())
+        self._k, self._c = stiffness, 2.0 * damping_ratio * np.sqrt(stiffness * self._mass)
+        # Its spin damped at the same rate: an applied force is explicit in the plant's step, so a
+        # coefficient above about I/h would make it unstable.
+        self._spin = float(body.default_rotational_inertia().CopyToFullMatrix3()[0, 0]) * np.sqrt(stiffness / self._mass)
+        self._gravity = plant.gravity_field().gravity_vector()
+        self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
+        self._velocities = self.DeclareAbstractInputPort("body_velocities", plant.get_body_spatial_velocities_output_port().Allocate())
+        self.DeclareAbstractOutputPort("spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
+                                       weak_method(self._calc))
+
+    def _calc(self, context, output):
+        if context.get_time() >= self._release:
+            output.set_value([])
+            return
+        p = self._poses.Eval(context)[self._index].translation()
+        v = self._velocities.Eval(context)[self._index]
+        force = self._k * (self._centre - p) - self._c * v.translational() - self._mass * self._gravity
+        applied = ExternallyAppliedSpatialForce()
+        applied.body_index = self._index
+        applied.F_Bq_W = SpatialForce(-self._spin * v.rotational(), force)
+        output.set_value([applied])
