@@ -10,14 +10,21 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import ContactResults
+from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.controllers import JointStiffnessController
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import TrajectorySource, VectorLogSink
 from pydrake.trajectories import PiecewisePolynomial
 
+from drake_leap.systems.estimator import lag_step
+from drake_leap.systems.finger_model import momentum_terms
 from drake_leap.systems.hands import NOMINAL_ARMATURE
-from drake_leap.systems.leap_hand import FINGERS, make_hand_plant, pinch_pose
+from drake_leap.systems.observer import observer_step
+from drake_leap.systems.leap_hand import FINGERS, PAD_FRAMES, PAD_RADIUS_M, make_hand_plant, pinch_pose, position_indices
+
+OBSERVER_PERIOD_S = 1e-3  # the plant's step: the joint loops' torque changes at every step
+OBSERVER_GAIN_PER_S = 50.0
 from drake_leap.systems.pinch_grasp import make_pinch_hand
 
 
@@ -32,7 +39,9 @@ class Grasp:
         friction: μ of the object against the pads.
         squeeze: how far the plan closes the pads beyond the object's surface, m: the grip.
         gap: how far apart from its surface the pads start, m.
-        close_s, release_s, end_s: the closing's end, when the placing hand lets go, the end, s.
+        close_s, release_s: the closing's end, when the placing hand lets go, s.
+        press_depth, press_s: after a settle, the index presses this much further (m) at a constant
+            speed over ``press_s`` and comes back as fast (a press and a release), then holds.
         palm_rpy_deg: the palm's orientation (default facing down: the squeeze axis is about
             horizontal, so friction carries the weight).
         joint_stiffness: each joint's position loop, N·m/rad (its damping critical on the rotor's
@@ -47,9 +56,20 @@ class Grasp:
     gap: float = 0.004
     close_s: float = 0.5
     release_s: float = 0.7
-    end_s: float = 1.5
+    press_depth: float = 0.004
+    press_s: float = 1.0
     palm_rpy_deg: tuple = (0.0, 0.0, 0.0)
     joint_stiffness: float = 10.0
+
+    SETTLE_S = 0.3  # after release, before the press
+
+    @property
+    def press_start_s(self):
+        return self.release_s + self.SETTLE_S
+
+    @property
+    def end_s(self):
+        return self.press_start_s + 2 * self.press_s + 0.2
 
     @property
     def mass(self):
@@ -61,14 +81,17 @@ class Grasp:
 
 def closing_plan(plant, grasp: Grasp):
     """(desired hand state trajectory [q, v] (32), the object's start centre): the index and thumb
-    from ``gap`` outside the object's surface to ``squeeze`` inside it, by ``close_s``, then held."""
+    from ``gap`` outside the object's surface to ``squeeze`` inside it by ``close_s``, held; then the
+    index's press and release. Constant speeds between the knots (a first-order hold)."""
     _, q_open, centre = pinch_pose(plant, grasp.diameter, grasp.gap)
-    _, q_closed, _ = pinch_pose(plant, grasp.diameter, -grasp.squeeze)
-    thumb = list(FINGERS["thumb"])
+    _, q_grip, _ = pinch_pose(plant, grasp.diameter, -grasp.squeeze)
+    _, q_pressed, _ = pinch_pose(plant, grasp.diameter, -grasp.squeeze - grasp.press_depth)
+    thumb = position_indices(plant, FINGERS["thumb"])
     q_open[thumb] -= 0.05  # the thumb starts a little open too: both close on the object
-    times = [0.0, grasp.close_s, grasp.end_s]
-    q = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
-        times, np.column_stack([q_open, q_closed, q_closed]), np.zeros(16), np.zeros(16))
+    q_pressed[thumb] = q_grip[thumb]  # the thumb holds still; only the index presses
+    t = grasp.press_start_s
+    times = [0.0, grasp.close_s, t, t + grasp.press_s, t + 2 * grasp.press_s, grasp.end_s]
+    q = PiecewisePolynomial.FirstOrderHold(times, np.column_stack([q_open, q_grip, q_grip, q_pressed, q_grip, q_grip]))
     return q, centre
 
 
@@ -88,8 +111,10 @@ def grasp_diagram(grasp: Grasp):
     builder.Connect(hand.GetOutputPort("state"), controller.get_input_port_estimated_state())
     builder.Connect(plan.get_output_port(), controller.get_input_port_desired_state())
     builder.Connect(controller.get_output_port_actuation(), hand.GetInputPort("actuation"))
-    log = builder.AddNamedSystem("object_log", VectorLogSink(13, publish_period=0.01))
-    builder.Connect(hand.GetOutputPort("object_state"), log.get_input_port())
+    for name, port, size in (("object_log", hand.GetOutputPort("object_state"), 13),
+                             ("state_log", hand.GetOutputPort("state"), 32),
+                             ("torque_log", controller.get_output_port_actuation(), 16)):
+        builder.Connect(port, builder.AddNamedSystem(name, VectorLogSink(size, publish_period=OBSERVER_PERIOD_S)).get_input_port())
     return builder.Build(), plant, centre
 
 
@@ -108,21 +133,79 @@ def pad_forces(plant, results: ContactResults):
 
 
 def run_grasp(grasp: Grasp):
-    """Simulates the grasp; returns how it ended: the object's drop and slide after release (m), the
-    pads' normal and tangential force on it at the end (N), and whether it is still held."""
+    """Simulates the grasp and its press; returns how it ended: the object's drop and how far it moved
+    from release to the end (m), the pads' force on it at the end (N, by pad link), whether it is
+    still held, and the logs (``time``, hand ``state`` [q, v], joint ``torque``, ``object_state``)."""
     diagram, plant, centre = grasp_diagram(grasp)
     simulator = Simulator(diagram)
-    simulator.Initialize()
-    context = simulator.get_mutable_context()
-    simulator.AdvanceTo(grasp.release_s)
-    at_release = diagram.GetSubsystemByName("pinch_hand").GetOutputPort("object_state").Eval(
-        diagram.GetSubsystemContext(diagram.GetSubsystemByName("pinch_hand"), context))[4:7].copy()
-    simulator.AdvanceTo(grasp.end_s)
     hand = diagram.GetSubsystemByName("pinch_hand")
-    hand_context = diagram.GetSubsystemContext(hand, context)
-    end = hand.GetOutputPort("object_state").Eval(hand_context)[4:7]
+    context = simulator.get_mutable_context()
+    hand_context = hand.GetMyContextFromRoot(context)
+    simulator.AdvanceTo(grasp.release_s)
+    at_release = hand.GetOutputPort("object_state").Eval(hand_context)[4:7].copy()
+    simulator.AdvanceTo(grasp.end_s)
+    moved = hand.GetOutputPort("object_state").Eval(hand_context)[4:7] - at_release
     forces = pad_forces(plant, hand.GetOutputPort("contact_results").Eval(hand_context))
-    moved = end - at_release
+    logs = {}
+    for name in ("state", "torque", "object_state"):
+        log = diagram.GetSubsystemByName(name.replace("_state", "") + "_log").FindLog(context)
+        logs["time"], logs[name] = log.sample_times(), log.data().T
     return {"drop_m": float(-moved[2]), "moved_m": float(np.linalg.norm(moved)), "start_centre": centre,
-            "pad_forces_n": forces,
-            "held": bool(np.linalg.norm(moved) < 0.5 * grasp.diameter and len(forces) >= 2)}
+            "pad_forces_n": forces, "held": bool(np.linalg.norm(moved) < 0.5 * grasp.diameter and len(forces) >= 2),
+            "logs": logs}
+
+
+def squeeze_from_both_sides(plant, logs, gain=OBSERVER_GAIN_PER_S, period=OBSERVER_PERIOD_S):
+    """(the force squeezing the object, N, and the pads' separation, m, through the observer's lag), per
+    logged tick, from what the hand measures alone: one momentum observer over all 16 joints of the
+    hand-only ``plant`` (the joint torques as applied), each finger's pad force from its own joints'
+    residual (least squares of r_f = J_fᵀ F), the mean of both along the line between the pads, across
+    gravity. The
+    logged ``torque`` is by actuator (motor ID); the observer's is by generalized velocity (each
+    finger's MCP before its abduction)."""
+    context, q, v = plant.CreateDefaultContext(), logs["state"][:, :16], logs["state"][:, 16:]
+    torque = logs["torque"] @ plant.MakeActuationMatrix().T  # the motors' torques (by motor) as generalized forces
+    columns = {f: [plant.GetJointByName(str(i)).velocity_start() for i in FINGERS[f]] for f in PAD_FRAMES}
+    frames = {f: plant.GetFrameByName(name) for f, name in PAD_FRAMES.items()}
+    r, force, separation = np.zeros(16), np.zeros(len(q)), np.zeros(len(q))
+    p_prev, beta_prev = momentum_terms(plant, context, q[0], v[0])
+    lagged, down = None, plant.gravity_field().gravity_vector() / np.linalg.norm(plant.gravity_field().gravity_vector())
+    for k in range(len(q)):
+        p, beta = momentum_terms(plant, context, q[k], v[k])
+        if k > 0:  # the torque held over the tick just ended is the one computed at its start
+            r = observer_step(r, p, p_prev, torque[k - 1], beta, beta_prev, gain, period)
+        pads = {f: frames[f].CalcPoseInWorld(context).translation() for f in frames}
+        line = pads["thumb"] - pads["index"]
+        distance = float(np.linalg.norm(line))
+        # Across gravity only: the friction carrying the object's weight is along it, and would leak
+        # into a pad line that tilts as the index closes.
+        across = line - (line @ down) * down
+        axis = across / np.linalg.norm(across)
+        pressing = []
+        for finger, sign in (("index", -1.0), ("thumb", 1.0)):
+            # At the pad's surface facing the other pad, where the force acts: the friction carrying the
+            # weight there has a moment about the pad's centre that its Jacobian would take for force.
+            R_WF = frames[finger].CalcPoseInWorld(context).rotation()
+            surface = R_WF.inverse() @ (-sign * PAD_RADIUS_M * line / distance)
+            J = plant.CalcJacobianTranslationalVelocity(context, JacobianWrtVariable.kV, frames[finger], surface,
+                                                        plant.world_frame(), plant.world_frame())[:, columns[finger]]
+            F = np.linalg.lstsq(J.T, r[columns[finger]], rcond=None)[0]  # the object's force on the pad
+            pressing.append(sign * float(F @ axis))
+        force[k] = 0.5 * sum(pressing)
+        lagged = distance if lagged is None else lag_step(lagged, distance, separation_prev, gain, period)
+        separation[k], separation_prev, p_prev, beta_prev = lagged, distance, p, beta
+    return force, separation
+
+
+def pinch_stiffness(grasp: Grasp, logs, plant):
+    """The object's stiffness from the press, N/m: force squeezing it on the pads' approach (x = −
+    separation, from any origin), on both branches of the press at constant speed, fitted with the
+    direction and an intercept (F = K x + f sgn ẋ + c: the object's own damping, the origin)."""
+    force, separation = squeeze_from_both_sides(plant, logs)
+    t, start, half = logs["time"], grasp.press_start_s, grasp.press_s
+    margin = 5.0 / OBSERVER_GAIN_PER_S  # the lag settled after each turn
+    press = (t > start + margin) & (t < start + half)
+    release = (t > start + half + margin) & (t < start + 2 * half)
+    rows = press | release
+    X = np.column_stack([-separation[rows], np.where(press[rows], 1.0, -1.0), np.ones(rows.sum())])
+    return float(np.linalg.lstsq(X, force[rows], rcond=None)[0][0])

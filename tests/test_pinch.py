@@ -55,3 +55,17 @@ def test_the_pads_alone_hold_a_free_object_once_the_placing_hand_lets_go(stiffne
 def test_a_slippery_object_falls_out_of_the_same_grasp():
     result = run_grasp(Grasp(friction=0.1))
     assert not result["held"] and result["drop_m"] > 0.05 and result["pad_forces_n"] == {}
+
+
+def test_both_fingers_observers_give_the_force_the_object_feels_across_gravity():
+    """From what the hand measures alone (joint angles, velocities, torques): the force squeezing the
+    object, the mean of both pads' along the line between them, across gravity, against the contact
+    forces Drake applied (the grasp held still at the end)."""
+    from drake_leap.pinch import squeeze_from_both_sides
+
+    grasp = Grasp()
+    result = run_grasp(grasp)
+    force, _ = squeeze_from_both_sides(make_hand_plant(grasp.palm_pose()), result["logs"])
+    true = result["pad_forces_n"]
+    across = 0.5 * (np.linalg.norm(true["fingertip"][:2]) + np.linalg.norm(true["thumb_fingertip"][:2]))
+    assert force[-1] == pytest.approx(across, rel=0.03)

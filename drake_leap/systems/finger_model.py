@@ -226,17 +226,25 @@ class FingerDynamics:
     def terms(self, q, v):
         """(p, β, J) at (q, v): momentum M(q)v, N·m·s; β = Cᵀ(q,v)v + τ_g(q), N·m, what ṗ is besides
         the motor and external torques; fingertip Jacobian in the finger plane (x, y of H), m/rad, 2x3."""
-        plant, context = self._plant, self._context
-        q, v = np.asarray(q, float), np.asarray(v, float)
-        plant.SetPositionsAndVelocities(context, np.concatenate([q, v]))
-        p = plant.CalcMassMatrix(context) @ v
-        beta = plant.CalcGravityGeneralizedForces(context) - plant.CalcBiasTerm(context)  # τ_g − C v
-        J = plant.CalcJacobianTranslationalVelocity(context, JacobianWrtVariable.kV, self._tip, np.zeros(3), self._palm, self._palm)
-        speed = float(np.max(np.abs(v)))
-        if speed > 0.0:  # Cᵀv = Ṁv − C v, with Ṁv = dM/dt v along the motion
-            e = self.STEP_RAD / speed
-            plant.SetPositions(context, q + e * v)
-            ahead = plant.CalcMassMatrix(context)
-            plant.SetPositions(context, q - e * v)
-            beta += (ahead - plant.CalcMassMatrix(context)) @ v / (2.0 * e)
+        p, beta = momentum_terms(self._plant, self._context, q, v, self.STEP_RAD)
+        J = self._plant.CalcJacobianTranslationalVelocity(self._context, JacobianWrtVariable.kV, self._tip, np.zeros(3),
+                                                          self._palm, self._palm)
         return p, beta, J[:2]
+
+
+def momentum_terms(plant: MultibodyPlant, context, q, v, step=FingerDynamics.STEP_RAD):
+    """(p, β) of any plant at (q, v), leaving ``context`` at q: momentum M(q)v, N·m·s, and
+    β = Cᵀ(q,v)v + τ_g(q), N·m (``FingerDynamics``), with Ṁv by a central difference of ``step`` rad."""
+    q, v = np.asarray(q, float), np.asarray(v, float)
+    plant.SetPositionsAndVelocities(context, np.concatenate([q, v]))
+    p = plant.CalcMassMatrix(context) @ v
+    beta = plant.CalcGravityGeneralizedForces(context) - plant.CalcBiasTerm(context)  # τ_g − C v
+    speed = float(np.max(np.abs(v)))
+    if speed > 0.0:  # Cᵀv = Ṁv − C v, with Ṁv = dM/dt v along the motion
+        e = step / speed
+        plant.SetPositions(context, q + e * v)
+        ahead = plant.CalcMassMatrix(context)
+        plant.SetPositions(context, q - e * v)
+        beta += (ahead - plant.CalcMassMatrix(context)) @ v / (2.0 * e)
+        plant.SetPositions(context, q)
+    return p, beta

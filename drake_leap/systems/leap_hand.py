@@ -7,7 +7,8 @@ index 0-3, middle 4-7, ring 8-11, thumb 12-15 (the URDF's header has the chains)
 The pinch of the paper holds an object between the index pad and the thumb pad. The poses it uses form
 one family: the thumb opposed and still (``THUMB_PINCH``), the index's MCP a little bent back and its
 PIP and DIP along the line through two poses a study found (pads facing, 36 and 70 mm apart plus their
-radii; docs/pinch.md), parametrised by how far it has closed (``index_pose``). For any object the
+radii; docs/pinch.md) and, closer than the PIP's limit allows, its MCP flexing, parametrised by how
+far it has closed (``index_pose``). For any object the
 pinch is where on that line the pads are its diameter apart (``pinch_pose``).
 """
 
@@ -27,7 +28,8 @@ PAD_FRAMES = {"index": "index_tip_point", "thumb": "thumb_tip_point"}
 THUMB_PINCH = {12: 1.426, 13: 0.008, 14: 1.760, 15: -1.239}
 INDEX_MCP = -0.214
 INDEX_LINE = (np.array([1.664, 0.191]), np.array([0.782, 0.965]))  # PIP, DIP at s = 0 and s = 1
-FAMILY_RANGE = (-0.25, 2.2)  # s within the PIP's and DIP's limits, with a margin
+FAMILY_RANGE = (-0.55, 2.2)
+PIP_END = -0.25  # where the PIP nears its limit: closer than that, the MCP flexes instead
 OUT_OF_THE_WAY = {5: -0.2, 9: -0.2}  # middle and ring MCPs bent back a little, the rest straight
 
 
@@ -46,14 +48,20 @@ def make_hand_plant(X_WH: RigidTransform) -> MultibodyPlant:
     return plant
 
 
-def index_pose(s):
-    """The hand's 16 joint angles, rad, with the index at ``s`` along the pinch family (0: its 36 mm
-    pose, 1: its 70 mm one, beyond either as far as the limits allow) and the thumb opposed."""
+def position_indices(plant: MultibodyPlant, motors):
+    """Where the joints of these motor IDs sit in the plant's positions (the URDF's chain order puts
+    each finger's MCP flexion before its abduction, so an ID is not a position)."""
+    return [plant.GetJointByName(str(m)).position_start() for m in motors]
+
+
+def index_pose(plant: MultibodyPlant, s):
+    """The hand's 16 joint angles in ``plant``'s order, rad, with the index at ``s`` along the pinch
+    family (0: its 36 mm pose, 1: its 70 mm one, beyond either as far as the limits allow; below
+    ``PIP_END`` the MCP flexes a radian per unit of s) and the thumb opposed."""
+    angles = THUMB_PINCH | OUT_OF_THE_WAY | {1: INDEX_MCP + max(PIP_END - s, 0.0)}
+    angles[2], angles[3] = INDEX_LINE[0] + max(s, PIP_END) * (INDEX_LINE[1] - INDEX_LINE[0])
     q = np.zeros(16)
-    for joint, value in (THUMB_PINCH | OUT_OF_THE_WAY).items():
-        q[joint] = value
-    q[1] = INDEX_MCP
-    q[2], q[3] = INDEX_LINE[0] + s * (INDEX_LINE[1] - INDEX_LINE[0])
+    q[position_indices(plant, angles)] = list(angles.values())
     return q
 
 
@@ -71,7 +79,7 @@ def pinch_pose(plant: MultibodyPlant, diameter, gap=0.0):
     context = plant.CreateDefaultContext()
 
     def separation(s):
-        index, thumb = pad_points(plant, context, index_pose(s))
+        index, thumb = pad_points(plant, context, index_pose(plant, s))
         return float(np.linalg.norm(index - thumb)) - 2 * PAD_RADIUS_M
 
     target, (low, high) = diameter + gap, FAMILY_RANGE
@@ -82,5 +90,5 @@ def pinch_pose(plant: MultibodyPlant, diameter, gap=0.0):
         middle = 0.5 * (low + high)
         low, high = (middle, high) if separation(middle) < target else (low, middle)
     s = 0.5 * (low + high)
-    index, thumb = pad_points(plant, context, index_pose(s))
-    return s, index_pose(s), 0.5 * (index + thumb)
+    index, thumb = pad_points(plant, context, index_pose(plant, s))
+    return s, index_pose(plant, s), 0.5 * (index + thumb)
