@@ -151,7 +151,8 @@ def run_grasp(grasp: Grasp):
         log = diagram.GetSubsystemByName(name.replace("_state", "") + "_log").FindLog(context)
         logs["time"], logs[name] = log.sample_times(), log.data().T
     return {"drop_m": float(-moved[2]), "moved_m": float(np.linalg.norm(moved)), "start_centre": centre,
-            "pad_forces_n": forces, "held": bool(np.linalg.norm(moved) < 0.5 * grasp.diameter and len(forces) >= 2),
+            "pad_forces_n": forces,
+            "held": bool(np.linalg.norm(moved) < 0.5 * grasp.diameter and {"fingertip", "thumb_fingertip"} <= set(forces)),
             "logs": logs}
 
 

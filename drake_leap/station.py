@@ -13,6 +13,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
 from drake_leap.calibration.file import gravity_in_hand, load_calibration
+from drake_leap.calibration.interval import origin_fitted
 from drake_leap.scenario import Scenario, stuck_friction_bound_nm
 from drake_leap.press_release import add_cycle_estimates, estimates_by_cycle, governor_settings, stops_at_cycles
 from drake_leap.systems.controller import make_controller
@@ -268,11 +269,12 @@ def encoder_resolution_mm(scenario: Scenario):
 
 def scenario_calibration(scenario: Scenario, simulated):
     """The scenario's calibration (None without one, or for the paper's method), checked against the
-    simulated hand's label (a real hand has no label to check) and the motor type."""
+    simulated hand's label (a real hand has no label to check), the motor type, the palm pose and the fit."""
     if scenario.calibration is None or scenario.method != "project":
         return None
     calibration = load_calibration(scenario.calibration)
-    calibration.check_for(scenario.hand_label if simulated else None, scenario.motor, gravity_in_hand(scenario))
+    calibration.check_for(scenario.hand_label if simulated else None, scenario.motor, gravity_in_hand(scenario),
+                          origin_fitted(scenario))
     return calibration
 
 

@@ -29,7 +29,7 @@
   the tip links' frames sit on the motor-horn side, 15 mm off it along the joint axis.
 
   Geometry: visuals are boxes (no meshes); collision geometry is only the four pad spheres and one palm
-  box. No joint dynamics (damping, friction), no transmissions: add them where they are needed.
+  box. No joint damping or friction; one XL330 transmission per joint, "motor_<ID>" (at the end).
 -->
 <robot name="leap_hand" xmlns:drake="http://drake.mit.edu">
   <material name="black"><color rgba="0.15 0.15 0.15 1"/></material>

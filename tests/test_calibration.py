@@ -220,7 +220,7 @@ def free_space_calibration(**overrides):
 
     return replace(Calibration(free_space_stiffness_n_per_m=1.5, free_space_half_width=4.0,
                                free_space_press=free_space_press_of(real_motor_scenario(seed=1)),
-                               free_space_pose_rad=[0.4, 0.5, 0.4]), **overrides)
+                               free_space_pose_rad=[0.4, 0.5, 0.4], origin_fitted=True), **overrides)
 
 
 def test_the_free_space_stiffness_is_subtracted_only_from_the_press_it_was_measured_on(tmp_path):
@@ -289,7 +289,8 @@ def test_the_station_subtracts_the_free_space_stiffness_and_widens_the_interval_
     summaries = {}
     for name, k, half, depth in (("none", None, 0.0, 5.0), ("this", 3.0, 2.0, 5.0), ("other", 3.0, 2.0, 8.0)):
         calibration = replace(Calibration(hand=scenario.hand_label), free_space_stiffness_n_per_m=k, free_space_half_width=half,
-                              free_space_press=free_space_press_of(replace(scenario, depth_mm=depth)), free_space_pose_rad=list(pose))
+                              free_space_press=free_space_press_of(replace(scenario, depth_mm=depth)), free_space_pose_rad=list(pose),
+                              origin_fitted=True)
         path = tmp_path / f"{name}.yaml"
         save_calibration(calibration, path)
         summaries[name], logs, station = simulate(replace(scenario, calibration=str(path)))
@@ -508,3 +509,19 @@ def test_a_calibration_carries_its_palm_pose_and_is_refused_in_another(tmp_path)
         simulate(turned)
     older = replace(calibration, gravity_in_hand=[])
     older.check_for(down.hand_label, down.motor, gravity_in_hand(turned))  # not recorded: not checked
+
+
+def test_a_calibration_fitted_as_another_model_is_refused_in_one_line(tmp_path):
+    """A file whose presses were fitted without the contact origin (as every file before it was
+    fitted) gives a trial on real motors, which fits it, no free-space stiffness or scale of the same
+    model: refused, saying to calibrate again; without free-space records there is nothing to mismatch."""
+    from drake_leap.trials import simulate
+
+    path = tmp_path / "old.yaml"
+    save_calibration(free_space_calibration(origin_fitted=False, hand="simulated realistic hand, seed 1"), path)
+    text = path.read_text()
+    path.write_text("\n".join(line for line in text.splitlines() if not line.startswith("origin_fitted")))
+    assert load_calibration(path).origin_fitted is False
+    with pytest.raises(ValueError, match=r"^calibration's presses were fitted without the contact origin as unknown, "
+                                         r"and this hand's are fitted with .*: calibrate again$"):
+        simulate(real_motor_scenario(seed=1, object="lemon", calibration=str(path)))

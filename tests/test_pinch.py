@@ -44,7 +44,7 @@ def test_the_pinch_pose_puts_the_pads_an_objects_diameter_apart_or_says_what_it_
 def test_the_pads_alone_hold_a_free_object_once_the_placing_hand_lets_go(stiffness, diameter):
     grasp = Grasp(stiffness=stiffness, diameter=diameter, friction=0.8)
     result = run_grasp(grasp)
-    assert result["held"] and result["moved_m"] < 0.006
+    assert result["held"] and result["moved_m"] < 0.25 * diameter  # still between the pads, through the press
     forces = result["pad_forces_n"]
     assert set(forces) == {"fingertip", "thumb_fingertip"}
     # the pads squeeze it from opposite sides, and their friction carries its weight

@@ -103,6 +103,9 @@ class Calibration:
             estimate taken at the end of a cycle needs (``at_cycle``): shallower, it is not the same.
         gravity_in_hand: gravity's direction in the hand frame in the calibration's pose (unit; empty:
             not recorded): the sweeps' fit is gravity's as that pose saw it (``check_for``).
+        origin_fitted: whether its presses' cycle fits took the contact origin as unknown (an
+            intercept, ``interval.origin_fitted``; False in a file from before it was recorded): a
+            trial's fit must be the same model for the free-space stiffness and the scale to apply.
     """
 
     hand: str = ""
@@ -139,6 +142,7 @@ class Calibration:
     reference_by_cycle: List[float] = field(default_factory=list)
     reference_uncertainty_by_cycle: List[float] = field(default_factory=list)
     gravity_in_hand: List[float] = field(default_factory=list)
+    origin_fitted: bool = False
 
     def validate(self):
         """Raises ValueError naming the first problem (one line)."""
@@ -215,9 +219,10 @@ class Calibration:
                            tuple(self.coulomb_nm), tuple(self.viscous_nm_s_per_rad), tuple(self.gain_drive_sd),
                            tuple(self.gain_backdrive_sd), tuple(self.coulomb_sd), tuple(self.noise_nm))
 
-    def check_for(self, hand_label, motor, gravity=None):
+    def check_for(self, hand_label, motor, gravity=None, origin_fitted=None):
         """Refuses a calibration of another hand or motor type, or (``gravity``: its direction in the
-        hand frame of the trials' pose) of another palm pose, where the file recorded its own."""
+        hand frame of the trials' pose) of another palm pose, where the file recorded its own, or
+        (``origin_fitted``: the trials' fit) whose presses were fitted as another model."""
         if gravity is not None and len(self.gravity_in_hand) == 3:
             angle = math.degrees(math.acos(max(-1.0, min(1.0, float(np.dot(self.gravity_in_hand, gravity))))))
             if angle > POSE_TOLERANCE_DEG:
@@ -227,6 +232,11 @@ class Calibration:
             raise ValueError(f"calibration is for {self.motor} motors, not {motor}")
         if hand_label is not None and self.hand and hand_label != self.hand:
             raise ValueError(f"calibration is of another hand ({self.hand}), not {hand_label}")
+        if origin_fitted is not None and self.free_space_stiffness_n_per_m is not None and origin_fitted != self.origin_fitted:
+            raise ValueError("calibration's presses were fitted " + ("with" if self.origin_fitted else "without")
+                             + " the contact origin as unknown, and this hand's are fitted "
+                             + ("with" if origin_fitted else "without") + " (a file from before the origin was fitted, or "
+                             "another deformation_resolution_mm): calibrate again")
 
 
 def load_calibration(path) -> Calibration:
@@ -241,9 +251,11 @@ def load_calibration(path) -> Calibration:
     if not isinstance(document, dict):
         raise ValueError(f"calibration {path}: its top level is not a mapping of keys")
     # Every key is needed but the optional ones (the dumper leaves out a None), those a file from before
-    # the free-space press lacks (it then has none) and its cycles' records (none: ``at_cycle`` has none).
+    # the free-space press lacks (it then has none), its cycles' records (none: ``at_cycle`` has none) and the
+    # fit's model (without the origin: ``check_for`` refuses it where the trials fit it).
     missing = [f.name for f in fields(Calibration)
-               if f.name not in document and f.default is not None and f.name not in FREE_SPACE_KEYS + BY_CYCLE_KEYS + ("gravity_in_hand",)]
+               if f.name not in document and f.default is not None
+               and f.name not in FREE_SPACE_KEYS + BY_CYCLE_KEYS + ("gravity_in_hand", "origin_fitted")]
     if "free_space_stiffness_n_per_m" in document:  # then all that goes with it
         missing += [key for key in FREE_SPACE_KEYS if key not in document]
     if missing:

@@ -5,7 +5,7 @@ worst-case bound that stays."""
 import numpy as np
 
 from drake_leap.scenario import Scenario, friction_force_bound_n
-from drake_leap.systems.cycle_estimator import hac_fit, origin_sensitivity
+from drake_leap.systems.cycle_estimator import force_error_gain, hac_fit, origin_sensitivity
 from drake_leap.systems.estimator import relative_half_width
 
 TORQUE_CONSTANT_SPREAD = 0.10  # the XL330's torque constant about its nominal (BAM: 0.30-0.39 N·m/A)
@@ -64,7 +64,7 @@ def uniform_half_width(bound):
     return Z95 * bound / np.sqrt(3.0)
 
 
-def cycle_summary(k, standard_error, depth, scenario: Scenario, calibration=None, origin=0.0):
+def cycle_summary(k, standard_error, force_gain, scenario: Scenario, calibration=None, origin=0.0):
     """The cycle estimate's part of a summary (N/mm): its 95 % interval and status (docs/uncertainty.md).
 
     With a ``calibration`` (the station's) the interval is statistical: 1.96 standard deviations of the
@@ -74,8 +74,9 @@ def cycle_summary(k, standard_error, depth, scenario: Scenario, calibration=None
     origin's (``origin``: ``origin_share``, relative, uniform within it: K̂·origin/√3). Uncalibrated,
     the fit cannot see friction that is not one level times the sign of the motion, nor the torque
     constant, so the interval stays a bound however wide: 1.96 standard errors plus the scenario's
-    friction force bound at every joint over the deepest deformation ``depth`` (m), plus the torque
-    constant's spread (±10 % of the nominal on the XL330), plus the origin's bound K̂·origin."""
+    friction force bound at every joint on every sample, through the fit (``force_gain``, 1/m:
+    ``cycle_estimator.force_error_gain``), plus the torque constant's spread (±10 % of the nominal on
+    the XL330), plus the origin's bound K̂·origin."""
     friction = friction_force_bound_n(scenario)
     if calibration is not None:
         u = scale_uncertainty(calibration)  # of the reference's estimate: the true K is within K̂/(1 ± u)
@@ -83,7 +84,7 @@ def cycle_summary(k, standard_error, depth, scenario: Scenario, calibration=None
                  uniform_half_width(abs(k) * origin) / Z95)
         half = Z95 * float(np.sqrt(sum(p * p for p in parts)))
     else:
-        bias = (friction / max(depth, 1e-4) * 1e-3 + (TORQUE_CONSTANT_SPREAD * abs(k) if friction > 0 else 0.0)
+        bias = ((friction * force_gain * 1e-3 + TORQUE_CONSTANT_SPREAD * abs(k) if friction > 0 else 0.0)
                 + abs(k) * origin)
         half = Z95 * standard_error + bias
     return {"estimated_stiffness_n_per_mm": k, "stiffness_interval_n_per_mm": [k - half, k + half],
@@ -102,6 +103,7 @@ def estimate_at_cycle(cycle, samples, scenario: Scenario, calibration):
     view, ratio = view
     k = (fit.coefficients[0] - view.free_space_stiffness_n_per_m) / ratio
     standard_error = float(np.sqrt(max(fit.covariance[0, 0], 0.0))) / ratio
-    low, high = cycle_summary(1e-3 * k, 1e-3 * standard_error, float(np.max(samples[:, 0])), scenario, view,
+    gain = force_error_gain(samples, origin=origin_fitted(scenario))
+    low, high = cycle_summary(1e-3 * k, 1e-3 * standard_error, gain, scenario, view,
                               origin_share(samples, scenario))["stiffness_interval_n_per_mm"]
     return float(k), 1e3 * low, 1e3 * high

@@ -82,7 +82,8 @@ def with_free_space_press(scenario, config, calibration):
                    free_space_by_cycle=[a for a, _, _ in by_cycle], free_space_half_width_by_cycle=[h for _, h, _ in by_cycle],
                    free_space_friction_n=friction, free_space_friction_half_width_n=friction_half,
                    free_space_press=free_space_press_of(known),
-                   free_space_pose_rad=[float(q) for q in known.contact_configuration_rad]), known.end_time
+                   free_space_pose_rad=[float(q) for q in known.contact_configuration_rad],
+                   origin_fitted=origin_fitted(known)), known.end_time
 
 
 def reference_press(scenario, config, calibration, known, reference_object, truth=None):

@@ -181,6 +181,18 @@ def origin_sensitivity(samples, min_samples=5, origin=False):
     return float(np.linalg.lstsq(X, np.ones(len(rows)), rcond=None)[0][0])
 
 
+def force_error_gain(samples, min_samples=5, origin=False):
+    """How far the fit's K can move, N/m, per N that every learnt sample's force may be off (each
+    within ±b, of any sign): Σ_i |[(XᵀX)⁻¹Xᵀ]₀ᵢ|, 1/m, X the fit's ``regressors``; NaN before
+    ``min_samples``. The exact worst case, where the deepest deformation's inverse is a fit through the
+    origin's mean."""
+    rows = learnt_rows(samples)
+    if len(rows) < min_samples:
+        return float("nan")
+    X, _ = regressors(rows, origin)
+    return float(np.sum(np.abs(np.linalg.pinv(X)[0])))
+
+
 def hac_standard_error(samples, min_samples=5, origin=False):
     """K's standard error (N/m) from the learnt samples (``hac_fit``); NaN before ``min_samples``."""
     fit = hac_fit(samples, min_samples, origin)

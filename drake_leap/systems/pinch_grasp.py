@@ -34,7 +34,7 @@ from drake_leap.systems.leap_hand import PAD_FRAMES, add_leap_hand
 from drake_leap.systems.lifetime import weak_method
 
 PAD_STIFFNESS_N_PER_M = 1e6  # the pads' plastic: in series with the object's 2K, 0.01-0.03 % of it
-PAD_RELAXATION_S = 1e-3
+PAD_RELAXATION_S = 0.0  # Drake adds the two relaxation times of a contact: the object's is the pair's
 
 
 def contact_properties(stiffness, relaxation_time, friction):
