@@ -198,6 +198,27 @@ def squeeze_from_both_sides(plant, logs, gain=OBSERVER_GAIN_PER_S, period=OBSERV
     return force, separation
 
 
+DROP_SHARE = 0.25  # of the grip at release: a held object's squeeze never falls that far (the press adds)
+
+
+def measured_outcome(grasp: Grasp, force, times):
+    """Whether the object stayed, from what the hand measures (``squeeze_from_both_sides``' force):
+    {"status": "held"} or {"status": "stopped", "stop_reason": ...} once, after the placing hand let
+    go and the observer settled (5/K_O), the squeeze fell below ``DROP_SHARE`` of the grip it had then
+    and stayed there for as long (a heavy object's bounce in the press dips it for a tick or two)."""
+    lag = 5.0 / OBSERVER_GAIN_PER_S
+    grip = float(np.interp(grasp.release_s, times, force))
+    low = (times >= grasp.release_s + lag) & (force < DROP_SHARE * grip)
+    span = max(int(round(lag / OBSERVER_PERIOD_S)), 1)
+    stays = np.convolve(low.astype(int), np.ones(span, int), "valid") == span  # low for ``span`` ticks from each
+    late = np.flatnonzero(stays)
+    if grip <= 0.0 or late.size:
+        at = float(times[late[0]]) if late.size else grasp.release_s
+        return {"status": "stopped", "stop_reason": f"the object fell: the pads' squeeze went from {grip:.3f} N at release "
+                                                    f"to under {DROP_SHARE:.0%} of it at t = {at:.2f} s"}
+    return {"status": "held"}
+
+
 def pinch_stiffness(grasp: Grasp, logs, plant):
     """The object's stiffness from the press, N/m: force squeezing it on the pads' approach (x = −
     separation, from any origin), on both branches of the press at constant speed, fitted with the

@@ -69,3 +69,18 @@ def test_both_fingers_observers_give_the_force_the_object_feels_across_gravity()
     true = result["pad_forces_n"]
     across = 0.5 * (np.linalg.norm(true["fingertip"][:2]) + np.linalg.norm(true["thumb_fingertip"][:2]))
     assert force[-1] == pytest.approx(across, rel=0.03)
+
+
+@pytest.mark.parametrize("friction", [0.8, 0.3, 0.1])
+def test_a_fall_is_told_from_what_the_hand_measures(friction):
+    """The squeeze from both fingers' observers says whether the object stayed, as Drake's truth does:
+    the mango holds at μ 0.8 and falls at 0.3 and 0.1."""
+    from drake_leap.pinch import measured_outcome, squeeze_from_both_sides
+
+    grasp = Grasp(stiffness=34.0, diameter=0.046, friction=friction)
+    result = run_grasp(grasp)
+    force, _ = squeeze_from_both_sides(make_hand_plant(grasp.palm_pose()), result["logs"])
+    outcome = measured_outcome(grasp, force, result["logs"]["time"])
+    assert (outcome["status"] == "held") == result["held"] == (friction == 0.8)
+    if not result["held"]:
+        assert outcome["stop_reason"].startswith("the object fell: the pads' squeeze went from 0.3")
