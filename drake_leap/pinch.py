@@ -231,3 +231,15 @@ def pinch_stiffness(grasp: Grasp, logs, plant):
     rows = press | release
     X = np.column_stack([-separation[rows], np.where(press[rows], 1.0, -1.0), np.ones(rows.sum())])
     return float(np.linalg.lstsq(X, force[rows], rcond=None)[0][0])
+
+
+def pinch_trial(grasp: Grasp):
+    """One pinch, all of it: the grasp (``run_grasp``, Drake's truth), and what the hand's own
+    measurements make of it: the squeeze and the pads' separation per tick, whether the object stayed
+    (``measured_outcome``) and, if it did, the stiffness (``pinch_stiffness``, N/m)."""
+    result = run_grasp(grasp)
+    plant = make_hand_plant(grasp.palm_pose())
+    force, separation = squeeze_from_both_sides(plant, result["logs"])
+    outcome = measured_outcome(grasp, force, result["logs"]["time"])
+    stiffness = pinch_stiffness(grasp, result["logs"], plant) if outcome["status"] == "held" else None
+    return result | {"squeeze_n": force, "separation_m": separation, "outcome": outcome, "stiffness_n_per_m": stiffness}

@@ -36,8 +36,8 @@ def run_notebook(name, **parameters):
 
 def test_notebooks_committed_without_outputs():
     names = sorted(p.name for p in NOTEBOOKS.glob("*.ipynb"))
-    assert names == ["build_diagram.ipynb", "log_analysis.ipynb", "object_models.ipynb", "real_motors.ipynb", "sensitivity.ipynb",
-                     "table2_fig7.ipynb"]
+    assert names == ["build_diagram.ipynb", "log_analysis.ipynb", "object_models.ipynb", "pinch_grasp.ipynb", "real_motors.ipynb",
+                     "sensitivity.ipynb", "table2_fig7.ipynb"]
     for name in names:
         notebook = json.loads((NOTEBOOKS / name).read_text())
         for cell in notebook["cells"]:
@@ -96,3 +96,10 @@ def test_real_motors_notebook_runs():
     coverage = namespace["grid"]["coverage"]
     assert set(coverage) == {"calibrated", "free_space", "paper"} and coverage["calibrated"]["all"]["trials"] == 2
     assert namespace["summary"]["calibration"].endswith("cal.yaml") and namespace["summary"]["status"] != "stopped"
+
+
+def test_pinch_grasp_notebook_runs():
+    namespace = run_notebook("pinch_grasp.ipynb", OBJECT="potato", FRICTIONS=(0.8, 0.1))
+    held, slippery = namespace["trials"].values()
+    assert held["outcome"]["status"] == "held" and slippery["outcome"]["status"] == "stopped"
+    assert abs(held["stiffness_n_per_m"] / 119.0 - 1) < 0.03 and slippery["stiffness_n_per_m"] is None

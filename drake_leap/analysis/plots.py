@@ -299,3 +299,22 @@ def plot_model_loops(demo):
     axes[1][0].set_ylabel("pressing force (N)")
     fig.tight_layout()
     return fig
+
+
+def plot_grasp(trials: dict, title=None):
+    """Pinch trials (``pinch.pinch_trial``, by label) over time: the squeeze both fingers' observers
+    measure, and the object's height, from where the placing hand left it (mm)."""
+    fig, (force_ax, height_ax) = plt.subplots(2, 1, sharex=True, figsize=(8, 5))
+    for label, trial in trials.items():
+        logs = trial["logs"]
+        force_ax.plot(logs["time"], trial["squeeze_n"], label=f"{label}: {trial['outcome']['status']}")
+        height = logs["object_state"][:, 6]
+        height_ax.plot(logs["time"], 1e3 * (height - height[0]), label=label)
+    force_ax.set_ylabel("squeeze (N)")
+    height_ax.set_ylabel("object height (mm)")
+    height_ax.set_xlabel("time (s)")
+    height_ax.set_ylim(-30.0, 10.0)
+    force_ax.legend()
+    if title:
+        fig.suptitle(title)
+    return fig
