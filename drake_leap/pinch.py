@@ -25,6 +25,8 @@ from drake_leap.systems.leap_hand import FINGERS, PAD_FRAMES, PAD_RADIUS_M, make
 
 OBSERVER_PERIOD_S = 1e-3  # the plant's step: the joint loops' torque changes at every step
 OBSERVER_GAIN_PER_S = 50.0
+SETTLED_S = 5.0 / OBSERVER_GAIN_PER_S  # five of the observer's time constants: its lag has settled
+LOGS = {"object_state": "object_log", "state": "state_log", "torque": "torque_log"}  # run_grasp's logs, by logger
 from drake_leap.systems.pinch_grasp import make_pinch_hand
 
 
@@ -111,10 +113,10 @@ def grasp_diagram(grasp: Grasp):
     builder.Connect(hand.GetOutputPort("state"), controller.get_input_port_estimated_state())
     builder.Connect(plan.get_output_port(), controller.get_input_port_desired_state())
     builder.Connect(controller.get_output_port_actuation(), hand.GetInputPort("actuation"))
-    for name, port, size in (("object_log", hand.GetOutputPort("object_state"), 13),
-                             ("state_log", hand.GetOutputPort("state"), 32),
-                             ("torque_log", controller.get_output_port_actuation(), 16)):
-        builder.Connect(port, builder.AddNamedSystem(name, VectorLogSink(size, publish_period=OBSERVER_PERIOD_S)).get_input_port())
+    for name, port in (("object_state", hand.GetOutputPort("object_state")), ("state", hand.GetOutputPort("state")),
+                       ("torque", controller.get_output_port_actuation())):
+        log = builder.AddNamedSystem(LOGS[name], VectorLogSink(port.size(), publish_period=OBSERVER_PERIOD_S))
+        builder.Connect(port, log.get_input_port())
     return builder.Build(), plant, centre
 
 
@@ -147,8 +149,8 @@ def run_grasp(grasp: Grasp):
     moved = hand.GetOutputPort("object_state").Eval(hand_context)[4:7] - at_release
     forces = pad_forces(plant, hand.GetOutputPort("contact_results").Eval(hand_context))
     logs = {}
-    for name in ("state", "torque", "object_state"):
-        log = diagram.GetSubsystemByName(name.replace("_state", "") + "_log").FindLog(context)
+    for name, logger in LOGS.items():
+        log = diagram.GetSubsystemByName(logger).FindLog(context)
         logs["time"], logs[name] = log.sample_times(), log.data().T
     return {"drop_m": float(-moved[2]), "moved_m": float(np.linalg.norm(moved)), "start_centre": centre,
             "pad_forces_n": forces,
@@ -161,22 +163,22 @@ def squeeze_from_both_sides(plant, logs, gain=OBSERVER_GAIN_PER_S, period=OBSERV
     logged tick, from what the hand measures alone: one momentum observer over all 16 joints of the
     hand-only ``plant`` (the joint torques as applied), each finger's pad force from its own joints'
     residual (least squares of r_f = J_fᵀ F), the mean of both along the line between the pads, across
-    gravity. The
-    logged ``torque`` is by actuator (motor ID); the observer's is by generalized velocity (each
-    finger's MCP before its abduction)."""
+    gravity. The logged ``torque`` is by actuator (motor ID); the observer's is by generalized velocity
+    (each finger's MCP before its abduction)."""
     context, q, v = plant.CreateDefaultContext(), logs["state"][:, :16], logs["state"][:, 16:]
     torque = logs["torque"] @ plant.MakeActuationMatrix().T  # the motors' torques (by motor) as generalized forces
     columns = {f: [plant.GetJointByName(str(i)).velocity_start() for i in FINGERS[f]] for f in PAD_FRAMES}
     frames = {f: plant.GetFrameByName(name) for f, name in PAD_FRAMES.items()}
     r, force, separation = np.zeros(16), np.zeros(len(q)), np.zeros(len(q))
     p_prev, beta_prev = momentum_terms(plant, context, q[0], v[0])
-    lagged, down = None, plant.gravity_field().gravity_vector() / np.linalg.norm(plant.gravity_field().gravity_vector())
+    lagged = separation_prev = None
+    down = plant.gravity_field().gravity_vector() / np.linalg.norm(plant.gravity_field().gravity_vector())
     for k in range(len(q)):
         p, beta = momentum_terms(plant, context, q[k], v[k])
         if k > 0:  # the torque held over the tick just ended is the one computed at its start
             r = observer_step(r, p, p_prev, torque[k - 1], beta, beta_prev, gain, period)
-        pads = {f: frames[f].CalcPoseInWorld(context).translation() for f in frames}
-        line = pads["thumb"] - pads["index"]
+        poses = {f: frames[f].CalcPoseInWorld(context) for f in frames}
+        line = poses["thumb"].translation() - poses["index"].translation()
         distance = float(np.linalg.norm(line))
         # Across gravity only: the friction carrying the object's weight is along it, and would leak
         # into a pad line that tilts as the index closes.
@@ -186,8 +188,7 @@ def squeeze_from_both_sides(plant, logs, gain=OBSERVER_GAIN_PER_S, period=OBSERV
         for finger, sign in (("index", -1.0), ("thumb", 1.0)):
             # At the pad's surface facing the other pad, where the force acts: the friction carrying the
             # weight there has a moment about the pad's centre that its Jacobian would take for force.
-            R_WF = frames[finger].CalcPoseInWorld(context).rotation()
-            surface = R_WF.inverse() @ (-sign * PAD_RADIUS_M * line / distance)
+            surface = poses[finger].rotation().inverse() @ (-sign * PAD_RADIUS_M * line / distance)
             J = plant.CalcJacobianTranslationalVelocity(context, JacobianWrtVariable.kV, frames[finger], surface,
                                                         plant.world_frame(), plant.world_frame())[:, columns[finger]]
             F = np.linalg.lstsq(J.T, r[columns[finger]], rcond=None)[0]  # the object's force on the pad
@@ -206,10 +207,9 @@ def measured_outcome(grasp: Grasp, force, times):
     {"status": "held"} or {"status": "stopped", "stop_reason": ...} once, after the placing hand let
     go and the observer settled (5/K_O), the squeeze fell below ``DROP_SHARE`` of the grip it had then
     and stayed there for as long (a heavy object's bounce in the press dips it for a tick or two)."""
-    lag = 5.0 / OBSERVER_GAIN_PER_S
     grip = float(np.interp(grasp.release_s, times, force))
-    low = (times >= grasp.release_s + lag) & (force < DROP_SHARE * grip)
-    span = max(int(round(lag / OBSERVER_PERIOD_S)), 1)
+    low = (times >= grasp.release_s + SETTLED_S) & (force < DROP_SHARE * grip)
+    span = max(int(round(SETTLED_S / OBSERVER_PERIOD_S)), 1)
     stays = np.convolve(low.astype(int), np.ones(span, int), "valid") == span  # low for ``span`` ticks from each
     late = np.flatnonzero(stays)
     if grip <= 0.0 or late.size:
@@ -219,15 +219,14 @@ def measured_outcome(grasp: Grasp, force, times):
     return {"status": "held"}
 
 
-def pinch_stiffness(grasp: Grasp, logs, plant):
-    """The object's stiffness from the press, N/m: force squeezing it on the pads' approach (x = −
-    separation, from any origin), on both branches of the press at constant speed, fitted with the
-    direction and an intercept (F = K x + f sgn ẋ + c: the object's own damping, the origin)."""
-    force, separation = squeeze_from_both_sides(plant, logs)
-    t, start, half = logs["time"], grasp.press_start_s, grasp.press_s
-    margin = 5.0 / OBSERVER_GAIN_PER_S  # the lag settled after each turn
-    press = (t > start + margin) & (t < start + half)
-    release = (t > start + half + margin) & (t < start + 2 * half)
+def pinch_stiffness(grasp: Grasp, t, force, separation):
+    """The object's stiffness from the press, N/m: the squeeze (``squeeze_from_both_sides``, at times
+    ``t``) on the pads' approach (x = − separation, from any origin), on both branches of the press at
+    constant speed, each once the lag has settled after its turn, fitted with the direction and an
+    intercept (F = K x + f sgn ẋ + c: the object's own damping, the origin)."""
+    start, half = grasp.press_start_s, grasp.press_s
+    press = (t > start + SETTLED_S) & (t < start + half)
+    release = (t > start + half + SETTLED_S) & (t < start + 2 * half)
     rows = press | release
     X = np.column_stack([-separation[rows], np.where(press[rows], 1.0, -1.0), np.ones(rows.sum())])
     return float(np.linalg.lstsq(X, force[rows], rcond=None)[0][0])
@@ -238,8 +237,8 @@ def pinch_trial(grasp: Grasp):
     measurements make of it: the squeeze and the pads' separation per tick, whether the object stayed
     (``measured_outcome``) and, if it did, the stiffness (``pinch_stiffness``, N/m)."""
     result = run_grasp(grasp)
-    plant = make_hand_plant(grasp.palm_pose())
-    force, separation = squeeze_from_both_sides(plant, result["logs"])
-    outcome = measured_outcome(grasp, force, result["logs"]["time"])
-    stiffness = pinch_stiffness(grasp, result["logs"], plant) if outcome["status"] == "held" else None
+    times = result["logs"]["time"]
+    force, separation = squeeze_from_both_sides(make_hand_plant(grasp.palm_pose()), result["logs"])
+    outcome = measured_outcome(grasp, force, times)
+    stiffness = pinch_stiffness(grasp, times, force, separation) if outcome["status"] == "held" else None
     return result | {"squeeze_n": force, "separation_m": separation, "outcome": outcome, "stiffness_n_per_m": stiffness}

@@ -4,11 +4,11 @@ hardware's lateness; as a JSON-ready dict (stiffness in N/mm, lengths in mm)."""
 
 import numpy as np
 
-from drake_leap.calibration.interval import Z95, cycle_summary, origin_fitted, origin_share, within_precision
+from drake_leap.calibration.interval import Z95, cycle_summary, origin_fitted, within_precision
 from drake_leap.consistency import disagreement_note, friction_agreement, with_relaxation_check
 from drake_leap.scenario import Scenario
 from drake_leap.station import Station
-from drake_leap.systems.cycle_estimator import force_error_gain, hac_standard_error
+from drake_leap.systems.cycle_estimator import hac_standard_error
 from drake_leap.systems.finger_model import planar_jacobian
 from drake_leap.systems.model_selection import make_series, model_estimate
 from drake_leap.systems.object_models import PARAMETERS, quasi_static_stiffness
@@ -121,9 +121,8 @@ def with_cycle_estimate(estimate, logs, scenario: Scenario, stop_reason, calibra
     if "cycle_stiffness" not in logs:
         return estimate, logs["stiffness"][:, 0] * 1e-3
     series = logs["cycle_stiffness"][:, 0] * 1e-3
-    gain = force_error_gain(logs["cycle_sample"], origin=origin_fitted(scenario))
-    estimate = estimate | cycle_summary(float(series[-1]), cycle_standard_error(logs, scenario) * 1e-3, gain, scenario,
-                                        calibration, origin_share(logs["cycle_sample"], scenario))
+    estimate = estimate | cycle_summary(float(series[-1]), cycle_standard_error(logs, scenario) * 1e-3, logs["cycle_sample"],
+                                        scenario, calibration)
     row, press_end = decisive_row(logs["press_phase"][:, 0])
     if press_end == "precision" and "checkpoint_stiffness" in logs:  # the estimate the press ended on, not one after it
         k, (low, high) = 1e-3 * float(logs["checkpoint_stiffness"][row, 0]), 1e-3 * logs["checkpoint_interval"][row]

@@ -64,28 +64,31 @@ def uniform_half_width(bound):
     return Z95 * bound / np.sqrt(3.0)
 
 
-def cycle_summary(k, standard_error, force_gain, scenario: Scenario, calibration=None, origin=0.0):
-    """The cycle estimate's part of a summary (N/mm): its 95 % interval and status (docs/uncertainty.md).
+def cycle_summary(k, standard_error, samples, scenario: Scenario, calibration=None):
+    """The cycle estimate's part of a summary (N/mm): its 95 % interval and status (docs/uncertainty.md),
+    from the ``samples`` its fit learnt (rows [φ m, σ, F N, learnt]).
 
     With a ``calibration`` (the station's) the interval is statistical: 1.96 standard deviations of the
     sum of four independent errors, each measured: the trial's fit (``standard_error``, N/mm:
     Newey–West over its samples), the force scale's (its reference press's own, relative u at 95 %, as
     K̂·u/(1 − u)), the free-space stiffness's (``free_space_half_width``, at 95 %) and the contact
-    origin's (``origin``: ``origin_share``, relative, uniform within it: K̂·origin/√3). Uncalibrated,
+    origin's (``origin_share``, relative, uniform within it: K̂·origin/√3). Uncalibrated,
     the fit cannot see friction that is not one level times the sign of the motion, nor the torque
     constant, so the interval stays a bound however wide: 1.96 standard errors plus the scenario's
-    friction force bound at every joint on every sample, through the fit (``force_gain``, 1/m:
-    ``cycle_estimator.force_error_gain``), plus the torque constant's spread (±10 % of the nominal on
+    friction force bound at every joint on every sample, through the fit
+    (``cycle_estimator.force_error_gain``), plus the torque constant's spread (±10 % of the nominal on
     the XL330), plus the origin's bound K̂·origin."""
-    friction = friction_force_bound_n(scenario)
+    friction, origin = friction_force_bound_n(scenario), origin_share(samples, scenario)
     if calibration is not None:
         u = scale_uncertainty(calibration)  # of the reference's estimate: the true K is within K̂/(1 ± u)
         parts = (standard_error, u / (1.0 - u) * abs(k) / Z95, free_space_half_width(calibration, scenario, k) / Z95,
                  uniform_half_width(abs(k) * origin) / Z95)
         half = Z95 * float(np.sqrt(sum(p * p for p in parts)))
     else:
-        bias = ((friction * force_gain * 1e-3 + TORQUE_CONSTANT_SPREAD * abs(k) if friction > 0 else 0.0)
-                + abs(k) * origin)
+        bias = abs(k) * origin
+        if friction > 0:  # real motors: their friction through the fit (1/m), their torque constant's spread
+            gain = force_error_gain(samples, origin=origin_fitted(scenario))
+            bias = friction * gain * 1e-3 + TORQUE_CONSTANT_SPREAD * abs(k) + bias
         half = Z95 * standard_error + bias
     return {"estimated_stiffness_n_per_mm": k, "stiffness_interval_n_per_mm": [k - half, k + half],
             "status": "converged" if within_precision(k, k - half, k + half, scenario) else "not_converged"}
@@ -103,7 +106,5 @@ def estimate_at_cycle(cycle, samples, scenario: Scenario, calibration):
     view, ratio = view
     k = (fit.coefficients[0] - view.free_space_stiffness_n_per_m) / ratio
     standard_error = float(np.sqrt(max(fit.covariance[0, 0], 0.0))) / ratio
-    gain = force_error_gain(samples, origin=origin_fitted(scenario))
-    low, high = cycle_summary(1e-3 * k, 1e-3 * standard_error, gain, scenario, view,
-                              origin_share(samples, scenario))["stiffness_interval_n_per_mm"]
+    low, high = cycle_summary(1e-3 * k, 1e-3 * standard_error, samples, scenario, view)["stiffness_interval_n_per_mm"]
     return float(k), 1e3 * low, 1e3 * high
