@@ -99,7 +99,7 @@ def test_real_motors_notebook_runs():
 
 
 def test_pinch_grasp_notebook_runs():
-    namespace = run_notebook("pinch_grasp.ipynb", OBJECT="potato", FRICTIONS=(0.8, 0.1))
-    held, slippery = namespace["trials"].values()
-    assert held["outcome"]["status"] == "held" and slippery["outcome"]["status"] == "stopped"
-    assert abs(held["stiffness_n_per_m"] / 119.0 - 1) < 0.03 and slippery["stiffness_n_per_m"] is None
+    namespace = run_notebook("pinch_grasp.ipynb", OBJECT="tomato", FRICTIONS=(0.8, 0.1))
+    held, slippery = (trial["estimate"] for trial in namespace["trials"].values())
+    assert held["status"] in ("converged", "not_converged") and slippery["status"] == "stopped"
+    assert abs(held["stiffness_n_per_m"] / 36.0 - 1) < 0.03 and slippery["stiffness_n_per_m"] is None

@@ -53,7 +53,9 @@ def test_the_pads_alone_hold_a_free_object_once_the_placing_hand_lets_go(stiffne
 
 
 def test_a_slippery_object_falls_out_of_the_same_grasp():
-    result = run_grasp(Grasp(friction=0.1))
+    """The mango at μ 0.1 (51 g: its weight beyond what the pads' friction and the tilt of their
+    normals carry; the 24 g lemon stays, cradled)."""
+    result = run_grasp(Grasp(stiffness=34.0, diameter=0.046, friction=0.1))
     assert not result["held"] and result["drop_m"] > 0.05 and result["pad_forces_n"] == {}
 
 
@@ -61,11 +63,11 @@ def test_both_fingers_observers_give_the_force_the_object_feels_across_gravity()
     """From what the hand measures alone (joint angles, velocities, torques): the force squeezing the
     object, the mean of both pads' along the line between them, across gravity, against the contact
     forces Drake applied (the grasp held still at the end)."""
-    from drake_leap.pinch import squeeze_from_both_sides
+    from drake_leap.pinch.estimate import squeeze_from_both_sides
 
     grasp = Grasp()
     result = run_grasp(grasp)
-    force, _ = squeeze_from_both_sides(make_hand_plant(grasp.palm_pose()), result["logs"])
+    (force,), _ = squeeze_from_both_sides(make_hand_plant(grasp.palm_pose()), result["logs"])
     true = result["pad_forces_n"]
     across = 0.5 * (np.linalg.norm(true["fingertip"][:2]) + np.linalg.norm(true["thumb_fingertip"][:2]))
     assert force[-1] == pytest.approx(across, rel=0.03)
@@ -75,12 +77,72 @@ def test_both_fingers_observers_give_the_force_the_object_feels_across_gravity()
 def test_a_fall_is_told_from_what_the_hand_measures(friction):
     """The squeeze from both fingers' observers says whether the object stayed, as Drake's truth does:
     the mango holds at μ 0.8 and falls at 0.3 and 0.1."""
-    from drake_leap.pinch import measured_outcome, squeeze_from_both_sides
+    from drake_leap.pinch.estimate import measured_outcome, squeeze_from_both_sides
 
     grasp = Grasp(stiffness=34.0, diameter=0.046, friction=friction)
     result = run_grasp(grasp)
-    force, _ = squeeze_from_both_sides(make_hand_plant(grasp.palm_pose()), result["logs"])
+    (force,), _ = squeeze_from_both_sides(make_hand_plant(grasp.palm_pose()), result["logs"])
     outcome = measured_outcome(grasp, force, result["logs"]["time"])
     assert (outcome["status"] == "held") == result["held"] == (friction == 0.8)
     if not result["held"]:
-        assert outcome["stop_reason"].startswith("the object fell: the pads' squeeze went from 0.3")
+        assert outcome["stop_reason"].startswith("the object slipped out of the grasp and fell: the pads' squeeze went from 0.3")
+
+
+def test_the_pads_patches_keep_a_held_object_from_spinning_about_the_squeeze():
+    """Point contact has no torsional friction: without the patches' (``PadPatches``) the orange spun
+    at up to 17 rad/s about the line between the pads through the press, like a wheel on an axle."""
+    grasp = Grasp(stiffness=75.0, diameter=0.061)
+    logs = run_grasp(grasp)["logs"]
+    spin = np.linalg.norm(logs["object_state"][:, 7:10], axis=1)
+    assert spin[logs["time"] > grasp.press_start_s].max() < 2.0
+
+
+@pytest.mark.parametrize("name", ["lemon", "mango", "orange", "potato", "tomato", "sponge_ball"])
+def test_each_table_object_pinched_is_within_3_percent_and_inside_its_interval(name):
+    """The ideal hand's pinch of a Table I object (its stiffness and diameter, a fruit's density, the
+    sponge ball's a tenth of it), estimated from both fingers' observers and the pads' approach alone."""
+    from drake_leap.pinch import pinch_trial
+    from drake_leap.systems.spring_object import OBJECTS
+
+    target = OBJECTS[name]
+    grasp = Grasp(stiffness=target.stiffness, diameter=target.diameter_mm * 1e-3, density=100.0 if name == "sponge_ball" else 1000.0)
+    estimate = pinch_trial(grasp)["estimate"]
+    assert estimate["status"] in ("converged", "not_converged")
+    low, high = estimate["interval_n_per_m"]
+    assert low <= target.stiffness <= high
+    assert estimate["stiffness_n_per_m"] == pytest.approx(target.stiffness, rel=0.03)
+
+
+@pytest.mark.parametrize("stiffness, diameter, density", [(48.0, 0.031, 200.0), (140.0, 0.055, 600.0)])
+def test_other_objects_pinched_keep_the_truth_inside_their_interval(stiffness, diameter, density):
+    """Objects that are not Table I's: a small light one (its centre sits furthest off the line between
+    the pads, 0.15 of the way to it) and a stiff one."""
+    from drake_leap.pinch import pinch_trial
+
+    estimate = pinch_trial(Grasp(stiffness=stiffness, diameter=diameter, density=density))["estimate"]
+    low, high = estimate["interval_n_per_m"]
+    assert low <= stiffness <= high and estimate["stiffness_n_per_m"] == pytest.approx(stiffness, rel=0.03)
+
+
+def test_an_object_sliding_in_the_grasp_is_slipped_not_estimated():
+    """A heavy soft object whose friction barely holds it creeps down between the pads through the
+    press (6 mm in Drake's truth) and stays: told from the squeeze moving while the pads hold still."""
+    from drake_leap.pinch import pinch_trial
+
+    trial = pinch_trial(Grasp(stiffness=42.0, diameter=0.057, friction=1.0))
+    assert trial["held"] and trial["moved_m"] > 0.003
+    estimate = trial["estimate"]
+    assert estimate["status"] == "slipped" and estimate["stiffness_n_per_m"] is None
+    assert "while the pads held still" in estimate["note"]
+
+
+def test_a_squeeze_that_falls_as_the_pads_close_does_not_fit_a_spring():
+    from drake_leap.pinch.estimate import pinch_stiffness
+
+    grasp = Grasp()
+    t = np.arange(0.0, grasp.end_s, 1e-3)
+    approach = np.interp(t, [0, grasp.press_start_s, grasp.press_start_s + grasp.press_s, grasp.press_start_s + 2 * grasp.press_s, grasp.end_s],
+                         [0, 0, grasp.press_depth, 0, 0])
+    force = 0.5 - 20.0 * approach + 1e-4 * np.sin(t * 37.0)
+    estimate = pinch_stiffness(grasp, t, force[None, :].repeat(3, axis=0), 0.04 - approach)
+    assert estimate["status"] == "does_not_fit" and estimate["stiffness_n_per_m"] is None

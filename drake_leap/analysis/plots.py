@@ -307,7 +307,7 @@ def plot_grasp(trials: dict, title=None):
     fig, (force_ax, height_ax) = plt.subplots(2, 1, sharex=True, figsize=(8, 5))
     for label, trial in trials.items():
         logs = trial["logs"]
-        force_ax.plot(logs["time"], trial["squeeze_n"], label=f"{label}: {trial['outcome']['status']}")
+        force_ax.plot(logs["time"], trial["squeeze_n"], label=f"{label}: {trial['estimate']['status']}")
         height = logs["object_state"][:, 6]
         height_ax.plot(logs["time"], 1e3 * (height - height[0]), label=label)
     force_ax.set_ylabel("squeeze (N)")

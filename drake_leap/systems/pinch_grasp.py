@@ -25,12 +25,12 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import (
     AddMultibodyPlantSceneGraph, ContactModel, CoulombFriction, DiscreteContactApproximation,
-    ExternallyAppliedSpatialForce,
+    ExternallyAppliedSpatialForce, ExternallyAppliedSpatialForceMultiplexer,
 )
 from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
-from drake_leap.systems.leap_hand import PAD_FRAMES, add_leap_hand
+from drake_leap.systems.leap_hand import PAD_FRAMES, PAD_RADIUS_M, add_leap_hand
 from drake_leap.systems.lifetime import weak_method
 
 PAD_STIFFNESS_N_PER_M = 1e6  # the pads' plastic: in series with the object's 2K, 0.01-0.03 % of it
@@ -72,10 +72,15 @@ def make_pinch_hand(*, X_WH, start_configuration, stiffness, diameter, mass, fri
     # Drake 1.58's name; 1.51 calls it SetDefaultFreeBodyPose.
     set_pose = getattr(plant, "SetDefaultFloatingBaseBodyPose", None) or plant.SetDefaultFreeBodyPose
     set_pose(body, RigidTransform(np.asarray(centre, float)))
-    support = builder.AddNamedSystem("object_support", ObjectSupport(plant, body, centre, release_s))
-    builder.Connect(plant.get_body_poses_output_port(), support.GetInputPort("body_poses"))
-    builder.Connect(plant.get_body_spatial_velocities_output_port(), support.GetInputPort("body_velocities"))
-    builder.Connect(support.GetOutputPort("spatial_forces"), plant.get_applied_spatial_force_input_port())
+    pads_bodies = [plant.GetFrameByName(frame, hand) for frame in PAD_FRAMES.values()]
+    loads = (builder.AddNamedSystem("object_support", ObjectSupport(plant, body, centre, release_s)),
+             builder.AddNamedSystem("pad_patches", PadPatches(plant, body, 0.5 * diameter, pads_bodies)))
+    applied = builder.AddSystem(ExternallyAppliedSpatialForceMultiplexer(len(loads)))
+    for i, load in enumerate(loads):
+        builder.Connect(plant.get_body_poses_output_port(), load.GetInputPort("body_poses"))
+        builder.Connect(plant.get_body_spatial_velocities_output_port(), load.GetInputPort("body_velocities"))
+        builder.Connect(load.GetOutputPort("spatial_forces"), applied.get_input_port(i))
+    builder.Connect(applied.get_output_port(), plant.get_applied_spatial_force_input_port())
     builder.ExportInput(plant.get_actuation_input_port(hand), "actuation")
     builder.ExportOutput(plant.get_state_output_port(hand), "state")
     builder.ExportOutput(plant.get_state_output_port(instance), "object_state")
@@ -121,3 +126,53 @@ class ObjectSupport(LeafSystem):
         applied.body_index = self._index
         applied.F_Bq_W = SpatialForce(-self._spin * v.rotational(), force)
         output.set_value([applied])
+
+
+PATCH_SPIN_TIME_S = 0.02  # the patches' damping of the object's spin: I/c, 20 of the plant's steps (stable)
+
+
+class PadPatches(LeafSystem):
+    """What the pads' contact patches do that Drake's point contact does not: resist the object's spin
+    about each contact's normal, relative to the pad (a patch's torsional friction). Without it a
+    sphere held at two points spins freely about the line between them, a wheel on an axle, and under
+    gravity swings on it undamped. A viscous stand-in, ``c = I / PATCH_SPIN_TIME_S`` (I the object's
+    rotational inertia), equal and opposite on the pad, while the pad touches the object; it takes
+    the energy out of that mode and holds no moment at rest (docs/pinch.md).
+
+    Ports:
+        body_poses (input): the plant's body poses.
+        body_velocities (input): the plant's body spatial velocities.
+        spatial_forces (output): the moments on the object and the touching pads, world frame, N·m.
+    """
+
+    def __init__(self, plant, body, radius, pad_frames, spin_time=PATCH_SPIN_TIME_S):
+        super().__init__()
+        self._object, self._reach = body.index(), float(radius) + PAD_RADIUS_M
+        self._pads = [(frame.body().index(), frame.GetFixedPoseInBodyFrame().translation()) for frame in pad_frames]
+        self._c = float(body.default_rotational_inertia().CopyToFullMatrix3()[0, 0]) / spin_time
+        self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
+        self.DeclareAbstractInputPort("body_velocities", plant.get_body_spatial_velocities_output_port().Allocate())
+        self.DeclareAbstractOutputPort("spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
+                                       weak_method(self._calc))
+
+    def _calc(self, context, output):
+        poses, velocities = self.get_input_port(0).Eval(context), self.get_input_port(1).Eval(context)
+        centre, spin = poses[self._object].translation(), velocities[self._object].rotational()
+        applied, total = [], np.zeros(3)
+        for index, p_BoP in self._pads:
+            line = centre - poses[index] @ p_BoP
+            distance = np.linalg.norm(line)
+            if distance >= self._reach or distance == 0.0:
+                continue
+            normal = line / distance
+            moment = -self._c * float(normal @ (spin - velocities[index].rotational())) * normal
+            total += moment
+            applied.append(_moment(index, -moment))
+        output.set_value(applied + [_moment(self._object, total)] if applied else [])
+
+
+def _moment(index, moment):
+    applied = ExternallyAppliedSpatialForce()
+    applied.body_index = index
+    applied.F_Bq_W = SpatialForce(moment, np.zeros(3))
+    return applied

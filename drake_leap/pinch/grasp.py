@@ -10,24 +10,19 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import ContactResults
-from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.controllers import JointStiffnessController
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import TrajectorySource, VectorLogSink
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_leap.systems.estimator import lag_step
-from drake_leap.systems.finger_model import momentum_terms
+from drake_leap.pinch.estimate import OBSERVER_PERIOD_S, TILTS, measured_outcome, pinch_stiffness, squeeze_from_both_sides
 from drake_leap.systems.hands import NOMINAL_ARMATURE
-from drake_leap.systems.observer import observer_step
-from drake_leap.systems.leap_hand import FINGERS, PAD_FRAMES, PAD_RADIUS_M, make_hand_plant, pinch_pose, position_indices
+from drake_leap.systems.leap_hand import FINGERS, make_hand_plant, pinch_pose, position_indices
 
-OBSERVER_PERIOD_S = 1e-3  # the plant's step: the joint loops' torque changes at every step
-OBSERVER_GAIN_PER_S = 50.0
-SETTLED_S = 5.0 / OBSERVER_GAIN_PER_S  # five of the observer's time constants: its lag has settled
-LOGS = {"object_state": "object_log", "state": "state_log", "torque": "torque_log"}  # run_grasp's logs, by logger
 from drake_leap.systems.pinch_grasp import make_pinch_hand
+
+LOGS = {"object_state": "object_log", "state": "state_log", "torque": "torque_log"}  # run_grasp's logs, by logger
 
 
 @dataclass(frozen=True)
@@ -158,87 +153,15 @@ def run_grasp(grasp: Grasp):
             "logs": logs}
 
 
-def squeeze_from_both_sides(plant, logs, gain=OBSERVER_GAIN_PER_S, period=OBSERVER_PERIOD_S):
-    """(the force squeezing the object, N, and the pads' separation, m, through the observer's lag), per
-    logged tick, from what the hand measures alone: one momentum observer over all 16 joints of the
-    hand-only ``plant`` (the joint torques as applied), each finger's pad force from its own joints'
-    residual (least squares of r_f = J_fᵀ F), the mean of both along the line between the pads, across
-    gravity. The logged ``torque`` is by actuator (motor ID); the observer's is by generalized velocity
-    (each finger's MCP before its abduction)."""
-    context, q, v = plant.CreateDefaultContext(), logs["state"][:, :16], logs["state"][:, 16:]
-    torque = logs["torque"] @ plant.MakeActuationMatrix().T  # the motors' torques (by motor) as generalized forces
-    columns = {f: [plant.GetJointByName(str(i)).velocity_start() for i in FINGERS[f]] for f in PAD_FRAMES}
-    frames = {f: plant.GetFrameByName(name) for f, name in PAD_FRAMES.items()}
-    r, force, separation = np.zeros(16), np.zeros(len(q)), np.zeros(len(q))
-    p_prev, beta_prev = momentum_terms(plant, context, q[0], v[0])
-    lagged = separation_prev = None
-    down = plant.gravity_field().gravity_vector() / np.linalg.norm(plant.gravity_field().gravity_vector())
-    for k in range(len(q)):
-        p, beta = momentum_terms(plant, context, q[k], v[k])
-        if k > 0:  # the torque held over the tick just ended is the one computed at its start
-            r = observer_step(r, p, p_prev, torque[k - 1], beta, beta_prev, gain, period)
-        poses = {f: frames[f].CalcPoseInWorld(context) for f in frames}
-        line = poses["thumb"].translation() - poses["index"].translation()
-        distance = float(np.linalg.norm(line))
-        # Across gravity only: the friction carrying the object's weight is along it, and would leak
-        # into a pad line that tilts as the index closes.
-        across = line - (line @ down) * down
-        axis = across / np.linalg.norm(across)
-        pressing = []
-        for finger, sign in (("index", -1.0), ("thumb", 1.0)):
-            # At the pad's surface facing the other pad, where the force acts: the friction carrying the
-            # weight there has a moment about the pad's centre that its Jacobian would take for force.
-            surface = poses[finger].rotation().inverse() @ (-sign * PAD_RADIUS_M * line / distance)
-            J = plant.CalcJacobianTranslationalVelocity(context, JacobianWrtVariable.kV, frames[finger], surface,
-                                                        plant.world_frame(), plant.world_frame())[:, columns[finger]]
-            F = np.linalg.lstsq(J.T, r[columns[finger]], rcond=None)[0]  # the object's force on the pad
-            pressing.append(sign * float(F @ axis))
-        force[k] = 0.5 * sum(pressing)
-        lagged = distance if lagged is None else lag_step(lagged, distance, separation_prev, gain, period)
-        separation[k], separation_prev, p_prev, beta_prev = lagged, distance, p, beta
-    return force, separation
-
-
-DROP_SHARE = 0.25  # of the grip at release: a held object's squeeze never falls that far (the press adds)
-
-
-def measured_outcome(grasp: Grasp, force, times):
-    """Whether the object stayed, from what the hand measures (``squeeze_from_both_sides``' force):
-    {"status": "held"} or {"status": "stopped", "stop_reason": ...} once, after the placing hand let
-    go and the observer settled (5/K_O), the squeeze fell below ``DROP_SHARE`` of the grip it had then
-    and stayed there for as long (a heavy object's bounce in the press dips it for a tick or two)."""
-    grip = float(np.interp(grasp.release_s, times, force))
-    low = (times >= grasp.release_s + SETTLED_S) & (force < DROP_SHARE * grip)
-    span = max(int(round(SETTLED_S / OBSERVER_PERIOD_S)), 1)
-    stays = np.convolve(low.astype(int), np.ones(span, int), "valid") == span  # low for ``span`` ticks from each
-    late = np.flatnonzero(stays)
-    if grip <= 0.0 or late.size:
-        at = float(times[late[0]]) if late.size else grasp.release_s
-        return {"status": "stopped", "stop_reason": f"the object fell: the pads' squeeze went from {grip:.3f} N at release "
-                                                    f"to under {DROP_SHARE:.0%} of it at t = {at:.2f} s"}
-    return {"status": "held"}
-
-
-def pinch_stiffness(grasp: Grasp, t, force, separation):
-    """The object's stiffness from the press, N/m: the squeeze (``squeeze_from_both_sides``, at times
-    ``t``) on the pads' approach (x = − separation, from any origin), on both branches of the press at
-    constant speed, each once the lag has settled after its turn, fitted with the direction and an
-    intercept (F = K x + f sgn ẋ + c: the object's own damping, the origin)."""
-    start, half = grasp.press_start_s, grasp.press_s
-    press = (t > start + SETTLED_S) & (t < start + half)
-    release = (t > start + half + SETTLED_S) & (t < start + 2 * half)
-    rows = press | release
-    X = np.column_stack([-separation[rows], np.where(press[rows], 1.0, -1.0), np.ones(rows.sum())])
-    return float(np.linalg.lstsq(X, force[rows], rcond=None)[0][0])
-
-
 def pinch_trial(grasp: Grasp):
     """One pinch, all of it: the grasp (``run_grasp``, Drake's truth), and what the hand's own
-    measurements make of it: the squeeze and the pads' separation per tick, whether the object stayed
-    (``measured_outcome``) and, if it did, the stiffness (``pinch_stiffness``, N/m)."""
+    measurements make of it: the squeeze and the pads' separation per tick and the ``estimate``: the
+    stiffness with its interval and status (``pinch_stiffness``) if the object stayed, else
+    ``measured_outcome``'s ``stopped`` with its reason."""
     result = run_grasp(grasp)
     times = result["logs"]["time"]
-    force, separation = squeeze_from_both_sides(make_hand_plant(grasp.palm_pose()), result["logs"])
-    outcome = measured_outcome(grasp, force, times)
-    stiffness = pinch_stiffness(grasp, times, force, separation) if outcome["status"] == "held" else None
-    return result | {"squeeze_n": force, "separation_m": separation, "outcome": outcome, "stiffness_n_per_m": stiffness}
+    force, separation = squeeze_from_both_sides(make_hand_plant(grasp.palm_pose()), result["logs"], TILTS)
+    outcome = measured_outcome(grasp, force[0], times)
+    estimate = pinch_stiffness(grasp, times, force, separation) if outcome["status"] == "held" else \
+        {"stiffness_n_per_m": None, "interval_n_per_m": [None, None], "half_width_percent": None, **outcome}
+    return result | {"squeeze_n": force[0], "separation_m": separation, "estimate": estimate}

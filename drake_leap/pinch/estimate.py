@@ -1,0 +1,159 @@
+"""What the hand's own measurements make of a pinch (docs/pinch.md): the force squeezing the object,
+from one momentum observer over the whole hand, and the pads' separation; whether the object stayed,
+or moved in the grasp; and its stiffness, with a 95 % interval and a status. Nothing here reads the
+simulation's truth: only the logged joint angles, velocities and torques (``pinch.run_grasp``'s logs),
+and the plan's timing (the grasp's ``release_s``, ``press_start_s``, ``press_s``).
+"""
+
+import numpy as np
+from pydrake.multibody.tree import JacobianWrtVariable
+
+from drake_leap.calibration.interval import Z95
+from drake_leap.systems.cycle_estimator import hac_fit
+from drake_leap.systems.estimator import lag_step
+from drake_leap.systems.finger_model import momentum_terms
+from drake_leap.systems.leap_hand import FINGERS, PAD_FRAMES, PAD_RADIUS_M
+from drake_leap.systems.observer import observer_step
+
+OBSERVER_PERIOD_S = 1e-3  # the plant's step: the joint loops' torque changes at every step
+OBSERVER_GAIN_PER_S = 50.0
+SETTLED_S = 5.0 / OBSERVER_GAIN_PER_S  # five of the observer's time constants: its lag has settled
+# A direction of a pad's force its joints see at under this share of the best seen one is not
+# estimated (taken as zero): in the pinch the index's abduction axis passes near its pad, so the
+# force across the finger's plane barely loads a joint, and passes through unobservable as it presses.
+WEAKEST_TRUSTED = 0.1
+
+def skew(p):
+    """[p×]: the matrix of the cross product p × ·."""
+    return np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
+
+
+def squeeze_from_both_sides(plant, logs, tilts=((0.0, 0.0),), gain=OBSERVER_GAIN_PER_S, period=OBSERVER_PERIOD_S):
+    """(the force squeezing the object, N, one row per contact normal in ``tilts``, and the pads'
+    separation, m), through the observer's lag, per logged tick, from what the hand measures alone:
+    one momentum observer over all 16 joints of the hand-only ``plant`` (the joint torques as
+    applied), each finger's pad force from its own joints' residual (least squares of r_f = J_fᵀ F at
+    the pad's contact point), the mean of both along the line between the pads, across gravity. The
+    contact point is where the pad's normal meets its surface: along the line between the pads, or
+    tilted from it by (up, side) rad, up against gravity and to the side of that line (``tilts``: the
+    object's centre off the line moves both contacts so). The logged ``torque`` is by actuator (motor
+    ID); the observer's is by generalized velocity (each finger's MCP before its abduction)."""
+    context, q, v = plant.CreateDefaultContext(), logs["state"][:, :16], logs["state"][:, 16:]
+    torque = logs["torque"] @ plant.MakeActuationMatrix().T  # the motors' torques (by motor) as generalized forces
+    columns = {f: [plant.GetJointByName(str(i)).velocity_start() for i in FINGERS[f]] for f in PAD_FRAMES}
+    frames = {f: plant.GetFrameByName(name) for f, name in PAD_FRAMES.items()}
+    r, force, separation = np.zeros(16), np.zeros((len(tilts), len(q))), np.zeros(len(q))
+    p_prev, beta_prev = momentum_terms(plant, context, q[0], v[0])
+    lagged = separation_prev = None
+    up = -plant.gravity_field().gravity_vector() / np.linalg.norm(plant.gravity_field().gravity_vector())
+    for k in range(len(q)):
+        p, beta = momentum_terms(plant, context, q[k], v[k])
+        if k > 0:  # the torque held over the tick just ended is the one computed at its start
+            r = observer_step(r, p, p_prev, torque[k - 1], beta, beta_prev, gain, period)
+        poses = {f: frames[f].CalcPoseInWorld(context) for f in frames}
+        line = poses["thumb"].translation() - poses["index"].translation()
+        distance = float(np.linalg.norm(line))
+        # Across gravity only: the friction carrying the object's weight is along it, and would leak
+        # into a pad line that tilts as the index closes.
+        across = line - (line @ up) * up
+        axis = across / np.linalg.norm(across)
+        side = skew(axis) @ up
+        # Each pad's spatial Jacobian at its centre, once: a point's is J_v − [p×] J_ω from it.
+        spatial = {f: plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, frames[f], np.zeros(3),
+                                                        plant.world_frame(), plant.world_frame())[:, columns[f]] for f in frames}
+        for row, (tilt_up, tilt_side) in enumerate(tilts):
+            pressing = []
+            for finger, sign in (("index", -1.0), ("thumb", 1.0)):
+                # At the pad's contact point, where the force acts: the friction carrying the weight
+                # there has a moment about the pad's centre that its Jacobian would take for force.
+                normal = -sign * line / distance + tilt_up * up + tilt_side * side
+                offset = PAD_RADIUS_M * normal / np.linalg.norm(normal)
+                J = spatial[finger][3:] - skew(offset) @ spatial[finger][:3]  # v = v_o + ω × p = v_o − [p×] ω
+                F = np.linalg.lstsq(J.T, r[columns[finger]], rcond=WEAKEST_TRUSTED)[0]  # the object's force on the pad
+                pressing.append(sign * float(F @ axis))
+            force[row, k] = 0.5 * sum(pressing)
+        lagged = distance if lagged is None else lag_step(lagged, distance, separation_prev, gain, period)
+        separation[k], separation_prev, p_prev, beta_prev = lagged, distance, p, beta
+    return force, separation
+
+
+DROP_SHARE = 0.25  # of the grip at release: a held object's squeeze never falls that far (the press adds)
+
+
+def measured_outcome(grasp, force, times):
+    """Whether the object stayed, from what the hand measures (``squeeze_from_both_sides``' force):
+    {"status": "held"} or {"status": "stopped", "stop_reason": ...} once, after the placing hand let
+    go and the observer settled (5/K_O), the squeeze fell below ``DROP_SHARE`` of the grip it had then
+    and stayed there for as long (a heavy object's bounce in the press dips it for a tick or two)."""
+    grip = float(np.interp(grasp.release_s, times, force))
+    low = (times >= grasp.release_s + SETTLED_S) & (force < DROP_SHARE * grip)
+    span = max(int(round(SETTLED_S / OBSERVER_PERIOD_S)), 1)
+    stays = np.convolve(low.astype(int), np.ones(span, int), "valid") == span  # low for ``span`` ticks from each
+    late = np.flatnonzero(stays)
+    if grip <= 0.0 or late.size:
+        at = float(times[late[0]]) if late.size else grasp.release_s
+        return {"status": "stopped", "stop_reason": f"the object slipped out of the grasp and fell: the pads' squeeze went from {grip:.3f} N at release "
+                                                    f"to under {DROP_SHARE:.0%} of it at t = {at:.2f} s"}
+    return {"status": "held"}
+
+
+PRECISION = 0.02  # a pinch estimate is ``converged`` once its interval's half-width is within 2 % of it
+# How far the object's centre may sit off the line between the pads, as the tangent of the angle
+# it tilts each contact's normal by (an assumption; docs/pinch.md): it moves the contact points, and
+# with them the moment of the friction that carries the weight.
+CONTACT_TILT = 0.2
+TILTS = ((0.0, 0.0), (CONTACT_TILT, 0.0), (0.0, CONTACT_TILT))  # the line, tilted up, tilted aside
+
+
+def branch_fit(t, force, separation, grasp):
+    """(K N/m, its HAC standard error, K of the press alone, K of the release alone): the squeeze
+    ``force`` on the pads' approach (x = − separation) over both branches of the press at constant
+    speed, each once the lag has settled after its turn, F = K x + f sgn ẋ + c."""
+    start, half = grasp.press_start_s, grasp.press_s
+    press = (t > start + SETTLED_S) & (t < start + half)
+    release = (t > start + half + SETTLED_S) & (t < start + 2 * half)
+    rows = press | release
+    samples = np.column_stack([-separation[rows], np.where(press[rows], 1.0, -1.0), force[rows], np.ones(rows.sum())])
+    fit = hac_fit(samples, origin=True)
+    alone = [np.linalg.lstsq(np.column_stack([-separation[m], np.ones(m.sum())]), force[m], rcond=None)[0][0]
+             for m in (press, release)]
+    return float(fit.coefficients[0]), float(np.sqrt(fit.covariance[0, 0])), *alone
+
+
+SLIP_DRIFT = 0.02  # of the press's swing in the squeeze: more than that while the pads hold still is the object moving
+
+
+def hold_drift(grasp, t, force):
+    """How far the squeeze moved over the hold after the press (from when the observer has settled
+    after the release to the end), as a share of how far the press moved it: the pads hold still
+    then, so a held object's squeeze stays; one sliding or rolling in the grasp changes it."""
+    swing = np.interp(grasp.press_start_s + grasp.press_s, t, force) - np.interp(grasp.press_start_s, t, force)
+    hold = t >= grasp.press_start_s + 2 * grasp.press_s + SETTLED_S
+    return float((force[hold][-1] - force[hold][0]) / swing)
+
+
+def pinch_stiffness(grasp, t, force, separation, precision=PRECISION):
+    """The object's stiffness from the press (``branch_fit`` of the squeeze per contact normal of
+    ``TILTS``: ``squeeze_from_both_sides``' rows, at times ``t``). Returns {"stiffness_n_per_m",
+    "interval_n_per_m", "half_width_percent", "status", "note"}. The 95 % interval is the fit's
+    prewhitened HAC standard error plus two bounds: half the difference between the slopes the press
+    and the release show alone (a spring has one), and how far the contacts' normals tilted by
+    ``CONTACT_TILT`` move K. ``converged`` when the half-width is within ``precision``; ``slipped``
+    (no estimate) when the squeeze moved while the pads held still (``hold_drift`` beyond
+    ``SLIP_DRIFT``); a slope that is not positive is ``does_not_fit``."""
+    k, se, press, release = branch_fit(t, force[0], separation, grasp)
+    if not k > 0.0:
+        return {"stiffness_n_per_m": None, "interval_n_per_m": [None, None], "half_width_percent": None,
+                "status": "does_not_fit", "note": f"the squeeze fell as the pads closed (slope {k:.3g} N/m): not a spring; "
+                                                  "check that both pads touch the object, and that it did not slide between them"}
+    drift = hold_drift(grasp, t, force[0])
+    if abs(drift) > SLIP_DRIFT:
+        return {"stiffness_n_per_m": None, "interval_n_per_m": [None, None], "half_width_percent": None,
+                "status": "slipped", "note": f"the squeeze moved by {100 * drift:+.0f} % of the press's swing while the pads held "
+                                             "still: the object moved in the grasp; grip it more firmly, or where it is less slippery"}
+    geometry = sum(abs(branch_fit(t, tilted, separation, grasp)[0] - k) for tilted in force[1:])
+    half_width = Z95 * se + 0.5 * abs(press - release) + geometry
+    share = half_width / k
+    return {"stiffness_n_per_m": k, "interval_n_per_m": [max(k - half_width, 0.0), k + half_width],
+            "half_width_percent": 100.0 * share, "status": "converged" if share <= precision else "not_converged",
+            "note": None}
