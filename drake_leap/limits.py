@@ -9,15 +9,15 @@ import numpy as np
 
 from drake_leap.systems.controller import check_gains
 from drake_leap.systems.estimator import check_forgetting
-from drake_leap.systems.finger_model import squeeze_axis
+from drake_leap.systems.finger_model import FingerGeometry, make_finger_plant, squeeze_axis
 from drake_leap.systems.hands import HANDS, MOTOR_TYPES, check_hand_effects
 from drake_leap.systems.model_selection import check_estimate_model
 from drake_leap.systems.object_models import make_model
 from drake_leap.systems.observer import check_actuation_delay, check_observer_gain
 from drake_leap.systems.simulated_finger import contact_physics
 from drake_leap.systems.spring_object import RIGID
-from drake_leap.systems.trajectory import PROTOCOLS
-from drake_leap.typed_yaml import short_repr
+from drake_leap.systems.trajectory import PROTOCOLS, check_reachable
+from drake_leap.typed_yaml import check_field_types, short_repr
 
 # Bounds of a trial, checked by Scenario.validate before anything is built (README, "Limits").
 MAX_TICKS = 50_000  # control ticks in a trial: 1000 s at 50 Hz (a squeeze is 5 s), 100 s at 500 Hz
@@ -30,6 +30,23 @@ MAX_FORCE_LIMIT_N = 4.5  # the XL330's stall torque (0.52 N·m) holds at most 4.
 # The fingertip reaches 27 mm along the squeeze axis from the default contact pose: beyond 30 mm never trips.
 MAX_DEFORMATION_LIMIT_MM = 30.0
 MAX_SEED = 2**32 - 1  # numpy's seeds; a realistic hand is one draw of them
+
+
+def validate_scenario(s, require_object, methods):
+    """``Scenario.validate``: every check of this module, in order, before anything is built."""
+    check_field_types(s)
+    target = s.target()
+    if target is None and require_object:
+        raise ValueError("give an object or a stiffness")
+    check_numbers(s, target)
+    check_models(s, target)
+    check_ticks(s)
+    plant = make_finger_plant(s.hand_pose())
+    check_reachable(s.contact_configuration_rad, s.depth_mm * 1e-3, FingerGeometry.from_plant(plant))
+    if require_object:
+        check_plant_steps(s, target, plant)
+    check_hand(s, methods)  # the hand, motor, protocol, method and calibration, each by name
+    check_grasp(s, target)
 
 
 def check_custom_stiffness(k):
@@ -128,6 +145,39 @@ def check_numbers(s, target):
         raise ValueError(f"hand_rpy_deg: each angle must be within ±360 degrees, got {short_repr(list(s.hand_rpy_deg))}")
     if not all(abs(q) <= 2 * math.pi for q in s.contact_configuration_rad):
         raise ValueError(f"contact_configuration_rad: each angle must be within ±2π, got {short_repr(list(s.contact_configuration_rad))}")
+
+
+GRASPS = ("planar", "pinch")
+MAX_FRICTION = 2.0  # μ: rubber on rubber is about 1-2; beyond it nothing a hand holds
+# What the pinch does not take yet (docs/pinch.md): each with the value that means "not given".
+PINCH_UNSUPPORTED = {"hand": "ideal", "calibration": None, "method": "project", "object_model": "spring",
+                     "estimate_model": "spring", "hand_rpy_deg": None, "stop_at_precision": False, "protocol": None,
+                     "cycles": None, "hand_effects": {}, "rate_hz": None, "kp": None, "kd": None, "hold_s": None,
+                     "observer_gain": None}
+
+
+def check_grasp(s, target):
+    """The grasp by name; the friction coefficient only for the pinch, positive and at most
+    ``MAX_FRICTION``; the pinch refuses, in one line, what it does not take yet and an object it cannot
+    close on (``pinch.grasp.grasp_from_scenario``)."""
+    if s.grasp not in GRASPS:
+        raise ValueError(f"grasp must be one of {', '.join(GRASPS)}, got {short_repr(s.grasp)}")
+    mu = s.friction_coefficient
+    if s.grasp == "planar":
+        if mu is not None:
+            raise ValueError("friction_coefficient is the pinch's (grasp: pinch): the planar finger's object is a force "
+                             "law along the squeeze, with no friction")
+        return
+    if mu is not None and not (math.isfinite(mu) and 0.0 < mu <= MAX_FRICTION):
+        raise ValueError(f"friction_coefficient must be in (0, {MAX_FRICTION:g}], got {mu:g}")
+    given = [name for name, unset in PINCH_UNSUPPORTED.items() if s.__dict__[name] != unset]  # as given, not defaulted
+    if given:
+        raise ValueError(f"grasp pinch runs the ideal hand, a spring object, palm down, with its own loop and press "
+                         f"(docs/pinch.md): {given[0]} is not taken with it yet")
+    from drake_leap.pinch.grasp import grasp_from_scenario
+
+    if target is not None:
+        grasp_from_scenario(s, target, check=True)
 
 
 def check_ticks(s):

@@ -15,10 +15,8 @@ from drake_leap.systems.finger_model import FingerGeometry, hand_pose, make_fing
 from drake_leap.systems.observer import axis_coefficients
 from drake_leap.systems.press_governor import GovernorSettings
 from drake_leap.systems.spring_object import RETARDATION_TIME_S, SpringObject, lookup_object
-from drake_leap.systems.trajectory import check_reachable, protocol_end_time
-from drake_leap.limits import (
-    check_custom_stiffness, check_hand, check_models, check_numbers, check_plant_steps, check_ticks,
-)
+from drake_leap.systems.trajectory import protocol_end_time
+from drake_leap.limits import check_custom_stiffness, validate_scenario
 from drake_leap.typed_yaml import check_field_types, read_yaml_mapping
 
 DEFAULT_DIAMETER_MM = 50.0
@@ -88,6 +86,8 @@ class Scenario:
             choose by the information criterion); ``spring`` is the paper's online RLS.
         hand_effects: changes of the simulated hand's truth for studies (``hands.HAND_EFFECTS``: a hand
             that drifted since its calibration); read only by the simulated finger block and the emulator.
+        grasp: "planar" (the paper's finger and a force law: Table II's) or "pinch" (docs/pinch.md).
+        friction_coefficient: the pinch's μ of the object against both pads (None: ``pinch.grasp.FRICTION``).
     """
 
     object: Optional[str] = "mango"
@@ -125,6 +125,8 @@ class Scenario:
     object_parameters: dict[str, float] = field(default_factory=dict)
     estimate_model: str = "spring"
     hand_effects: dict[str, float] = field(default_factory=dict)
+    grasp: str = "planar"
+    friction_coefficient: Optional[float] = None
 
     def with_changes(self, **changes) -> "Scenario":
         """``dataclasses.replace``, but what was left to the hand's default stays so (``replace`` reads
@@ -211,19 +213,7 @@ class Scenario:
             require_object: the finger is simulated (simulation, the emulator): the object must be
                 known, and the plant steps are counted.
         """
-        check_field_types(self)
-        target = self.target()
-        if target is None and require_object:
-            raise ValueError("give an object or a stiffness")
-        check_numbers(self, target)
-        check_models(self, target)
-        check_ticks(self)
-        plant = make_finger_plant(self.hand_pose())
-        geometry = FingerGeometry.from_plant(plant)
-        check_reachable(self.contact_configuration_rad, self.depth_mm * 1e-3, geometry)
-        if require_object:
-            check_plant_steps(self, target, plant)
-        check_hand(self, METHODS)  # the hand, motor, protocol, method and calibration, each by name
+        validate_scenario(self, require_object, METHODS)
 
     def estimator_settings(self):
         """The RLS's settings (the paper's method: λ = 0.5 as published)."""

@@ -197,7 +197,7 @@ def summarize(station: Station, logs, wall_time, stop_reason=None):
 
 
 # Statuses with no estimate to give: the data never pressed anything, or do not fit a spring.
-NO_ESTIMATE = ("no_contact", "does_not_fit")
+NO_ESTIMATE = ("no_contact", "does_not_fit", "slipped")  # slipped: the pinch's object moved in the grasp
 
 
 def honest_ends(estimate, max_deformation, s: Scenario, real_motors=False):

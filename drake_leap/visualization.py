@@ -69,3 +69,19 @@ def add_visualization(builder, finger, meshcat: Meshcat, *, diameter, p_WContact
         ObjectVisualizer(meshcat, diameter=diameter, p_WContact=p_WContact, squeeze_axis_W=squeeze_axis_W))
     builder.Connect(finger.GetOutputPort("true_deformation"), drawer.get_input_port())
     return drawer
+
+
+def add_grasp_visualization(builder, pinch_hand, meshcat: Meshcat, centre):
+    """Adds Meshcat drawing of the pinch block (``systems.pinch_grasp``): the hand and the free object
+    through its ``query_object`` port, and the contact forces at the pads as arrows."""
+    from pydrake.multibody.meshcat import ContactVisualizer, ContactVisualizerParams
+
+    MeshcatVisualizer.AddToBuilder(builder, pinch_hand.GetOutputPort("query_object"), meshcat)
+    params = ContactVisualizerParams()
+    params.force_threshold = 0.01  # N: the grip is tenths of a newton
+    params.newtons_per_meter = 10.0  # a 1 N force drawn 0.1 m long, the hand's size
+    ContactVisualizer.AddToBuilder(builder, pinch_hand.GetOutputPort("contact_results"),
+                                   pinch_hand.GetOutputPort("query_object"), meshcat, params)
+    centre = np.asarray(centre, float)
+    meshcat.SetCameraPose(camera_in_world=centre + np.array([0.0, -0.3, 0.1]), target_in_world=centre)
+    meshcat.SetProperty("/Grid", "visible", False)

@@ -146,3 +146,66 @@ def test_a_squeeze_that_falls_as_the_pads_close_does_not_fit_a_spring():
     force = 0.5 - 20.0 * approach + 1e-4 * np.sin(t * 37.0)
     estimate = pinch_stiffness(grasp, t, force[None, :].repeat(3, axis=0), 0.04 - approach)
     assert estimate["status"] == "does_not_fit" and estimate["stiffness_n_per_m"] is None
+
+
+def test_simulate_grasp_pinch_gives_the_estimate_its_interval_and_status_as_json(tmp_path):
+    import json
+    import subprocess
+
+    from conftest import CLI
+
+    out = subprocess.run([*CLI, "simulate", "--grasp", "pinch", "--stiffness", "0.06", "--diameter", "44", "--friction", "0.6",
+                          "--depth", "3", "--json"], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    r = json.loads(out.stdout)
+    assert r["grasp"] == "pinch" and r["friction_coefficient"] == 0.6 and r["status"] in ("converged", "not_converged")
+    low, high = r["stiffness_interval_n_per_mm"]
+    assert low <= 0.06 <= high and abs(r["error_percent"]) < 3.0
+    assert 2.5 < r["deepest_deformation_mm"] < 3.5  # the pads' approach: the 3 mm press less what the thumb yields
+
+
+@pytest.mark.parametrize("changes, message", [
+    ({"hand": "realistic"}, "^grasp pinch runs the ideal hand, .*: hand is not taken with it yet$"),
+    ({"hand_rpy_deg": [0.0, 90.0, 0.0]}, "^grasp pinch .*: hand_rpy_deg is not taken with it yet$"),
+    ({"object_model": "burgers"}, "^grasp pinch .*: object_model is not taken with it yet$"),
+    ({"friction_coefficient": 0.0}, r"^friction_coefficient must be in \(0, 2\], got 0$"),
+    ({"stiffness_n_per_mm": 0.05, "diameter_mm": 110.0}, r"^the pinch reaches objects \d+ to \d+ mm across, not 110 mm$"),
+    ({"grasp": "planar", "friction_coefficient": 0.5}, "^friction_coefficient is the pinch's"),
+    ({"grasp": "power"}, "^grasp must be one of planar, pinch, got 'power'$"),
+])
+def test_the_pinch_refuses_what_it_does_not_take_in_one_line(changes, message):
+    from drake_leap.scenario import Scenario
+
+    with pytest.raises(ValueError, match=message):
+        Scenario(**{"grasp": "pinch", **changes}).validate()
+
+
+def test_the_pinch_bench_draws_held_out_grasps_the_pinch_takes_and_judges_them_against_the_truth():
+    from drake_leap.benchmarks.pinch import HELD_OUT, held_out_grasp, judged
+
+    for seed in (1, 2, 3):
+        scenario = held_out_grasp(seed)
+        scenario.validate()
+        assert all(low <= getattr(scenario, key) <= high for key, (low, high) in HELD_OUT.items())
+    assert held_out_grasp(4) == held_out_grasp(4) != held_out_grasp(5)
+    base = {"true_stiffness_n_per_mm": 0.05, "half_width_percent": 4.0, "wall_time_s": 1.0, "truth_held": True, "truth_slid_mm": 0.01}
+    rows = [base | {"status": "not_converged", "error_percent": 1.0, "stiffness_interval_n_per_mm": [0.048, 0.052]},
+            base | {"status": "converged", "error_percent": -3.0, "stiffness_interval_n_per_mm": [0.0475, 0.0495]},
+            base | {"status": "slipped", "error_percent": None, "stiffness_interval_n_per_mm": [None, None], "truth_slid_mm": 4.0},
+            base | {"status": "not_converged", "error_percent": 9.0, "stiffness_interval_n_per_mm": [0.04, 0.06], "truth_slid_mm": 2.0},
+            base | {"status": "stopped", "error_percent": None, "stiffness_interval_n_per_mm": [None, None], "truth_held": False}]
+    g = judged(rows)
+    assert g["estimated"] == 2 and g["worst_error_percent"] == 3.0 and g["coverage"] == 0.5
+    assert g["converged"] == 1 and g["converged_truth_outside"] == 1
+    assert g["moved_in_grasp"] == 3 and g["moved_told"] == 2 and g["moved_given_an_estimate"] == 1
+    assert g["truths"] == {"held": 2, "slid": 2, "fell": 1} and g["held_but_said_moved"] == 0
+
+
+def test_a_sweep_runs_pinch_trials_as_any_other(tmp_path):
+    from drake_leap.analysis.sweep import run_sweep, summary_view
+    from drake_leap.scenario import Scenario
+
+    table = run_sweep([Scenario(grasp="pinch", object="potato", depth_mm=3.0)], tmp_path / "r.csv", workers=0)
+    (row,) = [summary_view(r) for r in table.to_dict("records")]
+    assert not isinstance(row["error"], str) and row["grasp"] == "pinch" and row["status"] in ("converged", "not_converged")
+    assert abs(row["error_percent"]) < 3.0

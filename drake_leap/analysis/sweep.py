@@ -57,7 +57,12 @@ def _hash(text):
 
 
 def simulate_trial(scenario: Scenario, keep_log=False):
-    """The worker's trial: ``trials.simulate``; returns (summary, RunLog or None)."""
+    """The worker's trial: ``trials.simulate`` (a pinch: ``pinch.grasp.simulate_pinch``, which keeps no
+    log); returns (summary, RunLog or None)."""
+    if scenario.grasp == "pinch":
+        from drake_leap.pinch.grasp import simulate_pinch
+
+        return simulate_pinch(scenario), None
     summary, logs, station = simulate(scenario)
     return summary, (as_run_log(logs, station.squeeze_axis, asdict(scenario)) if keep_log else None)
 

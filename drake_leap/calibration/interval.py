@@ -5,11 +5,10 @@ worst-case bound that stays."""
 import numpy as np
 
 from drake_leap.scenario import Scenario, friction_force_bound_n
-from drake_leap.systems.cycle_estimator import force_error_gain, hac_fit, origin_sensitivity
+from drake_leap.systems.cycle_estimator import Z95, force_error_gain, hac_fit, origin_sensitivity
 from drake_leap.systems.estimator import relative_half_width
 
 TORQUE_CONSTANT_SPREAD = 0.10  # the XL330's torque constant about its nominal (BAM: 0.30-0.39 N·m/A)
-Z95 = 1.959964  # the normal's two-sided 95 % quantile
 
 
 def within_precision(k, low, high, scenario: Scenario):

@@ -24,6 +24,8 @@ def add_bench_parser(sub, repeats, max_repeats):
     p.add_argument("--estimators", action="store_true",
                    help="instead: what estimation costs a control tick on a calibrated realistic hand (RLS, cycle estimator, checkpoint)")
     p.add_argument("--realistic", action="store_true", help="instead: the realistic-hand grid (6 objects x seeds)")
+    p.add_argument("--pinch", action="store_true",
+                   help="instead: the pinch grasp's figures (the 6 objects, and a held-out grasp per seed: --seeds, default 40)")
     p.add_argument("--coverage", action="store_true", help="with --realistic: the intervals' coverage by object too")
     p.add_argument("--hand-effect", action="append", metavar="KEY=VALUE", default=[],
                    help="with --realistic: how each hand changed between its calibration and its trials (repeatable)")
@@ -43,7 +45,7 @@ def add_bench_parser(sub, repeats, max_repeats):
                    help=f"with --realistic: the calibrations' free-space sweeps, s (default {SweepSettings().duration:g})")
     p.add_argument("--sweeps-rate", type=float, metavar="HZ",
                    help=f"with --realistic: the calibrations' sweeps' control rate, Hz (default {SweepSettings().rate_hz:g})")
-    p.add_argument("--seeds", type=int, help="with --realistic (default 20) or --emulator-parity (default 2): seeds 1..N")
+    p.add_argument("--seeds", type=int, help="with --realistic (default 20), --pinch (40) or --emulator-parity (2): seeds 1..N")
     p.add_argument("--emulator-parity", action="store_true", help="instead: the calibrated pipeline on seeded realistic "
                    "hands, simulated and through the lock-step emulator, side by side")
     p.add_argument("--objects", nargs="+", metavar="NAME", help="with --emulator-parity: the objects (default mango potato)")
@@ -62,6 +64,12 @@ def cmd_bench(args):
             raise ValueError(f"{option} is for bench --realistic" + (" (the calibrations' sweeps)" if "sweeps" in option else ""))
     if args.realistic:
         return bench_realistic(args)
+    if args.pinch:
+        from drake_leap.benchmarks.pinch import pinch_grid, pinch_text
+
+        result = pinch_grid(range(1, _seeds(args, 40) + 1), progress=True)
+        print(to_json(result) if args.json else pinch_text(result))
+        return None
     if args.emulator_parity:
         return bench_parity(args)
     if args.estimators:

@@ -71,6 +71,11 @@ def add_scenario_options(parser, defaults, with_object=True, kind="simulate"):
     parser.add_argument("--kp", type=float, help=f"controller position gain, 1/s^2 (default {d.kp:g}{real.get('kp', '')})")
     parser.add_argument("--kd", type=float, help=f"controller velocity gain, 1/s (default {d.kd:g}{real.get('kd', '')})")
     parser.add_argument("--no-compensation", action="store_true", help="do not feed the observed torque back (eq. 9)")
+    if kind == "simulate":
+        parser.add_argument("--grasp", choices=("planar", "pinch"),
+                            help="planar: the paper's finger and a force law (default); pinch: the full hand, a free "
+                                 "sphere between the index and thumb pads in Drake's contact (docs/pinch.md)")
+        parser.add_argument("--friction", type=float, help="with --grasp pinch: the object's μ against the pads (default 0.8)")
     if kind != "calibrate":
         parser.add_argument("--precision", type=float,
                             help="end the press as soon as the 95 %% interval's half-width is within this, %% of the estimate")
@@ -119,7 +124,8 @@ def scenario_from_args(args, object_name=None, hardware=False, emulated=False):
         "depth_mm": option["depth"], "duration_s": option["duration"], "hold_s": option["hold"],
         "forgetting": option["forgetting"], "rate_hz": option["rate"], "observer_gain": option["observer_gain"],
         "kp": option["kp"], "kd": option["kd"], "diameter_mm": option["diameter"],
-        **{key: getattr(args, key, None) for key in ("hand", "seed", "motor", "protocol", "cycles", "method", "calibration")},
+        **{key: getattr(args, key, None) for key in ("hand", "seed", "motor", "protocol", "cycles", "method", "calibration", "grasp")},
+        "friction_coefficient": getattr(args, "friction", None),
     }
     if object_name is not None:
         options["object"], scenario.stiffness_n_per_mm, scenario.diameter_mm = object_name, None, None

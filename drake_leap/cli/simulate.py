@@ -10,6 +10,8 @@ def cmd_simulate(args):
     from drake_leap.trials import simulate
 
     scenario = scenario_from_args(args)
+    if scenario.grasp == "pinch" and args.log:
+        raise ValueError("--log: the pinch keeps no run log yet (--json gives its summary)")
     meshcat = None
     if args.meshcat or args.html:
         from drake_leap.visualization import start_meshcat
@@ -17,9 +19,14 @@ def cmd_simulate(args):
         meshcat = start_meshcat()
         if args.meshcat:
             print(f"Meshcat: {meshcat.web_url()}", file=sys.stderr, flush=True)
-    result, _, _ = simulate(scenario, log_path=args.log, meshcat=meshcat, html_path=args.html, realtime=args.meshcat,
-                            overwrite=True)  # check_outputs has refused what --overwrite did not allow
-    status = report_result(result, args.json)
+    if scenario.grasp == "pinch":
+        from drake_leap.pinch.grasp import pinch_line, simulate_pinch
+
+        status = report_result(simulate_pinch(scenario, meshcat, args.html), args.json, text=pinch_line)
+    else:
+        result, _, _ = simulate(scenario, log_path=args.log, meshcat=meshcat, html_path=args.html, realtime=args.meshcat,
+                                overwrite=True)  # check_outputs has refused what --overwrite did not allow
+        status = report_result(result, args.json)
     if args.html:
         print(f"replay saved to {args.html}", file=sys.stderr)
     if args.meshcat and sys.stdin.isatty():
@@ -30,11 +37,27 @@ def cmd_simulate(args):
 def cmd_table(args):
     from drake_leap.analysis.experiments import run_table, table_text
 
-    rows = run_table(scenario_from_args(args, object_name="mango"))
+    scenario = scenario_from_args(args, object_name="mango")
+    if scenario.grasp == "pinch":
+        return pinch_table(scenario, args.json)
+    rows = run_table(scenario)
     if args.json:
         print(to_json(rows))
         return
     print(table_text(rows))
+
+
+def pinch_table(scenario, as_json):
+    """The six Table I objects pinched, a line each (or a JSON list), with a progress bar."""
+    from tqdm import tqdm
+
+    from drake_leap.pinch.grasp import pinch_line, simulate_pinch
+    from drake_leap.systems.spring_object import OBJECTS
+
+    rows = []
+    for name in tqdm(OBJECTS, desc="pinch", unit="object", file=sys.stderr, disable=not sys.stderr.isatty()):
+        rows.append(simulate_pinch(scenario.with_changes(object=name)))
+    print(to_json(rows) if as_json else "\n".join(pinch_line(r) for r in rows))
 
 
 def add_simulate_parsers(sub):

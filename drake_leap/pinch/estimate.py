@@ -8,8 +8,7 @@ and the plan's timing (the grasp's ``release_s``, ``press_start_s``, ``press_s``
 import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable
 
-from drake_leap.calibration.interval import Z95
-from drake_leap.systems.cycle_estimator import hac_fit
+from drake_leap.systems.cycle_estimator import Z95, hac_fit
 from drake_leap.systems.estimator import lag_step
 from drake_leap.systems.finger_model import momentum_terms
 from drake_leap.systems.leap_hand import FINGERS, PAD_FRAMES, PAD_RADIUS_M

@@ -5,6 +5,7 @@ motors hold theirs; the index and thumb follow a closing plan. What is measured 
 whether the object stays, how it slid, the forces at both pads.
 """
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,12 +17,17 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import TrajectorySource, VectorLogSink
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_leap.pinch.estimate import OBSERVER_PERIOD_S, TILTS, measured_outcome, pinch_stiffness, squeeze_from_both_sides
+from drake_leap.pinch.estimate import OBSERVER_PERIOD_S, PRECISION, TILTS, measured_outcome, pinch_stiffness, squeeze_from_both_sides
 from drake_leap.systems.hands import NOMINAL_ARMATURE
 from drake_leap.systems.leap_hand import FINGERS, make_hand_plant, pinch_pose, position_indices
 
-from drake_leap.systems.pinch_grasp import make_pinch_hand
+from drake_leap.systems.pinch_grasp import SlipMeter, make_pinch_hand
+from drake_leap.systems.spring_object import RETARDATION_TIME_S
+from drake_leap.visualization import add_grasp_visualization
 
+FRICTION = 0.8  # μ of a fruit's skin on the pads' plastic, about (an assumption: docs/pinch.md)
+DENSITY = {"sponge_ball": 100.0}  # kg/m³, by object; any other is a fruit's, about water's
+WATER = 1000.0
 LOGS = {"object_state": "object_log", "state": "state_log", "torque": "torque_log"}  # run_grasp's logs, by logger
 
 
@@ -43,12 +49,13 @@ class Grasp:
             horizontal, so friction carries the weight).
         joint_stiffness: each joint's position loop, N·m/rad (its damping critical on the rotor's
             reflected inertia).
+        retardation_time: the object's damping over its stiffness, s (SAP's relaxation time).
     """
 
     stiffness: float = 79.0
     diameter: float = 0.036
     density: float = 1000.0
-    friction: float = 0.8
+    friction: float = FRICTION
     squeeze: float = 0.012
     gap: float = 0.004
     close_s: float = 0.5
@@ -57,6 +64,7 @@ class Grasp:
     press_s: float = 1.0
     palm_rpy_deg: tuple = (0.0, 0.0, 0.0)
     joint_stiffness: float = 10.0
+    retardation_time: float = RETARDATION_TIME_S
 
     SETTLE_S = 0.3  # after release, before the press
 
@@ -92,14 +100,16 @@ def closing_plan(plant, grasp: Grasp):
     return q, centre
 
 
-def grasp_diagram(grasp: Grasp):
-    """The pinch block, the joints' position loops and the closing plan, wired; (diagram, plant, centre)."""
+def grasp_diagram(grasp: Grasp, meshcat=None):
+    """The pinch block, the joints' position loops and the closing plan, wired, drawn in ``meshcat``
+    (the hand, the object and the contact forces) if given; (diagram, plant, centre)."""
     X_WH = grasp.palm_pose()
     control = make_hand_plant(X_WH)
     q, centre = closing_plan(control, grasp)
     builder = DiagramBuilder()
     block, plant = make_pinch_hand(X_WH=X_WH, start_configuration=q.value(0.0)[:, 0], stiffness=grasp.stiffness, diameter=grasp.diameter, mass=grasp.mass,
-                                   friction=grasp.friction, centre=centre, release_s=grasp.release_s)
+                                   friction=grasp.friction, centre=centre, release_s=grasp.release_s,
+                                   retardation_time=grasp.retardation_time)
     hand = builder.AddNamedSystem("pinch_hand", block)
     kp = np.full(16, grasp.joint_stiffness)
     kd = 2.0 * np.sqrt(kp * NOMINAL_ARMATURE)  # critical on the XL330's reflected rotor inertia
@@ -112,6 +122,10 @@ def grasp_diagram(grasp: Grasp):
                        ("torque", controller.get_output_port_actuation())):
         log = builder.AddNamedSystem(LOGS[name], VectorLogSink(port.size(), publish_period=OBSERVER_PERIOD_S))
         builder.Connect(port, log.get_input_port())
+    meter = builder.AddNamedSystem("slip_meter", SlipMeter(grasp.release_s))
+    builder.Connect(hand.GetOutputPort("contact_results"), meter.get_input_port())
+    if meshcat is not None:
+        add_grasp_visualization(builder, hand, meshcat, centre)
     return builder.Build(), plant, centre
 
 
@@ -129,11 +143,28 @@ def pad_forces(plant, results: ContactResults):
     return forces
 
 
-def run_grasp(grasp: Grasp):
-    """Simulates the grasp and its press; returns how it ended: the object's drop and how far it moved
-    from release to the end (m), the pads' force on it at the end (N, by pad link), whether it is
-    still held, and the logs (``time``, hand ``state`` [q, v], joint ``torque``, ``object_state``)."""
-    diagram, plant, centre = grasp_diagram(grasp)
+def grasp_from_scenario(scenario, target, check=False):
+    """The pinch a scenario (``grasp: pinch``) asks for, of ``target`` (``Scenario.target``): its
+    stiffness, diameter and damping, the object's density (``DENSITY``), ``friction_coefficient``
+    (None: ``FRICTION``), the press ``depth_mm`` deep over ``duration_s`` (None: the grasp's own).
+    ``check``: refuse (ValueError, one line) an object the pinch cannot close on."""
+    duration = scenario.__dict__["duration_s"]  # as given: None is the pinch's own, not the planar finger's
+    grasp = Grasp(stiffness=target.stiffness, diameter=target.diameter_mm * 1e-3, density=DENSITY.get(target.name, WATER),
+                  friction=FRICTION if scenario.friction_coefficient is None else scenario.friction_coefficient,
+                  press_depth=scenario.depth_mm * 1e-3, press_s=Grasp.press_s if duration is None else duration,
+                  retardation_time=target.retardation_time_s)
+    if check:
+        closing_plan(make_hand_plant(grasp.palm_pose()), grasp)
+    return grasp
+
+
+def run_grasp(grasp: Grasp, meshcat=None):
+    """Simulates the grasp and its press; returns Drake's truth of how it ended: the object's drop and
+    how far it moved from release to the end (m), how far its contacts slid after release (m:
+    ``SlipMeter``; Drake's friction creeps some micrometres a second while it sticks), the pads' force on it
+    at the end (N, by pad link), whether it is still held, and the logs (``time``, hand ``state``
+    [q, v], joint ``torque``, ``object_state``)."""
+    diagram, plant, centre = grasp_diagram(grasp, meshcat)
     simulator = Simulator(diagram)
     hand = diagram.GetSubsystemByName("pinch_hand")
     context = simulator.get_mutable_context()
@@ -147,21 +178,74 @@ def run_grasp(grasp: Grasp):
     for name, logger in LOGS.items():
         log = diagram.GetSubsystemByName(logger).FindLog(context)
         logs["time"], logs[name] = log.sample_times(), log.data().T
-    return {"drop_m": float(-moved[2]), "moved_m": float(np.linalg.norm(moved)), "start_centre": centre,
+    slid = diagram.GetSubsystemByName("slip_meter").slid(context)
+    return {"drop_m": float(-moved[2]), "moved_m": float(np.linalg.norm(moved)), "start_centre": centre, "slid_m": slid,
             "pad_forces_n": forces,
             "held": bool(np.linalg.norm(moved) < 0.5 * grasp.diameter and {"fingertip", "thumb_fingertip"} <= set(forces)),
             "logs": logs}
 
 
-def pinch_trial(grasp: Grasp):
+def pinch_trial(grasp: Grasp, meshcat=None, precision=PRECISION):
     """One pinch, all of it: the grasp (``run_grasp``, Drake's truth), and what the hand's own
     measurements make of it: the squeeze and the pads' separation per tick and the ``estimate``: the
     stiffness with its interval and status (``pinch_stiffness``) if the object stayed, else
     ``measured_outcome``'s ``stopped`` with its reason."""
-    result = run_grasp(grasp)
+    result = run_grasp(grasp, meshcat)
     times = result["logs"]["time"]
     force, separation = squeeze_from_both_sides(make_hand_plant(grasp.palm_pose()), result["logs"], TILTS)
     outcome = measured_outcome(grasp, force[0], times)
-    estimate = pinch_stiffness(grasp, times, force, separation) if outcome["status"] == "held" else \
+    estimate = pinch_stiffness(grasp, times, force, separation, precision) if outcome["status"] == "held" else \
         {"stiffness_n_per_m": None, "interval_n_per_m": [None, None], "half_width_percent": None, **outcome}
     return result | {"squeeze_n": force[0], "separation_m": separation, "estimate": estimate}
+
+
+def simulate_pinch(scenario, meshcat=None, html_path=None):
+    """``drake-leap simulate --grasp pinch``: the scenario's pinch (``grasp_from_scenario``), its
+    summary as ``summary.summarize``'s in the keys they share (stiffness in N/mm; the truth only to
+    judge it): the estimate, its 95 % interval and status, and the grasp's truth beside it."""
+    start = time.perf_counter()
+    target = scenario.target()
+    grasp = grasp_from_scenario(scenario, target)
+    if html_path is not None:
+        meshcat.StartRecording(set_visualizations_while_recording=True)
+    try:
+        trial = pinch_trial(grasp, meshcat, scenario.precision_percent / 100.0)
+    finally:
+        if html_path is not None:
+            meshcat.StopRecording()
+            meshcat.PublishRecording()
+            with open(html_path, "w") as f:
+                f.write(meshcat.StaticHtml())
+    estimate = trial["estimate"]
+    k = estimate["stiffness_n_per_m"]
+    numbered = estimate["status"] in ("converged", "not_converged")
+    return {"object": target.name, "grasp": "pinch", "hand": "ideal", "friction_coefficient": grasp.friction,
+            "true_stiffness_n_per_mm": target.stiffness_n_per_mm,
+            "estimated_stiffness_n_per_mm": 1e-3 * k if numbered else None,
+            "stiffness_interval_n_per_mm": [None if b is None else 1e-3 * b for b in estimate["interval_n_per_m"]],
+            "half_width_percent": estimate["half_width_percent"], "status": estimate["status"],
+            "error_percent": 100.0 * (1e-3 * k / target.stiffness_n_per_mm - 1.0) if numbered else None,
+            "note": estimate.get("note"), "stop_reason": estimate.get("stop_reason"),
+            "deepest_deformation_mm": 1e3 * pads_approach(grasp, trial["logs"]["time"], trial["separation_m"]),
+            "truth_held": trial["held"], "truth_moved_mm": 1e3 * trial["moved_m"], "truth_slid_mm": 1e3 * trial["slid_m"],
+            "wall_time_s": time.perf_counter() - start}
+
+
+def pads_approach(grasp: Grasp, t, separation):
+    """How far the pads came together in the press, m, from where they were when it began."""
+    pressing = t >= grasp.press_start_s
+    return float(np.interp(grasp.press_start_s, t, separation) - separation[pressing].min())
+
+
+def pinch_line(r):
+    """``simulate_pinch``'s result in one line, the estimate in the words of its status."""
+    if r["estimated_stiffness_n_per_mm"] is None:
+        said = f"{r['status']}: {r['stop_reason'] or r['note']}"
+    else:
+        low, high = r["stiffness_interval_n_per_mm"]
+        verb = "K =" if r["status"] == "converged" else "K ≈"
+        said = (f"{r['status']}, {verb} {r['estimated_stiffness_n_per_mm']:.5f} N/mm (95 % interval [{low:.5f}, {high:.5f}], "
+                f"±{r['half_width_percent']:.1f} %); true {r['true_stiffness_n_per_mm']:g}, error {r['error_percent']:+.2f} %")
+    truth = f"held, {r['truth_moved_mm']:.1f} mm from where it was let go" if r["truth_held"] else "it fell"
+    return (f"{r['object']} (pinch, μ {r['friction_coefficient']:g}): {said}; pads' approach {r['deepest_deformation_mm']:.2f} mm; "
+            f"Drake's truth: {truth}; {r['wall_time_s']:.2f} s wall")

@@ -53,6 +53,8 @@ from drake_leap.systems.estimator import ContactEstimator, EstimatorSettings, la
 from drake_leap.systems.finger_model import FingerGeometry
 from drake_leap.systems.lifetime import weak_method
 
+Z95 = 1.959964  # the normal's two-sided 95 % quantile
+
 
 def accumulate(normal, phi, direction, force):
     """Adds one sample to the normal equations of F = K x + f σ + c: ``normal`` is the 10-vector

@@ -24,7 +24,7 @@ from pydrake.geometry import AddContactMaterial, ProximityProperties, RoleAssign
 from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import (
-    AddMultibodyPlantSceneGraph, ContactModel, CoulombFriction, DiscreteContactApproximation,
+    AddMultibodyPlantSceneGraph, ContactModel, ContactResults, CoulombFriction, DiscreteContactApproximation,
     ExternallyAppliedSpatialForce, ExternallyAppliedSpatialForceMultiplexer,
 )
 from pydrake.multibody.tree import SpatialInertia
@@ -176,3 +176,29 @@ def _moment(index, moment):
     applied.body_index = index
     applied.F_Bq_W = SpatialForce(moment, np.zeros(3))
     return applied
+
+
+class SlipMeter(LeafSystem):
+    """Drake's truth of slip, for judging what the hand concludes (nothing estimates from it): every
+    ``period`` after ``start_s``, the fastest contact slip speed times the period, summed, m.
+
+    Ports:
+        contact_results (input): the plant's contact results.
+    """
+
+    def __init__(self, start_s, period=0.005):
+        super().__init__()
+        self.DeclareAbstractInputPort("contact_results", AbstractValue.Make(ContactResults()))
+        self._slid = self.DeclareDiscreteState(1)
+        self._start, self._period = float(start_s), float(period)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, weak_method(self._update))
+
+    def _update(self, context, state):
+        results = self.get_input_port().Eval(context)
+        speeds = [results.point_pair_contact_info(i).slip_speed() for i in range(results.num_point_pair_contacts())]
+        if context.get_time() >= self._start and speeds:
+            state.get_mutable_vector(self._slid).SetAtIndex(0, context.get_discrete_state(self._slid)[0] + max(speeds) * self._period)
+
+    def slid(self, root_context):
+        """The slip summed so far, m."""
+        return float(self.GetMyContextFromRoot(root_context).get_discrete_state(self._slid)[0])
