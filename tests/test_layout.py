@@ -148,3 +148,13 @@ def test_the_simulated_hands_truth_is_read_only_by_the_simulated_block_and_the_e
                 if called in truth and name not in allowed:
                     readers.add(f"{name}: {called}")
     assert not readers, sorted(readers)
+
+
+def test_every_subpackage_is_installed():
+    """``pip install .`` ships only the packages pyproject.toml lists: a folder left out is missing
+    from every installed copy (the editable one of development still finds it)."""
+    import tomllib
+
+    listed = set(tomllib.loads((PACKAGE_ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    folders = {"drake_leap"} | {f"drake_leap.{p.name}" for p in PACKAGE.iterdir() if (p / "__init__.py").exists()}
+    assert folders <= listed, sorted(folders - listed)
