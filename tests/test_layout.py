@@ -155,6 +155,8 @@ def test_every_subpackage_is_installed():
     from every installed copy (the editable one of development still finds it)."""
     import tomllib
 
-    listed = set(tomllib.loads((PACKAGE_ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
-    folders = {"drake_leap"} | {f"drake_leap.{p.name}" for p in PACKAGE.iterdir() if (p / "__init__.py").exists()}
+    repository = Path(__file__).resolve().parents[1]  # the checkout's, whichever copy is installed
+    listed = set(tomllib.loads((repository / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    source = repository / "drake_leap"
+    folders = {"drake_leap"} | {f"drake_leap.{p.name}" for p in source.iterdir() if (p / "__init__.py").exists()}
     assert folders <= listed, sorted(folders - listed)
