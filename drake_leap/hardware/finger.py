@@ -106,6 +106,15 @@ class HardwareFinger(LeafSystem):
         self.set_name("hardware_finger")
 
     @property
+    def actuation_delay_s(self):
+        """How long after its reading a tick's command acts, s, for the observer (``MomentumObserver``'s
+        ``actuation_delay``): the median read the bus timed at start-up (the motors answer at the
+        request, the adapter holds the reply that long, and the command goes out after it), at most a
+        period; 0 where none was timed (a lock-step bus, whose motors wait for the command)."""
+        timed = getattr(self._bus, "read_time_s", None)
+        return min(float(timed), self._period) if timed and self._bus.paced else 0.0
+
+    @property
     def paced(self):
         """Whether the block keeps to the wall clock: some stop for time is set (unpaced runs have none)."""
         return self.max_command_age_s is not None or self.max_lateness_s is not None

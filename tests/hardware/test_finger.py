@@ -205,3 +205,19 @@ def test_a_fault_or_ctrl_c_raised_in_the_run_leaves_through_the_with_and_turns_t
     assert simulator.get_context().get_time() == pytest.approx(0.04)
     assert not bus.is_open and not bus.port_handler.is_using
     assert not any(torques_enabled(emu, ALL_IDS).values())
+
+
+@pytest.mark.parametrize("paced, read_time, delay", [(True, 0.005, 0.005), (True, 0.05, PERIOD), (False, 0.005, 0.0),
+                                                     (True, None, 0.0)])
+def test_the_observer_is_told_a_command_acts_a_timed_read_after_its_reading(paced, read_time, delay):
+    """Replies held by a slow USB adapter: the motors answer at the request, the command decided from
+    that reading goes out after the reply, so the observer takes the torque measured a tick earlier
+    as held for the read's time (``MomentumObserver``'s actuation delay); a lock-step bus has none."""
+    from types import SimpleNamespace
+
+    from drake_leap.station import with_actuation_delay
+
+    finger = HardwareFinger(SimpleNamespace(paced=paced, read_time_s=read_time), PERIOD)
+    assert finger.actuation_delay_s == pytest.approx(delay)
+    scenario = with_actuation_delay(Scenario(rate_hz=50.0, kp=900.0, kd=60.0), finger)
+    assert scenario.actuation_delay_ms == pytest.approx(1e3 * delay)
