@@ -103,3 +103,4 @@ def test_pinch_grasp_notebook_runs():
     held, slippery = (trial["estimate"] for trial in namespace["trials"].values())
     assert held["status"] in ("converged", "not_converged") and slippery["status"] == "stopped"
     assert abs(held["stiffness_n_per_m"] / 36.0 - 1) < 0.03 and slippery["stiffness_n_per_m"] is None
+    assert namespace["sliding"]["estimate"]["status"] == "slipped" and namespace["sliding"]["held"]

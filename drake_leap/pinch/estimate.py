@@ -22,6 +22,7 @@ SETTLED_S = 5.0 / OBSERVER_GAIN_PER_S  # five of the observer's time constants: 
 # force across the finger's plane barely loads a joint, and passes through unobservable as it presses.
 WEAKEST_TRUSTED = 0.1
 
+
 def skew(p):
     """[p×]: the matrix of the cross product p × ·."""
     return np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
@@ -34,7 +35,7 @@ def squeeze_from_both_sides(plant, logs, tilts=((0.0, 0.0),), gain=OBSERVER_GAIN
     applied), each finger's pad force from its own joints' residual (least squares of r_f = J_fᵀ F at
     the pad's contact point), the mean of both along the line between the pads, across gravity. The
     contact point is where the pad's normal meets its surface: along the line between the pads, or
-    tilted from it by (up, side) rad, up against gravity and to the side of that line (``tilts``: the
+    tilted from it by (up, side), tangents of the angles, up against gravity and aside of that line (``tilts``: the
     object's centre off the line moves both contacts so). The logged ``torque`` is by actuator (motor
     ID); the observer's is by generalized velocity (each finger's MCP before its abduction)."""
     context, q, v = plant.CreateDefaultContext(), logs["state"][:, :16], logs["state"][:, 16:]
