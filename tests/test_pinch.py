@@ -209,3 +209,16 @@ def test_a_sweep_runs_pinch_trials_as_any_other(tmp_path):
     (row,) = [summary_view(r) for r in table.to_dict("records")]
     assert not isinstance(row["error"], str) and row["grasp"] == "pinch" and row["status"] in ("converged", "not_converged")
     assert abs(row["error_percent"]) < 3.0
+
+
+def test_the_pinch_estimate_holds_at_a_bus_rate_of_100_hz():
+    """A hand's bus reads 16 motors far slower than the plant's 1 ms: the replay from every 10th tick
+    (the torque as read at each) still holds the truth and stays within 3 %."""
+    from drake_leap.pinch.estimate import TILTS, pinch_stiffness, squeeze_from_both_sides
+
+    grasp = Grasp(stiffness=119.0, diameter=0.037)
+    logs = {key: value[::10] for key, value in run_grasp(grasp)["logs"].items()}
+    force, separation = squeeze_from_both_sides(make_hand_plant(grasp.palm_pose()), logs, TILTS, period=0.01)
+    estimate = pinch_stiffness(grasp, logs["time"], force, separation)
+    low, high = estimate["interval_n_per_m"]
+    assert low <= 119.0 <= high and estimate["stiffness_n_per_m"] == pytest.approx(119.0, rel=0.03)
