@@ -14,6 +14,7 @@ from drake_leap.scenario import XL330_COULOMB_FRICTION_NM, Scenario
 from drake_leap.station import Station, encoder_resolution_mm, make_diagram, make_simulator
 from drake_leap.summary import summarize
 from drake_leap.systems.estimator import deformation
+from drake_leap.visualization import recorded_to
 
 
 def simulate(scenario: Scenario, log_path=None, meshcat=None, html_path=None, realtime=False, free_space=False,
@@ -42,16 +43,8 @@ def simulate(scenario: Scenario, log_path=None, meshcat=None, html_path=None, re
     simulator = make_simulator(station)
     if realtime:
         simulator.set_target_realtime_rate(1.0)
-    if html_path is not None:
-        meshcat.StartRecording(set_visualizations_while_recording=True)
-    try:
+    with recorded_to(meshcat, html_path):
         logs = run_station(station, simulator, log_path, monitors=[safety_monitor(station)], start=start)
-    finally:
-        if html_path is not None:
-            meshcat.StopRecording()
-            meshcat.PublishRecording()
-            with open(html_path, "w") as f:
-                f.write(meshcat.StaticHtml())
     return summarize(station, logs, time.perf_counter() - start), logs, station
 
 

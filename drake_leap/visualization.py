@@ -6,6 +6,7 @@
     - deformation
 """
 
+import contextlib
 import logging
 
 import numpy as np
@@ -85,3 +86,20 @@ def add_grasp_visualization(builder, pinch_hand, meshcat: Meshcat, centre):
     centre = np.asarray(centre, float)
     meshcat.SetCameraPose(camera_in_world=centre + np.array([0.0, -0.3, 0.1]), target_in_world=centre)
     meshcat.SetProperty("/Grid", "visible", False)
+
+
+@contextlib.contextmanager
+def recorded_to(meshcat: Meshcat, html_path):
+    """Records what ``meshcat`` is shown inside the ``with`` and saves it as a self-contained replay at
+    ``html_path`` (an HTML file), also when the run inside raises; with no path, records nothing."""
+    if html_path is None:
+        yield
+        return
+    meshcat.StartRecording(set_visualizations_while_recording=True)
+    try:
+        yield
+    finally:
+        meshcat.StopRecording()
+        meshcat.PublishRecording()
+        with open(html_path, "w") as f:
+            f.write(meshcat.StaticHtml())

@@ -8,6 +8,7 @@ import numpy as np
 
 from drake_leap.analysis.report import wilson_interval
 from drake_leap.analysis.sweep import run_sweep, summary_view
+from drake_leap.pinch.estimate import NUMBERED
 from drake_leap.scenario import Scenario
 from drake_leap.systems.spring_object import OBJECTS
 
@@ -15,7 +16,6 @@ from drake_leap.systems.spring_object import OBJECTS
 HELD_OUT = {"stiffness_n_per_mm": (0.02, 0.15), "diameter_mm": (30.0, 65.0), "friction_coefficient": (0.3, 1.1),
             "depth_mm": (3.0, 5.0)}
 SLID_MM = 0.5  # Drake's contacts slid more than this after release: the object moved in the grasp (truth)
-NUMBERED = ("converged", "not_converged")
 SLIPPERY = 0.1  # μ at which most of the Table I objects cannot be held
 
 
@@ -44,8 +44,7 @@ def judged(rows):
     errors = np.abs([r["error_percent"] for r in held])
     inside = [r["stiffness_interval_n_per_mm"][0] <= r["true_stiffness_n_per_mm"] <= r["stiffness_interval_n_per_mm"][1]
               for r in held]
-    converged = [r for r, ok in zip(held, inside) if r["status"] == "converged"]
-    wrong_converged = sum(1 for r, ok in zip(held, inside) if r["status"] == "converged" and not ok)
+    converged = [ok for r, ok in zip(held, inside) if r["status"] == "converged"]
     moved = [r for r in rows if truth_of(r) != "held"]
     told = sum(1 for r in moved if r["status"] in ("slipped", "stopped"))
     numbered_moving = sum(1 for r in moved if r["status"] in NUMBERED)
@@ -55,7 +54,7 @@ def judged(rows):
             "median_error_percent": float(np.median(errors)) if len(held) else None,
             "coverage": float(np.mean(inside)) if held else None, "coverage_wilson": wilson_interval(sum(inside), len(held)),
             "median_half_width_percent": float(np.median([r["half_width_percent"] for r in held])) if held else None,
-            "converged": len(converged), "converged_truth_outside": wrong_converged,
+            "converged": len(converged), "converged_truth_outside": converged.count(False),
             "moved_in_grasp": len(moved), "moved_told": told, "moved_given_an_estimate": numbered_moving,
             "held_but_said_moved": false_alarms,
             "truths": {t: sum(truth_of(r) == t for r in rows) for t in ("held", "slid", "fell")},

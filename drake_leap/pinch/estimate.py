@@ -97,6 +97,7 @@ def measured_outcome(grasp, force, times):
     return {"status": "held"}
 
 
+NUMBERED = ("converged", "not_converged")  # the statuses that give a number
 PRECISION = 0.02  # a pinch estimate is ``converged`` once its interval's half-width is within 2 % of it
 # How far the object's centre may sit off the line between the pads, as the tangent of the angle
 # it tilts each contact's normal by (an assumption; docs/pinch.md): it moves the contact points, and
@@ -132,6 +133,11 @@ def hold_drift(grasp, t, force):
     return float((force[hold][-1] - force[hold][0]) / swing)
 
 
+def no_estimate(status, **why):
+    """A pinch's estimate that gives no number: its ``status`` and why (``note`` or ``stop_reason``)."""
+    return {"stiffness_n_per_m": None, "interval_n_per_m": [None, None], "half_width_percent": None, "status": status, **why}
+
+
 def pinch_stiffness(grasp, t, force, separation, precision=PRECISION):
     """The object's stiffness from the press (``branch_fit`` of the squeeze per contact normal of
     ``TILTS``: ``squeeze_from_both_sides``' rows, at times ``t``). Returns {"stiffness_n_per_m",
@@ -143,14 +149,12 @@ def pinch_stiffness(grasp, t, force, separation, precision=PRECISION):
     ``SLIP_DRIFT``); a slope that is not positive is ``does_not_fit``."""
     k, se, press, release = branch_fit(t, force[0], separation, grasp)
     if not k > 0.0:
-        return {"stiffness_n_per_m": None, "interval_n_per_m": [None, None], "half_width_percent": None,
-                "status": "does_not_fit", "note": f"the squeeze fell as the pads closed (slope {k:.3g} N/m): not a spring; "
-                                                  "check that both pads touch the object, and that it did not slide between them"}
+        return no_estimate("does_not_fit", note=f"the squeeze fell as the pads closed (slope {k:.3g} N/m): not a spring; "
+                                                "check that both pads touch the object, and that it did not slide between them")
     drift = hold_drift(grasp, t, force[0])
     if abs(drift) > SLIP_DRIFT:
-        return {"stiffness_n_per_m": None, "interval_n_per_m": [None, None], "half_width_percent": None,
-                "status": "slipped", "note": f"the squeeze moved by {100 * drift:+.0f} % of the press's swing while the pads held "
-                                             "still: the object moved in the grasp; grip it more firmly, or where it is less slippery"}
+        return no_estimate("slipped", note=f"the squeeze moved by {100 * drift:+.0f} % of the press's swing while the pads held "
+                                           "still: the object moved in the grasp; grip it more firmly, or where it is less slippery")
     geometry = sum(abs(branch_fit(t, tilted, separation, grasp)[0] - k) for tilted in force[1:])
     half_width = Z95 * se + 0.5 * abs(press - release) + geometry
     share = half_width / k

@@ -17,13 +17,15 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import TrajectorySource, VectorLogSink
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_leap.pinch.estimate import OBSERVER_PERIOD_S, PRECISION, TILTS, measured_outcome, pinch_stiffness, squeeze_from_both_sides
+from drake_leap.pinch.estimate import (
+    NUMBERED, OBSERVER_PERIOD_S, PRECISION, TILTS, measured_outcome, no_estimate, pinch_stiffness, squeeze_from_both_sides,
+)
 from drake_leap.systems.hands import NOMINAL_ARMATURE
 from drake_leap.systems.leap_hand import FINGERS, make_hand_plant, pinch_pose, position_indices
 
 from drake_leap.systems.pinch_grasp import SlipMeter, make_pinch_hand
 from drake_leap.systems.spring_object import RETARDATION_TIME_S
-from drake_leap.visualization import add_grasp_visualization
+from drake_leap.visualization import add_grasp_visualization, recorded_to
 
 FRICTION = 0.8  # μ of a fruit's skin on the pads' plastic, about (an assumption: docs/pinch.md)
 DENSITY = {"sponge_ball": 100.0}  # kg/m³, by object; any other is a fruit's, about water's
@@ -195,7 +197,7 @@ def pinch_trial(grasp: Grasp, meshcat=None, precision=PRECISION):
     force, separation = squeeze_from_both_sides(make_hand_plant(grasp.palm_pose()), result["logs"], TILTS)
     outcome = measured_outcome(grasp, force[0], times)
     estimate = pinch_stiffness(grasp, times, force, separation, precision) if outcome["status"] == "held" else \
-        {"stiffness_n_per_m": None, "interval_n_per_m": [None, None], "half_width_percent": None, **outcome}
+        no_estimate(**outcome)
     return result | {"squeeze_n": force[0], "separation_m": separation, "estimate": estimate}
 
 
@@ -206,19 +208,11 @@ def simulate_pinch(scenario, meshcat=None, html_path=None):
     start = time.perf_counter()
     target = scenario.target()
     grasp = grasp_from_scenario(scenario, target)
-    if html_path is not None:
-        meshcat.StartRecording(set_visualizations_while_recording=True)
-    try:
+    with recorded_to(meshcat, html_path):
         trial = pinch_trial(grasp, meshcat, scenario.precision_percent / 100.0)
-    finally:
-        if html_path is not None:
-            meshcat.StopRecording()
-            meshcat.PublishRecording()
-            with open(html_path, "w") as f:
-                f.write(meshcat.StaticHtml())
     estimate = trial["estimate"]
     k = estimate["stiffness_n_per_m"]
-    numbered = estimate["status"] in ("converged", "not_converged")
+    numbered = estimate["status"] in NUMBERED
     return {"object": target.name, "grasp": "pinch", "hand": "ideal", "friction_coefficient": grasp.friction,
             "true_stiffness_n_per_mm": target.stiffness_n_per_mm,
             "estimated_stiffness_n_per_mm": 1e-3 * k if numbered else None,
