@@ -21,7 +21,7 @@ from drake_leap.systems.estimator import StiffnessEstimator
 from drake_leap.systems.hunt_crossley_estimator import HuntCrossleyEstimator
 from drake_leap.systems.kelvin_voigt_estimator import KelvinVoigtEstimator
 from drake_leap.systems.finger_model import FingerGeometry, forward_kinematics, make_finger_plant, planar_jacobian, squeeze_axis
-from drake_leap.systems.motor import RAD_PER_COUNT
+from drake_leap.systems.motor import RAD_PER_COUNT, VELOCITY_STEP
 from drake_leap.systems.lifetime import release_python_systems
 from drake_leap.systems.observer import MomentumObserver
 from drake_leap.systems.press_governor import PressGovernor
@@ -115,7 +115,7 @@ def make_diagram(scenario: Scenario, finger=None, press=None, meshcat=None, torq
     )
     observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
         plant, gain=scenario.observer_gain_per_s, period=h,
-        torque_model=None if calibration is None else calibration.torque_model(), actuation_delay=1e-3 * scenario.actuation_delay_ms,
+        torque_model=torque_model(scenario, calibration), actuation_delay=1e-3 * scenario.actuation_delay_ms,
         squeeze_axis=squeeze_axis(q0), stuck_friction_bound=stuck_friction_bound_nm(scenario)))
     estimator = builder.AddNamedSystem("stiffness_estimator", StiffnessEstimator(
         contact_configuration=q0, geometry=geometry, settings=scenario.estimator_settings()))
@@ -265,6 +265,15 @@ def encoder_resolution_mm(scenario: Scenario):
     q0 = np.asarray(scenario.contact_configuration_rad, float)
     lever = squeeze_axis(q0) @ planar_jacobian(q0, scenario.geometry())
     return 0.5 * RAD_PER_COUNT * float(np.linalg.norm(lever)) * 1e3
+
+
+def torque_model(scenario: Scenario, calibration):
+    """The calibration's torque model (None without one) as the scenario's hand reads its joints: through
+    encoders (real motors), a joint one velocity step from rest counts as stuck."""
+    if calibration is None:
+        return None
+    # Half a step above one, so that one step counts however its conversion rounded.
+    return calibration.torque_model(still_speed=1.5 * VELOCITY_STEP if origin_fitted(scenario) else 0.0)
 
 
 def scenario_calibration(scenario: Scenario, simulated):

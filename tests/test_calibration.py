@@ -428,7 +428,9 @@ def test_a_check_in_the_session_tells_a_hand_that_changed_from_one_that_did_not(
     from drake_leap.scenario import real_motor_scenario
 
     hand = real_motor_scenario(seed=6, object=None)
-    calibration = calibrate(hand, settings=SweepSettings(duration=8.0))[0]
+    # The default sweeps: with a joint one velocity step from rest counted as stuck, the press of
+    # nothing moves less with friction, and shorter sweeps' wider records leave a quarter unseen here.
+    calibration = calibrate(hand)[0]
     same = check_calibration(hand, calibration)
     assert same["status"] == "consistent" and same["hand_time_s"] == hand.end_time
     changed = check_calibration(replace(hand, hand_effects={"friction_scale": 1.25}), calibration)
@@ -525,3 +527,25 @@ def test_a_calibration_fitted_as_another_model_is_refused_in_one_line(tmp_path):
     with pytest.raises(ValueError, match=r"^calibration's presses were fitted without the contact origin as unknown, "
                                          r"and this hand's are fitted with .*: calibrate again$"):
         simulate(real_motor_scenario(seed=1, object="lemon", calibration=str(path)))
+
+
+def test_pressing_sideways_a_joint_one_velocity_step_from_rest_counts_as_stuck(monkeypatch, tmp_path):
+    """With gravity across the press (the finger's plane vertical), a hand calibrated in that pose
+    estimates its stiff objects within a few percent; taking a joint in stick-slip, which reads a
+    velocity step either way from tick to tick, as sliding puts its Coulomb level into the force."""
+    import drake_leap.station as station
+    from drake_leap.calibration.routine import calibrate
+    from drake_leap.trials import simulate
+
+    hand = real_motor_scenario(seed=13, object=None, hand_rpy_deg=[-90.0, 15.5155, 0.0])
+
+    def errors(path):
+        calibration = calibrate(hand, reference_stiffness_n_per_mm=0.05)[0]
+        save_calibration(calibration, path)
+        return [abs(simulate(replace(hand, object=name, calibration=str(path)))[0]["error_percent"])
+                for name in ("potato", "lemon", "orange")]
+
+    counted_stuck = errors(tmp_path / "stuck.yaml")
+    monkeypatch.setattr(station, "VELOCITY_STEP", 0.0)  # every non-zero reading taken as sliding
+    as_sliding = errors(tmp_path / "sliding.yaml")
+    assert max(counted_stuck) < 7.0 and max(as_sliding) > 10.0, (counted_stuck, as_sliding)

@@ -96,14 +96,15 @@ def test_the_realistic_grid_measures_where_the_presses_end():
     from drake_leap.analysis.realistic import realistic_grid, realistic_grid_text
 
     base = replace(real_motor_scenario(hand="ideal"), stop_at_precision=True, precision_percent=10.0)
-    result = realistic_grid(seeds=[33], objects=("orange",), base=base, workers=0)
-    calibrated = result["summary"]["calibrated"]
-    row = result["rows"][0]
-    assert row["calibrated_press_end"] == "precision" and calibrated["ended_at_precision"] == 1
-    assert calibrated["median_deepest_mm"] == pytest.approx(row["calibrated_deepest_mm"])
-    assert row["calibrated_deepest_mm"] < base.depth_mm - 0.5
+    result = realistic_grid(seeds=[33, 34], objects=("orange",), base=base, workers=0)
+    calibrated, rows = result["summary"]["calibrated"], result["rows"]
+    early = [row for row in rows if row["calibrated_press_end"] == "precision"]
+    assert early and calibrated["ended_at_precision"] == len(early)
+    assert all(row["calibrated_deepest_mm"] < base.depth_mm - 0.5 for row in early)
+    assert all(row["calibrated_press_end"] == "depth" for row in rows if row not in early)
+    assert calibrated["median_deepest_mm"] == pytest.approx(np.median([row["calibrated_deepest_mm"] for row in rows]))
     assert result["summary"]["paper"]["ended_at_precision"] == 0  # its worst-case interval never gets there
-    assert "each press to end once within ±10 % (of 5 mm): calibrated 1 ended early" in realistic_grid_text(result)
+    assert f"each press to end once within ±10 % (of 5 mm): calibrated {len(early)} ended early" in realistic_grid_text(result)
 
 
 def test_the_estimators_cost_is_measured_block_by_block(rising_calibration):

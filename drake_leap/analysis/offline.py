@@ -17,7 +17,7 @@ from drake_leap.systems.observer import check_observer_gain, force_step, held_to
 from drake_leap.runlog import RunLog
 from drake_leap.systems.torque_model import joint_torque
 from drake_leap.scenario import Scenario
-from drake_leap.station import make_diagram, make_simulator, scenario_calibration
+from drake_leap.station import make_diagram, make_simulator, scenario_calibration, torque_model
 from drake_leap.press_release import estimates_by_cycle
 from drake_leap.summary import (
     honest_ends, interval_summary, model_summary, settle, true_stiffness_n_per_mm, with_cycle_estimate,
@@ -117,7 +117,7 @@ def replay(log: RunLog, scenario: Scenario):
     delay = 1e-3 * (scenario.actuation_delay_ms or 0.0)  # a log from before the delay was recorded: none
     tau = np.vstack([tau[:1], held_torque(tau[1:], tau[:-1], delay, settings.period)])
     if calibration is not None:
-        model = calibration.torque_model()
+        model = torque_model(scenario, calibration)
         tau = np.array([joint_torque(t, vk, model) for t, vk in zip(tau, v)])
     check_observer_gain(settings.observer_gain, settings.period)
     q0 = np.asarray(scenario.contact_configuration_rad, float)

@@ -214,10 +214,11 @@ class Calibration:
             return None
         return replace(self, free_space_stiffness_n_per_m=a, free_space_half_width=h, reference_uncertainty=u), ratio
 
-    def torque_model(self) -> TorqueModel:
+    def torque_model(self, still_speed=0.0) -> TorqueModel:
+        """The torque model, ``still_speed`` (rad/s) that of the hand's velocity reading (``TorqueModel``)."""
         return TorqueModel(tuple(self.gain_drive), tuple(self.gain_backdrive), tuple(self.offset_nm),
                            tuple(self.coulomb_nm), tuple(self.viscous_nm_s_per_rad), tuple(self.gain_drive_sd),
-                           tuple(self.gain_backdrive_sd), tuple(self.coulomb_sd), tuple(self.noise_nm))
+                           tuple(self.gain_backdrive_sd), tuple(self.coulomb_sd), tuple(self.noise_nm), float(still_speed))
 
     def check_for(self, hand_label, motor, gravity=None, origin_fitted=None):
         """Refuses a calibration of another hand or motor type, or (``gravity``: its direction in the

@@ -13,7 +13,9 @@ over true torque constant). These two gains are what a calibration can identify 
 calibrate``): s and the μ's one by one are not (under any load, only their two combinations appear).
 At v = 0 the friction is set-valued (stuck: anything up to breakaway): the torque taken is the middle
 of that band, the mean gain and no Coulomb term; what is stuck is what the press-and-release protocol
-cancels. Plain values, so the observer, the offline replay and the calibration fit share this arithmetic.
+cancels. Read in the motors' velocity steps, a joint at one step is not known to slide: in stick-slip
+it reads one step either way from tick to tick, so it is taken as stuck (``still_speed``). Plain
+values, so the observer, the offline replay and the calibration fit share this arithmetic.
 
 How far that torque may be off (``joint_torque_spread``) weighs each joint in the observer's pressing
 force: a sliding joint by the calibration's own uncertainties, a stuck one by its whole band.
@@ -37,6 +39,8 @@ class TorqueModel:
         viscous: N·m·s/rad.
         gain_drive_sd, gain_backdrive_sd, coulomb_sd: the calibration's standard deviations of those.
         noise: standard deviation of the reading, N·m (measured units).
+        still_speed: a joint reading at most this speed, rad/s, is taken as stuck: one velocity step
+            where the hand reads its velocity in steps, else 0.
     """
 
     gain_drive: tuple = (1.0, 1.0, 1.0)
@@ -48,6 +52,7 @@ class TorqueModel:
     gain_backdrive_sd: tuple = (0.0, 0.0, 0.0)
     coulomb_sd: tuple = (0.0, 0.0, 0.0)
     noise: tuple = (0.0, 0.0, 0.0)
+    still_speed: float = 0.0
 
     @property
     def is_identity(self):
@@ -70,6 +75,12 @@ def _by_motion(reading, v, drive, backdrive):
     return 0.5 * (drive + backdrive) if v == 0 else (drive if reading * v > 0 else backdrive)
 
 
+def _speeds(v, model: TorqueModel):
+    """Per-joint speeds as plain floats, 0 where a joint reads at most ``model.still_speed``."""
+    still = model.still_speed
+    return [0.0 if abs(x) <= still else x for x in _floats(v)] if still > 0 else _floats(v)
+
+
 def _floats(values):
     """Per-joint values as plain floats: the functions below run at every tick, on three joints, where
     numpy's overhead per call costs more than the arithmetic."""
@@ -80,7 +91,7 @@ def joint_torque(torque_measured, v, model: TorqueModel):
     """The torque on each joint from the motors, N·m: the calibrated reading, less predicted friction
     on sliding joints (module docstring)."""
     out = []
-    for t, vi, o, gd, gb, c, b in zip(_floats(torque_measured), _floats(v), model.offset, model.gain_drive,
+    for t, vi, o, gd, gb, c, b in zip(_floats(torque_measured), _speeds(v, model), model.offset, model.gain_drive,
                                       model.gain_backdrive, model.coulomb, model.viscous, strict=True):
         reading = t - o
         out.append(_by_motion(reading, vi, gd, gb) * reading - ((vi > 0) - (vi < 0)) * c - b * vi)
@@ -92,7 +103,7 @@ def joint_torque_spread(torque_measured, v, model: TorqueModel):
     the calibration's uncertainties give it, the half-width of the band a stuck joint's friction may
     take anywhere in: its Coulomb level and half the two gains' difference on the reading; 0 sliding)."""
     sd = []
-    for t, vi, o, gd, gb, c in zip(_floats(torque_measured), _floats(v), model.offset, model.gain_drive_sd,
+    for t, vi, o, gd, gb, c in zip(_floats(torque_measured), _speeds(v, model), model.offset, model.gain_drive_sd,
                                    model.gain_backdrive_sd, model.coulomb_sd, strict=True):
         reading = t - o
         sd.append(math.hypot(_by_motion(reading, vi, gd, gb) * reading, c))
@@ -104,5 +115,5 @@ def stuck_band(torque_measured, v, model: TorqueModel, level):
     middle, N·m (0 sliding): ``level`` (its breakaway) and half the two gains' difference on the reading."""
     levels = [float(level)] * len(model.offset) if np.ndim(level) == 0 else _floats(level)
     return np.array([u + 0.5 * abs(gb - gd) * abs(t - o) if vi == 0 else 0.0 for t, vi, o, gd, gb, u in zip(
-        _floats(torque_measured), _floats(v), model.offset, model.gain_drive, model.gain_backdrive, levels, strict=True)])
+        _floats(torque_measured), _speeds(v, model), model.offset, model.gain_drive, model.gain_backdrive, levels, strict=True)])
 

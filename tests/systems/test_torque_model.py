@@ -43,3 +43,22 @@ def test_a_stuck_joint_is_known_to_its_band_a_sliding_one_to_the_calibration():
     assert band[0] == pytest.approx(MOTOR.coulomb + 0.5 * gap * 0.1) and band[1] == band[2] == 0.0
     # the drive gain's uncertainty while driving (+v), the back-driven one's while back-driven
     np.testing.assert_allclose(sd, np.hypot([0.15 * 0.1, 0.1 * 0.1, 0.2 * 0.1], 0.001))
+
+
+def test_a_joint_one_velocity_step_from_rest_counts_as_stuck_where_velocity_is_read_in_steps():
+    """A joint in stick-slip reads one step either way from tick to tick: with ``still_speed`` at one
+    step it takes its band's middle and its whole band, whichever way the step reads; two steps slide.
+    Without it (the ideal hand's exact velocities) the same reading slides."""
+    from drake_leap.systems.motor import VELOCITY_STEP
+
+    model = replace(calibrated(), still_speed=1.5 * VELOCITY_STEP)
+    reading = [0.1 + OFFSET] * 3
+    stuck = joint_torque(reading, [0.0] * 3, model)
+    for step in (VELOCITY_STEP, -VELOCITY_STEP):
+        np.testing.assert_allclose(joint_torque(reading, [step] * 3, model), stuck)
+        np.testing.assert_allclose(joint_torque_spread(reading, [step] * 3, model)[1],
+                                   joint_torque_spread(reading, [0.0] * 3, model)[1])
+    two = [2 * VELOCITY_STEP] * 3
+    np.testing.assert_allclose(joint_torque(reading, two, model), joint_torque(reading, two, calibrated()))
+    assert joint_torque_spread(reading, two, model)[1][0] == 0.0
+    assert joint_torque(reading, [VELOCITY_STEP] * 3, calibrated())[0] != pytest.approx(stuck[0])
