@@ -8,11 +8,13 @@ press (``free_space_friction_n``, with its half-width). A hand whose gearboxes c
 warm, another lubricant) shows another f under every press, and its estimates are off by what the
 calibration no longer describes; the trial sees it without a press of nothing.
 
-The comparison allows for both half-widths (in quadrature: independent presses) and for friction
-growing with the load the gearboxes carry, which the calibration's free-space press does not load:
-``LOAD_FRICTION_SHARE`` of the trial's largest pressing force. That share is what the realistic hands
-of seeds 1–4 showed unchanged (at most 0.7 % of the force beyond the half-widths), rounded up; seeds
-5–14 and drifted hands measure it (docs/uncertainty.md).
+The level grows with the load the gearboxes carry, which the free-space press does not load. Where
+the calibration recorded its reference press's level under its largest force, the trial's expected
+level is the line between the two presses at the trial's largest force (the load's share measured,
+per hand and pose); the comparison allows for the half-widths of all three (in quadrature:
+independent presses) and for ``LOAD_FRICTION_SHARE`` of the trial's largest pressing force, what the
+realistic hands of seeds 1–4 showed unchanged beyond the half-widths (at most 0.7 %, palm down,
+before the reference's level was recorded), rounded up (docs/uncertainty.md).
 """
 
 import numpy as np
@@ -35,9 +37,22 @@ def friction_agreement(samples, calibration, origin=False):
         return None
     rows = np.asarray(samples, float)
     peak = float(np.max(rows[rows[:, 3] > 0.5, 2]))
-    change = f - calibration.free_space_friction_n
-    tolerance = float(np.hypot(Z95 * se, calibration.free_space_friction_half_width_n)) + LOAD_FRICTION_SHARE * max(peak, 0.0)
+    expected, spread = expected_friction(calibration, max(peak, 0.0))
+    change = f - expected
+    tolerance = float(np.hypot(Z95 * se, spread)) + LOAD_FRICTION_SHARE * max(peak, 0.0)
     return {"friction_change_n": float(change), "friction_tolerance_n": tolerance, "agrees": bool(abs(change) <= tolerance)}
+
+
+def expected_friction(calibration, peak):
+    """(level, its 95 % half-width), N: the friction level a trial pressing up to ``peak`` N should show,
+    on the line through the free-space press's level (no load) and the reference press's (under its
+    largest force), where both were recorded; else the free-space press's."""
+    c = calibration
+    if c.reference_friction_n is None:
+        return c.free_space_friction_n, c.free_space_friction_half_width_n
+    a = peak / c.reference_peak_force_n
+    level = (1.0 - a) * c.free_space_friction_n + a * c.reference_friction_n
+    return float(level), float(np.hypot((1.0 - a) * c.free_space_friction_half_width_n, a * c.reference_friction_half_width_n))
 
 
 def disagreement_note(agreement):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from drake_leap.calibration.file import Calibration, save_calibration
-from drake_leap.consistency import LOAD_FRICTION_SHARE, friction_agreement
+from drake_leap.consistency import LOAD_FRICTION_SHARE, expected_friction, friction_agreement
 
 
 def samples(friction_n, n=400, stiffness=100.0, noise_n=1e-3, seed=0):
@@ -29,6 +29,23 @@ def test_a_trial_agrees_with_the_friction_its_calibration_saw_and_not_with_anoth
     # nothing to compare: a calibration without the free-space friction, or a press with no release
     assert friction_agreement(samples(0.02), Calibration()) is None
     assert friction_agreement(samples(0.02)[:200], seen) is None
+
+
+def test_the_friction_a_trial_should_show_grows_with_its_load_as_the_reference_press_measured():
+    """Where the calibration recorded the reference press's friction level under its largest force, a
+    trial's expected level lies on the line from the free-space press's (no load) to it, at the
+    trial's largest force: a trial pressing as hard as the reference expects the reference's level."""
+    free = replace(Calibration(), free_space_friction_n=0.02, free_space_friction_half_width_n=1e-3)
+    loaded = replace(free, reference_friction_n=0.03, reference_friction_half_width_n=2e-3, reference_peak_force_n=0.25)
+    loaded.validate()
+    assert expected_friction(free, 0.5) == (0.02, 1e-3)
+    level, spread = expected_friction(loaded, 0.5)
+    assert level == pytest.approx(0.04) and spread == pytest.approx(np.hypot(1e-3, 4e-3))
+    # the trial's own press (0.5 N at the top) with the friction the line predicts agrees; the
+    # free-space level alone would not
+    assert friction_agreement(samples(0.04), loaded)["agrees"] and not friction_agreement(samples(0.04), free)["agrees"]
+    with pytest.raises(ValueError, match="^reference press friction 0.03 ± 0.002 N under 0.0 N is not a force"):
+        replace(loaded, reference_peak_force_n=0.0).validate()
 
 
 def test_a_hand_whose_friction_grew_since_its_calibration_is_told_to_check_it(tmp_path):

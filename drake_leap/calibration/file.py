@@ -96,6 +96,9 @@ class Calibration:
         free_space_friction_n: the friction level that press's fit found beyond the model's, N (the
             coefficient of the motion's sign; None: not recorded), free_space_friction_half_width_n its
             95 % half-width: what a check compares (friction that changed moves it).
+        reference_friction_n, reference_friction_half_width_n: the same of the reference press, under
+            its largest pressing force ``reference_peak_force_n``, N (None: not recorded): how the
+            level grows with the load the gearboxes carry, for a trial's check.
         free_space_by_cycle, free_space_half_width_by_cycle: the free-space stiffness and its half-width
             from that press's cycles so far, at the end of each, N/m; reference_by_cycle: the reference
             press's estimate from its cycles so far over its whole estimate, both less those, and
@@ -137,6 +140,9 @@ class Calibration:
     free_space_in_reference: bool = False
     free_space_friction_n: Optional[float] = None
     free_space_friction_half_width_n: Optional[float] = None
+    reference_friction_n: Optional[float] = None
+    reference_friction_half_width_n: Optional[float] = None
+    reference_peak_force_n: Optional[float] = None
     free_space_by_cycle: List[float] = field(default_factory=list)
     free_space_half_width_by_cycle: List[float] = field(default_factory=list)
     reference_by_cycle: List[float] = field(default_factory=list)
@@ -193,6 +199,11 @@ class Calibration:
         for key in BY_CYCLE_KEYS:  # nan: a cycle that gave no fit (``at_cycle`` has none there)
             if any(map(math.isinf, getattr(self, key))):
                 raise ValueError(f"{key}: an infinite value in {getattr(self, key)}")
+        loaded = (self.reference_friction_n, self.reference_friction_half_width_n, self.reference_peak_force_n)
+        if any(x is not None for x in loaded) and not (all(x is not None and math.isfinite(x) for x in loaded)
+                                                      and loaded[1] >= 0.0 and loaded[2] > 0.0):
+            raise ValueError(f"reference press friction {loaded[0]} ± {loaded[1]} N under {loaded[2]} N is not a force "
+                             "with a half-width ≥ 0 under a positive load (recalibrate)")
 
     def free_space_applies(self, scenario):
         """Whether the free-space stiffness was measured on the scenario's press (``free_space_press_of``),

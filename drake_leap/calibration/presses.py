@@ -106,7 +106,19 @@ def reference_press(scenario, config, calibration, known, reference_object, trut
     origin = uniform_half_width(origin_share(logs["cycle_sample"], station.scenario))
     return (k, (float(np.hypot(half / k, origin)) if np.isfinite(half) and k > 0 else None), subtracted,
             station.scenario.end_time,
-            reference_by_cycle(cumulative_fits(logs, station.scenario), calibration if subtracted else None))
+            reference_by_cycle(cumulative_fits(logs, station.scenario), calibration if subtracted else None),
+            friction_under_load(logs["cycle_sample"], station.scenario))
+
+
+def friction_under_load(samples, scenario):
+    """(f, its 95 % half-width, the largest pressing force learnt), N: the friction level a press's fit
+    found beyond the model's, and the load it was found under; Nones where the fit has no release."""
+    friction, se = hac_friction(samples, origin=origin_fitted(scenario))
+    rows = np.asarray(samples, float)
+    learnt = rows[rows[:, 3] > 0.5, 2] if rows.size else rows
+    if not (np.isfinite(friction) and np.isfinite(se) and len(learnt)):
+        return None, None, None
+    return float(friction), float(Z95 * se), float(np.max(learnt))
 
 
 def cumulative_fits(logs, scenario):

@@ -277,7 +277,7 @@ def calibrate(scenario: Scenario, config=None, reference_stiffness_n_per_mm=None
         if before_reference is not None:
             before_reference()
         truth = reference_stiffness_n_per_mm * (1.0 + 1e-2 * reference_error_percent)
-        estimated, uncertainty, subtracted, seconds, (ratios, spreads) = reference_press(
+        estimated, uncertainty, subtracted, seconds, (ratios, spreads), loaded = reference_press(
             scenario, config, calibration, reference_stiffness_n_per_mm, reference_object, truth)
         # A tolerance is a bound on the reference's stiffness, not a spread: it adds to the press's own
         # half-width, so a reference off by all of it still lies inside every later interval.
@@ -285,6 +285,10 @@ def calibrate(scenario: Scenario, config=None, reference_stiffness_n_per_mm=None
         uncertainty = None if uncertainty is None else float(uncertainty + tolerance)
         calibration = replace(with_reference(calibration, reference_stiffness_n_per_mm, estimated, uncertainty, subtracted),
                               reference_by_cycle=ratios, reference_uncertainty_by_cycle=[u + tolerance for u in spreads])
+        if loaded[0] is not None:  # forces, in the scale the reference press just fixed
+            g = reference_stiffness_n_per_mm / estimated
+            calibration = replace(calibration, reference_friction_n=g * loaded[0],
+                                  reference_friction_half_width_n=g * loaded[1], reference_peak_force_n=g * loaded[2])
         hand_time += seconds
     return calibration, data, hand_time
 
