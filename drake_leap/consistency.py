@@ -32,15 +32,24 @@ def friction_agreement(samples, calibration, origin=False):
     missing (no release in the trial, or a calibration without a free-space friction)."""
     if calibration is None or calibration.free_space_friction_n is None:
         return None
-    f, se = hac_friction(samples, origin=origin)
-    if not (np.isfinite(f) and np.isfinite(se)):
+    f, half, peak = friction_under_load(samples, origin)
+    if f is None:
         return None
-    rows = np.asarray(samples, float)
-    peak = float(np.max(rows[rows[:, 3] > 0.5, 2]))
     expected, spread = expected_friction(calibration, max(peak, 0.0))
     change = f - expected
-    tolerance = float(np.hypot(Z95 * se, spread)) + LOAD_FRICTION_SHARE * max(peak, 0.0)
+    tolerance = float(np.hypot(half, spread)) + LOAD_FRICTION_SHARE * max(peak, 0.0)
     return {"friction_change_n": float(change), "friction_tolerance_n": tolerance, "agrees": bool(abs(change) <= tolerance)}
+
+
+def friction_under_load(samples, origin=False):
+    """(f, its 95 % half-width, the largest pressing force learnt), N: the friction level a press's
+    cycle fit (the origin fitted with ``origin``) found beyond the model's, and the load it was found
+    under; Nones where the fit has no release."""
+    f, se = hac_friction(samples, origin=origin)
+    if not (np.isfinite(f) and np.isfinite(se)):
+        return None, None, None
+    rows = np.asarray(samples, float)
+    return float(f), float(Z95 * se), float(np.max(rows[rows[:, 3] > 0.5, 2]))
 
 
 def expected_friction(calibration, peak):

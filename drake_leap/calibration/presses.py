@@ -13,11 +13,13 @@ import numpy as np
 
 from drake_leap.calibration.file import Calibration, free_space_press_of, save_calibration
 from drake_leap.calibration.interval import Z95, origin_fitted, origin_share, uniform_half_width
+from drake_leap.consistency import friction_under_load
 from drake_leap.summary import cycle_half_width
-from drake_leap.systems.cycle_estimator import hac_fit, hac_friction
+from drake_leap.systems.cycle_estimator import hac_fit
 from drake_leap.systems.trajectory import cycle_end_times
 from drake_leap.trials import run_on_hand, simulate
 
+REFERENCE_FRICTION_KEYS = ("reference_friction_n", "reference_friction_half_width_n", "reference_peak_force_n")
 SCALED_BY_REFERENCE = ("gain_drive", "gain_drive_sd", "gain_backdrive", "gain_backdrive_sd", "coulomb_nm", "coulomb_sd",
                        "viscous_nm_s_per_rad", "viscous_sd", "mass_scale", "mass_scale_sd")  # every true torque, the masses
 
@@ -40,6 +42,8 @@ def with_reference(calibration: Calibration, known_n_per_mm, estimated_n_per_mm,
     if calibration.free_space_friction_n is not None:  # a force, of the true torques too
         scaled |= {"free_space_friction_n": g * calibration.free_space_friction_n,
                    "free_space_friction_half_width_n": g * calibration.free_space_friction_half_width_n}
+    if calibration.reference_friction_n is not None:  # the reference press's own, forces too
+        scaled |= {key: g * getattr(calibration, key) for key in REFERENCE_FRICTION_KEYS}
     out = replace(calibration, **scaled, reference_scale=f, reference_stiffness_n_per_mm=float(known_n_per_mm),
                   reference_uncertainty=None if uncertainty is None else float(uncertainty),
                   free_space_in_reference=bool(free_space_subtracted))
@@ -74,8 +78,7 @@ def with_free_space_press(scenario, config, calibration):
     if not (np.isfinite(k) and np.isfinite(half)):
         raise ValueError(f"the free-space press gave no estimate ({k:g} ± {half:g} N/m): did the finger move?")
     # The friction level its fit finds beyond the model's, what a check compares (none without a release).
-    friction, se = hac_friction(logs["cycle_sample"], origin=origin_fitted(station.scenario))
-    friction, friction_half = (float(friction), Z95 * se) if np.isfinite(friction) and np.isfinite(se) else (None, None)
+    friction, friction_half, _ = friction_under_load(logs["cycle_sample"], origin_fitted(station.scenario))
     known = station.scenario  # the press as the hand knows it: its start pose as read
     by_cycle = cumulative_fits(logs, known)
     return replace(calibration, free_space_stiffness_n_per_m=float(k), free_space_half_width=float(half),
@@ -107,18 +110,7 @@ def reference_press(scenario, config, calibration, known, reference_object, trut
     return (k, (float(np.hypot(half / k, origin)) if np.isfinite(half) and k > 0 else None), subtracted,
             station.scenario.end_time,
             reference_by_cycle(cumulative_fits(logs, station.scenario), calibration if subtracted else None),
-            friction_under_load(logs["cycle_sample"], station.scenario))
-
-
-def friction_under_load(samples, scenario):
-    """(f, its 95 % half-width, the largest pressing force learnt), N: the friction level a press's fit
-    found beyond the model's, and the load it was found under; Nones where the fit has no release."""
-    friction, se = hac_friction(samples, origin=origin_fitted(scenario))
-    rows = np.asarray(samples, float)
-    learnt = rows[rows[:, 3] > 0.5, 2] if rows.size else rows
-    if not (np.isfinite(friction) and np.isfinite(se) and len(learnt)):
-        return None, None, None
-    return float(friction), float(Z95 * se), float(np.max(learnt))
+            friction_under_load(logs["cycle_sample"], origin_fitted(station.scenario)))
 
 
 def cumulative_fits(logs, scenario):

@@ -28,7 +28,7 @@ from dataclasses import replace
 import numpy as np
 
 from drake_leap.calibration.file import MAX_RESIDUAL_OVER_NOISE, Calibration, gravity_in_hand
-from drake_leap.calibration.presses import reference_press, with_free_space_press, with_reference
+from drake_leap.calibration.presses import REFERENCE_FRICTION_KEYS, reference_press, with_free_space_press, with_reference
 from drake_leap.calibration.sweeps import SweepSettings, run_sweeps, sweeps_on_hand
 from drake_leap.scenario import Scenario
 from drake_leap.systems.finger_model import JOINTS, make_finger_plant
@@ -283,12 +283,10 @@ def calibrate(scenario: Scenario, config=None, reference_stiffness_n_per_mm=None
         # half-width, so a reference off by all of it still lies inside every later interval.
         tolerance = 1e-2 * reference_tolerance_percent
         uncertainty = None if uncertainty is None else float(uncertainty + tolerance)
+        if loaded[0] is not None:  # its friction level under load, scaled with the rest below
+            calibration = replace(calibration, **dict(zip(REFERENCE_FRICTION_KEYS, loaded)))
         calibration = replace(with_reference(calibration, reference_stiffness_n_per_mm, estimated, uncertainty, subtracted),
                               reference_by_cycle=ratios, reference_uncertainty_by_cycle=[u + tolerance for u in spreads])
-        if loaded[0] is not None:  # forces, in the scale the reference press just fixed
-            g = reference_stiffness_n_per_mm / estimated
-            calibration = replace(calibration, reference_friction_n=g * loaded[0],
-                                  reference_friction_half_width_n=g * loaded[1], reference_peak_force_n=g * loaded[2])
         hand_time += seconds
     return calibration, data, hand_time
 
