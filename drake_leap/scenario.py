@@ -58,7 +58,7 @@ class Scenario:
         contact_configuration_rad: joint angles at first contact; their sum is held during the press.
         hand_rpy_deg: palm orientation in the world; None presses straight down along gravity.
         plant_time_step_s: the simulated plant's discrete step, s.
-        actuation_delay_ms: how late the motors act on a tick's command, ms, for the observer (None: the finger block's own).
+        actuation_delay_ms: how late the motors act on a tick's command, ms, for the observer and the controller's prediction (None: the finger block's own).
         max_force_n: the run stops (status ``stopped``) if the observed pressing force exceeds this, N.
         press_force_n: the press ends (held) once the observed pressing force reaches this, N (None:
             ``PRESS_FORCE_SHARE`` of max_force_n, leaving room for the force the observer has not yet seen).

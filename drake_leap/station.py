@@ -109,10 +109,9 @@ def make_diagram(scenario: Scenario, finger=None, press=None, meshcat=None, torq
     finger = builder.AddSystem(finger)
     scenario = with_actuation_delay(scenario, finger)
     trajectory = add_press(builder, press, scenario, q0, geometry)
-    controller = builder.AddSystem(
-        make_controller(plant, kp=scenario.kp, kd=scenario.kd, compensation=scenario.compensation,
-                        effort=geometry.effort if torque_limit is None else np.minimum(geometry.effort, torque_limit), period=h)
-    )
+    controller = builder.AddSystem(make_controller(
+        plant, kp=scenario.kp, kd=scenario.kd, compensation=scenario.compensation, period=h, delay=1e-3 * scenario.actuation_delay_ms,
+        effort=geometry.effort if torque_limit is None else np.minimum(geometry.effort, torque_limit)))
     observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
         plant, gain=scenario.observer_gain_per_s, period=h,
         torque_model=torque_model(scenario, calibration), actuation_delay=1e-3 * scenario.actuation_delay_ms,

@@ -106,8 +106,9 @@ def run_sweeps(scenario: Scenario, finger=None, settings=SweepSettings(), realti
     finger = builder.AddSystem(finger)
     trajectory = builder.AddSystem(make_joint_trajectory(
         PiecewisePolynomial.CubicHermite(times, q, v), PiecewisePolynomial.FirstOrderHold(times, a), "sweeps"))
+    # No state prediction: with it 1 of 40 realistic hands' sweeps fitted an implausible MCP (docs/decisions.md).
     controller = builder.AddSystem(make_controller(plant, kp=scenario.kp, kd=scenario.kd, compensation=False,
-                                                   effort=FingerGeometry.from_plant(plant).effort, period=h))
+                                                   effort=FingerGeometry.from_plant(plant).effort, period=h, delay=0.0))
     zero = builder.AddSystem(ConstantVectorSource(np.zeros(3)))
     builder.Connect(trajectory.GetOutputPort("desired_state"), controller.GetInputPort("desired_state"))
     builder.Connect(trajectory.GetOutputPort("desired_acceleration"), controller.GetInputPort("desired_acceleration"))

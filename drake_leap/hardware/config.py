@@ -48,9 +48,10 @@ class HardwareConfig:
             stalled computer): later ticks are absorbed, the observer integrating over the time each
             really took. Below the Bus Watchdog (when on), so that the run, not the watchdog, stops them.
         max_read_delay_periods: a paced run is refused at start-up when a tick's read takes longer
-            than this many control periods (median of 5): the loop would act on readings that old.
-            0.3 (6 ms at 50 Hz): with the paper's gains the press went unstable from about 8 ms of
-            delay, on the emulator with ``--usb-latency-ms`` (docs/hardware.md). 0 < value ≤ 1.
+            than this many control periods (median of 5). 0.5 (10 ms at 50 Hz): the controller acts
+            on the state predicted for when its command arrives, and on the emulator with
+            ``--usb-latency-ms`` the press kept its depth to reads of 0.8 of a period, but from half
+            a period on the tick's read, compute and write overran it (docs/hardware.md). 0 < value ≤ 1.
     """
 
     port: str = "/dev/ttyUSB0"
@@ -79,7 +80,7 @@ class HardwareConfig:
     return_delay_time_us: Optional[float] = None
     max_lateness_periods: float = 0.5
     max_command_age_ms: float = 60.0
-    max_read_delay_periods: float = 0.3
+    max_read_delay_periods: float = 0.5
 
     @property
     def all_ids(self) -> List[int]:

@@ -2,9 +2,10 @@
 
 τ_c = M(q)(q̈_d + Kp e + Kd ė) + C(q,q̇)q̇ + G(q) − c·τ̂_ext, saturated at the motors' effort limit. Drake's
 InverseDynamicsController computes the first three terms on the robot-only plant; c is 1 with
-compensation and 0 without. The command is a function of its inputs; the finger block samples it once
-per control tick and holds it (as motors hold their last goal current), so the gains are checked
-against that period.
+compensation and 0 without. It acts on the state predicted for when the command reaches the motors
+(``StatePrediction``): a slow bus's reply is that old. The command is a function of its inputs; the
+finger block samples it once per control tick and holds it (as motors hold their last goal current),
+so the gains are checked against that period.
 
     @system
     name: controller
@@ -20,7 +21,7 @@ against that period.
 import numpy as np
 from pydrake.systems.analysis import DiscreteTimeApproximation, SimulatorConfig
 from pydrake.systems.controllers import InverseDynamicsController
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Adder, Gain, Saturation
 
 
@@ -35,7 +36,51 @@ def check_gains(kp, kd, period):
                          f"(need kd < {2 / h:g} and kp < 2·kd/h = {2 * kd / h:g})")
 
 
-def make_controller(plant, *, kp, kd, compensation, effort, period):
+def predicted_state(x, held_acceleration, delay):
+    """[q, v] ``delay`` s after the reading ``x``, the joints accelerating at ``held_acceleration`` (rad/s²)
+    meanwhile: q + v·δ + a·δ²/2, v + a·δ."""
+    n = len(held_acceleration)
+    q, v, a = x[:n], x[n:], held_acceleration
+    return np.concatenate([q + delay * v + 0.5 * delay * delay * a, v + delay * a])
+
+
+class StatePrediction(LeafSystem):
+    """The joints' state when this tick's command acts: its command reaches the motors ``delay`` s after
+    the reading, and until then they hold the previous tick's, which under feedback linearisation gives
+    the acceleration that tick commanded (kept here as the state). A Smith predictor for a known delay:
+    the loop then sees no delay, and keeps its margin (docs/hardware.md).
+
+    Ports:
+        state (input): measured [q, v], rad, rad/s.
+        desired_state (input): [q_d, v_d], rad, rad/s.
+        desired_acceleration (input): q̈_d, rad/s².
+        predicted_state (output): [q, v] at the command's time, rad, rad/s.
+    """
+
+    def __init__(self, n, *, kp, kd, delay, period):
+        super().__init__()
+        self._n, self._kp, self._kd, self._delay = n, kp, kd, float(delay)
+        self._state = self.DeclareVectorInputPort("state", 2 * n)
+        self._desired = self.DeclareVectorInputPort("desired_state", 2 * n)
+        self._acceleration = self.DeclareVectorInputPort("desired_acceleration", n)
+        self._held = self.DeclareDiscreteState(n)
+        self.DeclareVectorOutputPort("predicted_state", 2 * n, self._predict)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._command)
+
+    def _predicted(self, context):
+        held = context.get_discrete_state(self._held).get_value()
+        return predicted_state(self._state.Eval(context), held, self._delay)
+
+    def _predict(self, context, output):
+        output.SetFromVector(self._predicted(context))
+
+    def _command(self, context, discrete_state):
+        n, x, xd = self._n, self._predicted(context), self._desired.Eval(context)
+        a = self._acceleration.Eval(context) + self._kp * (xd[:n] - x[:n]) + self._kd * (xd[n:] - x[n:])
+        discrete_state.get_mutable_vector(self._held).SetFromVector(a)
+
+
+def make_controller(plant, *, kp, kd, compensation, effort, period, delay):
     """The controller diagram.
 
     Args:
@@ -45,6 +90,8 @@ def make_controller(plant, *, kp, kd, compensation, effort, period):
         effort: torque limits, N·m (3,).
         period: control period at which the finger block samples the command, s (for the gain check, and
             the period of the PID's discrete integral).
+        delay: how long after a tick's reading its command acts, s (the finger block's actuation delay):
+            the linearisation is evaluated at the state predicted for then (``StatePrediction``).
 
     Ports:
         state (input): measured [q, v], rad, rad/s.
@@ -68,9 +115,15 @@ def make_controller(plant, *, kp, kd, compensation, effort, period):
     builder.Connect(idc.GetOutputPort(continuous.get_output_port_control().get_name()), adder.get_input_port(0))
     builder.Connect(compensate.get_output_port(), adder.get_input_port(1))
     builder.Connect(adder.get_output_port(), saturation.get_input_port())
-    builder.ExportInput(idc.GetInputPort(continuous.get_input_port_estimated_state().get_name()), "state")
-    builder.ExportInput(idc.GetInputPort(continuous.get_input_port_desired_state().get_name()), "desired_state")
-    builder.ExportInput(idc.GetInputPort(continuous.get_input_port_desired_acceleration().get_name()), "desired_acceleration")
+    idc_state = idc.GetInputPort(continuous.get_input_port_estimated_state().get_name())
+    idc_desired = idc.GetInputPort(continuous.get_input_port_desired_state().get_name())
+    idc_acceleration = idc.GetInputPort(continuous.get_input_port_desired_acceleration().get_name())
+    predict = builder.AddNamedSystem("state_prediction", StatePrediction(n, kp=kp, kd=kd, delay=delay, period=period))
+    builder.Connect(predict.GetOutputPort("predicted_state"), idc_state)
+    builder.ExportInput(predict.GetInputPort("state"), "state")
+    for name, port in (("desired_state", idc_desired), ("desired_acceleration", idc_acceleration)):
+        builder.ExportInput(port, name)
+        builder.ConnectInput(name, predict.GetInputPort(name))  # the same diagram input feeds the prediction
     builder.ExportInput(compensate.get_input_port(), "external_torque")
     builder.ExportOutput(saturation.get_output_port(), "actuation")
     diagram = builder.Build()

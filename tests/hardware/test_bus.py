@@ -160,16 +160,17 @@ def test_a_bus_too_slow_for_the_loop_is_refused_at_start_up_naming_the_fix():
     # In real time (paced), as a hand: replies 16 ms late (the FTDI default) are 80 % of a 50 Hz period.
     with MotorChainEmulator(ALL_IDS, lockstep=False, period=0.001) as emulator:
         with DynamixelBus(config_for(emulator), rate_hz=50.0, check_read_time=True) as bus:
-            assert bus.paced and bus.read_time_s < 0.3 * 0.020
+            assert bus.paced and bus.read_time_s < 0.5 * 0.020
         emulator.set_usb_adapter(16.0)
-        with pytest.raises(HardwareFault, match=r"^port /dev/pts/\d+: a read takes 1\d\.\d ms, \d+ % of the 20 ms control "
-                                                r"period \(max_read_delay_periods 0.3\): .*latency timer to 1 ms .* or run "
+        with pytest.raises(HardwareFault, match=r"^port /dev/pts/\d+: a read takes \d+\.\d ms, \d+ % of the 20 ms control "
+                                                r"period \(max_read_delay_periods 0.5\): .*latency timer to 1 ms .* or run "
                                                 r"at a lower --rate$"):
             with DynamixelBus(config_for(emulator), rate_hz=50.0, check_read_time=True):
                 pass
         assert not any(m.torque_enabled for m in emulator.motors.values())
-        with DynamixelBus(config_for(emulator, max_read_delay_periods=1.0), rate_hz=50.0, check_read_time=True) as bus:
-            assert 0.016 <= bus.read_time_s < 0.020  # the user's own bound
+        # the user's own bound: a whole period, at 25 Hz (40 ms: room for a loaded machine's slower reads)
+        with DynamixelBus(config_for(emulator, max_read_delay_periods=1.0), rate_hz=25.0, check_read_time=True) as bus:
+            assert 0.016 <= bus.read_time_s < 0.040
 
 
 def test_write_torques_converts_and_clamps(emu):

@@ -108,7 +108,8 @@ def test_trajectory_ports(geometry):
 
 
 def test_controller_ports_and_feedback_linearisation(plant):
-    controller = make_controller(plant, kp=900.0, kd=60.0, compensation=True, effort=np.full(3, 0.52), period=0.02)
+    controller = make_controller(plant, kp=900.0, kd=60.0, compensation=True, effort=np.full(3, 0.52), period=0.02,
+                                 delay=0.0)
     assert ports(controller) == (
         {"state": 6, "desired_state": 6, "desired_acceleration": 3, "external_torque": 3}, {"actuation": 3})
     context = controller.CreateDefaultContext()
@@ -124,6 +125,29 @@ def test_controller_ports_and_feedback_linearisation(plant):
     a = ad + 900.0 * (xd[:3] - x[:3]) + 60.0 * (xd[3:] - x[3:])
     expected = plant.CalcMassMatrix(pc) @ a + plant.CalcBiasTerm(pc) - plant.CalcGravityGeneralizedForces(pc) - tau_ext
     np.testing.assert_allclose(controller.GetOutputPort("actuation").Eval(context), np.clip(expected, -0.52, 0.52), rtol=1e-9)
+
+
+def test_the_controller_acts_on_the_state_predicted_for_when_its_command_arrives(plant):
+    # Read δ before the command acts, the joints meanwhile at the acceleration the last tick commanded.
+    kp, kd, delay = 900.0, 60.0, 0.008
+    controller = make_controller(plant, kp=kp, kd=kd, compensation=False, effort=np.full(3, 10.0), period=0.02, delay=delay)
+    context = controller.CreateDefaultContext()
+    x, xd, ad = np.concatenate([Q0, [0.1, -0.2, 0.3]]), np.concatenate([Q0 + 0.01, np.zeros(3)]), np.array([1.0, -2.0, 0.5])
+    for name, value in (("state", x), ("desired_state", xd), ("desired_acceleration", ad), ("external_torque", np.zeros(3))):
+        controller.GetInputPort(name).FixValue(context, value)
+    prediction = controller.GetSubsystemByName("state_prediction")
+    own = prediction.GetMyMutableContextFromRoot(context)
+    held = np.array([3.0, -1.0, 2.0])
+    own.SetDiscreteState(held)
+    q = x[:3] + delay * x[3:] + 0.5 * delay**2 * held
+    v = x[3:] + delay * held
+    a = ad + kp * (xd[:3] - q) + kd * (xd[3:] - v)
+    pc = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(pc, np.concatenate([q, v]))
+    expected = plant.CalcMassMatrix(pc) @ a + plant.CalcBiasTerm(pc) - plant.CalcGravityGeneralizedForces(pc)
+    np.testing.assert_allclose(controller.GetOutputPort("actuation").Eval(context), expected, rtol=1e-9)
+    # the tick keeps the acceleration it commanded, for the next tick's prediction
+    np.testing.assert_allclose(prediction.EvalUniquePeriodicDiscreteUpdate(own).get_vector().get_value(), a, rtol=1e-12)
 
 
 def test_observer_ports_and_state(plant):
