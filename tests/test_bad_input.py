@@ -155,6 +155,7 @@ CASES = [
     (["bench", "--realistic", "--hand-rpy-deg", "1e9", "0", "0"], "hand_rpy_deg: each angle must be within ±360 degrees"),
     (["bench", "--busy", "2"], "--busy is for bench --realtime-pairs"),
     (["bench", "--usb-latency-ms", "4"], "--usb-latency-ms is for bench --realtime-pairs"),
+    (["bench", "--hand", "realistic"], "--hand is for bench --realtime-pairs"),
     (["bench", "--realtime-pairs", "1", "--busy", "99"], "--busy 99: give 0 to 16 busy loops (--idle is --busy 0)"),
     (["bench", "--realtime-pairs", "1", "--idle", "--busy", "2"], "--busy 2: give 0 to 16 busy loops (--idle is --busy 0)"),
     (["bench", "--realtime-pairs", "1", "--usb-jitter-ms", "-3"], "--usb-jitter-ms -3: a delay in milliseconds from 0 to 100"),

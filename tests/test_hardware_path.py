@@ -416,3 +416,40 @@ def test_the_sustained_rate_check_names_the_rate_the_loop_kept():
     unpaced = finger(paced=False)
     for interval in [0.1] * 30:
         unpaced._check_rate(interval, 1.0)
+
+
+def test_a_paced_run_behind_a_slow_usb_adapter_keeps_its_press():
+    """Replies half a period late (10 ms at 50 Hz, as an FTDI adapter's latency timer at 10 ms): the
+    command acts on the motors that long after the reading it was computed from. The controller acts
+    on the state predicted for then, and the observer on the torques as they acted: the press keeps
+    to its depth and the estimate to the object. (Without the prediction the paper's gains at this
+    delay overshot into the deformation limit, docs/hardware.md.) In real time, beside whatever else
+    the machine runs: late ticks are absorbed, so only the press and the estimate are judged."""
+    from drake_leap.emulator.hand import make_emulated_hand
+
+    scenario = replace(hardware_scenario(), object="mango", depth_mm=6.0, duration_s=3.0, hold_s=0.5)
+    config = HardwareConfig(max_read_delay_periods=1.0)
+    emulator, _, _ = make_emulated_hand(scenario, config, lockstep=False, usb_latency_ms=10.0)
+    with emulator:
+        config.port = emulator.port_path
+        summary, _, station = run_on_hand(scenario, config, realtime=True)
+    assert station.scenario.actuation_delay_ms >= 10.0  # the read the bus timed, told to the loop
+    assert summary["deepest_deformation_mm"] < scenario.depth_mm + 0.5, summary
+    assert abs(summary["error_percent"]) < 3.0, summary
+
+
+def test_the_real_time_bench_tells_each_pairs_outcome_by_the_hands_bar():
+    from drake_leap.benchmarks.realtime import WITHIN_PERCENT, outcome, realtime_text
+
+    rows = [{"stopped": None, "error_percent": 2.5}, {"stopped": None, "error_percent": -1.9},
+            {"stopped": "drake-leap: error: port /dev/pts/3: a read takes 16.4 ms, 82 % of the 20 ms control period", "error_percent": None},
+            {"stopped": "drake-leap: error: the control loop is late: the motors held a command 61 ms", "error_percent": None},
+            {"stopped": "drake-leap: error: deformation 10.4 mm is beyond the limit of 10 mm", "error_percent": None},
+            {"stopped": "drake-leap: error: no reply (persistent)", "error_percent": None}]
+    assert [outcome(r, WITHIN_PERCENT["ideal"]) for r in rows] == [
+        "beyond", "within", "refused_at_start_up", "late", "safety_limit", "other"]
+    assert outcome(rows[0], WITHIN_PERCENT["realistic"]) == "within"  # 3 % on the realistic hand
+    text = realtime_text({"pairs": 6, "hand": "realistic", "within_percent": 3.0, "busy_loops": 4, "usb_latency_ms": 4.0,
+                          "usb_jitter_ms": 2.0, "counts": {"within": 5, "beyond": 1, "refused_at_start_up": 0}})
+    assert text == ("6 real-time emulate + run pairs, the realistic hand, 4 busy loops beside them, replies 4 ms late "
+                    "(+ up to 2 ms): 5 within 3 %, 1 beyond 3 %, 0 refused at start up")

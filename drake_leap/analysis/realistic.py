@@ -80,7 +80,7 @@ def check_trial(scenario: Scenario, keep_log=False):
     return {"check_status": report["status"], "check_reason": report["reason"]}, None
 
 
-def _rows(table):
+def summary_rows(table):
     """The table's summaries in trial order; a failed trial raises its error (the figures need all)."""
     rows = [summary_view(row) for row in records(table)]
     for row in rows:
@@ -140,7 +140,7 @@ def realistic_grid(seeds=range(1, 21), objects=tuple(OBJECTS), base: Scenario = 
         engine = {"client": client, "workers": None if large else 0, "progress": progress}
         trial_fn = functools.partial(calibration_trial, sweeps=sweeps, reference_error_percent=reference_error_percent,
                                      reference_tolerance_percent=reference_tolerance_percent)
-        calibrations, paths, refused = _rows(run_sweep(hands, trial_fn=trial_fn, **engine)), {}, {}
+        calibrations, paths, refused = summary_rows(run_sweep(hands, trial_fn=trial_fn, **engine)), {}, {}
         for n, row in enumerate(calibrations):
             seed, (key, _) = seeds[n // 2], CALIBRATIONS[n % 2]
             if row.get("calibration_yaml") is None:
@@ -153,12 +153,12 @@ def realistic_grid(seeds=range(1, 21), objects=tuple(OBJECTS), base: Scenario = 
         if not seeds:
             raise ValueError(f"every hand's calibration was refused, e.g. seed {next(iter(refused))}'s: {next(iter(refused.values()))}")
         trials, keys = _grid(base, seeds, objects, paths, hand_effects)
-        results = dict(zip(keys, _rows(run_sweep(trials, trial_fn=stopped_or_not, **engine))))
+        results = dict(zip(keys, summary_rows(run_sweep(trials, trial_fn=stopped_or_not, **engine))))
         checks = None
         if check:
             hands = [replace(base, hand="realistic", seed=seed, object=None, calibration=paths[seed, "reference"],
                              hand_effects=dict(hand_effects or {})) for seed in seeds]
-            checks = dict(zip(seeds, _rows(run_sweep(hands, trial_fn=check_trial, **engine))))
+            checks = dict(zip(seeds, summary_rows(run_sweep(hands, trial_fn=check_trial, **engine))))
     figures = _figures(results, seeds, objects, base, [r["hand_time_s"] for r in calibrations if r["hand_time_s"] is not None], checks)
     return figures | {"refused_calibrations": refused, "reference_error_percent": reference_error_percent,
                       "reference_tolerance_percent": reference_tolerance_percent, "sweeps_s": sweeps.duration, "sweeps_rate_hz": sweeps.rate_hz, "hand_effects": dict(hand_effects or {}),

@@ -284,15 +284,9 @@ def measure_all(repeats):
 
 
 def report_text(result):
-    """``measure_all``'s result as the six lines ``drake-leap bench`` prints (``realtime_pairs``'s
-    as one, ``sweep_figures``'s as five)."""
+    """``measure_all``'s result as the six lines ``drake-leap bench`` prints (``sweep_figures``'s as five)."""
     if "speedup_2_workers" in result:
         return sweep_text(result)
-    if "counts" in result:
-        usb = (f", replies {result['usb_latency_ms']:g} ms late (+ up to {result['usb_jitter_ms']:g} ms)"
-               if result["usb_latency_ms"] or result["usb_jitter_ms"] else "")
-        return (f"{result['pairs']} real-time emulate + run pairs, {result['busy_loops']} busy loops beside them{usb}: "
-                + ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in result["counts"].items()))
     r, tick, loop, real = result, result["control_tick_cost_us"], result["hardware_loop"], result["realistic_trial"]
     return "\n".join([
         f"one 5 s trial (mango): {r['trial_real_time_factor']:.1f}x real time "
@@ -310,61 +304,6 @@ def report_text(result):
         "ideal hand's {ideal_real_time_factor:.1f}x, wall ratio {realistic_over_ideal_wall:.2f} "
         "(medians of {trials} interleaved; load average {load_average:.1f})".format(**real),
     ])
-
-
-def realtime_pairs(pairs=20, objects=("tomato", "lemon", "mango", "orange", "potato", "sponge_ball"), busy=1,
-                   usb_ms=(0.0, 0.0)):
-    """``emulate`` (real time) + ``run`` pairs, as a user runs them, beside ``busy`` processes that each
-    keep a core busy (``while True: pass``), the emulator's replies ``usb_ms`` = (latency, jitter) late;
-    each pair's outcome: its error, or the line it stopped with (or was refused with at start-up).
-
-    Returns:
-        dict: counts (within 2 %, beyond 2 %, refused at start-up, stopped late, stopped at a safety
-        limit, other) and per pair the object, error % or stop line, late ticks and the largest lateness, ms.
-    """
-    import json
-    import subprocess
-    import sys
-
-    from tqdm import tqdm
-
-    command = [sys.executable, "-m", "drake_leap"]
-    usb = ["--usb-latency-ms", f"{usb_ms[0]:g}", "--usb-jitter-ms", f"{usb_ms[1]:g}"]
-    burners = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(int(busy))]
-    outcomes = []
-    try:
-        for k in tqdm(range(pairs), unit="pair", file=sys.stderr, disable=None):
-            name = objects[k % len(objects)]
-            emulator = subprocess.Popen([*command, "emulate", "--object", name, "--seed", str(k), *usb],
-                                        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-            try:
-                port = emulator.stdout.readline().strip()
-                out = subprocess.run([*command, "run", "--port", port, "--object", name, "--json"],
-                                     capture_output=True, text=True, timeout=120)
-            finally:
-                emulator.terminate()
-                emulator.wait(timeout=10)
-            summary = json.loads(out.stdout.splitlines()[0]) if out.stdout.strip() else {}
-            outcomes.append({"object": name, "error_percent": summary.get("error_percent"),
-                             "late_ticks": summary.get("late_ticks"), "max_lateness_ms": summary.get("max_lateness_ms"),
-                             "stopped": out.stderr.strip() or None})
-    finally:
-        for burner in burners:
-            burner.kill()
-            burner.wait()
-
-    def kind(o):
-        if o["stopped"] is None:
-            return "within_2_percent" if abs(o["error_percent"]) <= 2.0 else "beyond_2_percent"
-        if "a read takes" in o["stopped"]:
-            return "refused_at_start_up"
-        return "late" if "late" in o["stopped"] else "safety_limit" if "limit" in o["stopped"] else "other"
-
-    counts = {key: 0 for key in ("within_2_percent", "beyond_2_percent", "refused_at_start_up", "late", "safety_limit", "other")}
-    for o in outcomes:
-        counts[kind(o)] += 1
-    return {"pairs": pairs, "busy_loops": int(busy), "usb_latency_ms": usb_ms[0], "usb_jitter_ms": usb_ms[1],
-            "counts": counts, "outcomes": outcomes}
 
 
 def object_model_cost(repeats=5, scenario=None):

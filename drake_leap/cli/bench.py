@@ -20,6 +20,8 @@ def add_bench_parser(sub, repeats, max_repeats):
                    help=f"with --realtime-pairs: this many busy loops beside the pairs, 0 to {MAX_BUSY_LOOPS} (default 1)")
     p.add_argument("--usb-latency-ms", type=float, metavar="L", help="with --realtime-pairs: the emulator's replies L ms late")
     p.add_argument("--usb-jitter-ms", type=float, metavar="J", help="with --realtime-pairs: plus up to J ms at random")
+    p.add_argument("--hand", choices=("ideal", "realistic"),
+                   help="with --realtime-pairs: the emulated hand (default ideal; realistic: pair k on hand k+1, calibrated first)")
     p.add_argument("--sweep", action="store_true", help="instead: the sweep engine (2 workers against 1, cost per trial, memory)")
     p.add_argument("--estimators", action="store_true",
                    help="instead: what estimation costs a control tick on a calibrated realistic hand (RLS, cycle estimator, checkpoint)")
@@ -78,10 +80,10 @@ def cmd_bench(args):
         result = estimator_tick_cost()
         print(to_json(result) if args.json else estimator_cost_text(result))
         return None
-    from drake_leap.benchmarks.cost import measure_all, realtime_pairs, report_text, sweep_figures
+    from drake_leap.benchmarks.cost import measure_all, report_text, sweep_figures
 
     pairs_only = ((args.idle or None, "--idle"), (args.busy, "--busy"), (args.usb_latency_ms, "--usb-latency-ms"),
-                  (args.usb_jitter_ms, "--usb-jitter-ms"))
+                  (args.usb_jitter_ms, "--usb-jitter-ms"), (args.hand, "--hand"))
     for given, option in pairs_only:
         if given is not None and not args.realtime_pairs:
             raise ValueError(f"{option} is for bench --realtime-pairs")
@@ -93,8 +95,12 @@ def cmd_bench(args):
             raise ValueError(f"--busy {busy}: give 0 to {MAX_BUSY_LOOPS} busy loops (--idle is --busy 0)")
         usb = (args.usb_latency_ms or 0.0, args.usb_jitter_ms or 0.0)
         check_usb_delay(*usb)
-        result = realtime_pairs(args.realtime_pairs, busy=busy, usb_ms=usb)
-    elif args.sweep:
+        from drake_leap.benchmarks.realtime import realtime_pairs, realtime_text
+
+        result = realtime_pairs(args.realtime_pairs, busy=busy, usb_ms=usb, hand=args.hand or "ideal")
+        print(to_json(result) if args.json else realtime_text(result))
+        return None
+    if args.sweep:
         result = sweep_figures(args.repeats)
     else:
         result = measure_all(args.repeats)
