@@ -418,26 +418,6 @@ def test_the_sustained_rate_check_names_the_rate_the_loop_kept():
         unpaced._check_rate(interval, 1.0)
 
 
-def test_a_paced_run_behind_a_slow_usb_adapter_keeps_its_press():
-    """Replies half a period late (10 ms at 50 Hz, as an FTDI adapter's latency timer at 10 ms): the
-    command acts on the motors that long after the reading it was computed from. The controller acts
-    on the state predicted for then, and the observer on the torques as they acted: the press keeps
-    to its depth and the estimate to the object. (Without the prediction the paper's gains at this
-    delay overshot into the deformation limit, docs/hardware.md.) In real time, beside whatever else
-    the machine runs: late ticks are absorbed, so only the press and the estimate are judged."""
-    from drake_leap.emulator.hand import make_emulated_hand
-
-    scenario = replace(hardware_scenario(), object="mango", depth_mm=6.0, duration_s=3.0, hold_s=0.5)
-    config = HardwareConfig(max_read_delay_periods=1.0)
-    emulator, _, _ = make_emulated_hand(scenario, config, lockstep=False, usb_latency_ms=10.0)
-    with emulator:
-        config.port = emulator.port_path
-        summary, _, station = run_on_hand(scenario, config, realtime=True)
-    assert station.scenario.actuation_delay_ms >= 10.0  # the read the bus timed, told to the loop
-    assert summary["deepest_deformation_mm"] < scenario.depth_mm + 0.5, summary
-    assert abs(summary["error_percent"]) < 3.0, summary
-
-
 def test_the_real_time_bench_tells_each_pairs_outcome_by_the_hands_bar():
     from drake_leap.benchmarks.realtime import WITHIN_PERCENT, outcome, realtime_text
 

@@ -49,9 +49,10 @@ class HardwareConfig:
             really took. Below the Bus Watchdog (when on), so that the run, not the watchdog, stops them.
         max_read_delay_periods: a paced run is refused at start-up when a tick's read takes longer
             than this many control periods (median of 5). 0.5 (10 ms at 50 Hz): the controller acts
-            on the state predicted for when its command arrives, and on the emulator with
-            ``--usb-latency-ms`` the press kept its depth to reads of 0.8 of a period, but from half
-            a period on the tick's read, compute and write overran it (docs/hardware.md). 0 < value ≤ 1.
+            on the state predicted for when its command arrives; on the emulator with
+            ``--usb-latency-ms``, quiet, the press kept its depth to reads of 0.8 of a period, but
+            from half a period on the tick's read, compute and write overran it; a loaded machine
+            holds less (docs/hardware.md). 0 < value ≤ 1.
     """
 
     port: str = "/dev/ttyUSB0"
