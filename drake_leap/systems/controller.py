@@ -24,6 +24,8 @@ from pydrake.systems.controllers import InverseDynamicsController
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Adder, Gain, Saturation
 
+from drake_leap.systems.lifetime import weak_method
+
 
 def check_gains(kp, kd, period):
     """Refuses gains whose linearised loop (a double integrator under PD through a zero-order hold of
@@ -64,7 +66,7 @@ class StatePrediction(LeafSystem):
         self._desired = self.DeclareVectorInputPort("desired_state", 2 * n)
         self._acceleration = self.DeclareVectorInputPort("desired_acceleration", n)
         self._held = self.DeclareDiscreteState(n)
-        self.DeclareVectorOutputPort("predicted_state", 2 * n, self._predict)
+        self.DeclareVectorOutputPort("predicted_state", 2 * n, weak_method(self._predict))
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._command)
 
     def _predicted(self, context):
