@@ -229,9 +229,8 @@ class MotorChainEmulator(Faults):
             return replies
 
     def _keep_time(self) -> None:
-        """Real-time clock thread: every 10 ms the physics steps that are due and the motors'
-        watchdogs (each packet advances the physics to its own time first; waking at every plant
-        step between packets cost the realistic emulator a fifth of its CPU)."""
+        """Real-time clock thread: every 10 ms the physics steps due and the watchdogs (each packet
+        advances the physics first; waking at every plant step cost a fifth of the CPU)."""
         while not self._stop.wait(0.010):
             with self._lock:
                 self._advance_to_now()
