@@ -35,9 +35,10 @@ def friction_agreement(samples, calibration, origin=False):
     f, half, peak = friction_under_load(samples, origin)
     if f is None:
         return None
-    expected, spread = expected_friction(calibration, max(peak, 0.0))
+    load = max(peak, 0.0)
+    expected, spread = expected_friction(calibration, load)
     change = f - expected
-    tolerance = float(np.hypot(half, spread)) + LOAD_FRICTION_SHARE * max(peak, 0.0)
+    tolerance = float(np.hypot(half, spread)) + LOAD_FRICTION_SHARE * load
     return {"friction_change_n": float(change), "friction_tolerance_n": tolerance, "agrees": bool(abs(change) <= tolerance)}
 
 

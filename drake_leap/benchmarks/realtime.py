@@ -31,7 +31,8 @@ def realistic_calibrations(seeds, folder):
         emulate = ["--hand", "realistic", "--seed", str(seed), "--lockstep", "--free-space", "--then-reference", reference]
         out = with_emulator(emulate, ["calibrate", "--reference-stiffness", reference, "-o", paths[seed]])
         if out.returncode != 0:
-            raise ValueError(f"hand {seed}'s calibration failed: {out.stderr.strip().splitlines()[-1:]}")
+            last = (out.stderr.strip().splitlines() or [f"exit {out.returncode}"])[-1]
+            raise ValueError(f"hand {seed}'s calibration failed: {last}")
     return paths
 
 

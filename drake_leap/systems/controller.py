@@ -66,18 +66,16 @@ class StatePrediction(LeafSystem):
         self._desired = self.DeclareVectorInputPort("desired_state", 2 * n)
         self._acceleration = self.DeclareVectorInputPort("desired_acceleration", n)
         self._held = self.DeclareDiscreteState(n)
-        self.DeclareVectorOutputPort("predicted_state", 2 * n, weak_method(self._predict))
+        self._predicted = self.DeclareVectorOutputPort("predicted_state", 2 * n, weak_method(self._predict))
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._command)
 
-    def _predicted(self, context):
-        held = context.get_discrete_state(self._held).get_value()
-        return predicted_state(self._state.Eval(context), held, self._delay)
-
     def _predict(self, context, output):
-        output.SetFromVector(self._predicted(context))
+        held = context.get_discrete_state(self._held).get_value()
+        output.SetFromVector(predicted_state(self._state.Eval(context), held, self._delay))
 
     def _command(self, context, discrete_state):
-        n, x, xd = self._n, self._predicted(context), self._desired.Eval(context)
+        # The prediction the controller acted on this tick (the output port's cached value).
+        n, x, xd = self._n, self._predicted.Eval(context), self._desired.Eval(context)
         a = self._acceleration.Eval(context) + self._kp * (xd[:n] - x[:n]) + self._kd * (xd[n:] - x[n:])
         discrete_state.get_mutable_vector(self._held).SetFromVector(a)
 
