@@ -149,6 +149,9 @@ def check_numbers(s, target):
 
 GRASPS = ("planar", "pinch")
 MAX_FRICTION = 2.0  # μ: rubber on rubber is about 1-2; beyond it nothing a hand holds
+# The pinch's joint loops, pad patches and placing hand act explicitly over a plant step; up to 5 ms
+# all stay stable and the estimates within 0.05 % of 1 ms steps' (docs/pinch.md).
+MAX_PINCH_STEP_S = 5e-3
 # What the pinch does not take yet (docs/pinch.md): each with the value that means "not given".
 PINCH_UNSUPPORTED = {"hand": "ideal", "calibration": None, "method": "project", "object_model": "spring",
                      "estimate_model": "spring", "hand_rpy_deg": None, "stop_at_precision": False, "protocol": None,
@@ -170,6 +173,9 @@ def check_grasp(s, target):
         return
     if mu is not None and not (math.isfinite(mu) and 0.0 < mu <= MAX_FRICTION):
         raise ValueError(f"friction_coefficient must be in (0, {MAX_FRICTION:g}], got {mu:g}")
+    if s.plant_time_step_s > MAX_PINCH_STEP_S:
+        raise ValueError(f"the pinch's plant step must be at most {MAX_PINCH_STEP_S * 1e3:g} ms (its joint loops act explicitly "
+                         f"over a step), got {s.plant_time_step_s * 1e3:g} ms")
     given = [name for name, unset in PINCH_UNSUPPORTED.items() if s.__dict__[name] != unset]  # as given, not defaulted
     if given:
         raise ValueError(f"grasp pinch runs the ideal hand, a spring object, palm down, with its own loop and press "

@@ -6,7 +6,7 @@ import pytest
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
 
-from drake_leap.pinch import Grasp, run_grasp
+from drake_leap.pinch import Grasp, pinch_trial, run_grasp
 from drake_leap.systems.leap_hand import FINGERS, JOINTS, PAD_RADIUS_M, add_leap_hand, make_hand_plant, pad_points, pinch_pose
 
 
@@ -172,6 +172,7 @@ def test_simulate_grasp_pinch_gives_the_estimate_its_interval_and_status_as_json
     ({"stiffness_n_per_mm": 0.05, "diameter_mm": 110.0}, r"^the pinch reaches objects \d+ to \d+ mm across, not 110 mm$"),
     ({"grasp": "planar", "friction_coefficient": 0.5}, "^friction_coefficient is the pinch's"),
     ({"grasp": "power"}, "^grasp must be one of planar, pinch, got 'power'$"),
+    ({"plant_time_step_s": 0.01}, r"^the pinch's plant step must be at most 5 ms \(.*\), got 10 ms$"),
 ])
 def test_the_pinch_refuses_what_it_does_not_take_in_one_line(changes, message):
     from drake_leap.scenario import Scenario
@@ -212,13 +213,32 @@ def test_a_sweep_runs_pinch_trials_as_any_other(tmp_path):
 
 
 def test_the_pinch_estimate_holds_at_a_bus_rate_of_100_hz():
-    """A hand's bus reads 16 motors far slower than the plant's 1 ms: the replay from every 10th tick
-    (the torque as read at each) still holds the truth and stays within 3 %."""
+    """A hand's bus reads 16 motors far slower than the plant's 2 ms steps: the replay from every 5th
+    tick (the torque as read at each) still holds the truth and stays within 3 %."""
     from drake_leap.pinch.estimate import TILTS, pinch_stiffness, squeeze_from_both_sides
 
     grasp = Grasp(stiffness=119.0, diameter=0.037)
-    logs = {key: value[::10] for key, value in run_grasp(grasp)["logs"].items()}
-    force, separation = squeeze_from_both_sides(make_hand_plant(grasp.palm_pose()), logs, TILTS, period=0.01)
+    logs = {key: value[::5] for key, value in run_grasp(grasp)["logs"].items()}
+    assert np.diff(logs["time"]) == pytest.approx(0.01)
+    force, separation = squeeze_from_both_sides(make_hand_plant(grasp.palm_pose()), logs, TILTS)
     estimate = pinch_stiffness(grasp, logs["time"], force, separation)
     low, high = estimate["interval_n_per_m"]
     assert low <= 119.0 <= high and estimate["stiffness_n_per_m"] == pytest.approx(119.0, rel=0.03)
+
+
+def test_the_pinch_steps_its_plant_at_the_scenarios_step_and_the_estimate_does_not_depend_on_it():
+    """``plant_time_step_s`` is the pinch's plant step, and its observers' tick: at 5 ms rather than the
+    default 2 ms the potato's estimate moves by well under its interval, which widens with fewer ticks."""
+    from drake_leap.pinch.grasp import grasp_from_scenario
+    from drake_leap.scenario import Scenario
+
+    runs = {}
+    for step in (2e-3, 5e-3):
+        scenario = Scenario(grasp="pinch", object="potato", plant_time_step_s=step)
+        grasp = grasp_from_scenario(scenario, scenario.target())
+        trial = pinch_trial(grasp)
+        assert np.diff(trial["logs"]["time"]) == pytest.approx(step)
+        runs[step] = trial["estimate"]
+    fine, coarse = runs[2e-3], runs[5e-3]
+    assert coarse["stiffness_n_per_m"] == pytest.approx(fine["stiffness_n_per_m"], rel=0.002)
+    assert fine["half_width_percent"] < coarse["half_width_percent"]

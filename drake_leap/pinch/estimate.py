@@ -14,7 +14,6 @@ from drake_leap.systems.finger_model import momentum_terms
 from drake_leap.systems.leap_hand import FINGERS, PAD_FRAMES, PAD_RADIUS_M
 from drake_leap.systems.observer import observer_step
 
-OBSERVER_PERIOD_S = 1e-3  # the plant's step: the joint loops' torque changes at every step
 OBSERVER_GAIN_PER_S = 50.0
 SETTLED_S = 5.0 / OBSERVER_GAIN_PER_S  # five of the observer's time constants: its lag has settled
 # A direction of a pad's force its joints see at under this share of the best seen one is not
@@ -23,12 +22,7 @@ SETTLED_S = 5.0 / OBSERVER_GAIN_PER_S  # five of the observer's time constants: 
 WEAKEST_TRUSTED = 0.1
 
 
-def skew(p):
-    """[p×]: the matrix of the cross product p × ·."""
-    return np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
-
-
-def squeeze_from_both_sides(plant, logs, tilts=((0.0, 0.0),), gain=OBSERVER_GAIN_PER_S, period=OBSERVER_PERIOD_S):
+def squeeze_from_both_sides(plant, logs, tilts=((0.0, 0.0),), gain=OBSERVER_GAIN_PER_S, period=None):
     """(the force squeezing the object, N, one row per contact normal in ``tilts``, and the pads'
     separation, m), through the observer's lag, per logged tick, from what the hand measures alone:
     one momentum observer over all 16 joints of the hand-only ``plant`` (the joint torques as
@@ -37,44 +31,55 @@ def squeeze_from_both_sides(plant, logs, tilts=((0.0, 0.0),), gain=OBSERVER_GAIN
     contact point is where the pad's normal meets its surface: along the line between the pads, or
     tilted from it by (up, side), tangents of the angles, up against gravity and aside of that line (``tilts``: the
     object's centre off the line moves both contacts so). The logged ``torque`` is by actuator (motor
-    ID); the observer's is by generalized velocity (each finger's MCP before its abduction)."""
+    ID); the observer's is by generalized velocity (each finger's MCP before its abduction). ``period``:
+    the observer's tick, s (None: the logs' own spacing)."""
     context, q, v = plant.CreateDefaultContext(), logs["state"][:, :16], logs["state"][:, 16:]
+    period = float(np.median(np.diff(logs["time"]))) if period is None else period
     torque = logs["torque"] @ plant.MakeActuationMatrix().T  # the motors' torques (by motor) as generalized forces
     columns = {f: [plant.GetJointByName(str(i)).velocity_start() for i in FINGERS[f]] for f in PAD_FRAMES}
     frames = {f: plant.GetFrameByName(name) for f, name in PAD_FRAMES.items()}
-    r, force, separation = np.zeros(16), np.zeros((len(tilts), len(q))), np.zeros(len(q))
+    n = len(q)
+    r, line = np.zeros((n, 16)), np.zeros((n, 3))
+    spatial = {f: np.zeros((n, 6, len(columns[f]))) for f in frames}  # each pad's spatial Jacobian at its centre
     p_prev, beta_prev = momentum_terms(plant, context, q[0], v[0])
-    lagged = separation_prev = None
-    up = -plant.gravity_field().gravity_vector() / np.linalg.norm(plant.gravity_field().gravity_vector())
-    for k in range(len(q)):
+    for k in range(n):  # what needs the plant, tick by tick; the rest at once, below
         p, beta = momentum_terms(plant, context, q[k], v[k])
         if k > 0:  # the torque held over the tick just ended is the one computed at its start
-            r = observer_step(r, p, p_prev, torque[k - 1], beta, beta_prev, gain, period)
-        poses = {f: frames[f].CalcPoseInWorld(context) for f in frames}
-        line = poses["thumb"].translation() - poses["index"].translation()
-        distance = float(np.linalg.norm(line))
-        # Across gravity only: the friction carrying the object's weight is along it, and would leak
-        # into a pad line that tilts as the index closes.
-        across = line - (line @ up) * up
-        axis = across / np.linalg.norm(across)
-        side = skew(axis) @ up
-        # Each pad's spatial Jacobian at its centre, once: a point's is J_v − [p×] J_ω from it.
-        spatial = {f: plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, frames[f], np.zeros(3),
-                                                        plant.world_frame(), plant.world_frame())[:, columns[f]] for f in frames}
-        for row, (tilt_up, tilt_side) in enumerate(tilts):
-            pressing = []
-            for finger, sign in (("index", -1.0), ("thumb", 1.0)):
-                # At the pad's contact point, where the force acts: the friction carrying the weight
-                # there has a moment about the pad's centre that its Jacobian would take for force.
-                normal = -sign * line / distance + tilt_up * up + tilt_side * side
-                offset = PAD_RADIUS_M * normal / np.linalg.norm(normal)
-                J = spatial[finger][3:] - skew(offset) @ spatial[finger][:3]  # v = v_o + ω × p = v_o − [p×] ω
-                F = np.linalg.lstsq(J.T, r[columns[finger]], rcond=WEAKEST_TRUSTED)[0]  # the object's force on the pad
-                pressing.append(sign * float(F @ axis))
-            force[row, k] = 0.5 * sum(pressing)
-        lagged = distance if lagged is None else lag_step(lagged, distance, separation_prev, gain, period)
-        separation[k], separation_prev, p_prev, beta_prev = lagged, distance, p, beta
-    return force, separation
+            r[k] = observer_step(r[k - 1], p, p_prev, torque[k - 1], beta, beta_prev, gain, period)
+        line[k] = frames["thumb"].CalcPoseInWorld(context).translation() - frames["index"].CalcPoseInWorld(context).translation()
+        for f in frames:
+            spatial[f][k] = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, frames[f], np.zeros(3),
+                                                              plant.world_frame(), plant.world_frame())[:, columns[f]]
+        p_prev, beta_prev = p, beta
+    distance = np.linalg.norm(line, axis=1)
+    up = -plant.gravity_field().gravity_vector() / np.linalg.norm(plant.gravity_field().gravity_vector())
+    # Across gravity only: the friction carrying the object's weight is along it, and would leak
+    # into a pad line that tilts as the index closes.
+    across = line - np.outer(line @ up, up)
+    axis = across / np.linalg.norm(across, axis=1, keepdims=True)
+    side = np.cross(axis, up)
+    force = np.zeros((len(tilts), n))
+    for row, (tilt_up, tilt_side) in enumerate(tilts):
+        for finger, sign in (("index", -1.0), ("thumb", 1.0)):
+            # At the pad's contact point, where the force acts: the friction carrying the weight
+            # there has a moment about the pad's centre that its Jacobian would take for force.
+            normal = -sign * line / distance[:, None] + tilt_up * up + tilt_side * side
+            offset = PAD_RADIUS_M * normal / np.linalg.norm(normal, axis=1, keepdims=True)
+            angular, linear = spatial[finger][:, :3], spatial[finger][:, 3:]
+            J = linear + np.cross(angular, offset[:, :, None], axis=1)  # v = v_o + ω × p: the columns' ω × p
+            # The object's force on the pad, least squares (rcond as lstsq's: weak directions not estimated).
+            F = np.linalg.pinv(np.swapaxes(J, 1, 2), rcond=WEAKEST_TRUSTED) @ r[:, columns[finger], None]
+            force[row] += 0.5 * sign * np.einsum("ki,ki->k", F[:, :, 0], axis)
+    return force, lagged_separation(distance, gain, period)
+
+
+def lagged_separation(distance, gain, period):
+    """The pads' separation, m, through the observer's lag (so that it lines up with the force)."""
+    separation = np.empty_like(distance)
+    separation[0] = distance[0]
+    for k in range(1, len(distance)):
+        separation[k] = lag_step(separation[k - 1], distance[k], distance[k - 1], gain, period)
+    return separation
 
 
 DROP_SHARE = 0.25  # of the grip at release: a held object's squeeze never falls that far (the press adds)
@@ -87,7 +92,7 @@ def measured_outcome(grasp, force, times):
     and stayed there for as long (a heavy object's bounce in the press dips it for a tick or two)."""
     grip = float(np.interp(grasp.release_s, times, force))
     low = (times >= grasp.release_s + SETTLED_S) & (force < DROP_SHARE * grip)
-    span = max(int(round(SETTLED_S / OBSERVER_PERIOD_S)), 1)
+    span = max(int(round(SETTLED_S / np.median(np.diff(times)))), 1)
     stays = np.convolve(low.astype(int), np.ones(span, int), "valid") == span  # low for ``span`` ticks from each
     late = np.flatnonzero(stays)
     if grip <= 0.0 or late.size:

@@ -18,7 +18,7 @@ from pydrake.systems.primitives import TrajectorySource, VectorLogSink
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_leap.pinch.estimate import (
-    NUMBERED, OBSERVER_PERIOD_S, PRECISION, TILTS, measured_outcome, no_estimate, pinch_stiffness, squeeze_from_both_sides,
+    NUMBERED, PRECISION, TILTS, measured_outcome, no_estimate, pinch_stiffness, squeeze_from_both_sides,
 )
 from drake_leap.systems.hands import NOMINAL_ARMATURE
 from drake_leap.systems.leap_hand import FINGERS, make_hand_plant, pinch_pose, position_indices
@@ -52,6 +52,8 @@ class Grasp:
         joint_stiffness: each joint's position loop, N·m/rad (its damping critical on the rotor's
             reflected inertia).
         retardation_time: the object's damping over its stiffness, s (SAP's relaxation time).
+        time_step: the plant's discrete step, s; the joints are logged, and observed, at every step
+            (the loops' torque changes at each).
     """
 
     stiffness: float = 79.0
@@ -67,6 +69,7 @@ class Grasp:
     palm_rpy_deg: tuple = (0.0, 0.0, 0.0)
     joint_stiffness: float = 10.0
     retardation_time: float = RETARDATION_TIME_S
+    time_step: float = 2e-3
 
     SETTLE_S = 0.3  # after release, before the press
 
@@ -111,7 +114,7 @@ def grasp_diagram(grasp: Grasp, meshcat=None):
     builder = DiagramBuilder()
     block, plant = make_pinch_hand(X_WH=X_WH, start_configuration=q.value(0.0)[:, 0], stiffness=grasp.stiffness, diameter=grasp.diameter, mass=grasp.mass,
                                    friction=grasp.friction, centre=centre, release_s=grasp.release_s,
-                                   retardation_time=grasp.retardation_time)
+                                   retardation_time=grasp.retardation_time, time_step=grasp.time_step)
     hand = builder.AddNamedSystem("pinch_hand", block)
     kp = np.full(16, grasp.joint_stiffness)
     kd = 2.0 * np.sqrt(kp * NOMINAL_ARMATURE)  # critical on the XL330's reflected rotor inertia
@@ -122,7 +125,7 @@ def grasp_diagram(grasp: Grasp, meshcat=None):
     builder.Connect(controller.get_output_port_actuation(), hand.GetInputPort("actuation"))
     for name, port in (("object_state", hand.GetOutputPort("object_state")), ("state", hand.GetOutputPort("state")),
                        ("torque", controller.get_output_port_actuation())):
-        log = builder.AddNamedSystem(LOGS[name], VectorLogSink(port.size(), publish_period=OBSERVER_PERIOD_S))
+        log = builder.AddNamedSystem(LOGS[name], VectorLogSink(port.size(), publish_period=grasp.time_step))
         builder.Connect(port, log.get_input_port())
     meter = builder.AddNamedSystem("slip_meter", SlipMeter(grasp.release_s))
     builder.Connect(hand.GetOutputPort("contact_results"), meter.get_input_port())
@@ -148,13 +151,14 @@ def pad_forces(plant, results: ContactResults):
 def grasp_from_scenario(scenario, target, check=False):
     """The pinch a scenario (``grasp: pinch``) asks for, of ``target`` (``Scenario.target``): its
     stiffness, diameter and damping, the object's density (``DENSITY``), ``friction_coefficient``
-    (None: ``FRICTION``), the press ``depth_mm`` deep over ``duration_s`` (None: the grasp's own).
+    (None: ``FRICTION``), the press ``depth_mm`` deep over ``duration_s`` (None: the grasp's own), the
+    plant stepping at ``plant_time_step_s``.
     ``check``: refuse (ValueError, one line) an object the pinch cannot close on."""
     duration = scenario.__dict__["duration_s"]  # as given: None is the pinch's own, not the planar finger's
     grasp = Grasp(stiffness=target.stiffness, diameter=target.diameter_mm * 1e-3, density=DENSITY.get(target.name, WATER),
                   friction=FRICTION if scenario.friction_coefficient is None else scenario.friction_coefficient,
                   press_depth=scenario.depth_mm * 1e-3, press_s=Grasp.press_s if duration is None else duration,
-                  retardation_time=target.retardation_time_s)
+                  retardation_time=target.retardation_time_s, time_step=scenario.plant_time_step_s)
     if check:
         closing_plan(make_hand_plant(grasp.palm_pose()), grasp)
     return grasp

@@ -46,7 +46,7 @@ def contact_properties(stiffness, relaxation_time, friction):
     return properties
 
 
-def make_pinch_hand(*, X_WH, start_configuration, stiffness, diameter, mass, friction, centre, time_step=1e-3,
+def make_pinch_hand(*, X_WH, start_configuration, stiffness, diameter, mass, friction, centre, time_step=2e-3,
                     retardation_time=0.01, release_s=0.0):
     """The pinch block: the hand (palm welded at ``X_WH``, its joints at ``start_configuration``, rad)
     and the object, a sphere of ``diameter`` (m) and ``mass`` (kg) whose stiffness between the pads is
@@ -128,7 +128,7 @@ class ObjectSupport(LeafSystem):
         output.set_value([applied])
 
 
-PATCH_SPIN_TIME_S = 0.02  # the patches' damping of the object's spin: I/c, 20 of the plant's steps (stable)
+PATCH_SPIN_TIME_S = 0.02  # the patches' damping of the object's spin: I/c, 10 of the plant's 2 ms steps (stable)
 
 
 class PadPatches(LeafSystem):
