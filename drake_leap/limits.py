@@ -182,8 +182,7 @@ def check_grasp(s, target):
                          f"(docs/pinch.md): {given[0]} is not taken with it yet")
     from drake_leap.pinch.grasp import grasp_from_scenario
 
-    if target is not None:
-        grasp_from_scenario(s, target, check=True)
+    grasp_from_scenario(s, target, check=True)  # on a hand (no target), the diameter alone
 
 
 def check_ticks(s):

@@ -3,7 +3,7 @@
 import argparse
 import sys
 
-from drake_leap.cli.options import add_motor_options, add_object_options, hardware_config, scenario_from_args
+from drake_leap.cli.options import add_grasp_options, add_motor_options, add_object_options, hardware_config, scenario_from_args
 
 
 
@@ -37,7 +37,10 @@ def cmd_emulate(args):
 
 def emulated_hand_words(scenario, config, target, free_space, reference=False):
     """What ``emulate`` says it emulates."""
-    holding = f"{target.name} ({target.stiffness_n_per_mm:g} N/mm)"
+    from drake_leap.pinch.grasp import FRICTION
+
+    holding = f"{target.name} ({target.stiffness_n_per_mm:g} N/mm)" + (
+        f" between the index and thumb pads, all 16 motors (μ {scenario.friction_coefficient or FRICTION:g})" if scenario.grasp == "pinch" else "")
     if free_space:
         holding = "nothing (free space)" + (f", then a reference: {holding}" if reference else "")
     return f"{'an' if scenario.hand[0] in 'aeiou' else 'a'} {scenario.hand} LEAP hand of {config.motor_name} motors holding {holding}"
@@ -64,6 +67,7 @@ def add_emulate_parser(sub):
     p.add_argument("--config", help="hardware YAML (keys of drake_leap.hardware.HardwareConfig): IDs, signs, limits")
     p.add_argument("--lockstep", action="store_true", help="advance one control tick per goal-current write (deterministic)")
     add_motor_options(p, hand_only=True)
+    add_grasp_options(p)
     p.add_argument("--free-space", action="store_true", help="the hand holds nothing, the thumb out of the way (to calibrate)")
     p.add_argument("--then-reference", type=float, metavar="K", help="with --free-space: after the first two runs (the sweeps, the free-space press), "
                    "hold a reference object of K N/mm (for calibrate --port --reference-stiffness K)")

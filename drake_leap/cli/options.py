@@ -71,16 +71,22 @@ def add_scenario_options(parser, defaults, with_object=True, kind="simulate"):
     parser.add_argument("--kp", type=float, help=f"controller position gain, 1/s^2 (default {d.kp:g}{real.get('kp', '')})")
     parser.add_argument("--kd", type=float, help=f"controller velocity gain, 1/s (default {d.kd:g}{real.get('kd', '')})")
     parser.add_argument("--no-compensation", action="store_true", help="do not feed the observed torque back (eq. 9)")
-    if kind == "simulate":
-        parser.add_argument("--grasp", choices=("planar", "pinch"),
-                            help="planar: the paper's finger and a force law (default); pinch: the full hand, a free "
-                                 "sphere between the index and thumb pads in Drake's contact (docs/pinch.md)")
-        parser.add_argument("--friction", type=float, help="with --grasp pinch: the object's μ against the pads (default 0.8)")
+    if kind in ("simulate", "hardware"):
+        add_grasp_options(parser, friction=kind == "simulate")
     if kind != "calibrate":
         parser.add_argument("--precision", type=float,
                             help="end the press as soon as the 95 %% interval's half-width is within this, %% of the estimate")
         add_model_options(parser, simulated=kind == "simulate")
     add_motor_options(parser, simulated=kind != "hardware", estimating=kind != "calibrate")
+
+
+def add_grasp_options(parser, friction=True):
+    """--grasp, and (``friction``: a simulated object's) --friction."""
+    parser.add_argument("--grasp", choices=("planar", "pinch"),
+                        help="planar: the paper's finger and a force law (default); pinch: the full hand, the object "
+                             "between the index and thumb pads (docs/pinch.md)")
+    if friction:
+        parser.add_argument("--friction", type=float, help="with --grasp pinch: the object's μ against the pads (default 0.8)")
 
 
 def check_output(path, option, suffixes=None):
@@ -116,7 +122,12 @@ def scenario_from_args(args, object_name=None, hardware=False, emulated=False):
 
     # The hand's own defaults (the real-motor loop on real motors) are the Scenario's; the hardware
     # commands and the emulated hand, which ticks at their rate, keep the paper's loop.
-    defaults = hardware_scenario() if hardware else Scenario(**PAPER_SETTINGS) if emulated else Scenario()
+    # The pinch has its own loop and press (docs/pinch.md), wherever it runs.
+    pinch = getattr(args, "grasp", None) == "pinch"
+    if pinch:
+        defaults = Scenario(object=None) if hardware else Scenario()  # on a hand, the object is unknown
+    else:
+        defaults = hardware_scenario() if hardware else Scenario(**PAPER_SETTINGS) if emulated else Scenario()
     scenario = load_scenario(args.scenario, defaults) if getattr(args, "scenario", None) is not None else defaults
     option = {name: getattr(args, name, None) for name in (
         "depth", "duration", "hold", "forgetting", "rate", "observer_gain", "kp", "kd", "stiffness", "object", "diameter")}

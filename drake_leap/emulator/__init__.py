@@ -2,7 +2,8 @@
 2.0 packets: CRC, stuffing, framing), ``control_table`` (the XL330 control table and one motor's
 registers), ``instructions`` (what each instruction does to the motors), ``pty_port`` (the pty and
 its byte stream), ``chain`` (``MotorChainEmulator``: the motors served on the pty, with physics and
-fault injection) and ``hand`` (the simulated finger as the chain's physics). The emulator sits above
+fault injection), ``hand`` (the simulated finger as the chain's physics) and ``pinch_hand`` (the
+simulated pinch, all 16 motors, as the chain's physics). The emulator sits above
 the factory: it may import ``drake_leap.systems``, ``drake_leap.hardware`` (unit conversions,
 config) and ``drake_leap.scenario``; nothing imports the emulator except the command line, the
 benchmark and tests.

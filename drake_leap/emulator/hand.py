@@ -181,7 +181,8 @@ def make_emulated_hand(scenario: Scenario, config: HardwareConfig, lockstep=True
     ``free_space``: the hand holds nothing, the thumb out of the way (to calibrate through the bus);
     with ``then_reference_n_per_mm``, only for the first two runs (the sweeps, the free-space press):
     then it holds a reference object of that stiffness (a custom spring, the default diameter) for the
-    reference press (``ReferencePlaced``). ``usb_latency_ms``, ``usb_jitter_ms``: each reply delivered
+    reference press (``ReferencePlaced``). A scenario with ``grasp: pinch`` emulates the pinch instead,
+    all 16 motors (``pinch_hand.PinchPhysics``). ``usb_latency_ms``, ``usb_jitter_ms``: each reply delivered
     as through a USB adapter with that latency timer, plus random jitter (``Faults.set_usb_adapter``).
 
     Returns:
@@ -191,7 +192,14 @@ def make_emulated_hand(scenario: Scenario, config: HardwareConfig, lockstep=True
         if fault.kind in ("silent", "overload") and fault.argument not in config.all_ids:
             raise ValueError(f"--fault {fault.kind}:{fault.argument}: no motor {fault.argument} on the bus {config.all_ids}")
     step = scenario.period if lockstep else scenario.plant_time_step_s
-    physics = FingerPhysics(scenario, config, step, free_space=free_space)
+    if scenario.grasp == "pinch":
+        if free_space or then_reference_n_per_mm is not None:
+            raise ValueError("--free-space and --then-reference set up the planar finger's calibration: not with --grasp pinch")
+        from drake_leap.emulator.pinch_hand import PinchPhysics
+
+        physics = PinchPhysics(scenario, config)
+    else:
+        physics = FingerPhysics(scenario, config, step, free_space=free_space)
     if then_reference_n_per_mm is not None:
         reference = replace(scenario, object=None, stiffness_n_per_mm=then_reference_n_per_mm, diameter_mm=None)
         physics = ReferencePlaced(physics, FingerPhysics(reference, config, step), config.pressing_ids)

@@ -1,11 +1,13 @@
-"""The hardware side: the LEAP index finger's three XL330 flexion motors as a Drake block.
+"""The hardware side: the LEAP index finger's three XL330 flexion motors as a Drake block, and the
+whole hand's 16 for the pinch (``hand``).
 
 This package knows the swap contract (docs/architecture.md: ``HardwareFinger`` has exactly the
 simulated finger's ports) but none of the diagram's blocks. Its layers, each small: ``config`` (the
 typed YAML schema ``HardwareConfig``), ``units`` (control-table facts and the exact unit conversions,
 shared with the emulator), ``transport`` (each SDK transfer with its retries and ``HardwareFault``),
 ``startup`` (ping, model check, modes), ``bus`` (``DynamixelBus``: the motors' life cycle and the
-control loop's read and write) and ``finger`` (the ``HardwareFinger`` LeafSystem). It may import
+control loop's read and write), ``finger`` (the ``HardwareFinger`` LeafSystem) and ``hand``
+(``HandBus`` and ``HardwareHand``: every motor holding a goal angle, for the pinch). It may import
 pydrake, numpy, dynamixel_sdk and nothing else of drake_leap except ``drake_leap.systems`` if truly
 needed; nothing below it imports it.
 """

@@ -45,14 +45,14 @@ def tick_state(raw, signs, offsets, torque_constant):
     return np.array(q + v, float), np.array(tau, float)
 
 
-def _tick_read(transport: Transport, config: HardwareConfig):
+def _tick_read(transport: Transport, config: HardwareConfig, state_ids):
     """(group, ids, {id: bytes}) of a tick's one bulk read (each read waits out the USB adapter's latency):
-    Hardware Error Status of every motor, for the pressing ones on through current, velocity, position."""
-    lengths = {i: TICK_READ_LENGTH if i in config.pressing_ids else 1 for i in config.all_ids}
+    Hardware Error Status of every motor, for ``state_ids`` on through current, velocity, position."""
+    lengths = {i: TICK_READ_LENGTH if i in state_ids else 1 for i in config.all_ids}
     return bulk_read_group(transport, {i: (ADDR_HARDWARE_ERROR_STATUS, n) for i, n in lengths.items()}), config.all_ids, lengths
 
 
-def _sync_write(transport: Transport, address, ids, data: list) -> dxl.GroupSyncWrite:
+def sync_write_group(transport: Transport, address, ids, data: list) -> dxl.GroupSyncWrite:
     """A sync write of ``len(data)`` bytes at ``address``, the same ``data`` to each of ``ids`` (until
     changed with ``changeParam``)."""
     group = dxl.GroupSyncWrite(transport.port, transport.packet, address, len(data))
@@ -72,6 +72,31 @@ def lock_port(port: dxl.PortHandler, path) -> None:
         fcntl.flock(port.ser.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
         raise HardwareFault(f"port {path}: in use by another process (locked)") from None
+
+
+def open_port(transport: Transport, config: HardwareConfig) -> None:
+    """Opens the SDK port at the config's baud rate and locks it (``lock_port``); on a failure closes
+    it as it is, nothing sent.
+
+    Raises:
+        HardwareFault: the port cannot be opened, refuses the baud rate or is locked by another process.
+    """
+    port, path = transport.port, config.port
+    try:
+        port.openPort()
+    except OSError as e:  # serial.SerialException: no such device, not a tty, no permission
+        raise HardwareFault(f"port {path}: cannot open ({open_error_reason(e)})") from None
+    try:
+        if not transport.call(port.setBaudRate, config.baud_rate):
+            raise HardwareFault(f"port {path}: baud rate {config.baud_rate} refused")
+        lock_port(port, path)  # after setBaudRate, which reopens the port
+    except BaseException:
+        # Nothing has been sent yet, and on a port locked by another process not a byte may be
+        # (not even torque off: its motors are live): close it as it is.
+        with contextlib.suppress(Exception):
+            port.closePort()
+        port.is_using = False
+        raise
 
 
 def _goal_current_bytes(ma: int) -> list:
@@ -112,13 +137,18 @@ class DynamixelBus:
         self._open = False
         self._answered: list[int] = []  # IDs that answered the start-up ping
         # The control loop's groups are built once: a tick only refreshes their data.
-        self._read_tick = functools.partial(self._io.sync_read, *_tick_read(self._io, config))  # () -> {id: bytes}
+        self._read_tick = functools.partial(self._io.sync_read, *_tick_read(self._io, config, self.state_ids(config)))  # () -> {id: bytes}
         self._error_read = sync_read_group(self._io, ADDR_HARDWARE_ERROR_STATUS, 1, config.all_ids)
-        self._goal_write = _sync_write(self._io, ADDR_GOAL_CURRENT, config.pressing_ids, _goal_current_bytes(0))
-        self._torque_off_write = _sync_write(self._io, ADDR_TORQUE_ENABLE, config.all_ids, [0])
-        self._watchdog_write = _sync_write(self._io, ADDR_BUS_WATCHDOG, config.all_ids, [watchdog_units(config.bus_watchdog_ms)])
+        self._goal_write = sync_write_group(self._io, ADDR_GOAL_CURRENT, config.pressing_ids, _goal_current_bytes(0))
+        self._torque_off_write = sync_write_group(self._io, ADDR_TORQUE_ENABLE, config.all_ids, [0])
+        self._watchdog_write = sync_write_group(self._io, ADDR_BUS_WATCHDOG, config.all_ids, [watchdog_units(config.bus_watchdog_ms)])
         self._signs = np.asarray(config.signs, float)
         self._offsets = np.asarray(config.zero_offsets_rad, float)
+
+    @staticmethod
+    def state_ids(config: HardwareConfig):
+        """The motors whose state a tick reads: the pressing finger's."""
+        return list(config.pressing_ids)
 
     @property
     def paced(self):
@@ -155,33 +185,22 @@ class DynamixelBus:
         """
         if self._open:
             return
-        path = self.config.port
-        try:
-            self._port.openPort()
-        except OSError as e:  # serial.SerialException: no such device, not a tty, no permission
-            raise HardwareFault(f"port {path}: cannot open ({open_error_reason(e)})") from None
+        open_port(self._io, self.config)
         self._open = True
-        try:
-            if not self._io.call(self._port.setBaudRate, self.config.baud_rate):
-                raise HardwareFault(f"port {path}: baud rate {self.config.baud_rate} refused")
-            lock_port(self._port, path)  # after setBaudRate, which reopens the port
-        except BaseException:
-            # Nothing has been sent yet, and on a port locked by another process not a byte may be
-            # (not even torque off: its motors are live): close it as it is.
-            with contextlib.suppress(Exception):
-                self._port.closePort()
-            self._port.is_using, self._open = False, False
-            raise
-        warn_if_slow_adapter(path)
+        warn_if_slow_adapter(self.config.port)
         try:
             ping_all(self._io, self.config, self._answered)
-            self.lock_step_rate_hz = configure(self._io, self.config, self._error_read, self.rate_hz)
+            self.lock_step_rate_hz = self._configure()
             self._pressing_torque_on = False
             if self._check_read and self.paced and self.rate_hz:
                 self.read_time_s = check_read_time(self.config, self.rate_hz, self._read_tick)
         except BaseException:
             self.close()
             raise
+
+    def _configure(self) -> float | None:
+        """Sets up the motors once they answered (``startup.configure``); the lock-step emulator's rate, Hz, or None."""
+        return configure(self._io, self.config, self._error_read, self.rate_hz)
 
     def close(self) -> None:
         """Torque off on every motor that answers, then closes the port. Idempotent; raises nothing
@@ -238,14 +257,19 @@ class DynamixelBus:
         Raises:
             HardwareFault: a persistent transfer failure, a hardware error bit, or the port gone.
         """
-        self._require_open()
         cfg = self.config
-        data = self._read_tick()
-        if any(d[0] for d in data.values()):
-            self._io.check_health(self._error_read, cfg.all_ids)  # raises if it reads again
-            data = self._read_tick()
+        data = self._read_checked()
         return tick_state([data[i][STATE_OFFSET:] for i in cfg.pressing_ids], self._signs, self._offsets,
                           cfg.torque_constant_nm_per_a)
+
+    def _read_checked(self) -> dict:
+        """A tick's bulk read, {id: bytes}, its error bits believed only when a second read shows them."""
+        self._require_open()
+        data = self._read_tick()
+        if any(d[0] for d in data.values()):
+            self._io.check_health(self._error_read, self.config.all_ids)  # raises if it reads again
+            data = self._read_tick()
+        return data
 
     def write_torques(self, torques) -> np.ndarray:
         """Writes model joint torques as Goal Current of the pressing motors, in one sync write.

@@ -61,6 +61,7 @@ class HardwareFinger(LeafSystem):
 
     # Loggers publish at a tick before its unrestricted read: they see each reading a tick late.
     sensor_lag_ticks = 1
+    NAME, COMMAND, JOINTS = "hardware_finger", "actuation", 3  # the command input port and the joints read (``HardwareHand``'s differ)
     real_motors = True  # whatever hand a scenario names: a summary's calibration hint reads it
 
     def __init__(self, bus: DynamixelBus, period: float, guard=None, max_lateness_s=None, late_ticks=3,
@@ -82,10 +83,10 @@ class HardwareFinger(LeafSystem):
             raise ValueError(f"period must be positive, got {period}")
         self._bus = bus
         self._guard = guard
-        self._actuation = self.DeclareVectorInputPort("actuation", 3)
-        self._state_index = self.DeclareDiscreteState(6)
-        self._torque_index = self.DeclareDiscreteState(3)
-        self._current_index = self.DeclareDiscreteState(3)
+        self._actuation = self.DeclareVectorInputPort(self.COMMAND, self.JOINTS)
+        self._state_index = self.DeclareDiscreteState(2 * self.JOINTS)
+        self._torque_index = self.DeclareDiscreteState(self.JOINTS)
+        self._current_index = self.DeclareDiscreteState(self.JOINTS)
         self._lateness_index = self.DeclareDiscreteState(1)
         self.DeclareStateOutputPort("state", self._state_index)
         self.DeclareStateOutputPort("torque_measured", self._torque_index)
@@ -103,7 +104,7 @@ class HardwareFinger(LeafSystem):
         self.DeclareInitializationUnrestrictedUpdateEvent(self._start_run)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._read)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._write)
-        self.set_name("hardware_finger")
+        self.set_name(self.NAME)
 
     @property
     def actuation_delay_s(self):
@@ -120,7 +121,7 @@ class HardwareFinger(LeafSystem):
         return self.max_command_age_s is not None or self.max_lateness_s is not None
 
     def current_written(self, context) -> np.ndarray:
-        """Goal Currents written at the last tick, mA (3)."""
+        """Goal Currents written at the last tick, mA (one per joint)."""
         return context.get_discrete_state(self._current_index).get_value().copy()
 
     def _start_run(self, context, state):
@@ -191,9 +192,13 @@ class HardwareFinger(LeafSystem):
             raise LateLoop(f"the control loop is late: the motors held a command {age * 1e3:.0f} ms, more than "
                            f"max_command_age_ms {limit * 1e3:.0f} (at t = {t:.2f} s): the computer fell behind")
 
+    def _send(self, command):
+        """Writes the tick's command; the Goal Currents written, mA."""
+        return self._bus.write_torques(command)
+
     def _write(self, context, discrete_state):
         command = self._actuation.Eval(context)
         self._check_command_age(time.monotonic(), context.get_time())
-        ma = self._bus.write_torques(command)
+        ma = self._send(command)
         self._last_write = time.monotonic()
         discrete_state.get_mutable_vector(self._current_index).SetFromVector(ma.astype(float))

@@ -152,9 +152,10 @@ def check_current_limits(config: HardwareConfig, limits: dict) -> None:
                 raise HardwareFault(f"motor {i}: its Current Limit register is {limit} mA, below {key} {wanted:g}")
 
 
-def configure(transport: Transport, config: HardwareConfig, error_read, rate_hz=None) -> float | None:
-    """Operating modes, goals and torque of every motor (see ``DynamixelBus.open``), and, with every
-    torque off, the rate told to the emulator (``tell_emulator_rate``).
+def prepare(transport: Transport, config: HardwareConfig, error_read, rate_hz=None) -> float | None:
+    """Every motor's torque off, its watchdog cleared and its return delay set; with every torque
+    off, the rate told to the emulator (``tell_emulator_rate``); then every motor's health and Current
+    Limit checked. What any bus does before it sets the operating modes.
 
     Args:
         error_read: the bus's sync read group of Hardware Error Status of every motor.
@@ -172,6 +173,16 @@ def configure(transport: Transport, config: HardwareConfig, error_read, rate_hz=
     lock_step_rate_hz = tell_emulator_rate(transport, config, rate_hz)
     transport.check_health(error_read, config.all_ids, hint=" (reboot the motor to clear it)")
     check_current_limits(config, transport.sync_read_once(ADDR_CURRENT_LIMIT, 2, config.all_ids))
+    return lock_step_rate_hz
+
+
+def configure(transport: Transport, config: HardwareConfig, error_read, rate_hz=None) -> float | None:
+    """``prepare``, then the operating modes, goals and torque of every motor (see ``DynamixelBus.open``).
+
+    Returns:
+        the lock-step emulator's rate, Hz, or None (a real hand, or the emulator in real time).
+    """
+    lock_step_rate_hz = prepare(transport, config, error_read, rate_hz)
     for i in config.pressing_ids:
         transport.write(i, ADDR_OPERATING_MODE, 1, MODE_CURRENT)
         transport.write(i, ADDR_GOAL_CURRENT, 2, 0)

@@ -166,3 +166,14 @@ def pinch_stiffness(grasp, t, force, separation, precision=PRECISION):
     return {"stiffness_n_per_m": k, "interval_n_per_m": [max(k - half_width, 0.0), k + half_width],
             "half_width_percent": 100.0 * share, "status": "converged" if share <= precision else "not_converged",
             "note": None}
+
+
+def hand_estimate(grasp, plant, logs, precision=PRECISION):
+    """What the hand's own logs (``time``, ``state``, ``torque``) of a pinch make of it, through the
+    hand-only ``plant``: (the squeeze per contact normal of ``TILTS``, N; the pads' separation, m;
+    the estimate: ``pinch_stiffness``'s if the object stayed, else ``measured_outcome``'s ``stopped``)."""
+    force, separation = squeeze_from_both_sides(plant, logs, TILTS)
+    outcome = measured_outcome(grasp, force[0], logs["time"])
+    estimate = pinch_stiffness(grasp, logs["time"], force, separation, precision) if outcome["status"] == "held" else \
+        no_estimate(**outcome)
+    return force, separation, estimate

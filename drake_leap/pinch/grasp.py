@@ -1,7 +1,7 @@
 """The pinch grasp, simulated: the hand closes its index and thumb on a free object, a hand that placed
-it lets go, and the pads alone hold it (docs/pinch.md). Each joint is held by its own position loop
-(Drake's JointStiffnessController, gravity compensated, on the hand-only plant), as the LEAP hand's
-motors hold theirs; the index and thumb follow a closing plan. What is measured is the grasp itself:
+it lets go, and the pads alone hold it (docs/pinch.md). Each joint is held by its motor's position
+loop (``systems.pinch_grasp``); the index and thumb follow a closing plan of goal angles, the
+pinch block's ``position_command``, whether the block is simulated or the hardware's. What is measured is the grasp itself:
 whether the object stays, how it slid, the forces at both pads.
 """
 
@@ -12,16 +12,12 @@ import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import ContactResults
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.controllers import JointStiffnessController
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import TrajectorySource, VectorLogSink
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_leap.pinch.estimate import (
-    NUMBERED, PRECISION, TILTS, measured_outcome, no_estimate, pinch_stiffness, squeeze_from_both_sides,
-)
-from drake_leap.systems.hands import NOMINAL_ARMATURE
-from drake_leap.systems.leap_hand import FINGERS, make_hand_plant, pinch_pose, position_indices
+from drake_leap.pinch.estimate import NUMBERED, PRECISION, hand_estimate
+from drake_leap.systems.leap_hand import FINGERS, by_motor_id, make_hand_plant, pinch_pose, position_indices
 
 from drake_leap.systems.pinch_grasp import SlipMeter, make_pinch_hand
 from drake_leap.systems.spring_object import RETARDATION_TIME_S
@@ -90,9 +86,10 @@ class Grasp:
 
 
 def closing_plan(plant, grasp: Grasp):
-    """(desired hand state trajectory [q, v] (32), the object's start centre): the index and thumb
-    from ``gap`` outside the object's surface to ``squeeze`` inside it by ``close_s``, held; then the
-    index's press and release. Constant speeds between the knots (a first-order hold)."""
+    """(the joints' goal angles against time, rad, by motor ID (16), the object's start centre): the
+    index and thumb from ``gap`` outside the object's surface to ``squeeze`` inside it by
+    ``close_s``, held; then the index's press and release. Constant speeds between the knots (a
+    first-order hold)."""
     _, q_open, centre = pinch_pose(plant, grasp.diameter, grasp.gap)
     _, q_grip, _ = pinch_pose(plant, grasp.diameter, -grasp.squeeze)
     _, q_pressed, _ = pinch_pose(plant, grasp.diameter, -grasp.squeeze - grasp.press_depth)
@@ -101,32 +98,47 @@ def closing_plan(plant, grasp: Grasp):
     q_pressed[thumb] = q_grip[thumb]  # the thumb holds still; only the index presses
     t = grasp.press_start_s
     times = [0.0, grasp.close_s, t, t + grasp.press_s, t + 2 * grasp.press_s, grasp.end_s]
-    q = PiecewisePolynomial.FirstOrderHold(times, np.column_stack([q_open, q_grip, q_grip, q_pressed, q_grip, q_grip]))
-    return q, centre
+    knots = by_motor_id(plant) @ np.column_stack([q_open, q_grip, q_grip, q_pressed, q_grip, q_grip])
+    return PiecewisePolynomial.FirstOrderHold(times, knots), centre
+
+
+def simulated_pinch_hand(grasp: Grasp, torque_limits=None):
+    """The simulated pinch block for ``grasp`` (``systems.pinch_grasp``), each motor's torque within
+    ``torque_limits`` (N·m by motor ID; None: none): (block, plant, centre, plan)."""
+    X_WH = grasp.palm_pose()
+    control = make_hand_plant(X_WH)
+    plan, centre = closing_plan(control, grasp)
+    start = by_motor_id(control).T @ plan.value(0.0)[:, 0]
+    block, plant = make_pinch_hand(X_WH=X_WH, start_configuration=start, stiffness=grasp.stiffness, diameter=grasp.diameter,
+                                   mass=grasp.mass, friction=grasp.friction, centre=centre, release_s=grasp.release_s,
+                                   retardation_time=grasp.retardation_time, time_step=grasp.time_step,
+                                   joint_stiffness=grasp.joint_stiffness, torque_limits=torque_limits)
+    return block, plant, centre, plan
+
+
+def pinch_diagram(grasp: Grasp, hand, period):
+    """The closing plan driving a pinch block ``hand`` (simulated or the hardware's: the contract's
+    ports), its ``state`` and ``torque_measured`` logged every ``period``; (builder, the block as added)."""
+    builder = DiagramBuilder()
+    hand = builder.AddNamedSystem("pinch_hand", hand)
+    plan = builder.AddNamedSystem("closing_plan", TrajectorySource(closing_plan(make_hand_plant(grasp.palm_pose()), grasp)[0]))
+    builder.Connect(plan.get_output_port(), hand.GetInputPort("position_command"))
+    for name in ("state", "torque"):
+        port = hand.GetOutputPort("torque_measured" if name == "torque" else name)
+        log = builder.AddNamedSystem(LOGS[name], VectorLogSink(port.size(), publish_period=period))
+        builder.Connect(port, log.get_input_port())
+    return builder, hand
 
 
 def grasp_diagram(grasp: Grasp, meshcat=None):
-    """The pinch block, the joints' position loops and the closing plan, wired, drawn in ``meshcat``
-    (the hand, the object and the contact forces) if given; (diagram, plant, centre)."""
-    X_WH = grasp.palm_pose()
-    control = make_hand_plant(X_WH)
-    q, centre = closing_plan(control, grasp)
-    builder = DiagramBuilder()
-    block, plant = make_pinch_hand(X_WH=X_WH, start_configuration=q.value(0.0)[:, 0], stiffness=grasp.stiffness, diameter=grasp.diameter, mass=grasp.mass,
-                                   friction=grasp.friction, centre=centre, release_s=grasp.release_s,
-                                   retardation_time=grasp.retardation_time, time_step=grasp.time_step)
-    hand = builder.AddNamedSystem("pinch_hand", block)
-    kp = np.full(16, grasp.joint_stiffness)
-    kd = 2.0 * np.sqrt(kp * NOMINAL_ARMATURE)  # critical on the XL330's reflected rotor inertia
-    controller = builder.AddNamedSystem("joint_loops", JointStiffnessController(control, kp, kd))
-    plan = builder.AddNamedSystem("closing_plan", TrajectorySource(q, output_derivative_order=1))
-    builder.Connect(hand.GetOutputPort("state"), controller.get_input_port_estimated_state())
-    builder.Connect(plan.get_output_port(), controller.get_input_port_desired_state())
-    builder.Connect(controller.get_output_port_actuation(), hand.GetInputPort("actuation"))
-    for name, port in (("object_state", hand.GetOutputPort("object_state")), ("state", hand.GetOutputPort("state")),
-                       ("torque", controller.get_output_port_actuation())):
-        log = builder.AddNamedSystem(LOGS[name], VectorLogSink(port.size(), publish_period=grasp.time_step))
-        builder.Connect(port, log.get_input_port())
+    """The simulated pinch block driven by the closing plan, logged, its truth too (the object's
+    state, Drake's slip), drawn in ``meshcat`` (the hand, the object and the contact forces) if
+    given; (diagram, plant, centre)."""
+    block, plant, centre, _ = simulated_pinch_hand(grasp)
+    builder, hand = pinch_diagram(grasp, block, grasp.time_step)
+    port = hand.GetOutputPort("object_state")
+    log = builder.AddNamedSystem(LOGS["object_state"], VectorLogSink(port.size(), publish_period=grasp.time_step))
+    builder.Connect(port, log.get_input_port())
     meter = builder.AddNamedSystem("slip_meter", SlipMeter(grasp.release_s))
     builder.Connect(hand.GetOutputPort("contact_results"), meter.get_input_port())
     if meshcat is not None:
@@ -152,13 +164,18 @@ def grasp_from_scenario(scenario, target, check=False):
     """The pinch a scenario (``grasp: pinch``) asks for, of ``target`` (``Scenario.target``): its
     stiffness, diameter and damping, the object's density (``DENSITY``), ``friction_coefficient``
     (None: ``FRICTION``), the press ``depth_mm`` deep over ``duration_s`` (None: the grasp's own), the
-    plant stepping at ``plant_time_step_s``.
+    plant stepping at ``plant_time_step_s``. On a hand ``target`` may be None: the grasp then needs
+    only the object's ``diameter_mm`` (what a simulation would hold keeps ``Grasp``'s defaults).
     ``check``: refuse (ValueError, one line) an object the pinch cannot close on."""
     duration = scenario.__dict__["duration_s"]  # as given: None is the pinch's own, not the planar finger's
-    grasp = Grasp(stiffness=target.stiffness, diameter=target.diameter_mm * 1e-3, density=DENSITY.get(target.name, WATER),
+    if target is None and scenario.diameter_mm is None:
+        raise ValueError("the pinch closes on the object's diameter: give --diameter MM (or --object NAME)")
+    held = {} if target is None else {"stiffness": target.stiffness, "density": DENSITY.get(target.name, WATER),
+                                      "retardation_time": target.retardation_time_s}
+    grasp = Grasp(diameter=(scenario.diameter_mm if target is None else target.diameter_mm) * 1e-3, **held,
                   friction=FRICTION if scenario.friction_coefficient is None else scenario.friction_coefficient,
                   press_depth=scenario.depth_mm * 1e-3, press_s=Grasp.press_s if duration is None else duration,
-                  retardation_time=target.retardation_time_s, time_step=scenario.plant_time_step_s)
+                  time_step=scenario.plant_time_step_s)
     if check:
         closing_plan(make_hand_plant(grasp.palm_pose()), grasp)
     return grasp
@@ -197,11 +214,7 @@ def pinch_trial(grasp: Grasp, meshcat=None, precision=PRECISION):
     stiffness with its interval and status (``pinch_stiffness``) if the object stayed, else
     ``measured_outcome``'s ``stopped`` with its reason."""
     result = run_grasp(grasp, meshcat)
-    times = result["logs"]["time"]
-    force, separation = squeeze_from_both_sides(make_hand_plant(grasp.palm_pose()), result["logs"], TILTS)
-    outcome = measured_outcome(grasp, force[0], times)
-    estimate = pinch_stiffness(grasp, times, force, separation, precision) if outcome["status"] == "held" else \
-        no_estimate(**outcome)
+    force, separation, estimate = hand_estimate(grasp, make_hand_plant(grasp.palm_pose()), result["logs"], precision)
     return result | {"squeeze_n": force[0], "separation_m": separation, "estimate": estimate}
 
 
@@ -214,19 +227,26 @@ def simulate_pinch(scenario, meshcat=None, html_path=None):
     grasp = grasp_from_scenario(scenario, target)
     with recorded_to(meshcat, html_path):
         trial = pinch_trial(grasp, meshcat, scenario.precision_percent / 100.0)
-    estimate = trial["estimate"]
+    return pinch_summary(target, grasp, trial["estimate"], trial["logs"]["time"], trial["separation_m"], "ideal") | {
+        "truth_held": trial["held"], "truth_moved_mm": 1e3 * trial["moved_m"], "truth_slid_mm": 1e3 * trial["slid_m"],
+        "wall_time_s": time.perf_counter() - start}
+
+
+def pinch_summary(target, grasp: Grasp, estimate, t, separation, hand):
+    """A pinch's summary in ``summary.summarize``'s keys where they share them (stiffness in N/mm):
+    the estimate, its 95 % interval and status, and the error against ``target``'s stiffness when one
+    is known (None on a hand holding an unknown object)."""
     k = estimate["stiffness_n_per_m"]
     numbered = estimate["status"] in NUMBERED
-    return {"object": target.name, "grasp": "pinch", "hand": "ideal", "friction_coefficient": grasp.friction,
-            "true_stiffness_n_per_mm": target.stiffness_n_per_mm,
+    true = None if target is None else target.stiffness_n_per_mm
+    return {"object": None if target is None else target.name, "grasp": "pinch", "hand": hand,
+            "friction_coefficient": grasp.friction if hand != "hardware" else None, "true_stiffness_n_per_mm": true,
             "estimated_stiffness_n_per_mm": 1e-3 * k if numbered else None,
             "stiffness_interval_n_per_mm": [None if b is None else 1e-3 * b for b in estimate["interval_n_per_m"]],
             "half_width_percent": estimate["half_width_percent"], "status": estimate["status"],
-            "error_percent": 100.0 * (1e-3 * k / target.stiffness_n_per_mm - 1.0) if numbered else None,
+            "error_percent": 100.0 * (1e-3 * k / true - 1.0) if numbered and true is not None else None,
             "note": estimate.get("note"), "stop_reason": estimate.get("stop_reason"),
-            "deepest_deformation_mm": 1e3 * pads_approach(grasp, trial["logs"]["time"], trial["separation_m"]),
-            "truth_held": trial["held"], "truth_moved_mm": 1e3 * trial["moved_m"], "truth_slid_mm": 1e3 * trial["slid_m"],
-            "wall_time_s": time.perf_counter() - start}
+            "deepest_deformation_mm": 1e3 * pads_approach(grasp, t, separation)}
 
 
 def pads_approach(grasp: Grasp, t, separation):
@@ -243,7 +263,11 @@ def pinch_line(r):
         low, high = r["stiffness_interval_n_per_mm"]
         verb = "K =" if r["status"] == "converged" else "K ≈"
         said = (f"{r['status']}, {verb} {r['estimated_stiffness_n_per_mm']:.5f} N/mm (95 % interval [{low:.5f}, {high:.5f}], "
-                f"±{r['half_width_percent']:.1f} %); true {r['true_stiffness_n_per_mm']:g}, error {r['error_percent']:+.2f} %")
-    truth = f"held, {r['truth_moved_mm']:.1f} mm from where it was let go" if r["truth_held"] else "it fell"
-    return (f"{r['object']} (pinch, μ {r['friction_coefficient']:g}): {said}; pads' approach {r['deepest_deformation_mm']:.2f} mm; "
-            f"Drake's truth: {truth}; {r['wall_time_s']:.2f} s wall")
+                f"±{r['half_width_percent']:.1f} %)")
+        if r["error_percent"] is not None:
+            said += f"; true {r['true_stiffness_n_per_mm']:g}, error {r['error_percent']:+.2f} %"
+    held = f"pinch, μ {r['friction_coefficient']:g}" if r["friction_coefficient"] is not None else "pinch, on the hand"
+    line = f"{r['object'] or 'the object'} ({held}): {said}; pads' approach {r['deepest_deformation_mm']:.2f} mm"
+    if "truth_held" in r:
+        line += "; Drake's truth: " + (f"held, {r['truth_moved_mm']:.1f} mm from where it was let go" if r["truth_held"] else "it fell")
+    return f"{line}; {r['wall_time_s']:.2f} s wall"

@@ -54,6 +54,13 @@ def position_indices(plant: MultibodyPlant, motors):
     return [plant.GetJointByName(str(m)).position_start() for m in motors]
 
 
+def by_motor_id(plant: MultibodyPlant):
+    """The 16×16 permutation P with q_by_id = P q (q in the plant's order): row i is motor ID i."""
+    P = np.zeros((16, 16))
+    P[np.arange(16), position_indices(plant, range(16))] = 1.0
+    return P
+
+
 def index_pose(plant: MultibodyPlant, s):
     """The hand's 16 joint angles in ``plant``'s order, rad, with the index at ``s`` along the pinch
     family (0: its 36 mm pose, 1: its 70 mm one, beyond either as far as the limits allow; below

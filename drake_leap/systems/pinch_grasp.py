@@ -1,16 +1,24 @@
 """The simulated pinch: the LEAP hand and a free sphere held between the index and thumb pads by
 Drake's compliant point contact on SAP, under gravity. Nothing holds the object but the pads (and,
-until ``release_s``, a hand that placed it: ``ObjectSupport``)::
+until ``release_s``, a hand that placed it: ``ObjectSupport``). Each joint is held by its motor's own
+position loop (Drake's JointStiffnessController, gravity compensated, on the hand-only plant), as
+the LEAP hand's motors hold theirs in current-based position control::
 
     @system
     name: pinch_hand
     input_ports:
-    - actuation
+    - position_command
     output_ports:
     - state
+    - torque_measured
     - object_state
     - contact_results
     - query_object
+
+The first three are the pinch's contract, which the hardware hand has too (docs/architecture.md):
+``position_command`` each motor's goal angle by motor ID, rad; ``state`` [q, v] in the hand plant's
+joint order, rad and rad/s; ``torque_measured`` each motor's torque by motor ID, N·m (the ideal
+motors': what the loop applies). The rest are the simulation's truth and drawing.
 
 The object is its own contact: a sphere of the object's diameter and mass whose point-contact
 stiffness makes its stiffness between the pads K (docs/pinch.md: two contacts in series, so each
@@ -28,9 +36,12 @@ from pydrake.multibody.plant import (
     ExternallyAppliedSpatialForce, ExternallyAppliedSpatialForceMultiplexer,
 )
 from pydrake.multibody.tree import SpatialInertia
+from pydrake.systems.controllers import JointStiffnessController
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import MatrixGain, Saturation
 
-from drake_leap.systems.leap_hand import PAD_FRAMES, PAD_RADIUS_M, add_leap_hand
+from drake_leap.systems.hands import NOMINAL_ARMATURE
+from drake_leap.systems.leap_hand import PAD_FRAMES, PAD_RADIUS_M, add_leap_hand, by_motor_id, make_hand_plant
 from drake_leap.systems.lifetime import weak_method
 
 PAD_STIFFNESS_N_PER_M = 1e6  # the pads' plastic: in series with the object's 2K, 0.01-0.03 % of it
@@ -47,11 +58,14 @@ def contact_properties(stiffness, relaxation_time, friction):
 
 
 def make_pinch_hand(*, X_WH, start_configuration, stiffness, diameter, mass, friction, centre, time_step=2e-3,
-                    retardation_time=0.01, release_s=0.0):
-    """The pinch block: the hand (palm welded at ``X_WH``, its joints at ``start_configuration``, rad)
-    and the object, a sphere of ``diameter`` (m) and ``mass`` (kg) whose stiffness between the pads is
-    ``stiffness`` (N/m), starting at ``centre`` (world, m) and held there until ``release_s``;
-    ``friction``: μ against the pads and the palm. Returns (diagram, plant)."""
+                    retardation_time=0.01, release_s=0.0, joint_stiffness=10.0, torque_limits=None):
+    """The pinch block: the hand (palm welded at ``X_WH``, its joints at ``start_configuration``, rad,
+    the plant's order) and the object, a sphere of ``diameter`` (m) and ``mass`` (kg) whose stiffness
+    between the pads is ``stiffness`` (N/m), starting at ``centre`` (world, m) and held there until
+    ``release_s``; ``friction``: μ against the pads and the palm; each joint's position loop
+    ``joint_stiffness`` N·m/rad, its damping critical on the rotor's reflected inertia, its torque
+    within ``torque_limits`` (N·m by motor ID: a motor's current cap; None: none). Returns
+    (diagram, plant)."""
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=time_step)
     plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
@@ -81,14 +95,36 @@ def make_pinch_hand(*, X_WH, start_configuration, stiffness, diameter, mass, fri
         builder.Connect(plant.get_body_spatial_velocities_output_port(), load.GetInputPort("body_velocities"))
         builder.Connect(load.GetOutputPort("spatial_forces"), applied.get_input_port(i))
     builder.Connect(applied.get_output_port(), plant.get_applied_spatial_force_input_port())
-    builder.ExportInput(plant.get_actuation_input_port(hand), "actuation")
+    loops = add_position_loops(builder, make_hand_plant(X_WH), joint_stiffness)
+    builder.Connect(plant.get_state_output_port(hand), loops.get_input_port_estimated_state())
+    torque = loops.get_output_port_actuation()
+    if torque_limits is not None:
+        limits = np.asarray(torque_limits, float)
+        cap = builder.AddNamedSystem("current_caps", Saturation(-limits, limits))
+        builder.Connect(torque, cap.get_input_port())
+        torque = cap.get_output_port()
+    builder.Connect(torque, plant.get_actuation_input_port(hand))
     builder.ExportOutput(plant.get_state_output_port(hand), "state")
+    builder.ExportOutput(torque, "torque_measured")
     builder.ExportOutput(plant.get_state_output_port(instance), "object_state")
     builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
     builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
     diagram = builder.Build()
     diagram.set_name("pinch_hand")
     return diagram, plant
+
+
+def add_position_loops(builder, control, joint_stiffness):
+    """Each joint's position loop (a motor's, gravity compensated on the hand-only plant ``control``),
+    driven by the exported ``position_command`` (by motor ID) at rest: a motor's loop has its goal
+    angle alone. Returns the JointStiffnessController."""
+    kp = np.full(16, float(joint_stiffness))
+    kd = 2.0 * np.sqrt(kp * NOMINAL_ARMATURE)  # critical on the XL330's reflected rotor inertia
+    loops = builder.AddNamedSystem("joint_loops", JointStiffnessController(control, kp, kd))
+    to_state = builder.AddNamedSystem("goal_as_state", MatrixGain(np.vstack([by_motor_id(control).T, np.zeros((16, 16))])))
+    builder.ExportInput(to_state.get_input_port(), "position_command")
+    builder.Connect(to_state.get_output_port(), loops.get_input_port_desired_state())
+    return loops
 
 
 class ObjectSupport(LeafSystem):

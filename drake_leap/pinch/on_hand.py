@@ -1,0 +1,55 @@
+"""``drake-leap run --grasp pinch``: the pinch on a LEAP hand through its 16 motors (``hardware.hand``),
+or on the emulated one (``drake-leap emulate --grasp pinch``), and what the hand's own
+measurements make of it (``pinch.estimate``): the same closing plan and estimate as the simulated
+pinch, the hardware block swapped in for the simulated one."""
+
+import time
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+
+from drake_leap.hardware.hand import HandBus, HardwareHand
+from drake_leap.pinch.estimate import hand_estimate
+from drake_leap.pinch.grasp import grasp_from_scenario, pinch_diagram, pinch_summary
+from drake_leap.systems.leap_hand import by_motor_id, make_hand_plant
+
+# A bus reading 16 motors: the estimate holds at 100 Hz (docs/pinch.md), and LEAP users read the
+# hand at 30-60 Hz with the adapter's default latency (a tick's read is checked against the rate).
+PINCH_RATE_HZ = 100.0
+
+
+def hand_logs(diagram, context, period):
+    """The run's logs (``time``, ``state``, ``torque``), each row at the time of its reading: the
+    loggers publish before a tick's read, so each row shows the reading a tick before (the first
+    two rows, the start-up read and the first tick's, both at 0: the first is dropped)."""
+    logs = {}
+    for name, logger in (("state", "state_log"), ("torque", "torque_log")):
+        log = diagram.GetSubsystemByName(logger).FindLog(context)
+        logs["time"], logs[name] = log.sample_times()[1:] - period, log.data().T[1:]
+    return logs
+
+
+def run_pinch_on_hand(scenario, config, realtime=True):
+    """The pinch ``scenario`` asks for (``grasp_from_scenario``: the object's diameter, the press) on
+    the hand ``config`` wires, at ``PINCH_RATE_HZ``; the summary (``pinch_summary``; the error only
+    when the object is a named one) with the run's wall time. Torque goes off on every exit
+    (``HandBus``'s ``with``); a fault, a late loop or Ctrl-C propagates in one line."""
+    start = time.perf_counter()
+    target = scenario.target()
+    grasp = grasp_from_scenario(scenario, target)
+    period = 1.0 / PINCH_RATE_HZ
+    plant = make_hand_plant(grasp.palm_pose())
+    with HandBus(config, by_motor_id(plant), rate_hz=PINCH_RATE_HZ, check_read_time=realtime) as bus:
+        paced = realtime and bus.paced
+        hand = HardwareHand(bus, period, max_command_age_s=1e-3 * config.max_command_age_ms if paced else None)
+        builder, _ = pinch_diagram(grasp, hand, period)
+        diagram = builder.Build()
+        simulator = Simulator(diagram)
+        if paced:
+            simulator.set_target_realtime_rate(1.0)
+        simulator.AdvanceTo(grasp.end_s)
+        logs = hand_logs(diagram, simulator.get_context(), period)
+    _, separation, estimate = hand_estimate(grasp, plant, logs, scenario.precision_percent / 100.0)
+    return pinch_summary(target, grasp, estimate, logs["time"], separation, "hardware") | {
+        "rate_hz": PINCH_RATE_HZ, "ticks": int(len(logs["time"])), "wall_time_s": time.perf_counter() - start,
+        "peak_current_ma": float(np.max(np.abs(logs["torque"]))) * 1e3 / config.torque_constant_nm_per_a}
