@@ -14,9 +14,13 @@ otherwise). Two header lines start with '#' (the format, then
 Each row holds what the ports showed at that tick, before the tick's discrete updates: the observer's
 outputs (force) and the estimate are those of the previous tick; state, torque and deformation are now.
 ``numpy.loadtxt(path, delimiter=",", skiprows=3)`` or ``pandas.read_csv(path, comment="#")`` read it.
+
+A pinch's log (``PINCH_HEADER``) has the same two header lines and the whole hand's readings instead,
+by motor ID: time_s; q0..q15_rad; v0..v15_rad_per_s; tau0..tau15_nm (torque measured).
 """
 
 import contextlib
+import functools
 import json
 import os
 import time
@@ -52,28 +56,59 @@ def log_table(logs, squeeze_axis_H):
 
 
 HEADER = "# drake_leap run log v3"
+# The pinch's (docs/pinch.md): the whole hand's readings by motor ID, rad, rad/s and N·m (torque measured).
+PINCH_HEADER = "# drake_leap pinch log v1"
+PINCH_COLUMNS = (["time_s"] + [f"q{i}_rad" for i in range(16)] + [f"v{i}_rad_per_s" for i in range(16)]
+                 + [f"tau{i}_nm" for i in range(16)])
 # Older logs read with nan for the rest.
-FORMATS = {"# drake_leap run log v1": COLUMNS_V1, "# drake_leap run log v2": COLUMNS_V2, HEADER: COLUMNS}
+FORMATS = {"# drake_leap run log v1": COLUMNS_V1, "# drake_leap run log v2": COLUMNS_V2, HEADER: COLUMNS,
+           PINCH_HEADER: PINCH_COLUMNS}
+
+
+def pinch_table(logs, by_motor_id):
+    """A pinch log's rows, (N, 49), from its logs (``time``, ``state`` in the hand plant's order,
+    ``torque`` by motor ID); ``by_motor_id``: the permutation P, q_by_id = P q."""
+    P = np.asarray(by_motor_id)
+    state = np.asarray(logs["state"])
+    return np.hstack([np.asarray(logs["time"])[:, None], state[:, :16] @ P.T, state[:, 16:] @ P.T, logs["torque"]])
+
+
+def pinch_log_writer(path, scenario, by_motor_id, recorded_on):
+    """A ``LogWriter`` of a pinch's log (``PINCH_HEADER``; its scenario, as given, says where it was
+    ``recorded_on``: "simulation" or "hardware")."""
+    table = functools.partial(pinch_table, by_motor_id=by_motor_id)
+    return LogWriter(path, scenario.as_given() | {"recorded_on": recorded_on}, table=table, header=PINCH_HEADER)
+
+
+def pinch_logs(log, by_motor_id):
+    """The logs (``time``, ``state`` in the hand plant's order, ``torque`` by motor ID) of a pinch
+    ``RunLog``: what ``pinch.estimate.hand_estimate`` reads."""
+    P = np.asarray(by_motor_id)
+    q, v = (np.column_stack([log[f"{kind}{i}_{unit}"] for i in range(16)]) for kind, unit in (("q", "rad"), ("v", "rad_per_s")))
+    return {"time": log["time_s"], "state": np.hstack([q @ P, v @ P]),
+            "torque": np.column_stack([log[f"tau{i}_nm"] for i in range(16)])}
 
 
 @dataclass
 class RunLog:
-    """A log read back: the scenario it was recorded with, and its columns by name (1-D arrays)."""
+    """A log read back: the scenario it was recorded with, and its columns by name (1-D arrays);
+    ``kind``: "planar" (the finger's) or "pinch" (the whole hand's)."""
 
     path: str
     scenario: dict
     columns: dict
+    kind: str = "planar"
 
     def __getitem__(self, name):
         return self.columns[name]
 
 
-def start_log(path, scenario: dict):
+def start_log(path, scenario: dict, header=HEADER):
     """Starts the CSV (before a run, so that a bad path fails first): two header lines (format,
     scenario as JSON) and the column names."""
     with open(path, "w") as f:
-        f.write(f"{HEADER}\n# scenario: {json.dumps(scenario)}\n")
-        f.write(",".join(COLUMNS) + "\n")
+        f.write(f"{header}\n# scenario: {json.dumps(scenario)}\n")
+        f.write(",".join(FORMATS[header]) + "\n")
 
 
 class LogError(OSError):
@@ -85,15 +120,16 @@ class LogWriter:
 
     ``write(logs)`` appends the rows of ``logs`` (a ``Station.logs()``) not yet written, as whole
     lines flushed to the operating system, at most every ``interval_s`` of wall time (and always with
-    ``final=True``): a SIGKILL or a crash loses at most that interval.
+    ``final=True``): a SIGKILL or a crash loses at most that interval. A pinch's log: ``table`` makes
+    its rows from its logs, under ``PINCH_HEADER``.
     """
 
-    def __init__(self, path, scenario: dict, squeeze_axis_H, interval_s=0.1):
+    def __init__(self, path, scenario: dict, squeeze_axis_H=None, interval_s=0.1, table=None, header=HEADER):
         self.path, self.rows, self.interval_s = str(path), 0, float(interval_s)
-        self._axis = np.asarray(squeeze_axis_H)
+        self._table = table or functools.partial(log_table, squeeze_axis_H=np.asarray(squeeze_axis_H))
         self._last = time.monotonic()
         self._file, self._whole = None, 0  # _whole: bytes of whole lines written
-        self._attempt(lambda: start_log(path, scenario))
+        self._attempt(lambda: start_log(path, scenario, header))
         self._file = self._attempt(lambda: open(path, "a"))
         self._whole = self._file.tell()
 
@@ -111,7 +147,7 @@ class LogWriter:
             return
         new = {name: series[self.rows:] for name, series in logs.items()}
         if len(new["time"]):
-            text = "\n".join(",".join(f"{x:.17g}" for x in row) for row in log_table(new, self._axis)) + "\n"
+            text = "\n".join(",".join(f"{x:.17g}" for x in row) for row in self._table(new)) + "\n"
             self._attempt(lambda: (self._file.write(text), self._file.flush()))
             self.rows += len(new["time"])
         self._last = time.monotonic()
@@ -155,6 +191,7 @@ def read_log(path) -> RunLog:
     try:
         with open(path, "rb") as f:
             scenario, columns = _read_header(f, path)
+            pinch = columns is PINCH_COLUMNS
             rows = []
             for number, line in _lines(f, path, first=4, drop_cut=True):
                 if len(rows) == MAX_ROWS:
@@ -169,6 +206,8 @@ def read_log(path) -> RunLog:
     if np.any(np.diff(data[:, 0]) <= 0):
         raise ValueError(f"log {path}: times do not increase")
     found = {name: data[:, i] for i, name in enumerate(columns)}
+    if pinch:
+        return RunLog(str(path), scenario, found, kind="pinch")
     return RunLog(str(path), scenario, {name: found.get(name, np.full(len(data), np.nan)) for name in COLUMNS})
 
 
@@ -191,7 +230,7 @@ def _read_header(f, path):
     """Checks the three header lines; returns the scenario (a dict) and the format's columns."""
     first = f.readline(max(map(len, FORMATS)) + 2).rstrip(b"\r\n").decode("utf-8", "replace")
     if first not in FORMATS:
-        raise ValueError(f"log {path}: not a drake_leap run log (no '{HEADER}' header)")
+        raise ValueError(f"log {path}: not a drake_leap run log (no '{HEADER}' or '{PINCH_HEADER}' header)")
     header = [line for _, line in zip(range(2), _lines(f, path, first=2))]
     if len(header) < 2 or not header[0][1].startswith("# scenario: "):
         raise ValueError(f"log {path}: truncated in its header")

@@ -131,7 +131,11 @@ class Scenario:
     def with_changes(self, **changes) -> "Scenario":
         """``dataclasses.replace``, but what was left to the hand's default stays so (``replace`` reads
         each field, so it carries the default of the hand it copies from as if it had been given)."""
-        return Scenario(**{**{f.name: self.__dict__[f.name] for f in fields(self)}, **changes})
+        return Scenario(**{**self.as_given(), **changes})
+
+    def as_given(self) -> dict:
+        """The fields as given (None where left to the hand's default): what re-creates this scenario."""
+        return {f.name: self.__dict__[f.name] for f in fields(self)}
 
     def default_of(self, name):
         """The value a loop or press setting left unset (None) takes on this scenario's hand."""

@@ -242,3 +242,22 @@ def test_the_pinch_steps_its_plant_at_the_scenarios_step_and_the_estimate_does_n
     fine, coarse = runs[2e-3], runs[5e-3]
     assert coarse["stiffness_n_per_m"] == pytest.approx(fine["stiffness_n_per_m"], rel=0.002)
     assert fine["half_width_percent"] < coarse["half_width_percent"]
+
+
+def test_a_simulated_pinch_log_reestimates_to_the_same_estimate(tmp_path):
+    """``simulate --grasp pinch --log``: the hand's readings by motor ID; ``estimate`` of it gives the
+    simulation's own estimate again (nothing of Drake's truth is in the log)."""
+    import json
+    import subprocess
+
+    from conftest import CLI
+
+    log = tmp_path / "pinch.csv"
+    ran = subprocess.run(CLI + ["simulate", "--grasp", "pinch", "--object", "tomato", "--log", str(log), "--json"],
+                         capture_output=True, text=True, timeout=300)
+    again = subprocess.run(CLI + ["estimate", str(log), "--json"], capture_output=True, text=True, timeout=300)
+    assert ran.returncode == 0 and again.returncode == 0, again.stderr
+    first, second = json.loads(ran.stdout), json.loads(again.stdout)
+    for key in ("estimated_stiffness_n_per_mm", "stiffness_interval_n_per_mm", "status", "error_percent"):
+        assert second[key] == first[key]
+    assert "truth_held" not in second and log.read_text().splitlines()[0] == "# drake_leap pinch log v1"

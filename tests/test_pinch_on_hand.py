@@ -79,7 +79,7 @@ def test_the_hand_bus_refuses_goal_angles_that_are_not_finite():
 @pytest.mark.parametrize("args, message", [
     (["--diameter", "37", "--config", "{planar}"], r"^drake-leap: error: the pinch drives all 16 of the LEAP hand's motors: .* lack \[4, 5"),
     (["--config", "{full}"], r"^drake-leap: error: the pinch closes on the object's diameter: give --diameter MM"),
-    (["--diameter", "37", "--config", "{full}", "--log", "{tmp}/r.csv"], r"^drake-leap: error: --log: the pinch keeps no run log yet"),
+    (["--diameter", "37", "--config", "{full}", "--log", "{tmp}"], r"^drake-leap: error: --log .*: is a folder; give a file name$"),
 ])
 def test_run_grasp_pinch_refuses_what_it_cannot_drive_in_one_line(tmp_path, args, message):
     (tmp_path / "planar.yaml").write_text("port: /dev/null\n")
@@ -88,3 +88,31 @@ def test_run_grasp_pinch_refuses_what_it_cannot_drive_in_one_line(tmp_path, args
     out = subprocess.run(CLI + ["run", "--grasp", "pinch", *args], capture_output=True, text=True, timeout=120)
     assert out.returncode != 0 and "Traceback" not in out.stderr
     assert len(out.stderr.strip().splitlines()) == 1 and re.match(message, out.stderr.strip()), out.stderr
+
+
+def test_the_pinch_log_replays_to_the_runs_own_estimate_and_a_fault_keeps_what_was_read(tmp_path):
+    """``run --grasp pinch --log``: the readings streamed as the run goes; ``estimate LOG`` gives the
+    run's estimate again; a run a silent motor stopped keeps every reading up to the fault."""
+    from drake_leap.pinch.on_hand import estimate_pinch_log
+    from drake_leap.runlog import read_log
+
+    config = full_hand()
+    scenario = Scenario(grasp="pinch", object="mango")
+    emulator, _, _ = make_emulated_hand(scenario, config, lockstep=True)
+    with emulator:
+        config.port = emulator.port_path
+        result = run_pinch_on_hand(scenario, config, realtime=False, log_path=tmp_path / "hand.csv")
+    log = read_log(tmp_path / "hand.csv")
+    assert log.kind == "pinch" and log.scenario["recorded_on"] == "hardware" and len(log["time_s"]) == result["ticks"]
+    again = estimate_pinch_log(log)
+    assert again["hand"] == "hardware" and again["estimated_stiffness_n_per_mm"] == result["estimated_stiffness_n_per_mm"]
+    assert again["stiffness_interval_n_per_mm"] == result["stiffness_interval_n_per_mm"]
+
+    config = full_hand()
+    emulator, _, _ = make_emulated_hand(scenario, config, lockstep=True, faults=[parse_fault("silent:13@1.5")])
+    with emulator:
+        config.port = emulator.port_path
+        with pytest.raises(HardwareFault, match="motor 13"):
+            run_pinch_on_hand(scenario, config, realtime=False, log_path=tmp_path / "stopped.csv")
+    times = read_log(tmp_path / "stopped.csv")["time_s"]
+    assert 1.4 < times[-1] < 1.6 and np.allclose(np.diff(times), 0.01)

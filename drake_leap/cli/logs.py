@@ -11,6 +11,8 @@ def cmd_estimate(args):
     from drake_leap.runlog import read_log
 
     log = read_log(args.log)
+    if log.kind == "pinch":
+        return estimate_pinch(args, log)
     from drake_leap.analysis.experiments import estimate_text
     from drake_leap.analysis.offline import estimate
 
@@ -19,10 +21,28 @@ def cmd_estimate(args):
     return report_result(result, args.json, text=estimate_text)
 
 
+def estimate_pinch(args, log):
+    """``estimate`` of a pinch's log: its readings re-estimated (docs/pinch.md); the finger's
+    estimator options do not apply to it."""
+    given = [name for name in ("forgetting", "observer_gain", "calibration", "estimate_model") if getattr(args, name, None) is not None]
+    if given:
+        raise ValueError(f"--{given[0].replace('_', '-')}: a pinch's log is re-estimated with the pinch's own estimate (docs/pinch.md)")
+    import time
+
+    from drake_leap.pinch.grasp import pinch_line
+    from drake_leap.pinch.on_hand import estimate_pinch_log
+
+    start = time.perf_counter()
+    result = estimate_pinch_log(log)
+    return report_result(result | {"wall_time_s": time.perf_counter() - start}, args.json, text=pinch_line)
+
+
 def cmd_plot(args):
     from drake_leap.runlog import read_log
 
     log = read_log(args.log)
+    if log.kind == "pinch":
+        raise ValueError(f"plot {args.log}: a pinch's log is not plotted yet (notebooks/pinch_grasp.ipynb draws a pinch)")
     import matplotlib
 
     matplotlib.use("Agg")  # a file, never a window

@@ -18,12 +18,11 @@ def cmd_run(args):
 
 def run_pinch(args, scenario, config):
     """``run --grasp pinch``: all 16 motors, the pinch's plan and estimate (docs/pinch.md)."""
-    if args.log:
-        raise ValueError("--log: the pinch keeps no run log yet (--json gives its summary)")
     from drake_leap.pinch.grasp import pinch_line
     from drake_leap.pinch.on_hand import run_pinch_on_hand
 
-    return report_result(run_pinch_on_hand(scenario, config, realtime=not args.no_realtime), args.json, text=pinch_line)
+    result = run_pinch_on_hand(scenario, config, realtime=not args.no_realtime, log_path=args.log)
+    return report_result(result, args.json, text=pinch_line)
 
 
 def add_run_parser(sub):

@@ -10,8 +10,6 @@ def cmd_simulate(args):
     from drake_leap.trials import simulate
 
     scenario = scenario_from_args(args)
-    if scenario.grasp == "pinch" and args.log:
-        raise ValueError("--log: the pinch keeps no run log yet (--json gives its summary)")
     meshcat = None
     if args.meshcat or args.html:
         from drake_leap.visualization import start_meshcat
@@ -22,7 +20,7 @@ def cmd_simulate(args):
     if scenario.grasp == "pinch":
         from drake_leap.pinch.grasp import pinch_line, simulate_pinch
 
-        status = report_result(simulate_pinch(scenario, meshcat, args.html), args.json, text=pinch_line)
+        status = report_result(simulate_pinch(scenario, meshcat, args.html, args.log), args.json, text=pinch_line)
     else:
         result, _, _ = simulate(scenario, log_path=args.log, meshcat=meshcat, html_path=args.html, realtime=args.meshcat,
                                 overwrite=True)  # check_outputs has refused what --overwrite did not allow

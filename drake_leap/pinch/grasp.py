@@ -17,6 +17,7 @@ from pydrake.systems.primitives import TrajectorySource, VectorLogSink
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_leap.pinch.estimate import NUMBERED, PRECISION, hand_estimate
+from drake_leap.runlog import pinch_log_writer
 from drake_leap.systems.leap_hand import FINGERS, by_motor_id, make_hand_plant, pinch_pose, position_indices
 
 from drake_leap.systems.pinch_grasp import SlipMeter, make_pinch_hand
@@ -218,15 +219,20 @@ def pinch_trial(grasp: Grasp, meshcat=None, precision=PRECISION):
     return result | {"squeeze_n": force[0], "separation_m": separation, "estimate": estimate}
 
 
-def simulate_pinch(scenario, meshcat=None, html_path=None):
+def simulate_pinch(scenario, meshcat=None, html_path=None, log_path=None):
     """``drake-leap simulate --grasp pinch``: the scenario's pinch (``grasp_from_scenario``), its
     summary as ``summary.summarize``'s in the keys they share (stiffness in N/mm; the truth only to
-    judge it): the estimate, its 95 % interval and status, and the grasp's truth beside it."""
+    judge it): the estimate, its 95 % interval and status, and the grasp's truth beside it; its log
+    (the hand's readings, ``runlog.PINCH_HEADER``) written to ``log_path`` if given."""
     start = time.perf_counter()
     target = scenario.target()
     grasp = grasp_from_scenario(scenario, target)
+    plant = make_hand_plant(grasp.palm_pose())
+    writer = None if log_path is None else pinch_log_writer(log_path, scenario, by_motor_id(plant), "simulation")
     with recorded_to(meshcat, html_path):
         trial = pinch_trial(grasp, meshcat, scenario.precision_percent / 100.0)
+    if writer is not None:
+        writer.write(trial["logs"], final=True)
     return pinch_summary(target, grasp, trial["estimate"], trial["logs"]["time"], trial["separation_m"], "ideal") | {
         "truth_held": trial["held"], "truth_moved_mm": 1e3 * trial["moved_m"], "truth_slid_mm": 1e3 * trial["slid_m"],
         "wall_time_s": time.perf_counter() - start}

@@ -4,13 +4,17 @@ measurements make of it (``pinch.estimate``): the same closing plan and estimate
 pinch, the hardware block swapped in for the simulated one."""
 
 import time
+from dataclasses import fields
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import EventStatus
 
 from drake_leap.hardware.hand import HandBus, HardwareHand
 from drake_leap.pinch.estimate import hand_estimate
 from drake_leap.pinch.grasp import grasp_from_scenario, pinch_diagram, pinch_summary
+from drake_leap.runlog import pinch_log_writer, pinch_logs
+from drake_leap.scenario import Scenario
 from drake_leap.systems.leap_hand import by_motor_id, make_hand_plant
 
 # A bus reading 16 motors: the estimate holds at 100 Hz (docs/pinch.md), and LEAP users read the
@@ -29,27 +33,58 @@ def hand_logs(diagram, context, period):
     return logs
 
 
-def run_pinch_on_hand(scenario, config, realtime=True):
+def run_pinch_on_hand(scenario, config, realtime=True, log_path=None):
     """The pinch ``scenario`` asks for (``grasp_from_scenario``: the object's diameter, the press) on
     the hand ``config`` wires, at ``PINCH_RATE_HZ``; the summary (``pinch_summary``; the error only
     when the object is a named one) with the run's wall time. Torque goes off on every exit
-    (``HandBus``'s ``with``); a fault, a late loop or Ctrl-C propagates in one line."""
+    (``HandBus``'s ``with``); a fault, a late loop or Ctrl-C propagates in one line, the log (if
+    ``log_path``) streamed as the run goes and kept whole to its last reading on every exit."""
     start = time.perf_counter()
     target = scenario.target()
     grasp = grasp_from_scenario(scenario, target)
     period = 1.0 / PINCH_RATE_HZ
     plant = make_hand_plant(grasp.palm_pose())
+    writer = None if log_path is None else pinch_log_writer(log_path, scenario, by_motor_id(plant), "hardware")
     with HandBus(config, by_motor_id(plant), rate_hz=PINCH_RATE_HZ, check_read_time=realtime) as bus:
         paced = realtime and bus.paced
         hand = HardwareHand(bus, period, max_command_age_s=1e-3 * config.max_command_age_ms if paced else None)
         builder, _ = pinch_diagram(grasp, hand, period)
         diagram = builder.Build()
         simulator = Simulator(diagram)
+
+        def stream(context):
+            if writer is not None and writer.due():
+                writer.write(hand_logs(diagram, context, period))
+            return EventStatus.Succeeded()
+
+        simulator.set_monitor(stream)
         if paced:
             simulator.set_target_realtime_rate(1.0)
-        simulator.AdvanceTo(grasp.end_s)
-        logs = hand_logs(diagram, simulator.get_context(), period)
+        try:
+            simulator.AdvanceTo(grasp.end_s + period)  # the loggers show the last reading a tick later
+        finally:
+            logs = hand_logs(diagram, simulator.get_context(), period)
+            if writer is not None:
+                writer.write(logs, final=True)
     _, separation, estimate = hand_estimate(grasp, plant, logs, scenario.precision_percent / 100.0)
     return pinch_summary(target, grasp, estimate, logs["time"], separation, "hardware") | {
         "rate_hz": PINCH_RATE_HZ, "ticks": int(len(logs["time"])), "wall_time_s": time.perf_counter() - start,
         "peak_current_ma": float(np.max(np.abs(logs["torque"]))) * 1e3 / config.torque_constant_nm_per_a}
+
+
+def estimate_pinch_log(log, precision_percent=None):
+    """``drake-leap estimate`` of a pinch's log (``runlog.read_log``'s, kind "pinch"): its scenario's
+    grasp, the estimate from its readings alone; the summary (``pinch_summary``)."""
+    values = {k: v for k, v in log.scenario.items() if k in {f.name for f in fields(Scenario)}}
+    try:
+        scenario = Scenario(**values)
+        scenario.validate(require_object=False)
+        grasp = grasp_from_scenario(scenario, scenario.target())
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"log {log.path}, line 2: its scenario: {e}") from None
+    plant = make_hand_plant(grasp.palm_pose())
+    logs = pinch_logs(log, by_motor_id(plant))
+    precision = (scenario.precision_percent if precision_percent is None else precision_percent) / 100.0
+    _, separation, estimate = hand_estimate(grasp, plant, logs, precision)
+    hand = "hardware" if log.scenario.get("recorded_on") == "hardware" else scenario.hand
+    return pinch_summary(scenario.target(), grasp, estimate, logs["time"], separation, hand) | {"log": log.path}
