@@ -116,3 +116,31 @@ def test_the_pinch_log_replays_to_the_runs_own_estimate_and_a_fault_keeps_what_w
             run_pinch_on_hand(scenario, config, realtime=False, log_path=tmp_path / "stopped.csv")
     times = read_log(tmp_path / "stopped.csv")["time_s"]
     assert 1.4 < times[-1] < 1.6 and np.allclose(np.diff(times), 0.01)
+
+
+def test_an_object_that_falls_on_the_emulated_hand_ends_stopped_from_the_readings():
+    """A slippery mango (μ 0.1 in the emulated hand's physics; the client does not know it) falls out
+    of the grasp: told from the observers' squeeze alone, as in the simulation."""
+    config = full_hand()
+    emulator, physics, _ = make_emulated_hand(Scenario(grasp="pinch", object="mango", friction_coefficient=0.1), config,
+                                              lockstep=True)
+    with emulator:
+        config.port = emulator.port_path
+        result = run_pinch_on_hand(Scenario(grasp="pinch", object="mango"), config, realtime=False)
+    assert physics.object_state()[6] < 0.0 and not physics.truth["truth_held"]  # Drake's truth: it fell well below the hand
+    assert result["status"] == "stopped" and result["estimated_stiffness_n_per_mm"] is None
+    assert result["stop_reason"].startswith("the object slipped out of the grasp and fell")
+
+
+def test_the_emulated_hand_keeps_drakes_truth_of_its_last_run_for_judging():
+    _, physics, _, _ = pinch_on_emulator("potato")
+    assert physics.truth["truth_held"] and physics.truth["truth_slid_mm"] < 0.5 and physics.truth["truth_moved_mm"] < 10.0
+
+
+def test_the_pinch_bench_runs_a_table_object_through_the_sdk_and_judges_it_by_drakes_truth():
+    from drake_leap.benchmarks.pinch import emulated_pinch_trial, judged
+
+    summary, _ = emulated_pinch_trial(Scenario(grasp="pinch", object="tomato"))
+    assert summary["hand"] == "hardware" and summary["friction_coefficient"] is None  # the client is not told μ
+    g = judged([summary])
+    assert g["truths"]["held"] == 1 and g["estimated"] == 1 and g["coverage"] == 1.0 and g["worst_error_percent"] < 3.0

@@ -7,7 +7,9 @@ its contacts slid."""
 import numpy as np
 
 from drake_leap.analysis.report import wilson_interval
-from drake_leap.analysis.sweep import run_sweep, summary_view
+from drake_leap.analysis.sweep import dask_client, run_sweep, summary_view
+from drake_leap.benchmarks.parity import patient_sdk
+from drake_leap.hardware import HardwareConfig
 from drake_leap.pinch.estimate import NUMBERED
 from drake_leap.scenario import Scenario
 from drake_leap.systems.spring_object import OBJECTS
@@ -31,6 +33,26 @@ def pinch_trials(seeds):
     return ([Scenario(grasp="pinch", object=name) for name in OBJECTS] +
             [Scenario(grasp="pinch", object=name, friction_coefficient=SLIPPERY) for name in OBJECTS] +
             [held_out_grasp(seed) for seed in seeds])
+
+
+# The whole hand on the bus: the index's flexion pressing, every other motor held, the full LEAP hand's
+# 550 mA caps (at the lite hand's 350 the index's PIP tops out in the grip: docs/hardware.md).
+HAND16 = {"held_ids": [0, *range(4, 16)], "current_limit_ma": 550.0, "held_current_limit_ma": 550.0}
+
+
+def emulated_pinch_trial(scenario, keep_log=False):
+    """A sweep's trial (``run_sweep``'s ``trial_fn``): ``scenario``'s pinch through the real SDK on
+    the lock-step emulated hand (all 16 motors, ``HAND16``); the client is told the object (for the
+    error) but not its μ. The run's summary, Drake's truth of it beside (the emulator's)."""
+    from drake_leap.emulator.hand import make_emulated_hand
+    from drake_leap.pinch.on_hand import run_pinch_on_hand
+
+    config = HardwareConfig(**HAND16)
+    emulator, physics, _ = make_emulated_hand(scenario, config, lockstep=True)
+    with emulator, patient_sdk():
+        config.port = emulator.port_path
+        summary = run_pinch_on_hand(scenario.with_changes(friction_coefficient=None), config, realtime=False)
+    return summary | physics.truth, None
 
 
 def truth_of(row):
@@ -61,15 +83,25 @@ def judged(rows):
             "median_wall_time_s": float(np.median([r["wall_time_s"] for r in rows]))}
 
 
-def pinch_grid(seeds, progress=False):
-    """``pinch_trials`` through the sweep engine; {"table_objects": judged, "held_out": judged, "rows"}."""
-    table = run_sweep(pinch_trials(seeds), progress=progress)
+def swept(trials, client, progress, trial_fn=None):
+    """The trials' summaries through the sweep engine (``client``'s cluster); a trial that failed is refused."""
+    table = run_sweep(trials, client=client, progress=progress, **({} if trial_fn is None else {"trial_fn": trial_fn}))
     failed = table[table["error"].notna()]
     if len(failed):
         raise RuntimeError(f"{len(failed)} pinch trials failed, the first: {failed['error'].iloc[0]}")
-    rows = [summary_view(row) for row in table.to_dict("records")]
+    return [summary_view(row) for row in table.to_dict("records")]
+
+
+def pinch_grid(seeds, progress=False, emulated=True):
+    """``pinch_trials`` through the sweep engine, and (``emulated``) the Table I objects at μ 0.8 and
+    ``SLIPPERY`` through the SDK on the emulated hand (``emulated_pinch_trial``); {"table_objects",
+    "slippery", "held_out", "emulated", "emulated_slippery": judged, "rows"}."""
     n = len(OBJECTS)
+    with dask_client() as client:
+        rows = swept(pinch_trials(seeds), client, progress)
+        on_hand = swept(pinch_trials(()), client, progress, emulated_pinch_trial) if emulated else []
     return {"table_objects": judged(rows[:n]), "slippery": judged(rows[n:2 * n]), "held_out": judged(rows[2 * n:]),
+            **({"emulated": judged(on_hand[:n]), "emulated_slippery": judged(on_hand[n:])} if emulated else {}),
             "seeds": len(seeds),
             "rows": [{k: r[k] for k in ("object", "true_stiffness_n_per_mm", "diameter_mm", "friction_coefficient", "depth_mm",
                                          "status", "error_percent", "half_width_percent", "truth_held", "truth_slid_mm")}
@@ -91,6 +123,8 @@ def pinch_text(result):
                    f"given an estimate {g['moved_given_an_estimate']}; held but said to have moved {g['held_but_said_moved']}")
         return out
 
+    emulated = (lines("through the SDK on the emulated hand (16 motors, 100 Hz): Table I objects", result["emulated"]) +
+                lines(f"  the same at μ {SLIPPERY:g}", result["emulated_slippery"])) if "emulated" in result else []
     return "\n".join(lines("Table I objects", result["table_objects"]) +
                      lines(f"Table I objects at μ {SLIPPERY:g}", result["slippery"]) +
-                     lines(f"held-out grasps (seeds 1-{result['seeds']})", result["held_out"]))
+                     lines(f"held-out grasps (seeds 1-{result['seeds']})", result["held_out"]) + emulated)

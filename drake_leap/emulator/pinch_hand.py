@@ -14,7 +14,7 @@ from pydrake.systems.analysis import Simulator
 from drake_leap.hardware import counts_to_model, model_to_counts, model_to_velocity
 from drake_leap.hardware.hand import LEAP_ZERO_RAD, MOTORS, check_hand_config, current_caps
 from drake_leap.hardware.units import ADDR_CURRENT_LIMIT, MOTOR_MODELS
-from drake_leap.pinch.grasp import grasp_from_scenario, simulated_pinch_hand
+from drake_leap.pinch.grasp import grasp_from_scenario, pad_forces, simulated_pinch_hand
 from drake_leap.systems.leap_hand import by_motor_id
 
 
@@ -27,6 +27,10 @@ class PinchPhysics:
         target: the object held (its true stiffness, for reports).
         grasp: the pinch it emulates (``pinch.grasp.Grasp``).
         hand, simulator: the simulated pinch block and its simulator (truth ports for tests).
+        truth: Drake's truth of the last run, for judging what the client concluded (nothing
+            estimates from it), in ``pinch.grasp.simulate_pinch``'s keys: whether the object is held
+            between both pads, how far it moved from release and its contacts slid (mm, summed at
+            each tick as ``systems.pinch_grasp.SlipMeter`` does); None before a run's release.
     """
 
     def __init__(self, scenario, config):
@@ -36,11 +40,12 @@ class PinchPhysics:
         self.grasp = grasp_from_scenario(scenario, self.target)
         self._config, self._motor_type = config, MOTOR_MODELS[config.motor]
         caps = current_caps(config)  # the motors' own: their position loops' current within its cap
-        self.hand, plant, _, plan = simulated_pinch_hand(
+        self.hand, self._plant, _, plan = simulated_pinch_hand(
             self.grasp, torque_limits=[1e-3 * caps[i] * config.torque_constant_nm_per_a for i in MOTORS])
-        self._P = by_motor_id(plant)
+        self._P = by_motor_id(self._plant)
         self._start = plan.value(0.0)[:, 0]  # by motor ID
         self._command = self.hand.GetInputPort("position_command")
+        self.truth = None
         self._reset()
 
     def _reset(self):
@@ -48,6 +53,7 @@ class PinchPhysics:
         self._context = self.simulator.get_mutable_context()
         self._command.FixValue(self._context, self._start)
         self._ticks, self._time = 0, 0.0
+        self._at_release, self._slid = None, 0.0
 
     @property
     def run_ticks(self):
@@ -82,9 +88,22 @@ class PinchPhysics:
         self._ticks += 1
         self._time += dt
         self.simulator.AdvanceTo(self._time)
+        self._follow_truth(dt)
         x = self.hand.GetOutputPort("state").Eval(self._context)
         torque = self.hand.GetOutputPort("torque_measured").Eval(self._context)
         self._write_present(motors, self._P @ x[:16], self._P @ x[16:], torque)
+
+    def _follow_truth(self, dt):
+        if self._time < self.grasp.release_s:
+            return
+        if self._at_release is None:
+            self._at_release = self.object_state()[4:7]
+        results = self.hand.GetOutputPort("contact_results").Eval(self._context)
+        speeds = [results.point_pair_contact_info(i).slip_speed() for i in range(results.num_point_pair_contacts())]
+        self._slid += max(speeds, default=0.0) * dt
+        moved = float(np.linalg.norm(self.object_state()[4:7] - self._at_release))
+        held = moved < 0.5 * self.grasp.diameter and {"fingertip", "thumb_fingertip"} <= set(pad_forces(self._plant, results))
+        self.truth = {"truth_held": bool(held), "truth_moved_mm": 1e3 * moved, "truth_slid_mm": 1e3 * self._slid}
 
     def object_state(self):
         """The object's state now (Drake's truth: [quaternion, position (m), ω, v])."""
