@@ -190,6 +190,21 @@ def check_hand_calibration(scenario: Scenario):
                          "calibrate this hand (drake-leap calibrate --port ...)")
 
 
+def check_unpaced_port(realtime, config):
+    """Refuses (ValueError, one line) an unpaced run (``realtime`` False) on anything but a /dev/pts/N
+    port: unpaced, simulated time would run ahead of the wall clock, and a press be far too fast."""
+    if realtime is False and not str(config.port).startswith("/dev/pts/"):
+        raise ValueError(f"an unpaced run is for the lock-step emulator (a /dev/pts/N port) only, not {config.port}")
+
+
+def paced_run(realtime, bus, config):
+    """Whether the run on the open ``bus`` keeps to the wall clock (``realtime`` None: as the bus says);
+    refuses an unpaced run against the emulator in real time, whose physics would be left behind."""
+    if realtime is False and bus.paced:
+        raise ValueError(f"an unpaced run is for the lock-step emulator only: the emulator on {config.port} runs in real time")
+    return bus.paced if realtime is None else realtime
+
+
 def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_class=None, overwrite=False):
     """The same squeeze and estimation on a hand (or the emulator) through Dynamixel motors.
 
@@ -210,17 +225,13 @@ def run_on_hand(scenario: Scenario, config, log_path=None, realtime=True, bus_cl
     """
     from drake_leap.hardware import DynamixelBus, HardwareFinger, LateLoop
 
-    if realtime is False and not str(config.port).startswith("/dev/pts/"):
-        # Unpaced, simulated time would run ahead of the wall clock: the press would be far too fast.
-        raise ValueError(f"an unpaced run is for the lock-step emulator (a /dev/pts/N port) only, not {config.port}")
+    check_unpaced_port(realtime, config)
     check_log_path(log_path, overwrite)
     check_hand_calibration(scenario)
     start = time.perf_counter()
     with (bus_class or DynamixelBus)(config, rate_hz=scenario.rate_hz, check_read_time=True) as bus:
         state, _ = bus.read_state()
-        if realtime is False and bus.paced:  # a pty, but the emulator in real time: its physics would be left behind
-            raise ValueError(f"an unpaced run is for the lock-step emulator only: the emulator on {config.port} runs in real time")
-        realtime = bus.paced if realtime is None else realtime
+        realtime = paced_run(realtime, bus, config)
         scenario = replace(scenario, contact_configuration_rad=[float(q) for q in state[:3]], motor=config.motor)
         if scenario.deformation_resolution_mm == 0.0:
             scenario = replace(scenario, deformation_resolution_mm=encoder_resolution_mm(scenario))

@@ -22,7 +22,9 @@ def test_the_hand_has_the_leap_joint_order_motor_ids_and_masses():
             assert plant.GetJointByName(str(abduction), hand).parent_body() == plant.GetJointByName(str(mcp), hand).child_body()
     assert plant.GetJointByName("12", hand).parent_body().name() == "palm_lower"
     for name in JOINTS:
-        assert plant.GetJointActuatorByName(f"motor_{name}", hand).joint().name() == name
+        actuator = plant.GetJointActuatorByName(f"motor_{name}", hand)
+        assert actuator.joint().name() == name
+        assert actuator.input_start() == int(name)  # the actuation vector, and every torque by motor, is by motor ID
     assert plant.CalcTotalMass(plant.CreateDefaultContext(), [hand]) == pytest.approx(0.746, abs=1e-6)
 
 

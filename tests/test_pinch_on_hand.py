@@ -80,6 +80,7 @@ def test_the_hand_bus_refuses_goal_angles_that_are_not_finite():
     (["--diameter", "37", "--config", "{planar}"], r"^drake-leap: error: the pinch drives all 16 of the LEAP hand's motors: .* lack \[4, 5"),
     (["--config", "{full}"], r"^drake-leap: error: the pinch closes on the object's diameter: give --diameter MM"),
     (["--diameter", "37", "--config", "{full}", "--log", "{tmp}"], r"^drake-leap: error: --log .*: is a folder; give a file name$"),
+    (["--diameter", "37", "--config", "{full}", "--no-realtime"], r"^drake-leap: error: an unpaced run is for the lock-step emulator \(a /dev/pts/N port\) only, not /dev/null$"),
 ])
 def test_run_grasp_pinch_refuses_what_it_cannot_drive_in_one_line(tmp_path, args, message):
     (tmp_path / "planar.yaml").write_text("port: /dev/null\n")
@@ -144,3 +145,20 @@ def test_the_pinch_bench_runs_a_table_object_through_the_sdk_and_judges_it_by_dr
     assert summary["hand"] == "hardware" and summary["friction_coefficient"] is None  # the client is not told μ
     g = judged([summary])
     assert g["truths"]["held"] == 1 and g["estimated"] == 1 and g["coverage"] == 1.0 and g["worst_error_percent"] < 3.0
+
+
+def test_the_motors_come_slowly_from_where_they_are_to_the_plans_first_pose():
+    """A hand not at the pinch's first pose (a motor 0.5 rad off): ``move_to`` ramps every goal at
+    0.5 rad/s at most (here 101 ticks of 10 ms), not a jump at the first tick; at the pose already, nothing."""
+    from drake_leap.hardware import RAD_PER_COUNT
+
+    config = full_hand()
+    emulator, _, _ = make_emulated_hand(Scenario(grasp="pinch", object="potato"), config, lockstep=True)
+    with emulator:
+        config.port = emulator.port_path
+        first = np.array([emulator.motors[i].present_position for i in MOTORS], float) * RAD_PER_COUNT - np.pi
+        emulator.motors[5].present_position += round(0.5 / RAD_PER_COUNT)
+        with HandBus(config, by_motor_id(make_hand_plant(Scenario().hand_pose()))) as bus:
+            assert bus.move_to(first, 0.01) == np.ceil(round(0.5 / RAD_PER_COUNT) * RAD_PER_COUNT / (0.5 * 0.01))
+            assert [emulator.motors[i].goal_position for i in MOTORS] == [round((a + np.pi) / RAD_PER_COUNT) for a in first]
+            assert bus.move_to(first, 0.01) == 0  # there already: the emulated loops hold it

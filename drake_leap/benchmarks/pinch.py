@@ -52,6 +52,8 @@ def emulated_pinch_trial(scenario, keep_log=False):
     with emulator, patient_sdk():
         config.port = emulator.port_path
         summary = run_pinch_on_hand(scenario.with_changes(friction_coefficient=None), config, realtime=False)
+    if physics.truth is None:
+        raise RuntimeError("the emulated pinch ended before the placing hand let go: no truth to judge it by")
     return summary | physics.truth, None
 
 

@@ -4,8 +4,8 @@ object in Drake's contact, each joint's position loop) behind the emulator's 16 
 
 Each motor's Goal Position is its loop's goal (the motors' current-based position control); the
 present registers are the simulated hand's, at the real motors' resolution: positions in 4096
-counts/rev, velocities in 0.229 rpm, each motor's current (its loop's torque, within its Goal
-Current cap, over the config's torque constant) in mA. Angles are the LEAP API's (model angle = raw angle − π).
+counts/rev, velocities in 0.229 rpm, each motor's current (its loop's torque, within the config's cap,
+which the client writes as its Goal Current, over the config's torque constant) in mA. Angles are the LEAP API's (model angle = raw angle − π).
 """
 
 import numpy as np

@@ -18,21 +18,26 @@ what limits the force on the object. Angles are the LEAP API's (model angle = ra
 every motor.
 """
 
-import functools
 import math
+import time
 
 import numpy as np
 
-from drake_leap.hardware.bus import STATE_OFFSET, DynamixelBus, sync_write_group, tick_state
+from drake_leap.hardware.bus import STATE_OFFSET, DynamixelBus, _goal_current_bytes, sync_write_group, tick_state
 from drake_leap.hardware.finger import HardwareFinger
 from drake_leap.hardware.startup import prepare
 from drake_leap.hardware.units import (
     ADDR_BUS_WATCHDOG, ADDR_GOAL_CURRENT, ADDR_GOAL_POSITION, ADDR_OPERATING_MODE, ADDR_PRESENT_POSITION,
-    ADDR_TORQUE_ENABLE, MODE_CURRENT_BASED_POSITION, WATCHDOG_MAX, decode_signed, model_to_counts, watchdog_units,
+    ADDR_TORQUE_ENABLE, MODE_CURRENT_BASED_POSITION, RAD_PER_COUNT, WATCHDOG_MAX, decode_signed, model_to_counts,
+    watchdog_units,
 )
 
 MOTORS = tuple(range(16))  # the LEAP hand's motor IDs, each its joint's name in the URDF
 LEAP_ZERO_RAD = math.pi  # the LEAP API's raw angle of model angle 0, every motor (sign +1)
+# Before a run the motors come from where they are to its first pose this fast at most: slowly, each
+# within its cap (the motors' own profile, which a former program may have set, is not relied on).
+APPROACH_SPEED_RAD_S = 0.5
+START_TOLERANCE_RAD = 3 * RAD_PER_COUNT  # nearer than this, a motor is at the first pose already
 
 
 def check_hand_config(config):
@@ -80,8 +85,7 @@ class HandBus(DynamixelBus):
         self._position_write = sync_write_group(self._io, ADDR_GOAL_POSITION, MOTORS, [0, 0, 0, 0])
         self._cap_write = sync_write_group(self._io, ADDR_GOAL_CURRENT, MOTORS, [0, 0])
         for i in MOTORS:
-            self._cap_write.changeParam(i, list(self._caps[i].to_bytes(2, "little")))
-        self._torque_on_write = sync_write_group(self._io, ADDR_TORQUE_ENABLE, MOTORS, [1])
+            self._cap_write.changeParam(i, _goal_current_bytes(self._caps[i]))
         self._run_watchdog = sync_write_group(self._io, ADDR_BUS_WATCHDOG, MOTORS, [watchdog_units(config.bus_watchdog_ms)])
         self._driving = False
 
@@ -125,18 +129,42 @@ class HandBus(DynamixelBus):
             self._position_write.changeParam(i, list((counts & 0xFFFFFFFF).to_bytes(4, "little")))
         self._io.sync_write(self._position_write, "Goal Position write")
         if not self._driving:
-            self._io.sync_write(self._torque_on_write, "Torque Enable write")
+            for i in MOTORS:  # one confirmed write each: a motor that missed it would stay limp unnoticed
+                self._io.write(i, ADDR_TORQUE_ENABLE, 1, 1)
             self._io.sync_write(self._run_watchdog, "Bus Watchdog write")
             self._driving = True
         self._io.sync_write(self._cap_write, "Goal Current write")
         return np.array([self._caps[i] for i in MOTORS], dtype=np.int64)
 
 
+    def move_to(self, angles, period, speed=APPROACH_SPEED_RAD_S) -> int:
+        """Brings every motor from where it is to ``angles`` (rad, by motor ID) at ``speed`` at most, a
+        goal every ``period`` s (torque on with the first), each tick's reading checked; nothing if
+        every motor is within ``START_TOLERANCE_RAD`` already. Returns the ticks it took."""
+        state, _ = self.read_state()
+        present, target = self._P @ state[:16], np.asarray(angles, float)
+        ticks = int(math.ceil(float(np.max(np.abs(target - present))) / (speed * period)))
+        if np.max(np.abs(target - present)) <= START_TOLERANCE_RAD:
+            return 0
+        for k in range(1, ticks + 1):
+            begun = time.monotonic()
+            self.write_positions(present + (target - present) * k / ticks)
+            self.read_state()
+            if self.paced:
+                time.sleep(max(0.0, period - (time.monotonic() - begun)))
+        return ticks
+
+
 class HardwareHand(HardwareFinger):
-    """The hardware pinch block: the pinch's contract ports (``position_command`` by motor ID, rad;
-    ``state`` in the hand plant's order; ``torque_measured`` by motor ID, N·m), through a ``HandBus``
-    the caller owns; each tick reads, then writes the goal angles (``HardwareFinger``'s timing and
-    its stops for a late loop)."""
+    """The hardware pinch block, through a ``HandBus`` the caller owns: each tick reads, then writes
+    the goal angles (``HardwareFinger``'s timing and its stops for a late loop).
+
+    Ports:
+        position_command (input): each motor's goal angle by motor ID, rad (16).
+        state (output): all 16 joints' [q, v] in the hand plant's order, rad and rad/s (32).
+        torque_measured (output): present current × torque constant by motor ID, N·m (16).
+        lateness, reading_interval (outputs): as ``HardwareFinger``'s, s (1 each).
+    """
 
     NAME, COMMAND, JOINTS = "hardware_hand", "position_command", 16
 
