@@ -16,7 +16,8 @@ outputs (force) and the estimate are those of the previous tick; state, torque a
 ``numpy.loadtxt(path, delimiter=",", skiprows=3)`` or ``pandas.read_csv(path, comment="#")`` read it.
 
 A pinch's log (``PINCH_HEADER``) has the same two header lines and the whole hand's readings instead,
-by motor ID: time_s; q0..q15_rad; v0..v15_rad_per_s; tau0..tau15_nm (torque measured).
+by motor ID: time_s; q0..q15_rad; v0..v15_rad_per_s; tau0..tau15_nm (torque measured);
+reading_interval_s (on a hand, each tick's measured length; nan simulated).
 """
 
 import contextlib
@@ -59,18 +60,20 @@ HEADER = "# drake_leap run log v3"
 # The pinch's (docs/pinch.md): the whole hand's readings by motor ID, rad, rad/s and N·m (torque measured).
 PINCH_HEADER = "# drake_leap pinch log v1"
 PINCH_COLUMNS = (["time_s"] + [f"q{i}_rad" for i in range(16)] + [f"v{i}_rad_per_s" for i in range(16)]
-                 + [f"tau{i}_nm" for i in range(16)])
+                 + [f"tau{i}_nm" for i in range(16)] + ["reading_interval_s"])
 # Older logs read with nan for the rest.
 FORMATS = {"# drake_leap run log v1": COLUMNS_V1, "# drake_leap run log v2": COLUMNS_V2, HEADER: COLUMNS,
            PINCH_HEADER: PINCH_COLUMNS}
 
 
 def pinch_table(logs, by_motor_id):
-    """A pinch log's rows, (N, 49), from its logs (``time``, ``state`` in the hand plant's order,
-    ``torque`` by motor ID); ``by_motor_id``: the permutation P, q_by_id = P q."""
+    """A pinch log's rows, (N, 50), from its logs (``time``, ``state`` in the hand plant's order,
+    ``torque`` by motor ID, a hand's measured tick lengths ``interval``, nan without); ``by_motor_id``:
+    the permutation P, q_by_id = P q."""
     P = np.asarray(by_motor_id)
-    state = np.asarray(logs["state"])
-    return np.hstack([np.asarray(logs["time"])[:, None], state[:, :16] @ P.T, state[:, 16:] @ P.T, logs["torque"]])
+    state, t = np.asarray(logs["state"]), np.asarray(logs["time"])
+    interval = np.asarray(logs.get("interval", np.full(len(t), np.nan)), float)
+    return np.hstack([t[:, None], state[:, :16] @ P.T, state[:, 16:] @ P.T, logs["torque"], interval[:, None]])
 
 
 def pinch_log_writer(path, scenario, by_motor_id, recorded_on):
@@ -86,7 +89,7 @@ def pinch_logs(log, by_motor_id):
     P = np.asarray(by_motor_id)
     q, v = (np.column_stack([log[f"{kind}{i}_{unit}"] for i in range(16)]) for kind, unit in (("q", "rad"), ("v", "rad_per_s")))
     return {"time": log["time_s"], "state": np.hstack([q @ P, v @ P]),
-            "torque": np.column_stack([log[f"tau{i}_nm"] for i in range(16)])}
+            "torque": np.column_stack([log[f"tau{i}_nm"] for i in range(16)]), "interval": log["reading_interval_s"]}
 
 
 @dataclass
@@ -176,7 +179,7 @@ MAX_ROWS = 50_001  # one row per control tick and the first: limits.MAX_TICKS + 
 MAX_LINE_BYTES = 1 << 16
 # nan where there is nothing to record (no truth on hardware, no lateness in simulation); the
 # interval infinite before anything is learnt; every other value of a log is finite.
-MAYBE_NAN = ("true_force_n", "true_deformation_m", "lateness_s", "reading_interval_s")
+MAYBE_NAN = ("true_force_n", "true_deformation_m", "lateness_s", "reading_interval_s")  # a pinch's too
 MAYBE_INFINITE = ("stiffness_se_n_per_m", "stiffness_low_n_per_m", "stiffness_high_n_per_m")
 
 

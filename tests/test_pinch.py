@@ -263,3 +263,15 @@ def test_a_simulated_pinch_log_reestimates_to_the_same_estimate(tmp_path):
     for key in ("estimated_stiffness_n_per_mm", "stiffness_interval_n_per_mm", "status", "error_percent"):
         assert second[key] == first[key]
     assert "truth_held" not in second and log.read_text().splitlines()[0] == "# drake_leap pinch log v1"
+
+
+def test_the_observers_integrate_over_each_ticks_measured_length_where_a_hand_logged_it():
+    """A hand logs each tick's measured length: the replay integrates over it (within (0, 1/K_O], as
+    the finger's observer); a simulation logs none, and the logs' own spacing is the tick."""
+    from drake_leap.pinch.estimate import OBSERVER_GAIN_PER_S, tick_lengths
+
+    t = np.arange(5) * 0.01
+    assert tick_lengths({"time": t}, OBSERVER_GAIN_PER_S) == pytest.approx(np.full(5, 0.01))
+    assert tick_lengths({"time": t, "interval": np.full(5, np.nan)}, OBSERVER_GAIN_PER_S) == pytest.approx(np.full(5, 0.01))
+    measured = np.array([0.01, 0.013, 0.007, 0.5, 0.01])
+    assert tick_lengths({"time": t, "interval": measured}, OBSERVER_GAIN_PER_S) == pytest.approx([0.01, 0.013, 0.007, 0.02, 0.01])

@@ -105,6 +105,7 @@ def test_the_pinch_log_replays_to_the_runs_own_estimate_and_a_fault_keeps_what_w
         result = run_pinch_on_hand(scenario, config, realtime=False, log_path=tmp_path / "hand.csv")
     log = read_log(tmp_path / "hand.csv")
     assert log.kind == "pinch" and log.scenario["recorded_on"] == "hardware" and len(log["time_s"]) == result["ticks"]
+    assert np.allclose(log["reading_interval_s"], 0.01)  # lock-step, each tick is one period long
     again = estimate_pinch_log(log)
     assert again["hand"] == "hardware" and again["estimated_stiffness_n_per_mm"] == result["estimated_stiffness_n_per_mm"]
     assert again["stiffness_interval_n_per_mm"] == result["stiffness_interval_n_per_mm"]

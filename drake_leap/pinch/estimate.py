@@ -12,7 +12,7 @@ from drake_leap.systems.cycle_estimator import Z95, hac_fit
 from drake_leap.systems.estimator import lag_step
 from drake_leap.systems.finger_model import momentum_terms
 from drake_leap.systems.leap_hand import FINGERS, PAD_FRAMES, PAD_RADIUS_M
-from drake_leap.systems.observer import observer_step
+from drake_leap.systems.observer import measured_tick, observer_step
 
 OBSERVER_GAIN_PER_S = 50.0
 SETTLED_S = 5.0 / OBSERVER_GAIN_PER_S  # five of the observer's time constants: its lag has settled
@@ -32,9 +32,10 @@ def squeeze_from_both_sides(plant, logs, tilts=((0.0, 0.0),), gain=OBSERVER_GAIN
     tilted from it by (up, side), tangents of the angles, up against gravity and aside of that line (``tilts``: the
     object's centre off the line moves both contacts so). The logged ``torque`` is by actuator (motor
     ID); the observer's is by generalized velocity (each finger's MCP before its abduction). ``period``:
-    the observer's tick, s (None: the logs' own spacing)."""
+    the observer's tick, s (None: each tick's measured ``interval`` in the logs where a hand logged
+    one, else the logs' own spacing), so that a late tick adds noise and no bias."""
     context, q, v = plant.CreateDefaultContext(), logs["state"][:, :16], logs["state"][:, 16:]
-    period = float(np.median(np.diff(logs["time"]))) if period is None else period
+    period = tick_lengths(logs, gain) if period is None else np.full(len(logs["time"]), float(period))
     torque = logs["torque"] @ plant.MakeActuationMatrix().T  # the motors' torques (by motor) as generalized forces
     columns = {f: [plant.GetJointByName(str(i)).velocity_start() for i in FINGERS[f]] for f in PAD_FRAMES}
     frames = {f: plant.GetFrameByName(name) for f, name in PAD_FRAMES.items()}
@@ -45,7 +46,7 @@ def squeeze_from_both_sides(plant, logs, tilts=((0.0, 0.0),), gain=OBSERVER_GAIN
     for k in range(n):  # what needs the plant, tick by tick; the rest at once, below
         p, beta = momentum_terms(plant, context, q[k], v[k])
         if k > 0:  # the torque held over the tick just ended is the one computed at its start
-            r[k] = observer_step(r[k - 1], p, p_prev, torque[k - 1], beta, beta_prev, gain, period)
+            r[k] = observer_step(r[k - 1], p, p_prev, torque[k - 1], beta, beta_prev, gain, period[k])
         line[k] = frames["thumb"].CalcPoseInWorld(context).translation() - frames["index"].CalcPoseInWorld(context).translation()
         for f in frames:
             spatial[f][k] = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, frames[f], np.zeros(3),
@@ -74,12 +75,22 @@ def squeeze_from_both_sides(plant, logs, tilts=((0.0, 0.0),), gain=OBSERVER_GAIN
 
 
 def lagged_separation(distance, gain, period):
-    """The pads' separation, m, through the observer's lag (so that it lines up with the force)."""
+    """The pads' separation, m, through the observer's lag (so that it lines up with the force);
+    ``period``: each tick's length, s (the one ending at it)."""
     separation = np.empty_like(distance)
     separation[0] = distance[0]
     for k in range(1, len(distance)):
-        separation[k] = lag_step(separation[k - 1], distance[k], distance[k - 1], gain, period)
+        separation[k] = lag_step(separation[k - 1], distance[k], distance[k - 1], gain, period[k])
     return separation
+
+
+def tick_lengths(logs, gain):
+    """Each tick's length, s, the one ending at it: the hand's measured ``interval`` where the logs
+    have one (``systems.observer.measured_tick``: within (0, 1/K_O]), else the logs' own spacing."""
+    intervals = logs.get("interval")
+    if intervals is None or not np.all(np.isfinite(intervals)):
+        return np.full(len(logs["time"]), float(np.median(np.diff(logs["time"]))))
+    return np.array([measured_tick(i, gain) for i in np.asarray(intervals, float)])
 
 
 DROP_SHARE = 0.25  # of the grip at release: a held object's squeeze never falls that far (the press adds)

@@ -27,7 +27,8 @@ from drake_leap.visualization import add_grasp_visualization, recorded_to
 FRICTION = 0.8  # μ of a fruit's skin on the pads' plastic, about (an assumption: docs/pinch.md)
 DENSITY = {"sponge_ball": 100.0}  # kg/m³, by object; any other is a fruit's, about water's
 WATER = 1000.0
-LOGS = {"object_state": "object_log", "state": "state_log", "torque": "torque_log"}  # run_grasp's logs, by logger
+# The pinch's logs, by logger: the block's contract, a hand's measured tick lengths, the simulation's truth.
+LOGS = {"object_state": "object_log", "state": "state_log", "torque": "torque_log", "interval": "interval_log"}
 
 
 @dataclass(frozen=True)
@@ -119,15 +120,17 @@ def simulated_pinch_hand(grasp: Grasp, torque_limits=None):
 
 def pinch_diagram(grasp: Grasp, hand, period):
     """The closing plan driving a pinch block ``hand`` (simulated or the hardware's: the contract's
-    ports), its ``state`` and ``torque_measured`` logged every ``period``; (builder, the block as added)."""
+    ports), its ``state``, ``torque_measured`` and (a hand's) ``reading_interval`` logged every
+    ``period``; (builder, the block as added)."""
     builder = DiagramBuilder()
     hand = builder.AddNamedSystem("pinch_hand", hand)
     plan = builder.AddNamedSystem("closing_plan", TrajectorySource(closing_plan(make_hand_plant(grasp.palm_pose()), grasp)[0]))
     builder.Connect(plan.get_output_port(), hand.GetInputPort("position_command"))
-    for name in ("state", "torque"):
-        port = hand.GetOutputPort("torque_measured" if name == "torque" else name)
-        log = builder.AddNamedSystem(LOGS[name], VectorLogSink(port.size(), publish_period=period))
-        builder.Connect(port, log.get_input_port())
+    ports = {"state": "state", "torque": "torque_measured", "interval": "reading_interval"}
+    for name, port in ports.items():
+        if hand.HasOutputPort(port):  # a hand's block measures its ticks' lengths; the simulated one has none
+            log = builder.AddNamedSystem(LOGS[name], VectorLogSink(hand.GetOutputPort(port).size(), publish_period=period))
+            builder.Connect(hand.GetOutputPort(port), log.get_input_port())
     return builder, hand
 
 
@@ -145,6 +148,19 @@ def grasp_diagram(grasp: Grasp, meshcat=None):
     if meshcat is not None:
         add_grasp_visualization(builder, hand, meshcat, centre)
     return builder.Build(), plant, centre
+
+
+def logged(diagram, context):
+    """Every pinch log the diagram has (``LOGS``), by name, and their ``time``: one row per tick (a
+    tick's length as a vector, the rest as arrays of rows)."""
+    logs = {}
+    for name, logger in LOGS.items():
+        if diagram.HasSubsystemNamed(logger):
+            log = diagram.GetSubsystemByName(logger).FindLog(context)
+            logs["time"], logs[name] = log.sample_times(), log.data().T
+    if "interval" in logs:
+        logs["interval"] = logs["interval"][:, 0]
+    return logs
 
 
 def pad_forces(plant, results: ContactResults):
@@ -198,10 +214,7 @@ def run_grasp(grasp: Grasp, meshcat=None):
     simulator.AdvanceTo(grasp.end_s)
     moved = hand.GetOutputPort("object_state").Eval(hand_context)[4:7] - at_release
     forces = pad_forces(plant, hand.GetOutputPort("contact_results").Eval(hand_context))
-    logs = {}
-    for name, logger in LOGS.items():
-        log = diagram.GetSubsystemByName(logger).FindLog(context)
-        logs["time"], logs[name] = log.sample_times(), log.data().T
+    logs = logged(diagram, context)
     slid = diagram.GetSubsystemByName("slip_meter").slid(context)
     return {"drop_m": float(-moved[2]), "moved_m": float(np.linalg.norm(moved)), "start_centre": centre, "slid_m": slid,
             "pad_forces_n": forces,

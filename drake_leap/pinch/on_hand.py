@@ -12,7 +12,7 @@ from pydrake.systems.framework import EventStatus
 
 from drake_leap.hardware.hand import HandBus, HardwareHand
 from drake_leap.pinch.estimate import hand_estimate
-from drake_leap.pinch.grasp import closing_plan, grasp_from_scenario, pinch_diagram, pinch_summary
+from drake_leap.pinch.grasp import closing_plan, grasp_from_scenario, logged, pinch_diagram, pinch_summary
 from drake_leap.runlog import LogError, pinch_log_writer, pinch_logs
 from drake_leap.scenario import Scenario
 from drake_leap.systems.leap_hand import by_motor_id, make_hand_plant
@@ -24,13 +24,12 @@ PINCH_RATE_HZ = 100.0
 
 
 def hand_logs(diagram, context, period):
-    """The run's logs (``time``, ``state``, ``torque``), each row at the time of its reading: the
-    loggers publish before a tick's read, so each row shows the reading a tick before (the first
-    two rows, the start-up read and the first tick's, both at 0: the first is dropped)."""
-    logs = {}
-    for name, logger in (("state", "state_log"), ("torque", "torque_log")):
-        log = diagram.GetSubsystemByName(logger).FindLog(context)
-        logs["time"], logs[name] = log.sample_times()[1:] - period, log.data().T[1:]
+    """The run's logs (``time``, ``state``, ``torque``, ``interval``: ``grasp.logged``), each row at
+    the time of its reading: the loggers publish before a tick's read, so each row shows the reading
+    a tick before (the first two rows, the start-up read and the first tick's, both at 0: the first
+    is dropped)."""
+    logs = {name: series[1:] for name, series in logged(diagram, context).items()}
+    logs["time"] = logs["time"] - period
     return logs
 
 
