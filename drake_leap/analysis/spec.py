@@ -66,6 +66,10 @@ def _grid_values(name, value, where):
         else:
             space = np.linspace if kind == "linspace" else np.geomspace
             value = [float(v) for v in space(args[0], args[1], int(args[2]))]
+        # One kind of number throughout: typed once, by its first (a YAML round trip per value made
+        # the largest sweep's 200,000 values take 50 s to expand).
+        as_field = type(_typed(name, value[0], f"{where}[0]"))
+        return [as_field(v) for v in value]
     if not isinstance(value, list):
         _fail(where, f"expected a list of values, got {value!r}")
     if not value:
