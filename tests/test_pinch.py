@@ -69,7 +69,7 @@ def test_both_fingers_observers_give_the_force_the_object_feels_across_gravity()
 
     grasp = Grasp()
     result = run_grasp(grasp)
-    (force,), _ = squeeze_from_both_sides(make_hand_plant(grasp.palm_pose()), result["logs"])
+    (force,), _, _ = squeeze_from_both_sides(make_hand_plant(grasp.palm_pose()), result["logs"])
     true = result["pad_forces_n"]
     across = 0.5 * (np.linalg.norm(true["fingertip"][:2]) + np.linalg.norm(true["thumb_fingertip"][:2]))
     assert force[-1] == pytest.approx(across, rel=0.03)
@@ -83,7 +83,7 @@ def test_a_fall_is_told_from_what_the_hand_measures(friction):
 
     grasp = Grasp(stiffness=34.0, diameter=0.046, friction=friction)
     result = run_grasp(grasp)
-    (force,), _ = squeeze_from_both_sides(make_hand_plant(grasp.palm_pose()), result["logs"])
+    (force,), _, _ = squeeze_from_both_sides(make_hand_plant(grasp.palm_pose()), result["logs"])
     outcome = measured_outcome(grasp, force, result["logs"]["time"])
     assert (outcome["status"] == "held") == result["held"] == (friction == 0.8)
     if not result["held"]:
@@ -148,6 +148,41 @@ def test_a_squeeze_that_falls_as_the_pads_close_does_not_fit_a_spring():
     force = 0.5 - 20.0 * approach + 1e-4 * np.sin(t * 37.0)
     estimate = pinch_stiffness(grasp, t, force[None, :].repeat(3, axis=0), 0.04 - approach)
     assert estimate["status"] == "does_not_fit" and estimate["stiffness_n_per_m"] is None
+
+
+def synthetic_press(grasp, hold_move):
+    """A spring's squeeze through ``grasp``'s press, moving by ``hold_move`` of its swing over the final hold."""
+    from drake_leap.pinch.estimate import SETTLED_S
+
+    t = np.arange(0.0, grasp.end_s + 1e-6, 1e-3)
+    end = grasp.press_start_s + 2 * grasp.press_s
+    approach = np.interp(t, [0, grasp.press_start_s, grasp.press_start_s + grasp.press_s, end, grasp.end_s],
+                         [0, 0, grasp.press_depth, 0, 0])
+    swing = 50.0 * grasp.press_depth
+    force = 0.5 + 50.0 * approach + hold_move * swing * np.clip((t - end - SETTLED_S) / (grasp.end_s - end - SETTLED_S), 0.0, 1.0)
+    return t, force[None, :].repeat(3, axis=0), 0.04 - approach, swing
+
+
+def test_a_hold_that_moves_by_more_than_the_bound_and_the_readings_resolution_is_slipped():
+    from drake_leap.pinch.estimate import SLIP_DRIFT, pinch_stiffness
+
+    grasp = Grasp()
+    t, force, separation, swing = synthetic_press(grasp, 1.5 * SLIP_DRIFT)
+    assert pinch_stiffness(grasp, t, force, separation)["status"] == "slipped"
+    # The same move, where one count of the readings could make it: not told from a still object.
+    coarse = pinch_stiffness(grasp, t, force, separation, resolution=SLIP_DRIFT * swing)
+    assert coarse["status"] in ("converged", "not_converged") and abs(coarse["stiffness_n_per_m"] / 50.0 - 1) < 0.01
+    t, force, separation, swing = synthetic_press(grasp, 3.0 * SLIP_DRIFT)
+    assert pinch_stiffness(grasp, t, force, separation, resolution=SLIP_DRIFT * swing)["status"] == "slipped"
+
+
+def test_a_readings_resolution_is_the_smallest_step_it_shows():
+    from drake_leap.pinch.estimate import reading_step
+
+    counts = np.array([[3, 7, 5], [5, 7, 5], [7, 7, 9], [5, 7, 1]], float) * 3.54e-4  # N·m per mA count
+    assert np.isclose(reading_step(counts), 2 * 3.54e-4)
+    assert np.isclose(reading_step(np.vstack([counts, [6 * 3.54e-4, 7 * 3.54e-4, 1 * 3.54e-4]])), 3.54e-4)
+    assert reading_step(np.ones((5, 3))) == 0.0
 
 
 def test_simulate_grasp_pinch_gives_the_estimate_its_interval_and_status_as_json(tmp_path):
@@ -222,7 +257,7 @@ def test_the_pinch_estimate_holds_at_a_bus_rate_of_100_hz():
     grasp = Grasp(stiffness=119.0, diameter=0.037)
     logs = {key: value[::5] for key, value in run_grasp(grasp)["logs"].items()}
     assert np.diff(logs["time"]) == pytest.approx(0.01)
-    force, separation = squeeze_from_both_sides(make_hand_plant(grasp.palm_pose()), logs, TILTS)
+    force, separation, _ = squeeze_from_both_sides(make_hand_plant(grasp.palm_pose()), logs, TILTS)
     estimate = pinch_stiffness(grasp, logs["time"], force, separation)
     low, high = estimate["interval_n_per_m"]
     assert low <= 119.0 <= high and estimate["stiffness_n_per_m"] == pytest.approx(119.0, rel=0.03)

@@ -41,7 +41,7 @@ def pinch_on_emulator(name, config=None, faults=()):
     return result, physics, torque_on, moved
 
 
-@pytest.mark.parametrize("name", ["potato", "mango"])
+@pytest.mark.parametrize("name", ["potato", "mango", "orange"])  # the orange's hold moves by current counts
 def test_the_pinch_runs_through_the_sdk_on_all_16_motors_and_holds_the_truth(name):
     result, physics, torque_on, moved = pinch_on_emulator(name)
     k = physics.target.stiffness_n_per_mm

@@ -41,6 +41,8 @@ def test_replay_renders_the_scene_in_chromium(replay, tmp_path):
     shot = tmp_path / "shot.png"
     subprocess.run([chromium(), "--headless=new", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
                     "--use-angle=swiftshader", "--window-size=900,700", "--virtual-time-budget=8000",
+                    # A profile of its own: another chromium, or a stale lock in the shared one, cannot hold it up.
+                    f"--user-data-dir={tmp_path / 'profile'}", "--no-first-run",
                     f"--screenshot={shot}", replay.as_uri()], capture_output=True, timeout=120, check=True)
     image = imread(shot)[..., :3]
     r, g, b = image[..., 0], image[..., 1], image[..., 2]

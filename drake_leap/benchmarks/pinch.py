@@ -95,15 +95,16 @@ def swept(trials, client, progress, trial_fn=None):
 
 
 def pinch_grid(seeds, progress=False, emulated=True):
-    """``pinch_trials`` through the sweep engine, and (``emulated``) the Table I objects at μ 0.8 and
-    ``SLIPPERY`` through the SDK on the emulated hand (``emulated_pinch_trial``); {"table_objects",
-    "slippery", "held_out", "emulated", "emulated_slippery": judged, "rows"}."""
+    """``pinch_trials`` through the sweep engine, and (``emulated``) the same through the SDK on the
+    emulated hand (``emulated_pinch_trial``); {"table_objects", "slippery", "held_out", "emulated",
+    "emulated_slippery", "emulated_held_out": judged, "rows"}."""
     n = len(OBJECTS)
     with dask_client() as client:
         rows = swept(pinch_trials(seeds), client, progress)
-        on_hand = swept(pinch_trials(()), client, progress, emulated_pinch_trial) if emulated else []
+        on_hand = swept(pinch_trials(seeds), client, progress, emulated_pinch_trial) if emulated else []
     return {"table_objects": judged(rows[:n]), "slippery": judged(rows[n:2 * n]), "held_out": judged(rows[2 * n:]),
-            **({"emulated": judged(on_hand[:n]), "emulated_slippery": judged(on_hand[n:])} if emulated else {}),
+            **({"emulated": judged(on_hand[:n]), "emulated_slippery": judged(on_hand[n:2 * n]),
+                "emulated_held_out": judged(on_hand[2 * n:])} if emulated else {}),
             "seeds": len(seeds),
             "rows": [{k: r[k] for k in ("object", "true_stiffness_n_per_mm", "diameter_mm", "friction_coefficient", "depth_mm",
                                          "status", "error_percent", "half_width_percent", "truth_held", "truth_slid_mm")}
@@ -126,7 +127,8 @@ def pinch_text(result):
         return out
 
     emulated = (lines("through the SDK on the emulated hand (16 motors, 100 Hz): Table I objects", result["emulated"]) +
-                lines(f"  the same at μ {SLIPPERY:g}", result["emulated_slippery"])) if "emulated" in result else []
+                lines(f"  the same at μ {SLIPPERY:g}", result["emulated_slippery"]) +
+                lines(f"  held-out grasps (seeds 1-{result['seeds']})", result["emulated_held_out"])) if "emulated" in result else []
     return "\n".join(lines("Table I objects", result["table_objects"]) +
                      lines(f"Table I objects at μ {SLIPPERY:g}", result["slippery"]) +
                      lines(f"held-out grasps (seeds 1-{result['seeds']})", result["held_out"]) + emulated)

@@ -5,6 +5,8 @@ simulation's truth: only the logged joint angles, velocities and torques (``pinc
 and the plan's timing (the grasp's ``release_s``, ``press_start_s``, ``press_s``).
 """
 
+from typing import NamedTuple
+
 import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable
 
@@ -22,9 +24,17 @@ SETTLED_S = 5.0 / OBSERVER_GAIN_PER_S  # five of the observer's time constants: 
 WEAKEST_TRUSTED = 0.1
 
 
+class Squeeze(NamedTuple):
+    """``squeeze_from_both_sides``' answer, per logged tick."""
+
+    force: np.ndarray  # the force squeezing the object, N, one row per contact normal
+    separation: np.ndarray  # the pads' separation, m
+    per_torque: np.ndarray  # how the first normal's force moves with each joint's torque at rest, N/(N·m), by generalized velocity
+
+
 def squeeze_from_both_sides(plant, logs, tilts=((0.0, 0.0),), gain=OBSERVER_GAIN_PER_S, period=None):
-    """(the force squeezing the object, N, one row per contact normal in ``tilts``, and the pads'
-    separation, m), through the observer's lag, per logged tick, from what the hand measures alone:
+    """The force squeezing the object (N, one row per contact normal in ``tilts``), and the pads'
+    separation (m), through the observer's lag, per logged tick, from what the hand measures alone:
     one momentum observer over all 16 joints of the hand-only ``plant`` (the joint torques as
     applied), each finger's pad force from its own joints' residual (least squares of r_f = J_fᵀ F at
     the pad's contact point), the mean of both along the line between the pads, across gravity. The
@@ -59,7 +69,7 @@ def squeeze_from_both_sides(plant, logs, tilts=((0.0, 0.0),), gain=OBSERVER_GAIN
     across = line - np.outer(line @ up, up)
     axis = across / np.linalg.norm(across, axis=1, keepdims=True)
     side = np.cross(axis, up)
-    force = np.zeros((len(tilts), n))
+    weights = np.zeros((len(tilts), n, 16))  # the squeeze as a linear map of the residual, per tick
     for row, (tilt_up, tilt_side) in enumerate(tilts):
         for finger, sign in (("index", -1.0), ("thumb", 1.0)):
             # At the pad's contact point, where the force acts: the friction carrying the weight
@@ -69,9 +79,10 @@ def squeeze_from_both_sides(plant, logs, tilts=((0.0, 0.0),), gain=OBSERVER_GAIN
             angular, linear = spatial[finger][:, :3], spatial[finger][:, 3:]
             J = linear + np.cross(angular, offset[:, :, None], axis=1)  # v = v_o + ω × p: the columns' ω × p
             # The object's force on the pad, least squares (rcond as lstsq's: weak directions not estimated).
-            F = np.linalg.pinv(np.swapaxes(J, 1, 2), rcond=WEAKEST_TRUSTED) @ r[:, columns[finger], None]
-            force[row] += 0.5 * sign * np.einsum("ki,ki->k", F[:, :, 0], axis)
-    return force, lagged_separation(distance, gain, period)
+            to_force = np.linalg.pinv(np.swapaxes(J, 1, 2), rcond=WEAKEST_TRUSTED)
+            weights[row][:, columns[finger]] += 0.5 * sign * np.einsum("ki,kij->kj", axis, to_force)
+    # At rest the residual is −(τ + β): the squeeze moves by −weights per N·m of a joint's torque.
+    return Squeeze(np.einsum("tkj,kj->tk", weights, r), lagged_separation(distance, gain, period), -weights[0])
 
 
 def lagged_separation(distance, gain, period):
@@ -141,12 +152,54 @@ SLIP_DRIFT = 0.02  # of the press's swing in the squeeze: more than that while t
 
 
 def hold_drift(grasp, t, force):
-    """How far the squeeze moved over the hold after the press (from when the observer has settled
-    after the release to the end), as a share of how far the press moved it: the pads hold still
-    then, so a held object's squeeze stays; one sliding or rolling in the grasp changes it."""
+    """(how far the squeeze moved over the hold after the press, N, from when the observer has
+    settled after the release to the end; how far the press moved it, N): the pads hold still then,
+    so a held object's squeeze stays; one sliding or rolling in the grasp changes it."""
     swing = np.interp(grasp.press_start_s + grasp.press_s, t, force) - np.interp(grasp.press_start_s, t, force)
     hold = t >= grasp.press_start_s + 2 * grasp.press_s + SETTLED_S
-    return float((force[hold][-1] - force[hold][0]) / swing)
+    return float(force[hold][-1] - force[hold][0]), float(swing)
+
+
+def reading_step(readings):
+    """The readings' resolution as they show it: the smallest step between two distinct values of any
+    column (the hand's motors alike; 0 where none changed). A motor reports whole counts (an
+    encoder's 2π/4096 rad, 1 mA of current), so its readings' steps are a count's; a simulation's
+    are as fine as its arithmetic."""
+    gaps = [np.diff(np.unique(column)) for column in np.asarray(readings, float).T]
+    gaps = np.concatenate([g[g > 0.0] for g in gaps])
+    return float(gaps.min()) if gaps.size else 0.0
+
+
+def resolution_drift(plant, per_torque, torque):
+    """How far the squeeze can seem to move with the object still, N: one step of every motor's
+    torque reading (``reading_step`` of ``torque``) through ``per_torque`` (the squeeze's weights at
+    the hold's end, by generalized velocity), each end of the hold rounded apart. The encoders'
+    counts add next to nothing here: a count moves gravity's torque on a link by some 1e-5 N·m,
+    against a current count's 3.5e-4 (what one moves, the loop's current shows)."""
+    return float(np.sum(np.abs(per_torque)) * reading_step(torque))
+
+
+def separation_per_joint(plant, q):
+    """How the pads' separation moves with each joint at ``q`` (the plant's order), m/rad."""
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q)
+    frames = {f: plant.GetFrameByName(name) for f, name in PAD_FRAMES.items()}
+    points = {f: frame.CalcPoseInWorld(context).translation() for f, frame in frames.items()}
+    line = (points["thumb"] - points["index"]) / np.linalg.norm(points["thumb"] - points["index"])
+    J = {f: plant.CalcJacobianTranslationalVelocity(context, JacobianWrtVariable.kQDot, frame, np.zeros(3), plant.world_frame(),
+                                                   plant.world_frame()) for f, frame in frames.items()}
+    return line @ (J["thumb"] - J["index"])
+
+
+def approach_rounding(plant, logs, grasp):
+    """The standard deviation of the pads' measured approach over the press from the encoders'
+    rounding, m: each joint's reading rounded to ``reading_step`` at the press's two ends, apart
+    (uniform within half a count at each: a count's variance over 6 for the difference), through
+    ``separation_per_joint`` at the press's deepest point. A joint that moves under a count over the
+    press (the thumb, yielding) is read as still, and its part of the approach is missed."""
+    q, t = logs["state"][:, :16], logs["time"]
+    deepest = int(np.argmin(np.abs(t - (grasp.press_start_s + grasp.press_s))))
+    return reading_step(q) * float(np.linalg.norm(separation_per_joint(plant, q[deepest]))) / np.sqrt(6.0)
 
 
 def no_estimate(status, **why):
@@ -154,25 +207,31 @@ def no_estimate(status, **why):
     return {"stiffness_n_per_m": None, "interval_n_per_m": [None, None], "half_width_percent": None, "status": status, **why}
 
 
-def pinch_stiffness(grasp, t, force, separation, precision=PRECISION):
+def pinch_stiffness(grasp, t, force, separation, precision=PRECISION, resolution=0.0, approach_sd=0.0):
     """The object's stiffness from the press (``branch_fit`` of the squeeze per contact normal of
     ``TILTS``: ``squeeze_from_both_sides``' rows, at times ``t``). Returns {"stiffness_n_per_m",
     "interval_n_per_m", "half_width_percent", "status", "note"}. The 95 % interval is the fit's
     prewhitened HAC standard error plus two bounds: half the difference between the slopes the press
     and the release show alone (a spring has one), and how far the contacts' normals tilted by
-    ``CONTACT_TILT`` move K. ``converged`` when the half-width is within ``precision``; ``slipped``
-    (no estimate) when the squeeze moved while the pads held still (``hold_drift`` beyond
-    ``SLIP_DRIFT``); a slope that is not positive is ``does_not_fit``."""
+    ``CONTACT_TILT`` move K; and the encoders' rounding of the approach (``approach_sd``, m:
+    ``approach_rounding``) over the press's measured approach. ``converged`` when the half-width is within ``precision``; ``slipped``
+    (no estimate) when the squeeze moved while the pads held still by more than ``SLIP_DRIFT`` of the
+    press's swing and the readings' ``resolution`` (N, ``resolution_drift``) together; a slope that
+    is not positive is ``does_not_fit``."""
     k, se, press, release = branch_fit(t, force[0], separation, grasp)
     if not k > 0.0:
         return no_estimate("does_not_fit", note=f"the squeeze fell as the pads closed (slope {k:.3g} N/m): not a spring; "
                                                 "check that both pads touch the object, and that it did not slide between them")
-    drift = hold_drift(grasp, t, force[0])
-    if abs(drift) > SLIP_DRIFT:
-        return no_estimate("slipped", note=f"the squeeze moved by {100 * drift:+.0f} % of the press's swing while the pads held "
-                                           "still: the object moved in the grasp; grip it more firmly, or where it is less slippery")
+    drift, swing = hold_drift(grasp, t, force[0])
+    if abs(drift) > SLIP_DRIFT * abs(swing) + resolution:
+        return no_estimate("slipped", note=f"the squeeze moved by {100 * drift / swing:+.0f} % of the press's swing while the pads held "
+                                           f"still (more than {100 * SLIP_DRIFT:.0f} % and the readings' resolution, "
+                                           f"{100 * resolution / abs(swing):.0f} %): the object moved in the grasp; grip it more firmly, "
+                                           "or where it is less slippery")
     geometry = sum(abs(branch_fit(t, tilted, separation, grasp)[0] - k) for tilted in force[1:])
-    half_width = Z95 * se + 0.5 * abs(press - release) + geometry
+    start, end = (np.interp(grasp.press_start_s + x, t, separation) for x in (0.0, grasp.press_s))
+    rounding = k * approach_sd / abs(start - end)
+    half_width = Z95 * np.hypot(se, rounding) + 0.5 * abs(press - release) + geometry  # two independent random parts
     share = half_width / k
     return {"stiffness_n_per_m": k, "interval_n_per_m": [max(k - half_width, 0.0), k + half_width],
             "half_width_percent": 100.0 * share, "status": "converged" if share <= precision else "not_converged",
@@ -183,8 +242,10 @@ def hand_estimate(grasp, plant, logs, precision=PRECISION):
     """What the hand's own logs (``time``, ``state``, ``torque``) of a pinch make of it, through the
     hand-only ``plant``: (the squeeze per contact normal of ``TILTS``, N; the pads' separation, m;
     the estimate: ``pinch_stiffness``'s if the object stayed, else ``measured_outcome``'s ``stopped``)."""
-    force, separation = squeeze_from_both_sides(plant, logs, TILTS)
+    force, separation, per_torque = squeeze_from_both_sides(plant, logs, TILTS)
     outcome = measured_outcome(grasp, force[0], logs["time"])
-    estimate = pinch_stiffness(grasp, logs["time"], force, separation, precision) if outcome["status"] == "held" else \
-        no_estimate(**outcome)
-    return force, separation, estimate
+    if outcome["status"] != "held":
+        return force, separation, no_estimate(**outcome)
+    resolution = resolution_drift(plant, per_torque[-1], logs["torque"])
+    return force, separation, pinch_stiffness(grasp, logs["time"], force, separation, precision, resolution,
+                                              approach_rounding(plant, logs, grasp))
