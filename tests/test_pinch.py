@@ -263,6 +263,25 @@ def test_the_pinch_estimate_holds_at_a_bus_rate_of_100_hz():
     assert low <= 119.0 <= high and estimate["stiffness_n_per_m"] == pytest.approx(119.0, rel=0.03)
 
 
+def test_positions_read_in_encoder_counts_widen_the_interval_to_hold_the_truth():
+    """Read at 100 Hz with the joints rounded to 4096 counts a turn, a soft, wide grasp's approach
+    loses the thumb's yield (under a count): the estimate moves by some points, and the interval
+    takes the rounding in (through the SDK such a grasp read -5.8 %, outside the fit's own ±5.8 %)."""
+    from drake_leap.pinch.estimate import approach_rounding, hand_estimate
+
+    grasp = Grasp(stiffness=42.0, diameter=0.057, friction=1.5)
+    plant = make_hand_plant(grasp.palm_pose())
+    logs = {key: value[::5] for key, value in run_grasp(grasp)["logs"].items()}
+    count = 2 * np.pi / 4096
+    read = dict(logs, state=np.hstack([np.round(logs["state"][:, :16] / count) * count, logs["state"][:, 16:]]))
+    assert approach_rounding(plant, logs, grasp) < 1e-9 < 5e-5 < approach_rounding(plant, read, grasp)
+    exact, rounded = (hand_estimate(grasp, plant, L)[2] for L in (logs, read))
+    assert abs(rounded["stiffness_n_per_m"] - exact["stiffness_n_per_m"]) > 0.02 * 42.0  # the counts move it
+    assert rounded["half_width_percent"] > exact["half_width_percent"] + 2.0
+    low, high = rounded["interval_n_per_m"]
+    assert low <= 42.0 <= high
+
+
 def test_the_pinch_steps_its_plant_at_the_scenarios_step_and_the_estimate_does_not_depend_on_it():
     """``plant_time_step_s`` is the pinch's plant step, and its observers' tick: at 5 ms rather than the
     default 2 ms the potato's estimate moves by well under its interval, which widens with fewer ticks."""
