@@ -183,6 +183,17 @@ def test_a_readings_resolution_is_the_smallest_step_it_shows():
     assert np.isclose(reading_step(counts), 2 * 3.54e-4)
     assert np.isclose(reading_step(np.vstack([counts, [6 * 3.54e-4, 7 * 3.54e-4, 1 * 3.54e-4]])), 3.54e-4)
     assert reading_step(np.ones((5, 3))) == 0.0
+    assert np.isclose(reading_step(np.array([1.0, np.nan, 4.0, 2.0])), 1.0)  # one column; NaNs left out
+    assert reading_step(np.zeros((0, 3))) == 0.0
+
+
+def test_a_press_that_moves_neither_the_pads_nor_the_squeeze_as_read_does_not_fit():
+    from drake_leap.pinch.estimate import pinch_stiffness
+
+    grasp = Grasp()
+    t, force, separation, _ = synthetic_press(grasp, 0.0)
+    still = pinch_stiffness(grasp, t, force, np.round(separation, 2))  # the approach under the readings' step
+    assert still["status"] == "does_not_fit" and "moved neither" in still["note"]
 
 
 def test_simulate_grasp_pinch_gives_the_estimate_its_interval_and_status_as_json(tmp_path):

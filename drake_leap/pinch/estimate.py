@@ -33,8 +33,9 @@ class Squeeze(NamedTuple):
 
 
 def squeeze_from_both_sides(plant, logs, tilts=((0.0, 0.0),), gain=OBSERVER_GAIN_PER_S, period=None):
-    """The force squeezing the object (N, one row per contact normal in ``tilts``), and the pads'
-    separation (m), through the observer's lag, per logged tick, from what the hand measures alone:
+    """The force squeezing the object (N, one row per contact normal in ``tilts``), the pads'
+    separation (m), through the observer's lag, and how the first row moves with each joint's torque
+    at rest (``Squeeze``), per logged tick, from what the hand measures alone:
     one momentum observer over all 16 joints of the hand-only ``plant`` (the joint torques as
     applied), each finger's pad force from its own joints' residual (least squares of r_f = J_fᵀ F at
     the pad's contact point), the mean of both along the line between the pads, across gravity. The
@@ -156,27 +157,42 @@ def hold_drift(grasp, t, force):
     settled after the release to the end; how far the press moved it, N): the pads hold still then,
     so a held object's squeeze stays; one sliding or rolling in the grasp changes it."""
     swing = np.interp(grasp.press_start_s + grasp.press_s, t, force) - np.interp(grasp.press_start_s, t, force)
-    hold = t >= grasp.press_start_s + 2 * grasp.press_s + SETTLED_S
+    hold = final_hold(grasp, t)
     return float(force[hold][-1] - force[hold][0]), float(swing)
+
+
+def final_hold(grasp, t):
+    """The ticks of the hold after the press, once the observer has settled after the release."""
+    return t >= grasp.press_start_s + 2 * grasp.press_s + SETTLED_S
 
 
 def reading_step(readings):
     """The readings' resolution as they show it: the smallest step between two distinct values of any
     column (the hand's motors alike; 0 where none changed). A motor reports whole counts (an
     encoder's 2π/4096 rad, 1 mA of current), so its readings' steps are a count's; a simulation's
-    are as fine as its arithmetic."""
-    gaps = [np.diff(np.unique(column)) for column in np.asarray(readings, float).T]
-    gaps = np.concatenate([g[g > 0.0] for g in gaps])
+    are as fine as its arithmetic. NaNs are left out."""
+    readings = np.asarray(readings, float)
+    columns = (readings[:, None] if readings.ndim == 1 else readings).T
+    gaps = [g[g > 0.0] for g in (np.diff(np.unique(column)) for column in columns)]
+    gaps = np.concatenate(gaps) if gaps else np.zeros(0)
     return float(gaps.min()) if gaps.size else 0.0
 
 
-def resolution_drift(plant, per_torque, torque):
-    """How far the squeeze can seem to move with the object still, N: one step of every motor's
-    torque reading (``reading_step`` of ``torque``) through ``per_torque`` (the squeeze's weights at
-    the hold's end, by generalized velocity), each end of the hold rounded apart. The encoders'
-    counts add next to nothing here: a count moves gravity's torque on a link by some 1e-5 N·m,
-    against a current count's 3.5e-4 (what one moves, the loop's current shows)."""
-    return float(np.sum(np.abs(per_torque)) * reading_step(torque))
+def resolution_drift(plant, per_torque, logs, hold, gain=OBSERVER_GAIN_PER_S):
+    """How far the squeeze can seem to move over the ``hold`` (a mask of the logs' ticks) with the
+    object still, N, through ``per_torque`` (the squeeze's weights at the hold's end, by generalized
+    velocity), each end of the hold rounded apart: one step of every motor's torque reading
+    (``reading_step`` of the logged ``torque``), and, if any joint's velocity reading is not zero over
+    the hold, one velocity step at every joint (the residual moves by K_O·M·Δv at a step of the
+    momentum). The encoders' counts add next to nothing: a count moves gravity's torque on a link
+    by some 1e-5 N·m, against a current count's 3.5e-4 (what one moves, the loop's current shows)."""
+    bound = float(np.sum(np.abs(per_torque)) * reading_step(logs["torque"]))
+    v = logs["state"][hold, 16:]
+    if np.any(v != 0.0):
+        context = plant.CreateDefaultContext()
+        plant.SetPositions(context, logs["state"][np.flatnonzero(hold)[-1], :16])
+        bound += gain * float(np.sum(np.abs(per_torque @ plant.CalcMassMatrix(context)))) * reading_step(v)
+    return bound
 
 
 def separation_per_joint(plant, q):
@@ -211,25 +227,29 @@ def pinch_stiffness(grasp, t, force, separation, precision=PRECISION, resolution
     """The object's stiffness from the press (``branch_fit`` of the squeeze per contact normal of
     ``TILTS``: ``squeeze_from_both_sides``' rows, at times ``t``). Returns {"stiffness_n_per_m",
     "interval_n_per_m", "half_width_percent", "status", "note"}. The 95 % interval is the fit's
-    prewhitened HAC standard error plus two bounds: half the difference between the slopes the press
-    and the release show alone (a spring has one), and how far the contacts' normals tilted by
-    ``CONTACT_TILT`` move K; and the encoders' rounding of the approach (``approach_sd``, m:
-    ``approach_rounding``) over the press's measured approach. ``converged`` when the half-width is within ``precision``; ``slipped``
-    (no estimate) when the squeeze moved while the pads held still by more than ``SLIP_DRIFT`` of the
-    press's swing and the readings' ``resolution`` (N, ``resolution_drift``) together; a slope that
-    is not positive is ``does_not_fit``."""
+    prewhitened HAC standard error, with the encoders' rounding of the approach (``approach_sd``, m:
+    ``approach_rounding``, over the press's measured approach) in quadrature, plus two bounds: half
+    the difference between the slopes the press and the release show alone (a spring has one), and
+    how far the contacts' normals tilted by ``CONTACT_TILT`` move K. ``converged`` when the
+    half-width is within ``precision``; ``slipped`` (no estimate) when the squeeze moved while the
+    pads held still by more than ``SLIP_DRIFT`` of the press's swing and the readings' ``resolution``
+    (N, ``resolution_drift``) together; a slope that is not positive, or a press that moved neither
+    the pads nor the squeeze, is ``does_not_fit``."""
+    drift, swing = hold_drift(grasp, t, force[0])
+    start, end = (np.interp(grasp.press_start_s + x, t, separation) for x in (0.0, grasp.press_s))
+    if swing == 0.0 or start == end:
+        return no_estimate("does_not_fit", note="the press moved neither the pads' separation nor the squeeze as read: "
+                                                "press deeper, or check that both pads touch the object")
     k, se, press, release = branch_fit(t, force[0], separation, grasp)
     if not k > 0.0:
         return no_estimate("does_not_fit", note=f"the squeeze fell as the pads closed (slope {k:.3g} N/m): not a spring; "
                                                 "check that both pads touch the object, and that it did not slide between them")
-    drift, swing = hold_drift(grasp, t, force[0])
     if abs(drift) > SLIP_DRIFT * abs(swing) + resolution:
         return no_estimate("slipped", note=f"the squeeze moved by {100 * drift / swing:+.0f} % of the press's swing while the pads held "
                                            f"still (more than {100 * SLIP_DRIFT:.0f} % and the readings' resolution, "
                                            f"{100 * resolution / abs(swing):.0f} %): the object moved in the grasp; grip it more firmly, "
                                            "or where it is less slippery")
     geometry = sum(abs(branch_fit(t, tilted, separation, grasp)[0] - k) for tilted in force[1:])
-    start, end = (np.interp(grasp.press_start_s + x, t, separation) for x in (0.0, grasp.press_s))
     rounding = k * approach_sd / abs(start - end)
     half_width = Z95 * np.hypot(se, rounding) + 0.5 * abs(press - release) + geometry  # two independent random parts
     share = half_width / k
@@ -246,6 +266,7 @@ def hand_estimate(grasp, plant, logs, precision=PRECISION):
     outcome = measured_outcome(grasp, force[0], logs["time"])
     if outcome["status"] != "held":
         return force, separation, no_estimate(**outcome)
-    resolution = resolution_drift(plant, per_torque[-1], logs["torque"])
+    hold = final_hold(grasp, logs["time"])
+    resolution = resolution_drift(plant, per_torque[np.flatnonzero(hold)[-1]], logs, hold)
     return force, separation, pinch_stiffness(grasp, logs["time"], force, separation, precision, resolution,
                                               approach_rounding(plant, logs, grasp))
