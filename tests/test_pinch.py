@@ -187,6 +187,25 @@ def test_a_readings_resolution_is_the_smallest_step_it_shows():
     assert reading_step(np.zeros((0, 3))) == 0.0
 
 
+def test_the_holds_allowance_is_a_current_count_a_motor_and_a_velocity_step_where_one_moved():
+    from drake_leap.pinch.estimate import TILTS, final_hold, resolution_drift, squeeze_from_both_sides
+
+    grasp = Grasp(stiffness=75.0, diameter=0.07)
+    plant = make_hand_plant(grasp.palm_pose())
+    logs = {key: value[::5] for key, value in run_grasp(grasp)["logs"].items()}
+    kt, vq = 0.354e-3, 0.229 * 2 * np.pi / 60  # N·m per mA; rad/s per velocity unit
+    state = logs["state"].copy()
+    state[:, 16:] = np.round(state[:, 16:] / vq) * vq
+    logs = dict(logs, torque=np.round(logs["torque"] / kt) * kt, state=state)
+    hold = final_hold(grasp, logs["time"])
+    assert not np.any(state[hold, 16:])  # the joints read still over the hold
+    per_torque = squeeze_from_both_sides(plant, logs, TILTS).per_torque[np.flatnonzero(hold)[-1]]
+    still = resolution_drift(plant, per_torque, logs, hold)
+    assert still == pytest.approx(np.abs(per_torque).sum() * kt, rel=1e-6)
+    state[np.flatnonzero(hold)[3], 16 + 2] = vq  # one reading of one joint a step off rest
+    assert resolution_drift(plant, per_torque, dict(logs, state=state), hold) > 2 * still
+
+
 def test_a_press_that_moves_neither_the_pads_nor_the_squeeze_as_read_does_not_fit():
     from drake_leap.pinch.estimate import pinch_stiffness
 
