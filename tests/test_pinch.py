@@ -206,6 +206,16 @@ def test_the_holds_allowance_is_a_current_count_a_motor_and_a_velocity_step_wher
     assert resolution_drift(plant, per_torque, dict(logs, state=state), hold) > 2 * still
 
 
+@pytest.mark.parametrize("stiffness, diameter", [(2.0, 44), (100.0, 52)])  # N/mm, mm: a stiff fruit, a rigid ball
+def test_an_object_stiffer_than_the_pinch_measures_gets_a_lower_bound_not_a_number(stiffness, diameter):
+    from drake_leap.pinch.estimate import MEASURABLE_N_PER_M
+
+    estimate = pinch_trial(Grasp(stiffness=1e3 * stiffness, diameter=1e-3 * diameter))["estimate"]
+    low, high = estimate["interval_n_per_m"]
+    assert estimate["status"] == "stiffer_than_measurable" and estimate["stiffness_n_per_m"] is None and high is None
+    assert low <= MEASURABLE_N_PER_M and low <= 1e3 * stiffness
+
+
 def test_a_press_that_moves_neither_the_pads_nor_the_squeeze_as_read_does_not_fit():
     from drake_leap.pinch.estimate import pinch_stiffness
 

@@ -132,6 +132,12 @@ PRECISION = 0.02  # a pinch estimate is ``converged`` once its interval's half-w
 # with them the moment of the friction that carries the weight.
 CONTACT_TILT = 0.2
 TILTS = ((0.0, 0.0), (CONTACT_TILT, 0.0), (0.0, CONTACT_TILT))  # the line, tilted up, tilted aside
+# The stiffest the pinch is taken to measure, N/m (docs/pinch.md): from 0.15 to 1.5 N/mm at 40 and
+# 60 mm its intervals held the truth, the error growing with K (to +4.3 % at 40 mm); a 40 mm object
+# of 2 N/mm read +10 %, one of 5 N/mm −56 %, a rigid one −96 %, each outside its interval (the pads'
+# approach stops growing with K: 0.85 mm at 2 and at 5 N/mm). Beyond it a pinch says
+# ``stiffer_than_measurable``, with a lower bound.
+MEASURABLE_N_PER_M = 1000.0
 
 
 def branch_fit(t, force, separation, grasp):
@@ -234,7 +240,8 @@ def pinch_stiffness(grasp, t, force, separation, precision=PRECISION, resolution
     half-width is within ``precision``; ``slipped`` (no estimate) when the squeeze moved while the
     pads held still by more than ``SLIP_DRIFT`` of the press's swing and the readings' ``resolution``
     (N, ``resolution_drift``) together; a slope that is not positive, or a press that moved neither
-    the pads nor the squeeze, is ``does_not_fit``."""
+    the pads nor the squeeze, is ``does_not_fit``; an estimate beyond ``MEASURABLE_N_PER_M`` is
+    ``stiffer_than_measurable``, its interval [a lower bound, None]."""
     drift, swing = hold_drift(grasp, t, force[0])
     start, end = (np.interp(grasp.press_start_s + x, t, separation) for x in (0.0, grasp.press_s))
     if swing == 0.0 or start == end:
@@ -253,6 +260,11 @@ def pinch_stiffness(grasp, t, force, separation, precision=PRECISION, resolution
     rounding = k * approach_sd / abs(start - end)
     half_width = Z95 * np.hypot(se, rounding) + 0.5 * abs(press - release) + geometry  # two independent random parts
     share = half_width / k
+    if k > MEASURABLE_N_PER_M:
+        low = min(k - half_width, MEASURABLE_N_PER_M)
+        return no_estimate("stiffer_than_measurable", interval_n_per_m=[low, None],
+                           note=f"K ≥ {1e-3 * low:.3f} N/mm: stiffer than the pinch was found to measure "
+                                f"({1e-3 * MEASURABLE_N_PER_M:g} N/mm; beyond, its estimates left their intervals)")
     return {"stiffness_n_per_m": k, "interval_n_per_m": [max(k - half_width, 0.0), k + half_width],
             "half_width_percent": 100.0 * share, "status": "converged" if share <= precision else "not_converged",
             "note": None}

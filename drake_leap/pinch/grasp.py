@@ -264,6 +264,8 @@ def pinch_summary(target, grasp: Grasp, estimate, t, separation, hand):
             "stiffness_interval_n_per_mm": [None if b is None else 1e-3 * b for b in estimate["interval_n_per_m"]],
             "half_width_percent": estimate["half_width_percent"], "status": estimate["status"],
             "error_percent": 100.0 * (1e-3 * k / true - 1.0) if numbered and true is not None else None,
+            "stiffness_lower_bound_n_per_mm": (1e-3 * estimate["interval_n_per_m"][0]
+                                               if estimate["status"] == "stiffer_than_measurable" else None),
             "note": estimate.get("note"), "stop_reason": estimate.get("stop_reason"),
             "deepest_deformation_mm": 1e3 * pads_approach(grasp, t, separation)}
 
