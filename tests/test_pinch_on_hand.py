@@ -116,8 +116,11 @@ def test_the_pinch_log_replays_to_the_runs_own_estimate_and_a_fault_keeps_what_w
         config.port = emulator.port_path
         with pytest.raises(HardwareFault, match="motor 13"):
             run_pinch_on_hand(scenario, config, realtime=False, log_path=tmp_path / "stopped.csv")
-    times = read_log(tmp_path / "stopped.csv")["time_s"]
+    stopped = read_log(tmp_path / "stopped.csv")
+    times = stopped["time_s"]
     assert 1.4 < times[-1] < 1.6 and np.allclose(np.diff(times), 0.01)
+    cut_short = estimate_pinch_log(stopped)  # what was kept says where it ended, not a traceback
+    assert cut_short["status"] == "stopped" and cut_short["stop_reason"].startswith(f"the log ends at t = {times[-1]:.2f} s")
 
 
 def test_an_object_that_falls_on_the_emulated_hand_ends_stopped_from_the_readings():

@@ -273,11 +273,19 @@ def pinch_stiffness(grasp, t, force, separation, precision=PRECISION, resolution
 def hand_estimate(grasp, plant, logs, precision=PRECISION):
     """What the hand's own logs (``time``, ``state``, ``torque``) of a pinch make of it, through the
     hand-only ``plant``: (the squeeze per contact normal of ``TILTS``, N; the pads' separation, m;
-    the estimate: ``pinch_stiffness``'s if the object stayed, else ``measured_outcome``'s ``stopped``)."""
+    the estimate: ``pinch_stiffness``'s if the object stayed, else ``measured_outcome``'s ``stopped``,
+    or ``stopped`` where the logs end before the final hold does: a run stopped early)."""
+    t = logs["time"]
+    ends = no_estimate("stopped", stop_reason=f"the log ends at t = {t[-1]:.2f} s, before the pinch's hold ended at "
+                                              f"{grasp.end_s:.2f} s: too short to estimate from") if len(t) else None
+    if len(t) < 2 or t[-1] < grasp.release_s + SETTLED_S:  # a run stopped early: its log is kept, and says where it ended
+        return np.zeros((len(TILTS), len(t))), np.zeros(len(t)), ends
     force, separation, per_torque = squeeze_from_both_sides(plant, logs, TILTS)
-    outcome = measured_outcome(grasp, force[0], logs["time"])
+    outcome = measured_outcome(grasp, force[0], t)
     if outcome["status"] != "held":
         return force, separation, no_estimate(**outcome)
+    if t[-1] < grasp.end_s - 1.5 * float(np.median(np.diff(t))):
+        return force, separation, ends
     hold = final_hold(grasp, logs["time"])
     resolution = resolution_drift(plant, per_torque[np.flatnonzero(hold)[-1]], logs, hold)
     return force, separation, pinch_stiffness(grasp, logs["time"], force, separation, precision, resolution,

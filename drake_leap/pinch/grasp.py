@@ -273,7 +273,7 @@ def pinch_summary(target, grasp: Grasp, estimate, t, separation, hand):
 def pads_approach(grasp: Grasp, t, separation):
     """How far the pads came together in the press, m, from where they were when it began."""
     pressing = t >= grasp.press_start_s
-    return float(np.interp(grasp.press_start_s, t, separation) - separation[pressing].min())
+    return float(np.interp(grasp.press_start_s, t, separation) - separation[pressing].min()) if pressing.any() else 0.0
 
 
 def pinch_line(r):
