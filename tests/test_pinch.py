@@ -283,10 +283,14 @@ def test_a_sweep_runs_pinch_trials_as_any_other(tmp_path):
     from drake_leap.analysis.sweep import run_sweep, summary_view
     from drake_leap.scenario import Scenario
 
+    from drake_leap.analysis.report import coverage
+    from drake_leap.analysis.results import read_results
+
     table = run_sweep([Scenario(grasp="pinch", object="potato", depth_mm=3.0)], tmp_path / "r.csv", workers=0)
     (row,) = [summary_view(r) for r in table.to_dict("records")]
     assert not isinstance(row["error"], str) and row["grasp"] == "pinch" and row["status"] in ("converged", "not_converged")
     assert abs(row["error_percent"]) < 3.0
+    assert coverage(read_results(tmp_path / "r.csv")) == 1.0  # the interval reads back from the CSV, and holds the truth
 
 
 def test_the_pinch_estimate_holds_at_a_bus_rate_of_100_hz():

@@ -6,6 +6,7 @@ or CSV for a ``.csv`` name), written whole to a temporary file and renamed into 
 dies before closing leaves the journal, which the next ``--resume`` (or ``read_results``) reads too.
 """
 
+import ast
 import json
 import math
 import os
@@ -37,10 +38,24 @@ def records(table: pd.DataFrame):
     return [{k: _python(v) for k, v in row.items()} for row in table.to_dict("records")]
 
 
+def _listed(cell):
+    """A CSV cell that holds a list (an interval: "[0.03, None]") as the list; any other as it is."""
+    if isinstance(cell, str) and cell.startswith("[") and cell.endswith("]"):
+        try:
+            return ast.literal_eval(cell)
+        except (ValueError, SyntaxError):
+            return cell
+    return cell
+
+
 def _read_table(path):
     try:
         if str(path).endswith(".csv"):
-            return pd.read_csv(path)
+            table = pd.read_csv(path)
+            for column in table:
+                if not pd.api.types.is_numeric_dtype(table[column]):
+                    table[column] = table[column].map(_listed)
+            return table
         return pd.read_parquet(path)
     except FileNotFoundError:
         raise ValueError(f"results {path}: no such file") from None
@@ -69,8 +84,10 @@ LAST_COLUMNS = ("error", "worker", "scenario")  # after the summary's keys, whic
 
 def _frame(rows):
     # A mapping (object_parameters, a model's parameters and intervals) is one cell of JSON text:
-    # Parquet has no column type for an open set of keys.
-    rows = [{k: json.dumps(v, default=_python) if isinstance(v, dict) else v for k, v in row.items()} for row in rows]
+    # Parquet has no column type for an open set of keys. A list is of plain Python values, so that a
+    # CSV cell reads back (numpy 2 writes a scalar as "np.float64(...)").
+    rows = [{k: json.dumps(v, default=_python) if isinstance(v, dict) else _python(v) if isinstance(v, (list, tuple)) else v
+             for k, v in row.items()} for row in rows]
     table = pd.DataFrame(rows)
     for column in table:  # a column with no value (stop_reason of trials that all ran out) is NaN, however read
         if table[column].isna().all():

@@ -259,9 +259,10 @@ def pinch_stiffness(grasp, t, force, separation, precision=PRECISION, resolution
     geometry = sum(abs(branch_fit(t, tilted, separation, grasp)[0] - k) for tilted in force[1:])
     rounding = k * approach_sd / abs(start - end)
     half_width = Z95 * np.hypot(se, rounding) + 0.5 * abs(press - release) + geometry  # two independent random parts
+    half_width = float(half_width)
     share = half_width / k
     if k > MEASURABLE_N_PER_M:
-        low = min(k - half_width, MEASURABLE_N_PER_M)
+        low = float(min(k - half_width, MEASURABLE_N_PER_M))
         return no_estimate("stiffer_than_measurable", interval_n_per_m=[low, None],
                            note=f"K ≥ {1e-3 * low:.3f} N/mm: stiffer than the pinch was found to measure "
                                 f"({1e-3 * MEASURABLE_N_PER_M:g} N/mm; beyond, its estimates left their intervals)")

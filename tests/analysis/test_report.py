@@ -59,6 +59,23 @@ def test_summary_figures_per_group():
     assert summary_table(table.drop(columns=[INTERVAL]), ["object"])["interval_coverage"].isna().all()
 
 
+@pytest.mark.parametrize("suffix", [".csv", ".parquet"])
+def test_intervals_read_back_from_either_file_as_they_were_written(tmp_path, suffix):
+    from drake_leap.analysis.results import Results, read_results
+
+    path = tmp_path / f"r{suffix}"
+    writer = Results(path)
+    for row in results_table().to_dict("records")[:5]:
+        writer.add(row | {INTERVAL: None if row[INTERVAL] is None else [np.float64(b) for b in row[INTERVAL]]})
+    writer.add({"trial": 5, "object": "rigid", "true_stiffness_n_per_mm": 100.0, "error": None, INTERVAL: [1.0, None],
+                "status": "stiffer_than_measurable", "scenario": "object: rigid\n"})
+    writer.close()
+    table = read_results(path)
+    assert list(table[INTERVAL].iloc[4]) == pytest.approx(results_table()[INTERVAL].iloc[4])
+    assert list(table[INTERVAL].iloc[5]) == [1.0, None]
+    assert summary_table(table, ["object"])["interval_coverage"].tolist() == [1.0, 1.0]
+
+
 def test_report_files_and_command(tmp_path):
     table = results_table()
     summary, paths = write_report(table, tmp_path / "report")
