@@ -199,9 +199,9 @@ def test_the_holds_allowance_is_a_current_count_a_motor_and_a_velocity_step_wher
     logs = dict(logs, torque=np.round(logs["torque"] / kt) * kt, state=state)
     hold = final_hold(grasp, logs["time"])
     assert not np.any(state[hold, 16:])  # the joints read still over the hold
-    per_torque = squeeze_from_both_sides(plant, logs, TILTS).per_torque[np.flatnonzero(hold)[-1]]
+    per_torque = squeeze_from_both_sides(plant, logs, TILTS).per_torque
     still = resolution_drift(plant, per_torque, logs, hold)
-    assert still == pytest.approx(np.abs(per_torque).sum() * kt, rel=1e-6)
+    assert still == pytest.approx(np.abs(per_torque[np.flatnonzero(hold)[-1]]).sum() * kt, rel=1e-6)
     state[np.flatnonzero(hold)[3], 16 + 2] = vq  # one reading of one joint a step off rest
     assert resolution_drift(plant, per_torque, dict(logs, state=state), hold) > 2 * still
 

@@ -14,8 +14,9 @@ from pydrake.systems.analysis import Simulator
 from drake_leap.hardware import counts_to_model, model_to_counts, model_to_velocity
 from drake_leap.hardware.hand import LEAP_ZERO_RAD, MOTORS, check_hand_config, current_caps
 from drake_leap.hardware.units import ADDR_CURRENT_LIMIT, MOTOR_MODELS
-from drake_leap.pinch.grasp import grasp_from_scenario, pad_forces, simulated_pinch_hand
+from drake_leap.pinch.grasp import grasp_from_scenario, pad_forces, simulated_pinch_hand, still_held
 from drake_leap.systems.leap_hand import by_motor_id
+from drake_leap.systems.pinch_grasp import fastest_slip
 
 
 class PinchPhysics:
@@ -99,11 +100,10 @@ class PinchPhysics:
         if self._at_release is None:
             self._at_release = self.object_state()[4:7]
         results = self.hand.GetOutputPort("contact_results").Eval(self._context)
-        speeds = [results.point_pair_contact_info(i).slip_speed() for i in range(results.num_point_pair_contacts())]
-        self._slid += max(speeds, default=0.0) * dt
+        self._slid += fastest_slip(results) * dt
         moved = float(np.linalg.norm(self.object_state()[4:7] - self._at_release))
-        held = moved < 0.5 * self.grasp.diameter and {"fingertip", "thumb_fingertip"} <= set(pad_forces(self._plant, results))
-        self.truth = {"truth_held": bool(held), "truth_moved_mm": 1e3 * moved, "truth_slid_mm": 1e3 * self._slid}
+        held = still_held(self.grasp, moved, pad_forces(self._plant, results))
+        self.truth = {"truth_held": held, "truth_moved_mm": 1e3 * moved, "truth_slid_mm": 1e3 * self._slid}
 
     def object_state(self):
         """The object's state now (Drake's truth: [quaternion, position (m), ω, v])."""

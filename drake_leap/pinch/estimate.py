@@ -13,7 +13,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from drake_leap.systems.cycle_estimator import Z95, hac_fit
 from drake_leap.systems.estimator import lag_step
 from drake_leap.systems.finger_model import momentum_terms
-from drake_leap.systems.leap_hand import FINGERS, PAD_FRAMES, PAD_RADIUS_M
+from drake_leap.systems.leap_hand import FINGERS, PAD_FRAMES, PAD_RADIUS_M, pad_points
 from drake_leap.systems.observer import measured_tick, observer_step
 
 OBSERVER_GAIN_PER_S = 50.0
@@ -186,30 +186,30 @@ def reading_step(readings):
 
 def resolution_drift(plant, per_torque, logs, hold, gain=OBSERVER_GAIN_PER_S):
     """How far the squeeze can seem to move over the ``hold`` (a mask of the logs' ticks) with the
-    object still, N, through ``per_torque`` (the squeeze's weights at the hold's end, by generalized
-    velocity), each end of the hold rounded apart: one step of every motor's torque reading
+    object still, N, through ``per_torque`` (``Squeeze.per_torque``: the squeeze's weights per tick,
+    by generalized velocity; those at the hold's end), each end of the hold rounded apart: one step of every motor's torque reading
     (``reading_step`` of the logged ``torque``), and, if any joint's velocity reading is not zero over
     the hold, one velocity step at every joint (the residual moves by K_O·M·Δv at a step of the
     momentum). The encoders' counts add next to nothing: a count moves gravity's torque on a link
     by some 1e-5 N·m, against a current count's 3.5e-4 (what one moves, the loop's current shows)."""
-    bound = float(np.sum(np.abs(per_torque)) * reading_step(logs["torque"]))
+    last = np.flatnonzero(hold)[-1]
+    weights = per_torque[last]
+    bound = float(np.sum(np.abs(weights)) * reading_step(logs["torque"]))
     v = logs["state"][hold, 16:]
     if np.any(v != 0.0):
         context = plant.CreateDefaultContext()
-        plant.SetPositions(context, logs["state"][np.flatnonzero(hold)[-1], :16])
-        bound += gain * float(np.sum(np.abs(per_torque @ plant.CalcMassMatrix(context)))) * reading_step(v)
+        plant.SetPositions(context, logs["state"][last, :16])
+        bound += gain * float(np.sum(np.abs(weights @ plant.CalcMassMatrix(context)))) * reading_step(v)
     return bound
 
 
 def separation_per_joint(plant, q):
     """How the pads' separation moves with each joint at ``q`` (the plant's order), m/rad."""
     context = plant.CreateDefaultContext()
-    plant.SetPositions(context, q)
-    frames = {f: plant.GetFrameByName(name) for f, name in PAD_FRAMES.items()}
-    points = {f: frame.CalcPoseInWorld(context).translation() for f, frame in frames.items()}
-    line = (points["thumb"] - points["index"]) / np.linalg.norm(points["thumb"] - points["index"])
-    J = {f: plant.CalcJacobianTranslationalVelocity(context, JacobianWrtVariable.kQDot, frame, np.zeros(3), plant.world_frame(),
-                                                   plant.world_frame()) for f, frame in frames.items()}
+    index, thumb = pad_points(plant, context, q)
+    line = (thumb - index) / np.linalg.norm(thumb - index)
+    J = {f: plant.CalcJacobianTranslationalVelocity(context, JacobianWrtVariable.kQDot, plant.GetFrameByName(name), np.zeros(3),
+                                                   plant.world_frame(), plant.world_frame()) for f, name in PAD_FRAMES.items()}
     return line @ (J["thumb"] - J["index"])
 
 
@@ -287,7 +287,6 @@ def hand_estimate(grasp, plant, logs, precision=PRECISION):
         return force, separation, no_estimate(**outcome)
     if t[-1] < grasp.end_s - 1.5 * float(np.median(np.diff(t))):
         return force, separation, ends
-    hold = final_hold(grasp, logs["time"])
-    resolution = resolution_drift(plant, per_torque[np.flatnonzero(hold)[-1]], logs, hold)
-    return force, separation, pinch_stiffness(grasp, logs["time"], force, separation, precision, resolution,
+    resolution = resolution_drift(plant, per_torque, logs, final_hold(grasp, t))
+    return force, separation, pinch_stiffness(grasp, t, force, separation, precision, resolution,
                                               approach_rounding(plant, logs, grasp))

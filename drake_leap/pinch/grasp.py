@@ -177,6 +177,12 @@ def pad_forces(plant, results: ContactResults):
     return forces
 
 
+def still_held(grasp: Grasp, moved, forces):
+    """Drake's truth of a grasp: the object ``moved`` (m) less than its radius since release, and
+    both pads touch it (``forces``: ``pad_forces``)."""
+    return bool(moved < 0.5 * grasp.diameter and {"fingertip", "thumb_fingertip"} <= set(forces))
+
+
 def grasp_from_scenario(scenario, target, check=False):
     """The pinch a scenario (``grasp: pinch``) asks for, of ``target`` (``Scenario.target``): its
     stiffness, diameter and damping, the object's density (``DENSITY``), ``friction_coefficient``
@@ -218,7 +224,7 @@ def run_grasp(grasp: Grasp, meshcat=None):
     slid = diagram.GetSubsystemByName("slip_meter").slid(context)
     return {"drop_m": float(-moved[2]), "moved_m": float(np.linalg.norm(moved)), "start_centre": centre, "slid_m": slid,
             "pad_forces_n": forces,
-            "held": bool(np.linalg.norm(moved) < 0.5 * grasp.diameter and {"fingertip", "thumb_fingertip"} <= set(forces)),
+            "held": still_held(grasp, np.linalg.norm(moved), forces),
             "logs": logs}
 
 

@@ -214,6 +214,11 @@ def _moment(index, moment):
     return applied
 
 
+def fastest_slip(results: ContactResults):
+    """The fastest slip speed among the contacts, m/s (0 with none)."""
+    return max((results.point_pair_contact_info(i).slip_speed() for i in range(results.num_point_pair_contacts())), default=0.0)
+
+
 class SlipMeter(LeafSystem):
     """Drake's truth of slip, for judging what the hand concludes (nothing estimates from it): every
     ``period`` after ``start_s``, the fastest contact slip speed times the period, summed, m.
@@ -230,10 +235,9 @@ class SlipMeter(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, weak_method(self._update))
 
     def _update(self, context, state):
-        results = self.get_input_port().Eval(context)
-        speeds = [results.point_pair_contact_info(i).slip_speed() for i in range(results.num_point_pair_contacts())]
-        if context.get_time() >= self._start and speeds:
-            state.get_mutable_vector(self._slid).SetAtIndex(0, context.get_discrete_state(self._slid)[0] + max(speeds) * self._period)
+        if context.get_time() >= self._start:
+            slip = fastest_slip(self.get_input_port().Eval(context))
+            state.get_mutable_vector(self._slid).SetAtIndex(0, context.get_discrete_state(self._slid)[0] + slip * self._period)
 
     def slid(self, root_context):
         """The slip summed so far, m."""
