@@ -137,12 +137,22 @@ class Scenario:
         """The fields as given (None where left to the hand's default): what re-creates this scenario."""
         return {f.name: self.__dict__[f.name] for f in fields(self)}
 
-    def default_of(self, name):
-        """The value a loop or press setting left unset (None) takes on this scenario's hand."""
+    def default_of(self, name, real_motors=None):
+        """The value a loop or press setting left unset (None) takes on this scenario's hand
+        (``real_motors``: as on real motors or not, whatever the hand)."""
+        real = self.on_real_motors if real_motors is None else real_motors
         if name in REAL_MOTOR_LOOP:
             given = any(self.__dict__.get(key) is not None for key in REAL_MOTOR_LOOP)  # the loop: all or none
-            return (REAL_MOTOR_LOOP if self.on_real_motors and not given else PAPER_LOOP)[name]
-        return (REAL_MOTOR_PRESS if self.on_real_motors else PAPER_PRESS)[name]
+            return (REAL_MOTOR_LOOP if real and not given else PAPER_LOOP)[name]
+        return (REAL_MOTOR_PRESS if real else PAPER_PRESS)[name]
+
+    def as_calibrated(self) -> "Scenario":
+        """This scenario with the loop and press a calibrated trial takes, where they were left to the
+        hand's default: a calibration's presses are its trials' (on a hand, whatever its ``hand``)."""
+        if self.method == "paper":
+            return self
+        unset = [name for name in REAL_MOTOR_SETTINGS if self.__dict__.get(name) is None]
+        return self.with_changes(**{name: self.default_of(name, real_motors=True) for name in unset})
 
     period = property(lambda self: 1.0 / self.rate_hz)
 
@@ -272,11 +282,13 @@ def real_motor_scenario(**overrides) -> Scenario:
 
 
 def hardware_scenario(**overrides) -> Scenario:
-    """The hardware path's defaults: an 8 mm press and λ = 0.95, the object unknown. The start pose,
-    read through 4096-count encoders, puts the contact origin up to ~0.1 mm off: on the emulated hand
-    the six objects came within 0.86-1.73 % at the paper's 5 mm and λ = 0.5, within 0.70 % at 8 mm and
-    0.95 (the paper's own experiment pressed 10 mm). The paper's settings stay one option away."""
-    return replace(Scenario(object=None, depth_mm=8.0, forgetting=0.95, **PAPER_SETTINGS), **overrides)
+    """The hardware path's defaults: an 8 mm press and λ = 0.95, the object unknown, and the loop and
+    press left to the hand's default: the real-motor loop once a calibration is given (real motors
+    stick and slip at the paper's 50 Hz), else the paper's. The start pose, read through 4096-count
+    encoders, puts the contact origin up to ~0.1 mm off: on the emulated hand the six objects came
+    within 0.86-1.73 % at the paper's 5 mm and λ = 0.5, within 0.70 % at 8 mm and 0.95 (the paper's
+    own experiment pressed 10 mm). The paper's settings stay one option away."""
+    return Scenario(object=None, depth_mm=8.0, forgetting=0.95).with_changes(**overrides)
 
 
 def load_scenario(filename, defaults: Scenario = None) -> Scenario:

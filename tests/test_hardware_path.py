@@ -16,7 +16,7 @@ from drake_leap.emulator.hand import FingerPhysics
 from drake_leap.emulator import MotorChainEmulator
 from drake_leap.hardware import HardwareConfig
 from drake_leap.runlog import read_log
-from drake_leap.scenario import hardware_scenario
+from drake_leap.scenario import REAL_MOTOR_LOOP, REAL_MOTOR_PRESS, hardware_scenario
 from drake_leap.trials import RunStopped, run_on_hand
 from drake_leap.systems.spring_object import OBJECTS
 
@@ -207,8 +207,8 @@ def test_a_run_left_to_decide_is_unpaced_on_the_lock_step_emulator_only(lockstep
 
 
 def test_the_readmes_realistic_hand_recipe_calibrates_through_the_bus_and_runs(tmp_path):
-    # emulate --hand realistic ticks at the host commands' rate (50 Hz), so calibrate --port and run
-    # --port meet it with their defaults; the hand time counts the presses as run (press and release).
+    # The lock-step emulator ticks at the client's rate; calibrate --port presses with the loop a
+    # calibrated run takes (the real-motor one), and the hand time counts the presses as run.
     # Over 2,000 transfers each way: the most retries, for a loaded machine's stalls of the emulator.
     (tmp_path / "patient.yaml").write_text("retries: 10\n")
     emulator = subprocess.Popen([*CLI, "emulate", "--hand", "realistic", "--seed", "3", "--lockstep", "--free-space",
@@ -225,7 +225,7 @@ def test_the_readmes_realistic_hand_recipe_calibrates_through_the_bus_and_runs(t
     from drake_leap.calibration.sweeps import SweepSettings
     from drake_leap.scenario import hardware_scenario
 
-    press = replace(hardware_scenario(), protocol="press_release")  # the hardware defaults' press, 2 cycles
+    press = replace(hardware_scenario().as_calibrated(), protocol="press_release")  # a calibrated run's, 2 cycles
     assert f"{SweepSettings().duration + 2 * press.end_time:.1f} s of hand time" in out.stdout, out.stdout
     emulator = subprocess.Popen([*CLI, "emulate", "--hand", "realistic", "--seed", "3", "--lockstep", "--object", "mango"],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -240,6 +240,7 @@ def test_the_readmes_realistic_hand_recipe_calibrates_through_the_bus_and_runs(t
     result = json.loads(out.stdout)
     low, high = result["stiffness_interval_n_per_mm"]
     assert result["protocol"] == "press_release" and low <= result["true_stiffness_n_per_mm"] <= high
+    assert (result["rate_hz"], result["duration_s"]) == (REAL_MOTOR_LOOP["rate_hz"], REAL_MOTOR_PRESS["duration_s"])
 
 
 @pytest.mark.parametrize("args, message", [

@@ -263,6 +263,7 @@ def calibrate(scenario: Scenario, config=None, reference_stiffness_n_per_mm=None
     if reference_error_percent and (config is not None or reference_object is not None):
         raise ValueError("a reference error is for a simulated custom reference only (a study)")
     settings.check()
+    scenario = scenario.as_calibrated()
     check_gravity_loads(scenario)
     if config is None:
         data = run_sweeps(scenario, settings=settings)

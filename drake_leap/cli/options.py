@@ -58,10 +58,11 @@ def add_scenario_options(parser, defaults, with_object=True, kind="simulate"):
 
     if with_object:
         add_object_options(parser)
-    d = defaults
+    d = defaults.as_calibrated() if kind == "calibrate" else defaults  # a calibration's presses are its trials'
     parser.add_argument("--scenario", help="scenario YAML (keys of drake_leap.scenario.Scenario); options override it")
     parser.add_argument("--depth", type=float, help=f"commanded deformation, mm (default {d.depth_mm:g})")
-    real = {} if d.object is None else {key: f"; {v:g} on real motors" for key, v in REAL_MOTOR_SETTINGS.items()}
+    where = " with a calibration" if kind == "hardware" else " on real motors"
+    real = {} if kind == "calibrate" or (d.object is None and kind != "hardware") else {key: f"; {v:g}{where}" for key, v in REAL_MOTOR_SETTINGS.items()}
     parser.add_argument("--duration", type=float, help=f"time of the cubic press, s (default {d.duration_s:g}{real.get('duration_s', '')})")
     parser.add_argument("--hold", type=float, help=f"hold after the press, s (default {d.hold_s:g}{real.get('hold_s', '')})")
     parser.add_argument("--forgetting", type=float, help=f"RLS forgetting factor in (0, 1] (default {d.forgetting:g})")
@@ -120,8 +121,8 @@ def scenario_from_args(args, object_name=None, hardware=False, emulated=False):
     which ticks at the hardware commands' rate (the real-motor loop is the simulation's own)."""
     from drake_leap.scenario import PAPER_SETTINGS, Scenario, hardware_scenario, load_scenario
 
-    # The hand's own defaults (the real-motor loop on real motors) are the Scenario's; the hardware
-    # commands and the emulated hand, which ticks at their rate, keep the paper's loop.
+    # The hand's own defaults (the real-motor loop on real motors) are the Scenario's; on the hardware
+    # commands a calibration says the motors are real, and the emulated hand ticks at their rate.
     # The pinch has its own loop and press (docs/pinch.md), wherever it runs.
     pinch = getattr(args, "grasp", None) == "pinch"
     if pinch:
