@@ -27,7 +27,7 @@ METHODS = ("project", "paper")
 # Real motors stick and slip at low joint speeds, seen as force: a 100 Hz loop and a 2 s press keep them sliding.
 REAL_MOTOR_LOOP, REAL_MOTOR_PRESS = {"rate_hz": 100.0, "kp": 3000.0, "kd": 150.0}, {"duration_s": 2.0, "hold_s": 0.5}
 REAL_MOTOR_SETTINGS = {**REAL_MOTOR_LOOP, **REAL_MOTOR_PRESS}
-# The paper's loop and press: the ideal hand's, the paper's method's and the hardware commands' defaults.
+# The paper's loop and press: the ideal hand's, the paper's method's and an uncalibrated hardware run's defaults.
 PAPER_LOOP, PAPER_PRESS = {"rate_hz": 50.0, "kp": 900.0, "kd": 60.0}, {"duration_s": 4.0, "hold_s": 1.0}
 PAPER_SETTINGS = {**PAPER_LOOP, **PAPER_PRESS}
 # Cycles of the protocols that have them: rising's steps are a fifth of the depth (1 mm of 5).
@@ -145,14 +145,6 @@ class Scenario:
             given = any(self.__dict__.get(key) is not None for key in REAL_MOTOR_LOOP)  # the loop: all or none
             return (REAL_MOTOR_LOOP if real and not given else PAPER_LOOP)[name]
         return (REAL_MOTOR_PRESS if real else PAPER_PRESS)[name]
-
-    def as_calibrated(self) -> "Scenario":
-        """This scenario with the loop and press a calibrated trial takes, where they were left to the
-        hand's default: a calibration's presses are its trials' (on a hand, whatever its ``hand``)."""
-        if self.method == "paper":
-            return self
-        unset = [name for name in REAL_MOTOR_SETTINGS if self.__dict__.get(name) is None]
-        return self.with_changes(**{name: self.default_of(name, real_motors=True) for name in unset})
 
     period = property(lambda self: 1.0 / self.rate_hz)
 
@@ -279,6 +271,15 @@ def real_motor_scenario(**overrides) -> Scenario:
     """A realistic hand's trial with the control loop for real motors (``REAL_MOTOR_SETTINGS``), whatever
     hand ``overrides`` name."""
     return replace(Scenario(hand="realistic", **REAL_MOTOR_SETTINGS), **overrides)
+
+
+def as_calibrated(s: Scenario) -> Scenario:
+    """``s`` with the loop and press a calibrated trial takes, where they were left to the hand's
+    default: a calibration's presses are its trials' (on a hand, whatever its ``hand``)."""
+    if s.method == "paper":
+        return s
+    unset = [name for name in REAL_MOTOR_SETTINGS if s.__dict__.get(name) is None]
+    return s.with_changes(**{name: s.default_of(name, real_motors=True) for name in unset})
 
 
 def hardware_scenario(**overrides) -> Scenario:

@@ -16,7 +16,7 @@ from drake_leap.emulator.hand import FingerPhysics
 from drake_leap.emulator import MotorChainEmulator
 from drake_leap.hardware import HardwareConfig
 from drake_leap.runlog import read_log
-from drake_leap.scenario import REAL_MOTOR_LOOP, REAL_MOTOR_PRESS, hardware_scenario
+from drake_leap.scenario import REAL_MOTOR_LOOP, REAL_MOTOR_PRESS, as_calibrated, hardware_scenario
 from drake_leap.trials import RunStopped, run_on_hand
 from drake_leap.systems.spring_object import OBJECTS
 
@@ -225,7 +225,7 @@ def test_the_readmes_realistic_hand_recipe_calibrates_through_the_bus_and_runs(t
     from drake_leap.calibration.sweeps import SweepSettings
     from drake_leap.scenario import hardware_scenario
 
-    press = replace(hardware_scenario().as_calibrated(), protocol="press_release")  # a calibrated run's, 2 cycles
+    press = replace(as_calibrated(hardware_scenario()), protocol="press_release")  # a calibrated run's, 2 cycles
     assert f"{SweepSettings().duration + 2 * press.end_time:.1f} s of hand time" in out.stdout, out.stdout
     emulator = subprocess.Popen([*CLI, "emulate", "--hand", "realistic", "--seed", "3", "--lockstep", "--object", "mango"],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -156,9 +156,9 @@ def parity_grid(seeds=(1, 2), objects=OBJECTS_DEFAULT, base: Scenario = None, re
         raise ValueError(f"unknown object {unknown[0]!r}: one of {', '.join(OBJECTS)}")
     base, rows, calibrations = base or real_motor_scenario(), [], {}
     if base.actuation_delay_ms is None:  # a hand tells no delay: both sides given the emulated hand's, one plant step
-        base = replace(base, actuation_delay_ms=1e3 * base.plant_time_step_s)
+        base = base.with_changes(actuation_delay_ms=1e3 * base.plant_time_step_s)  # the loop left to the hand's
     for seed in seeds:
-        hand = replace(base, hand="realistic", seed=seed, stiffness_n_per_mm=None, diameter_mm=None)
+        hand = base.with_changes(hand="realistic", seed=seed, stiffness_n_per_mm=None, diameter_mm=None)
         sim, emu = simulated_calibration(hand, reference_n_per_mm), emulated_calibration(hand, reference_n_per_mm)
         calibrations[seed] = calibration_difference(sim, emu)
         for name in objects:
@@ -170,7 +170,7 @@ def parity_grid(seeds=(1, 2), objects=OBJECTS_DEFAULT, base: Scenario = None, re
                          "emulated_error_percent": b["error_percent"], "summary_fields_differing": summary_difference(a, b),
                          "stop_reasons": [a["stop_reason"], b["stop_reason"]]})
     return {"rows": rows, "calibration_difference": calibrations, "seeds": list(seeds), "objects": list(objects),
-            "depth_mm": base.depth_mm, "forgetting": base.forgetting, "rate_hz": base.rate_hz,
+            "depth_mm": base.depth_mm, "forgetting": base.forgetting, "rate_hz": base.with_changes(hand="realistic").rate_hz,
             "worst_difference_percent": float(max(abs(r["difference_percent"]) for r in rows))}
 
 

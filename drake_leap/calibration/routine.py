@@ -30,7 +30,7 @@ import numpy as np
 from drake_leap.calibration.file import MAX_RESIDUAL_OVER_NOISE, Calibration, gravity_in_hand
 from drake_leap.calibration.presses import REFERENCE_FRICTION_KEYS, reference_press, with_free_space_press, with_reference
 from drake_leap.calibration.sweeps import SweepSettings, run_sweeps, sweeps_on_hand
-from drake_leap.scenario import Scenario
+from drake_leap.scenario import Scenario, as_calibrated
 from drake_leap.systems.finger_model import JOINTS, make_finger_plant
 from drake_leap.systems.torque_model import drives
 
@@ -263,7 +263,7 @@ def calibrate(scenario: Scenario, config=None, reference_stiffness_n_per_mm=None
     if reference_error_percent and (config is not None or reference_object is not None):
         raise ValueError("a reference error is for a simulated custom reference only (a study)")
     settings.check()
-    scenario = scenario.as_calibrated()
+    scenario = as_calibrated(scenario)
     check_gravity_loads(scenario)
     if config is None:
         data = run_sweeps(scenario, settings=settings)

@@ -52,8 +52,8 @@ def add_bench_parser(sub, repeats, max_repeats):
                    "hands, simulated and through the lock-step emulator, side by side")
     p.add_argument("--objects", nargs="+", metavar="NAME", help="with --emulator-parity: the objects (default mango potato)")
     p.add_argument("--hardware-defaults", action="store_true",
-                   help="with --emulator-parity: both sides at the hardware path's defaults (8 mm, λ 0.95, 50 Hz; "
-                   "default: the real-motor loop of bench --realistic)")
+                   help="with --emulator-parity: both sides at the hardware path's defaults (8 mm, λ 0.95, the "
+                   "real-motor loop a calibration takes; default: bench --realistic's 5 mm, λ 0.5)")
     p.set_defaults(func=cmd_bench)
 
 

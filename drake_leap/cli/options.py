@@ -54,11 +54,11 @@ def add_scenario_options(parser, defaults, with_object=True, kind="simulate"):
     real motors: ``scenario.REAL_MOTOR_SETTINGS``, which the Scenario takes on a realistic or calibrated hand).
     Only those that mean something where the command runs: ``kind`` "hardware" (a hand on a bus: no
     simulated hand or object model) or "calibrate" (no method, estimate, precision nor calibration)."""
-    from drake_leap.scenario import REAL_MOTOR_SETTINGS
+    from drake_leap.scenario import REAL_MOTOR_SETTINGS, as_calibrated
 
     if with_object:
         add_object_options(parser)
-    d = defaults.as_calibrated() if kind == "calibrate" else defaults  # a calibration's presses are its trials'
+    d = as_calibrated(defaults) if kind == "calibrate" else defaults  # a calibration's presses are its trials'
     parser.add_argument("--scenario", help="scenario YAML (keys of drake_leap.scenario.Scenario); options override it")
     parser.add_argument("--depth", type=float, help=f"commanded deformation, mm (default {d.depth_mm:g})")
     where = " with a calibration" if kind == "hardware" else " on real motors"
