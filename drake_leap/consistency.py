@@ -72,6 +72,19 @@ def disagreement_note(agreement):
             "and the interval does not allow for that; calibrate it again (drake-leap calibrate), or check it (drake-leap check)")
 
 
+def loop_note(calibration, s: Scenario):
+    """One line if the calibration's presses ran another loop (rate, kp, kd) than ``s``'s, else None:
+    its friction levels and its scale were measured with stick and slip at that loop, not this one."""
+    if calibration is None or calibration.free_space_stiffness_n_per_m is None:  # no press recorded
+        return None
+    theirs, ours = [float(v) for v in calibration.free_space_press[2:5]], [float(s.rate_hz), float(s.kp), float(s.kd)]
+    if all(np.isclose(a, b, rtol=1e-9) for a, b in zip(theirs, ours)):
+        return None
+    return (f"the calibration pressed at {theirs[0]:g} Hz (kp {theirs[1]:g}, kd {theirs[2]:g}), this run at {ours[0]:g} Hz "
+            f"(kp {ours[1]:g}, kd {ours[2]:g}): calibrate again with this loop, or give this run the calibration's "
+            f"--rate {theirs[0]:g} --kp {theirs[1]:g} --kd {theirs[2]:g}")
+
+
 def hold_relaxation(times, x, force, s: Scenario, latched_at=None):
     """How the object behaved in the hold after a press to depth, where a spring holds its force:
     (relative change of force over the hold, F/x at its start and at its end, N/mm), the first

@@ -5,7 +5,7 @@ hardware's lateness; as a JSON-ready dict (stiffness in N/mm, lengths in mm)."""
 import numpy as np
 
 from drake_leap.calibration.interval import Z95, cycle_summary, origin_fitted, within_precision
-from drake_leap.consistency import disagreement_note, friction_agreement, with_relaxation_check
+from drake_leap.consistency import disagreement_note, friction_agreement, loop_note, with_relaxation_check
 from drake_leap.scenario import Scenario
 from drake_leap.station import Station
 from drake_leap.systems.cycle_estimator import hac_standard_error
@@ -117,7 +117,8 @@ def with_cycle_estimate(estimate, logs, scenario: Scenario, stop_reason, calibra
     (the log's last row, with the station's ``calibration``) in place of the RLS's ``estimate``, else
     the RLS's own; a press ended at the precision gives the cycle checkpoint's estimate it ended on. A
     calibrated cycle estimate whose friction level disagrees with the calibration's
-    (``consistency.friction_agreement``) is ``check_calibration``, with a note."""
+    (``consistency.friction_agreement``), or whose calibration pressed at another loop
+    (``consistency.loop_note``), is ``check_calibration``, with a note."""
     if "cycle_stiffness" not in logs:
         return estimate, logs["stiffness"][:, 0] * 1e-3
     series = logs["cycle_stiffness"][:, 0] * 1e-3
@@ -131,6 +132,8 @@ def with_cycle_estimate(estimate, logs, scenario: Scenario, stop_reason, calibra
     notes = [] if not scenario.stop_at_precision or "checkpoint_stiffness" in logs else [
         "the press could not end at the precision: on real motors that needs a calibration of this press that recorded "
         f"its cycles (drake-leap calibrate with the same --protocol {scenario.press_protocol}, --depth, --cycles and loop)"]
+    if note := loop_note(calibration, scenario):  # measured at another loop's stick-slip: the interval does not allow for it
+        estimate["status"], notes = "check_calibration", [note] + notes
     agreement = friction_agreement(logs["cycle_sample"], calibration, origin_fitted(scenario))
     estimate |= {key: None if agreement is None else agreement[key] for key in ("friction_change_n", "friction_tolerance_n")}
     if agreement is not None and not agreement["agrees"]:

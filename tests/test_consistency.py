@@ -70,3 +70,18 @@ def test_a_hand_whose_friction_grew_since_its_calibration_is_told_to_check_it(tm
     drifted, *_ = simulate(replace(trial, hand_effects={"friction_scale": 2.0}))
     assert drifted["status"] == "check_calibration" and abs(drifted["friction_change_n"]) > drifted["friction_tolerance_n"]
     assert "calibrate it again" in drifted["note"] and summary_line(drifted).startswith("orange: check calibration: K ≈")
+
+
+def test_a_run_at_another_loop_than_its_calibrations_presses_says_so_in_one_line():
+    from drake_leap.calibration.file import free_space_press_of
+    from drake_leap.consistency import loop_note
+    from drake_leap.scenario import PAPER_LOOP, Scenario
+
+    trial = Scenario(hand="realistic", calibration="cal.yaml")  # the real-motor loop
+    same = Calibration(free_space_stiffness_n_per_m=0.5, free_space_press=free_space_press_of(trial))
+    assert loop_note(same, trial) is None
+    assert loop_note(Calibration(), trial) is None  # no press recorded: nothing to compare
+    paper = Calibration(free_space_stiffness_n_per_m=0.5, free_space_press=free_space_press_of(trial.with_changes(**PAPER_LOOP)))
+    note = loop_note(paper, trial)
+    assert "at 50 Hz" in note and "this run at 100 Hz" in note and "--rate 50 --kp 900 --kd 60" in note
+    assert loop_note(paper, trial.with_changes(**PAPER_LOOP)) is None
