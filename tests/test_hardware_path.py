@@ -420,7 +420,7 @@ def test_the_sustained_rate_check_names_the_rate_the_loop_kept():
 
 
 def test_the_real_time_bench_tells_each_pairs_outcome_by_the_hands_bar():
-    from drake_leap.benchmarks.realtime import WITHIN_PERCENT, outcome, realtime_text
+    from drake_leap.benchmarks.realtime import WITHIN_PERCENT, outcome, realtime_text, truth_inside
 
     rows = [{"stopped": None, "error_percent": 2.5}, {"stopped": None, "error_percent": -1.9},
             {"stopped": "drake-leap: error: port /dev/pts/3: a read takes 16.4 ms, 82 % of the 20 ms control period", "error_percent": None},
@@ -431,6 +431,13 @@ def test_the_real_time_bench_tells_each_pairs_outcome_by_the_hands_bar():
         "beyond", "within", "refused_at_start_up", "late", "safety_limit", "other"]
     assert outcome(rows[0], WITHIN_PERCENT["realistic"]) == "within"  # 3 % on the realistic hand
     text = realtime_text({"pairs": 6, "hand": "realistic", "within_percent": 3.0, "busy_loops": 4, "usb_latency_ms": 4.0,
-                          "usb_jitter_ms": 2.0, "counts": {"within": 5, "beyond": 1, "refused_at_start_up": 0}})
+                          "usb_jitter_ms": 2.0, "counts": {"within": 5, "beyond": 1, "refused_at_start_up": 0}, "truth_inside": [4, 6]})
     assert text == ("6 real-time emulate + run pairs, the realistic hand, 4 busy loops beside them, replies 4 ms late "
-                    "(+ up to 2 ms): 5 within 3 %, 1 beyond 3 %, 0 refused at start up")
+                    "(+ up to 2 ms): 5 within 3 %, 1 beyond 3 %, 0 refused at start up; the truth inside the 95 % "
+                    "interval in 4 of the 6 that completed")
+    truth = {"true_stiffness_n_per_mm": 0.034}
+    assert truth_inside(truth | {"stiffness_interval_n_per_mm": [0.030, 0.040]})
+    assert not truth_inside(truth | {"stiffness_interval_n_per_mm": [0.035, 0.040]})
+    assert truth_inside(truth | {"stiffness_interval_n_per_mm": [0.020, None]})  # stiffer than measurable's bound
+    assert truth_inside(truth | {"stiffness_interval_n_per_mm": [None, None]}) is None  # no estimate
+    assert truth_inside({"stiffness_interval_n_per_mm": [0.030, 0.040], "true_stiffness_n_per_mm": None}) is None

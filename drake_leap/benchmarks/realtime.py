@@ -60,11 +60,22 @@ def outcome(pair, within_percent):
     return "late" if "loop is late" in stopped else "safety_limit" if "limit" in stopped else "other"
 
 
+def truth_inside(summary):
+    """Whether a completed run's 95 % interval holds the true stiffness (an open bound holds all on
+    its side); None without an interval or a truth."""
+    interval, truth = summary.get("stiffness_interval_n_per_mm"), summary.get("true_stiffness_n_per_mm")
+    if not interval or truth is None or interval == [None, None]:
+        return None
+    return (interval[0] is None or interval[0] <= truth) and (interval[1] is None or truth <= interval[1])
+
+
 def run_pair(name, emulate_args, run_args):
     """One ``emulate`` (real time, on a pty) and ``run --port`` against it; the pair's row."""
     out = with_emulator(["--object", name, *emulate_args], ["run", "--object", name, "--json", *run_args])
     summary = json.loads(out.stdout.splitlines()[0]) if out.stdout.strip() else {}
     return {"object": name, "error_percent": summary.get("error_percent"), "status": summary.get("status"),
+            "interval_n_per_mm": summary.get("stiffness_interval_n_per_mm"),
+            "truth_inside": truth_inside(summary) if out.returncode == 0 else None,
             "late_ticks": summary.get("late_ticks"), "max_lateness_ms": summary.get("max_lateness_ms"),
             "stopped": (out.stderr.strip() or f"exit {out.returncode}") if out.returncode else None}
 
@@ -101,8 +112,9 @@ def realtime_pairs(pairs=20, objects=OBJECTS, busy=1, usb_ms=(0.0, 0.0), hand="i
     counts = {key: 0 for key in OUTCOMES}
     for row in rows:
         counts[outcome(row, within)] += 1
+    completed = [row["truth_inside"] for row in rows if row["truth_inside"] is not None]
     return {"pairs": pairs, "hand": hand, "within_percent": within, "busy_loops": int(busy), "usb_latency_ms": usb_ms[0],
-            "usb_jitter_ms": usb_ms[1], "counts": counts, "outcomes": rows}
+            "usb_jitter_ms": usb_ms[1], "counts": counts, "truth_inside": [sum(completed), len(completed)], "outcomes": rows}
 
 
 def realtime_text(result):
@@ -111,4 +123,5 @@ def realtime_text(result):
            if result["usb_latency_ms"] or result["usb_jitter_ms"] else "")
     names = {"within": f"within {result['within_percent']:g} %", "beyond": f"beyond {result['within_percent']:g} %"}
     return (f"{result['pairs']} real-time emulate + run pairs, the {result['hand']} hand, {result['busy_loops']} busy "
-            f"loops beside them{usb}: " + ", ".join(f"{n} {names.get(k, k.replace('_', ' '))}" for k, n in result["counts"].items()))
+            f"loops beside them{usb}: " + ", ".join(f"{n} {names.get(k, k.replace('_', ' '))}" for k, n in result["counts"].items())
+            + "; the truth inside the 95 % interval in {} of the {} that completed".format(*result["truth_inside"]))
