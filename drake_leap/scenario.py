@@ -30,6 +30,9 @@ REAL_MOTOR_SETTINGS = {**REAL_MOTOR_LOOP, **REAL_MOTOR_PRESS}
 # The paper's loop and press: the ideal hand's, the paper's method's and an uncalibrated hardware run's defaults.
 PAPER_LOOP, PAPER_PRESS = {"rate_hz": 50.0, "kp": 900.0, "kd": 60.0}, {"duration_s": 4.0, "hold_s": 1.0}
 PAPER_SETTINGS = {**PAPER_LOOP, **PAPER_PRESS}
+# The plant's step by grasp: the planar finger's stick-slip needs 2 ms; the pinch's estimates are the
+# same at 4 ms (its intervals some 10 % wider) and twice as fast (docs/pinch.md).
+PLANT_STEP_S = {"planar": 2e-3, "pinch": 4e-3}
 # Cycles of the protocols that have them: rising's steps are a fifth of the depth (1 mm of 5).
 PROTOCOL_CYCLES = {"press_release": 2, "rising": 5}
 
@@ -57,7 +60,7 @@ class Scenario:
         compensation: subtract the observed external torque in the controller (eq. 9).
         contact_configuration_rad: joint angles at first contact; their sum is held during the press.
         hand_rpy_deg: palm orientation in the world; None presses straight down along gravity.
-        plant_time_step_s: the simulated plant's discrete step, s.
+        plant_time_step_s: the simulated plant's discrete step, s (None: the grasp's, ``PLANT_STEP_S``).
         actuation_delay_ms: how late the motors act on a tick's command, ms, for the observer and the controller's prediction (None: the finger block's own).
         max_force_n: the run stops (status ``stopped``) if the observed pressing force exceeds this, N.
         press_force_n: the press ends (held) once the observed pressing force reaches this, N (None:
@@ -105,7 +108,7 @@ class Scenario:
     compensation: bool = True
     contact_configuration_rad: list[float] = field(default_factory=lambda: [0.4, 0.5, 0.4])
     hand_rpy_deg: Optional[list[float]] = None  # (Drake 1.51 cannot fill Optional[List[float]])
-    plant_time_step_s: float = 2e-3
+    plant_time_step_s: Optional[float] = None
     actuation_delay_ms: Optional[float] = None
     max_force_n: float = 2.0
     press_force_n: Optional[float] = None
@@ -140,6 +143,8 @@ class Scenario:
     def default_of(self, name, real_motors=None):
         """The value a loop or press setting left unset (None) takes on this scenario's hand
         (``real_motors``: as on real motors or not, whatever the hand)."""
+        if name == "plant_time_step_s":
+            return PLANT_STEP_S.get(self.grasp, PLANT_STEP_S["planar"])  # an unknown grasp is validate()'s to refuse
         real = self.on_real_motors if real_motors is None else real_motors
         if name in REAL_MOTOR_LOOP:
             given = any(self.__dict__.get(key) is not None for key in REAL_MOTOR_LOOP)  # the loop: all or none
@@ -248,7 +253,7 @@ def _hand_default(name):
     return property(get, set, doc=f"{name}, or the hand's default if left None")
 
 
-for _name in PAPER_SETTINGS:
+for _name in (*PAPER_SETTINGS, "plant_time_step_s"):
     setattr(Scenario, _name, _hand_default(_name))
 
 

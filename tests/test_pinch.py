@@ -373,3 +373,16 @@ def test_the_observers_integrate_over_each_ticks_measured_length_where_a_hand_lo
     assert tick_lengths({"time": t, "interval": np.full(5, np.nan)}, OBSERVER_GAIN_PER_S) == pytest.approx(np.full(5, 0.01))
     measured = np.array([0.01, 0.013, 0.007, 0.5, 0.01])
     assert tick_lengths({"time": t, "interval": measured}, OBSERVER_GAIN_PER_S) == pytest.approx([0.01, 0.013, 0.007, 0.02, 0.01])
+
+
+def test_the_pinch_steps_its_plant_at_its_own_default_and_a_given_step_is_kept(tmp_path):
+    from drake_leap.pinch.grasp import grasp_from_scenario
+    from drake_leap.scenario import PLANT_STEP_S, Scenario, load_scenario
+
+    assert Scenario().plant_time_step_s == PLANT_STEP_S["planar"] == 2e-3
+    pinch = Scenario(grasp="pinch", object="mango")
+    assert grasp_from_scenario(pinch, pinch.target()).time_step == PLANT_STEP_S["pinch"] == 4e-3
+    (tmp_path / "step.yaml").write_text("plant_time_step_s: 0.002\n")
+    given = load_scenario(tmp_path / "step.yaml", pinch)
+    assert grasp_from_scenario(given, given.target()).time_step == 2e-3
+    assert pinch.with_changes(grasp="planar").plant_time_step_s == 2e-3  # left to the grasp's, not frozen
