@@ -54,13 +54,14 @@ def add_scenario_options(parser, defaults, with_object=True, kind="simulate"):
     real motors: ``scenario.REAL_MOTOR_SETTINGS``, which the Scenario takes on a realistic or calibrated hand).
     Only those that mean something where the command runs: ``kind`` "hardware" (a hand on a bus: no
     simulated hand or object model) or "calibrate" (no method, estimate, precision nor calibration)."""
-    from drake_leap.scenario import REAL_MOTOR_SETTINGS, as_calibrated
+    from drake_leap.scenario import REAL_MOTOR_SETTINGS, as_calibrated, hardware_scenario
 
     if with_object:
         add_object_options(parser)
     d = as_calibrated(defaults) if kind == "calibrate" else defaults  # a calibration's presses are its trials'
     parser.add_argument("--scenario", help="scenario YAML (keys of drake_leap.scenario.Scenario); options override it")
-    parser.add_argument("--depth", type=float, help=f"commanded deformation, mm (default {d.depth_mm:g})")
+    on_port = f"; {hardware_scenario().depth_mm:g} with --port" if kind == "calibrate" else ""  # on a hand, the hardware path's
+    parser.add_argument("--depth", type=float, help=f"commanded deformation, mm (default {d.depth_mm:g}{on_port})")
     where = " with a calibration" if kind == "hardware" else " on real motors"
     real = {} if kind == "calibrate" or (d.object is None and kind != "hardware") else {key: f"; {v:g}{where}" for key, v in REAL_MOTOR_SETTINGS.items()}
     parser.add_argument("--duration", type=float, help=f"time of the cubic press, s (default {d.duration_s:g}{real.get('duration_s', '')})")
