@@ -19,6 +19,7 @@ before the reference's level was recorded), rounded up (docs/uncertainty.md).
 
 import numpy as np
 
+from drake_leap.calibration.file import LOOP_OF_PRESS, free_space_press_of
 from drake_leap.calibration.interval import Z95
 from drake_leap.scenario import Scenario
 from drake_leap.systems.cycle_estimator import hac_friction
@@ -77,7 +78,7 @@ def loop_note(calibration, s: Scenario):
     its friction levels and its scale were measured with stick and slip at that loop, not this one."""
     if calibration is None or calibration.free_space_stiffness_n_per_m is None:  # no press recorded
         return None
-    theirs, ours = [float(v) for v in calibration.free_space_press[2:5]], [float(s.rate_hz), float(s.kp), float(s.kd)]
+    theirs, ours = (list(map(float, press[LOOP_OF_PRESS])) for press in (calibration.free_space_press, free_space_press_of(s)))
     if all(np.isclose(a, b, rtol=1e-9) for a, b in zip(theirs, ours)):
         return None
     return (f"the calibration pressed at {theirs[0]:g} Hz (kp {theirs[1]:g}, kd {theirs[2]:g}), this run at {ours[0]:g} Hz "

@@ -141,8 +141,8 @@ class Scenario:
         return {f.name: self.__dict__[f.name] for f in fields(self)}
 
     def default_of(self, name, real_motors=None):
-        """The value a loop or press setting left unset (None) takes on this scenario's hand
-        (``real_motors``: as on real motors or not, whatever the hand)."""
+        """The value a loop, press or plant-step setting left unset (None) takes on this scenario's hand
+        and grasp (``real_motors``: the loop and press as on real motors or not, whatever the hand)."""
         if name == "plant_time_step_s":
             return PLANT_STEP_S.get(self.grasp, PLANT_STEP_S["planar"])  # an unknown grasp is validate()'s to refuse
         real = self.on_real_motors if real_motors is None else real_motors

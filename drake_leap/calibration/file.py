@@ -55,6 +55,9 @@ def gravity_in_hand(scenario):
     return [float(g) for g in scenario.hand_pose().rotation().inverse().multiply([0.0, 0.0, -1.0])]
 
 
+LOOP_OF_PRESS = slice(2, 5)  # free_space_press_of's rate, kp and kd
+
+
 def free_space_press_of(scenario):
     """What must match for a press to take the free-space stiffness: [depth mm, duration s, rate Hz, kp,
     kd, observer gain 1/s, cycles, protocol (its index in ``PROTOCOLS``)] of a scenario (the holds are
